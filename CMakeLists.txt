@@ -1,0 +1,35 @@
+cmake_minimum_required(VERSION 3.25)
+project(fbdepth VERSION 0.1.0 LANGUAGES C CXX
+        DESCRIPTION "Flash-to-bang depth (FBDepth): AVD dataset and evaluation suite")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE RelWithDebInfo CACHE STRING "Build type" FORCE)
+endif()
+
+option(AVD_WERROR "Treat compiler warnings as errors" ON)
+option(AVD_BUILD_TESTS "Build the tests" ON)
+
+include(cmake/avd.cmake)
+
+# --- third-party (all Debian 12 packages, see scripts/install-deps.sh) -------------------------
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET
+                  libavformat>=59 libavcodec>=59 libavutil>=57 libswscale>=6 libswresample>=4)
+pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc)
+find_package(nlohmann_json 3.11 REQUIRED)
+find_path(VALIJSON_INCLUDE_DIR valijson/validator.hpp REQUIRED)
+find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+
+add_subdirectory(libavd)
+add_subdirectory(tools)
+add_subdirectory(bench)
+
+if(AVD_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()

@@ -1,0 +1,5 @@
+# Layers, lowest first (design §2, docs/architecture.md). A module may use only those above it
+# in this list.
+add_subdirectory(core)
+add_subdirectory(media)
+add_subdirectory(cli)

@@ -1,0 +1,98 @@
+#include "libavd/core/paths.h"
+
+#include <unistd.h>
+
+#include <atomic>
+#include <fstream>
+#include <sstream>
+#include <system_error>
+
+#include "libavd/core/error.h"
+
+namespace fs = std::filesystem;
+
+namespace avd {
+namespace {
+constexpr const char* kComponent = "core.paths";
+
+// True when `path` equals `root` or lies below it (both normalised, absolute).
+bool IsWithin(const fs::path& root, const fs::path& path) {
+  auto r = root.begin();
+  auto p = path.begin();
+  for (; r != root.end(); ++r, ++p) {
+    if (r->empty()) continue;  // trailing separator of root
+    if (p == path.end() || *r != *p) return false;
+  }
+  return true;
+}
+}  // namespace
+
+fs::path ResolveInside(const fs::path& root, std::string_view relative, std::string_view what) {
+  const std::string rel(relative);
+  if (rel.empty()) throw Error(kComponent, StrCat(what, ": empty path"));
+  const fs::path rel_path(rel);
+  if (rel_path.is_absolute()) {
+    throw Error(kComponent, StrCat(what, ": '", rel, "' is absolute; paths are relative to ",
+                                   root.string()));
+  }
+  std::error_code ec;
+  const fs::path root_abs = fs::weakly_canonical(fs::absolute(root), ec);
+  if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve ", root.string(), ": ", ec.message()));
+  const fs::path lexical = (root_abs / rel_path).lexically_normal();
+  if (!IsWithin(root_abs, lexical)) {
+    throw Error(kComponent, StrCat(what, ": '", rel, "' escapes ", root_abs.string()));
+  }
+  // Follow symlinks of the part that exists: a link may not lead outside either.
+  const fs::path real = fs::weakly_canonical(lexical, ec);
+  if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve '", rel, "': ", ec.message()));
+  if (!IsWithin(root_abs, real)) {
+    throw Error(kComponent, StrCat(what, ": '", rel, "' leads outside ", root_abs.string(),
+                                   " (through a symlink to ", real.string(), ")"));
+  }
+  return lexical;
+}
+
+AtomicFile::AtomicFile(fs::path final_path) : final_path_(std::move(final_path)) {
+  static std::atomic<unsigned> counter{0};
+  temp_path_ = final_path_;
+  temp_path_ += StrCat(".tmp-", ::getpid(), "-", counter++);
+}
+
+AtomicFile::~AtomicFile() {
+  if (!committed_) {
+    std::error_code ec;
+    fs::remove(temp_path_, ec);
+  }
+}
+
+void AtomicFile::Commit() {
+  std::error_code ec;
+  fs::rename(temp_path_, final_path_, ec);
+  if (ec) {
+    throw Error(kComponent, StrCat("cannot rename ", temp_path_.string(), " to ",
+                                   final_path_.string(), ": ", ec.message()));
+  }
+  committed_ = true;
+}
+
+void WriteFileAtomic(const fs::path& path, std::string_view content) {
+  AtomicFile file(path);
+  {
+    std::ofstream out(file.temp_path(), std::ios::binary);
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.close();
+    if (!out) throw Error(kComponent, StrCat("cannot write ", file.temp_path().string()));
+  }
+  file.Commit();
+}
+
+std::string ReadFile(const fs::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(kComponent, StrCat(path.string(), ": cannot open for reading"));
+  std::ostringstream buffer;
+  buffer << in.rdbuf();
+  if (in.bad()) throw Error(kComponent, StrCat(path.string(), ": read error"));
+  return buffer.str();
+}
+
+}  // namespace avd

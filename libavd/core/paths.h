@@ -1,0 +1,45 @@
+// Safe path handling: manifest paths that stay inside their session, and outputs that are
+// written to a temporary name and renamed, so an interrupted run leaves the old file intact.
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace avd {
+
+// Resolves `relative` (as written in a manifest) inside `root` and returns the absolute,
+// normalised path. Rejects an empty or absolute path, one that climbs out of `root` through
+// "..", and one whose existing part is a symlink leading outside `root`. `what` names the
+// field in the message ("clips/3/path").
+std::filesystem::path ResolveInside(const std::filesystem::path& root, std::string_view relative,
+                                    std::string_view what);
+
+// An output file written under a temporary name next to its final path and renamed over it by
+// Commit(). Destroyed without Commit(), it removes the temporary file: the previous result stays.
+class AtomicFile {
+ public:
+  explicit AtomicFile(std::filesystem::path final_path);
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  // Where to write now.
+  const std::filesystem::path& temp_path() const { return temp_path_; }
+  const std::filesystem::path& final_path() const { return final_path_; }
+  // Renames the temporary file to the final path (atomic on one filesystem).
+  void Commit();
+
+ private:
+  std::filesystem::path final_path_;
+  std::filesystem::path temp_path_;
+  bool committed_ = false;
+};
+
+// Writes `content` to `path` through an AtomicFile.
+void WriteFileAtomic(const std::filesystem::path& path, std::string_view content);
+
+// Reads a whole file; the error names the file.
+std::string ReadFile(const std::filesystem::path& path);
+
+}  // namespace avd

@@ -1,0 +1,250 @@
+#include "libavd/media/audio_reader.h"
+
+extern "C" {
+#include <libavutil/channel_layout.h>
+#include <libavutil/intreadwrite.h>
+#include <libavutil/opt.h>
+}
+
+#include <cmath>
+#include <cstring>
+
+#include "libavd/core/error.h"
+#include "libavd/media/ffmpeg_util.h"
+
+namespace avd::media {
+namespace {
+constexpr const char* kComponent = "media.audio";
+using namespace internal;
+
+// Converts one decoded frame to interleaved float at its own rate and layout.
+void AppendFloat(const AVFrame* f, int channels, std::vector<float>* out) {
+  const auto fmt = static_cast<AVSampleFormat>(f->format);
+  const int n = f->nb_samples;
+  const size_t base = out->size();
+  out->resize(base + static_cast<size_t>(n) * channels);
+  float* dst = out->data() + base;
+  const bool planar = av_sample_fmt_is_planar(fmt);
+  for (int c = 0; c < channels; ++c) {
+    const uint8_t* plane = planar ? f->extended_data[c] : f->extended_data[0];
+    for (int i = 0; i < n; ++i) {
+      const int k = planar ? i : i * channels + c;
+      float v = 0.0f;
+      switch (av_get_packed_sample_fmt(fmt)) {
+        case AV_SAMPLE_FMT_FLT: v = reinterpret_cast<const float*>(plane)[k]; break;
+        case AV_SAMPLE_FMT_DBL: v = static_cast<float>(reinterpret_cast<const double*>(plane)[k]); break;
+        case AV_SAMPLE_FMT_S16: v = reinterpret_cast<const int16_t*>(plane)[k] / 32768.0f; break;
+        case AV_SAMPLE_FMT_S32: v = static_cast<float>(reinterpret_cast<const int32_t*>(plane)[k] / 2147483648.0); break;
+        case AV_SAMPLE_FMT_S64: v = static_cast<float>(static_cast<double>(reinterpret_cast<const int64_t*>(plane)[k]) / 9223372036854775808.0); break;
+        case AV_SAMPLE_FMT_U8: v = (plane[k] - 128) / 128.0f; break;
+        default: throw Error(kComponent, StrCat("unsupported sample format ", av_get_sample_fmt_name(fmt)));
+      }
+      dst[static_cast<size_t>(i) * channels + c] = v;
+    }
+  }
+}
+}  // namespace
+
+void AudioReaderOptions::Check() const {
+  CheckOption(sample_rate_hz >= 0 && sample_rate_hz <= 768000, kComponent,
+              "sample_rate_hz must be 0 (native) or a rate up to 768000");
+}
+
+AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options,
+                      AudioStreamInfo* info_out) {
+  options.Check();
+  FormatPtr fmt = OpenInput(path, kComponent);
+  OpenedStream as = OpenDecoder(fmt.get(), AVMEDIA_TYPE_AUDIO, path, kComponent, 1);
+  for (unsigned i = 0; i < fmt->nb_streams; ++i) {
+    if (static_cast<int>(i) != as.index) fmt->streams[i]->discard = AVDISCARD_ALL;
+  }
+  AVCodecContext* dec = as.codec.get();
+  AudioStreamInfo info;
+  info.stream_index = as.index;
+  info.codec = avcodec_get_name(as.stream->codecpar->codec_id);
+  if (const char* prof = avcodec_profile_name(as.stream->codecpar->codec_id, as.stream->codecpar->profile)) {
+    info.profile = prof;
+  }
+  info.sample_rate_hz = dec->sample_rate;
+  info.channels = dec->ch_layout.nb_channels;
+  char layout[128] = {};
+  av_channel_layout_describe(&dec->ch_layout, layout, sizeof(layout));
+  info.channel_layout = layout;
+  info.time_base = TimeBase{as.stream->time_base.num, as.stream->time_base.den};
+  info.initial_padding = as.stream->codecpar->initial_padding;
+  if (info.sample_rate_hz <= 0 || info.channels <= 0) {
+    throw Error(kComponent, StrCat(path, ": audio stream #", as.index, " has no sample rate or channels"));
+  }
+
+  AudioBuffer buf;
+  buf.sample_rate_hz = info.sample_rate_hz;
+  buf.channels = info.channels;
+  const AVRational tb = as.stream->time_base;
+  const AVRational sample_tb{1, info.sample_rate_hz};
+  bool have_t0 = false;
+  int64_t t0_samples = 0;  // first sample, in samples at the native rate
+  bool first_packet = true;
+  PacketPtr pkt = MakePacket();
+  FramePtr frame = MakeFrame();
+  bool flushing = false;
+
+  auto take_frame = [&]() {
+    int64_t ts = frame->best_effort_timestamp != AV_NOPTS_VALUE ? frame->best_effort_timestamp : frame->pts;
+    if (frame->ch_layout.nb_channels != info.channels || frame->sample_rate != info.sample_rate_hz) {
+      throw Error(kComponent, StrCat(path, ": audio changes its channels or rate mid-stream, which "
+                                     "the suite does not support"));
+    }
+    if (!have_t0) {
+      have_t0 = true;
+      t0_samples = ts != AV_NOPTS_VALUE ? av_rescale_q(ts, tb, sample_tb) : 0;
+      buf.t0_s = ts != AV_NOPTS_VALUE ? TicksToSeconds(ts, tb) : 0.0;
+    } else if (ts != AV_NOPTS_VALUE) {
+      // Timestamps rule: a jump forward is silence, a step back overlaps.
+      const int64_t expected = t0_samples + buf.frames();
+      const int64_t at = av_rescale_q(ts, tb, sample_tb);
+      if (at > expected + 1) {
+        const int64_t gap = at - expected;
+        info.gap_samples += gap;
+        buf.samples.resize(buf.samples.size() + static_cast<size_t>(gap) * info.channels, 0.0f);
+      } else if (at < expected - 1) {
+        const int64_t overlap = std::min<int64_t>(expected - at, frame->nb_samples);
+        info.overlap_samples += overlap;
+        std::vector<float> tmp;
+        AppendFloat(frame.get(), info.channels, &tmp);
+        buf.samples.insert(buf.samples.end(), tmp.begin() + overlap * info.channels, tmp.end());
+        return;
+      }
+    }
+    AppendFloat(frame.get(), info.channels, &buf.samples);
+  };
+
+  while (true) {
+    int ret = avcodec_receive_frame(dec, frame.get());
+    if (ret == 0) {
+      take_frame();
+      av_frame_unref(frame.get());
+      continue;
+    }
+    if (ret == AVERROR_EOF) break;
+    if (ret != AVERROR(EAGAIN)) {
+      throw Error(kComponent, StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
+    }
+    if (flushing) break;
+    ClearLastLog();
+    ret = av_read_frame(fmt.get(), pkt.get());
+    if (ret == AVERROR_EOF) {
+      flushing = true;
+      avcodec_send_packet(dec, nullptr);
+      continue;
+    }
+    if (ret < 0) {
+      const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
+      throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
+                                     offset, ": ", AvErrorText(ret),
+                                     LastLog().empty() ? "" : " (" + LastLog() + ")"));
+    }
+    if (pkt->stream_index != as.index) {
+      av_packet_unref(pkt.get());
+      continue;
+    }
+    if (first_packet) {
+      first_packet = false;
+      info.first_packet_pts = pkt->pts != AV_NOPTS_VALUE ? pkt->pts : pkt->dts;
+    }
+    size_t sd_size = 0;
+    if (const uint8_t* sd = av_packet_get_side_data(pkt.get(), AV_PKT_DATA_SKIP_SAMPLES, &sd_size);
+        sd && sd_size >= 8) {
+      info.skip_start_samples += AV_RL32(sd);
+      info.skip_end_samples += AV_RL32(sd + 4);
+    }
+    ret = avcodec_send_packet(dec, pkt.get());
+    const int64_t pos = pkt->pos;
+    av_packet_unref(pkt.get());
+    if (ret < 0 && ret != AVERROR(EAGAIN)) {
+      throw Error(kComponent, StrCat(path, ": corrupt audio packet at byte ", pos, ": ",
+                                     AvErrorText(ret), " ", LastLog()));
+    }
+  }
+  // MOV/MP4: the edit list says where the track ends (encoder padding lies beyond it), which
+  // FFmpeg's demuxer applies only to whole packets; QuickTime plays exactly the edit.
+  const std::string fmt_name = fmt->iformat->name;
+  if (fmt_name.find("mov") != std::string::npos && as.stream->duration != AV_NOPTS_VALUE &&
+      as.stream->duration > 0 && have_t0) {
+    const int64_t start = as.stream->start_time != AV_NOPTS_VALUE ? as.stream->start_time : 0;
+    const int64_t end_samples = av_rescale_q(start + as.stream->duration, tb, sample_tb);
+    const int64_t keep = end_samples - t0_samples;
+    if (keep > 0 && keep < buf.frames()) {
+      info.edit_trim_end_samples = buf.frames() - keep;
+      buf.samples.resize(static_cast<size_t>(keep) * info.channels);
+    }
+  }
+  if (info_out) *info_out = info;
+  if (options.mono && buf.channels > 1) buf = DownmixMono(buf);
+  if (options.sample_rate_hz > 0 && options.sample_rate_hz != buf.sample_rate_hz) {
+    buf = Resample(buf, options.sample_rate_hz);
+  }
+  return buf;
+}
+
+AudioBuffer DownmixMono(const AudioBuffer& in) {
+  AudioBuffer out;
+  out.sample_rate_hz = in.sample_rate_hz;
+  out.channels = 1;
+  out.t0_s = in.t0_s;
+  const int64_t n = in.frames();
+  out.samples.resize(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    double sum = 0.0;
+    for (int c = 0; c < in.channels; ++c) sum += in.samples[static_cast<size_t>(i * in.channels + c)];
+    out.samples[static_cast<size_t>(i)] = static_cast<float>(sum / in.channels);
+  }
+  return out;
+}
+
+AudioBuffer Resample(const AudioBuffer& in, int rate_hz) {
+  if (rate_hz <= 0) throw Error(kComponent, "resample: rate must be > 0", ErrorKind::kUsage);
+  if (in.channels <= 0 || in.sample_rate_hz <= 0) throw Error(kComponent, "resample: empty input");
+  AudioBuffer out;
+  out.sample_rate_hz = rate_hz;
+  out.channels = in.channels;
+  out.t0_s = in.t0_s;
+  if (rate_hz == in.sample_rate_hz) {
+    out.samples = in.samples;
+    return out;
+  }
+  AVChannelLayout layout;
+  av_channel_layout_default(&layout, in.channels);
+  SwrContext* raw = nullptr;
+  int ret = swr_alloc_set_opts2(&raw, &layout, AV_SAMPLE_FMT_FLT, rate_hz, &layout, AV_SAMPLE_FMT_FLT,
+                                in.sample_rate_hz, 0, nullptr);
+  SwrPtr swr(raw);
+  if (ret < 0 || !swr) throw Error(kComponent, StrCat("resample: cannot set up swresample: ", AvErrorText(ret)));
+  // A longer filter than the default keeps an impact's onset sharp after resampling.
+  av_opt_set_int(swr.get(), "filter_size", 64, 0);
+  av_opt_set_double(swr.get(), "cutoff", 0.97, 0);
+  ret = swr_init(swr.get());
+  if (ret < 0) throw Error(kComponent, StrCat("resample: swr_init failed: ", AvErrorText(ret)));
+
+  const int64_t n_in = in.frames();
+  const int64_t n_out_total = av_rescale_rnd(n_in, rate_hz, in.sample_rate_hz, AV_ROUND_UP);
+  std::vector<float> res(static_cast<size_t>(n_out_total + 4096) * in.channels);
+  int64_t written = 0;
+  const uint8_t* src[1] = {reinterpret_cast<const uint8_t*>(in.samples.data())};
+  auto convert = [&](const uint8_t** s, int n) {
+    uint8_t* dst[1] = {reinterpret_cast<uint8_t*>(res.data() + written * in.channels)};
+    const int cap = static_cast<int>(static_cast<int64_t>(res.size()) / in.channels - written);
+    const int got = swr_convert(swr.get(), dst, cap, s, n);
+    if (got < 0) throw Error(kComponent, StrCat("resample: swr_convert failed: ", AvErrorText(got)));
+    written += got;
+  };
+  convert(src, static_cast<int>(n_in));
+  convert(nullptr, 0);  // flush the filter's tail
+  res.resize(static_cast<size_t>(written) * in.channels);
+  // swresample emits sample k at input time k/rate_out after its filter delay; it is aligned
+  // already (checked by the media tests), so we only trim to the expected length.
+  if (written > n_out_total) res.resize(static_cast<size_t>(n_out_total) * in.channels);
+  out.samples = std::move(res);
+  return out;
+}
+
+}  // namespace avd::media

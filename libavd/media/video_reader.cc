@@ -1,0 +1,357 @@
+#include "libavd/media/video_reader.h"
+
+extern "C" {
+#include <libavutil/display.h>
+#include <libavutil/imgutils.h>
+}
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <opencv2/core.hpp>
+
+#include "libavd/core/error.h"
+#include "libavd/media/ffmpeg_util.h"
+
+namespace avd::media {
+namespace {
+constexpr const char* kComponent = "media.reader";
+using namespace internal;
+
+int StreamRotation(const AVStream* st) {
+  const uint8_t* matrix = av_stream_get_side_data(st, AV_PKT_DATA_DISPLAYMATRIX, nullptr);
+  if (!matrix) return 0;
+  const double deg = av_display_rotation_get(reinterpret_cast<const int32_t*>(matrix));
+  if (std::isnan(deg)) return 0;
+  int r = static_cast<int>(std::lround(deg)) % 360;
+  if (r > 180) r -= 360;
+  if (r <= -180) r += 360;
+  return r;
+}
+
+// Nearest tick of `t_s` in `tb`.
+int64_t SecondsToTicks(double t_s, AVRational tb) {
+  const long double ticks = static_cast<long double>(t_s) * tb.den / tb.num;
+  return static_cast<int64_t>(std::llround(ticks));
+}
+
+int64_t FrameTimestampOf(const AVFrame* f) {
+  return f->best_effort_timestamp != AV_NOPTS_VALUE ? f->best_effort_timestamp : f->pts;
+}
+}  // namespace
+
+void VideoReaderOptions::Check() const {
+  CheckOption(width >= 0 && height >= 0, kComponent, "output width and height must be >= 0");
+  CheckOption(crop.width >= 0 && crop.height >= 0 && crop.x >= 0 && crop.y >= 0, kComponent,
+              "crop must have a non-negative origin and size");
+  CheckOption(threads >= 0, kComponent, "threads must be >= 0 (0 = automatic)");
+}
+
+struct VideoReader::Impl {
+  std::string path;
+  VideoReaderOptions options;
+  FormatPtr fmt;
+  OpenedStream vs;
+  FramePtr frame = MakeFrame();
+  PacketPtr packet = MakePacket();
+  SwsPtr sws;
+  VideoStreamInfo info;
+  bool flushing = false;  // the decoder was sent the end of stream
+  bool done = false;
+  int64_t next_index = 0;  // -1: unknown (after a seek), found from the timestamp table
+  int64_t seek_target = std::numeric_limits<int64_t>::min();
+  bool check_overshoot = false;
+  int64_t backoff_ticks = 0;
+  std::vector<FrameTimestamp> table;
+  bool table_ready = false;
+
+  // Next decoded frame into `frame`; false at the end.
+  bool DecodeNext() {
+    while (true) {
+      int ret = avcodec_receive_frame(vs.codec.get(), frame.get());
+      if (ret == 0) return true;
+      if (ret == AVERROR_EOF) return false;
+      if (ret != AVERROR(EAGAIN)) {
+        throw Error(kComponent, StrCat(path, ": decoding failed: ", AvErrorText(ret), " ", LastLog()));
+      }
+      if (flushing) return false;
+      ClearLastLog();
+      ret = av_read_frame(fmt.get(), packet.get());
+      if (ret == AVERROR_EOF) {
+        flushing = true;
+        avcodec_send_packet(vs.codec.get(), nullptr);
+        continue;
+      }
+      if (ret < 0) {
+        const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
+        throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
+                                       offset, ": ", AvErrorText(ret),
+                                       LastLog().empty() ? "" : " (" + LastLog() + ")"));
+      }
+      if (packet->stream_index != vs.index) {
+        av_packet_unref(packet.get());
+        continue;
+      }
+      ret = avcodec_send_packet(vs.codec.get(), packet.get());
+      const int64_t pkt_pos = packet->pos;
+      av_packet_unref(packet.get());
+      if (ret < 0 && ret != AVERROR(EAGAIN)) {
+        throw Error(kComponent, StrCat(path, ": corrupt video packet at byte ", pkt_pos, ": ",
+                                       AvErrorText(ret), " ", LastLog()));
+      }
+    }
+  }
+
+  void SeekTicks(int64_t seek_ts) {
+    int ret = avformat_seek_file(fmt.get(), vs.index, std::numeric_limits<int64_t>::min(), seek_ts,
+                                 seek_ts, 0);
+    if (ret < 0) ret = av_seek_frame(fmt.get(), vs.index, seek_ts, AVSEEK_FLAG_BACKWARD);
+    if (ret < 0) {
+      throw Error(kComponent, StrCat(path, ": cannot seek to ", info.time_base.seconds(seek_ts),
+                                     " s: ", AvErrorText(ret)));
+    }
+    avcodec_flush_buffers(vs.codec.get());
+    flushing = false;
+    done = false;
+  }
+
+  // Back to the very first packet: by byte position, which every demuxer that seeks at all
+  // supports, then by timestamp.
+  void SeekToStart() {
+    int ret = av_seek_frame(fmt.get(), vs.index, StreamStartTicks(), AVSEEK_FLAG_BACKWARD);
+    if (ret < 0) ret = avformat_seek_file(fmt.get(), -1, std::numeric_limits<int64_t>::min(), 0, 0, 0);
+    if (ret < 0) throw Error(kComponent, StrCat(path, ": cannot seek to the start: ", AvErrorText(ret)));
+    avcodec_flush_buffers(vs.codec.get());
+    flushing = false;
+    done = false;
+  }
+
+  int64_t StreamStartTicks() const {
+    return vs.stream->start_time != AV_NOPTS_VALUE ? vs.stream->start_time : 0;
+  }
+
+  void Convert(VideoFrame* out) {
+    AVFrame* f = frame.get();
+    if (!options.crop.empty()) {
+      const cv::Rect whole(0, 0, f->width, f->height);
+      const cv::Rect c = options.crop & whole;
+      if (c != options.crop) {
+        throw Error(kComponent, StrCat(path, ": crop ", options.crop.width, "x", options.crop.height,
+                                       "+", options.crop.x, "+", options.crop.y,
+                                       " lies outside the ", f->width, "x", f->height, " frame"));
+      }
+      f->crop_left = static_cast<size_t>(c.x);
+      f->crop_top = static_cast<size_t>(c.y);
+      f->crop_right = static_cast<size_t>(f->width - c.x - c.width);
+      f->crop_bottom = static_cast<size_t>(f->height - c.y - c.height);
+      const int ret = av_frame_apply_cropping(f, AV_FRAME_CROP_UNALIGNED);
+      if (ret < 0) throw Error(kComponent, StrCat(path, ": cannot crop: ", AvErrorText(ret)));
+    }
+    int out_w = options.width;
+    int out_h = options.height;
+    if (out_w == 0 && out_h == 0) {
+      out_w = f->width;
+      out_h = f->height;
+    } else if (out_w == 0) {
+      out_w = std::max(1, static_cast<int>(std::lround(static_cast<double>(f->width) * out_h / f->height)));
+    } else if (out_h == 0) {
+      out_h = std::max(1, static_cast<int>(std::lround(static_cast<double>(f->height) * out_w / f->width)));
+    }
+    const bool gray = options.pixel_format == PixelFormat::kGray;
+    const AVPixelFormat dst_fmt = gray ? AV_PIX_FMT_GRAY8 : AV_PIX_FMT_BGR24;
+    const int flags = (out_w < f->width || out_h < f->height) ? SWS_AREA : SWS_BILINEAR;
+    sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
+                                   static_cast<AVPixelFormat>(f->format), out_w, out_h, dst_fmt,
+                                   flags | SWS_ACCURATE_RND, nullptr, nullptr, nullptr));
+    if (!sws) {
+      throw Error(kComponent, StrCat(path, ": cannot convert pixel format ",
+                                     av_get_pix_fmt_name(static_cast<AVPixelFormat>(f->format))));
+    }
+    // Use the stream's own matrix and range (iPhone: BT.709, limited range).
+    const int* coeffs = sws_getCoefficients(f->colorspace == AVCOL_SPC_BT709 ? SWS_CS_ITU709 : SWS_CS_DEFAULT);
+    const int src_full = f->color_range == AVCOL_RANGE_JPEG ? 1 : 0;
+    sws_setColorspaceDetails(sws.get(), coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1,
+                             0, 1 << 16, 1 << 16);
+    cv::Mat image(out_h, out_w, gray ? CV_8UC1 : CV_8UC3);
+    uint8_t* dst[4] = {image.data, nullptr, nullptr, nullptr};
+    const int dst_stride[4] = {static_cast<int>(image.step[0]), 0, 0, 0};
+    sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
+    if (options.apply_rotation && info.rotation_deg != 0) {
+      // av_display_rotation_get() is counter-clockwise; -90 means "turn clockwise to view".
+      const int theta = -info.rotation_deg;
+      cv::Mat rotated;
+      if (theta == 90 || theta == -270) cv::rotate(image, rotated, cv::ROTATE_90_CLOCKWISE);
+      else if (theta == -90 || theta == 270) cv::rotate(image, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+      else if (theta == 180 || theta == -180) cv::rotate(image, rotated, cv::ROTATE_180);
+      else rotated = image;
+      image = rotated;
+    }
+    out->image = image;
+  }
+};
+
+VideoReader::VideoReader(const std::string& path, const VideoReaderOptions& options)
+    : impl_(std::make_unique<Impl>()) {
+  options.Check();
+  impl_->path = path;
+  impl_->options = options;
+  impl_->fmt = OpenInput(path, kComponent);
+  impl_->vs = OpenDecoder(impl_->fmt.get(), AVMEDIA_TYPE_VIDEO, path, kComponent, options.threads);
+  // Only the video stream is demuxed: skipping the others costs nothing and saves their reads.
+  for (unsigned i = 0; i < impl_->fmt->nb_streams; ++i) {
+    if (static_cast<int>(i) != impl_->vs.index) impl_->fmt->streams[i]->discard = AVDISCARD_ALL;
+  }
+  VideoStreamInfo& info = impl_->info;
+  const AVStream* st = impl_->vs.stream;
+  info.stream_index = impl_->vs.index;
+  info.codec = avcodec_get_name(st->codecpar->codec_id);
+  info.width = st->codecpar->width;
+  info.height = st->codecpar->height;
+  info.rotation_deg = StreamRotation(st);
+  info.time_base = TimeBase{st->time_base.num, st->time_base.den};
+  info.nominal_fps = st->avg_frame_rate.den ? av_q2d(st->avg_frame_rate) : 0.0;
+  info.start_s = internal::TicksToSeconds(impl_->StreamStartTicks(), st->time_base);
+}
+
+VideoReader::~VideoReader() = default;
+
+const VideoStreamInfo& VideoReader::info() const { return impl_->info; }
+const std::string& VideoReader::path() const { return impl_->path; }
+
+bool VideoReader::Read(VideoFrame* out) {
+  Impl& d = *impl_;
+  if (d.done) return false;
+  while (true) {
+    if (!d.DecodeNext()) {
+      d.done = true;
+      return false;
+    }
+    if (d.frame->flags & AV_FRAME_FLAG_DISCARD) {
+      av_frame_unref(d.frame.get());
+      continue;
+    }
+    const int64_t ts = FrameTimestampOf(d.frame.get());
+    if (ts == AV_NOPTS_VALUE) {
+      throw Error(kComponent, StrCat(d.path, ": a decoded frame has no timestamp (the container ",
+                                     "gives none and FFmpeg cannot guess one)"));
+    }
+    if (d.check_overshoot) {
+      d.check_overshoot = false;
+      // The keyframe FFmpeg chose lies after the target: seek further back and try again.
+      if (ts > d.seek_target && ts > d.StreamStartTicks()) {
+        const AVRational tb = d.vs.stream->time_base;
+        d.backoff_ticks = d.backoff_ticks == 0 ? SecondsToTicks(1.0, tb) : d.backoff_ticks * 2;
+        const int64_t seek_ts = d.seek_target - d.backoff_ticks;
+        av_frame_unref(d.frame.get());
+        if (seek_ts <= d.StreamStartTicks()) {
+          d.SeekToStart();
+        } else {
+          d.SeekTicks(seek_ts);
+          d.check_overshoot = true;
+        }
+        continue;
+      }
+    }
+    if (ts < d.seek_target) {
+      av_frame_unref(d.frame.get());
+      continue;
+    }
+    out->pts = ts;
+    out->pts_s = internal::TicksToSeconds(ts, d.vs.stream->time_base);
+    out->key = d.frame->key_frame != 0;
+    if (d.next_index < 0) {
+      const auto& table = Timestamps();
+      const auto it = std::lower_bound(table.begin(), table.end(), ts,
+                                       [](const FrameTimestamp& a, int64_t v) { return a.pts < v; });
+      d.next_index = it - table.begin();
+    }
+    out->index = d.next_index++;
+    d.Convert(out);
+    av_frame_unref(d.frame.get());
+    return true;
+  }
+}
+
+void VideoReader::Seek(double t_s) {
+  Impl& d = *impl_;
+  const AVRational tb = d.vs.stream->time_base;
+  d.seek_target = SecondsToTicks(t_s, tb);
+  d.backoff_ticks = 0;
+  d.next_index = -1;
+  if (d.seek_target <= d.StreamStartTicks()) {
+    d.SeekToStart();
+    d.check_overshoot = false;
+  } else {
+    d.SeekTicks(d.seek_target);
+    d.check_overshoot = true;
+  }
+}
+
+bool VideoReader::ReadAt(double t_s, VideoFrame* frame) {
+  Seek(t_s);
+  return Read(frame);
+}
+
+bool VideoReader::ReadIndex(int64_t index, VideoFrame* frame) {
+  const auto& table = Timestamps();
+  if (index < 0 || index >= static_cast<int64_t>(table.size())) return false;
+  Seek(table[static_cast<size_t>(index)].pts_s);
+  return Read(frame);
+}
+
+const std::vector<FrameTimestamp>& VideoReader::Timestamps() {
+  if (!impl_->table_ready) {
+    impl_->table = ScanVideoTimestamps(impl_->path);
+    impl_->table_ready = true;
+  }
+  return impl_->table;
+}
+
+std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
+  FormatPtr fmt = OpenInput(path, kComponent);
+  const int idx = av_find_best_stream(fmt.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
+  if (idx < 0) {
+    throw Error(kComponent, StrCat(path, ": no video stream (the file has: ", DescribeStreams(fmt.get()), ")"));
+  }
+  for (unsigned i = 0; i < fmt->nb_streams; ++i) {
+    if (static_cast<int>(i) != idx) fmt->streams[i]->discard = AVDISCARD_ALL;
+  }
+  const AVRational tb = fmt->streams[idx]->time_base;
+  std::vector<FrameTimestamp> out;
+  bool missing_pts = false;
+  PacketPtr pkt = MakePacket();
+  while (true) {
+    ClearLastLog();
+    const int ret = av_read_frame(fmt.get(), pkt.get());
+    if (ret == AVERROR_EOF) break;
+    if (ret < 0) {
+      const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
+      throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
+                                     offset, ": ", AvErrorText(ret),
+                                     LastLog().empty() ? "" : " (" + LastLog() + ")"));
+    }
+    if (pkt->stream_index == idx && !(pkt->flags & AV_PKT_FLAG_DISCARD)) {
+      if (pkt->pts == AV_NOPTS_VALUE) missing_pts = true;
+      out.push_back({pkt->pts, internal::TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0});
+    }
+    av_packet_unref(pkt.get());
+  }
+  if (missing_pts) {
+    // No per-packet PTS (AVI and raw streams): decode and take FFmpeg's best-effort timestamps.
+    out.clear();
+    fmt.reset();
+    VideoReaderOptions opt;
+    opt.width = 16;
+    opt.height = 16;
+    opt.pixel_format = PixelFormat::kGray;
+    VideoReader reader(path, opt);
+    VideoFrame f;
+    while (reader.Read(&f)) out.push_back({f.pts, f.pts_s, f.key});
+    return out;
+  }
+  std::stable_sort(out.begin(), out.end(),
+                   [](const FrameTimestamp& a, const FrameTimestamp& b) { return a.pts < b.pts; });
+  return out;
+}
+
+}  // namespace avd::media

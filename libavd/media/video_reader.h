@@ -1,0 +1,77 @@
+// Video decoding with exact per-frame timestamps and exact random access (design §3).
+#pragma once
+
+#include <memory>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/media/types.h"
+
+namespace avd::media {
+
+enum class PixelFormat { kBgr, kGray };
+
+struct VideoReaderOptions {
+  // Region of the coded picture to keep, in source pixels; empty keeps the whole frame.
+  cv::Rect crop;
+  // Output size after cropping; 0 keeps the source size. Setting only one of them keeps the
+  // aspect ratio.
+  int width = 0;
+  int height = 0;
+  PixelFormat pixel_format = PixelFormat::kBgr;
+  // Rotate frames by the stream's display matrix (iPhone portrait clips carry -90°). Off by
+  // default: timing does not care, and crop coordinates then stay in coded pixels.
+  bool apply_rotation = false;
+  // Decoder threads; 0 lets FFmpeg choose.
+  int threads = 0;
+
+  void Check() const;
+};
+
+struct VideoStreamInfo {
+  int stream_index = -1;
+  std::string codec;
+  int width = 0;   // coded size
+  int height = 0;
+  int rotation_deg = 0;  // display rotation (counter-clockwise, as ffprobe prints it)
+  TimeBase time_base;
+  double nominal_fps = 0.0;  // avg_frame_rate from the container
+  double start_s = 0.0;      // stream start time (first PTS)
+};
+
+// Timestamps of every frame in presentation order, from the demuxer's packets without decoding
+// (packets flagged for discard by an edit list are left out). Falls back to decoding when the
+// container has no per-packet PTS (e.g. AVI), using FFmpeg's best-effort timestamps.
+std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path);
+
+class VideoReader {
+ public:
+  explicit VideoReader(const std::string& path, const VideoReaderOptions& options = {});
+  ~VideoReader();
+  VideoReader(const VideoReader&) = delete;
+  VideoReader& operator=(const VideoReader&) = delete;
+
+  const VideoStreamInfo& info() const;
+  const std::string& path() const;
+
+  // Decodes the next frame in presentation order; false at the end of the stream.
+  bool Read(VideoFrame* frame);
+
+  // Makes the next Read() return the first frame whose PTS is at or after `t_s` (to within half
+  // a time-base tick): seeks to the keyframe before it and decodes forward to the exact frame.
+  void Seek(double t_s);
+  // Seek(t_s) + Read().
+  bool ReadAt(double t_s, VideoFrame* frame);
+  // The frame at presentation index `index` (0-based), via the timestamp table.
+  bool ReadIndex(int64_t index, VideoFrame* frame);
+
+  // Every frame's timestamp (ScanVideoTimestamps, computed once on first use).
+  const std::vector<FrameTimestamp>& Timestamps();
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace avd::media

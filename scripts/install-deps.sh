@@ -1,0 +1,39 @@
+#!/usr/bin/env bash
+# Installs every Debian 12 package the FBDepth suite needs to build, test and run.
+# Idempotent: when everything is present it only runs dpkg-query and exits.
+set -euo pipefail
+
+PACKAGES=(
+  # toolchain
+  build-essential cmake ninja-build pkg-config git ca-certificates
+  # media: FFmpeg 5.1 libraries + CLI (ffprobe/ffmpeg are used by tests and benchmarks)
+  ffmpeg libavcodec-dev libavformat-dev libavutil-dev libswscale-dev libswresample-dev
+  libsndfile1-dev
+  # vision (OpenCV 4.6 incl. contrib: optflow, dnn)
+  libopencv-dev
+  # point clouds, linear algebra, HDF5
+  libpcl-dev libeigen3-dev libhdf5-dev
+  # JSON, schema validation, CLI parsing, tests
+  nlohmann-json3-dev libvalijson-dev libcli11-dev libgtest-dev libgmock-dev
+  # python helpers (h5py checks, plots)
+  python3 python3-numpy python3-h5py python3-matplotlib
+)
+
+missing=()
+for p in "${PACKAGES[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#PACKAGES[@]} packages present"
+  exit 0
+fi
+
+echo "install-deps: installing ${#missing[@]} packages: ${missing[*]}"
+SUDO=""
+if [ "$(id -u)" -ne 0 ]; then SUDO="sudo"; fi
+export DEBIAN_FRONTEND=noninteractive
+$SUDO apt-get update -qq
+$SUDO apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,267 @@
+// Video/audio readers: exact random access, crop/scale, resampling, and every bad input.
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+#include <random>
+
+#include "libavd/core/error.h"
+#include "libavd/media/audio_reader.h"
+#include "libavd/media/clip_writer.h"
+#include "libavd/media/video_reader.h"
+#include "support/test_support.h"
+
+namespace avd::media {
+namespace {
+
+using test::TempDir;
+namespace fs = std::filesystem;
+
+constexpr int kW = 128;
+constexpr int kH = 80;
+
+// 120 frames at 240 fps (1/600 ticks, 2/3 alternating), keyframe every 24 frames, B-frames.
+fs::path WriteSeekClip(const TempDir& dir, const std::string& name = "seek.mov", bool faststart = false) {
+  ClipWriterOptions o;
+  o.width = kW;
+  o.height = kH;
+  o.gop_size = 24;
+  o.max_b_frames = 2;
+  o.audio_codec = AudioCodec::kAac;
+  o.faststart = faststart;
+  const fs::path path = dir / name;
+  ClipWriter w(path, o);
+  for (int i = 0; i < 120; ++i) w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), (5 * i + 1) / 2);
+  w.WriteAudio(test::ClickTrack(48000, 24000, 0.0, 0.25));
+  w.Finish();
+  return path;
+}
+
+std::string ErrorOf(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+void ExpectError(const std::function<void()>& f, const std::string& file, const std::string& needle) {
+  const std::string msg = ErrorOf(f);
+  ASSERT_FALSE(msg.empty()) << "expected an avd::Error containing '" << needle << "'";
+  EXPECT_NE(msg.find(file), std::string::npos) << msg;
+  EXPECT_NE(msg.find(needle), std::string::npos) << msg;
+}
+
+double MeanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
+  cv::Mat d;
+  cv::absdiff(a, b, d);
+  return cv::mean(d)[0];
+}
+
+TEST(VideoReader, RandomAccessGivesTheExactFrameInAnyOrder) {
+  TempDir dir;
+  const fs::path path = WriteSeekClip(dir);
+  std::vector<VideoFrame> seq;
+  {
+    VideoReader r(path.string());
+    VideoFrame f;
+    while (r.Read(&f)) seq.push_back(f);
+  }
+  ASSERT_EQ(seq.size(), 120u);
+  VideoReader r(path.string());
+  std::vector<int> order(120);
+  for (int i = 0; i < 120; ++i) order[static_cast<size_t>(i)] = i;
+  std::shuffle(order.begin(), order.end(), std::mt19937(3));
+  order.resize(40);
+  for (int i : order) {
+    VideoFrame f;
+    ASSERT_TRUE(r.ReadIndex(i, &f)) << i;
+    EXPECT_EQ(f.index, i);
+    EXPECT_EQ(f.pts, seq[static_cast<size_t>(i)].pts);
+    EXPECT_EQ(MeanAbsDiff(f.image, seq[static_cast<size_t>(i)].image), 0.0) << "frame " << i;
+  }
+  // By time: a time between two frames gives the next one; past the end gives nothing.
+  VideoFrame f;
+  ASSERT_TRUE(r.ReadAt(seq[50].pts_s - 0.0001, &f));
+  EXPECT_EQ(f.index, 50);
+  ASSERT_TRUE(r.Read(&f));
+  EXPECT_EQ(f.index, 51) << "reading goes on after a seek";
+  EXPECT_FALSE(r.ReadAt(seq.back().pts_s + 0.01, &f));
+  ASSERT_TRUE(r.ReadAt(-1.0, &f));
+  EXPECT_EQ(f.index, 0);
+}
+
+TEST(VideoReader, CropScaleGrayAndRotation) {
+  TempDir dir;
+  const fs::path path = WriteSeekClip(dir);
+  VideoReaderOptions o;
+  o.crop = cv::Rect(16, 8, 64, 48);
+  VideoReader full(path.string());
+  VideoReader cropped(path.string(), o);
+  VideoFrame a, b;
+  ASSERT_TRUE(full.Read(&a));
+  ASSERT_TRUE(cropped.Read(&b));
+  ASSERT_EQ(b.image.cols, 64);
+  ASSERT_EQ(b.image.rows, 48);
+  EXPECT_LT(MeanAbsDiff(a.image(o.crop), b.image), 1.5) << "the crop is the same pixels";
+
+  o.width = 32;  // height follows the aspect ratio
+  o.pixel_format = PixelFormat::kGray;
+  VideoReader small(path.string(), o);
+  ASSERT_TRUE(small.Read(&b));
+  EXPECT_EQ(b.image.cols, 32);
+  EXPECT_EQ(b.image.rows, 24);
+  EXPECT_EQ(b.image.type(), CV_8UC1);
+
+  VideoReaderOptions bad;
+  bad.crop = cv::Rect(100, 0, 64, 48);
+  VideoReader outside(path.string(), bad);
+  ExpectError([&] { outside.Read(&b); }, "seek.mov", "lies outside");
+
+  // The real iPhone clip is portrait: -90 degrees in its display matrix.
+  VideoReaderOptions rot;
+  rot.apply_rotation = true;
+  VideoReader iphone(test::DataPath("with-gps.mov").string(), rot);
+  EXPECT_EQ(iphone.info().rotation_deg, -90);
+  ASSERT_TRUE(iphone.Read(&b));
+  EXPECT_EQ(b.image.cols, 320);
+  EXPECT_EQ(b.image.rows, 568);
+}
+
+TEST(AudioReader, ResampleKeepsTimeAndDownmixAverages) {
+  AudioBuffer in;
+  in.sample_rate_hz = 44100;
+  in.channels = 2;
+  in.t0_s = 0.125;
+  const auto click = test::ClickTrack(44100, 44100, in.t0_s, 0.5001234);
+  for (float v : click) {
+    in.samples.push_back(v);
+    in.samples.push_back(0.5f * v);
+  }
+  const AudioBuffer mono = DownmixMono(in);
+  ASSERT_EQ(mono.channels, 1);
+  EXPECT_FLOAT_EQ(mono.samples[22050], 0.75f * click[22050]);
+  for (int rate : {48000, 16000, 96000}) {
+    const AudioBuffer out = Resample(mono, rate);
+    EXPECT_EQ(out.t0_s, in.t0_s);
+    EXPECT_NEAR(static_cast<double>(out.frames()), 44100.0 * rate / 44100, 1.0);
+    const auto ref = test::ClickTrack(rate, out.frames(), out.t0_s, 0.5001234, 0.375f);
+    EXPECT_NEAR(test::BestLag(out.samples, ref, 100), 0.0, 0.25) << rate << " Hz";
+  }
+}
+
+TEST(AudioReader, RealIphoneClipStartsAtZero) {
+  AudioStreamInfo info;
+  const AudioBuffer a = ReadAudio(test::DataPath("with-gps.mov").string(), {}, &info);
+  EXPECT_EQ(info.codec, "aac");
+  EXPECT_EQ(info.sample_rate_hz, 44100);
+  EXPECT_EQ(info.channels, 1);
+  EXPECT_EQ(a.t0_s, 0.0);
+  EXPECT_GT(a.frames(), 44100 * 4);
+}
+
+class BadInput : public ::testing::Test {
+ protected:
+  TempDir dir;
+  fs::path Write(const std::string& name, const std::string& bytes) {
+    const fs::path p = dir / name;
+    std::ofstream(p, std::ios::binary) << bytes;
+    return p;
+  }
+  fs::path Truncate(const fs::path& src, const std::string& name, double fraction) {
+    std::ifstream in(src, std::ios::binary);
+    std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    return Write(name, bytes.substr(0, static_cast<size_t>(bytes.size() * fraction)));
+  }
+};
+
+TEST_F(BadInput, EmptyMissingDirectoryAndNonMedia) {
+  const fs::path empty = Write("empty.mov", "");
+  ExpectError([&] { VideoReader r(empty.string()); }, "empty.mov", "file is empty (0 bytes)");
+  ExpectError([&] { ReadAudio(empty.string()); }, "empty.mov", "file is empty (0 bytes)");
+  ExpectError([&] { VideoReader r((dir / "nope.mov").string()); }, "nope.mov", "no such file");
+  ExpectError([&] { VideoReader r(dir.path().string()); }, dir.path().string(), "is a directory");
+  const fs::path text = Write("notes.mov", "these are field notes, not a clip\n");
+  ExpectError([&] { VideoReader r(text.string()); }, "notes.mov", "not a media file");
+}
+
+TEST_F(BadInput, UrlsAndProtocolsAreNeverOpened) {
+  for (const std::string url : {"http://127.0.0.1:9/clip.mov", "concat:a.mov|b.mov", "pipe:0",
+                                "subfile,,start,0,end,0,,:x.mov"}) {
+    ExpectError([&] { VideoReader r(url); }, url, "not a local file");
+  }
+  // A local file whose name looks like a protocol is opened as that file.
+  const fs::path src = WriteSeekClip(dir);
+  const fs::path odd = dir / "concat:odd.mov";
+  fs::copy_file(src, odd);
+  VideoReader r(odd.string());
+  VideoFrame f;
+  EXPECT_TRUE(r.Read(&f));
+}
+
+TEST_F(BadInput, TruncatedClips) {
+  const fs::path moov_last = WriteSeekClip(dir, "a.mov");
+  const fs::path cut = Truncate(moov_last, "cut.mov", 0.6);
+  ExpectError([&] { VideoReader r(cut.string()); }, "cut.mov", "truncated or incomplete MOV/MP4");
+  ExpectError([&] { ReadAudio(cut.string()); }, "cut.mov", "no 'moov' box");
+
+  const fs::path moov_first = WriteSeekClip(dir, "b.mov", /*faststart=*/true);
+  const fs::path cut2 = Truncate(moov_first, "cut2.mov", 0.6);
+  ExpectError([&] { VideoReader r(cut2.string()); }, "cut2.mov", "truncated file");
+  ExpectError([&] { ScanVideoTimestamps(cut2.string()); }, "cut2.mov", "but the file ends at byte");
+}
+
+TEST_F(BadInput, MissingStreams) {
+  ClipWriterOptions o;
+  o.width = kW;
+  o.height = kH;
+  const fs::path video_only = dir / "silent.mov";
+  {
+    ClipWriter w(video_only, o);
+    for (int i = 0; i < 4; ++i) w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), i * 3);
+    w.Finish();
+  }
+  ExpectError([&] { ReadAudio(video_only.string()); }, "silent.mov", "no audio stream");
+  ClipWriterOptions ao;
+  ao.audio_codec = AudioCodec::kPcm16;
+  const fs::path audio_only = dir / "sound.mov";
+  {
+    ClipWriter w(audio_only, ao);
+    w.WriteAudio(test::ClickTrack(48000, 4800, 0, 0.05));
+    w.Finish();
+  }
+  ExpectError([&] { VideoReader r(audio_only.string()); }, "sound.mov", "no video stream");
+}
+
+TEST_F(BadInput, UnknownCodec) {
+  const fs::path src = WriteSeekClip(dir, "good.mov");
+  std::ifstream in(src, std::ios::binary);
+  std::string bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  const auto pos = bytes.find("avc1");
+  ASSERT_NE(pos, std::string::npos);
+  bytes.replace(pos, 4, "zzzz");  // the sample description names a codec nobody knows
+  const fs::path odd = Write("odd.mov", bytes);
+  ExpectError([&] { VideoReader r(odd.string()); }, "odd.mov", "unknown codec");
+  ExpectError([&] { VideoReader r(odd.string()); }, "odd.mov", "zzzz");
+  // Its audio is still fine.
+  EXPECT_GT(ReadAudio(odd.string()).frames(), 0);
+}
+
+TEST(Options, ChecksRejectBadValues) {
+  VideoReaderOptions v;
+  v.width = -1;
+  EXPECT_THROW(v.Check(), Error);
+  AudioReaderOptions a;
+  a.sample_rate_hz = -5;
+  try {
+    a.Check();
+    FAIL();
+  } catch (const Error& e) {
+    EXPECT_EQ(e.kind(), ErrorKind::kUsage);
+    EXPECT_EQ(e.component(), "media.audio");
+  }
+}
+
+}  // namespace
+}  // namespace avd::media
