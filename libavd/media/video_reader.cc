@@ -9,6 +9,7 @@ extern "C" {
 #include <cmath>
 #include <limits>
 #include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include "libavd/core/error.h"
 #include "libavd/media/ffmpeg_util.h"
@@ -33,6 +34,36 @@ int StreamRotation(const AVStream* st) {
 int64_t SecondsToTicks(double t_s, AVRational tb) {
   const long double ticks = static_cast<long double>(t_s) * tb.den / tb.num;
   return static_cast<int64_t>(std::llround(ticks));
+}
+
+// 8-bit formats whose first plane is the luma (Y) plane.
+bool LumaFirst(AVPixelFormat f) {
+  switch (f) {
+    case AV_PIX_FMT_YUV420P:
+    case AV_PIX_FMT_YUVJ420P:
+    case AV_PIX_FMT_YUV422P:
+    case AV_PIX_FMT_YUVJ422P:
+    case AV_PIX_FMT_YUV444P:
+    case AV_PIX_FMT_YUVJ444P:
+    case AV_PIX_FMT_NV12:
+    case AV_PIX_FMT_NV21:
+    case AV_PIX_FMT_GRAY8:
+      return true;
+    default:
+      return false;
+  }
+}
+
+// Y in [16, 235] to [0, 255], as swscale does for gray output.
+const cv::Mat& LimitedToFullRange() {
+  static const cv::Mat lut = [] {
+    cv::Mat m(1, 256, CV_8U);
+    for (int i = 0; i < 256; ++i) {
+      m.at<uint8_t>(i) = cv::saturate_cast<uint8_t>(std::lround((i - 16) * 255.0 / 219.0));
+    }
+    return m;
+  }();
+  return lut;
 }
 
 int64_t FrameTimestampOf(const AVFrame* f) {
@@ -158,11 +189,30 @@ struct VideoReader::Impl {
       out_h = std::max(1, static_cast<int>(std::lround(static_cast<double>(f->height) * out_w / f->width)));
     }
     const bool gray = options.pixel_format == PixelFormat::kGray;
+    if (gray && LumaFirst(static_cast<AVPixelFormat>(f->format))) {
+      // Gray is the luma plane: expand limited range with a table, resize with OpenCV. Several
+      // times cheaper than swscale's generic gray path.
+      const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0], static_cast<size_t>(f->linesize[0]));
+      cv::Mat image;
+      if (f->color_range == AVCOL_RANGE_JPEG || f->format == AV_PIX_FMT_YUVJ420P) {
+        image = luma.clone();
+      } else {
+        cv::LUT(luma, LimitedToFullRange(), image);
+      }
+      if (out_w != f->width || out_h != f->height) {
+        cv::Mat resized;
+        cv::resize(image, resized, cv::Size(out_w, out_h), 0, 0,
+                   (out_w < f->width || out_h < f->height) ? cv::INTER_AREA : cv::INTER_LINEAR);
+        image = resized;
+      }
+      out->image = Rotate(image);
+      return;
+    }
     const AVPixelFormat dst_fmt = gray ? AV_PIX_FMT_GRAY8 : AV_PIX_FMT_BGR24;
     const int flags = (out_w < f->width || out_h < f->height) ? SWS_AREA : SWS_BILINEAR;
     sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
                                    static_cast<AVPixelFormat>(f->format), out_w, out_h, dst_fmt,
-                                   flags | SWS_ACCURATE_RND, nullptr, nullptr, nullptr));
+                                   flags, nullptr, nullptr, nullptr));
     if (!sws) {
       throw Error(kComponent, StrCat(path, ": cannot convert pixel format ",
                                      av_get_pix_fmt_name(static_cast<AVPixelFormat>(f->format))));
@@ -172,21 +222,28 @@ struct VideoReader::Impl {
     const int src_full = f->color_range == AVCOL_RANGE_JPEG ? 1 : 0;
     sws_setColorspaceDetails(sws.get(), coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1,
                              0, 1 << 16, 1 << 16);
-    cv::Mat image(out_h, out_w, gray ? CV_8UC1 : CV_8UC3);
+    // swscale's SIMD converters may write up to 64 bytes past the last row's end: give them
+    // spare rows. rowRange() of a continuous Mat stays continuous.
+    const int row_bytes = out_w * (gray ? 1 : 3);
+    const int spare_rows = 1 + 64 / std::max(row_bytes, 1);
+    cv::Mat storage(out_h + spare_rows, out_w, gray ? CV_8UC1 : CV_8UC3);
+    cv::Mat image = storage.rowRange(0, out_h);
     uint8_t* dst[4] = {image.data, nullptr, nullptr, nullptr};
     const int dst_stride[4] = {static_cast<int>(image.step[0]), 0, 0, 0};
     sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
-    if (options.apply_rotation && info.rotation_deg != 0) {
-      // av_display_rotation_get() is counter-clockwise; -90 means "turn clockwise to view".
-      const int theta = -info.rotation_deg;
-      cv::Mat rotated;
-      if (theta == 90 || theta == -270) cv::rotate(image, rotated, cv::ROTATE_90_CLOCKWISE);
-      else if (theta == -90 || theta == 270) cv::rotate(image, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
-      else if (theta == 180 || theta == -180) cv::rotate(image, rotated, cv::ROTATE_180);
-      else rotated = image;
-      image = rotated;
-    }
-    out->image = image;
+    out->image = Rotate(image);
+  }
+
+  cv::Mat Rotate(const cv::Mat& image) const {
+    if (!options.apply_rotation || info.rotation_deg == 0) return image;
+    // av_display_rotation_get() is counter-clockwise; -90 means "turn clockwise to view".
+    const int theta = -info.rotation_deg;
+    cv::Mat rotated;
+    if (theta == 90 || theta == -270) cv::rotate(image, rotated, cv::ROTATE_90_CLOCKWISE);
+    else if (theta == -90 || theta == 270) cv::rotate(image, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    else if (theta == 180 || theta == -180) cv::rotate(image, rotated, cv::ROTATE_180);
+    else rotated = image;
+    return rotated;
   }
 };
 

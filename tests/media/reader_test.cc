@@ -265,3 +265,32 @@ TEST(Options, ChecksRejectBadValues) {
 
 }  // namespace
 }  // namespace avd::media
+
+namespace avd::media {
+namespace {
+
+// Odd sizes (568 wide: rows not a multiple of the SIMD width) at native and scaled size, in BGR
+// and gray: every frame decodes, with the size asked for.
+TEST(VideoReader, EveryFrameOfTheRealClipAtOddSizes) {
+  for (const auto& [w, h, fmt] : std::vector<std::tuple<int, int, PixelFormat>>{
+           {0, 0, PixelFormat::kBgr}, {0, 0, PixelFormat::kGray}, {101, 57, PixelFormat::kBgr},
+           {101, 57, PixelFormat::kGray}}) {
+    VideoReaderOptions o;
+    o.width = w;
+    o.height = h;
+    o.pixel_format = fmt;
+    VideoReader r(test::DataPath("with-gps.mov").string(), o);
+    VideoFrame f;
+    int n = 0;
+    while (r.Read(&f)) {
+      ASSERT_EQ(f.image.cols, w ? w : 568);
+      ASSERT_EQ(f.image.rows, h ? h : 320);
+      ASSERT_TRUE(f.image.isContinuous());
+      ++n;
+    }
+    EXPECT_EQ(n, 120);
+  }
+}
+
+}  // namespace
+}  // namespace avd::media
