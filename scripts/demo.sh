@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: installs, builds, and shows the suite at work.
-# Today: the timing facts of the bundled real iPhone clip and of a freshly written 240 fps clip
+# Today: the timing facts of the bundled real iPhone clip
 # (the synthetic session generator arrives with avd-synth and extends this script).
 #   scripts/demo.sh [OUT_DIR]          (default: out/demo)
 set -euo pipefail

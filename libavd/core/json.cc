@@ -29,7 +29,7 @@ const Json* Deref(const Json& root, const Json* node) {
   for (int hops = 0; node != nullptr && node->is_object() && node->contains("$ref") && hops < 16;
        ++hops) {
     const std::string ref = (*node)["$ref"].get<std::string>();
-    if (ref.rfind("#", 0) != 0) return node;
+    if (ref.rfind('#', 0) != 0) return node;
     try {
       node = &root.at(Json::json_pointer(ref.substr(1)));
     } catch (const Json::exception&) {
@@ -137,6 +137,7 @@ Json ParseFile(const std::filesystem::path& path) {
 
 std::vector<std::string> SchemaNames() {
   std::vector<std::string> names;
+  names.reserve(static_cast<size_t>(kEmbeddedSchemaCount));
   for (int i = 0; i < kEmbeddedSchemaCount; ++i) names.emplace_back(kEmbeddedSchemas[i].name);
   return names;
 }

@@ -38,7 +38,7 @@ fs::path ResolveInside(const fs::path& root, std::string_view relative, std::str
   std::error_code ec;
   const fs::path root_abs = fs::weakly_canonical(fs::absolute(root), ec);
   if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve ", root.string(), ": ", ec.message()));
-  const fs::path lexical = (root_abs / rel_path).lexically_normal();
+  fs::path lexical = (root_abs / rel_path).lexically_normal();
   if (!IsWithin(root_abs, lexical)) {
     throw Error(kComponent, StrCat(what, ": '", rel, "' escapes ", root_abs.string()));
   }

@@ -15,7 +15,19 @@ extern "C" {
 namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.audio";
-using namespace internal;
+using internal::AvErrorText;
+using internal::ClearLastLog;
+using internal::FormatPtr;
+using internal::FramePtr;
+using internal::LastLog;
+using internal::MakeFrame;
+using internal::MakePacket;
+using internal::OpenDecoder;
+using internal::OpenInput;
+using internal::OpenedStream;
+using internal::PacketPtr;
+using internal::SwrPtr;
+using internal::TicksToSeconds;
 
 // Converts one decoded frame to interleaved float at its own rate and layout.
 void AppendFloat(const AVFrame* f, int channels, std::vector<float>* out) {

@@ -15,7 +15,16 @@ extern "C" {
 namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.writer";
-using namespace internal;
+using internal::AvErrorText;
+using internal::ClearLastLog;
+using internal::CodecPtr;
+using internal::FramePtr;
+using internal::InstallLogCapture;
+using internal::LastLog;
+using internal::MakeFrame;
+using internal::MakePacket;
+using internal::PacketPtr;
+using internal::SwsPtr;
 
 const char* EncoderName(AudioCodec c) {
   switch (c) {

@@ -18,7 +18,9 @@ namespace fs = std::filesystem;
 namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.probe";
-using namespace internal;
+using internal::FormatPtr;
+using internal::OpenInput;
+using internal::TicksToSeconds;
 
 std::string Tag(const std::map<std::string, std::string>& tags, std::initializer_list<const char*> keys) {
   for (const char* k : keys) {
@@ -68,6 +70,12 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     return;
   }
   v->key_frames = std::count_if(ts.begin(), ts.end(), [](const FrameTimestamp& t) { return t.key; });
+  v->estimated_pts_frames =
+      std::count_if(ts.begin(), ts.end(), [](const FrameTimestamp& t) { return t.pts_estimated; });
+  if (v->estimated_pts_frames > 0) {
+    warnings->push_back(StrCat(v->estimated_pts_frames, " frame(s) have no timestamp in the container ",
+                               "nor from FFmpeg; their PTS is extrapolated from the frame before"));
+  }
   v->start_s = ts.front().pts_s;
   v->end_s = ts.back().pts_s;
   if (ts.size() >= 2) {
@@ -219,6 +227,7 @@ nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
                   {"frame_duration_max_s", v.frame_duration_max_s},
                   {"frames", v.frames},
                   {"key_frames", v.key_frames},
+                  {"estimated_pts_frames", v.estimated_pts_frames},
                   {"start_s", v.start_s},
                   {"end_s", v.end_s},
                   {"duration_s", v.duration_s},
@@ -255,7 +264,9 @@ nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
     json frames = json::array();
     for (size_t i = 0; i < r.video->timestamps.size(); ++i) {
       const FrameTimestamp& t = r.video->timestamps[i];
-      frames.push_back({{"index", i}, {"pts", t.pts}, {"pts_s", t.pts_s}, {"key", t.key}});
+      json fr = {{"index", i}, {"pts", t.pts}, {"pts_s", t.pts_s}, {"key", t.key}};
+      if (t.pts_estimated) fr["pts_estimated"] = true;
+      frames.push_back(std::move(fr));
     }
     j["frames"] = std::move(frames);
   }

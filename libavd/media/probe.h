@@ -33,6 +33,7 @@ struct VideoProbe {
   double frame_duration_max_s = 0.0;
   int64_t frames = 0;
   int64_t key_frames = 0;
+  int64_t estimated_pts_frames = 0;  // frames with no timestamp at all (extrapolated)
   double start_s = 0.0;  // first frame's PTS
   double end_s = 0.0;    // last frame's PTS
   double duration_s = 0.0;

@@ -24,6 +24,9 @@ struct VideoFrame {
   double pts_s = 0.0;  // the same in seconds
   int64_t index = -1;  // position in presentation order
   bool key = false;    // a keyframe (the decoder says so)
+  // The container and FFmpeg gave this frame no time at all (seen on the last B-frame of some
+  // AVI files); pts is then the previous frame's plus the previous interval.
+  bool pts_estimated = false;
 };
 
 // One timestamp of the video stream, known without decoding (see ScanVideoTimestamps).
@@ -31,6 +34,7 @@ struct FrameTimestamp {
   int64_t pts = 0;
   double pts_s = 0.0;
   bool key = false;
+  bool pts_estimated = false;  // see VideoFrame::pts_estimated
 };
 
 struct AudioBuffer {

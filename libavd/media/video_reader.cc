@@ -17,7 +17,20 @@ extern "C" {
 namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.reader";
-using namespace internal;
+using internal::AvErrorText;
+using internal::ClearLastLog;
+using internal::DescribeStreams;
+using internal::FormatPtr;
+using internal::FramePtr;
+using internal::LastLog;
+using internal::MakeFrame;
+using internal::MakePacket;
+using internal::OpenDecoder;
+using internal::OpenInput;
+using internal::OpenedStream;
+using internal::PacketPtr;
+using internal::SwsPtr;
+using internal::TicksToSeconds;
 
 int StreamRotation(const AVStream* st) {
   const uint8_t* matrix = av_stream_get_side_data(st, AV_PKT_DATA_DISPLAYMATRIX, nullptr);
@@ -95,6 +108,8 @@ struct VideoReader::Impl {
   int64_t backoff_ticks = 0;
   std::vector<FrameTimestamp> table;
   bool table_ready = false;
+  int64_t last_ts = AV_NOPTS_VALUE;  // of the last decoded frame, for frames without any time
+  int64_t last_delta = 0;
 
   // Next decoded frame into `frame`; false at the end.
   bool DecodeNext() {
@@ -144,6 +159,7 @@ struct VideoReader::Impl {
     avcodec_flush_buffers(vs.codec.get());
     flushing = false;
     done = false;
+    last_ts = AV_NOPTS_VALUE;
   }
 
   // Back to the very first packet: by byte position, which every demuxer that seeks at all
@@ -155,6 +171,7 @@ struct VideoReader::Impl {
     avcodec_flush_buffers(vs.codec.get());
     flushing = false;
     done = false;
+    last_ts = AV_NOPTS_VALUE;
   }
 
   int64_t StreamStartTicks() const {
@@ -267,7 +284,7 @@ VideoReader::VideoReader(const std::string& path, const VideoReaderOptions& opti
   info.rotation_deg = StreamRotation(st);
   info.time_base = TimeBase{st->time_base.num, st->time_base.den};
   info.nominal_fps = st->avg_frame_rate.den ? av_q2d(st->avg_frame_rate) : 0.0;
-  info.start_s = internal::TicksToSeconds(impl_->StreamStartTicks(), st->time_base);
+  info.start_s = TicksToSeconds(impl_->StreamStartTicks(), st->time_base);
 }
 
 VideoReader::~VideoReader() = default;
@@ -287,11 +304,18 @@ bool VideoReader::Read(VideoFrame* out) {
       av_frame_unref(d.frame.get());
       continue;
     }
-    const int64_t ts = FrameTimestampOf(d.frame.get());
+    int64_t ts = FrameTimestampOf(d.frame.get());
+    bool estimated = false;
     if (ts == AV_NOPTS_VALUE) {
-      throw Error(kComponent, StrCat(d.path, ": a decoded frame has no timestamp (the container ",
-                                     "gives none and FFmpeg cannot guess one)"));
+      if (d.last_ts == AV_NOPTS_VALUE || d.last_delta <= 0) {
+        throw Error(kComponent, StrCat(d.path, ": a decoded frame has no timestamp (the container ",
+                                       "gives none and FFmpeg cannot guess one)"));
+      }
+      ts = d.last_ts + d.last_delta;
+      estimated = true;
     }
+    if (d.last_ts != AV_NOPTS_VALUE && ts > d.last_ts) d.last_delta = ts - d.last_ts;
+    d.last_ts = ts;
     if (d.check_overshoot) {
       d.check_overshoot = false;
       // The keyframe FFmpeg chose lies after the target: seek further back and try again.
@@ -314,8 +338,9 @@ bool VideoReader::Read(VideoFrame* out) {
       continue;
     }
     out->pts = ts;
-    out->pts_s = internal::TicksToSeconds(ts, d.vs.stream->time_base);
+    out->pts_s = TicksToSeconds(ts, d.vs.stream->time_base);
     out->key = d.frame->key_frame != 0;
+    out->pts_estimated = estimated;
     if (d.next_index < 0) {
       const auto& table = Timestamps();
       const auto it = std::lower_bound(table.begin(), table.end(), ts,
@@ -389,7 +414,7 @@ std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
     }
     if (pkt->stream_index == idx && !(pkt->flags & AV_PKT_FLAG_DISCARD)) {
       if (pkt->pts == AV_NOPTS_VALUE) missing_pts = true;
-      out.push_back({pkt->pts, internal::TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0});
+      out.push_back({pkt->pts, TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0, false});
     }
     av_packet_unref(pkt.get());
   }
@@ -403,7 +428,7 @@ std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
     opt.pixel_format = PixelFormat::kGray;
     VideoReader reader(path, opt);
     VideoFrame f;
-    while (reader.Read(&f)) out.push_back({f.pts, f.pts_s, f.key});
+    while (reader.Read(&f)) out.push_back({f.pts, f.pts_s, f.key, f.pts_estimated});
     return out;
   }
   std::stable_sort(out.begin(), out.end(),

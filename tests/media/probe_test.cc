@@ -32,9 +32,18 @@ void ExpectSameFramesAsFfprobe(const std::string& path) {
   ASSERT_EQ(p.video->timestamps.size(), ff.size());
   for (size_t i = 0; i < ff.size(); ++i) {
     const json& f = ff[i];
+    if (!f.contains("best_effort_timestamp")) {
+      // ffprobe shows no time at all (N/A): ours must say it extrapolated.
+      EXPECT_TRUE(p.video->timestamps[i].pts_estimated) << "frame " << i;
+      EXPECT_GT(p.video->timestamps[i].pts, p.video->timestamps[i - 1].pts);
+      continue;
+    }
+    EXPECT_FALSE(p.video->timestamps[i].pts_estimated) << "frame " << i;
     const int64_t ticks = f.contains("pts") ? f["pts"].get<int64_t>() : f["best_effort_timestamp"].get<int64_t>();
     EXPECT_EQ(p.video->timestamps[i].pts, ticks) << "frame " << i;
-    EXPECT_NEAR(p.video->timestamps[i].pts_s, std::stod(f["pts_time"].get<std::string>()), 0.5e-6) << "frame " << i;
+    const double ff_s = f.contains("pts_time") ? std::stod(f["pts_time"].get<std::string>())
+                                               : p.video->time_base.seconds(ticks);
+    EXPECT_NEAR(p.video->timestamps[i].pts_s, ff_s, 0.5e-6) << "frame " << i;
     EXPECT_EQ(p.video->timestamps[i].key, f["key_frame"].get<int>() == 1) << "frame " << i;
   }
 }
@@ -96,6 +105,26 @@ TEST(Probe, GeneratedClipsWithBFramesAndAacMatchFfprobe) {
     EXPECT_EQ(p.audio->samples, 24000);
     EXPECT_EQ(p.audio->start_s, 0.0);
   }
+}
+
+}  // namespace
+}  // namespace avd::media
+
+namespace avd::media {
+namespace {
+
+// AVI has no per-packet PTS: the timestamps are FFmpeg's best effort, the same ffprobe shows.
+TEST(Probe, AviWithoutPtsGetsBestEffortTimestamps) {
+  test::TempDir dir;
+  const auto path = (dir / "old.avi").string();
+  const auto made = test::RunCommand("ffmpeg -v error -y -f lavfi -i testsrc=rate=240:size=96x64 -frames:v 48 "
+                                     "-c:v mpeg4 -bf 2 " + test::Quote(path));
+  ASSERT_EQ(made.exit_code, 0) << made.err;
+  ExpectSameFramesAsFfprobe(path);
+  const ProbeResult p = Probe(path);
+  EXPECT_EQ(p.video->frames, 48);
+  EXPECT_EQ(p.video->estimated_pts_frames, 1) << "the last B-frame has no time in the AVI";
+  EXPECT_NEAR(p.video->fps_measured, 240.0, 1e-6);
 }
 
 }  // namespace

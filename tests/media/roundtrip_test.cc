@@ -26,6 +26,7 @@ struct Case {
   int max_b_frames;
   double click_tolerance_samples;
 };
+void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
 
 // 240 fps as an iPhone writes it at time base 1/600: ticks 0, 3, 5, 8, 10, ... (2/3 alternate).
 int64_t IphoneTicks(int64_t i) { return (5 * i + 1) / 2; }
@@ -101,7 +102,9 @@ TEST_P(RoundTrip, FramePtsFlashAndClickComeBackWhereWritten) {
     EXPECT_EQ(info.skip_start_samples, 1024) << "FFmpeg AAC priming";
   }
   const auto ref = test::ClickTrack(c.rate_hz, audio.frames(), audio.t0_s, t_click_s);
-  EXPECT_NEAR(test::BestLag(audio.samples, ref, 200), 0.0, c.click_tolerance_samples);
+  const double lag = test::BestLag(audio.samples, ref, 200);
+  RecordProperty("click_lag_samples", std::to_string(lag));
+  EXPECT_NEAR(lag, 0.0, c.click_tolerance_samples);
 
   // Resampled to 48 kHz: the click stays put to a sample at the new rate.
   if (c.rate_hz != 48000) {
@@ -111,18 +114,22 @@ TEST_P(RoundTrip, FramePtsFlashAndClickComeBackWhereWritten) {
     EXPECT_EQ(a48.sample_rate_hz, 48000);
     EXPECT_NEAR(static_cast<double>(a48.frames()), audio.frames() * 48000.0 / c.rate_hz, 1.0);
     const auto ref48 = test::ClickTrack(48000, a48.frames(), a48.t0_s, t_click_s);
-    EXPECT_NEAR(test::BestLag(a48.samples, ref48, 200), 0.0, c.click_tolerance_samples);
+    const double lag48 = test::BestLag(a48.samples, ref48, 200);
+    RecordProperty("click_lag_samples_at_48k", std::to_string(lag48));
+    EXPECT_NEAR(lag48, 0.0, 0.25) << "after resampling to 48 kHz (contract: +-1 sample)";
   }
 }
 
 INSTANTIATE_TEST_SUITE_P(
     Codecs, RoundTrip,
-    ::testing::Values(Case{"pcm48", AudioCodec::kPcm16, 48000, 0, 1.0},
-                      Case{"pcm44", AudioCodec::kPcm16, 44100, 0, 1.0},
-                      Case{"aac48", AudioCodec::kAac, 48000, 0, 2.0},
-                      Case{"aac44", AudioCodec::kAac, 44100, 0, 2.0},
-                      Case{"aac48_bframes", AudioCodec::kAac, 48000, 3, 2.0},
-                      Case{"float48_bframes", AudioCodec::kPcmFloat, 48000, 3, 1.0}),
+    // The contract is +-1 sample (PCM) and +-2 (AAC); measured lags are below 0.002 samples, so
+    // the tests hold a tighter line to catch regressions early.
+    ::testing::Values(Case{"pcm48", AudioCodec::kPcm16, 48000, 0, 0.05},
+                      Case{"pcm44", AudioCodec::kPcm16, 44100, 0, 0.05},
+                      Case{"aac48", AudioCodec::kAac, 48000, 0, 0.25},
+                      Case{"aac44", AudioCodec::kAac, 44100, 0, 0.25},
+                      Case{"aac48_bframes", AudioCodec::kAac, 48000, 3, 0.25},
+                      Case{"float48_bframes", AudioCodec::kPcmFloat, 48000, 3, 0.05}),
     [](const auto& p) { return std::string(p.param.name); });
 
 TEST(RoundTripVfr, IrregularFrameTimesAndFineTimeBaseSurvive) {

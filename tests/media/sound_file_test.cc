@@ -16,6 +16,7 @@ struct FormatCase {
   const char* ext;
   double tolerance;  // of one sample's value
 };
+void PrintTo(const FormatCase& c, std::ostream* os) { *os << c.name; }
 
 class SoundFileRoundTrip : public ::testing::TestWithParam<FormatCase> {};
 
