@@ -8,18 +8,11 @@
 #include <valijson/validation_results.hpp>
 #include <valijson/validator.hpp>
 
+#include "libavd/core/embedded_schemas.h"
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
 
 namespace avd::json {
-
-// Generated from schemas/*.schema.json by cmake/embed_schemas.cmake.
-struct EmbeddedSchema {
-  const char* name;
-  const char* text;
-};
-extern const EmbeddedSchema kEmbeddedSchemas[];
-extern const int kEmbeddedSchemaCount;
 
 namespace {
 constexpr const char* kComponent = "core.json";

@@ -26,6 +26,7 @@ using internal::OpenDecoder;
 using internal::OpenInput;
 using internal::OpenedStream;
 using internal::PacketPtr;
+using internal::ReadPacket;
 using internal::SwrPtr;
 using internal::TicksToSeconds;
 
@@ -142,18 +143,10 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
       throw Error(kComponent, StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
     }
     if (flushing) break;
-    ClearLastLog();
-    ret = av_read_frame(fmt.get(), pkt.get());
-    if (ret == AVERROR_EOF) {
+    if (!ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
       flushing = true;
       avcodec_send_packet(dec, nullptr);
       continue;
-    }
-    if (ret < 0) {
-      const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
-      throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
-                                     offset, ": ", AvErrorText(ret),
-                                     LastLog().empty() ? "" : " (" + LastLog() + ")"));
     }
     if (pkt->stream_index != as.index) {
       av_packet_unref(pkt.get());

@@ -185,6 +185,19 @@ FormatPtr OpenInput(const std::string& path, std::string_view component) {
   return fmt;
 }
 
+bool ReadPacket(AVFormatContext* fmt, AVPacket* pkt, const std::string& path, std::string_view component) {
+  ClearLastLog();
+  const int ret = av_read_frame(fmt, pkt);
+  if (ret == AVERROR_EOF) return false;
+  if (ret < 0) {
+    const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
+    throw Error(std::string(component),
+                StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ", offset, ": ",
+                       AvErrorText(ret), LastLog().empty() ? "" : " (" + LastLog() + ")"));
+  }
+  return true;
+}
+
 OpenedStream OpenDecoder(AVFormatContext* fmt, AVMediaType type, const std::string& path,
                          std::string_view component, int threads) {
   const std::string comp(component);

@@ -29,6 +29,7 @@ using internal::OpenDecoder;
 using internal::OpenInput;
 using internal::OpenedStream;
 using internal::PacketPtr;
+using internal::ReadPacket;
 using internal::SwsPtr;
 using internal::TicksToSeconds;
 
@@ -121,18 +122,10 @@ struct VideoReader::Impl {
         throw Error(kComponent, StrCat(path, ": decoding failed: ", AvErrorText(ret), " ", LastLog()));
       }
       if (flushing) return false;
-      ClearLastLog();
-      ret = av_read_frame(fmt.get(), packet.get());
-      if (ret == AVERROR_EOF) {
+      if (!ReadPacket(fmt.get(), packet.get(), path, kComponent)) {
         flushing = true;
         avcodec_send_packet(vs.codec.get(), nullptr);
         continue;
-      }
-      if (ret < 0) {
-        const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
-        throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
-                                       offset, ": ", AvErrorText(ret),
-                                       LastLog().empty() ? "" : " (" + LastLog() + ")"));
       }
       if (packet->stream_index != vs.index) {
         av_packet_unref(packet.get());
@@ -402,16 +395,7 @@ std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
   std::vector<FrameTimestamp> out;
   bool missing_pts = false;
   PacketPtr pkt = MakePacket();
-  while (true) {
-    ClearLastLog();
-    const int ret = av_read_frame(fmt.get(), pkt.get());
-    if (ret == AVERROR_EOF) break;
-    if (ret < 0) {
-      const int64_t offset = fmt->pb ? avio_tell(fmt->pb) : -1;
-      throw Error(kComponent, StrCat(path, ": truncated or corrupt file: demuxing stopped at byte ",
-                                     offset, ": ", AvErrorText(ret),
-                                     LastLog().empty() ? "" : " (" + LastLog() + ")"));
-    }
+  while (ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
     if (pkt->stream_index == idx && !(pkt->flags & AV_PKT_FLAG_DISCARD)) {
       if (pkt->pts == AV_NOPTS_VALUE) missing_pts = true;
       out.push_back({pkt->pts, TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0, false});
