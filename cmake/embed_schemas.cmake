@@ -1,5 +1,6 @@
-# cmake -DOUT=<file.cc> -DSCHEMAS="a.schema.json;b.schema.json" -P embed_schemas.cmake
+# cmake -DOUT=<file.cc> -DSCHEMAS="a.schema.json|b.schema.json" -P embed_schemas.cmake
 # Compiles the JSON schemas into the library so installed tools need no data files.
+string(REPLACE "|" ";" SCHEMAS "${SCHEMAS}")
 set(body "")
 set(count 0)
 foreach(path IN LISTS SCHEMAS)

@@ -2,4 +2,7 @@
 # in this list.
 add_subdirectory(core)
 add_subdirectory(media)
+add_subdirectory(lidar)
+add_subdirectory(stereo)
+add_subdirectory(synth)
 add_subdirectory(cli)

@@ -31,3 +31,4 @@ add_dependencies(media_tests avd-probe)
 # The layer rule of design §2, checked on the sources: a module includes only lower modules.
 add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-layers.py
                              ${PROJECT_SOURCE_DIR})
+avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc)

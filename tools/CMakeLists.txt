@@ -1,1 +1,2 @@
 add_subdirectory(avd-probe)
+add_subdirectory(avd-synth)

@@ -1,9 +1,11 @@
 file(GLOB AVD_SCHEMAS CONFIGURE_DEPENDS ${PROJECT_SOURCE_DIR}/schemas/*.schema.json)
 set(AVD_SCHEMAS_CC ${CMAKE_CURRENT_BINARY_DIR}/embedded_schemas.cc)
+string(REPLACE ";" "|" AVD_SCHEMAS_ARG "${AVD_SCHEMAS}")
 add_custom_command(
   OUTPUT ${AVD_SCHEMAS_CC}
-  COMMAND ${CMAKE_COMMAND} -DOUT=${AVD_SCHEMAS_CC} "-DSCHEMAS=${AVD_SCHEMAS}"
+  COMMAND ${CMAKE_COMMAND} -DOUT=${AVD_SCHEMAS_CC} "-DSCHEMAS=${AVD_SCHEMAS_ARG}"
           -P ${PROJECT_SOURCE_DIR}/cmake/embed_schemas.cmake
+  VERBATIM
   DEPENDS ${AVD_SCHEMAS} ${PROJECT_SOURCE_DIR}/cmake/embed_schemas.cmake
   COMMENT "Embedding schemas/*.schema.json")
 

@@ -48,6 +48,7 @@ void ClipWriterOptions::Check() const {
   CheckOption(crf >= 0 && crf <= 51, kComponent, "crf must lie in [0, 51]");
   CheckOption(max_b_frames >= -1 && max_b_frames <= 16, kComponent, "max_b_frames must lie in [-1, 16]");
   CheckOption(gop_size >= 0, kComponent, "gop_size must be >= 0");
+  CheckOption(threads >= 0, kComponent, "threads must be >= 0");
   CheckOption(width > 0 || audio_codec != AudioCodec::kNone, kComponent,
               "nothing to write: no video (width 0) and no audio (codec none)");
   if (audio_codec != AudioCodec::kNone) {
@@ -176,6 +177,7 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
     c->framerate = av_d2q(options.nominal_fps, 1 << 20);
     c->max_b_frames = options.max_b_frames;
     if (options.gop_size > 0) c->gop_size = options.gop_size;
+    c->thread_count = options.threads;
     // The BGR input is converted with BT.601 limited range; say so, so readers convert back.
     c->colorspace = AVCOL_SPC_SMPTE170M;
     c->color_primaries = AVCOL_PRI_SMPTE170M;

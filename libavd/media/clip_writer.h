@@ -29,6 +29,7 @@ struct ClipWriterOptions {
   std::string preset = "veryfast";
   int max_b_frames = 0;        // -1: libx264's default (3); phones write none
   int gop_size = 0;            // 0: libx264's default
+  int threads = 0;             // encoder threads; 0: libx264 chooses
 
   // Audio; kNone writes no audio track.
   AudioCodec audio_codec = AudioCodec::kNone;

@@ -1,0 +1,107 @@
+#include "libavd/cli/synth_command.h"
+
+#include <sstream>
+
+#include "libavd/core/error.h"
+#include "libavd/core/json.h"
+
+namespace avd::cli {
+namespace {
+constexpr const char* kComponent = "avd-synth";
+
+std::vector<std::string> Split(const std::string& s, char sep) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, sep)) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+}  // namespace
+
+void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
+  o->app = &app;
+  synth::SynthOptions& s = o->synth;
+  app.add_option("--out", s.out_dir, "Session folder to write (replaced only with --force)")->required();
+  app.add_option("--clips", s.clips, "Number of clips")->capture_default_str();
+  app.add_option("--seed", s.seed, "Random seed: the same seed gives the same session")->capture_default_str();
+  app.add_option("--fps", s.fps, "Frame rate")->capture_default_str();
+  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")->capture_default_str();
+  app.add_option("--size", o->size, "Frame size WxH (default 1280x720)");
+  app.add_option("--range-m", o->range, "Anchor range MIN:MAX in metres (default 2:65)");
+  app.add_option("--materials", o->materials,
+                 "Comma-separated materials (default wood,metal,foam,rubber,plastic,paper)");
+  app.add_option("--config", o->config, "synth.json with any other knob (schemas/synth-config.schema.json)");
+  app.add_option("--audio", o->audio, "Audio codec in the clips: aac (default), pcm, float")
+      ->check(CLI::IsMember({"aac", "pcm", "float"}));
+  app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)");
+  app.add_flag("--force", s.force, "Replace an existing --out folder");
+  app.add_flag("--json", o->json, "Print a JSON summary");
+  app.footer(
+      "Writes DIR/session.json, DIR/clips/*.mov, DIR/lidar/scan_000.lvx, DIR/zed/*_depth.png,\n"
+      "DIR/truth.json and DIR/truth/*_masks.json. Knobs and their defaults: docs/synth.md.\n\n"
+      "Examples:\n"
+      "  avd-synth --out s --clips 6 --seed 1\n"
+      "  avd-synth --out far --clips 20 --range-m 30:65 --materials wood,metal --config synth.json\n");
+}
+
+int RunSynth(SynthCommandOptions& o, std::ostream& out) {
+  synth::SynthOptions s = o.synth;
+  // Precedence: defaults, then the config file, then the flags given on the command line.
+  if (!o.config.empty()) {
+    synth::SynthOptions from_file = s;
+    synth::ApplySynthConfig(json::ParseFile(o.config), &from_file);
+    auto given = [&](const char* flag) { return o.app && o.app->count(flag) > 0; };
+    if (!given("--clips")) s.clips = from_file.clips;
+    if (!given("--seed")) s.seed = from_file.seed;
+    if (!given("--fps")) s.fps = from_file.fps;
+    if (!given("--duration-s")) s.duration_s = from_file.duration_s;
+    const synth::SynthOptions keep = s;
+    s = from_file;
+    s.out_dir = keep.out_dir;
+    s.force = keep.force;
+    s.jobs = keep.jobs;
+    s.clips = keep.clips;
+    s.seed = keep.seed;
+    s.fps = keep.fps;
+    s.duration_s = keep.duration_s;
+  }
+  if (!o.size.empty()) {
+    const auto parts = Split(o.size, 'x');
+    try {
+      if (parts.size() != 2) throw std::invalid_argument("size");
+      s.width = std::stoi(parts[0]);
+      s.height = std::stoi(parts[1]);
+    } catch (const std::exception&) {
+      throw Error(kComponent, StrCat("--size '", o.size, "': expected WIDTHxHEIGHT, e.g. 1280x720"), ErrorKind::kUsage);
+    }
+  }
+  if (!o.range.empty()) {
+    const auto parts = Split(o.range, ':');
+    try {
+      if (parts.size() != 2) throw std::invalid_argument("range");
+      s.range_min_m = std::stod(parts[0]);
+      s.range_max_m = std::stod(parts[1]);
+    } catch (const std::exception&) {
+      throw Error(kComponent, StrCat("--range-m '", o.range, "': expected MIN:MAX, e.g. 2:65"), ErrorKind::kUsage);
+    }
+  }
+  if (!o.materials.empty()) s.materials = Split(o.materials, ',');
+  if (!o.audio.empty()) s.audio_codec = o.audio;
+  const synth::SynthSummary sum = synth::GenerateSession(s);
+  if (o.json) {
+    out << nlohmann::json{{"out", sum.out_dir.string()}, {"clips", sum.clips}, {"events", sum.events},
+                          {"seconds", sum.seconds}}
+               .dump()
+        << "\n";
+  } else {
+    char secs[32];
+    std::snprintf(secs, sizeof(secs), "%.1f", sum.seconds);
+    out << "avd-synth: " << sum.clips << " clips, " << sum.events << " events in " << secs << " s -> "
+        << sum.out_dir.string() << "\n";
+  }
+  return 0;
+}
+
+}  // namespace avd::cli

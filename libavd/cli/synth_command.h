@@ -1,0 +1,26 @@
+// avd-synth: synthetic recording sessions with exact ground truth.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <ostream>
+#include <string>
+
+#include "libavd/synth/session.h"
+
+namespace avd::cli {
+
+struct SynthCommandOptions {
+  synth::SynthOptions synth;
+  std::string config;  // synth.json
+  std::string size;    // "1280x720"
+  std::string range;   // "2:65"
+  std::string materials;  // "wood,metal"
+  std::string audio;
+  bool json = false;
+  CLI::App* app = nullptr;  // to tell which flags were given
+};
+
+void AddSynthOptions(CLI::App& app, SynthCommandOptions* options);
+int RunSynth(SynthCommandOptions& options, std::ostream& out);
+
+}  // namespace avd::cli

@@ -1,0 +1,1 @@
+avd_add_library(lidar SOURCES lvx.cc PUBLIC_DEPS avd_core)

@@ -1,0 +1,209 @@
+#include "libavd/synth/audio.h"
+
+#include <algorithm>
+#include <cmath>
+#include <complex>
+
+#include "libavd/synth/rng.h"
+
+namespace avd::synth {
+namespace {
+constexpr double kPi = 3.14159265358979323846;
+using cd = std::complex<double>;
+
+// Cut-off of the air-absorption low-pass at range r: ~16 kHz at 2 m, ~3.4 kHz at 65 m.
+double AirCutoffHz(double range_m) { return 18000.0 / (1.0 + range_m / 15.0); }
+
+void OnePoleLowpass(std::vector<double>* x, double cutoff_hz, int rate_hz) {
+  const double a = std::exp(-2 * kPi * cutoff_hz / rate_hz);
+  double y = 0;
+  for (double& v : *x) {
+    y = a * y + (1 - a) * v;
+    v = y;
+  }
+}
+
+// Response of mode (freq, decay) to the force sin(π s / tc) on [0, tc], at τ >= 0 after the
+// contact began: ∫ F(s) e^(−α(τ−s)) sin(ω(τ−s)) ds in closed form.
+class ModeResponse {
+ public:
+  ModeResponse(double freq_hz, double decay_s, double tc_s)
+      : lambda_(-1.0 / decay_s, 2 * kPi * freq_hz), beta_(kPi / tc_s), tc_(tc_s) {}
+  double At(double tau) const {
+    if (tau <= 0) return 0.0;
+    const double t = std::min(tau, tc_);
+    const cd ib(0, beta_);
+    const cd m1 = ib - std::conj(lambda_);
+    const cd m2 = ib - lambda_;
+    const cd term1 = std::exp(std::conj(lambda_) * tau) * (std::exp(m1 * t) - 1.0) / m1;
+    const cd term2 = std::exp(lambda_ * tau) * (std::exp(m2 * t) - 1.0) / m2;
+    return 0.5 * (term1 - term2).real();
+  }
+
+ private:
+  cd lambda_;
+  double beta_, tc_;
+};
+
+// Pink-ish background noise (Paul Kellet's filter) and gusty low-frequency wind.
+std::vector<double> AmbientNoise(size_t n, int rate_hz, double rms, double wind_share, Rng* rng) {
+  std::vector<double> pink(n), wind(n);
+  double b0 = 0, b1 = 0, b2 = 0, brown = 0;
+  const double wind_a = std::exp(-2 * kPi * 120.0 / rate_hz);
+  double wind_lp = 0;
+  double gust = 0.5, gust_target = 0.5;
+  for (size_t i = 0; i < n; ++i) {
+    const double w = rng->Normal();
+    b0 = 0.99765 * b0 + w * 0.0990460;
+    b1 = 0.96300 * b1 + w * 0.2965164;
+    b2 = 0.57000 * b2 + w * 1.0526913;
+    pink[i] = b0 + b1 + b2 + w * 0.1848;
+    brown = 0.998 * brown + 0.05 * rng->Normal();
+    if (i % static_cast<size_t>(rate_hz / 4) == 0) gust_target = rng->Uniform(0.2, 1.0);
+    gust += (gust_target - gust) * 2e-5;
+    wind_lp = wind_a * wind_lp + (1 - wind_a) * brown;
+    wind[i] = wind_lp * gust;
+  }
+  auto rms_of = [](const std::vector<double>& v) {
+    double s = 0;
+    for (double x : v) s += x * x;
+    return std::sqrt(s / std::max<size_t>(1, v.size()));
+  };
+  const double pr = rms_of(pink), wr = rms_of(wind);
+  const double pink_gain = pr > 0 ? rms * std::sqrt(1 - wind_share) / pr : 0;
+  const double wind_gain = wr > 0 ? rms * std::sqrt(wind_share) / wr : 0;
+  std::vector<double> out(n);
+  for (size_t i = 0; i < n; ++i) out[i] = pink[i] * pink_gain + wind[i] * wind_gain;
+  return out;
+}
+
+// A small Schroeder reverberator (four combs, two all-passes): a late tail for indoor-ish clips.
+std::vector<double> Reverb(const std::vector<double>& dry, int rate_hz, double rt60_s) {
+  const double comb_ms[4] = {29.7, 37.1, 41.1, 43.7};
+  std::vector<double> wet(dry.size(), 0.0);
+  for (double ms : comb_ms) {
+    const auto delay = static_cast<size_t>(ms * 1e-3 * rate_hz);
+    const double g = std::pow(10.0, -3.0 * ms * 1e-3 / rt60_s);
+    std::vector<double> buf(dry.size(), 0.0);
+    for (size_t i = 0; i < dry.size(); ++i) {
+      buf[i] = dry[i] + (i >= delay ? g * buf[i - delay] : 0.0);
+      wet[i] += 0.25 * buf[i];
+    }
+  }
+  for (double ms : {5.0, 1.7}) {
+    const auto delay = static_cast<size_t>(ms * 1e-3 * rate_hz);
+    const double g = 0.7;
+    std::vector<double> in = wet;
+    for (size_t i = 0; i < wet.size(); ++i) {
+      const double x_d = i >= delay ? in[i - delay] : 0.0;
+      const double y_d = i >= delay ? wet[i - delay] : 0.0;
+      wet[i] = -g * in[i] + x_d + g * y_d;
+    }
+  }
+  return wet;
+}
+}  // namespace
+
+double ImpactPeak(const ImpactParams& p) {
+  const double size_gain = std::sqrt(std::max(p.size_m, 0.02) / 0.1);
+  return p.material->loudness * std::pow(p.impact_speed_m_s / 3.0, 1.2) * size_gain / std::max(p.range_m, 0.1);
+}
+
+double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out) {
+  const MaterialSpec& m = *p.material;
+  const double freq_scale = 0.1 / std::max(p.size_m, 0.02);
+  double longest = 0;
+  std::vector<ModeResponse> modes;
+  std::vector<double> amps;
+  for (const Mode& mode : m.modes) {
+    const double f = std::min(mode.freq_hz * freq_scale, 0.45 * rate_hz);
+    modes.emplace_back(f, mode.decay_s, m.contact_s);
+    // The pulse itself filters the modes: a soft (long) contact excites high ones less.
+    amps.push_back(mode.amp);
+    longest = std::max(longest, mode.decay_s);
+  }
+  // The first sample at or after the arrival: nothing before it, exactly.
+  const double first = (p.t_arrival_s - t0_s) * rate_hz;
+  const auto i0 = static_cast<int64_t>(std::ceil(first - 1e-9));
+  const auto len = static_cast<int64_t>(std::ceil((7.0 * longest + m.contact_s) * rate_hz)) + 1;
+  const int64_t begin = std::max<int64_t>(i0, 0);
+  const int64_t end = std::min<int64_t>(i0 + len, static_cast<int64_t>(out->size()));
+  if (end <= begin) return 0.0;
+  std::vector<double> y(static_cast<size_t>(end - i0), 0.0);
+  Rng rng(p.seed);
+  for (size_t k = 0; k < y.size(); ++k) {
+    const double tau = (static_cast<double>(i0 + static_cast<int64_t>(k)) / rate_hz + t0_s) - p.t_arrival_s;
+    double v = 0;
+    for (size_t j = 0; j < modes.size(); ++j) v += amps[j] * modes[j].At(tau);
+    // The contact's own click: broadband noise under the force pulse.
+    if (tau >= 0 && tau < m.contact_s) v += m.click * std::sin(kPi * tau / m.contact_s) * rng.Normal() * 2.0;
+    y[k] = v;
+  }
+  if (p.air_absorption) OnePoleLowpass(&y, AirCutoffHz(p.range_m), rate_hz);
+  double peak = 0;
+  for (double v : y) peak = std::max(peak, std::abs(v));
+  if (peak <= 0) return 0.0;
+  const double gain = ImpactPeak(p) / peak;
+  for (int64_t i = begin; i < end; ++i) {
+    (*out)[static_cast<size_t>(i)] += static_cast<float>(gain * y[static_cast<size_t>(i - i0)]);
+  }
+  return ImpactPeak(p);
+}
+
+std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options) {
+  const auto n = static_cast<size_t>(std::llround(clip->duration_s * options.rate_hz));
+  std::vector<float> sound(n, 0.0f);
+  Rng rng(clip->audio_seed);
+  for (EventTruth& e : clip->events) {
+    ImpactParams ip;
+    ip.material = clip->material;
+    ip.size_m = CharacteristicSize(*clip->object);
+    ip.impact_speed_m_s = e.impact_speed_m_s;
+    ip.range_m = e.range_m;
+    ip.t_arrival_s = e.t_sound_s;
+    ip.air_absorption = options.air_absorption;
+    ip.seed = rng.Next();
+    e.peak_level = AddImpact(ip, options.rate_hz, 0.0, &sound);
+  }
+  if (options.distractors) {
+    for (const SoundDistractor& d : clip->sounds) {
+      if (d.kind == "knock") {
+        ImpactParams ip;
+        ip.material = &MaterialByName(d.material);
+        ip.size_m = 0.08;
+        ip.range_m = 1.0;
+        ip.t_arrival_s = d.t_s;
+        ip.seed = rng.Next();
+        ip.impact_speed_m_s = 3.0 * std::pow(d.level / ImpactPeak(ip), 1 / 1.2);
+        AddImpact(ip, options.rate_hz, 0.0, &sound);
+      } else {
+        // A clap: a short burst of band-limited noise.
+        Rng crng(rng.Next());
+        const auto i0 = static_cast<size_t>(std::ceil(d.t_s * options.rate_hz));
+        std::vector<double> burst(static_cast<size_t>(0.03 * options.rate_hz));
+        for (size_t k = 0; k < burst.size(); ++k) burst[k] = crng.Normal() * std::exp(-static_cast<double>(k) / (0.004 * options.rate_hz));
+        OnePoleLowpass(&burst, 5000.0, options.rate_hz);
+        double peak = 0;
+        for (double v : burst) peak = std::max(peak, std::abs(v));
+        for (size_t k = 0; k < burst.size() && i0 + k < n; ++k) {
+          sound[i0 + k] += static_cast<float>(d.level * burst[k] / std::max(peak, 1e-12));
+        }
+      }
+    }
+  }
+  std::vector<double> mix(sound.begin(), sound.end());
+  if (options.reverb && clip->reverb) {
+    const std::vector<double> wet = Reverb(mix, options.rate_hz, clip->reverb_rt60_s);
+    for (size_t i = 0; i < n; ++i) mix[i] += 0.25 * wet[i];
+  }
+  if (options.noise && clip->noise_rms > 0) {
+    Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
+    const std::vector<double> amb = AmbientNoise(n, options.rate_hz, clip->noise_rms, clip->wind_share, &nrng);
+    for (size_t i = 0; i < n; ++i) mix[i] += amb[i];
+  }
+  std::vector<float> out(n);
+  for (size_t i = 0; i < n; ++i) out[i] = static_cast<float>(std::clamp(mix[i], -1.0, 1.0));
+  return out;
+}
+
+}  // namespace avd::synth

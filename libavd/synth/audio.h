@@ -1,0 +1,44 @@
+// The sound of a clip: each contact's impact (modal synthesis driven by a half-sine contact
+// force, evaluated in closed form at the exact arrival time, so the delay is sub-sample exact),
+// attenuated as 1/r with more loss at high frequencies, plus wind and background noise, optional
+// distracting transients and a reverberant tail.
+#pragma once
+
+#include <cstdint>
+#include <vector>
+
+#include "libavd/synth/catalogue.h"
+#include "libavd/synth/scene.h"
+
+namespace avd::synth {
+
+struct ImpactParams {
+  const MaterialSpec* material = nullptr;
+  double size_m = 0.1;            // frequencies scale with 1 / size
+  double impact_speed_m_s = 3.0;
+  double range_m = 1.0;
+  double t_arrival_s = 0.0;       // audio clock: the first instant of sound
+  bool air_absorption = true;
+  uint64_t seed = 1;              // the contact noise
+};
+
+// Peak amplitude the impact has at `range_m` (1/r from its level at 1 m).
+double ImpactPeak(const ImpactParams& p);
+
+// Adds the impact to `out` (mono at `rate_hz`, out[0] at time t0_s). Nothing is added before
+// t_arrival_s: the first non-zero sample is the first one at or after it. Returns the peak added.
+double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out);
+
+struct ClipAudioOptions {
+  int rate_hz = 48000;
+  bool noise = true;           // wind + background
+  bool distractors = true;     // the plan's distracting transients
+  bool reverb = true;          // when the plan asks for it
+  bool air_absorption = true;
+};
+
+// The whole soundtrack of a clip (audio clock from 0), with each event's recorded peak level
+// written back into `clip->events`.
+std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options);
+
+}  // namespace avd::synth

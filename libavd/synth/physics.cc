@@ -1,0 +1,138 @@
+#include "libavd/synth/physics.h"
+
+#include <cmath>
+
+namespace avd::synth {
+namespace {
+
+Eigen::Matrix3d Rotate(const Eigen::Vector3d& spin, double dt, const Eigen::Matrix3d& r0) {
+  const double angle = spin.norm() * dt;
+  if (angle == 0.0) return r0;
+  return Eigen::AngleAxisd(angle, spin.normalized()).toRotationMatrix() * r0;
+}
+
+const Eigen::Vector3d kG(0, 0, -kGravity_m_s2);
+
+}  // namespace
+
+double SpeedOfSound(double temperature_c) { return 331.3 * std::sqrt(1.0 + temperature_c / 273.15); }
+
+Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r) {
+  switch (o.shape) {
+    case Shape::kSphere: return Eigen::Vector3d(0, 0, -o.size_m.x());
+    case Shape::kBox: {
+      Eigen::Vector3d off = Eigen::Vector3d::Zero();
+      for (int i = 0; i < 3; ++i) {
+        const double half = 0.5 * o.size_m[i];
+        off += (r(2, i) > 0 ? -half : half) * r.col(i);
+      }
+      return off;
+    }
+    case Shape::kCylinder: {
+      const Eigen::Vector3d a = r.col(2);
+      const double half_h = 0.5 * o.size_m.z();
+      const Eigen::Vector3d rim_side = (a.z() > 0 ? -half_h : half_h) * a;
+      Eigen::Vector3d radial = Eigen::Vector3d(0, 0, -1) + a.z() * a;  // -z, minus its part along a
+      if (radial.norm() < 1e-9) return rim_side;                       // standing on a cap
+      return rim_side + o.size_m.x() * radial.normalized();
+    }
+  }
+  return Eigen::Vector3d::Zero();
+}
+
+Trajectory Trajectory::Plan(const TrajectoryParams& p) {
+  Trajectory t;
+  const ObjectSpec& obj = *p.object;
+  // Before the first contact: one parabola through the contact, valid back to any time.
+  Segment pre;
+  pre.t0 = p.t_first_contact_s;
+  pre.r0 = p.rotation_at_contact;
+  pre.c0 = p.first_contact_point - LowestPointOffset(obj, pre.r0);
+  pre.v0 = p.velocity_in;
+  pre.spin = p.spin_in;  // evaluated relative to the contact time, backwards and forwards
+  t.segments_.push_back(pre);
+  // Released at rest vertically: the apex of the parabola through the contact.
+  t.release_s_ = p.t_first_contact_s - std::max(0.0, -p.velocity_in.z()) / kGravity_m_s2;
+
+  Eigen::Vector3d c = pre.c0;
+  Eigen::Vector3d v_in = p.velocity_in;
+  Eigen::Matrix3d r = pre.r0;
+  Eigen::Vector3d spin = p.spin_in;
+  double tc = p.t_first_contact_s;
+  const double br = BoundingRadius(obj);
+  for (int bounce = 0; bounce < 32 && tc < p.t_end_s; ++bounce) {
+    Contact k;
+    k.t_s = tc;
+    k.center_m = c;
+    k.point_m = c + LowestPointOffset(obj, r);
+    k.impact_speed_m_s = -v_in.z();
+    const double out = p.restitution * k.impact_speed_m_s;
+    Segment s;
+    s.t0 = tc;
+    s.c0 = c;
+    s.r0 = r;
+    if (out < p.rest_speed_m_s) {
+      k.out_speed_m_s = 0;
+      t.contacts_.push_back(k);
+      s.resting = true;
+      s.v0.setZero();
+      s.spin.setZero();
+      t.segments_.push_back(s);
+      break;
+    }
+    k.out_speed_m_s = out;
+    t.contacts_.push_back(k);
+    s.v0 = Eigen::Vector3d(p.tangential_keep * v_in.x(), p.tangential_keep * v_in.y(), out);
+    // Friction turns some of the sliding into rolling about the horizontal axis across the motion.
+    const Eigen::Vector3d v_h(v_in.x(), v_in.y(), 0);
+    s.spin = 0.5 * spin + 0.3 * Eigen::Vector3d(0, 0, 1).cross(v_h) / std::max(br, 0.02);
+    t.segments_.push_back(s);
+    // Next contact: the lowest point comes back down to the ground (root of a smooth function).
+    auto height = [&](double dt) {
+      const Eigen::Vector3d cc = s.c0 + s.v0 * dt + 0.5 * kG * dt * dt;
+      return cc.z() + LowestPointOffset(obj, Rotate(s.spin, dt, s.r0)).z() - p.ground_z_m;
+    };
+    double lo = 2e-3, hi = lo;
+    const double max_dt = 2.0 * out / kGravity_m_s2 + 0.5;
+    while (hi < max_dt && height(hi) > 0) {
+      lo = hi;
+      hi += 5e-4;
+    }
+    if (height(hi) > 0) break;  // no further contact found (should not happen)
+    for (int it = 0; it < 60; ++it) {
+      const double mid = 0.5 * (lo + hi);
+      (height(mid) > 0 ? lo : hi) = mid;
+    }
+    const double dt = 0.5 * (lo + hi);
+    c = s.c0 + s.v0 * dt + 0.5 * kG * dt * dt;
+    v_in = s.v0 + kG * dt;
+    r = Rotate(s.spin, dt, s.r0);
+    spin = s.spin;
+    tc += dt;
+  }
+  return t;
+}
+
+const Trajectory::Segment& Trajectory::SegmentAt(double t) const {
+  // segments_[0] is the flight before the first contact; segments_[k>0] start at contact k-1.
+  const Segment* seg = &segments_[0];
+  for (size_t k = 1; k < segments_.size(); ++k) {
+    if (t >= segments_[k].t0) seg = &segments_[k];
+  }
+  return *seg;
+}
+
+Pose Trajectory::At(double t) const {
+  const Segment& s = SegmentAt(t);
+  const double dt = t - s.t0;
+  if (s.resting) return Pose{s.c0, s.r0};
+  return Pose{s.c0 + s.v0 * dt + 0.5 * kG * dt * dt, Rotate(s.spin, dt, s.r0)};
+}
+
+Eigen::Vector3d Trajectory::Velocity(double t) const {
+  const Segment& s = SegmentAt(t);
+  if (s.resting) return Eigen::Vector3d::Zero();
+  return s.v0 + kG * (t - s.t0);
+}
+
+}  // namespace avd::synth

@@ -1,0 +1,678 @@
+#include "libavd/synth/session.h"
+
+#include <unistd.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <exception>
+#include <mutex>
+#include <numeric>
+#include <opencv2/imgproc.hpp>
+#include <thread>
+
+#include "libavd/core/error.h"
+#include "libavd/core/json.h"
+#include "libavd/core/paths.h"
+#include "libavd/core/progress.h"
+#include "libavd/core/version.h"
+#include "libavd/lidar/lvx.h"
+#include "libavd/media/clip_writer.h"
+#include "libavd/stereo/depth_map.h"
+#include "libavd/synth/audio.h"
+#include "libavd/synth/render.h"
+#include "libavd/synth/rng.h"
+#include "libavd/synth/sensors.h"
+
+namespace fs = std::filesystem;
+
+namespace avd::synth {
+using nlohmann::json;
+namespace {
+constexpr const char* kComponent = "synth.session";
+constexpr double kPi = 3.14159265358979323846;
+
+json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+json Mat3(const Eigen::Matrix3d& m) {
+  json rows = json::array();
+  for (int r = 0; r < 3; ++r) rows.push_back(json::array({m(r, 0), m(r, 1), m(r, 2)}));
+  return rows;
+}
+json Extrinsic(const Eigen::Matrix3d& r_cw, const Eigen::Vector3d& center_w) {
+  // p_cam = R p_lidar + t with t = -R C.
+  return {{"rotation", Mat3(r_cw)}, {"translation_m", Vec(-(r_cw * center_w))}};
+}
+
+Eigen::Matrix3d RandomRotation(Rng* rng) {
+  // Uniform unit quaternion (Shoemake).
+  const double u1 = rng->Uniform(), u2 = rng->Uniform(), u3 = rng->Uniform();
+  const Eigen::Quaterniond q(std::sqrt(u1) * std::cos(2 * kPi * u3), std::sqrt(1 - u1) * std::sin(2 * kPi * u2),
+                             std::sqrt(1 - u1) * std::cos(2 * kPi * u2), std::sqrt(u1) * std::sin(2 * kPi * u3));
+  return q.normalized().toRotationMatrix();
+}
+
+Eigen::Vector3d RandomUnit(Rng* rng) {
+  const double z = rng->Uniform(-1, 1), a = rng->Uniform(0, 2 * kPi);
+  const double r = std::sqrt(1 - z * z);
+  return Eigen::Vector3d(r * std::cos(a), r * std::sin(a), z);
+}
+
+Rig MakeRig(const SynthOptions& o) {
+  Rig rig;
+  rig.zed.width = 1280;
+  rig.zed.height = 720;
+  rig.zed.fx = rig.zed.fy = 520;  // ZED 2 at HD720: a wide (~100°) lens
+  rig.zed.cx = 639.5;
+  rig.zed.cy = 359.5;
+  rig.zed.center_w = rig.zed_m;
+  const double pitch = -4.0 * kPi / 180.0;
+  rig.zed.r_cw = LevelRotation(Eigen::Vector3d(std::cos(pitch), 0, std::sin(pitch)));
+  (void)o;
+  return rig;
+}
+
+// Base orientation of the phone on the rig: looking along the lidar's x axis, level.
+Eigen::Matrix3d PhoneBaseRotation() { return LevelRotation(Eigen::Vector3d(1, 0, 0)); }
+
+std::string ClipId(int i) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "clip_%03d", i);
+  return buf;
+}
+}  // namespace
+
+void SynthOptions::Check() const {
+  constexpr const char* c = "synth.options";
+  CheckOption(!out_dir.empty(), c, "--out is required");
+  CheckOption(clips >= 1 && clips <= 100000, c, "clips must lie in [1, 100000]");
+  CheckOption(fps > 0 && fps <= 1000, c, "fps must lie in (0, 1000]");
+  CheckOption(time_base_den >= fps, c, "time_base_den must be at least fps (a tick per frame)");
+  CheckOption(duration_s >= 0.5 && duration_s <= 60, c, "duration_s must lie in [0.5, 60]");
+  CheckOption(width >= 64 && height >= 64 && width % 2 == 0 && height % 2 == 0, c,
+              "size must be even and at least 64x64");
+  CheckOption(range_min_m >= 1.5 && range_max_m > range_min_m && range_max_m <= 200, c,
+              "range must satisfy 1.5 <= min < max <= 200 m");
+  CheckOption(!materials.empty(), c, "materials must not be empty");
+  for (const std::string& m : materials) MaterialByName(m);
+  CheckOption(max_zoom >= 1 && target_object_px > 0, c, "max_zoom must be >= 1, target_object_px > 0");
+  CheckOption(exposure_s >= 0 && exposure_s <= 1.0 / fps, c, "exposure_s must lie in [0, 1/fps]");
+  CheckOption(readout_s >= 0 && readout_s <= 1.0 / fps, c, "readout_s must lie in [0, 1/fps]");
+  CheckOption(noise_sigma >= 0 && noise_sigma <= 50, c, "noise_sigma must lie in [0, 50]");
+  CheckOption(audio_codec == "aac" || audio_codec == "pcm" || audio_codec == "float", c,
+              "audio codec must be aac, pcm or float");
+  CheckOption(sample_rate_hz >= 8000 && sample_rate_hz <= 192000, c, "sample_rate_hz must lie in [8000, 192000]");
+  CheckOption(t_hw_min_s <= t_hw_max_s && t_hw_jitter_s >= 0, c, "t_hw range must be ordered, jitter >= 0");
+  CheckOption(t_hw_min_s + contact_min_frac * duration_s >= 0, c, "t_hw may not move the sound before the clip");
+  CheckOption(contact_min_frac > 0.05 && contact_max_frac < 0.9 && contact_min_frac <= contact_max_frac, c,
+              "contact fractions must satisfy 0.05 < min <= max < 0.9");
+  CheckOption(clips_per_anchor >= 1, c, "clips_per_anchor must be >= 1");
+  CheckOption(temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c, c,
+              "temperature range must lie in [-40, 60] C");
+  for (double p : {sound_distractor_prob, visual_distractor_prob, reverb_prob, throw_prob, wind_share}) {
+    CheckOption(p >= 0 && p <= 1, c, "probabilities and shares must lie in [0, 1]");
+  }
+  CheckOption(lidar_scan_s > 0 && lidar_scan_s <= 60, c, "lidar scan_s must lie in (0, 60]");
+  CheckOption(jobs >= 0, c, "jobs must be >= 0");
+}
+
+void ApplySynthConfig(const json& cfg, SynthOptions* o) {
+  avd::json::Validate(cfg, avd::json::Schema("synth-config"), "synth config");
+  auto get = [&](const json& j, const char* key, auto* dst) {
+    if (j.contains(key)) *dst = j[key].get<std::remove_pointer_t<decltype(dst)>>();
+  };
+  auto range = [&](const json& j, const char* key, double* lo, double* hi) {
+    if (j.contains(key)) {
+      *lo = j[key][0].get<double>();
+      *hi = j[key][1].get<double>();
+    }
+  };
+  get(cfg, "clips", &o->clips);
+  get(cfg, "seed", &o->seed);
+  get(cfg, "fps", &o->fps);
+  get(cfg, "time_base_den", &o->time_base_den);
+  get(cfg, "duration_s", &o->duration_s);
+  get(cfg, "width", &o->width);
+  get(cfg, "height", &o->height);
+  range(cfg, "range_m", &o->range_min_m, &o->range_max_m);
+  get(cfg, "materials", &o->materials);
+  if (cfg.contains("camera")) {
+    const json& c = cfg["camera"];
+    get(c, "focal_px", &o->focal_px);
+    get(c, "max_zoom", &o->max_zoom);
+    get(c, "target_object_px", &o->target_object_px);
+  }
+  if (cfg.contains("exposure")) {
+    const json& c = cfg["exposure"];
+    get(c, "exposure_s", &o->exposure_s);
+    get(c, "rolling_shutter_readout_s", &o->readout_s);
+    get(c, "noise_sigma", &o->noise_sigma);
+  }
+  if (cfg.contains("encoder")) {
+    get(cfg["encoder"], "crf", &o->crf);
+    get(cfg["encoder"], "preset", &o->preset);
+  }
+  if (cfg.contains("audio")) {
+    const json& c = cfg["audio"];
+    get(c, "codec", &o->audio_codec);
+    get(c, "sample_rate_hz", &o->sample_rate_hz);
+    get(c, "snr_2m_db", &o->snr_2m_db);
+    get(c, "wind_share", &o->wind_share);
+    get(c, "noise", &o->audio_noise);
+    get(c, "distractor_prob", &o->sound_distractor_prob);
+    get(c, "reverb_prob", &o->reverb_prob);
+    get(c, "reverb_rt60_s", &o->reverb_rt60_s);
+    range(c, "t_hw_s", &o->t_hw_min_s, &o->t_hw_max_s);
+    get(c, "t_hw_jitter_s", &o->t_hw_jitter_s);
+  }
+  if (cfg.contains("scene")) {
+    const json& c = cfg["scene"];
+    get(c, "visual_distractor_prob", &o->visual_distractor_prob);
+    get(c, "clips_per_anchor", &o->clips_per_anchor);
+    range(c, "temperature_c", &o->temperature_min_c, &o->temperature_max_c);
+    get(c, "throw_prob", &o->throw_prob);
+    range(c, "contact_frac", &o->contact_min_frac, &o->contact_max_frac);
+  }
+  if (cfg.contains("lidar")) {
+    get(cfg["lidar"], "scan_s", &o->lidar_scan_s);
+    get(cfg["lidar"], "range_noise_m", &o->lidar_range_noise_m);
+  }
+  if (cfg.contains("zed")) {
+    get(cfg["zed"], "enabled", &o->zed);
+    get(cfg["zed"], "disparity_noise_px", &o->zed_disparity_noise_px);
+  }
+}
+
+json SynthConfigJson(const SynthOptions& o) {
+  return {
+      {"clips", o.clips},
+      {"seed", o.seed},
+      {"fps", o.fps},
+      {"time_base_den", o.time_base_den},
+      {"duration_s", o.duration_s},
+      {"width", o.width},
+      {"height", o.height},
+      {"range_m", {o.range_min_m, o.range_max_m}},
+      {"materials", o.materials},
+      {"camera", {{"focal_px", o.focal_px}, {"max_zoom", o.max_zoom}, {"target_object_px", o.target_object_px}}},
+      {"exposure", {{"exposure_s", o.exposure_s}, {"rolling_shutter_readout_s", o.readout_s}, {"noise_sigma", o.noise_sigma}}},
+      {"encoder", {{"crf", o.crf}, {"preset", o.preset}}},
+      {"audio",
+       {{"codec", o.audio_codec},
+        {"sample_rate_hz", o.sample_rate_hz},
+        {"snr_2m_db", o.snr_2m_db},
+        {"wind_share", o.wind_share},
+        {"noise", o.audio_noise},
+        {"distractor_prob", o.sound_distractor_prob},
+        {"reverb_prob", o.reverb_prob},
+        {"reverb_rt60_s", o.reverb_rt60_s},
+        {"t_hw_s", {o.t_hw_min_s, o.t_hw_max_s}},
+        {"t_hw_jitter_s", o.t_hw_jitter_s}}},
+      {"scene",
+       {{"visual_distractor_prob", o.visual_distractor_prob},
+        {"clips_per_anchor", o.clips_per_anchor},
+        {"temperature_c", {o.temperature_min_c, o.temperature_max_c}},
+        {"throw_prob", o.throw_prob},
+        {"contact_frac", {o.contact_min_frac, o.contact_max_frac}}}},
+      {"lidar", {{"scan_s", o.lidar_scan_s}, {"range_noise_m", o.lidar_range_noise_m}}},
+      {"zed", {{"enabled", o.zed}, {"disparity_noise_px", o.zed_disparity_noise_px}}},
+  };
+}
+
+SessionPlan PlanSession(const SynthOptions& o) {
+  o.Check();
+  SessionPlan plan;
+  Rng rng(o.seed);
+  plan.rig = MakeRig(o);
+  const Rig& rig = plan.rig;
+  plan.t_hw_session_s = rng.Uniform(o.t_hw_min_s, o.t_hw_max_s);
+  const double f_base = o.focal_px > 0 ? o.focal_px : 0.8 * o.width;
+
+  // Anchors: ranges stratified (uniform in sqrt(range), which gives the close, mid and far
+  // bins of 2-65 m about 27/35/38 % of the anchors) so that even a small session covers every
+  // distance bin; azimuths within the lidar's and the ZED's view.
+  const int n_anchors = (o.clips + o.clips_per_anchor - 1) / o.clips_per_anchor;
+  std::vector<int> order(static_cast<size_t>(n_anchors));
+  std::iota(order.begin(), order.end(), 0);
+  for (int i = n_anchors - 1; i > 0; --i) std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng.Int(0, i))]);
+  const double cam_height = rig.phone_m.z() - rig.ground_z();
+  for (int j = 0; j < n_anchors; ++j) {
+    Anchor a;
+    char id[16];
+    std::snprintf(id, sizeof(id), "A%02d", j);
+    a.id = id;
+    const double frac = (order[static_cast<size_t>(j)] + rng.Uniform(0.1, 0.9)) / n_anchors;
+    const double sq = std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
+    const double range = sq * sq;
+    const double az = rng.Uniform(-22.0, 22.0) * kPi / 180.0;
+    const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
+    const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
+    a.contact_point_m = Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
+    a.marker.normal = -away;
+    a.marker.center_m = a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
+    a.hint_m = a.marker.center_m + Eigen::Vector3d(rng.Normal(0, 0.25), rng.Normal(0, 0.25), rng.Normal(0, 0.1));
+    plan.anchors.push_back(a);
+  }
+
+  // Materials balanced over the clips, in a shuffled order; anchors likewise.
+  std::vector<std::string> materials;
+  for (int i = 0; i < o.clips; ++i) materials.push_back(o.materials[static_cast<size_t>(i) % o.materials.size()]);
+  for (int i = o.clips - 1; i > 0; --i) std::swap(materials[static_cast<size_t>(i)], materials[static_cast<size_t>(rng.Int(0, i))]);
+  std::vector<int> anchor_of(static_cast<size_t>(o.clips));
+  for (int i = 0; i < o.clips; ++i) anchor_of[static_cast<size_t>(i)] = i % n_anchors;
+  for (int i = o.clips - 1; i > 0; --i) std::swap(anchor_of[static_cast<size_t>(i)], anchor_of[static_cast<size_t>(rng.Int(0, i))]);
+
+  const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
+  const auto n_frames = static_cast<size_t>(std::floor(o.duration_s * o.fps + 1e-9));
+  for (int i = 0; i < o.clips; ++i) {
+    Rng r = rng.Fork(1000 + static_cast<uint64_t>(i));
+    ClipPlan c;
+    c.index = i;
+    c.id = ClipId(i);
+    c.material = &MaterialByName(materials[static_cast<size_t>(i)]);
+    const auto objects = ObjectsOf(c.material->name);
+    c.object = objects[static_cast<size_t>(r.Int(0, static_cast<int>(objects.size()) - 1))];
+    c.anchor = anchor_of[static_cast<size_t>(i)];
+    const Anchor& anchor = plan.anchors[static_cast<size_t>(c.anchor)];
+    c.temperature_c = r.Uniform(o.temperature_min_c, o.temperature_max_c);
+    c.speed_of_sound_m_s = SpeedOfSound(c.temperature_c);
+    c.t_hw_s = plan.t_hw_session_s + r.Uniform(-o.t_hw_jitter_s, o.t_hw_jitter_s);
+    c.duration_s = o.duration_s;
+    c.time_base_den = o.time_base_den;
+    for (size_t k = 0; k < n_frames; ++k) {
+      c.frame_ticks.push_back(static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
+    }
+    c.exposure_s = o.exposure_s;
+    c.readout_s = o.readout_s;
+    c.noise_sigma = o.noise_sigma;
+
+    // Camera: zoom so that the object stays tens of pixels wide, aimed at the anchor.
+    const double range = (anchor.contact_point_m - rig.phone_m).norm();
+    const double size = CharacteristicSize(*c.object);
+    c.zoom = std::clamp(std::round(2.0 * o.target_object_px * range / (size * f_base)) / 2.0, 1.0, o.max_zoom);
+    c.camera.width = o.width;
+    c.camera.height = o.height;
+    c.camera.fx = c.camera.fy = f_base * c.zoom;
+    c.camera.cx = 0.5 * o.width - 0.5 + r.Uniform(-3, 3);
+    c.camera.cy = 0.5 * o.height - 0.5 + r.Uniform(-3, 3);
+    c.camera.center_w = rig.phone_m;
+    AimAt(&c.camera, anchor.contact_point_m, o.width * (0.5 + r.Uniform(-0.08, 0.08)), o.height * r.Uniform(0.58, 0.68));
+
+    // The throw: a drop or a toss, landing on the anchor off the frame grid.
+    double t_contact = r.Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
+    for (size_t k = 0; k < n_frames; ++k) {
+      const double pts = c.FramePts(k);
+      if (std::abs(pts - t_contact) < 1e-4) t_contact = pts + 3e-4;
+    }
+    const bool toss = r.Bernoulli(o.throw_prob);
+    const double vh = toss ? r.Uniform(0.6, 2.0) : r.Uniform(0.0, 0.25);
+    const double dir = r.Uniform(0, 2 * kPi);
+    TrajectoryParams tp;
+    tp.object = c.object;
+    tp.restitution = c.material->restitution * r.Uniform(0.9, 1.1);
+    tp.ground_z_m = rig.ground_z();
+    tp.first_contact_point = anchor.contact_point_m;
+    tp.t_first_contact_s = t_contact;
+    tp.velocity_in = Eigen::Vector3d(vh * std::cos(dir), vh * std::sin(dir), -r.Uniform(2.2, 4.5));
+    tp.rotation_at_contact = RandomRotation(&r);
+    tp.spin_in = RandomUnit(&r) * r.Uniform(2.0, 14.0);
+    tp.t_end_s = o.duration_s;
+    c.trajectory = Trajectory::Plan(tp);
+
+    for (const Contact& k : c.trajectory.contacts()) {
+      EventTruth e;
+      e.index = static_cast<int>(c.events.size());
+      e.t_contact_s = k.t_s;
+      e.point_m = k.point_m;
+      e.range_m = (k.point_m - rig.phone_m).norm();
+      e.depth_m = c.camera.ToCamera(k.point_m).z();
+      // Seen after range/c, heard after range/v: T = range·(1/v − 1/c), the paper's §III.
+      e.t_sound_s = k.t_s + e.range_m / c.speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c.t_hw_s;
+      e.impact_speed_m_s = k.impact_speed_m_s;
+      e.comes_to_rest = k.out_speed_m_s == 0;
+      for (size_t f = 0; f < n_frames; ++f) {
+        if (c.FramePts(f) <= k.t_s) e.frame_e = static_cast<int>(f);
+      }
+      e.frame_s = e.frame_e + 1;
+      if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) || e.t_sound_s > o.duration_s - 0.05) continue;
+      c.events.push_back(e);
+    }
+
+    if (r.Bernoulli(o.visual_distractor_prob)) {
+      c.visual = r.Bernoulli(0.5) ? VisualDistractor::kWalker : VisualDistractor::kBranch;
+    }
+    c.visual_side = r.Bernoulli(0.5) ? 1.0 : -1.0;
+    c.visual_phase = r.Uniform();
+    c.visual_scale = r.Uniform(0.25, 0.5);
+    if (r.Bernoulli(o.sound_distractor_prob) && !c.events.empty()) {
+      SoundDistractor d;
+      d.kind = r.Bernoulli(0.5) ? "clap" : "knock";
+      d.material = o.materials[static_cast<size_t>(r.Int(0, static_cast<int>(o.materials.size()) - 1))];
+      for (int tries = 0; tries < 50; ++tries) {
+        d.t_s = r.Uniform(0.05, o.duration_s - 0.1);
+        bool clear = true;
+        for (const EventTruth& e : c.events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
+        if (clear) break;
+      }
+      ImpactParams ip;
+      ip.material = c.material;
+      ip.size_m = size;
+      ip.impact_speed_m_s = c.events.front().impact_speed_m_s;
+      ip.range_m = c.events.front().range_m;
+      d.level = ImpactPeak(ip) * r.Uniform(0.3, 1.5);
+      c.sounds.push_back(d);
+    }
+    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) * std::pow(10.0, r.Uniform(-3, 3) / 20.0) : 0.0;
+    c.wind_share = o.wind_share;
+    c.reverb = r.Bernoulli(o.reverb_prob);
+    c.reverb_rt60_s = o.reverb_rt60_s;
+    c.texture_seed = r.Next();
+    c.noise_seed = r.Next();
+    c.audio_seed = r.Next();
+    plan.clips.push_back(std::move(c));
+  }
+  return plan;
+}
+
+std::vector<int64_t> CocoRle(const cv::Mat& mask) {
+  std::vector<int64_t> counts;
+  int64_t run = 0;
+  bool current = false;  // COCO runs start with zeros
+  for (int x = 0; x < mask.cols; ++x) {
+    for (int y = 0; y < mask.rows; ++y) {
+      const bool v = mask.at<uint8_t>(y, x) != 0;
+      if (v != current) {
+        counts.push_back(run);
+        run = 0;
+        current = v;
+      }
+      ++run;
+    }
+  }
+  counts.push_back(run);
+  return counts;
+}
+
+namespace {
+
+struct ClipOutput {
+  json masks;                   // the side file
+  std::vector<json> event_boxes;  // bbox at frame_e per event
+  cv::Point2d zed_pixel{-1, -1};
+  cv::Point2d anchor_pixel{-1, -1};
+};
+
+ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions& o, const fs::path& stage,
+                     int encoder_threads) {
+  ClipOutput out;
+  const FrameRenderer renderer(*clip, plan.anchors, plan.rig);
+  media::ClipWriterOptions w;
+  w.width = o.width;
+  w.height = o.height;
+  w.video_time_base = {1, o.time_base_den};
+  w.nominal_fps = o.fps;
+  w.crf = o.crf;
+  w.preset = o.preset;
+  w.threads = encoder_threads;
+  w.audio_codec = o.audio_codec == "aac" ? media::AudioCodec::kAac
+                  : o.audio_codec == "pcm" ? media::AudioCodec::kPcm16
+                                           : media::AudioCodec::kPcmFloat;
+  w.sample_rate_hz = o.sample_rate_hz;
+  w.channels = 1;
+  w.metadata = {{"com.apple.quicktime.make", "avd-synth"},
+                {"com.apple.quicktime.model", "synthetic 240 fps camera"},
+                {"com.apple.quicktime.software", VersionString()},
+                {"creation_time", "2026-01-01T00:00:00.000000Z"}};
+  media::ClipWriter writer(stage / "clips" / (clip->id + ".mov"), w);
+  json frames = json::array();
+  std::vector<json> boxes(clip->frame_ticks.size());
+  for (size_t i = 0; i < clip->frame_ticks.size(); ++i) {
+    const RenderedFrame f = renderer.Render(i);
+    writer.WriteVideoFrameTicks(f.bgr, clip->frame_ticks[i]);
+    json fr = {{"index", i}, {"pts_s", clip->FramePts(i)}};
+    if (!f.coverage.empty()) {
+      cv::Mat mask = cv::Mat::zeros(o.height, o.width, CV_8U);
+      cv::Mat roi_mask;
+      cv::compare(f.coverage, 0.5, roi_mask, cv::CMP_GE);
+      roi_mask.copyTo(mask(f.roi));
+      const cv::Rect box = cv::boundingRect(mask);
+      if (box.area() > 0) {
+        fr["bbox"] = {box.x, box.y, box.width, box.height};
+        fr["area_px"] = cv::countNonZero(roi_mask);
+        fr["rle"] = {{"size", {o.height, o.width}}, {"counts", CocoRle(mask)}};
+        boxes[i] = fr["bbox"];
+      }
+    }
+    frames.push_back(std::move(fr));
+  }
+  const std::vector<float> audio = RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true});
+  writer.WriteAudio(audio);
+  writer.Finish();
+  out.masks = {{"format", "avd-masks"},
+               {"version", 1},
+               {"clip", clip->id},
+               {"size", {o.height, o.width}},
+               {"encoding", "COCO uncompressed RLE, column-major, first run is background"},
+               {"frames", std::move(frames)}};
+  for (const EventTruth& e : clip->events) out.event_boxes.push_back(boxes[static_cast<size_t>(e.frame_e)]);
+  Eigen::Vector2d uv;
+  const Anchor& anchor = plan.anchors[static_cast<size_t>(clip->anchor)];
+  if (clip->camera.Project(anchor.contact_point_m, &uv)) out.anchor_pixel = {uv.x(), uv.y()};
+  if (o.zed) {
+    ZedOptions zo;
+    zo.disparity_noise_px = o.zed_disparity_noise_px;
+    const cv::Mat depth = RenderZedDepth(plan.anchors, plan.rig, zo, clip->texture_seed ^ 0x5EDULL);
+    stereo::WriteDepthPng16(stage / "zed" / (clip->id + "_depth.png"), depth);
+    if (plan.rig.zed.Project(anchor.contact_point_m, &uv)) out.zed_pixel = {uv.x(), uv.y()};
+  }
+  WriteFileAtomic(stage / "truth" / (clip->id + "_masks.json"), out.masks.dump());
+  return out;
+}
+
+json CameraJson(const Camera& c) {
+  return {{"width", c.width}, {"height", c.height}, {"fx_px", c.fx}, {"fy_px", c.fy}, {"cx_px", c.cx}, {"cy_px", c.cy}};
+}
+
+}  // namespace
+
+SynthSummary GenerateSession(const SynthOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  o.Check();
+  std::error_code ec;
+  if (fs::exists(o.out_dir, ec) && !fs::is_empty(o.out_dir, ec) && !o.force) {
+    throw Error(kComponent, StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
+                ErrorKind::kUsage);
+  }
+  SessionPlan plan = PlanSession(o);
+  const fs::path out = fs::absolute(o.out_dir).lexically_normal();
+  fs::path stage = out;
+  stage += StrCat(".partial-", ::getpid());
+  fs::remove_all(stage, ec);
+  for (const char* sub : {"clips", "lidar", "zed", "truth"}) fs::create_directories(stage / sub);
+
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(hw);
+  const int workers = std::min(jobs, o.clips);
+  const int encoder_threads = std::max(1, static_cast<int>(hw) / std::max(1, workers));
+  std::vector<ClipOutput> outputs(plan.clips.size());
+  std::atomic<int> next{0};
+  std::mutex mu;
+  std::exception_ptr failure;
+  Progress progress("avd-synth: clips", o.clips, o.progress && StderrIsTerminal());
+  auto work = [&] {
+    while (true) {
+      const int i = next++;
+      if (i >= o.clips) return;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (failure) return;
+      }
+      try {
+        outputs[static_cast<size_t>(i)] = WriteClip(&plan.clips[static_cast<size_t>(i)], plan, o, stage, encoder_threads);
+        std::lock_guard<std::mutex> lock(mu);
+        progress.Advance();
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!failure) failure = std::current_exception();
+        return;
+      }
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
+  for (std::thread& t : pool) t.join();
+  progress.Finish();
+  if (failure) {
+    fs::remove_all(stage, ec);
+    std::rethrow_exception(failure);
+  }
+
+  // The lidar scan of the whole scene: every anchor's marker.
+  LidarScanOptions lo;
+  lo.duration_s = o.lidar_scan_s;
+  lo.range_noise_m = o.lidar_range_noise_m;
+  lidar::LvxDevice dev;
+  dev.lidar_sn = "3GGDJ6K00100101";
+  dev.type = 6;  // Mid-70
+  lidar::WriteLvx(stage / "lidar" / "scan_000.lvx", {dev}, ScanLidar(plan.anchors, plan.rig, lo, o.seed ^ 0x11DA5ULL));
+
+  // session.json: what a person writes after a day of recording (design §4).
+  const Rig& rig = plan.rig;
+  json anchors = json::array();
+  for (const Anchor& a : plan.anchors) {
+    anchors.push_back({{"id", a.id},
+                       {"lidar", "lidar/scan_000.lvx"},
+                       {"marker_hint_m", Vec(a.hint_m)},
+                       {"contact_offset_m", Vec(a.contact_point_m - a.marker.center_m)},
+                       {"marker", {{"width_m", a.marker.width_m}, {"height_m", a.marker.height_m}, {"min_reflectivity", 150}}}});
+  }
+  json clips = json::array();
+  json truth_clips = json::array();
+  int n_events = 0;
+  for (size_t i = 0; i < plan.clips.size(); ++i) {
+    const ClipPlan& c = plan.clips[i];
+    const ClipOutput& co = outputs[i];
+    json clip = {{"id", c.id},
+                 {"path", "clips/" + c.id + ".mov"},
+                 {"object", c.object->id},
+                 {"material", c.material->name},
+                 {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
+                 {"temperature_c", c.temperature_c},
+                 {"camera", CameraJson(c.camera)},
+                 {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)}};
+    if (co.anchor_pixel.x >= 0) clip["anchor_pixel"] = {co.anchor_pixel.x, co.anchor_pixel.y};
+    if (o.zed) {
+      clip["zed"] = {{"depth", "zed/" + c.id + "_depth.png"}};
+      if (co.zed_pixel.x >= 0) clip["zed"]["pixel"] = {co.zed_pixel.x, co.zed_pixel.y};
+    }
+    clips.push_back(clip);
+
+    json events = json::array();
+    for (size_t k = 0; k < c.events.size(); ++k) {
+      const EventTruth& e = c.events[k];
+      json ev = {{"index", e.index},
+                 {"t_contact_s", e.t_contact_s},
+                 {"t_sound_s", e.t_sound_s},
+                 {"range_m", e.range_m},
+                 {"depth_m", e.depth_m},
+                 {"contact_point_m", Vec(e.point_m)},
+                 {"impact_speed_m_s", e.impact_speed_m_s},
+                 {"comes_to_rest", e.comes_to_rest},
+                 {"frame_e", e.frame_e},
+                 {"frame_s", e.frame_s},
+                 {"t_frame_e_s", c.FramePts(static_cast<size_t>(e.frame_e))},
+                 {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
+                 {"sound_peak", e.peak_level}};
+      ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
+      events.push_back(ev);
+      ++n_events;
+    }
+    json sounds = json::array();
+    for (const SoundDistractor& d : c.sounds) sounds.push_back({{"kind", d.kind}, {"t_s", d.t_s}, {"peak", d.level}});
+    const char* visual = c.visual == VisualDistractor::kWalker ? "walker" : c.visual == VisualDistractor::kBranch ? "branch" : "none";
+    truth_clips.push_back({{"id", c.id},
+                           {"file", "clips/" + c.id + ".mov"},
+                           {"object", c.object->id},
+                           {"shape", ShapeName(c.object->shape)},
+                           {"object_size_m", Vec(c.object->size_m)},
+                           {"material", c.material->name},
+                           {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
+                           {"temperature_c", c.temperature_c},
+                           {"speed_of_sound_m_s", c.speed_of_sound_m_s},
+                           {"t_hw_s", c.t_hw_s},
+                           {"fps", o.fps},
+                           {"time_base", StrCat("1/", c.time_base_den)},
+                           {"frames", c.frame_ticks.size()},
+                           {"exposure_s", c.exposure_s},
+                           {"rolling_shutter_readout_s", c.readout_s},
+                           {"zoom", c.zoom},
+                           {"camera", CameraJson(c.camera)},
+                           {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)},
+                           {"noise_rms", c.noise_rms},
+                           {"reverb", c.reverb},
+                           {"distractors", {{"visual", visual}, {"sounds", sounds}}},
+                           {"masks_file", "truth/" + c.id + "_masks.json"},
+                           {"events", events}});
+  }
+  const json session = {
+      {"format", "avd-session"},
+      {"version", 1},
+      {"name", StrCat("synth-seed", o.seed)},
+      {"device", {{"make", "avd-synth"}, {"model", "synthetic 240 fps camera"}, {"rolling_shutter_readout_s", o.readout_s}}},
+      {"temperature_c", 20.0},
+      {"materials", o.materials},
+      {"rig",
+       {{"lidar", {{"model", "Livox Mid-70"}, {"height_m", rig.lidar_height_m}}},
+        {"lidar_to_camera", Extrinsic(PhoneBaseRotation(), rig.phone_m)},
+        {"lidar_to_zed", Extrinsic(rig.zed.r_cw, rig.zed.center_w)},
+        {"zed", {{"model", "ZED 2"}, {"baseline_m", rig.zed_baseline_m}, {"camera", CameraJson(rig.zed)}}}}},
+      {"anchors", anchors},
+      {"clips", clips},
+      {"truth", "truth.json"}};
+  const json truth = {
+      {"format", "avd-truth"},
+      {"version", 1},
+      {"generator", {{"tool", "avd-synth"}, {"version", VersionString()}, {"config", SynthConfigJson(o)}}},
+      {"conventions",
+       {{"clock", "seconds on each stream's container clock; frame PTS are mid-exposure"},
+        {"t_sound_s", "t_contact_s + range_m * (1/v - 1/c) + t_hw_s, v = 331.3*sqrt(1 + T/273.15)"},
+        {"frames", "frame_e: last frame with PTS <= t_contact_s; frame_s = frame_e + 1"},
+        {"frames_world", "lidar frame: x forward, y left, z up; camera: x right, y down, z forward"}}},
+      {"session", {{"t_hw_s", plan.t_hw_session_s}, {"t_hw_jitter_s", o.t_hw_jitter_s}, {"lidar_height_m", rig.lidar_height_m}}},
+      {"anchors",
+       [&] {
+         json a = json::array();
+         for (const Anchor& an : plan.anchors) {
+           a.push_back({{"id", an.id},
+                        {"contact_point_m", Vec(an.contact_point_m)},
+                        {"marker_center_m", Vec(an.marker.center_m)},
+                        {"range_m", (an.contact_point_m - rig.phone_m).norm()}});
+         }
+         return a;
+       }()},
+      {"clips", truth_clips}};
+  avd::json::Validate(session, avd::json::Schema("session"), "session.json (generated)");
+  avd::json::Validate(truth, avd::json::Schema("truth"), "truth.json (generated)");
+  WriteFileAtomic(stage / "session.json", session.dump(2) + "\n");
+  WriteFileAtomic(stage / "truth.json", truth.dump(2) + "\n");
+
+  // Into place: an interrupted run leaves any previous session as it was.
+  if (fs::exists(out, ec)) {
+    fs::path old = out;
+    old += StrCat(".old-", ::getpid());
+    fs::rename(out, old);
+    fs::rename(stage, out);
+    fs::remove_all(old, ec);
+  } else {
+    if (out.has_parent_path()) fs::create_directories(out.parent_path());
+    fs::rename(stage, out);
+  }
+  SynthSummary s;
+  s.out_dir = out;
+  s.clips = o.clips;
+  s.events = n_events;
+  s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  return s;
+}
+
+}  // namespace avd::synth

@@ -1,0 +1,105 @@
+// avd-synth: a whole synthetic recording session in the raw layout real sessions have (design
+// §4) with exact truth: session.json, clips/*.mov, lidar/*.lvx, zed/*_depth.png, truth.json and
+// truth/*_masks.json. Deterministic for a seed.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/synth/scene.h"
+
+namespace avd::synth {
+
+struct SynthOptions {
+  std::filesystem::path out_dir;
+  bool force = false;  // replace an existing out_dir
+  int clips = 6;
+  uint64_t seed = 1;
+  double fps = 240;
+  int time_base_den = 600;  // iPhone: 1/600, so 240 fps frames alternate 2 and 3 ticks
+  double duration_s = 2.0;
+  int width = 1280;
+  int height = 720;
+  double range_min_m = 2;
+  double range_max_m = 65;
+  std::vector<std::string> materials = {"wood", "metal", "foam", "rubber", "plastic", "paper"};
+
+  // Camera: the phone's focal length (0: 0.8 × width, a 26 mm-equivalent lens) and a telescope
+  // whose zoom keeps the object near target_object_px across, up to max_zoom.
+  double focal_px = 0;
+  double max_zoom = 16;
+  double target_object_px = 36;
+
+  // Exposure and sensor.
+  double exposure_s = 1.0 / 480;
+  double readout_s = 0;  // rolling shutter top-to-bottom delay; 0 = global shutter
+  double noise_sigma = 2.0;
+  int crf = 23;
+  std::string preset = "superfast";
+
+  // Audio.
+  std::string audio_codec = "aac";  // or "pcm" (16-bit), "float"
+  int sample_rate_hz = 48000;
+  double snr_2m_db = 36;  // impact peak of a 3 m/s wood hit at 2 m over the noise RMS
+  double wind_share = 0.7;
+  bool audio_noise = true;
+  double sound_distractor_prob = 0.35;
+  double reverb_prob = 0.0;
+  double reverb_rt60_s = 0.4;
+  double t_hw_min_s = 0.020;
+  double t_hw_max_s = 0.060;
+  double t_hw_jitter_s = 0.0001;
+
+  // Scene.
+  double visual_distractor_prob = 0.4;
+  int clips_per_anchor = 2;
+  double temperature_min_c = 0;
+  double temperature_max_c = 35;
+  double throw_prob = 0.5;
+  double contact_min_frac = 0.35;  // first contact within this share of the clip
+  double contact_max_frac = 0.55;
+
+  // Ground-truth sensors.
+  double lidar_scan_s = 2.0;
+  double lidar_range_noise_m = 0.02;
+  bool zed = true;
+  double zed_disparity_noise_px = 0.13;
+
+  int jobs = 0;  // clips rendered at once; 0 = one per core
+  bool progress = true;
+
+  void Check() const;
+};
+
+// Sets the options a synth.json config names (validated against schemas/synth-config.schema.json).
+void ApplySynthConfig(const nlohmann::json& config, SynthOptions* options);
+// The options as a config document (what truth.json records).
+nlohmann::json SynthConfigJson(const SynthOptions& options);
+
+struct SessionPlan {
+  Rig rig;
+  std::vector<Anchor> anchors;
+  std::vector<ClipPlan> clips;
+  double t_hw_session_s = 0;
+};
+
+// Every random draw of the session, without rendering anything.
+SessionPlan PlanSession(const SynthOptions& options);
+
+struct SynthSummary {
+  std::filesystem::path out_dir;
+  int clips = 0;
+  int events = 0;
+  double seconds = 0;
+};
+
+// Plans, renders and writes the session (into a staging folder renamed at the end).
+SynthSummary GenerateSession(const SynthOptions& options);
+
+// COCO run-length encoding (column-major, starting with a run of zeros) of mask > 0.
+std::vector<int64_t> CocoRle(const cv::Mat& mask_u8);
+
+}  // namespace avd::synth
