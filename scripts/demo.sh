@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: installs, builds, and shows the suite at work.
-# Today: the timing facts of the bundled real iPhone clip
-# (the synthetic session generator arrives with avd-synth and extends this script).
+# Today: a small synthetic session (avd-synth), then the timing facts of one of its clips and of
+# the bundled real iPhone clip (later stages extend this script).
 #   scripts/demo.sh [OUT_DIR]          (default: out/demo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,11 +9,22 @@ BUILD=${BUILD:-build}
 OUT=${1:-out/demo}
 scripts/install-deps.sh
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe
+ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe avd-synth
 mkdir -p "$OUT"
+echo "== avd-synth: a synthetic session with exact truth ($OUT/session)"
+"$BUILD/bin/avd-synth" --out "$OUT/session" --clips 6 --seed 1 --force
+/usr/bin/python3 - "$OUT/session/truth.json" <<'PY'
+import json, sys
+t = json.load(open(sys.argv[1]))
+print(f"{'clip':9} {'material':8} {'object':15} {'range_m':>8} {'t_contact_s':>12} {'t_sound_s':>10} frames")
+for c in t["clips"]:
+    for e in c["events"]:
+        print(f"{c['id']:9} {c['material']:8} {c['object']:15} {e['range_m']:8.2f} {e['t_contact_s']:12.6f} "
+              f"{e['t_sound_s']:10.6f} {e['frame_e']}/{e['frame_s']}")
+PY
+echo
+echo "== avd-probe: one of its clips"
+"$BUILD/bin/avd-probe" "$OUT/session/clips/clip_000.mov"
+echo
 echo "== avd-probe: a real iPhone clip"
 "$BUILD/bin/avd-probe" tests/data/with-gps.mov
-echo
-echo "== avd-probe --json: the same facts for scripts ($OUT/with-gps.probe.json)"
-"$BUILD/bin/avd-probe" --json --frames tests/data/with-gps.mov > "$OUT/with-gps.probe.json"
-/usr/bin/python3 -c "import json,sys; j=json.load(open(sys.argv[1])); print('frames:', len(j['frames']), ' first PTS:', [f['pts_s'] for f in j['frames'][:4]], ' av_offset_s:', j['av_offset_s'])" "$OUT/with-gps.probe.json"

@@ -24,8 +24,8 @@ avd_add_test(core_tests SOURCES core/error_test.cc core/json_test.cc core/paths_
 avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc media/probe_test.cc
              media/sound_file_test.cc
              DEPS avd_media)
-avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc DEPS avd_cli)
-add_dependencies(cli_tests avd-probe)
+avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc DEPS avd_cli)
+add_dependencies(cli_tests avd-probe avd-synth)
 add_dependencies(media_tests avd-probe)
 
 # The layer rule of design §2, checked on the sources: a module includes only lower modules.

@@ -207,11 +207,15 @@ FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& an
   }
   if (noise_ && clip.noise_sigma > 0) {
     Rng rng(clip.noise_seed);
-    noise_pool_.create(cam.height + 32, (cam.width + 32) * 3, CV_8S);
-    for (int y = 0; y < noise_pool_.rows; ++y) {
-      auto* row = noise_pool_.ptr<int8_t>(y);
-      for (int x = 0; x < noise_pool_.cols; ++x) {
-        row[x] = static_cast<int8_t>(std::clamp(std::lround(rng.Normal(0.0, clip.noise_sigma)), -100L, 100L));
+    noise_plus_.create(cam.height + 32, cam.width + 32, CV_8UC3);
+    noise_minus_.create(cam.height + 32, cam.width + 32, CV_8UC3);
+    for (int y = 0; y < noise_plus_.rows; ++y) {
+      auto* plus = noise_plus_.ptr<uint8_t>(y);
+      auto* minus = noise_minus_.ptr<uint8_t>(y);
+      for (int x = 0; x < noise_plus_.cols * 3; ++x) {
+        const long v = std::clamp(std::lround(rng.Normal(0.0, clip.noise_sigma)), -100L, 100L);
+        plus[x] = static_cast<uint8_t>(std::max(v, 0L));
+        minus[x] = static_cast<uint8_t>(std::max(-v, 0L));
       }
     }
   }
@@ -368,16 +372,13 @@ RenderedFrame FrameRenderer::Render(size_t index) const {
   out.bgr = background_.clone();
   DrawDistractor(t, &out.bgr);
   RenderObject(t, &out, BlurSamples(t), clip_.exposure_s, clip_.readout_s);
-  if (!noise_pool_.empty()) {
-    // Each frame reads the noise pool at its own offset: fresh noise at the cost of an add.
+  if (!noise_plus_.empty()) {
+    // Each frame reads the noise at its own offset: fresh noise at the cost of two adds.
     const uint64_t h = (clip_.noise_seed + index * 0x9E3779B97F4A7C15ULL) * 0xBF58476D1CE4E5B9ULL;
     const int ox = static_cast<int>((h >> 20) % 32), oy = static_cast<int>((h >> 40) % 32);
-    for (int y = 0; y < out.bgr.rows; ++y) {
-      uint8_t* px = out.bgr.ptr<uint8_t>(y);
-      const int8_t* nz = noise_pool_.ptr<int8_t>(y + oy) + 3 * ox;
-      const int n = out.bgr.cols * 3;
-      for (int k = 0; k < n; ++k) px[k] = static_cast<uint8_t>(std::clamp(px[k] + nz[k], 0, 255));
-    }
+    const cv::Rect window(ox, oy, out.bgr.cols, out.bgr.rows);
+    cv::add(out.bgr, noise_plus_(window), out.bgr);
+    cv::subtract(out.bgr, noise_minus_(window), out.bgr);
   }
   return out;
 }

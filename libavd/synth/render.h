@@ -36,7 +36,10 @@ class FrameRenderer {
   const ClipPlan& clip_;
   bool noise_;
   cv::Mat background_;
-  cv::Mat noise_pool_;  // CV_8S, larger than a frame: each frame reads it at its own offset
+  // Sensor noise, larger than a frame: each frame reads it at its own offset. Kept as its
+  // positive and negative parts so that adding it is two saturating SIMD passes.
+  cv::Mat noise_plus_;
+  cv::Mat noise_minus_;
 };
 
 // Ray test against an object in its own frame; true with the hit distance along the ray, the

@@ -375,12 +375,26 @@ SessionPlan PlanSession(const SynthOptions& o) {
 }
 
 std::vector<int64_t> CocoRle(const cv::Mat& mask) {
+  return CocoRle(mask, cv::Rect(0, 0, mask.cols, mask.rows), mask.size());
+}
+
+std::vector<int64_t> CocoRle(const cv::Mat& roi_mask, const cv::Rect& roi, const cv::Size& size) {
   std::vector<int64_t> counts;
   int64_t run = 0;
   bool current = false;  // COCO runs start with zeros
-  for (int x = 0; x < mask.cols; ++x) {
-    for (int y = 0; y < mask.rows; ++y) {
-      const bool v = mask.at<uint8_t>(y, x) != 0;
+  for (int x = 0; x < size.width; ++x) {
+    if (x < roi.x || x >= roi.x + roi.width) {
+      // A whole column outside the region: background only.
+      if (current) {
+        counts.push_back(run);
+        run = 0;
+        current = false;
+      }
+      run += size.height;
+      continue;
+    }
+    for (int y = 0; y < size.height; ++y) {
+      const bool v = y >= roi.y && y < roi.y + roi.height && roi_mask.at<uint8_t>(y - roi.y, x - roi.x) != 0;
       if (v != current) {
         counts.push_back(run);
         run = 0;
@@ -431,15 +445,14 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
     writer.WriteVideoFrameTicks(f.bgr, clip->frame_ticks[i]);
     json fr = {{"index", i}, {"pts_s", clip->FramePts(i)}};
     if (!f.coverage.empty()) {
-      cv::Mat mask = cv::Mat::zeros(o.height, o.width, CV_8U);
       cv::Mat roi_mask;
       cv::compare(f.coverage, 0.5, roi_mask, cv::CMP_GE);
-      roi_mask.copyTo(mask(f.roi));
-      const cv::Rect box = cv::boundingRect(mask);
+      cv::Rect box = cv::boundingRect(roi_mask);
       if (box.area() > 0) {
+        box += f.roi.tl();
         fr["bbox"] = {box.x, box.y, box.width, box.height};
         fr["area_px"] = cv::countNonZero(roi_mask);
-        fr["rle"] = {{"size", {o.height, o.width}}, {"counts", CocoRle(mask)}};
+        fr["rle"] = {{"size", {o.height, o.width}}, {"counts", CocoRle(roi_mask, f.roi, cv::Size(o.width, o.height))}};
         boxes[i] = fr["bbox"];
       }
     }
@@ -493,7 +506,9 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(hw);
   const int workers = std::min(jobs, o.clips);
-  const int encoder_threads = std::max(1, static_cast<int>(hw) / std::max(1, workers));
+  // One encoder thread per clip: x264 output then depends on nothing but the inputs, and the
+  // clips are parallel anyway.
+  const int encoder_threads = 1;
   std::vector<ClipOutput> outputs(plan.clips.size());
   std::atomic<int> next{0};
   std::mutex mu;

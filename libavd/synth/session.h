@@ -101,5 +101,7 @@ SynthSummary GenerateSession(const SynthOptions& options);
 
 // COCO run-length encoding (column-major, starting with a run of zeros) of mask > 0.
 std::vector<int64_t> CocoRle(const cv::Mat& mask_u8);
+// The same for a frame of `size` that is empty but for `roi_mask` placed at `roi`.
+std::vector<int64_t> CocoRle(const cv::Mat& roi_mask_u8, const cv::Rect& roi, const cv::Size& size);
 
 }  // namespace avd::synth

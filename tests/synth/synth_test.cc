@@ -112,6 +112,10 @@ TEST(Masks, CocoRleCountsRunsColumnMajorFromBackground) {
   EXPECT_EQ(CocoRle(m), (std::vector<int64_t>{1, 3, 2}));
   m.at<uint8_t>(0, 0) = 1;
   EXPECT_EQ(CocoRle(m).front(), 0) << "a mask that starts with the object starts with an empty run";
+  // A region placed in a larger frame encodes as the whole frame would.
+  cv::Mat frame = cv::Mat::zeros(9, 7, CV_8U);
+  m.copyTo(frame(cv::Rect(2, 4, 2, 3)));
+  EXPECT_EQ(CocoRle(m, cv::Rect(2, 4, 2, 3), frame.size()), CocoRle(frame));
 }
 
 class SynthSession : public ::testing::Test {
