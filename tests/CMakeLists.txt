@@ -32,3 +32,5 @@ add_dependencies(media_tests avd-probe)
 add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-layers.py
                              ${PROJECT_SOURCE_DIR})
 avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc)
+avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
+avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)

@@ -1,4 +1,3 @@
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 avd_add_library(synth
   SOURCES audio.cc camera.cc catalogue.cc physics.cc render.cc sensors.cc session.cc
   PUBLIC_DEPS avd_core avd_media avd_lidar avd_stereo Eigen3::Eigen opencv_core
