@@ -12,7 +12,7 @@ PACKAGES=(
   # vision (OpenCV 4.6 incl. contrib: optflow, dnn)
   libopencv-dev
   # point clouds, linear algebra, HDF5
-  libpcl-dev libeigen3-dev libhdf5-dev
+  libpcl-dev libeigen3-dev libhdf5-dev libdeflate-dev libssl-dev
   # JSON, schema validation, CLI parsing, tests
   nlohmann-json3-dev libvalijson-dev libcli11-dev libgtest-dev libgmock-dev
   # python helpers (h5py checks, plots)

@@ -10,14 +10,22 @@ target_compile_definitions(avd_test_support PUBLIC
   AVD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 avd_warnings(avd_test_support)
 
-# avd_add_test(<name> SOURCES ... DEPS ...): one gtest binary, its cases registered with CTest.
+# avd_add_test(<name> SOURCES ... DEPS ... [PROPERTIES ...]): one gtest binary, its cases
+# registered with CTest.
 function(avd_add_test name)
-  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PROPERTIES" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} avd_test_support GTest::gtest_main)
   avd_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 ${ARG_PROPERTIES})
 endfunction()
+
+# A synthetic session shared by the dataset tests, made once per test run by the real avd-synth.
+set(AVD_FIXTURE_SESSION ${CMAKE_CURRENT_BINARY_DIR}/fixtures/session20)
+add_test(NAME fixture_session20
+         COMMAND avd-synth --out ${AVD_FIXTURE_SESSION} --clips 20 --seed 5 --size 320x180 --duration-s 1
+                 --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-fixture.json --force)
+set_tests_properties(fixture_session20 PROPERTIES FIXTURES_SETUP session20 TIMEOUT 120)
 
 avd_add_test(core_tests SOURCES core/error_test.cc core/json_test.cc core/paths_test.cc core/progress_test.cc
              DEPS avd_core)
@@ -34,3 +42,6 @@ add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/chec
 avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
+avd_add_test(dataset_tests SOURCES dataset/build_test.cc DEPS avd_dataset avd_synth
+             PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURE_SESSION=${AVD_FIXTURE_SESSION})
+add_dependencies(dataset_tests avd-synth)

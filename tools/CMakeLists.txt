@@ -1,2 +1,3 @@
 add_subdirectory(avd-probe)
 add_subdirectory(avd-synth)
+add_subdirectory(avd-build)

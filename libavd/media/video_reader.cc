@@ -282,6 +282,13 @@ VideoReader::VideoReader(const std::string& path, const VideoReaderOptions& opti
 
 VideoReader::~VideoReader() = default;
 
+void VideoReader::SetOutput(const VideoReaderOptions& options) {
+  options.Check();
+  const int threads = impl_->options.threads;
+  impl_->options = options;
+  impl_->options.threads = threads;
+}
+
 const VideoStreamInfo& VideoReader::info() const { return impl_->info; }
 const std::string& VideoReader::path() const { return impl_->path; }
 

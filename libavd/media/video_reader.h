@@ -55,6 +55,10 @@ class VideoReader {
   const VideoStreamInfo& info() const;
   const std::string& path() const;
 
+  // Changes crop, size, pixel format or rotation for the frames still to come (e.g. a crop
+  // computed from info()); the decoder is kept. Threads cannot change once opened.
+  void SetOutput(const VideoReaderOptions& options);
+
   // Decodes the next frame in presentation order; false at the end of the stream.
   bool Read(VideoFrame* frame);
 

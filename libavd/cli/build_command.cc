@@ -1,0 +1,84 @@
+#include "libavd/cli/build_command.h"
+
+#include "libavd/core/error.h"
+#include "libavd/core/json.h"
+
+namespace avd::cli {
+namespace {
+constexpr const char* kComponent = "avd-build";
+
+void PrintReport(const dataset::BuildReport& r, bool as_json, std::ostream& out) {
+  if (as_json) {
+    out << r.ToJson().dump() << "\n";
+    return;
+  }
+  char secs[32];
+  std::snprintf(secs, sizeof(secs), "%.1f", r.seconds);
+  if (r.shard) {
+    out << "avd-build: shard of " << r.sequences << " sequences in " << secs << " s -> " << r.out.string() << "\n";
+  } else {
+    out << "avd-build: " << r.sequences << " sequences (train " << r.train << ", val " << r.val << ", test " << r.test
+        << "), " << r.events << " truth events, " << r.reused << " from the cache, in " << secs << " s -> "
+        << r.out.string() << "\n";
+  }
+  for (const dataset::Rejected& x : r.rejected) out << "rejected: " << x.path << ": " << x.reason << "\n";
+}
+}  // namespace
+
+void AddBuildOptions(CLI::App& app, BuildCommandOptions* o) {
+  app.add_option("--session", o->sessions, "Raw session folder (repeatable)");
+  app.add_option("--out", o->out, "Dataset folder to write (replaced whole at the end)");
+  app.add_option("--config", o->config, "build.json (schemas/build-config.schema.json)");
+  app.add_flag("--strict", o->build.strict, "Stop at the first rejected clip (exit 1)");
+  app.add_option("--jobs", o->build.jobs, "Clips processed at once (default: one per core)");
+  app.add_option("--shard", o->shard, "Build slice K of N (1-based) into --out; join with `avd-build merge`");
+  app.add_option("--split-by", o->split_by, "Group the split by sequence (default), object or session")
+      ->check(CLI::IsMember({"sequence", "object", "session"}));
+  app.add_option("--cache", o->cache, "Cache of decoded clips (default: <out>.cache)");
+  app.add_flag("--no-cache", o->no_cache, "Decode every clip again");
+  app.add_flag("--json", o->json, "Print a JSON report");
+  app.footer(
+      "Writes DATASET/{train,val,test}.h5 and DATASET/dataset.json (docs/dataset.md). Exit codes: 0 ok,\n"
+      "1 failure, 2 usage, 3 some clips rejected (listed in dataset.json).\n\n"
+      "Examples:\n"
+      "  avd-build --session day1 --session day2 --out avd\n"
+      "  avd-build --session day1 --out part1 --shard 1/2 && avd-build --session day1 --out part2 --shard 2/2\n"
+      "  avd-build merge part1 part2 --out avd\n");
+  o->merge = app.add_subcommand("merge", "Join shard folders into one dataset");
+  o->merge->add_option("shards", o->merge_shards, "Shard folders")->required();
+  o->merge->add_option("--out", o->merge_out, "Dataset folder to write")->required();
+  o->merge->add_flag("--json", o->json, "Print a JSON report");
+}
+
+int RunBuild(BuildCommandOptions& o, std::ostream& out) {
+  if (o.merge && o.merge->parsed()) {
+    std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
+    const dataset::BuildReport r = dataset::MergeShards(shards, o.merge_out);
+    PrintReport(r, o.json, out);
+    return r.ExitCode();
+  }
+  if (o.sessions.empty()) throw Error(kComponent, "at least one --session DIR is needed", ErrorKind::kUsage);
+  if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
+  dataset::BuildOptions b = o.build;
+  if (!o.config.empty()) dataset::ApplyBuildConfig(json::ParseFile(o.config), &b);
+  b.sessions.assign(o.sessions.begin(), o.sessions.end());
+  b.out = o.out;
+  if (!o.split_by.empty()) b.split.by = dataset::ParseSplitBy(o.split_by);
+  if (!o.cache.empty()) b.cache_dir = o.cache;
+  b.use_cache = !o.no_cache;
+  if (!o.shard.empty()) {
+    const auto slash = o.shard.find('/');
+    try {
+      if (slash == std::string::npos) throw std::invalid_argument("shard");
+      b.shard_index = std::stoi(o.shard.substr(0, slash));
+      b.shard_count = std::stoi(o.shard.substr(slash + 1));
+    } catch (const std::exception&) {
+      throw Error(kComponent, StrCat("--shard '", o.shard, "': expected K/N, e.g. 1/4"), ErrorKind::kUsage);
+    }
+  }
+  const dataset::BuildReport r = dataset::Build(b);
+  PrintReport(r, o.json, out);
+  return r.ExitCode();
+}
+
+}  // namespace avd::cli

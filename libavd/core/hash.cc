@@ -1,0 +1,62 @@
+#include "libavd/core/hash.h"
+
+#include <openssl/evp.h>
+
+#include <array>
+#include <fstream>
+#include <memory>
+
+#include "libavd/core/error.h"
+
+namespace avd {
+namespace {
+
+struct CtxFree {
+  void operator()(EVP_MD_CTX* c) const { EVP_MD_CTX_free(c); }
+};
+
+class Sha256 {
+ public:
+  Sha256() : ctx_(EVP_MD_CTX_new()) {
+    if (!ctx_ || EVP_DigestInit_ex(ctx_.get(), EVP_sha256(), nullptr) != 1) throw Error("core.hash", "SHA-256 unavailable");
+  }
+  void Update(const void* p, size_t n) { EVP_DigestUpdate(ctx_.get(), p, n); }
+  std::string HexDigest() {
+    std::array<unsigned char, EVP_MAX_MD_SIZE> md{};
+    unsigned int len = 0;
+    EVP_DigestFinal_ex(ctx_.get(), md.data(), &len);
+    static const char* kHex = "0123456789abcdef";
+    std::string out;
+    for (unsigned i = 0; i < len; ++i) {
+      out += kHex[md[i] >> 4];
+      out += kHex[md[i] & 15];
+    }
+    return out;
+  }
+
+ private:
+  std::unique_ptr<EVP_MD_CTX, CtxFree> ctx_;
+};
+
+}  // namespace
+
+std::string Sha256Hex(std::string_view data) {
+  Sha256 h;
+  h.Update(data.data(), data.size());
+  return h.HexDigest();
+}
+
+std::string Sha256File(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error("core.hash", StrCat(path.string(), ": cannot open for reading"));
+  Sha256 h;
+  std::array<char, 1 << 16> buf{};
+  while (in) {
+    in.read(buf.data(), buf.size());
+    if (in.gcount() > 0) h.Update(buf.data(), static_cast<size_t>(in.gcount()));
+  }
+  if (in.bad()) throw Error("core.hash", StrCat(path.string(), ": read error"));
+  return h.HexDigest();
+}
+
+}  // namespace avd

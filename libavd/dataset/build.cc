@@ -1,0 +1,979 @@
+#include "libavd/dataset/build.h"
+
+#include <signal.h>
+#include <unistd.h>
+#include <sys/syscall.h>
+#include <fcntl.h>
+#include <linux/fs.h>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <condition_variable>
+#include <memory>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+#include <set>
+#include <thread>
+
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/json.h"
+#include "libavd/core/log.h"
+#include "libavd/core/paths.h"
+#include "libavd/core/progress.h"
+#include "libavd/core/version.h"
+#include "libavd/dataset/h5.h"
+#include "libavd/dataset/manifest.h"
+#include "libavd/lidar/cloud.h"
+#include "libavd/media/audio_reader.h"
+#include "libavd/media/video_reader.h"
+#include "libavd/stereo/depth_map.h"
+
+namespace fs = std::filesystem;
+
+namespace avd::dataset {
+using nlohmann::json;
+namespace {
+constexpr const char* kComponent = "dataset.build";
+constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+
+// ----------------------------------------------------------------------------------------
+// Plan: every raw sequence of every session, with its split and ground truth.
+
+struct Seq {
+  size_t order = 0;  // global position: sessions in the given order, clips in manifest order
+  std::string id;
+  const Session* session = nullptr;
+  const ClipSpec* clip = nullptr;
+  Split split = Split::kTrain;
+  std::string bin;
+  json attrs = json::object();  // written on /sequences/<id>
+  json events = json::array();
+  std::string geometry_error;   // non-empty: the clip is rejected
+  const json* truth_clip = nullptr;
+};
+
+struct AnchorResult {
+  bool ok = false;
+  std::string error;
+  Eigen::Vector3d contact = Eigen::Vector3d::Zero();
+  double sigma_m = 0;
+  int points = 0;
+  std::string method;
+};
+
+std::string SeqId(const Session& s, const ClipSpec& c) { return s.name + "." + c.id; }
+
+std::map<std::string, AnchorResult> ResolveAnchors(const Session& s, const BuildOptions& o,
+                                                   std::map<std::string, lidar::Cloud::Ptr>* clouds) {
+  std::map<std::string, AnchorResult> out;
+  for (const AnchorSpec& a : s.anchors) {
+    AnchorResult r;
+    try {
+      if (a.position_m) {
+        r.contact = *a.position_m;
+        r.method = "given";
+        r.ok = true;
+      } else {
+        const std::string key = a.lidar->string();
+        if (!clouds->count(key)) (*clouds)[key] = lidar::ReadPointCloud(*a.lidar);
+        lidar::MarkerOptions mo = o.marker;
+        if (a.min_reflectivity >= 0) mo.min_reflectivity = a.min_reflectivity;
+        const lidar::MarkerFit fit = lidar::FindMarker(*(*clouds)[key], *a.hint_m, mo);
+        r.contact = fit.centroid + a.contact_offset_m;
+        r.sigma_m = fit.centroid_sigma_m;
+        r.points = fit.points;
+        r.method = "marker";
+        r.ok = true;
+      }
+    } catch (const Error& e) {
+      r.error = StrCat("anchor ", a.id, ": ", e.what());
+    }
+    out[a.id] = r;
+  }
+  return out;
+}
+
+// Range, depth and the ZED baseline of one clip; an error string when they cannot be had.
+void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const BuildOptions& o, Seq* q) {
+  if (!a.ok) {
+    q->geometry_error = a.error;
+    return;
+  }
+  const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
+  if (!ext) {
+    q->geometry_error = "no lidar_to_camera extrinsics (rig or clip): the phone's position is unknown";
+    return;
+  }
+  const Eigen::Vector3d cam = ext->Center();
+  const double range = (a.contact - cam).norm();
+  double depth = kNaN;
+  if (c.lidar_to_camera) {
+    depth = c.lidar_to_camera->Apply(a.contact).z();
+  } else if (c.anchor_pixel && c.camera) {
+    const double x = (c.anchor_pixel->x() - c.camera->cx) / c.camera->fx;
+    const double y = (c.anchor_pixel->y() - c.camera->cy) / c.camera->fy;
+    depth = range / std::sqrt(1 + x * x + y * y);
+  } else {
+    depth = ext->Apply(a.contact).z();
+  }
+  json& at = q->attrs;
+  at["range_m"] = range;
+  at["range_sigma_m"] = a.sigma_m;
+  at["depth_m"] = depth;
+  at["anchor_method"] = a.method;
+  at["anchor_points"] = a.points;
+  at["contact_point_m"] = json::array({a.contact.x(), a.contact.y(), a.contact.z()});
+  q->bin = DistanceBin(range, o.bins_m);
+  at["distance_bin"] = q->bin;
+}
+
+// The stereo baseline (paper Table III): the ZED's depth at the anchor's ZED pixel, and the
+// range from the phone that it implies. Decoding the PNG is per clip, so workers do it.
+void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq* q) {
+  json& at = q->attrs;
+  double zed_depth = kNaN, zed_range = kNaN, zed_spread = kNaN;
+  int zed_valid = 0;
+  const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
+  if (c.zed_depth && c.zed_pixel) {
+    try {
+      const cv::Mat d = stereo::ReadDepthMap(*c.zed_depth, c.zed_pfm_unit_m);
+      const stereo::DepthSample smp = stereo::SampleDepth(d, c.zed_pixel->x(), c.zed_pixel->y(), o.zed_window_px);
+      zed_depth = smp.depth_m;
+      zed_spread = smp.spread_m;
+      zed_valid = smp.valid;
+      const json& rig = s.manifest.value("rig", json::object());
+      if (std::isfinite(zed_depth) && ext && s.lidar_to_zed && rig.contains("zed") && rig["zed"].contains("camera")) {
+        const json& k = rig["zed"]["camera"];
+        const Eigen::Vector3d p_zed(zed_depth * (c.zed_pixel->x() - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
+                                    zed_depth * (c.zed_pixel->y() - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
+        const Eigen::Vector3d p_lidar = s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
+        zed_range = (p_lidar - ext->Center()).norm();
+      }
+    } catch (const Error& e) {
+      at["zed_error"] = e.what();
+    }
+  }
+  at["zed_depth_m"] = Num(zed_depth);
+  at["zed_range_m"] = Num(zed_range);
+  at["zed_spread_m"] = Num(zed_spread);
+  at["zed_valid_px"] = zed_valid;
+}
+
+struct Plan {
+  std::vector<Session> sessions;
+  std::vector<Seq> seqs;
+  std::string key;  // identifies sessions + config, so shards of different builds never mix
+  json sources = json::array();
+};
+
+Plan MakePlan(const BuildOptions& o) {
+  Plan p;
+  std::set<std::string> names;
+  for (const fs::path& dir : o.sessions) {
+    Session s = LoadSession(dir);
+    std::string name = s.name;
+    for (int k = 2; names.count(name); ++k) name = StrCat(s.name, "-", k);
+    s.name = name;
+    names.insert(name);
+    p.sessions.push_back(std::move(s));
+  }
+  std::string key_text = BuildConfigJson(o).dump();
+  std::map<std::string, lidar::Cloud::Ptr> clouds;
+  for (const Session& s : p.sessions) {
+    key_text += s.name + s.manifest_sha256 + s.truth_sha256;
+    const auto anchors = ResolveAnchors(s, o, &clouds);
+    std::map<std::string, const json*> truth_by_clip;
+    if (s.truth) {
+      for (const json& tc : (*s.truth)["clips"]) truth_by_clip[tc["id"].get<std::string>()] = &tc;
+    }
+    for (const ClipSpec& c : s.clips) {
+      Seq q;
+      q.order = p.seqs.size();
+      q.id = SeqId(s, c);
+      q.session = &s;
+      q.clip = &c;
+      json& at = q.attrs;
+      at["id"] = q.id;
+      at["session"] = s.name;
+      at["clip"] = c.id;
+      at["source"] = s.name + "/" + c.path_rel;
+      at["material"] = c.material;
+      at["object"] = c.object;
+      at["anchor"] = c.anchor;
+      at["temperature_c"] = c.temperature_c;
+      at["speed_of_sound_m_s"] = 331.3 * std::sqrt(1.0 + c.temperature_c / 273.15);
+      at["device_make"] = c.device_make;
+      at["device_model"] = c.device_model;
+      q.bin = "unknown";
+      const auto it = anchors.find(c.anchor);
+      Geometry(s, c, it->second, o, &q);
+      if (auto t = truth_by_clip.find(c.id); t != truth_by_clip.end()) q.truth_clip = t->second;
+      p.seqs.push_back(std::move(q));
+    }
+  }
+  std::vector<SplitUnit> units;
+  for (const Seq& q : p.seqs) {
+    const std::string group = o.split.by == SplitBy::kObject ? q.clip->object : q.session->name;
+    units.push_back({q.id, group, q.clip->material + "/" + q.bin});
+  }
+  const auto splits = AssignSplits(units, o.split);
+  for (size_t i = 0; i < p.seqs.size(); ++i) {
+    p.seqs[i].split = splits[i];
+    p.seqs[i].attrs["split"] = SplitName(splits[i]);
+  }
+  p.key = Sha256Hex(key_text);
+  return p;
+}
+
+// ----------------------------------------------------------------------------------------
+// Entries: the decoded media of one clip, cached by content.
+
+cv::Rect CropFor(const ClipSpec& c, int w, int h, const FrameOptions& f) {
+  if (f.crop_width <= 0 || f.crop_height <= 0 || f.crop_width >= w || f.crop_height >= h) {
+    return cv::Rect(0, 0, w, h);
+  }
+  double cx = 0.5 * w, ay = 0.5 * h + (f.anchor_y_frac - 0.5) * f.crop_height;
+  if (c.anchor_pixel) {
+    cx = c.anchor_pixel->x();
+    ay = c.anchor_pixel->y();
+  }
+  int x = static_cast<int>(std::lround(cx - 0.5 * f.crop_width));
+  int y = static_cast<int>(std::lround(ay - f.anchor_y_frac * f.crop_height));
+  x = std::clamp(x, 0, w - f.crop_width) & ~1;  // even: 4:2:0 chroma stays aligned
+  y = std::clamp(y, 0, h - f.crop_height) & ~1;
+  return cv::Rect(x, y, f.crop_width, f.crop_height);
+}
+
+json FrameOptionsJson(const FrameOptions& f) {
+  return {{"crop", {f.crop_width, f.crop_height}}, {"anchor_y_frac", f.anchor_y_frac}, {"scale", f.scale}};
+}
+
+// Decodes the part inside `crop` of a full-frame COCO RLE mask (column-major runs starting
+// with background) into a 0/1 image of the crop's size.
+cv::Mat DecodeRleCrop(const json& rle, const cv::Rect& crop) {
+  const int64_t h = rle["size"][0];
+  cv::Mat m = cv::Mat::zeros(crop.height, crop.width, CV_8U);
+  int64_t pos = 0;
+  bool value = false;
+  for (const json& c : rle["counts"]) {
+    const int64_t n = c.get<int64_t>();
+    if (value) {
+      for (int64_t k = pos; k < pos + n; ++k) {
+        const int x = static_cast<int>(k / h) - crop.x, y = static_cast<int>(k % h) - crop.y;
+        if (x >= 0 && y >= 0 && x < crop.width && y < crop.height) m.at<uint8_t>(y, x) = 1;
+      }
+    }
+    pos += n;
+    value = !value;
+  }
+  return m;
+}
+
+struct EntryInfo {
+  cv::Rect crop;
+  int out_w = 0, out_h = 0;
+  int source_w = 0, source_h = 0;
+};
+
+// Writes the entry file: video [T,H,W,3] RGB, video_pts [T], audio [N], masks [T,H,W] when the
+// truth has them; attributes with the media facts.
+void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
+  const ClipSpec& c = *q.clip;
+  media::VideoReaderOptions open_options;
+  open_options.threads = decoder_threads;
+  media::VideoReader reader(c.path.string(), open_options);
+  const media::VideoStreamInfo& vi = reader.info();
+  const auto& table = reader.Timestamps();
+  if (table.size() < 2) throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
+  const cv::Rect crop = CropFor(c, vi.width, vi.height, o.frames);
+  const int out_w = std::max(2, static_cast<int>(std::lround(crop.width * o.frames.scale)));
+  const int out_h = std::max(2, static_cast<int>(std::lround(crop.height * o.frames.scale)));
+  media::VideoReaderOptions vo;
+  if (crop != cv::Rect(0, 0, vi.width, vi.height)) vo.crop = crop;
+  if (out_w != crop.width || out_h != crop.height) {
+    vo.width = out_w;
+    vo.height = out_h;
+  }
+  reader.SetOutput(vo);
+  media::AudioReaderOptions ao;
+  ao.mono = true;
+  ao.sample_rate_hz = o.audio_rate_hz;
+  const media::AudioBuffer audio = media::ReadAudio(c.path.string(), ao);
+
+  AtomicFile file(path);
+  {
+    h5::Handle f = h5::CreateFile(file.temp_path());
+    const hsize_t t = table.size();
+    const bool z = o.compression_level > 0;
+    h5::Handle video = h5::CreateChunked(f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
+                                         {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
+    std::vector<double> pts;
+    pts.reserve(table.size());
+    media::VideoFrame fr;
+    cv::Mat rgb;
+    while (reader.Read(&fr)) {
+      if (pts.size() >= table.size()) {
+        throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ", table.size(), " packets"));
+      }
+      cv::cvtColor(fr.image, rgb, cv::COLOR_BGR2RGB);
+      const size_t bytes = rgb.total() * 3;
+      const std::string chunk = z ? h5::Deflate(rgb.data, bytes, o.compression_level)
+                                  : std::string(reinterpret_cast<const char*>(rgb.data), bytes);
+      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, chunk, z);
+      pts.push_back(fr.pts_s);
+    }
+    if (pts.size() != table.size()) {
+      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(), " frames decode but the container lists ",
+                                     table.size()));
+    }
+    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {t}, pts.data());
+    const hsize_t n = static_cast<hsize_t>(audio.samples.size());
+    const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
+    h5::Handle ad = h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
+    for (hsize_t off = 0; off < n; off += achunk) {
+      std::vector<float> piece(achunk, 0.0f);
+      std::copy(audio.samples.begin() + static_cast<std::ptrdiff_t>(off),
+                audio.samples.begin() + static_cast<std::ptrdiff_t>(std::min(n, off + achunk)), piece.begin());
+      const std::string chunk = z ? h5::Deflate(piece.data(), piece.size() * 4, o.compression_level)
+                                  : std::string(reinterpret_cast<const char*>(piece.data()), piece.size() * 4);
+      h5::WriteChunk(ad.get(), {off}, chunk, z);
+    }
+    int64_t has_masks = 0;
+    if (q.truth_clip && q.truth_clip->contains("masks_file")) {
+      const fs::path mf = ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
+      const json masks = avd::json::Parse(ReadFile(mf), mf.string());
+      const auto& frames = masks["frames"];
+      if (frames.size() == table.size()) {
+        has_masks = 1;
+        h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w)},
+                                          {1, hsize_t(out_h), hsize_t(out_w)}, o.compression_level);
+        for (size_t i = 0; i < frames.size(); ++i) {
+          cv::Mat m = cv::Mat::zeros(out_h, out_w, CV_8U);
+          if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height && frames[i]["rle"]["size"][1] == vi.width) {
+            const cv::Mat part = DecodeRleCrop(frames[i]["rle"], crop);
+            if (part.size() != m.size()) cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
+            else part.copyTo(m);
+          }
+          const std::string chunk = z ? h5::Deflate(m.data, m.total(), o.compression_level)
+                                      : std::string(reinterpret_cast<const char*>(m.data), m.total());
+          h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, chunk, z);
+        }
+      }
+    }
+    h5::SetAttr(f.get(), "frames", static_cast<int64_t>(t));
+    h5::SetAttr(f.get(), "width", static_cast<int64_t>(out_w));
+    h5::SetAttr(f.get(), "height", static_cast<int64_t>(out_h));
+    h5::SetAttr(f.get(), "channel_order", std::string("RGB"));
+    h5::SetAttr(f.get(), "source_width", static_cast<int64_t>(vi.width));
+    h5::SetAttr(f.get(), "source_height", static_cast<int64_t>(vi.height));
+    h5::SetAttr(f.get(), "crop_x", static_cast<int64_t>(crop.x));
+    h5::SetAttr(f.get(), "crop_y", static_cast<int64_t>(crop.y));
+    h5::SetAttr(f.get(), "crop_width", static_cast<int64_t>(crop.width));
+    h5::SetAttr(f.get(), "crop_height", static_cast<int64_t>(crop.height));
+    h5::SetAttr(f.get(), "scale", o.frames.scale);
+    h5::SetAttr(f.get(), "video_codec", vi.codec);
+    h5::SetAttr(f.get(), "video_time_base", vi.time_base.str());
+    h5::SetAttr(f.get(), "rotation_deg", static_cast<int64_t>(vi.rotation_deg));
+    h5::SetAttr(f.get(), "audio_t0_s", audio.t0_s);
+    h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
+    h5::SetAttr(f.get(), "audio_samples", static_cast<int64_t>(audio.frames()));
+    h5::SetAttr(f.get(), "has_masks", has_masks);
+  }
+  file.Commit();
+}
+
+std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptions& o) {
+  json k = {{"format", kEntryFormat},
+            {"clip_sha256", clip_sha},
+            {"frames", FrameOptionsJson(o.frames)},
+            {"audio_rate_hz", o.audio_rate_hz},
+            {"compression_level", o.compression_level}};
+  if (q.clip->anchor_pixel) k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
+  if (q.truth_clip && q.truth_clip->contains("masks_file")) {
+    k["masks_sha256"] = Sha256File(ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
+  }
+  return Sha256Hex(k.dump());
+}
+
+// Truth events of a synthetic clip, in the sequence's (cropped, scaled) pixels.
+json TruthEvents(const Seq& q, const h5::Handle& entry) {
+  json rows = json::array();
+  if (!q.truth_clip) return rows;
+  const double cx = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x"));
+  const double cy = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y"));
+  const double scale = h5::GetAttrDouble(entry.get(), "scale");
+  for (const json& e : (*q.truth_clip)["events"]) {
+    json r = {{"sequence", q.id},
+              {"event", e["index"]},
+              {"truth", 1},
+              {"t_video_s", e["t_contact_s"]},
+              {"t_audio_s", e["t_sound_s"]},
+              {"frame_e", e["frame_e"]},
+              {"frame_s", e["frame_s"]},
+              {"range_m", e["range_m"]},
+              {"depth_m", e["depth_m"]},
+              {"material", q.clip->material},
+              {"object", q.clip->object},
+              {"t_hw_s", (*q.truth_clip)["t_hw_s"]},
+              {"temperature_c", (*q.truth_clip)["temperature_c"]},
+              {"impact_speed_m_s", e.value("impact_speed_m_s", 0.0)}};
+    std::vector<int> box = {-1, -1, -1, -1};
+    if (e.contains("bbox_e") && e["bbox_e"].is_array()) {
+      box = {static_cast<int>(std::lround((e["bbox_e"][0].get<double>() - cx) * scale)),
+             static_cast<int>(std::lround((e["bbox_e"][1].get<double>() - cy) * scale)),
+             static_cast<int>(std::lround(e["bbox_e"][2].get<double>() * scale)),
+             static_cast<int>(std::lround(e["bbox_e"][3].get<double>() * scale))};
+    }
+    r["bbox"] = box;
+    rows.push_back(r);
+  }
+  return rows;
+}
+
+// ----------------------------------------------------------------------------------------
+// Assembly: the same code joins an unsharded build and merged shards, so both give the same
+// bytes.
+
+struct EventRow {
+  char sequence[96];
+  int32_t event;
+  uint8_t truth;
+  double t_video_s, t_audio_s;
+  int32_t frame_e, frame_s;
+  double range_m, depth_m;
+  int32_t bbox_x, bbox_y, bbox_w, bbox_h;
+  char material[24];
+  char object[32];
+  double t_hw_s, temperature_c, impact_speed_m_s;
+};
+
+h5::Handle EventType() {
+  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(EventRow)));
+  auto str = [](size_t n) {
+    hid_t s = H5Tcopy(H5T_C_S1);
+    H5Tset_size(s, n);
+    H5Tset_strpad(s, H5T_STR_NULLTERM);
+    return h5::Handle(s);
+  };
+  const h5::Handle s96 = str(96), s24 = str(24), s32 = str(32);
+  H5Tinsert(t.get(), "sequence", HOFFSET(EventRow, sequence), s96.get());
+  H5Tinsert(t.get(), "event", HOFFSET(EventRow, event), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "truth", HOFFSET(EventRow, truth), H5T_NATIVE_UINT8);
+  H5Tinsert(t.get(), "t_video_s", HOFFSET(EventRow, t_video_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "t_audio_s", HOFFSET(EventRow, t_audio_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "frame_e", HOFFSET(EventRow, frame_e), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "frame_s", HOFFSET(EventRow, frame_s), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "range_m", HOFFSET(EventRow, range_m), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "depth_m", HOFFSET(EventRow, depth_m), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "bbox_x", HOFFSET(EventRow, bbox_x), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_y", HOFFSET(EventRow, bbox_y), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_w", HOFFSET(EventRow, bbox_w), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_h", HOFFSET(EventRow, bbox_h), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "material", HOFFSET(EventRow, material), s24.get());
+  H5Tinsert(t.get(), "object", HOFFSET(EventRow, object), s32.get());
+  H5Tinsert(t.get(), "t_hw_s", HOFFSET(EventRow, t_hw_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "temperature_c", HOFFSET(EventRow, temperature_c), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(EventRow, impact_speed_m_s), H5T_NATIVE_DOUBLE);
+  return t;
+}
+
+void CopyStr(char* dst, size_t n, const std::string& s) {
+  std::memset(dst, 0, n);
+  std::memcpy(dst, s.data(), std::min(n - 1, s.size()));
+}
+
+void SetJsonAttr(hid_t obj, const std::string& key, const json& v) {
+  if (v.is_string()) h5::SetAttr(obj, key, v.get<std::string>());
+  else if (v.is_number_integer() || v.is_boolean()) h5::SetAttr(obj, key, v.get<int64_t>());
+  else if (v.is_number()) h5::SetAttr(obj, key, v.get<double>());
+  else if (v.is_null()) h5::SetAttr(obj, key, kNaN);
+  else if (v.is_array()) h5::SetAttr(obj, key, v.get<std::vector<double>>());
+}
+
+struct Assembly {
+  json config;
+  json sessions = json::array();
+  json sources = json::array();
+  json seqs = json::array();  // metas in global order, each {"attrs", "events", "entry", "split", "order"}
+  json rejected = json::array();
+  std::string plan_key;
+};
+
+void CleanStale(const fs::path& base) {
+  // Leftovers of killed runs: <base>.partial-<pid> and <base>.old-<pid> whose process is gone.
+  std::error_code ec;
+  const fs::path parent = base.has_parent_path() ? base.parent_path() : fs::path(".");
+  if (!fs::is_directory(parent, ec)) return;
+  const std::string stem = base.filename().string();
+  for (const auto& e : fs::directory_iterator(parent, ec)) {
+    const std::string n = e.path().filename().string();
+    for (const std::string tag : {".partial-", ".old-"}) {
+      if (n.rfind(stem + tag, 0) != 0) continue;
+      const std::string pid_text = n.substr(stem.size() + tag.size());
+      char* end = nullptr;
+      const long pid = std::strtol(pid_text.c_str(), &end, 10);
+      if (end && *end == '\0' && pid > 0 && (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
+        fs::remove_all(e.path(), ec);
+      }
+    }
+  }
+}
+
+// Puts `staged` in place of `out` in one step: an interrupted run leaves the old folder whole.
+void SwapInto(const fs::path& staged, const fs::path& out) {
+  std::error_code ec;
+  if (fs::exists(out, ec)) {
+    if (syscall(SYS_renameat2, AT_FDCWD, staged.c_str(), AT_FDCWD, out.c_str(), RENAME_EXCHANGE) != 0) {
+      throw Error(kComponent, StrCat("cannot swap ", staged.string(), " into ", out.string(), ": ", std::strerror(errno)));
+    }
+    fs::remove_all(staged, ec);  // now the old dataset
+  } else {
+    fs::rename(staged, out);
+  }
+}
+
+// Writes the three split files sequence by sequence (in global order, so the bytes do not depend
+// on which worker finished first), then the events tables and the card, and swaps the folder in.
+class Assembler {
+ public:
+  Assembler(const fs::path& out_in, const json& config, int64_t total, bool progress_on)
+      : out_(fs::absolute(out_in).lexically_normal()),
+        config_(config),
+        progress_("avd-build: writing", total, progress_on && StderrIsTerminal()) {
+    CleanStale(out_);
+    stage_ = out_;
+    stage_ += StrCat(".partial-", ::getpid());
+    std::error_code ec;
+    fs::remove_all(stage_, ec);
+    fs::create_directories(stage_);
+    for (Split sp : {Split::kTrain, Split::kVal, Split::kTest}) {
+      Part& part = parts_[static_cast<int>(sp)];
+      part.name = SplitName(sp);
+      part.file = h5::CreateFile(stage_ / (part.name + ".h5"));
+      h5::SetAttr(part.file.get(), "format", std::string("avd-dataset"));
+      h5::SetAttr(part.file.get(), "version", static_cast<int64_t>(1));
+      h5::SetAttr(part.file.get(), "split", part.name);
+      h5::SetAttr(part.file.get(), "generator", StrCat("avd-build ", VersionString()));
+      part.group = h5::CreateGroup(part.file.get(), "sequences");
+    }
+  }
+
+  ~Assembler() {
+    if (!finished_) {
+      for (Part& p : parts_) {
+        p.group.Reset();
+        p.file.Reset();
+      }
+      std::error_code ec;
+      fs::remove_all(stage_, ec);
+    }
+  }
+
+  void Add(const json& meta, const fs::path& entry) {
+    const std::string split = meta["split"];
+    Part* part = nullptr;
+    for (Part& p : parts_) {
+      if (p.name == split) part = &p;
+    }
+    const std::string id = meta["attrs"]["id"];
+    {
+      h5::Handle src = h5::OpenFile(entry);
+      h5::Copy(src.get(), ".", part->group.get(), id);
+    }
+    h5::Handle g = h5::OpenGroup(part->group.get(), id);
+    for (const auto& [k, v] : meta["attrs"].items()) SetJsonAttr(g.get(), k, v);
+    for (const json& e : meta["events"]) {
+      EventRow r{};
+      CopyStr(r.sequence, sizeof(r.sequence), e["sequence"]);
+      r.event = e["event"];
+      r.truth = static_cast<uint8_t>(e["truth"].get<int>());
+      r.t_video_s = e["t_video_s"];
+      r.t_audio_s = e["t_audio_s"];
+      r.frame_e = e["frame_e"];
+      r.frame_s = e["frame_s"];
+      r.range_m = e["range_m"];
+      r.depth_m = e["depth_m"];
+      r.bbox_x = e["bbox"][0];
+      r.bbox_y = e["bbox"][1];
+      r.bbox_w = e["bbox"][2];
+      r.bbox_h = e["bbox"][3];
+      CopyStr(r.material, sizeof(r.material), e["material"]);
+      CopyStr(r.object, sizeof(r.object), e["object"]);
+      r.t_hw_s = e["t_hw_s"];
+      r.temperature_c = e["temperature_c"];
+      r.impact_speed_m_s = e["impact_speed_m_s"];
+      part->rows.push_back(r);
+    }
+    const std::string mat = meta["attrs"]["material"];
+    const std::string bin = meta["attrs"].value("distance_bin", "unknown");
+    json& cell = part->counts[mat][bin];
+    cell = cell.is_null() ? 1 : cell.get<int>() + 1;
+    ++part->sequences;
+    index_.push_back({{"id", id},
+                      {"split", split},
+                      {"session", meta["attrs"]["session"]},
+                      {"clip", meta["attrs"]["clip"]},
+                      {"material", mat},
+                      {"object", meta["attrs"]["object"]},
+                      {"range_m", meta["attrs"].value("range_m", json(nullptr))},
+                      {"distance_bin", bin},
+                      {"events", meta["events"].size()}});
+    progress_.Advance();
+  }
+
+  BuildReport Finish(const json& sessions, const json& sources, const json& rejected) {
+    progress_.Finish();
+    BuildReport rep;
+    const h5::Handle etype = EventType();
+    json counts = json::object(), split_info = json::object();
+    for (Part& p : parts_) {
+      h5::WriteSmall(p.file.get(), "events", etype.get(), {p.rows.size()}, p.rows.data());
+      counts[p.name] = p.counts;
+      split_info[p.name] = {{"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
+      rep.events += static_cast<int>(p.rows.size());
+      rep.sequences += p.sequences;
+      p.group.Reset();
+      p.file.Reset();
+    }
+    rep.train = parts_[0].sequences;
+    rep.val = parts_[1].sequences;
+    rep.test = parts_[2].sequences;
+    const json card = {{"format", "avd-dataset"},
+                       {"version", 1},
+                       {"tool", {{"name", "avd-build"}, {"version", VersionString()}}},
+                       {"config", config_},
+                       {"bins_m", config_["bins_m"]},
+                       {"bin_names", BinNames(config_["bins_m"].get<std::vector<double>>())},
+                       {"sessions", sessions},
+                       {"splits", split_info},
+                       {"counts", counts},
+                       {"sequences", index_},
+                       {"sources", sources},
+                       {"rejected", rejected}};
+    avd::json::Validate(card, avd::json::Schema("dataset"), "dataset.json (generated)");
+    WriteFileAtomic(stage_ / "dataset.json", card.dump(2) + "\n");
+    SwapInto(stage_, out_);
+    finished_ = true;
+    rep.out = out_;
+    for (const json& r : rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+    return rep;
+  }
+
+ private:
+  struct Part {
+    std::string name;
+    h5::Handle file, group;
+    std::vector<EventRow> rows;
+    json counts = json::object();
+    int sequences = 0;
+  };
+  fs::path out_, stage_;
+  json config_;
+  Part parts_[3];
+  json index_ = json::array();
+  Progress progress_;
+  bool finished_ = false;
+};
+
+}  // namespace
+
+// ------------------------------------------------------------------------------------------
+
+void BuildOptions::Check() const {
+  CheckOption(!sessions.empty(), kComponent, "at least one --session is needed");
+  CheckOption(!out.empty(), kComponent, "--out is required");
+  split.Check();
+  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent, "bins_m must be ascending");
+  CheckOption(frames.crop_width >= 0 && frames.crop_height >= 0 && frames.crop_width % 2 == 0 && frames.crop_height % 2 == 0,
+              kComponent, "frames.crop must be even and >= 0");
+  CheckOption(frames.anchor_y_frac >= 0 && frames.anchor_y_frac <= 1, kComponent, "frames.anchor_y_frac must lie in [0, 1]");
+  CheckOption(frames.scale > 0 && frames.scale <= 1, kComponent, "frames.scale must lie in (0, 1]");
+  CheckOption(audio_rate_hz >= 8000 && audio_rate_hz <= 192000, kComponent, "audio.sample_rate_hz must lie in [8000, 192000]");
+  CheckOption(compression_level >= 0 && compression_level <= 12, kComponent, "compression.level must lie in [0, 12]");
+  marker.Check();
+  CheckOption(zed_window_px >= 0 && zed_window_px <= 50, kComponent, "zed.window_px must lie in [0, 50]");
+  CheckOption(jobs >= 0, kComponent, "jobs must be >= 0");
+  CheckOption(shard_count == 0 || (shard_index >= 1 && shard_index <= shard_count), kComponent,
+              "--shard K/N needs 1 <= K <= N");
+}
+
+void ApplyBuildConfig(const json& cfg, BuildOptions* o) {
+  avd::json::Validate(cfg, avd::json::Schema("build-config"), "build config");
+  if (cfg.contains("seed")) o->split.seed = cfg["seed"];
+  if (cfg.contains("split")) {
+    const json& s = cfg["split"];
+    if (s.contains("train")) o->split.train = s["train"];
+    if (s.contains("val")) o->split.val = s["val"];
+    if (s.contains("test")) o->split.test = s["test"];
+    if (s.contains("by")) o->split.by = ParseSplitBy(s["by"]);
+  }
+  if (cfg.contains("bins_m")) o->bins_m = cfg["bins_m"].get<std::vector<double>>();
+  if (cfg.contains("frames")) {
+    const json& f = cfg["frames"];
+    if (f.contains("crop")) {
+      o->frames.crop_width = f["crop"][0];
+      o->frames.crop_height = f["crop"][1];
+    }
+    if (f.contains("anchor_y_frac")) o->frames.anchor_y_frac = f["anchor_y_frac"];
+    if (f.contains("scale")) o->frames.scale = f["scale"];
+  }
+  if (cfg.contains("audio") && cfg["audio"].contains("sample_rate_hz")) o->audio_rate_hz = cfg["audio"]["sample_rate_hz"];
+  if (cfg.contains("compression") && cfg["compression"].contains("level")) o->compression_level = cfg["compression"]["level"];
+  if (cfg.contains("lidar")) {
+    const json& l = cfg["lidar"];
+    if (l.contains("search_radius_m")) o->marker.search_radius_m = l["search_radius_m"];
+    if (l.contains("min_reflectivity")) o->marker.min_reflectivity = l["min_reflectivity"];
+    if (l.contains("cluster_tolerance_m")) o->marker.cluster_tolerance_m = l["cluster_tolerance_m"];
+    if (l.contains("min_points")) o->marker.min_points = l["min_points"];
+  }
+  if (cfg.contains("zed") && cfg["zed"].contains("window_px")) o->zed_window_px = cfg["zed"]["window_px"];
+}
+
+json BuildConfigJson(const BuildOptions& o) {
+  return {{"seed", o.split.seed},
+          {"split", {{"train", o.split.train}, {"val", o.split.val}, {"test", o.split.test}, {"by", SplitByName(o.split.by)}}},
+          {"bins_m", o.bins_m},
+          {"frames", FrameOptionsJson(o.frames)},
+          {"audio", {{"sample_rate_hz", o.audio_rate_hz}}},
+          {"compression", {{"level", o.compression_level}}},
+          {"lidar",
+           {{"search_radius_m", o.marker.search_radius_m},
+            {"min_reflectivity", o.marker.min_reflectivity},
+            {"cluster_tolerance_m", o.marker.cluster_tolerance_m},
+            {"min_points", o.marker.min_points}}},
+          {"zed", {{"window_px", o.zed_window_px}}}};
+}
+
+json BuildReport::ToJson() const {
+  json rej = json::array();
+  for (const Rejected& r : rejected) rej.push_back({{"session", r.session}, {"clip", r.clip}, {"path", r.path}, {"reason", r.reason}});
+  return {{"out", out.string()}, {"shard", shard},   {"sequences", sequences}, {"train", train},
+          {"val", val},          {"test", test},     {"events", events},       {"reused", reused},
+          {"rejected", rej},     {"seconds", seconds}};
+}
+
+BuildReport Build(const BuildOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.Check();
+  Plan plan = MakePlan(o);
+  const bool sharded = o.shard_count > 0;
+  const fs::path out = fs::absolute(o.out).lexically_normal();
+  fs::path cache = o.cache_dir.empty() ? fs::path(out.string() + ".cache") : fs::absolute(o.cache_dir);
+  if (sharded) cache = out / "entries";
+  fs::create_directories(cache);
+  // Temporary files of killed runs.
+  std::error_code ec;
+  for (const auto& e : fs::directory_iterator(cache, ec)) {
+    if (e.path().filename().string().find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
+  }
+
+  // This run's sequences: all, or every N-th of a shard.
+  std::vector<Seq*> todo;
+  for (Seq& q : plan.seqs) {
+    if (!sharded || static_cast<int>(q.order % static_cast<size_t>(o.shard_count)) == o.shard_index - 1) todo.push_back(&q);
+  }
+  Assembly a;
+  a.config = BuildConfigJson(o);
+  a.plan_key = plan.key;
+  std::set<std::string> session_files;
+  for (const Session& s : plan.sessions) {
+    a.sessions.push_back({{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
+    auto add_source = [&](const fs::path& p) {
+      const std::string rel = s.name + "/" + p.lexically_relative(s.dir).string();
+      if (session_files.insert(rel).second) {
+        a.sources.push_back({{"path", rel}, {"sha256", Sha256File(p)}, {"bytes", fs::file_size(p)}});
+      }
+    };
+    add_source(s.dir / "session.json");
+    if (s.truth_path) add_source(*s.truth_path);
+    for (const AnchorSpec& an : s.anchors) {
+      if (an.lidar && fs::exists(*an.lidar, ec)) add_source(*an.lidar);
+    }
+  }
+
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  const int workers = std::max(1, std::min(o.jobs > 0 ? o.jobs : static_cast<int>(hw), static_cast<int>(todo.size())));
+  const int decoder_threads = std::max(1, static_cast<int>(hw) / workers);
+  std::vector<json> metas(todo.size());
+  std::vector<std::string> reasons(todo.size());
+  std::vector<fs::path> entry_paths(todo.size());
+  std::vector<json> clip_sources(todo.size());
+  std::vector<bool> reused(todo.size(), false);
+  std::vector<bool> done(todo.size(), false);
+  std::atomic<size_t> next{0};
+  std::atomic<bool> stop{false};
+  std::mutex mu;
+  std::condition_variable cv;
+  std::exception_ptr strict_failure;
+  Progress progress(sharded ? "avd-build: shard clips" : "avd-build: clips", static_cast<int64_t>(todo.size()),
+                    o.progress && StderrIsTerminal());
+  auto work = [&] {
+    while (!stop) {
+      const size_t i = next++;
+      if (i >= todo.size()) return;
+      Seq& q = *todo[i];
+      try {
+        if (!q.geometry_error.empty()) throw Error(kComponent, q.geometry_error);
+        if (!fs::exists(q.clip->path, ec)) throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
+        ZedBaseline(*q.session, *q.clip, o, &q);
+        const std::string sha = Sha256File(q.clip->path);
+        clip_sources[i] = json::array({{{"path", q.session->name + "/" + q.clip->path_rel}, {"sha256", sha},
+                                        {"bytes", fs::file_size(q.clip->path)}}});
+        if (q.clip->zed_depth && fs::exists(*q.clip->zed_depth, ec)) {
+          clip_sources[i].push_back({{"path", q.session->name + "/" + q.clip->zed_depth_rel},
+                                     {"sha256", Sha256File(*q.clip->zed_depth)},
+                                     {"bytes", fs::file_size(*q.clip->zed_depth)}});
+        }
+        const std::string key = EntryKey(q, sha, o);
+        const fs::path entry = cache / (key + ".h5");
+        if (o.use_cache && fs::exists(entry, ec)) {
+          reused[i] = true;
+        } else {
+          WriteEntry(q, o, entry, decoder_threads);
+        }
+        h5::Handle f = h5::OpenFile(entry);
+        json m = {{"attrs", q.attrs}, {"split", SplitName(q.split)}, {"order", q.order}, {"entry", entry.filename().string()}};
+        m["attrs"]["source_sha256"] = sha;
+        m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
+        m["events"] = TruthEvents(q, f);
+        metas[i] = std::move(m);
+        entry_paths[i] = entry;
+      } catch (const Error& e) {
+        reasons[i] = e.what();
+        if (o.strict) {
+          std::lock_guard<std::mutex> lock(mu);
+          if (!strict_failure) {
+            strict_failure = std::make_exception_ptr(Error(kComponent, StrCat("--strict: ", q.id, " rejected: ", e.what())));
+          }
+          stop = true;
+          cv.notify_all();
+          return;
+        }
+      }
+      std::lock_guard<std::mutex> lock(mu);
+      done[i] = true;
+      progress.Advance();
+      cv.notify_all();
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
+
+  // While the workers decode, this thread copies finished sequences into the split files, in
+  // the global order.
+  std::unique_ptr<Assembler> assembler;
+  int n_reused = 0;
+  try {
+    if (!sharded) assembler = std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
+    for (size_t i = 0; i < todo.size(); ++i) {
+      {
+        std::unique_lock<std::mutex> lock(mu);
+        cv.wait(lock, [&] { return done[i] || stop.load(); });
+        if (!done[i]) break;
+      }
+      const Seq& q = *todo[i];
+      if (!reasons[i].empty()) {
+        a.rejected.push_back({{"session", q.session->name}, {"clip", q.clip->id},
+                              {"path", q.session->name + "/" + q.clip->path_rel}, {"reason", reasons[i]}, {"order", q.order}});
+        LogWarning("avd-build", StrCat("rejected ", q.id, ": ", reasons[i]));
+        continue;
+      }
+      a.seqs.push_back(metas[i]);
+      for (const json& src : clip_sources[i]) a.sources.push_back(src);
+      n_reused += reused[i] ? 1 : 0;
+      if (assembler) assembler->Add(metas[i], entry_paths[i]);
+    }
+  } catch (...) {
+    stop = true;
+    for (std::thread& t : pool) t.join();
+    throw;
+  }
+  for (std::thread& t : pool) t.join();
+  progress.Finish();
+  if (strict_failure) std::rethrow_exception(strict_failure);
+  std::sort(a.sources.begin(), a.sources.end(), [](const json& x, const json& y) { return x["path"] < y["path"]; });
+
+  BuildReport rep;
+  if (sharded) {
+    const json shard = {{"format", "avd-build-shard"},
+                        {"version", 1},
+                        {"plan_key", a.plan_key},
+                        {"shard", {o.shard_index, o.shard_count}},
+                        {"config", a.config},
+                        {"sessions", a.sessions},
+                        {"sources", a.sources},
+                        {"sequences", a.seqs},
+                        {"rejected", a.rejected}};
+    WriteFileAtomic(out / "shard.json", shard.dump(2) + "\n");
+    rep.out = out;
+    rep.shard = true;
+    rep.sequences = static_cast<int>(a.seqs.size());
+    for (const json& r : a.rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+  } else {
+    for (json& r : a.rejected) r.erase("order");
+    rep = assembler->Finish(a.sessions, a.sources, a.rejected);
+  }
+  rep.reused = n_reused;
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out, bool progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
+  Assembly a;
+  std::map<std::string, fs::path> entries;
+  std::set<int> seen;
+  int count = 0;
+  std::vector<json> seqs, rejected;
+  std::map<std::string, json> sources;
+  for (const fs::path& dir : shards) {
+    const fs::path sj = dir / "shard.json";
+    std::error_code ec;
+    if (!fs::exists(sj, ec)) throw Error(kComponent, StrCat(dir.string(), ": not a shard folder (no shard.json)"));
+    const json s = avd::json::ParseFile(sj);
+    const int k = s["shard"][0], n = s["shard"][1];
+    if (a.plan_key.empty()) {
+      a.plan_key = s["plan_key"];
+      a.config = s["config"];
+      a.sessions = s["sessions"];
+      count = n;
+    } else if (s["plan_key"] != a.plan_key || n != count) {
+      throw Error(kComponent, StrCat(sj.string(), ": belongs to a different build (other sessions, config or shard count)"));
+    }
+    if (!seen.insert(k).second) throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
+    for (const json& m : s["sequences"]) {
+      seqs.push_back(m);
+      entries[m["attrs"]["id"].get<std::string>()] = dir / "entries" / m["entry"].get<std::string>();
+    }
+    for (const json& r : s["rejected"]) rejected.push_back(r);
+    for (const json& src : s["sources"]) sources[src["path"].get<std::string>()] = src;
+  }
+  if (static_cast<int>(seen.size()) != count) {
+    std::string missing;
+    for (int k = 1; k <= count; ++k) {
+      if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
+    }
+    throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
+  }
+  auto by_order = [](const json& x, const json& y) { return x["order"].get<size_t>() < y["order"].get<size_t>(); };
+  std::sort(seqs.begin(), seqs.end(), by_order);
+  std::sort(rejected.begin(), rejected.end(), by_order);
+  for (json& r : rejected) r.erase("order");
+  for (const auto& [path, src] : sources) a.sources.push_back(src);
+  Assembler assembler(out, a.config, static_cast<int64_t>(seqs.size()), progress);
+  for (const json& m : seqs) assembler.Add(m, entries.at(m["attrs"]["id"].get<std::string>()));
+  BuildReport rep = assembler.Finish(a.sessions, a.sources, rejected);
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace avd::dataset

@@ -1,0 +1,78 @@
+// avd-build: raw sessions → the AVD dataset (design §5): per-sequence frames, PTS, audio and
+// masks in {train,val,test}.h5, lidar/ZED ground truth, leakage-free splits, dataset.json.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/dataset/split.h"
+#include "libavd/lidar/marker.h"
+
+namespace avd::dataset {
+
+struct FrameOptions {
+  // Crop around the anchor (the collision happens there): width x height at full resolution;
+  // 0 x 0 keeps the whole frame. 224 x 224 is ResNet-18's input (the paper's RGB-F features,
+  // §IV-D) and holds a 36 px object with ±90 px of motion around the contact. The anchor sits at
+  // anchor_y_frac of the crop's height, since objects fall into it from above.
+  int crop_width = 224;
+  int crop_height = 224;
+  double anchor_y_frac = 0.7;
+  double scale = 1.0;  // after cropping
+};
+
+struct BuildOptions {
+  std::vector<std::filesystem::path> sessions;
+  std::filesystem::path out;
+  SplitOptions split;
+  std::vector<double> bins_m = {10, 30};
+  FrameOptions frames;
+  int audio_rate_hz = 48000;
+  int compression_level = 1;  // deflate 1-12 (libdeflate); 0 stores raw
+  lidar::MarkerOptions marker;
+  int zed_window_px = 2;
+  std::filesystem::path cache_dir;  // default: <out>.cache
+  bool use_cache = true;
+  bool strict = false;
+  int jobs = 0;         // clips at once; 0 = one per core
+  int shard_index = 0;  // 1-based K of --shard K/N; 0 = no sharding
+  int shard_count = 0;
+  bool progress = true;
+  void Check() const;
+};
+
+// Sets the options a build.json names (schemas/build-config.schema.json).
+void ApplyBuildConfig(const nlohmann::json& config, BuildOptions* options);
+// The effective configuration, as dataset.json records it.
+nlohmann::json BuildConfigJson(const BuildOptions& options);
+
+struct Rejected {
+  std::string session;
+  std::string clip;
+  std::string path;
+  std::string reason;
+};
+
+struct BuildReport {
+  std::filesystem::path out;
+  int sequences = 0;
+  int train = 0, val = 0, test = 0;
+  int events = 0;
+  int reused = 0;  // clips taken from the cache
+  std::vector<Rejected> rejected;
+  double seconds = 0;
+  bool shard = false;
+  int ExitCode() const { return rejected.empty() ? 0 : 3; }
+  nlohmann::json ToJson() const;
+};
+
+// Builds the dataset (or, with a shard, one slice of it into `out`).
+BuildReport Build(const BuildOptions& options);
+// Joins shard folders into the dataset one unsharded build gives.
+BuildReport MergeShards(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out,
+                        bool progress = true);
+
+}  // namespace avd::dataset

@@ -1,0 +1,234 @@
+#include "libavd/dataset/h5.h"
+
+#include <libdeflate.h>
+
+#include <memory>
+#include <mutex>
+
+#include "libavd/core/error.h"
+
+namespace avd::dataset::h5 {
+namespace {
+constexpr const char* kComponent = "dataset.h5";
+
+// The text of HDF5's innermost error, for our messages.
+std::string LastH5Error() {
+  std::string msg;
+  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD,
+           [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
+             auto* m = static_cast<std::string*>(data);
+             if (m->empty() && e->desc) *m = e->desc;
+             return 0;
+           },
+           &msg);
+  return msg;
+}
+
+[[noreturn]] void Fail(const std::string& what) {
+  const std::string detail = LastH5Error();
+  throw Error(kComponent, detail.empty() ? what : what + ": " + detail);
+}
+
+hid_t Check(hid_t id, const std::string& what) {
+  if (id < 0) Fail(what);
+  return id;
+}
+
+void Check(herr_t r, const std::string& what) {
+  if (r < 0) Fail(what);
+}
+
+// Object creation properties for deterministic files: no access/modify times in headers.
+Handle Ocpl(hid_t cls) {
+  Handle p(Check(H5Pcreate(cls), "H5Pcreate"));
+  Check(H5Pset_obj_track_times(p.get(), false), "H5Pset_obj_track_times");
+  return p;
+}
+
+Handle StringType() {
+  Handle t(Check(H5Tcopy(H5T_C_S1), "H5Tcopy"));
+  Check(H5Tset_size(t.get(), H5T_VARIABLE), "H5Tset_size");
+  Check(H5Tset_cset(t.get(), H5T_CSET_UTF8), "H5Tset_cset");
+  return t;
+}
+
+void WriteAttr(hid_t obj, const std::string& name, hid_t type, hid_t space, const void* data) {
+  if (H5Aexists(obj, name.c_str()) > 0) Check(H5Adelete(obj, name.c_str()), "H5Adelete " + name);
+  Handle a(Check(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), "attribute " + name));
+  Check(H5Awrite(a.get(), type, data), "writing attribute " + name);
+}
+}  // namespace
+
+void Handle::Reset() {
+  if (id_ < 0) return;
+  switch (H5Iget_type(id_)) {
+    case H5I_FILE: H5Fclose(id_); break;
+    case H5I_GROUP: H5Gclose(id_); break;
+    case H5I_DATASET: H5Dclose(id_); break;
+    case H5I_DATASPACE: H5Sclose(id_); break;
+    case H5I_DATATYPE: H5Tclose(id_); break;
+    case H5I_ATTR: H5Aclose(id_); break;
+    case H5I_GENPROP_LST: H5Pclose(id_); break;
+    default: H5Idec_ref(id_); break;
+  }
+  id_ = H5I_INVALID_HID;
+}
+
+void SilenceErrors() {
+  static std::once_flag once;
+  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+}
+
+Handle CreateFile(const std::filesystem::path& path) {
+  SilenceErrors();
+  Handle fcpl(Check(H5Pcreate(H5P_FILE_CREATE), "H5Pcreate"));
+  Check(H5Pset_obj_track_times(fcpl.get(), false), "H5Pset_obj_track_times");
+  return Handle(Check(H5Fcreate(path.c_str(), H5F_ACC_TRUNC, fcpl.get(), H5P_DEFAULT),
+                      "cannot create " + path.string()));
+}
+
+Handle OpenFile(const std::filesystem::path& path, bool writable) {
+  SilenceErrors();
+  return Handle(Check(H5Fopen(path.c_str(), writable ? H5F_ACC_RDWR : H5F_ACC_RDONLY, H5P_DEFAULT),
+                      "cannot open " + path.string() + " as HDF5"));
+}
+
+Handle CreateGroup(hid_t loc, const std::string& name) {
+  Handle gcpl = Ocpl(H5P_GROUP_CREATE);
+  return Handle(Check(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), "group " + name));
+}
+
+Handle OpenGroup(hid_t loc, const std::string& name) {
+  return Handle(Check(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), "no group " + name));
+}
+
+Handle OpenDataset(hid_t loc, const std::string& name) {
+  return Handle(Check(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), "no dataset " + name));
+}
+
+bool Exists(hid_t loc, const std::string& name) { return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0; }
+
+void SetAttr(hid_t obj, const std::string& name, double v) {
+  Handle s(H5Screate(H5S_SCALAR));
+  WriteAttr(obj, name, H5T_NATIVE_DOUBLE, s.get(), &v);
+}
+
+void SetAttr(hid_t obj, const std::string& name, int64_t v) {
+  Handle s(H5Screate(H5S_SCALAR));
+  WriteAttr(obj, name, H5T_NATIVE_INT64, s.get(), &v);
+}
+
+void SetAttr(hid_t obj, const std::string& name, const std::string& v) {
+  Handle s(H5Screate(H5S_SCALAR));
+  Handle t = StringType();
+  const char* p = v.c_str();
+  WriteAttr(obj, name, t.get(), s.get(), &p);
+}
+
+void SetAttr(hid_t obj, const std::string& name, const std::vector<double>& v) {
+  const hsize_t n = v.size();
+  Handle s(H5Screate_simple(1, &n, nullptr));
+  WriteAttr(obj, name, H5T_NATIVE_DOUBLE, s.get(), v.data());
+}
+
+bool HasAttr(hid_t obj, const std::string& name) { return H5Aexists(obj, name.c_str()) > 0; }
+
+double GetAttrDouble(hid_t obj, const std::string& name) {
+  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  double v = 0;
+  Check(H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v), "reading attribute " + name);
+  return v;
+}
+
+int64_t GetAttrInt(hid_t obj, const std::string& name) {
+  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  int64_t v = 0;
+  Check(H5Aread(a.get(), H5T_NATIVE_INT64, &v), "reading attribute " + name);
+  return v;
+}
+
+std::string GetAttrString(hid_t obj, const std::string& name) {
+  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  Handle t = StringType();
+  char* p = nullptr;
+  Check(H5Aread(a.get(), t.get(), &p), "reading attribute " + name);
+  std::string v = p ? p : "";
+  Handle s(H5Aget_space(a.get()));
+  H5Dvlen_reclaim(t.get(), s.get(), H5P_DEFAULT, &p);
+  return v;
+}
+
+Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
+                     const std::vector<hsize_t>& chunk, int deflate_level) {
+  Handle space(Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
+  Handle dcpl = Ocpl(H5P_DATASET_CREATE);
+  Check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "H5Pset_chunk");
+  if (deflate_level > 0) Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(deflate_level)), "H5Pset_deflate");
+  // Chunks are written whole; never pre-fill them.
+  Check(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), "H5Pset_fill_time");
+  Check(H5Pset_alloc_time(dcpl.get(), H5D_ALLOC_TIME_INCR), "H5Pset_alloc_time");
+  return Handle(Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+                      "dataset " + name));
+}
+
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const std::string& bytes, bool compressed) {
+  // Filter mask bit 0 set means "the deflate filter was skipped for this chunk".
+  const uint32_t mask = compressed ? 0u : 1u;
+  Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, mask, offset.data(), bytes.size(), bytes.data()), "H5Dwrite_chunk");
+}
+
+void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data) {
+  Handle space(Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
+  Handle dcpl = Ocpl(H5P_DATASET_CREATE);
+  Handle d(Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), "dataset " + name));
+  if (!dims.empty() && dims[0] == 0) return;
+  Check(H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "writing " + name);
+}
+
+void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::string& dst_name) {
+  Handle lcpl(Check(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate"));
+  Check(H5Ocopy(src_loc, name.c_str(), dst_loc, dst_name.c_str(), H5P_DEFAULT, lcpl.get()), "copying " + name);
+}
+
+std::vector<hsize_t> Dims(hid_t dataset) {
+  Handle s(Check(H5Dget_space(dataset), "H5Dget_space"));
+  const int n = H5Sget_simple_extent_ndims(s.get());
+  std::vector<hsize_t> d(static_cast<size_t>(std::max(n, 0)));
+  H5Sget_simple_extent_dims(s.get(), d.data(), nullptr);
+  return d;
+}
+
+void ReadAll(hid_t dataset, hid_t type, void* out) {
+  Check(H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out), "H5Dread");
+}
+
+void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out) {
+  std::vector<hsize_t> dims = Dims(dataset);
+  Handle file_space(H5Dget_space(dataset));
+  std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
+  start[0] = first;
+  cnt[0] = count;
+  Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr), "hyperslab");
+  Handle mem(H5Screate_simple(static_cast<int>(cnt.size()), cnt.data(), nullptr));
+  Check(H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out), "H5Dread rows");
+}
+
+std::string Deflate(const void* data, size_t size, int level) {
+  struct Freer {
+    void operator()(libdeflate_compressor* c) const { libdeflate_free_compressor(c); }
+  };
+  thread_local std::unique_ptr<libdeflate_compressor, Freer> comp;
+  thread_local int comp_level = -1;
+  if (!comp || comp_level != level) {
+    comp.reset(libdeflate_alloc_compressor(level));
+    comp_level = level;
+    if (!comp) throw Error(kComponent, StrCat("libdeflate cannot compress at level ", level));
+  }
+  std::string out(libdeflate_zlib_compress_bound(comp.get(), size), '\0');
+  const size_t n = libdeflate_zlib_compress(comp.get(), data, size, out.data(), out.size());
+  if (n == 0) throw Error(kComponent, "libdeflate: compression failed");
+  out.resize(n);
+  return out;
+}
+
+}  // namespace avd::dataset::h5

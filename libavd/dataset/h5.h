@@ -1,0 +1,83 @@
+// A thin layer over the HDF5 C library for the dataset files: RAII handles, attributes,
+// chunked deflate datasets whose chunks are compressed in parallel by the caller (libdeflate)
+// and written directly, and deterministic files (no object timestamps), so that the same inputs
+// give byte-identical files. Everything stays readable with plain h5py.
+#pragma once
+
+#include <hdf5.h>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace avd::dataset::h5 {
+
+// An hid_t that closes itself with the right H5*close.
+class Handle {
+ public:
+  Handle() = default;
+  explicit Handle(hid_t id) : id_(id) {}
+  ~Handle() { Reset(); }
+  Handle(Handle&& o) noexcept : id_(o.id_) { o.id_ = H5I_INVALID_HID; }
+  Handle& operator=(Handle&& o) noexcept {
+    if (this != &o) {
+      Reset();
+      id_ = o.id_;
+      o.id_ = H5I_INVALID_HID;
+    }
+    return *this;
+  }
+  Handle(const Handle&) = delete;
+  Handle& operator=(const Handle&) = delete;
+  hid_t get() const { return id_; }
+  explicit operator bool() const { return id_ >= 0; }
+  void Reset();
+
+ private:
+  hid_t id_ = H5I_INVALID_HID;
+};
+
+// HDF5 prints its own error stacks; we turn failures into avd::Error instead.
+void SilenceErrors();
+
+Handle CreateFile(const std::filesystem::path& path);  // truncates
+Handle OpenFile(const std::filesystem::path& path, bool writable = false);
+Handle CreateGroup(hid_t loc, const std::string& name);
+Handle OpenGroup(hid_t loc, const std::string& name);
+Handle OpenDataset(hid_t loc, const std::string& name);
+bool Exists(hid_t loc, const std::string& name);
+
+// Attributes (scalars, strings as variable-length UTF-8, double arrays).
+void SetAttr(hid_t obj, const std::string& name, double v);
+void SetAttr(hid_t obj, const std::string& name, int64_t v);
+void SetAttr(hid_t obj, const std::string& name, const std::string& v);
+void SetAttr(hid_t obj, const std::string& name, const std::vector<double>& v);
+double GetAttrDouble(hid_t obj, const std::string& name);
+int64_t GetAttrInt(hid_t obj, const std::string& name);
+std::string GetAttrString(hid_t obj, const std::string& name);
+bool HasAttr(hid_t obj, const std::string& name);
+
+// A chunked dataset of `type` (H5T_NATIVE_UINT8, ...) and `dims`, deflate-filtered at `level`
+// (0 = stored raw). Chunks are written whole with WriteChunk.
+Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
+                     const std::vector<hsize_t>& chunk, int deflate_level);
+// Writes one chunk at `offset` (element coordinates): `bytes` compressed with zlib framing when
+// the dataset has the deflate filter, raw otherwise.
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const std::string& bytes, bool compressed);
+// A small contiguous dataset written in one go.
+void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data);
+
+// Copies `name` (dataset or group, with attributes and raw chunks) from one file to another.
+void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::string& dst_name);
+
+std::vector<hsize_t> Dims(hid_t dataset);
+// Reads a whole dataset as `type` into `out` (sized by the caller from Dims()).
+void ReadAll(hid_t dataset, hid_t type, void* out);
+// Reads rows [first, first + count) along dimension 0.
+void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out);
+
+// zlib-framed deflate of `data` (what HDF5's deflate filter stores), via libdeflate.
+std::string Deflate(const void* data, size_t size, int level);
+
+}  // namespace avd::dataset::h5
