@@ -26,14 +26,15 @@ add_test(NAME fixture_session20
          COMMAND avd-synth --out ${AVD_FIXTURE_SESSION} --clips 20 --seed 5 --size 320x180 --duration-s 1
                  --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-fixture.json --force)
 set_tests_properties(fixture_session20 PROPERTIES FIXTURES_SETUP session20 TIMEOUT 120)
+avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc DEPS avd_cli
+             PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURE_SESSION=${AVD_FIXTURE_SESSION})
+add_dependencies(cli_tests avd-probe avd-synth avd-build)
 
 avd_add_test(core_tests SOURCES core/error_test.cc core/json_test.cc core/paths_test.cc core/progress_test.cc
              DEPS avd_core)
 avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc media/probe_test.cc
              media/sound_file_test.cc
              DEPS avd_media)
-avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc DEPS avd_cli)
-add_dependencies(cli_tests avd-probe avd-synth)
 add_dependencies(media_tests avd-probe)
 
 # The layer rule of design §2, checked on the sources: a module includes only lower modules.
