@@ -39,7 +39,7 @@ namespace avd::dataset {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "dataset.build";
-constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes
+constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes  // bump when the cached entry layout changes
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -424,7 +424,9 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
               {"object", q.clip->object},
               {"t_hw_s", (*q.truth_clip)["t_hw_s"]},
               {"temperature_c", (*q.truth_clip)["temperature_c"]},
-              {"impact_speed_m_s", e.value("impact_speed_m_s", 0.0)}};
+              {"impact_speed_m_s", e.value("impact_speed_m_s", 0.0)},
+              {"audible", e.value("audible", true) ? 1 : 0},
+              {"snr_db", e.value("snr_db", 0.0)}};
     std::vector<int> box = {-1, -1, -1, -1};
     if (e.contains("bbox_e") && e["bbox_e"].is_array()) {
       box = {static_cast<int>(std::lround((e["bbox_e"][0].get<double>() - cx) * scale)),
@@ -453,6 +455,8 @@ struct EventRow {
   char material[24];
   char object[32];
   double t_hw_s, temperature_c, impact_speed_m_s;
+  uint8_t audible;
+  double snr_db;
 };
 
 h5::Handle EventType() {
@@ -482,6 +486,8 @@ h5::Handle EventType() {
   H5Tinsert(t.get(), "t_hw_s", HOFFSET(EventRow, t_hw_s), H5T_NATIVE_DOUBLE);
   H5Tinsert(t.get(), "temperature_c", HOFFSET(EventRow, temperature_c), H5T_NATIVE_DOUBLE);
   H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(EventRow, impact_speed_m_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "audible", HOFFSET(EventRow, audible), H5T_NATIVE_UINT8);
+  H5Tinsert(t.get(), "snr_db", HOFFSET(EventRow, snr_db), H5T_NATIVE_DOUBLE);
   return t;
 }
 
@@ -610,6 +616,8 @@ class Assembler {
       r.t_hw_s = e["t_hw_s"];
       r.temperature_c = e["temperature_c"];
       r.impact_speed_m_s = e["impact_speed_m_s"];
+      r.audible = static_cast<uint8_t>(e.value("audible", 1));
+      r.snr_db = e.value("snr_db", 0.0);
       part->rows.push_back(r);
     }
     const std::string mat = meta["attrs"]["material"];

@@ -43,7 +43,7 @@ struct TrajectoryParams {
   Eigen::Matrix3d rotation_at_contact = Eigen::Matrix3d::Identity();
   Eigen::Vector3d spin_in;              // rad/s, world frame
   double tangential_keep = 0.75;        // horizontal speed kept through a bounce
-  double rest_speed_m_s = 0.8;          // below this out-speed the object stays down
+  double rest_speed_m_s = 1.0;          // below this out-speed the object stays down (a hop under 5 cm)
   double t_end_s = 2.0;                 // no contacts are planned past this
 };
 

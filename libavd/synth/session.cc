@@ -157,6 +157,7 @@ void ApplySynthConfig(const json& cfg, SynthOptions* o) {
     get(c, "codec", &o->audio_codec);
     get(c, "sample_rate_hz", &o->sample_rate_hz);
     get(c, "snr_2m_db", &o->snr_2m_db);
+    get(c, "audible_snr_db", &o->audible_snr_db);
     get(c, "wind_share", &o->wind_share);
     get(c, "noise", &o->audio_noise);
     get(c, "distractor_prob", &o->sound_distractor_prob);
@@ -201,6 +202,7 @@ json SynthConfigJson(const SynthOptions& o) {
        {{"codec", o.audio_codec},
         {"sample_rate_hz", o.sample_rate_hz},
         {"snr_2m_db", o.snr_2m_db},
+        {"audible_snr_db", o.audible_snr_db},
         {"wind_share", o.wind_share},
         {"noise", o.audio_noise},
         {"distractor_prob", o.sound_distractor_prob},
@@ -362,7 +364,7 @@ SessionPlan PlanSession(const SynthOptions& o) {
       d.level = ImpactPeak(ip) * r.Uniform(0.3, 1.5);
       c.sounds.push_back(d);
     }
-    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) * std::pow(10.0, r.Uniform(-3, 3) / 20.0) : 0.0;
+    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) * std::pow(10.0, r.Uniform(-2, 2) / 20.0) : 0.0;
     c.wind_share = o.wind_share;
     c.reverb = r.Bernoulli(o.reverb_prob);
     c.reverb_rt60_s = o.reverb_rt60_s;
@@ -598,6 +600,11 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                  {"t_frame_e_s", c.FramePts(static_cast<size_t>(e.frame_e))},
                  {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
                  {"sound_peak", e.peak_level}};
+      // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
+      // real contacts, but no method can time their sound; scores keep them apart.
+      const double snr_db = c.noise_rms > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : 120.0;
+      ev["snr_db"] = snr_db;
+      ev["audible"] = snr_db >= o.audible_snr_db;
       ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
       events.push_back(ev);
       ++n_events;

@@ -1,0 +1,215 @@
+#include "libavd/dataset/reader.h"
+
+#include <libdeflate.h>
+
+#include <cmath>
+#include <cstring>
+#include <memory>
+
+#include "libavd/core/error.h"
+
+namespace avd::dataset {
+namespace {
+constexpr const char* kComponent = "dataset.reader";
+using nlohmann::json;
+
+json ReadAttrs(hid_t obj) {
+  json out = json::object();
+  H5O_info_t info;
+  H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS);
+  for (hsize_t i = 0; i < info.num_attrs; ++i) {
+    h5::Handle a(H5Aopen_by_idx(obj, ".", H5_INDEX_NAME, H5_ITER_INC, i, H5P_DEFAULT, H5P_DEFAULT));
+    if (!a) continue;
+    char name[256] = {};
+    H5Aget_name(a.get(), sizeof(name), name);
+    h5::Handle type(H5Aget_type(a.get()));
+    h5::Handle space(H5Aget_space(a.get()));
+    const hssize_t n = H5Sget_simple_extent_npoints(space.get());
+    switch (H5Tget_class(type.get())) {
+      case H5T_STRING: out[name] = h5::GetAttrString(obj, name); break;
+      case H5T_INTEGER: out[name] = h5::GetAttrInt(obj, name); break;
+      case H5T_FLOAT:
+        if (n == 1) {
+          const double v = h5::GetAttrDouble(obj, name);
+          out[name] = std::isfinite(v) ? json(v) : json(nullptr);
+        } else {
+          std::vector<double> v(static_cast<size_t>(n));
+          H5Aread(a.get(), H5T_NATIVE_DOUBLE, v.data());
+          out[name] = v;
+        }
+        break;
+      default: break;
+    }
+  }
+  return out;
+}
+
+// Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
+// with libdeflate, or a plain hyperslab read when the layout is different.
+void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out) {
+  hsize_t offset[4] = {i, 0, 0, 0};
+  uint32_t filters = 0;
+  hsize_t stored = 0;
+  if (H5Dget_chunk_storage_size(ds, offset, &stored) >= 0 && stored > 0) {
+    thread_local std::vector<uint8_t> raw;
+    raw.resize(stored);
+    if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
+      if (filters & 1u || stored == bytes) {  // deflate skipped: stored raw
+        std::memcpy(out, raw.data(), bytes);
+        return;
+      }
+      struct Freer {
+        void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+      };
+      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(libdeflate_alloc_decompressor());
+      size_t got = 0;
+      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) == LIBDEFLATE_SUCCESS && got == bytes) {
+        return;
+      }
+    }
+  }
+  h5::ReadRows(ds, H5T_NATIVE_UINT8, i, 1, out);
+}
+}  // namespace
+
+SplitReader::SplitReader(const std::filesystem::path& dir, const std::string& split) : path_(dir / (split + ".h5")) {
+  std::error_code ec;
+  if (!std::filesystem::exists(path_, ec)) {
+    throw Error(kComponent, StrCat(path_.string(), ": no such split file (is ", dir.string(), " an avd-build dataset?)"));
+  }
+  file_ = h5::OpenFile(path_);
+  if (!h5::HasAttr(file_.get(), "format") || h5::GetAttrString(file_.get(), "format") != "avd-dataset") {
+    throw Error(kComponent, StrCat(path_.string(), ": not an AVD dataset file (no format=avd-dataset attribute)"));
+  }
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences");
+  H5G_info_t info;
+  H5Gget_info(g.get(), &info);
+  for (hsize_t i = 0; i < info.nlinks; ++i) {
+    char name[512] = {};
+    H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof(name), H5P_DEFAULT);
+    ids_.emplace_back(name);
+  }
+}
+
+json SplitReader::Attrs(const std::string& id) const {
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  return ReadAttrs(g.get());
+}
+
+SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) const {
+  SequenceData s;
+  s.id = id;
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  s.attrs = ReadAttrs(g.get());
+  {
+    h5::Handle pts = h5::OpenDataset(g.get(), "video_pts");
+    s.pts_s.resize(h5::Dims(pts.get())[0]);
+    h5::ReadAll(pts.get(), H5T_NATIVE_DOUBLE, s.pts_s.data());
+  }
+  {
+    h5::Handle a = h5::OpenDataset(g.get(), "audio");
+    s.audio.resize(h5::Dims(a.get())[0]);
+    if (!s.audio.empty()) h5::ReadAll(a.get(), H5T_NATIVE_FLOAT, s.audio.data());
+    s.audio_t0_s = s.attrs.value("audio_t0_s", 0.0);
+    s.audio_rate = static_cast<int>(s.attrs.value("audio_rate", 48000));
+  }
+  if (frames) {
+    h5::Handle v = h5::OpenDataset(g.get(), "video");
+    const auto d = h5::Dims(v.get());
+    if (d.size() != 4 || d[3] != 3) throw Error(kComponent, StrCat(path_.string(), ": ", id, "/video is not [T, H, W, 3]"));
+    s.frames_rgb.reserve(d[0]);
+    for (hsize_t i = 0; i < d[0]; ++i) {
+      cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
+      ReadFrame(v.get(), i, f.total() * 3, f.data);
+      s.frames_rgb.push_back(f);
+    }
+  }
+  if (masks && h5::Exists(g.get(), "masks")) {
+    h5::Handle m = h5::OpenDataset(g.get(), "masks");
+    const auto d = h5::Dims(m.get());
+    s.masks.reserve(d[0]);
+    for (hsize_t i = 0; i < d[0]; ++i) {
+      cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
+      ReadFrame(m.get(), i, f.total(), f.data);
+      s.masks.push_back(f);
+    }
+  }
+  return s;
+}
+
+std::vector<EventRecord> SplitReader::Events() const {
+  std::vector<EventRecord> out;
+  if (!h5::Exists(file_.get(), "events")) return out;
+  h5::Handle ds = h5::OpenDataset(file_.get(), "events");
+  const hsize_t n = h5::Dims(ds.get())[0];
+  if (n == 0) return out;
+  // Read field by field through a memory compound type, so the reader does not depend on the
+  // writer's struct layout.
+  struct Row {
+    char sequence[96];
+    int32_t event;
+    uint8_t truth;
+    double t_video_s, t_audio_s;
+    int32_t frame_e, frame_s;
+    double range_m, depth_m;
+    int32_t bx, by, bw, bh;
+    char material[24];
+    char object[32];
+    double t_hw_s, temperature_c, impact_speed_m_s;
+    uint8_t audible;
+    double snr_db;
+  };
+  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
+  auto str = [](size_t len) {
+    h5::Handle s(H5Tcopy(H5T_C_S1));
+    H5Tset_size(s.get(), len);
+    return s;
+  };
+  const h5::Handle s96 = str(96), s24 = str(24), s32 = str(32);
+  H5Tinsert(t.get(), "sequence", HOFFSET(Row, sequence), s96.get());
+  H5Tinsert(t.get(), "event", HOFFSET(Row, event), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "truth", HOFFSET(Row, truth), H5T_NATIVE_UINT8);
+  H5Tinsert(t.get(), "t_video_s", HOFFSET(Row, t_video_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "t_audio_s", HOFFSET(Row, t_audio_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "frame_e", HOFFSET(Row, frame_e), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "frame_s", HOFFSET(Row, frame_s), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "range_m", HOFFSET(Row, range_m), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "depth_m", HOFFSET(Row, depth_m), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "bbox_x", HOFFSET(Row, bx), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_y", HOFFSET(Row, by), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_w", HOFFSET(Row, bw), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "bbox_h", HOFFSET(Row, bh), H5T_NATIVE_INT32);
+  H5Tinsert(t.get(), "material", HOFFSET(Row, material), s24.get());
+  H5Tinsert(t.get(), "object", HOFFSET(Row, object), s32.get());
+  H5Tinsert(t.get(), "t_hw_s", HOFFSET(Row, t_hw_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "temperature_c", HOFFSET(Row, temperature_c), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(Row, impact_speed_m_s), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "audible", HOFFSET(Row, audible), H5T_NATIVE_UINT8);
+  H5Tinsert(t.get(), "snr_db", HOFFSET(Row, snr_db), H5T_NATIVE_DOUBLE);
+  std::vector<Row> rows(n);
+  h5::ReadAll(ds.get(), t.get(), rows.data());
+  for (const Row& r : rows) {
+    EventRecord e;
+    e.sequence = std::string(r.sequence, strnlen(r.sequence, sizeof(r.sequence)));
+    e.event = r.event;
+    e.truth = r.truth != 0;
+    e.t_video_s = r.t_video_s;
+    e.t_audio_s = r.t_audio_s;
+    e.frame_e = r.frame_e;
+    e.frame_s = r.frame_s;
+    e.range_m = r.range_m;
+    e.depth_m = r.depth_m;
+    if (r.bw > 0 && r.bh > 0) e.bbox = cv::Rect(r.bx, r.by, r.bw, r.bh);
+    e.material = std::string(r.material, strnlen(r.material, sizeof(r.material)));
+    e.object = std::string(r.object, strnlen(r.object, sizeof(r.object)));
+    e.t_hw_s = r.t_hw_s;
+    e.temperature_c = r.temperature_c;
+    e.impact_speed_m_s = r.impact_speed_m_s;
+    e.audible = r.audible != 0;
+    e.snr_db = r.snr_db;
+    out.push_back(e);
+  }
+  return out;
+}
+
+}  // namespace avd::dataset

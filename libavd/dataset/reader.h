@@ -1,0 +1,57 @@
+// Reading the AVD dataset back (docs/dataset.md): what avd-eval and the tests need. Frames are
+// inflated chunk by chunk with libdeflate (several times faster than HDF5's zlib path).
+#pragma once
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/dataset/h5.h"
+
+namespace avd::dataset {
+
+struct EventRecord {
+  std::string sequence;
+  int event = 0;
+  bool truth = false;
+  double t_video_s = 0, t_audio_s = 0;
+  int frame_e = -1, frame_s = -1;
+  double range_m = 0, depth_m = 0;
+  cv::Rect bbox;  // empty when none
+  std::string material, object;
+  double t_hw_s = 0, temperature_c = 0, impact_speed_m_s = 0;
+  bool audible = true;  // its sound peaks over the noise (synthetic truth); inaudible ones are not scored
+  double snr_db = 0;
+};
+
+struct SequenceData {
+  std::string id;
+  nlohmann::json attrs;             // every attribute of /sequences/<id>
+  std::vector<cv::Mat> frames_rgb;  // CV_8UC3, RGB as stored
+  std::vector<double> pts_s;
+  std::vector<float> audio;
+  double audio_t0_s = 0;
+  int audio_rate = 0;
+  std::vector<cv::Mat> masks;  // CV_8U 0/1, empty when the dataset has none
+};
+
+class SplitReader {
+ public:
+  SplitReader(const std::filesystem::path& dataset_dir, const std::string& split);
+  const std::vector<std::string>& ids() const { return ids_; }
+  const std::filesystem::path& path() const { return path_; }
+  // One sequence, whole (frames, audio and masks as asked).
+  SequenceData Read(const std::string& id, bool frames = true, bool masks = true) const;
+  // Only the attributes (cheap).
+  nlohmann::json Attrs(const std::string& id) const;
+  std::vector<EventRecord> Events() const;
+
+ private:
+  std::filesystem::path path_;
+  h5::Handle file_;
+  std::vector<std::string> ids_;
+};
+
+}  // namespace avd::dataset

@@ -1,0 +1,56 @@
+// Audio onsets (paper §IV-D, pipeline stage 4): candidate impacts on the 48 kHz track, and the
+// impact's onset refined to the sample inside the physical window after the visual contact.
+#pragma once
+
+#include <vector>
+
+namespace avd::pipeline {
+
+struct AudioCandidate {
+  double t_s = 0;          // coarse onset (audio clock)
+  double strength_db = 0;  // energy jump over the preceding background
+};
+
+struct OnsetOptions {
+  double highpass_hz = 300;   // below: wind
+  double hop_ms = 0.5;        // energy frames
+  double window_ms = 1.0;
+  double background_ms = 60;  // level before a candidate is measured over this span
+  double min_jump_db = 9;     // a candidate rises this far over the background
+  double refractory_ms = 25;  // one candidate per impact: later jumps inside this are its tail
+  double window_jump_db = 6;   // inside a physical window the sound is expected: a lower bar
+  double detect_window_ms = 2.0;  // energy frames for the windowed detection (steadier in noise)
+  double refine_before_ms = 8;
+  double refine_after_ms = 4;
+  double aic_highpass_hz = 1500;  // the contact click is broadband; wind and modes are not
+  void Check() const;
+};
+
+struct Onset {
+  double t_s = 0;          // first sample of the impact (audio clock)
+  double confidence = 0;   // 0..1 from the energy jump
+  double strength_db = 0;
+};
+
+class OnsetDetector {
+ public:
+  explicit OnsetDetector(const OnsetOptions& options = {});
+
+  // Candidates over the whole track (t0_s: time of audio[0]).
+  std::vector<AudioCandidate> Candidates(const std::vector<float>& audio, int rate_hz, double t0_s) const;
+
+  // The first impact inside [window_begin_s, window_end_s]: the earliest energy jump of at least
+  // window_jump_db over the level just before the window (a sound arrives once; its tail never
+  // rises above its own onset), refined to the sample with an AIC picker on the high-passed
+  // signal. confidence 0 when nothing is there.
+  Onset Detect(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
+               double window_end_s) const;
+
+ private:
+  OnsetOptions o_;
+};
+
+// Second-order-section Butterworth high-pass applied forward (causal: no energy before an onset).
+std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz, int order = 4);
+
+}  // namespace avd::pipeline

@@ -1,0 +1,87 @@
+// Frame level (paper §IV-B) and ms level (§IV-C): around a visual candidate, track the object's
+// mask at full fps, find the frames I_e / I_s that bracket the contact, then the contact time
+// between them where the pre- and post-collision motions, extrapolated, meet.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/pipeline/foreground.h"
+#include "libavd/pipeline/sequence.h"
+#include "libavd/pipeline/visual_events.h"
+
+namespace avd::pipeline {
+
+// How the ms-level time is interpolated (the paper's Table IV ablation).
+enum class Interp { kFlow, kCenter, kBox, kNone };
+const char* InterpName(Interp i);
+Interp ParseInterp(const std::string& s);  // flow, center, bbox, none
+
+struct TrackedObject {
+  std::vector<int> frames;
+  std::vector<double> t_s;
+  std::vector<cv::Point2d> centroid;
+  std::vector<cv::Rect> box;
+  std::vector<cv::Mat> mask;  // 0/255, full frame
+};
+
+struct FrameLevelOptions {
+  double search_s = 0.06;  // around the candidate
+  int fit_frames = 4;      // per side, for the split that brackets the contact
+  double gate_frac = 0.2;  // of the frame height, frame to frame
+  int min_area_px = 6;
+  // A contact's kink: over kink_frames on each side, one parabola through both sides must fit
+  // this many times worse than one parabola per side.
+  int kink_frames = 10;
+  double kink_ratio = 4.0;
+  void Check() const;
+};
+
+struct FrameLevelResult {
+  bool ok = false;
+  std::string why;  // when not ok
+  int frame_e = -1, frame_s = -1;  // sequence indices
+  double t_e_s = 0, t_s_s = 0;
+  cv::Mat mask_e;  // 0/255
+  cv::Rect box_e;
+  TrackedObject track;
+  size_t split = 0;  // track index of I_e
+};
+
+class FrameLocalizer {
+ public:
+  explicit FrameLocalizer(const FrameLevelOptions& options = {});
+  FrameLevelResult Localize(const Sequence& seq, const Foreground& fg, const VisualCandidate& c) const;
+
+ private:
+  FrameLevelOptions o_;
+};
+
+struct MsLevelOptions {
+  int k = 4;                  // frames on each side (at 240 fps; fewer are used when the clip has fewer)
+  int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
+  double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
+  double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing
+  void Check() const;
+};
+
+struct MsLevelResult {
+  double t_s = 0;          // contact time, video clock
+  int pixels = 0;          // flow variant: pixels that voted
+  double spread_s = 0;     // their spread (robust)
+  bool clamped = false;    // the meeting point fell outside [t_e, t_s] and was clamped
+};
+
+class ContactTimer {
+ public:
+  explicit ContactTimer(const MsLevelOptions& options = {});
+  MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
+
+ private:
+  MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp) const;
+  MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
+  MsLevelOptions o_;
+};
+
+}  // namespace avd::pipeline

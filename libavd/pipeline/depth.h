@@ -1,0 +1,20 @@
+// Depth from flash-to-bang timing (paper §III): d = c·v·T/(c − v) with T = t_audio − t_video −
+// t_hw, v from the air temperature. Sign convention: a device whose audio clock runs t_hw_s late
+// against its video clock has t_hw_s > 0 (the paper's T_hardware is −t_hw_s).
+#pragma once
+
+namespace avd::pipeline {
+
+constexpr double kSpeedOfLight_m_s = 299792458.0;
+
+// 331.3·sqrt(1 + T/273.15) m/s.
+double SpeedOfSound(double temperature_c);
+
+// Range (m) from the two clock readings of one collision; negative when the sound precedes the
+// light by more than t_hw (a mismatched pair).
+double RangeFromTimes(double t_video_s, double t_audio_s, double t_hw_s, double temperature_c);
+
+// The offset that makes a pair give `range_m`: t_audio − t_video − range·(1/v − 1/c).
+double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temperature_c);
+
+}  // namespace avd::pipeline

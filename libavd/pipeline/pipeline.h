@@ -1,0 +1,80 @@
+// The coarse-to-fine FBDepth pipeline (paper §IV): event level (visual turns paired with later
+// sounds), frame level (I_e, I_s), ms level (the contact time), audio onset, depth.
+#pragma once
+
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/pipeline/audio_onset.h"
+#include "libavd/pipeline/contact.h"
+#include "libavd/pipeline/foreground.h"
+#include "libavd/pipeline/sequence.h"
+#include "libavd/pipeline/visual_events.h"
+
+namespace avd::pipeline {
+
+// t_hw per device (and per material when the calibration learned one), from avd-eval calibrate.
+struct Calibration {
+  double t_hw_s = 0.0;
+  bool calibrated = false;
+  std::map<std::string, double> device_t_hw_s;
+  std::map<std::string, double> material_offset_s;  // added to the device's t_hw
+  double For(const std::string& device, const std::string& material) const;
+  nlohmann::json ToJson() const;
+  static Calibration FromJson(const nlohmann::json& j);  // schemas/calibration.schema.json
+};
+
+struct PipelineOptions {
+  ForegroundOptions foreground;
+  VisualEventOptions visual;
+  FrameLevelOptions frame;
+  MsLevelOptions ms;
+  OnsetOptions onset;
+  Interp interp = Interp::kFlow;
+  double min_range_m = 0.5;
+  double max_range_m = 80.0;
+  // Without a calibration the sound may come this early or late against the light.
+  double uncalibrated_t_hw_min_s = -0.05;
+  double uncalibrated_t_hw_max_s = 0.15;
+  double readout_s = 0.0;  // rolling shutter (top to bottom); 0: global
+  void Check() const;
+};
+
+struct Event {
+  double t_video_s = 0;
+  double t_audio_s = 0;
+  double range_m = 0;
+  int frame_e = -1, frame_s = -1;
+  cv::Rect bbox;   // at I_e
+  cv::Mat mask;    // 0/255 at I_e
+  double confidence = 0;
+  double t_hw_s = 0;
+  double audio_strength_db = 0;
+  int flow_pixels = 0;
+  Interp interp = Interp::kFlow;
+};
+
+struct PipelineResult {
+  std::vector<Event> events;
+  int visual_candidates = 0;
+  int audio_candidates = 0;
+  std::vector<std::string> notes;  // candidates dropped and why
+};
+
+class Pipeline {
+ public:
+  explicit Pipeline(const PipelineOptions& options = {});
+  PipelineResult Run(const Sequence& seq, const Calibration& calibration) const;
+  // The same for several interpolations at once (the event and frame levels run once).
+  std::map<Interp, PipelineResult> RunAll(const Sequence& seq, const Calibration& calibration,
+                                          const std::vector<Interp>& interps) const;
+  const PipelineOptions& options() const { return o_; }
+
+ private:
+  PipelineOptions o_;
+};
+
+}  // namespace avd::pipeline

@@ -1,0 +1,35 @@
+// What the pipeline works on: one recording's frames with their own PTS and its audio with the
+// time of its first sample (design §3), however it was loaded (a dataset sequence, a clip).
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+namespace avd::pipeline {
+
+struct Sequence {
+  std::string id;
+  std::vector<cv::Mat> frames;  // CV_8UC3 (channel order does not matter)
+  std::vector<double> pts_s;    // one per frame, the container's PTS
+  std::vector<float> audio;     // mono
+  int audio_rate = 48000;
+  double audio_t0_s = 0.0;
+  double temperature_c = 20.0;
+  std::string device;  // calibration key ("make model")
+  std::string material;  // when known (a dataset's manifest)
+
+  // Every n-th frame from `phase` (the lower-fps view of a 240 fps clip, paper Table III).
+  Sequence Subsampled(int n, int phase = 0) const;
+  double FrameInterval() const;  // median PTS step
+};
+
+struct ClipLoadOptions {
+  int max_size_px = 480;  // frames are scaled so that neither side exceeds this (0: native)
+  int audio_rate_hz = 48000;
+};
+
+// Decodes a clip through libavd/media (per-frame PTS, first-sample time after priming).
+Sequence LoadClip(const std::string& path, const ClipLoadOptions& options = {});
+
+}  // namespace avd::pipeline

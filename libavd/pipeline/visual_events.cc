@@ -1,0 +1,167 @@
+#include "libavd/pipeline/visual_events.h"
+
+#include <algorithm>
+#include <cmath>
+#include <opencv2/imgproc.hpp>
+#include <opencv2/video/tracking.hpp>
+
+#include "libavd/core/error.h"
+
+namespace avd::pipeline {
+namespace {
+
+struct Sample {
+  double t;
+  int frame;
+  cv::Point2d centroid;  // full-resolution pixels
+  cv::Rect box;
+  double bottom;
+};
+
+struct Track {
+  int id = 0;
+  std::vector<Sample> s;
+  cv::Point2d vel;  // px/s, full resolution
+  int misses = 0;
+};
+
+cv::Mat MaxChannelDiff(const cv::Mat& a, const cv::Mat& b) {
+  cv::Mat d;
+  cv::absdiff(a, b, d);
+  std::vector<cv::Mat> ch;
+  cv::split(d, ch);
+  return cv::max(cv::max(ch[0], ch[1]), ch[2]);
+}
+}  // namespace
+
+void VisualEventOptions::Check() const {
+  constexpr const char* c = "pipeline.visual";
+  CheckOption(low_fps > 0 && max_size_px >= 16 && min_area_px >= 1, c, "bad low-fps view");
+  CheckOption(turn_frac > 0 && turn_frac <= 2, c, "turn_frac must lie in (0, 2]");
+}
+
+VisualEventDetector::VisualEventDetector(const VisualEventOptions& options) : o_(options) { o_.Check(); }
+
+std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, const Foreground& fg) const {
+  std::vector<VisualCandidate> out;
+  if (seq.frames.size() < 6) return out;
+  const double dt = seq.FrameInterval();
+  const int step = std::max(1, static_cast<int>(std::lround(1.0 / (dt * o_.low_fps))));
+  const cv::Size full = seq.frames[0].size();
+  const double scale = std::min(1.0, static_cast<double>(o_.max_size_px) / std::max(full.width, full.height));
+  const cv::Size small(std::max(8, static_cast<int>(std::lround(full.width * scale))),
+                       std::max(8, static_cast<int>(std::lround(full.height * scale))));
+  const double sx = static_cast<double>(full.width) / small.width, sy = static_cast<double>(full.height) / small.height;
+  cv::Mat bg_small;
+  cv::resize(fg.background(), bg_small, small, 0, 0, cv::INTER_AREA);
+  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
+  cv::Mat prev_gray;
+  std::vector<Track> tracks;
+  int next_id = 0;
+  const double gate = o_.gate_frac * full.height;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
+  for (size_t i = 0; i < seq.frames.size(); i += static_cast<size_t>(step)) {
+    cv::Mat img;
+    cv::resize(seq.frames[i], img, small, 0, 0, cv::INTER_AREA);
+    cv::Mat gray;
+    cv::cvtColor(img, gray, cv::COLOR_RGB2GRAY);
+    cv::Mat mask;
+    cv::threshold(MaxChannelDiff(img, bg_small), mask, fg.options().threshold, 255, cv::THRESH_BINARY);
+    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel);
+    cv::Mat flow;
+    if (!prev_gray.empty()) dis->calc(prev_gray, gray, flow);
+    prev_gray = gray;
+    std::vector<Blob> blobs = Blobs(mask, o_.min_area_px);
+    const double t = seq.pts_s[i];
+    // Greedy nearest association, predicted by each track's velocity.
+    std::vector<bool> used(blobs.size(), false);
+    for (Track& tr : tracks) {
+      if (tr.misses > 2) continue;
+      const Sample& last = tr.s.back();
+      const cv::Point2d pred = last.centroid + tr.vel * (t - last.t);
+      int best = -1;
+      double best_d = gate;
+      for (size_t b = 0; b < blobs.size(); ++b) {
+        if (used[b]) continue;
+        const cv::Point2d c(blobs[b].centroid.x * sx, blobs[b].centroid.y * sy);
+        const double d = cv::norm(c - pred);
+        if (d < best_d) {
+          best_d = d;
+          best = static_cast<int>(b);
+        }
+      }
+      if (best < 0) {
+        ++tr.misses;
+        continue;
+      }
+      used[static_cast<size_t>(best)] = true;
+      const Blob& bl = blobs[static_cast<size_t>(best)];
+      Sample smp{t, static_cast<int>(i), {bl.centroid.x * sx, bl.centroid.y * sy},
+                 cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy), static_cast<int>(std::ceil(bl.box.width * sx)),
+                          static_cast<int>(std::ceil(bl.box.height * sy))),
+                 (bl.bottom_y + 0.5) * sy};
+      if (!flow.empty()) {
+        // The flow inside the blob is the track's velocity: steadier than centroid steps.
+        const cv::Rect r = bl.box & cv::Rect(0, 0, flow.cols, flow.rows);
+        const cv::Scalar m = cv::mean(flow(r));
+        tr.vel = cv::Point2d(m[0] * sx, m[1] * sy) / (t - last.t);
+      } else {
+        tr.vel = (smp.centroid - last.centroid) / std::max(1e-6, t - last.t);
+      }
+      tr.s.push_back(smp);
+      tr.misses = 0;
+    }
+    for (size_t b = 0; b < blobs.size(); ++b) {
+      if (used[b]) continue;
+      Track tr;
+      tr.id = next_id++;
+      const Blob& bl = blobs[b];
+      tr.s.push_back({t, static_cast<int>(i), {bl.centroid.x * sx, bl.centroid.y * sy},
+                      cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
+                               static_cast<int>(std::ceil(bl.box.width * sx)), static_cast<int>(std::ceil(bl.box.height * sy))),
+                      (bl.bottom_y + 0.5) * sy});
+      tracks.push_back(tr);
+    }
+  }
+  // Turns: a local lowest point (in the image) reached moving down fast, left slower or upwards.
+  const double min_speed = o_.min_speed_frac * full.height;
+  for (const Track& tr : tracks) {
+    const auto& s = tr.s;
+    if (s.size() < 4) continue;
+    for (size_t m = 2; m + 1 < s.size(); ++m) {
+      const double y = s[m].bottom;
+      if (y + 0.5 < s[m - 1].bottom || y + 0.5 < s[m + 1].bottom) continue;
+      const size_t a = m + 2 < s.size() ? m + 2 : m + 1;
+      const double v_before = (y - s[m - 2].bottom) / (s[m].t - s[m - 2].t);
+      const double v_after = (s[a].bottom - y) / (s[a].t - s[m].t);
+      if (v_before < min_speed) continue;
+      const double lost = v_before - v_after;
+      if (lost < o_.turn_frac * v_before) continue;
+      VisualCandidate c;
+      c.t_s = s[m].t;
+      c.frame = s[m].frame;
+      c.centroid = s[m].centroid;
+      c.box = s[m].box;
+      c.speed_px_s = v_before;
+      c.track = tr.id;
+      c.score = std::clamp(lost / (2.0 * v_before), 0.0, 1.0);
+      out.push_back(c);
+    }
+  }
+  std::sort(out.begin(), out.end(), [](const VisualCandidate& x, const VisualCandidate& y) { return x.t_s < y.t_s; });
+  // One candidate per turn: the strongest within min_separation on the same track.
+  std::vector<VisualCandidate> kept;
+  for (const VisualCandidate& c : out) {
+    bool merged = false;
+    for (VisualCandidate& k : kept) {
+      if (k.track == c.track && std::abs(k.t_s - c.t_s) < o_.min_separation_s) {
+        if (c.score > k.score) k = c;
+        merged = true;
+      }
+    }
+    if (!merged) kept.push_back(c);
+  }
+  return kept;
+}
+
+}  // namespace avd::pipeline
