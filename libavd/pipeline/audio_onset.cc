@@ -1,6 +1,8 @@
 #include "libavd/pipeline/audio_onset.h"
 
 #include <algorithm>
+#include <cstdio>
+#include <cstdlib>
 #include <cmath>
 #include <limits>
 
@@ -133,44 +135,106 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   if (we_i - wb_i < 32 || wb_i < 32) return best;
   const std::vector<float> part(audio.begin() + b, audio.begin() + e);
   const std::vector<double> y = HighPass(part, rate, o_.highpass_hz);
-  // The background: the median energy over the span just before the window.
-  const int win = std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
-  const int hop = std::max(1, win / 4);
-  std::vector<double> bgv;
-  for (int64_t i = std::max<int64_t>(0, wb_i - pre); i + win <= wb_i; i += hop) {
-    double s2 = 0;
-    for (int k = 0; k < win; ++k) s2 += y[static_cast<size_t>(i + k)] * y[static_cast<size_t>(i + k)];
-    bgv.push_back(s2 / win);
+  // Energy frames at two scales, each against its own recent past (the median over the
+  // preceding background span, skipping the last 3 ms): an impact is a sudden jump; wind gusts
+  // and the tail of an earlier impact change slowly. The short scale localises, the long scale
+  // hears weak impacts (more of their energy, steadier noise).
+  struct Scale {
+    int win;
+    double bar_db;
+  };
+  const int short_win = std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
+  const Scale scales[2] = {{short_win, o_.window_jump_db}, {3 * short_win, o_.window_jump_db - 2.0}};
+  const int hop = std::max(1, short_win / 4);
+  std::vector<double> cum(y.size() + 1, 0.0);
+  for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
+  auto energy = [&](int64_t a, int w) { return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20; };
+  const int64_t gap = static_cast<int64_t>(0.003 * rate);
+  // Every excursion over the bar in the window: where it starts and how far it rises. The
+  // sound is the earliest of the strong ones (noise crosses the bar too, but barely).
+  struct Excursion {
+    int64_t start;
+    double peak_db;
+  };
+  std::vector<Excursion> excursions;
+  const int64_t last = std::min<int64_t>(we_i, static_cast<int64_t>(y.size()) - 3 * short_win);
+  std::vector<double> past;
+  bool inside = false;
+  for (int64_t i = wb_i; i <= last; i += hop) {
+    double db_best = -1e9;
+    bool over = false;
+    for (const Scale& sc : scales) {
+      past.clear();
+      for (int64_t k = std::max<int64_t>(0, i - gap - pre); k + sc.win <= i - gap; k += sc.win / 2) past.push_back(energy(k, sc.win));
+      if (past.size() < 4) continue;
+      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
+      const double db = 10 * std::log10(energy(i, sc.win) / past[past.size() / 2]);
+      db_best = std::max(db_best, db - sc.bar_db);
+      over |= db >= sc.bar_db;
+    }
+    if (over && !inside) excursions.push_back({i, db_best});
+    if (over) excursions.back().peak_db = std::max(excursions.back().peak_db, db_best);
+    inside = over;
   }
-  if (bgv.empty()) return best;
-  std::nth_element(bgv.begin(), bgv.begin() + static_cast<std::ptrdiff_t>(bgv.size() / 2), bgv.end());
-  const double bg = bgv[bgv.size() / 2] + 1e-20;
-  // The earliest frame in the window whose energy jumps over the bar, then the local maximum of
-  // the jump right after it (the onset frame's strength).
+  // A collision rings (its modes decay over 10 ms and more); a clap or a click is gone in a few
+  // ms. Where the jump is loud enough to tell, drop what does not ring.
+  const int64_t ring = static_cast<int64_t>(o_.ring_ms * 1e-3 * rate);
+  auto rings = [&](const Excursion& x) {
+    if (x.peak_db + o_.window_jump_db < o_.ring_test_min_db) return true;
+    int64_t pk = x.start;
+    double pe = 0;
+    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(0.006 * rate) && i + short_win < static_cast<int64_t>(y.size()); i += hop) {
+      if (energy(i, short_win) > pe) {
+        pe = energy(i, short_win);
+        pk = i;
+      }
+    }
+    if (pk + ring + short_win >= static_cast<int64_t>(y.size())) return true;
+    past.clear();
+    for (int64_t k = std::max<int64_t>(0, x.start - gap - pre); k + short_win <= x.start - gap; k += short_win / 2) past.push_back(energy(k, short_win));
+    if (past.empty()) return true;
+    std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
+    const double bgl = past[past.size() / 2];
+    const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
+    if (std::getenv("AVD_DEBUG_ONSET")) {
+      std::fprintf(stderr, "excursion at %.4f s (pk +%ld) pe %.3g later %.3g bg %.3g peak %.1f dB ring %.1f dB\n", t0 + static_cast<double>(b + x.start) / rate, static_cast<long>(pk - x.start), pe, energy(pk + ring, short_win), bgl,
+                   x.peak_db + o_.window_jump_db, 10 * std::log10(later / std::max(pe - bgl, 1e-30)));
+    }
+    return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > o_.ring_min_db;
+  };
+  std::vector<Excursion> kept;
+  for (const Excursion& x : excursions) {
+    if (rings(x)) kept.push_back(x);
+  }
   int64_t first = -1;
   double db_first = -1e9;
-  for (int64_t i = wb_i; i + win <= std::min<int64_t>(we_i + win, static_cast<int64_t>(y.size())); i += hop) {
-    double s2 = 0;
-    for (int k = 0; k < win; ++k) s2 += y[static_cast<size_t>(i + k)] * y[static_cast<size_t>(i + k)];
-    const double db = 10 * std::log10(s2 / win / bg);
-    if (first < 0) {
-      if (db >= o_.window_jump_db) {
-        first = i;
-        db_first = db;
-      }
-    } else if (db > db_first) {
-      db_first = db;
-    } else if (i > first + 4 * win) {
+  double strongest = -1e9;
+  for (const Excursion& x : kept) strongest = std::max(strongest, x.peak_db);
+  for (const Excursion& x : kept) {
+    if (x.peak_db >= strongest - o_.strong_margin_db) {
+      first = x.start;
+      db_first = x.peak_db + o_.window_jump_db;
       break;
     }
   }
   if (first < 0) return best;
+  // The transient itself: the loudest short frame in the few ms after the first jump (what
+  // jumped first may be AAC's pre-echo of it).
+  int64_t peak = first;
+  double loudest = 0;
+  for (int64_t i = first; i + short_win < static_cast<int64_t>(y.size()) && i <= first + static_cast<int64_t>(0.008 * rate); i += hop) {
+    const double e2 = energy(i, short_win);
+    if (e2 > loudest) {
+      loudest = e2;
+      peak = i;
+    }
+  }
   // AIC picker (Maeda 1985): the split into two stationary parts with the least total
   // log-variance, on the high-passed signal where the contact click dominates.
   const std::vector<double> z = HighPass(part, rate, o_.aic_highpass_hz);
   const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
   const int64_t hi = std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
-                                       first + win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
+                                       peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
   const int64_t m = hi - lo;
   if (m < 16) return best;
   std::vector<double> c1(static_cast<size_t>(m + 1), 0.0), c2(static_cast<size_t>(m + 1), 0.0);
@@ -185,17 +249,75 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
     const double s2 = c2[static_cast<size_t>(bb)] - c2[static_cast<size_t>(a)];
     return std::max(s2 / cnt - (s1 / cnt) * (s1 / cnt), 1e-30);
   };
-  double aic_best = std::numeric_limits<double>::infinity();
-  int64_t pick = -1;
-  for (int64_t k = 4; k < m - 4; ++k) {
-    const double aic = static_cast<double>(k) * std::log(var(0, k)) + static_cast<double>(m - k) * std::log(var(k, m));
-    if (aic < aic_best) {
-      aic_best = aic;
-      pick = k;
+  auto aic_in = [&](int64_t a, int64_t bb) {  // the AIC split inside [a, bb)
+    double aic_best = std::numeric_limits<double>::infinity();
+    int64_t pick = -1;
+    const int64_t len = bb - a;
+    for (int64_t k = a + 4; k < bb - 4; ++k) {
+      const double aic = static_cast<double>(k - a) * std::log(var(a, k)) + static_cast<double>(bb - k) * std::log(var(k, bb));
+      if (aic < aic_best) {
+        aic_best = aic;
+        pick = k;
+      }
+    }
+    return len > 12 ? pick : -1;
+  };
+  int64_t pick = aic_in(0, m);
+  if (pick < 0) return best;
+  // AAC spreads a transient's quantisation noise a few ms ahead of it (pre-echo), 20-30 dB
+  // down: when what follows the pick is far weaker than the transient itself, the pick found
+  // the pre-echo; split again between it and the transient.
+  const int64_t ms1 = std::max<int64_t>(8, rate / 1000);
+  for (int pass = 0; pass < 2; ++pass) {
+    int64_t peak_at = pick;
+    double peak_e = 0;
+    for (int64_t k = pick; k + ms1 <= m; k += ms1 / 4) {
+      const double e2 = var(k, k + ms1);
+      if (e2 > peak_e) {
+        peak_e = e2;
+        peak_at = k;
+      }
+    }
+    const double head = var(pick, std::min(m, pick + ms1));
+    if (peak_at <= pick + ms1 || peak_e < head * std::pow(10.0, o_.pre_echo_db / 10.0)) break;
+    const int64_t again = aic_in(pick, std::min(m, peak_at + ms1));
+    if (again <= pick) break;
+    pick = again;
+  }
+  // The AIC split lies where the impact already stands out of the noise, a little after its
+  // first instant. Back-extrapolate the envelope's rise: where it crosses 3 and 6 noise sigmas,
+  // a rise that is linear near its start (a contact force's first half-sine) began at
+  // 2 t3 - t6.
+  double onset = static_cast<double>(pick);
+  if (o_.backoff) {
+    double noise2 = 0;
+    int nn = 0;
+    for (int64_t k = std::max<int64_t>(0, pick - static_cast<int64_t>(0.004 * rate)); k < std::max<int64_t>(0, pick - static_cast<int64_t>(0.001 * rate)); ++k) {
+      noise2 += z[static_cast<size_t>(lo + k)] * z[static_cast<size_t>(lo + k)];
+      ++nn;
+    }
+    const double sigma = nn > 8 ? std::sqrt(noise2 / nn) : 0.0;
+    const int sm = std::max(2, static_cast<int>(o_.envelope_ms * 1e-3 * rate));
+    auto env = [&](int64_t k) {  // mean |z| over sm samples starting at k (relative to lo)
+      double a = 0;
+      for (int q = 0; q < sm; ++q) a += std::abs(z[static_cast<size_t>(lo + k + q)]);
+      return a / sm;
+    };
+    int64_t t3 = -1, t6 = -1;
+    const int64_t from = std::max<int64_t>(0, pick - static_cast<int64_t>(0.001 * rate));
+    for (int64_t k = from; k + sm < m && k < pick + static_cast<int64_t>(0.004 * rate); ++k) {
+      const double level = env(k);
+      if (t3 < 0 && level > o_.backoff_low_sigma * 0.8 * sigma) t3 = k;
+      if (t3 >= 0 && level > 2 * o_.backoff_low_sigma * 0.8 * sigma) {
+        t6 = k;
+        break;
+      }
+    }
+    if (sigma > 0 && t3 >= 0 && t6 > t3) {
+      onset = std::clamp(2.0 * t3 - static_cast<double>(t6), static_cast<double>(from), static_cast<double>(t3));
     }
   }
-  if (pick < 0) return best;
-  best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
+  best.t_s = t0 + (static_cast<double>(b + lo) + onset) / rate;
   best.strength_db = db_first;
   best.confidence = std::clamp((db_first - 3.0) / 24.0, 0.0, 1.0);
   return best;

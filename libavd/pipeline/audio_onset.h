@@ -19,10 +19,18 @@ struct OnsetOptions {
   double min_jump_db = 9;     // a candidate rises this far over the background
   double refractory_ms = 25;  // one candidate per impact: later jumps inside this are its tail
   double window_jump_db = 6;   // inside a physical window the sound is expected: a lower bar
+  double strong_margin_db = 6;  // the sound is the earliest jump within this of the strongest
+  double ring_ms = 10;          // a collision still rings this long after its peak ...
+  double ring_min_db = -18;     // ... at least this loud against the peak (a clap does not)
+  double ring_test_min_db = 18; // the test needs a jump this loud to be measurable
   double detect_window_ms = 2.0;  // energy frames for the windowed detection (steadier in noise)
   double refine_before_ms = 8;
   double refine_after_ms = 4;
-  double aic_highpass_hz = 1500;  // the contact click is broadband; wind and modes are not
+  double aic_highpass_hz = 300;  // above the wind; the impact's modes and click stay
+  bool backoff = false;       // back-extrapolate the envelope's rise to its first instant
+  double envelope_ms = 0.15;
+  double backoff_low_sigma = 3;  // the two levels: this and twice this many noise sigmas
+  double pre_echo_db = 12;  // a pick followed by a transient this much louder is an AAC pre-echo
   void Check() const;
 };
 

@@ -16,12 +16,18 @@ double Calibration::For(const std::string& device, const std::string& material) 
   return t;
 }
 
+double Calibration::OnsetDelay(const std::string& material) const {
+  const auto it = onset_delay_s.find(material);
+  return it == onset_delay_s.end() ? 0.0 : it->second;
+}
+
 json Calibration::ToJson() const {
   return {{"format", "avd-calibration"},
           {"version", 1},
           {"t_hw_s", t_hw_s},
           {"devices", device_t_hw_s},
-          {"material_offsets_s", material_offset_s}};
+          {"material_offsets_s", material_offset_s},
+          {"onset_delay_s", onset_delay_s}};
 }
 
 Calibration Calibration::FromJson(const json& j) {
@@ -30,6 +36,7 @@ Calibration Calibration::FromJson(const json& j) {
   c.t_hw_s = j.at("t_hw_s").get<double>();
   if (j.contains("devices")) c.device_t_hw_s = j["devices"].get<std::map<std::string, double>>();
   if (j.contains("material_offsets_s")) c.material_offset_s = j["material_offsets_s"].get<std::map<std::string, double>>();
+  if (j.contains("onset_delay_s")) c.onset_delay_s = j["onset_delay_s"].get<std::map<std::string, double>>();
   return c;
 }
 
@@ -119,7 +126,7 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
         const double row = f.box_e.y + f.box_e.height;
         e.t_video_s += o_.readout_s * (row / f.mask_e.rows - 0.5);
       }
-      e.t_audio_s = t.on.t_s;
+      e.t_audio_s = t.on.t_s - cal.OnsetDelay(seq.material);
       e.t_hw_s = t_hw;
       e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, t_hw, seq.temperature_c);
       e.frame_e = f.frame_e;

@@ -22,7 +22,12 @@ struct Calibration {
   bool calibrated = false;
   std::map<std::string, double> device_t_hw_s;
   std::map<std::string, double> material_offset_s;  // added to the device's t_hw
+  // How late the onset picker is per material (learned where a train split has exact truth:
+  // soft contacts rise slowly, so their first instants hide in the noise). Subtracted from
+  // every audio onset.
+  std::map<std::string, double> onset_delay_s;
   double For(const std::string& device, const std::string& material) const;
+  double OnsetDelay(const std::string& material) const;
   nlohmann::json ToJson() const;
   static Calibration FromJson(const nlohmann::json& j);  // schemas/calibration.schema.json
 };

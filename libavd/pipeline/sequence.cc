@@ -1,6 +1,5 @@
 #include "libavd/pipeline/sequence.h"
 
-#include <algorithm>
 
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/video_reader.h"
@@ -19,11 +18,10 @@ Sequence Sequence::Subsampled(int n, int phase) const {
 }
 
 double Sequence::FrameInterval() const {
+  // The mean step: at 240 fps in 1/600 ticks steps alternate 3.33 and 5.00 ms, so a median
+  // would say 200 fps.
   if (pts_s.size() < 2) return 0.0;
-  std::vector<double> d;
-  for (size_t i = 1; i < pts_s.size(); ++i) d.push_back(pts_s[i] - pts_s[i - 1]);
-  std::nth_element(d.begin(), d.begin() + static_cast<std::ptrdiff_t>(d.size() / 2), d.end());
-  return d[d.size() / 2];
+  return (pts_s.back() - pts_s.front()) / static_cast<double>(pts_s.size() - 1);
 }
 
 Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {

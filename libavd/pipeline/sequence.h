@@ -21,7 +21,7 @@ struct Sequence {
 
   // Every n-th frame from `phase` (the lower-fps view of a 240 fps clip, paper Table III).
   Sequence Subsampled(int n, int phase = 0) const;
-  double FrameInterval() const;  // median PTS step
+  double FrameInterval() const;  // mean PTS step
 };
 
 struct ClipLoadOptions {

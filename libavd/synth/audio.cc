@@ -129,15 +129,27 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
   const int64_t begin = std::max<int64_t>(i0, 0);
   const int64_t end = std::min<int64_t>(i0 + len, static_cast<int64_t>(out->size()));
   if (end <= begin) return 0.0;
-  std::vector<double> y(static_cast<size_t>(end - i0), 0.0);
+  // The ringing modes and the contact's click, each scaled to its share of the peak: a hard
+  // contact is short, so its modes' raw response is small, but what rings is what one hears.
+  std::vector<double> modal(static_cast<size_t>(end - i0), 0.0), click(modal.size(), 0.0);
   Rng rng(p.seed);
-  for (size_t k = 0; k < y.size(); ++k) {
+  for (size_t k = 0; k < modal.size(); ++k) {
     const double tau = (static_cast<double>(i0 + static_cast<int64_t>(k)) / rate_hz + t0_s) - p.t_arrival_s;
     double v = 0;
     for (size_t j = 0; j < modes.size(); ++j) v += amps[j] * modes[j].At(tau);
+    modal[k] = v;
     // The contact's own click: broadband noise under the force pulse.
-    if (tau >= 0 && tau < m.contact_s) v += m.click * std::sin(kPi * tau / m.contact_s) * rng.Normal() * 2.0;
-    y[k] = v;
+    if (tau >= 0 && tau < m.contact_s) click[k] = std::sin(kPi * tau / m.contact_s) * rng.Normal();
+  }
+  auto peak_of = [](const std::vector<double>& v) {
+    double pk = 0;
+    for (double x : v) pk = std::max(pk, std::abs(x));
+    return pk;
+  };
+  const double pm = peak_of(modal), pc = peak_of(click);
+  std::vector<double> y(modal.size(), 0.0);
+  for (size_t k = 0; k < y.size(); ++k) {
+    y[k] = (pm > 0 ? (1.0 - m.click) * modal[k] / pm : 0.0) + (pc > 0 ? m.click * click[k] / pc : 0.0);
   }
   if (p.air_absorption) OnePoleLowpass(&y, AirCutoffHz(p.range_m), rate_hz);
   double peak = 0;

@@ -1,0 +1,157 @@
+#include "libavd/cli/eval_command.h"
+
+#include <cmath>
+#include <cstdio>
+
+#include "libavd/core/error.h"
+#include "libavd/core/json.h"
+#include "libavd/core/paths.h"
+#include "libavd/eval/report.h"
+#include "libavd/eval/runner.h"
+#include "libavd/eval/score.h"
+#include "libavd/media/video_reader.h"
+#include "libavd/pipeline/sequence.h"
+
+namespace avd::cli {
+using nlohmann::json;
+namespace {
+pipeline::Calibration LoadCalibration(const std::string& path) {
+  const json j = avd::json::LoadValidated(path, "calibration");
+  return pipeline::Calibration::FromJson(j);
+}
+
+}  // namespace
+
+void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
+  app.require_subcommand(1);
+  app.footer(
+      "Examples:\n"
+      "  avd-eval calibrate --dataset avd --split train --out calib.json\n"
+      "  avd-eval run --dataset avd --split test --calibration calib.json --fps 30,60,120,240 \\\n"
+      "      --interp flow,center,bbox,none --report out/\n"
+      "  avd-eval score --dataset avd --split test --predictions mine.jsonl --report out/\n"
+      "  avd-eval clip IMG_0042.MOV --calibration calib.json --temperature-c 12 --json\n");
+  o->calibrate = app.add_subcommand("calibrate", "Learn the device offset t_hw on a split (lidar ranges as truth)");
+  o->calibrate->add_option("--dataset", o->dataset, "Dataset folder (avd-build)")->required();
+  o->calibrate->add_option("--split", o->split, "Split to calibrate on")->default_val("train");
+  o->calibrate->add_option("--out", o->out, "calib.json to write")->required();
+  o->calibrate->add_flag("--no-per-material", o->no_per_material, "Only one t_hw per device, no per-material onset offsets");
+  o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)");
+
+  o->run = app.add_subcommand("run", "Run the pipeline over a split, write predictions.jsonl and score it");
+  o->run->add_option("--dataset", o->dataset, "Dataset folder")->required();
+  o->run->add_option("--split", o->split, "Split")->default_val("test");
+  o->run->add_option("--calibration", o->calibration, "calib.json from `avd-eval calibrate`");
+  o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")->delimiter(',')->default_str("240");
+  o->run->add_option("--interp", o->interps, "flow, center, bbox, none")->delimiter(',')->default_str("flow");
+  o->run->add_option("--report", o->report, "Folder for report.json, report.md, events.csv, predictions.jsonl")->required();
+  o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)");
+
+  o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
+  o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
+  o->score->add_option("--split", o->split, "Split")->default_val("test");
+  o->score->add_option("--predictions", o->predictions, "predictions.jsonl (schemas/predictions.schema.json)")->required();
+  o->score->add_option("--report", o->report, "Report folder")->required();
+
+  o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
+  o->clip->add_option("file", o->file, "Clip (MOV/MP4, 240 fps slow motion)")->required();
+  o->clip->add_option("--calibration", o->calibration, "calib.json");
+  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)");
+  o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)");
+  o->clip->add_flag("--json", o->json, "Print one JSON object");
+}
+
+int RunEval(EvalCommandOptions& o, std::ostream& out) {
+  eval::RunOptions ro;
+  ro.dataset = o.dataset;
+  ro.split = o.split;
+  ro.jobs = o.jobs;
+  if (o.calibrate->parsed()) {
+    const eval::CalibrationResult r = eval::CalibrateOnSplit(ro, !o.no_per_material);
+    json j = r.ToJson();
+    j["dataset"] = o.dataset;
+    j["split"] = o.split;
+    avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
+    WriteFileAtomic(o.out, j.dump(2) + "\n");
+    char buf[160];
+    std::snprintf(buf, sizeof(buf), "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
+                  r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
+    out << buf << o.out << "\n";
+    return 0;
+  }
+  if (o.run->parsed()) {
+    ro.fps = o.fps;
+    ro.interps.clear();
+    for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
+    pipeline::Calibration cal;
+    if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
+    eval::RunTiming timing;
+    const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
+    std::filesystem::create_directories(o.report);
+    eval::WritePredictions(std::filesystem::path(o.report) / "predictions.jsonl", preds);
+    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, {});
+    res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
+    res.report["timing"] = {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
+    if (o.calibration.empty()) res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+    eval::WriteReport(o.report, res);
+    out << eval::ReportMarkdown(res.report);
+    return 0;
+  }
+  if (o.score->parsed()) {
+    const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
+    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, {});
+    eval::WriteReport(o.report, res);
+    out << eval::ReportMarkdown(res.report);
+    return 0;
+  }
+  // clip
+  pipeline::Calibration cal;
+  if (!o.calibration.empty()) {
+    cal = LoadCalibration(o.calibration);
+  } else if (o.clip->count("--t-hw-s")) {
+    cal.calibrated = true;
+    cal.t_hw_s = o.t_hw_s;
+  }
+  pipeline::ClipLoadOptions lo;
+  pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);
+  seq.temperature_c = o.temperature_c;
+  const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
+  const pipeline::PipelineResult r = pipe.Run(seq, cal);
+  // Boxes in the clip's own pixels.
+  media::VideoReader probe(o.file);
+  const double sx = static_cast<double>(probe.info().width) / seq.frames[0].cols;
+  const double sy = static_cast<double>(probe.info().height) / seq.frames[0].rows;
+  json events = json::array();
+  for (const pipeline::Event& e : r.events) {
+    events.push_back({{"t_video_s", e.t_video_s},
+                      {"t_audio_s", e.t_audio_s},
+                      {"range_m", e.range_m},
+                      {"frame_e", e.frame_e},
+                      {"frame_s", e.frame_s},
+                      {"bbox", {std::lround(e.bbox.x * sx), std::lround(e.bbox.y * sy), std::lround(e.bbox.width * sx),
+                                std::lround(e.bbox.height * sy)}},
+                      {"confidence", e.confidence}});
+  }
+  const json j = {{"file", o.file},
+                  {"events", events},
+                  {"t_hw_s", cal.For(seq.device, seq.material)},
+                  {"calibrated", cal.calibrated},
+                  {"temperature_c", o.temperature_c},
+                  {"speed_of_sound_m_s", 331.3 * std::sqrt(1 + o.temperature_c / 273.15)},
+                  {"frames", seq.frames.size()},
+                  {"notes", r.notes}};
+  if (o.json) {
+    out << j.dump(2) << "\n";
+  } else {
+    out << o.file << ": " << r.events.size() << " event(s)" << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)") << "\n";
+    for (const pipeline::Event& e : r.events) {
+      char buf[200];
+      std::snprintf(buf, sizeof(buf), "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n", e.t_video_s,
+                    e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
+      out << buf;
+    }
+  }
+  return 0;
+}
+
+}  // namespace avd::cli

@@ -1,0 +1,35 @@
+// avd-eval: calibrate t_hw, run the pipeline over a split, score any predictions, or time one clip.
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <ostream>
+#include <string>
+#include <vector>
+
+namespace avd::cli {
+
+struct EvalCommandOptions {
+  CLI::App* calibrate = nullptr;
+  CLI::App* run = nullptr;
+  CLI::App* score = nullptr;
+  CLI::App* clip = nullptr;
+  std::string dataset;
+  std::string split;
+  std::string out;
+  std::string calibration;
+  std::vector<double> fps = {240};
+  std::vector<std::string> interps = {"flow"};
+  std::string report;
+  std::string predictions;
+  std::string file;
+  double t_hw_s = 0;
+  double temperature_c = 20;
+  bool no_per_material = false;
+  bool json = false;
+  int jobs = 0;
+};
+
+void AddEvalOptions(CLI::App& app, EvalCommandOptions* options);
+int RunEval(EvalCommandOptions& options, std::ostream& out);
+
+}  // namespace avd::cli

@@ -1,0 +1,226 @@
+#include "libavd/eval/runner.h"
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <map>
+#include <mutex>
+#include <thread>
+
+#include "libavd/core/error.h"
+#include "libavd/core/progress.h"
+#include "libavd/eval/metrics.h"
+#include "libavd/pipeline/depth.h"
+
+namespace avd::eval {
+using nlohmann::json;
+namespace {
+constexpr const char* kComponent = "eval.run";
+
+std::string DeviceOf(const json& at) {
+  const std::string make = at.value("device_make", ""), model = at.value("device_model", "");
+  return make.empty() && model.empty() ? std::string() : make + " " + model;
+}
+
+// Runs `fn(index)` over [0, n) on `jobs` threads; the first exception stops the rest.
+template <typename Fn>
+void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
+  std::atomic<size_t> next{0};
+  std::mutex mu;
+  std::exception_ptr failure;
+  auto work = [&] {
+    while (true) {
+      const size_t i = next++;
+      if (i >= n) return;
+      {
+        std::lock_guard<std::mutex> lock(mu);
+        if (failure) return;
+      }
+      try {
+        fn(i);
+      } catch (...) {
+        std::lock_guard<std::mutex> lock(mu);
+        if (!failure) failure = std::current_exception();
+        return;
+      }
+      std::lock_guard<std::mutex> lock(mu);
+      if (progress) progress->Advance();
+    }
+  };
+  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
+  const int workers = std::max(1, std::min(jobs > 0 ? jobs : static_cast<int>(hw), static_cast<int>(n)));
+  std::vector<std::thread> pool;
+  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
+  for (std::thread& t : pool) t.join();
+  if (failure) std::rethrow_exception(failure);
+}
+}  // namespace
+
+void RunOptions::Check() const {
+  CheckOption(!dataset.empty(), kComponent, "--dataset is required");
+  CheckOption(!fps.empty() && !interps.empty(), kComponent, "at least one fps and one interp");
+  for (double f : fps) CheckOption(f > 0, kComponent, "fps must be > 0");
+  pipeline.Check();
+}
+
+pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
+  pipeline::Sequence q;
+  q.id = s.id;
+  q.frames = s.frames_rgb;
+  q.pts_s = s.pts_s;
+  q.audio = s.audio;
+  q.audio_rate = s.audio_rate;
+  q.audio_t0_s = s.audio_t0_s;
+  q.temperature_c = s.attrs.value("temperature_c", 20.0);
+  q.device = DeviceOf(s.attrs);
+  q.material = s.attrs.value("material", "");
+  return q;
+}
+
+std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal, RunTiming* timing) {
+  o.Check();
+  const auto t0 = std::chrono::steady_clock::now();
+  const dataset::SplitReader rd(o.dataset, o.split);
+  const pipeline::Pipeline pipe(o.pipeline);
+  std::vector<std::vector<Prediction>> per(rd.ids().size());
+  std::atomic<int> frames{0};
+  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()), o.progress && StderrIsTerminal());
+  Parallel(rd.ids().size(), o.jobs, &progress, [&](size_t i) {
+    const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
+    const pipeline::Sequence full = ToPipelineSequence(data);
+    frames += static_cast<int>(full.frames.size());
+    const double base_fps = 1.0 / std::max(full.FrameInterval(), 1e-9);
+    for (double fps : o.fps) {
+      const int n = std::max(1, static_cast<int>(std::lround(base_fps / fps)));
+      if (fps > base_fps * 1.05) {
+        throw Error(kComponent, StrCat(data.id, ": asked for ", fps, " fps but the sequence has ", base_fps));
+      }
+      const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
+      const auto results = pipe.RunAll(seq, cal, o.interps);
+      for (const auto& [interp, res] : results) {
+        for (const pipeline::Event& e : res.events) {
+          Prediction p;
+          p.sequence = data.id;
+          p.range_m = e.range_m;
+          p.t_video_s = e.t_video_s;
+          p.t_audio_s = e.t_audio_s;
+          p.frame_e = e.frame_e * n;  // in the sequence's own frames
+          p.frame_s = e.frame_s * n;
+          p.bbox = e.bbox;
+          p.mask = e.mask;
+          p.confidence = e.confidence;
+          p.method = "fbdepth";
+          p.fps = fps;
+          p.interp = pipeline::InterpName(interp);
+          p.t_hw_s = e.t_hw_s;
+          per[i].push_back(std::move(p));
+        }
+      }
+    }
+  });
+  progress.Finish();
+  std::vector<Prediction> out;
+  for (auto& v : per) {
+    for (Prediction& p : v) out.push_back(std::move(p));
+  }
+  if (timing) {
+    timing->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    timing->sequences = static_cast<int>(rd.ids().size());
+    timing->frames = frames;
+  }
+  return out;
+}
+
+json CalibrationResult::ToJson() const {
+  json j = calibration.ToJson();
+  j["events"] = events;
+  j["rejected"] = rejected;
+  j["spread_s"] = spread_s;
+  return j;
+}
+
+CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
+  RunOptions o = o_in;
+  o.fps = {o.fps.empty() ? 240.0 : *std::max_element(o.fps.begin(), o.fps.end())};
+  o.interps = {pipeline::Interp::kFlow};
+  const dataset::SplitReader rd(o.dataset, o.split);
+  pipeline::Calibration none;
+  std::vector<Prediction> preds = RunOnSplit(o, none);
+  CalibrationResult r;
+  // Where the split has exact truth (a synthetic session), learn the onset picker's delay per
+  // material first; lidar ranges then give t_hw from the corrected onsets.
+  {
+    const std::vector<dataset::EventRecord> truth = rd.Events();
+    std::map<std::string, std::vector<double>> delays;
+    for (const Prediction& p : preds) {
+      const dataset::EventRecord* best = nullptr;
+      double bd = 0.02;
+      for (const dataset::EventRecord& e : truth) {
+        if (e.truth && e.audible && e.sequence == p.sequence && std::abs(e.t_video_s - p.t_video_s) < bd) {
+          bd = std::abs(e.t_video_s - p.t_video_s);
+          best = &e;
+        }
+      }
+      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005) delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
+    }
+    for (const auto& [m, v] : delays) {
+      const double n = static_cast<double>(v.size());
+      r.calibration.onset_delay_s[m] = Median(v) * n / (n + 2.0);
+    }
+    std::map<std::string, std::string> material_of;
+    for (const std::string& id : rd.ids()) material_of[id] = rd.Attrs(id).value("material", "");
+    for (Prediction& p : preds) p.t_audio_s -= r.calibration.OnsetDelay(material_of[p.sequence]);
+  }
+  struct Sample {
+    std::string device, material;
+    double offset;
+  };
+  std::vector<Sample> samples;
+  std::map<std::string, json> attrs;
+  for (const std::string& id : rd.ids()) attrs[id] = rd.Attrs(id);
+  for (const Prediction& p : preds) {
+    const json& at = attrs.at(p.sequence);
+    if (!at["range_m"].is_number()) continue;
+    samples.push_back({DeviceOf(at), at.value("material", ""),
+                       pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(), at.value("temperature_c", 20.0))});
+  }
+  if (samples.empty()) throw Error("eval.calibrate", StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
+  // Robust consensus: median, then drop pairs more than 10 ms off it (a mismatched sound) and
+  // take the median again.
+  std::vector<double> all;
+  for (const Sample& s : samples) all.push_back(s.offset);
+  const double first = Median(all);
+  std::vector<Sample> kept;
+  for (const Sample& s : samples) {
+    if (std::abs(s.offset - first) <= 0.010) kept.push_back(s);
+  }
+  r.rejected = static_cast<int>(samples.size() - kept.size());
+  r.events = static_cast<int>(kept.size());
+  std::vector<double> ko;
+  for (const Sample& s : kept) ko.push_back(s.offset);
+  r.calibration.calibrated = true;
+  r.calibration.t_hw_s = Median(ko);
+  std::vector<double> dev;
+  for (double x : ko) dev.push_back(std::abs(x - r.calibration.t_hw_s));
+  r.spread_s = Median(dev);
+  std::map<std::string, std::vector<double>> by_device;
+  for (const Sample& s : kept) by_device[s.device].push_back(s.offset);
+  for (const auto& [d, v] : by_device) {
+    if (!d.empty()) r.calibration.device_t_hw_s[d] = Median(v);
+  }
+  if (per_material) {
+    // The onset of a soft impact is picked later than a hard one's: learn each material's share,
+    // shrunk towards 0 when it has few events.
+    std::map<std::string, std::vector<double>> by_mat;
+    for (const Sample& s : kept) by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
+    for (const auto& [m, v] : by_mat) {
+      if (m.empty()) continue;
+      const double n = static_cast<double>(v.size());
+      r.calibration.material_offset_s[m] = Median(v) * n / (n + 3.0);
+    }
+  }
+  return r;
+}
+
+}  // namespace avd::eval

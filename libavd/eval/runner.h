@@ -1,0 +1,49 @@
+// Running the pipeline over a dataset split (avd-eval run / calibrate): sequences in parallel,
+// lower frame rates by taking every n-th frame of the 240 fps clip (paper Table III).
+#pragma once
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+#include "libavd/dataset/reader.h"
+#include "libavd/eval/predictions.h"
+#include "libavd/pipeline/pipeline.h"
+
+namespace avd::eval {
+
+struct RunOptions {
+  std::filesystem::path dataset;
+  std::string split = "test";
+  std::vector<double> fps = {240};
+  std::vector<pipeline::Interp> interps = {pipeline::Interp::kFlow};
+  pipeline::PipelineOptions pipeline;
+  int jobs = 0;
+  bool progress = true;
+  void Check() const;
+};
+
+pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s);
+
+struct RunTiming {
+  double seconds = 0;
+  int sequences = 0;
+  int frames = 0;
+};
+
+std::vector<Prediction> RunOnSplit(const RunOptions& options, const pipeline::Calibration& calibration,
+                                   RunTiming* timing = nullptr);
+
+struct CalibrationResult {
+  pipeline::Calibration calibration;
+  int events = 0;
+  int rejected = 0;   // pairs too far from the consensus (mismatched sounds)
+  double spread_s = 0;  // median absolute deviation of the offsets
+  nlohmann::json ToJson() const;  // schemas/calibration.schema.json
+};
+
+// t_hw per device (and per material with `per_material`) from the split's lidar ranges: the
+// median of t_audio − t_video − range·(1/v − 1/c) over every detected event.
+CalibrationResult CalibrateOnSplit(const RunOptions& options, bool per_material);
+
+}  // namespace avd::eval

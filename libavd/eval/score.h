@@ -1,0 +1,64 @@
+// Scoring predictions against a dataset split's truth (paper §VI): depth metrics per distance
+// bin and material (Table III, Fig. 5), event recall/precision (Table IV), temporal errors per
+// fps (Fig. 4) where the truth has exact times, the ZED stereo baseline, and every missed event.
+#pragma once
+
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/eval/metrics.h"
+#include "libavd/eval/predictions.h"
+
+namespace avd::eval {
+
+struct ScoreOptions {
+  std::vector<double> bins_m = {10, 30};
+  double iou_min = 0.5;         // an event is found when its mask (or box) overlaps this much
+  double match_window_s = 0.05; // predictions are paired with truth events this close in time
+  void Check() const;
+};
+
+struct TruthEvent {
+  std::string sequence;
+  int index = 0;
+  bool has_times = false;  // exact synthetic truth
+  double t_video_s = 0, t_audio_s = 0;
+  int frame_e = -1, frame_s = -1;
+  double t_frame_e_s = 0, t_frame_s_s = 0;
+  double range_m = 0;
+  std::string material, object;
+  bool audible = true;
+  double snr_db = 0;
+  cv::Mat mask;  // 0/255 at frame_e, empty when none
+  cv::Rect bbox;
+};
+
+struct SequenceTruth {
+  std::string id;
+  std::string material;
+  double range_m = 0;      // lidar range of the anchor
+  double zed_range_m = std::numeric_limits<double>::quiet_NaN();
+  std::vector<TruthEvent> events;  // synthetic truth, or one event at the anchor (no times)
+};
+
+struct GroundTruth {
+  std::string dataset, split;
+  std::vector<SequenceTruth> sequences;
+};
+
+GroundTruth LoadGroundTruth(const std::filesystem::path& dataset_dir, const std::string& split);
+
+// The whole report (schemas/report.schema.json): one group per method × fps × interp, plus the
+// ZED baseline, plus the rows of events.csv.
+struct ScoreResult {
+  nlohmann::json report;
+  std::vector<std::vector<std::string>> csv;  // header first
+};
+
+ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& predictions, const ScoreOptions& options);
+
+}  // namespace avd::eval
