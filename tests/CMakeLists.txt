@@ -21,14 +21,21 @@ function(avd_add_test name)
 endfunction()
 
 # A synthetic session shared by the dataset tests, made once per test run by the real avd-synth.
-set(AVD_FIXTURE_SESSION ${CMAKE_CURRENT_BINARY_DIR}/fixtures/session20)
+set(AVD_FIXTURES ${CMAKE_CURRENT_BINARY_DIR}/fixtures)
+set(AVD_FIXTURE_SESSION ${AVD_FIXTURES}/session20)
 add_test(NAME fixture_session20
          COMMAND avd-synth --out ${AVD_FIXTURE_SESSION} --clips 20 --seed 5 --size 320x180 --duration-s 1
                  --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-fixture.json --force)
 set_tests_properties(fixture_session20 PROPERTIES FIXTURES_SETUP session20 TIMEOUT 120)
-avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc DEPS avd_cli
-             PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURE_SESSION=${AVD_FIXTURE_SESSION})
-add_dependencies(cli_tests avd-probe avd-synth avd-build)
+# ... and a dataset built from it by the real avd-build.
+set(AVD_FIXTURE_DATASET ${AVD_FIXTURES}/dataset20)
+add_test(NAME fixture_dataset20
+         COMMAND avd-build -q --session ${AVD_FIXTURE_SESSION} --out ${AVD_FIXTURE_DATASET} --no-cache)
+set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTURES_REQUIRED session20 TIMEOUT 120)
+avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
+             DEPS avd_cli
+             PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
+add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval)
 
 avd_add_test(core_tests SOURCES core/error_test.cc core/json_test.cc core/paths_test.cc core/progress_test.cc
              DEPS avd_core)
@@ -44,5 +51,7 @@ avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgpr
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
 avd_add_test(dataset_tests SOURCES dataset/build_test.cc DEPS avd_dataset avd_synth
-             PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURE_SESSION=${AVD_FIXTURE_SESSION})
+             PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
+avd_add_test(pipeline_tests SOURCES pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
+avd_add_test(eval_tests SOURCES eval/eval_test.cc DEPS avd_eval)

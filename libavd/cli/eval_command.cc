@@ -55,8 +55,8 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
 
   o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
   o->clip->add_option("file", o->file, "Clip (MOV/MP4, 240 fps slow motion)")->required();
-  o->clip->add_option("--calibration", o->calibration, "calib.json");
-  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)");
+  CLI::Option* clip_cal = o->clip->add_option("--calibration", o->calibration, "calib.json");
+  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)")->excludes(clip_cal);
   o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)");
   o->clip->add_flag("--json", o->json, "Print one JSON object");
 }

@@ -97,7 +97,15 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     p.frame_e = j.value("frame_e", -1);
     p.frame_s = j.value("frame_s", -1);
     if (j.contains("bbox")) p.bbox = cv::Rect(j["bbox"][0], j["bbox"][1], j["bbox"][2], j["bbox"][3]);
-    if (j.contains("mask")) p.mask = RleToMask(j["mask"]);
+    if (j.contains("mask")) {
+      const int64_t h = j["mask"]["size"][0], w = j["mask"]["size"][1];
+      int64_t sum = 0;
+      for (const json& c : j["mask"]["counts"]) sum += c.get<int64_t>();
+      if (h * w > (int64_t{1} << 28) || sum != h * w) {
+        throw Error(kComponent, StrCat(where, ": mask/counts: the runs cover ", sum, " pixels but mask/size is ", h, "x", w));
+      }
+      p.mask = RleToMask(j["mask"]);
+    }
     p.confidence = j.value("confidence", 1.0);
     p.method = j.value("method", std::string("fbdepth"));
     p.fps = j.value("fps", 0.0);

@@ -59,6 +59,24 @@ json Stats(const std::vector<double>& errs_ms) {
           {"errors_ms", errs_ms}};
 }
 
+// The frames around t in every n-th frame of `pts` (n from the group's fps): what a pipeline at
+// that fps can bracket the contact with.
+std::pair<double, double> Bracket(const std::vector<double>& pts, double fps, double t, double lo, double hi) {
+  if (pts.size() < 2 || fps <= 0) return {lo, hi};
+  const double base = static_cast<double>(pts.size() - 1) / (pts.back() - pts.front());
+  const size_t n = static_cast<size_t>(std::max(1L, std::lround(base / fps)));
+  if (n == 1) return {lo, hi};
+  double a = lo, b = hi;
+  for (size_t i = 0; i < pts.size(); i += n) {
+    if (pts[i] <= t) a = pts[i];
+    if (pts[i] > t) {
+      b = pts[i];
+      break;
+    }
+  }
+  return {a, b};
+}
+
 struct Pair {
   const Prediction* p = nullptr;
   const TruthEvent* t = nullptr;
@@ -93,6 +111,7 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
     }
     if (!mine.empty()) {
       const dataset::SequenceData data = rd.Read(id, /*frames=*/false, /*masks=*/true);
+      s.pts_s = data.pts_s;
       for (const dataset::EventRecord* e : mine) {
         TruthEvent t;
         t.sequence = id;
@@ -111,6 +130,10 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
         t.snr_db = e->snr_db;
         t.bbox = e->bbox;
         if (static_cast<size_t>(e->frame_e) < data.masks.size()) t.mask = data.masks[static_cast<size_t>(e->frame_e)] * 255;
+        // Frames a lower-fps run may name as I_e (30 fps: up to 8 source frames earlier).
+        for (int k = std::max(0, e->frame_e - 10); k <= e->frame_s + 2 && static_cast<size_t>(k) < data.masks.size(); ++k) {
+          if (!data.masks[static_cast<size_t>(k)].empty()) t.masks_near[k] = data.masks[static_cast<size_t>(k)] * 255;
+        }
         s.events.push_back(std::move(t));
       }
     } else {
@@ -205,10 +228,14 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         pr.t = &s.events[c.t];
         pr.s = &s;
         // Found (Table IV): the mask (or box) overlaps and the time lies in the true bracket.
-        if (!pr.t->mask.empty() && !pr.p->mask.empty()) pr.iou = MaskIoU(pr.p->mask, pr.t->mask);
+        // The mask is compared with the truth at the frame the prediction names as I_e.
+        const auto near = pr.t->masks_near.find(pr.p->frame_e);
+        const cv::Mat& tmask = near != pr.t->masks_near.end() ? near->second : pr.t->mask;
+        if (!tmask.empty() && !pr.p->mask.empty()) pr.iou = MaskIoU(pr.p->mask, tmask);
         else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0) pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
         if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) {
-          pr.in_bracket = pr.p->t_video_s >= pr.t->t_frame_e_s && pr.p->t_video_s <= pr.t->t_frame_s_s;
+          const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
+          pr.in_bracket = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
         }
         pr.found = (pr.iou < 0 || pr.iou > o.iou_min) && pr.in_bracket;
         pairs.push_back(pr);

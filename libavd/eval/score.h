@@ -19,6 +19,8 @@ struct ScoreOptions {
   std::vector<double> bins_m = {10, 30};
   double iou_min = 0.5;         // an event is found when its mask (or box) overlaps this much
   double match_window_s = 0.05; // predictions are paired with truth events this close in time
+  // At a lower fps the true bracket is the pair of frames of the subsampled clip (every n-th
+  // frame from the first) around the contact, as a pipeline at that fps sees it.
   void Check() const;
 };
 
@@ -35,6 +37,7 @@ struct TruthEvent {
   double snr_db = 0;
   cv::Mat mask;  // 0/255 at frame_e, empty when none
   cv::Rect bbox;
+  std::map<int, cv::Mat> masks_near;  // 0/255 masks of the frames around the contact
 };
 
 struct SequenceTruth {
@@ -42,6 +45,7 @@ struct SequenceTruth {
   std::string material;
   double range_m = 0;      // lidar range of the anchor
   double zed_range_m = std::numeric_limits<double>::quiet_NaN();
+  std::vector<double> pts_s;  // frame PTS (for the bracket at lower fps); empty without truth
   std::vector<TruthEvent> events;  // synthetic truth, or one event at the anchor (no times)
 };
 

@@ -79,6 +79,34 @@ void OnsetOptions::Check() const {
   CheckOption(refine_before_ms > 0 && refine_after_ms > 0, kComponent, "refine window must be > 0");
 }
 
+std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) {
+  std::vector<double> a{1.0};
+  if (order <= 0 || n < static_cast<size_t>(4 * order)) return a;
+  std::vector<double> w(n);
+  for (size_t i = 0; i < n; ++i) w[i] = x[i] * (0.5 - 0.5 * std::cos(2 * kPi * (static_cast<double>(i) + 0.5) / static_cast<double>(n)));
+  std::vector<double> r(static_cast<size_t>(order) + 1, 0.0);
+  for (int k = 0; k <= order; ++k) {
+    for (size_t i = static_cast<size_t>(k); i < n; ++i) r[static_cast<size_t>(k)] += w[i] * w[i - static_cast<size_t>(k)];
+  }
+  if (r[0] <= 1e-30) return a;
+  r[0] *= 1.0 + 1e-9;  // a touch of white noise keeps the recursion stable
+  a.assign(static_cast<size_t>(order) + 1, 0.0);
+  a[0] = 1.0;
+  double err = r[0];
+  std::vector<double> prev;
+  for (int i = 1; i <= order; ++i) {
+    double acc = r[static_cast<size_t>(i)];
+    for (int j = 1; j < i; ++j) acc += a[static_cast<size_t>(j)] * r[static_cast<size_t>(i - j)];
+    const double k = -acc / err;
+    prev = a;
+    for (int j = 1; j < i; ++j) a[static_cast<size_t>(j)] = prev[static_cast<size_t>(j)] + k * prev[static_cast<size_t>(i - j)];
+    a[static_cast<size_t>(i)] = k;
+    err *= 1 - k * k;
+    if (err <= 1e-30) break;
+  }
+  return a;
+}
+
 std::vector<double> HighPass(const std::vector<float>& x, int rate, double fc, int order) {
   std::vector<Biquad> sections;
   // Butterworth poles as second-order sections.
@@ -134,7 +162,23 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
   if (we_i - wb_i < 32 || wb_i < 32) return best;
   const std::vector<float> part(audio.begin() + b, audio.begin() + e);
-  const std::vector<double> y = HighPass(part, rate, o_.highpass_hz);
+  const int64_t gap = static_cast<int64_t>(0.003 * rate);
+  // Whitening fitted on the background that ends `gap` before the window opens.
+  auto whiten = [&](std::vector<double> x) {
+    if (o_.whiten_order <= 0) return x;
+    const int64_t fit = static_cast<int64_t>(o_.whiten_fit_ms * 1e-3 * rate);
+    const int64_t f1 = std::max<int64_t>(0, wb_i - gap);
+    const int64_t f0 = std::max<int64_t>(0, f1 - fit);
+    const std::vector<double> a = PredictionErrorFilter(x.data() + f0, static_cast<size_t>(f1 - f0), o_.whiten_order);
+    std::vector<double> out(x.size(), 0.0);
+    for (size_t i = 0; i < x.size(); ++i) {
+      double v = 0;
+      for (size_t k = 0; k < a.size() && k <= i; ++k) v += a[k] * x[i - k];
+      out[i] = v;
+    }
+    return out;
+  };
+  const std::vector<double> y = whiten(HighPass(part, rate, o_.highpass_hz));
   // Energy frames at two scales, each against its own recent past (the median over the
   // preceding background span, skipping the last 3 ms): an impact is a sudden jump; wind gusts
   // and the tail of an earlier impact change slowly. The short scale localises, the long scale
@@ -149,7 +193,6 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   std::vector<double> cum(y.size() + 1, 0.0);
   for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
   auto energy = [&](int64_t a, int w) { return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20; };
-  const int64_t gap = static_cast<int64_t>(0.003 * rate);
   // Every excursion over the bar in the window: where it starts and how far it rises. The
   // sound is the earliest of the strong ones (noise crosses the bar too, but barely).
   struct Excursion {
@@ -231,7 +274,7 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   }
   // AIC picker (Maeda 1985): the split into two stationary parts with the least total
   // log-variance, on the high-passed signal where the contact click dominates.
-  const std::vector<double> z = HighPass(part, rate, o_.aic_highpass_hz);
+  const std::vector<double> z = whiten(HighPass(part, rate, o_.aic_highpass_hz));
   const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
   const int64_t hi = std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
                                        peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));

@@ -2,6 +2,7 @@
 // impact's onset refined to the sample inside the physical window after the visual contact.
 #pragma once
 
+#include <cstddef>
 #include <vector>
 
 namespace avd::pipeline {
@@ -31,6 +32,11 @@ struct OnsetOptions {
   double envelope_ms = 0.15;
   double backoff_low_sigma = 3;  // the two levels: this and twice this many noise sigmas
   double pre_echo_db = 12;  // a pick followed by a transient this much louder is an AAC pre-echo
+  // Prediction-error (AR) whitening fitted on the background just before the window: a ringing
+  // earlier impact (a sum of decaying modes) and coloured noise are predictable, a new impact
+  // is not (the AR-AIC picker of seismology). 0: off.
+  int whiten_order = 0;
+  double whiten_fit_ms = 40;
   void Check() const;
 };
 
@@ -57,6 +63,10 @@ class OnsetDetector {
  private:
   OnsetOptions o_;
 };
+
+// The prediction-error filter [1, a1..ap] of an order-p AR model of x (Levinson-Durbin on the
+// Hann-windowed autocorrelation); {1} when x is too short or silent.
+std::vector<double> PredictionErrorFilter(const double* x, std::size_t n, int order);
 
 // Second-order-section Butterworth high-pass applied forward (causal: no energy before an onset).
 std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz, int order = 4);

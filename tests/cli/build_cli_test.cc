@@ -27,8 +27,7 @@ using test::RunCommand;
 namespace fs = std::filesystem;
 
 fs::path Session() {
-  const char* s = std::getenv("AVD_FIXTURE_SESSION");
-  return s ? fs::path(s) : fs::path();
+  return test::FixturePath("session20");
 }
 
 std::string Build(const std::string& args) { return Quote(test::ToolPath("avd-build").string()) + " " + args; }

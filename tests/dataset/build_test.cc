@@ -29,7 +29,7 @@ class BuildTest : public ::testing::Test {
     dir_ = new test::TempDir;
     // CTest makes the session once for all the tests (fixture_session20); run by hand, the
     // binary makes its own with the same settings.
-    if (const char* shared = std::getenv("AVD_FIXTURE_SESSION"); shared && fs::exists(fs::path(shared) / "session.json")) {
+    if (const fs::path shared = test::FixturePath("session20"); !shared.empty() && fs::exists(shared / "session.json")) {
       session_ = shared;
       return;
     }

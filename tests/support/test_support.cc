@@ -1,5 +1,6 @@
 #include "support/test_support.h"
 
+#include <cstdlib>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -30,6 +31,17 @@ TempDir::~TempDir() {
 }
 
 fs::path DataPath(const std::string& name) { return fs::path(AVD_TEST_DATA_DIR) / name; }
+std::string Num(double v) {
+  char buf[40];
+  std::snprintf(buf, sizeof buf, "%.17g", v);
+  return buf;
+}
+
+std::filesystem::path FixturePath(const std::string& name) {
+  const char* dir = std::getenv("AVD_FIXTURES");
+  return dir ? std::filesystem::path(dir) / name : std::filesystem::path();
+}
+
 fs::path ToolPath(const std::string& tool) { return fs::path(AVD_BIN_DIR) / tool; }
 
 std::string Quote(const std::string& s) {

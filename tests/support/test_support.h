@@ -26,6 +26,9 @@ class TempDir {
 
 // tests/data/<name>
 std::filesystem::path DataPath(const std::string& name);
+// $AVD_FIXTURES/<name>: the session (session20) and dataset (dataset20) the CTest fixtures
+// make once per run; empty when the variable is not set (a test binary run by hand).
+std::filesystem::path FixturePath(const std::string& name);
 // build/bin/<tool>
 std::filesystem::path ToolPath(const std::string& tool);
 
@@ -36,6 +39,8 @@ struct CommandResult {
 };
 // Runs a shell command line, capturing stdout and stderr separately.
 CommandResult RunCommand(const std::string& command_line);
+// A double with all its digits, for a command line.
+std::string Num(double v);
 // Single-quotes for the shell.
 std::string Quote(const std::string& s);
 

@@ -1,0 +1,120 @@
+// avd-eval end to end on the fixture dataset (built from the synthetic fixture session by the
+// real avd-build): calibrate, run, score (incl. rejected predictions), clip.
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "libavd/core/paths.h"
+#include "support/test_support.h"
+
+namespace avd {
+namespace {
+
+using nlohmann::json;
+using test::Quote;
+using test::RunCommand;
+namespace fs = std::filesystem;
+
+std::string Eval(const std::string& args) { return Quote(test::ToolPath("avd-eval").string()) + " " + args; }
+
+class AvdEval : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    dataset = test::FixturePath("dataset20");
+    if (dataset.empty() || !fs::exists(dataset / "dataset.json")) GTEST_SKIP() << "needs the fixture_dataset20 CTest fixture";
+  }
+  fs::path dataset;
+  test::TempDir dir;
+};
+
+TEST_F(AvdEval, Usage) {
+  EXPECT_EQ(RunCommand(Eval("")).exit_code, 2);
+  EXPECT_EQ(RunCommand(Eval("run --dataset x")).exit_code, 2) << "--report missing";
+  auto r = RunCommand(Eval("run --dataset " + Quote(dataset.string()) + " --interp spline --report " + Quote((dir / "o").string())));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("spline"), std::string::npos) << r.err;
+  r = RunCommand(Eval("--version"));
+  EXPECT_EQ(r.exit_code, 0);
+  EXPECT_NE(r.out.find("avd-eval"), std::string::npos);
+  r = RunCommand(Eval("score --dataset " + Quote((dir / "nowhere").string()) + " --predictions x --report y"));
+  EXPECT_EQ(r.exit_code, 1);
+}
+
+TEST_F(AvdEval, CalibrateRunAndScore) {
+  const fs::path calib = dir / "calib.json";
+  auto r = RunCommand(Eval("-q calibrate --dataset " + Quote(dataset.string()) + " --split train --out " + Quote(calib.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json c = json::parse(ReadFile(calib));
+  EXPECT_EQ(c["format"], "avd-calibration");
+  // The fixture session's device offset lies in avd-synth's default range [20, 60] ms.
+  EXPECT_GT(c["t_hw_s"].get<double>(), 0.019);
+  EXPECT_LT(c["t_hw_s"].get<double>(), 0.061);
+
+  const fs::path out = dir / "out";
+  r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) + " --split test --calibration " + Quote(calib.string()) +
+                      " --fps 60,240 --interp flow,none --report " + Quote(out.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* f : {"report.json", "report.md", "events.csv", "predictions.jsonl"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  const json rep = json::parse(ReadFile(out / "report.json"));
+  int groups = 0;
+  for (const json& g : rep["groups"]) groups += g["method"] == "fbdepth";
+  EXPECT_EQ(groups, 4);  // 2 fps x 2 interps
+  EXPECT_NE(ReadFile(out / "report.md").find("Table III"), std::string::npos);
+
+  // Scoring our own predictions again gives the same report.
+  const fs::path again = dir / "again";
+  r = RunCommand(Eval("-q score --dataset " + Quote(dataset.string()) + " --split test --predictions " +
+                      Quote((out / "predictions.jsonl").string()) + " --report " + Quote(again.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_EQ(json::parse(ReadFile(again / "report.json"))["groups"], rep["groups"]);
+
+  // A predictions file that breaks the schema: rejected with its line, the report left alone.
+  const std::string lines = ReadFile(out / "predictions.jsonl");
+  const size_t first = lines.find('\n');
+  ASSERT_NE(first, std::string::npos);
+  WriteFileAtomic(dir / "bad.jsonl", lines.substr(0, first + 1) + R"({"sequence": "x", "range_m": -}")" + "\n");
+  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) + " --split test --predictions " + Quote((dir / "bad.jsonl").string()) +
+                      " --report " + Quote(again.string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bad.jsonl: line 2"), std::string::npos) << r.err;
+  WriteFileAtomic(dir / "bad2.jsonl", lines.substr(0, first + 1) + lines.substr(0, first + 1) + R"({"sequence": 3, "range_m": 1})" + "\n");
+  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) + " --split test --predictions " + Quote((dir / "bad2.jsonl").string()) +
+                      " --report " + Quote(again.string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("line 3: sequence"), std::string::npos) << r.err;
+  EXPECT_EQ(json::parse(ReadFile(again / "report.json"))["groups"], rep["groups"]);
+}
+
+TEST_F(AvdEval, ClipPrintsItsEvents) {
+  const fs::path session = test::FixturePath("session20");
+  const fs::path clip = session / "clips" / "clip_000.mov";
+  ASSERT_TRUE(fs::exists(clip));
+  // With the clip's true device offset and temperature, its one drop is found at its range.
+  const json truth = json::parse(ReadFile(session / "truth.json"))["clips"][0];
+  ASSERT_EQ(truth["events"].size(), 1u);
+  const json& te = truth["events"][0];
+  auto r = RunCommand(Eval("clip " + Quote(clip.string()) + " --json --t-hw-s " + test::Num(truth["t_hw_s"].get<double>()) +
+                           " --temperature-c " + test::Num(truth["temperature_c"].get<double>())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json j = json::parse(r.out);
+  ASSERT_EQ(j["events"].size(), 1u) << r.out;
+  const json& e = j["events"][0];
+  for (const char* k : {"t_video_s", "t_audio_s", "range_m", "frame_e", "frame_s", "bbox", "confidence"}) EXPECT_TRUE(e.contains(k)) << k;
+  EXPECT_EQ(e["frame_e"], te["frame_e"]);
+  EXPECT_NEAR(e["t_video_s"].get<double>(), te["t_contact_s"].get<double>(), 1e-3);
+  EXPECT_NEAR(e["t_audio_s"].get<double>(), te["t_sound_s"].get<double>(), 1e-3);
+  EXPECT_NEAR(e["range_m"].get<double>(), te["range_m"].get<double>(), 0.3);
+  r = RunCommand(Eval("clip " + Quote(clip.string()) + " --t-hw-s 0.04"));
+  EXPECT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("1 event"), std::string::npos) << r.out;
+  r = RunCommand(Eval("clip " + Quote((dir / "none.mov").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("none.mov"), std::string::npos) << r.err;
+  r = RunCommand(Eval("clip " + Quote(clip.string()) + " --t-hw-s 0.04 --calibration x.json"));
+  EXPECT_EQ(r.exit_code, 2) << "the two are exclusive";
+}
+
+}  // namespace
+}  // namespace avd

@@ -1,0 +1,230 @@
+// Scoring against hand-computed values: the monodepth2/KITTI depth metrics, predictions.jsonl
+// validation with line numbers, and event matching (found / missed / false positives).
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <fstream>
+
+#include "libavd/core/error.h"
+#include "libavd/core/paths.h"
+#include "libavd/eval/metrics.h"
+#include "libavd/eval/predictions.h"
+#include "libavd/eval/report.h"
+#include "libavd/eval/score.h"
+#include "support/test_support.h"
+
+namespace avd::eval {
+namespace {
+using nlohmann::json;
+
+TEST(Metrics, KittiFormulasOnHandValues) {
+  // pred {10, 20, 5, 2.6}, truth {11, 18, 5, 2}: the monodepth2 compute_errors by hand.
+  const std::vector<double> pred = {10, 20, 5, 2.6}, truth = {11, 18, 5, 2};
+  const DepthMetrics m = ComputeDepthMetrics(pred, truth);
+  EXPECT_EQ(m.n, 4);
+  EXPECT_NEAR(m.abs_err_m, (1 + 2 + 0 + 0.6) / 4, 1e-12);
+  EXPECT_NEAR(m.abs_rel, (1.0 / 11 + 2.0 / 18 + 0 + 0.6 / 2) / 4, 1e-12);
+  EXPECT_NEAR(m.sq_rel, (1.0 / 11 + 4.0 / 18 + 0 + 0.36 / 2) / 4, 1e-12);
+  EXPECT_NEAR(m.rmse_m, std::sqrt((1 + 4 + 0 + 0.36) / 4), 1e-12);
+  const double l1 = std::log(10.0 / 11), l2 = std::log(20.0 / 18), l4 = std::log(2.6 / 2);
+  EXPECT_NEAR(m.rmse_log, std::sqrt((l1 * l1 + l2 * l2 + l4 * l4) / 4), 1e-12);
+  // max(d/d*, d*/d): 1.1, 1.111, 1, 1.3 -> three of four under 1.25, all under 1.5625.
+  EXPECT_DOUBLE_EQ(m.delta1, 0.75);
+  EXPECT_DOUBLE_EQ(m.delta2, 1.0);
+  EXPECT_DOUBLE_EQ(m.delta3, 1.0);
+  // Relative errors 9.1%, 11.1%, 0, 30%.
+  EXPECT_DOUBLE_EQ(m.within_1pct, 0.25);
+  EXPECT_DOUBLE_EQ(m.within_5pct, 0.25);
+  EXPECT_DOUBLE_EQ(m.within_10pct, 0.5);
+  EXPECT_NEAR(m.median_abs_err_m, 0.8, 1e-12);  // of {0, 0.6, 1, 2}
+}
+
+TEST(Metrics, EmptyAndNonPositive) {
+  const DepthMetrics e = ComputeDepthMetrics({}, {});
+  EXPECT_EQ(e.n, 0);
+  EXPECT_TRUE(std::isnan(e.abs_rel));
+  const DepthMetrics z = ComputeDepthMetrics({-1.0}, {10.0});
+  EXPECT_DOUBLE_EQ(z.delta3, 0.0);  // a negative range is never within any ratio
+  EXPECT_NEAR(z.abs_rel, 1.1, 1e-12);
+  EXPECT_NEAR(Percentile({1, 2, 3, 4}, 90), 3.7, 1e-12);
+  EXPECT_NEAR(Median({5, 1, 3}), 3.0, 1e-12);
+}
+
+TEST(Predictions, RoundTripWithMask) {
+  test::TempDir dir;
+  Prediction p;
+  p.sequence = "s.clip_001";
+  p.range_m = 12.5;
+  p.t_video_s = 0.8125;
+  p.t_audio_s = 0.85;
+  p.frame_e = 195;
+  p.frame_s = 196;
+  p.bbox = cv::Rect(3, 4, 5, 6);
+  p.mask = cv::Mat::zeros(10, 12, CV_8U);
+  p.mask(cv::Rect(3, 4, 5, 6)).setTo(255);
+  p.fps = 60;
+  p.interp = "center";
+  WritePredictions(dir / "p.jsonl", {p, p});
+  const std::vector<Prediction> back = ReadPredictions(dir / "p.jsonl");
+  ASSERT_EQ(back.size(), 2u);
+  EXPECT_EQ(back[1].line, 2);
+  EXPECT_EQ(back[0].sequence, p.sequence);
+  EXPECT_DOUBLE_EQ(back[0].t_video_s, p.t_video_s);
+  EXPECT_EQ(back[0].bbox, p.bbox);
+  EXPECT_EQ(cv::countNonZero(back[0].mask != p.mask), 0);
+  EXPECT_EQ(back[0].interp, "center");
+  // COCO's column-major runs: the first run is background.
+  const json rle = MaskToRle(p.mask);
+  EXPECT_EQ(rle["size"], json::array({10, 12}));
+  EXPECT_EQ(rle["counts"][0], 3 * 10 + 4);
+}
+
+std::string ErrorOf(const std::filesystem::path& p) {
+  try {
+    ReadPredictions(p);
+  } catch (const Error& e) {
+    return e.what();
+  }
+  return "";
+}
+
+TEST(Predictions, BadLinesAreNamed) {
+  test::TempDir dir;
+  const std::string good = R"({"sequence": "a", "range_m": 3.5})";
+  WriteFileAtomic(dir / "type.jsonl", good + "\n\n" + R"({"sequence": "a", "range_m": "far"})" + "\n");
+  const std::string e1 = ErrorOf(dir / "type.jsonl");
+  EXPECT_NE(e1.find("type.jsonl: line 3"), std::string::npos) << e1;
+  EXPECT_NE(e1.find("range_m"), std::string::npos) << e1;
+  WriteFileAtomic(dir / "missing.jsonl", good + "\n" + R"({"range_m": 2})" + "\n");
+  const std::string e2 = ErrorOf(dir / "missing.jsonl");
+  EXPECT_NE(e2.find("line 2"), std::string::npos) << e2;
+  EXPECT_NE(e2.find("sequence"), std::string::npos) << e2;
+  WriteFileAtomic(dir / "json.jsonl", good + "\n" + "{\"sequence\": \"a\",\n");
+  EXPECT_NE(ErrorOf(dir / "json.jsonl").find("line 2: not JSON"), std::string::npos);
+  WriteFileAtomic(dir / "rle.jsonl", R"({"sequence": "a", "range_m": 1, "mask": {"size": [4, 4], "counts": [3, 2]}})" "\n");
+  EXPECT_NE(ErrorOf(dir / "rle.jsonl").find("line 1: mask/counts"), std::string::npos) << ErrorOf(dir / "rle.jsonl");
+  WriteFileAtomic(dir / "conf.jsonl", R"({"sequence": "a", "range_m": 1, "confidence": 1.5})" "\n");
+  EXPECT_NE(ErrorOf(dir / "conf.jsonl").find("line 1: confidence"), std::string::npos) << ErrorOf(dir / "conf.jsonl");
+}
+
+// Two sequences with exact truth: s1 has events at 0.5 s and 1.0 s (the second inaudible),
+// s2 one at 0.7 s. Frames every 1/240 s from 0.
+GroundTruth TwoSequences() {
+  GroundTruth g;
+  g.dataset = "unit";
+  g.split = "test";
+  auto seq = [](const std::string& id, std::vector<std::pair<double, double>> events) {
+    SequenceTruth s;
+    s.id = id;
+    s.material = "wood";
+    for (int i = 0; i < 480; ++i) s.pts_s.push_back(i / 240.0);
+    int k = 0;
+    for (const auto& [t, r] : events) {
+      TruthEvent e;
+      e.sequence = id;
+      e.index = k++;
+      e.has_times = true;
+      e.t_video_s = t;
+      e.t_audio_s = t + r / 343.0;
+      e.frame_e = static_cast<int>(std::floor(t * 240));
+      e.frame_s = e.frame_e + 1;
+      e.t_frame_e_s = s.pts_s[static_cast<size_t>(e.frame_e)];
+      e.t_frame_s_s = s.pts_s[static_cast<size_t>(e.frame_s)];
+      e.range_m = r;
+      e.material = "wood";
+      e.bbox = cv::Rect(10, 10, 20, 20);
+      s.events.push_back(e);
+    }
+    return s;
+  };
+  g.sequences.push_back(seq("s1", {{0.5011, 5.0}, {1.0007, 40.0}}));
+  g.sequences.back().events[1].audible = false;
+  g.sequences.push_back(seq("s2", {{0.7003, 20.0}}));
+  g.sequences.back().zed_range_m = 23.0;
+  return g;
+}
+
+Prediction At(const std::string& seq, double t, double r, cv::Rect box = cv::Rect(10, 10, 20, 20)) {
+  Prediction p;
+  p.sequence = seq;
+  p.t_video_s = t;
+  p.range_m = r;
+  p.bbox = box;
+  p.fps = 240;
+  p.interp = "flow";
+  return p;
+}
+
+const json& Group(const json& report, const std::string& method, double fps) {
+  for (const json& g : report["groups"]) {
+    if (g["method"] == method && g["fps"].get<double>() == fps) return g;
+  }
+  throw std::runtime_error("no group");
+}
+
+TEST(Score, FoundMissedAndFalsePositives) {
+  const GroundTruth g = TwoSequences();
+  std::vector<Prediction> ps = {
+      At("s1", 0.5013, 5.5),                           // found: in the bracket, same box
+      At("s2", 0.7003, 19.0, cv::Rect(60, 60, 20, 20)),  // matched in time, box elsewhere: not found
+      At("s2", 0.3, 8.0),                              // nothing near it: a false positive
+  };
+  const ScoreResult r = Score(g, ps, {});
+  const json& grp = Group(r.report, "fbdepth", 240);
+  const json& ev = grp["events"];
+  EXPECT_EQ(ev["truth"], 3);
+  EXPECT_EQ(ev["audible"], 2);
+  EXPECT_EQ(ev["predicted"], 3);
+  EXPECT_EQ(ev["found"], 1);
+  EXPECT_DOUBLE_EQ(ev["recall"].get<double>(), 0.5);
+  EXPECT_NEAR(ev["precision"].get<double>(), 1.0 / 3, 1e-12);
+  // Depth over both matched audible events, found or not.
+  EXPECT_EQ(grp["depth"]["all"]["n"], 2);
+  EXPECT_NEAR(grp["depth"]["all"]["abs_err_m"].get<double>(), (0.5 + 1.0) / 2, 1e-12);
+  EXPECT_EQ(grp["depth"]["close"]["n"], 1);
+  EXPECT_EQ(grp["depth"]["mid"]["n"], 1);
+  EXPECT_EQ(grp["depth"]["far"]["n"], 0);
+  EXPECT_NEAR(grp["temporal"]["video_ms"]["median_ms"].get<double>(), 0.1, 1e-6);
+  // Every miss is listed, with why.
+  ASSERT_EQ(grp["missed"].size(), 2u);
+  EXPECT_NE(grp["missed"][0]["reason"].get<std::string>().find("no prediction"), std::string::npos);
+  EXPECT_NE(grp["missed"][1]["reason"].get<std::string>().find("IoU"), std::string::npos);
+  // The ZED row scores the one sequence that has a ZED range.
+  EXPECT_NEAR(Group(r.report, "zed", 0)["depth"]["all"]["abs_err_m"].get<double>(), 3.0, 1e-12);
+  // events.csv: header + 2 matched + 1 missed + 1 unmatched prediction.
+  EXPECT_EQ(r.csv.size(), 5u);
+}
+
+TEST(Score, BracketFollowsTheFps) {
+  // A 60 fps run's bracket is four source frames wide: 4 ms late is inside it, not inside 240's.
+  const GroundTruth g = TwoSequences();
+  Prediction p60 = At("s1", 0.5011 + 0.004, 5.0);
+  p60.fps = 60;
+  Prediction p240 = p60;
+  p240.fps = 240;
+  const ScoreResult r = Score(g, {p60, p240}, {});
+  EXPECT_EQ(Group(r.report, "fbdepth", 60)["events"]["found"], 1);
+  EXPECT_EQ(Group(r.report, "fbdepth", 240)["events"]["found"], 0);
+  EXPECT_NE(Group(r.report, "fbdepth", 240)["missed"][0]["reason"].get<std::string>().find("bracket"), std::string::npos);
+}
+
+TEST(Score, ReportValidatesAndRenders) {
+  test::TempDir dir;
+  const ScoreResult r = Score(TwoSequences(), {At("s1", 0.5013, 5.5)}, {});
+  WriteReport(dir.path(), r);
+  const std::string md = ReadFile(dir / "report.md");
+  EXPECT_NE(md.find("Table III"), std::string::npos);
+  EXPECT_NE(md.find("Table IV"), std::string::npos);
+  EXPECT_NE(md.find("ZED stereo"), std::string::npos);
+  EXPECT_TRUE(std::filesystem::exists(dir / "events.csv"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "report.json"));
+}
+
+TEST(Score, OptionsAreChecked) {
+  ScoreOptions o;
+  o.bins_m = {30, 10};
+  EXPECT_THROW(Score(TwoSequences(), {}, o), Error);
+}
+
+}  // namespace
+}  // namespace avd::eval

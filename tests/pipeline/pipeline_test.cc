@@ -1,0 +1,250 @@
+// The pipeline's stages on inputs with known answers: a synthetic clip whose contacts fall
+// between frames (libavd/synth renders them from exact trajectories), impacts starting at a
+// fractional sample, and the depth formula.
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+
+#include "libavd/core/error.h"
+#include "libavd/pipeline/audio_onset.h"
+#include "libavd/pipeline/contact.h"
+#include "libavd/pipeline/depth.h"
+#include "libavd/pipeline/pipeline.h"
+#include "libavd/synth/audio.h"
+#include "libavd/synth/render.h"
+#include "libavd/synth/session.h"
+
+namespace avd::pipeline {
+namespace {
+
+constexpr int kRate = 48000;
+
+std::vector<float> Noise(size_t n, double rms, uint32_t seed) {
+  std::mt19937 g(seed);
+  std::normal_distribution<float> d(0.0f, static_cast<float>(rms));
+  std::vector<float> x(n);
+  for (float& v : x) v = d(g);
+  return x;
+}
+
+synth::ImpactParams Impact(const char* material, double t_arrival_s, double range_m) {
+  synth::ImpactParams p;
+  p.material = &synth::MaterialByName(material);
+  p.t_arrival_s = t_arrival_s;
+  p.range_m = range_m;
+  p.impact_speed_m_s = 3.0;
+  return p;
+}
+
+TEST(Depth, FormulaAndInverse) {
+  EXPECT_NEAR(SpeedOfSound(20.0), 343.21, 0.01);
+  EXPECT_NEAR(SpeedOfSound(0.0), 331.3, 1e-9);
+  // d = c·v·T/(c − v) with T = t_audio − t_video − t_hw.
+  const double v = SpeedOfSound(20.0);
+  const double t = 0.1;
+  const double expect = kSpeedOfLight_m_s * v * t / (kSpeedOfLight_m_s - v);
+  EXPECT_NEAR(RangeFromTimes(1.0, 1.0 + t + 0.03, 0.03, 20.0), expect, 1e-9);
+  EXPECT_NEAR(expect, 34.321, 0.01);  // 1 ms = 0.34 m
+  // OffsetFor inverts it.
+  const double off = OffsetFor(1.0, 1.2, 25.0, 10.0);
+  EXPECT_NEAR(RangeFromTimes(1.0, 1.2, off, 10.0), 25.0, 1e-9);
+  EXPECT_LT(RangeFromTimes(1.0, 0.99, 0.0, 20.0), 0.0);  // sound before light: no range
+}
+
+TEST(Sequence, SubsampledKeepsThePts) {
+  Sequence s;
+  for (int i = 0; i < 10; ++i) {
+    s.frames.emplace_back(4, 4, CV_8UC3, cv::Scalar::all(i));
+    s.pts_s.push_back(0.01 + i * (i % 2 ? 0.0041 : 0.0042));
+  }
+  const Sequence q = s.Subsampled(4, 1);
+  ASSERT_EQ(q.frames.size(), 3u);
+  EXPECT_EQ(q.pts_s[0], s.pts_s[1]);
+  EXPECT_EQ(q.pts_s[2], s.pts_s[9]);
+  EXPECT_EQ(q.frames[1].at<cv::Vec3b>(0, 0)[0], 5);
+  EXPECT_NEAR(s.FrameInterval(), (s.pts_s[9] - s.pts_s[0]) / 9, 1e-12);
+}
+
+TEST(Onset, ImpactAtAFractionalSample) {
+  // Impacts whose first instant lies between samples. With little noise the pick is the first
+  // sample at or after that instant; under noise 30 dB below the peak the first instants of the
+  // rise are hidden and the pick is a few samples late (never early): the per-material delay
+  // that avd-eval calibrate learns.
+  OnsetDetector det;
+  for (const char* material : {"wood", "metal", "plastic"}) {
+    for (double frac : {0.13, 0.5, 0.87}) {
+      for (double snr_db : {60.0, 30.0}) {
+        const double t_on = 0.25 + (1000.0 + frac) / kRate;
+        std::vector<float> x = Noise(kRate / 2, 1.0, 7);
+        synth::ImpactParams p = Impact(material, t_on, 4.0);
+        const double peak = synth::ImpactPeak(p);
+        for (float& v : x) v = static_cast<float>(v * peak / std::pow(10.0, snr_db / 20));
+        synth::AddImpact(p, kRate, 0.0, &x);
+        const Onset on = det.Detect(x, kRate, 0.0, 0.2, 0.4);
+        ASSERT_GT(on.confidence, 0.0) << material;
+        const double late_samples = (on.t_s - t_on) * kRate;
+        if (snr_db >= 60) {
+          EXPECT_GT(late_samples, 0.0) << material << " frac " << frac;
+          EXPECT_LT(late_samples, 1.0) << material << " frac " << frac;
+        } else {
+          EXPECT_GT(late_samples, -1.0) << material << " frac " << frac;
+          EXPECT_LT(late_samples, 0.15e-3 * kRate) << material << " frac " << frac;
+        }
+      }
+    }
+  }
+}
+
+TEST(Onset, TimeBaseOfTheTrackIsHonoured) {
+  // The same impact on a track starting at t0 = 12.5 s: times come back on the audio clock.
+  OnsetDetector det;
+  std::vector<float> x = Noise(kRate / 2, 1e-4, 3);
+  synth::AddImpact(Impact("wood", 12.5 + 0.2, 3.0), kRate, 12.5, &x);
+  const Onset on = det.Detect(x, kRate, 12.5, 12.65, 12.9);
+  EXPECT_NEAR(on.t_s, 12.7, 1.5 / kRate);
+}
+
+TEST(Onset, NothingInAWindowOfNoise) {
+  OnsetDetector det;
+  const std::vector<float> x = Noise(kRate, 0.01, 11);
+  EXPECT_EQ(det.Detect(x, kRate, 0.0, 0.2, 0.6).confidence, 0.0);
+}
+
+TEST(Onset, WindowExcludesEarlierSounds) {
+  // Two impacts; a window opening after the first returns the second.
+  OnsetDetector det;
+  std::vector<float> x = Noise(kRate, 1e-4, 5);
+  synth::AddImpact(Impact("wood", 0.2, 3.0), kRate, 0.0, &x);
+  synth::AddImpact(Impact("wood", 0.55, 6.0), kRate, 0.0, &x);
+  EXPECT_NEAR(det.Detect(x, kRate, 0.0, 0.15, 0.5).t_s, 0.2, 2.0 / kRate);
+  EXPECT_NEAR(det.Detect(x, kRate, 0.0, 0.45, 0.8).t_s, 0.55, 2.0 / kRate);
+}
+
+TEST(Onset, BounceUnderTheRingOfAMetalHit) {
+  // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.36 of the speed
+  // is barely above the ring. The whitening predicts the ring away.
+  OnsetOptions o;
+  o.whiten_order = 16;
+  OnsetDetector det(o);
+  std::vector<float> x = Noise(kRate, 2e-4, 9);
+  synth::AddImpact(Impact("metal", 0.1, 5.0), kRate, 0.0, &x);
+  synth::ImpactParams bounce = Impact("metal", 0.4 + 0.3 / kRate, 5.0);
+  bounce.impact_speed_m_s = 1.1;
+  bounce.seed = 2;
+  synth::AddImpact(bounce, kRate, 0.0, &x);
+  const Onset on = det.Detect(x, kRate, 0.0, 0.35, 0.6);
+  ASSERT_GT(on.confidence, 0.0);
+  EXPECT_NEAR(on.t_s, bounce.t_arrival_s, 3.0 / kRate);
+}
+
+TEST(Onset, PredictionErrorFilterRecoversAnAr2Process) {
+  // x[n] = 1.6 x[n-1] - 0.8 x[n-2] + e[n]: the filter is [1, -1.6, 0.8].
+  std::mt19937 g(1);
+  std::normal_distribution<double> d(0.0, 1.0);
+  std::vector<double> x(20000, 0.0);
+  for (size_t n = 2; n < x.size(); ++n) x[n] = 1.6 * x[n - 1] - 0.8 * x[n - 2] + d(g);
+  const std::vector<double> a = PredictionErrorFilter(x.data(), x.size(), 2);
+  ASSERT_EQ(a.size(), 3u);
+  EXPECT_NEAR(a[1], -1.6, 0.03);
+  EXPECT_NEAR(a[2], 0.8, 0.03);
+  EXPECT_EQ(PredictionErrorFilter(x.data(), 5, 8).size(), 1u);  // too short: identity
+}
+
+// A synthetic clip rendered in memory (no codec): the truth is exact.
+struct RenderedClip {
+  synth::ClipPlan plan;
+  Sequence seq;
+};
+
+RenderedClip Render(uint64_t seed, const char* material) {
+  synth::SynthOptions o;
+  o.out_dir = "unused";  // planned and rendered in memory only
+  o.clips = 1;
+  o.seed = seed;
+  o.width = 480;
+  o.height = 270;
+  o.duration_s = 1.2;
+  o.range_min_m = 4;
+  o.range_max_m = 12;
+  o.materials = {material};
+  o.visual_distractor_prob = 0;
+  o.sound_distractor_prob = 0;
+  o.throw_prob = 0;
+  o.progress = false;
+  synth::SessionPlan plan = synth::PlanSession(o);
+  RenderedClip r{plan.clips.at(0), {}};
+  const synth::FrameRenderer renderer(r.plan, plan.anchors, plan.rig, /*sensor_noise=*/true);
+  for (size_t i = 0; i < r.plan.frame_ticks.size(); ++i) {
+    r.seq.frames.push_back(renderer.Render(i).bgr);
+    r.seq.pts_s.push_back(r.plan.FramePts(i));
+  }
+  r.seq.audio = synth::RenderClipAudio(&r.plan, {});
+  r.seq.audio_rate = kRate;
+  r.seq.temperature_c = r.plan.temperature_c;
+  r.seq.material = material;
+  r.seq.id = r.plan.id;
+  return r;
+}
+
+TEST(Pipeline, ContactBetweenFramesAndItsDepth) {
+  // Every contact of a dropped wooden object lies between two frames; the frame level must
+  // bracket it, the flow-level time land within half a millisecond, and the range follow.
+  const RenderedClip clip = Render(3, "wood");
+  ASSERT_FALSE(clip.plan.events.empty());
+  Calibration cal;
+  cal.calibrated = true;
+  cal.t_hw_s = clip.plan.t_hw_s;
+  const auto res = Pipeline().RunAll(clip.seq, cal, {Interp::kFlow, Interp::kNone});
+  int checked = 0;
+  for (const synth::EventTruth& t : clip.plan.events) {
+    if (t.impact_speed_m_s < 1.0) continue;  // the last small hops
+    const Event* got = nullptr;
+    for (const Event& e : res.at(Interp::kFlow).events) {
+      if (std::abs(e.t_video_s - t.t_contact_s) < 0.01) got = &e;
+    }
+    ASSERT_NE(got, nullptr) << "event " << t.index << " at " << t.t_contact_s << " s not found";
+    EXPECT_EQ(got->frame_e, t.frame_e);
+    EXPECT_EQ(got->frame_s, t.frame_s);
+    EXPECT_GT(t.t_contact_s, clip.seq.pts_s[static_cast<size_t>(t.frame_e)]);
+    EXPECT_LT(t.t_contact_s, clip.seq.pts_s[static_cast<size_t>(t.frame_s)]);
+    EXPECT_NEAR(got->t_video_s, t.t_contact_s, 0.5e-3) << "event " << t.index;
+    EXPECT_NEAR(got->t_audio_s, t.t_sound_s, 0.1e-3) << "event " << t.index;
+    EXPECT_NEAR(got->range_m, t.range_m, 0.25) << "event " << t.index;
+    ++checked;
+  }
+  EXPECT_GE(checked, 1);
+  // Without interpolation the time is the middle of the bracket (frame level only).
+  for (const Event& e : res.at(Interp::kNone).events) {
+    const double mid = 0.5 * (clip.seq.pts_s[static_cast<size_t>(e.frame_e)] + clip.seq.pts_s[static_cast<size_t>(e.frame_s)]);
+    EXPECT_DOUBLE_EQ(e.t_video_s, mid);
+  }
+}
+
+TEST(Pipeline, QuietClipGivesNoEvents) {
+  Sequence s;
+  for (int i = 0; i < 60; ++i) {
+    cv::Mat f(120, 160, CV_8UC3);
+    cv::randu(f, 90, 110);
+    s.frames.push_back(f);
+    s.pts_s.push_back(i / 240.0);
+  }
+  s.audio = Noise(kRate / 4, 0.01, 2);
+  const PipelineResult r = Pipeline().Run(s, Calibration{});
+  EXPECT_TRUE(r.events.empty());
+}
+
+TEST(Options, BadValuesAreUsageErrors) {
+  PipelineOptions o;
+  o.max_range_m = 0;
+  EXPECT_THROW(Pipeline{o}, avd::Error);
+  OnsetOptions oo;
+  oo.hop_ms = 0;
+  EXPECT_THROW(OnsetDetector{oo}, avd::Error);
+  EXPECT_THROW(ParseInterp("spline"), avd::Error);
+  EXPECT_EQ(ParseInterp("bbox"), Interp::kBox);
+}
+
+}  // namespace
+}  // namespace avd::pipeline
