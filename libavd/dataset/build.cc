@@ -435,6 +435,11 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
              static_cast<int>(std::lround(e["bbox_e"][3].get<double>() * scale))};
     }
     r["bbox"] = box;
+    // Whether the object is in the (cropped) frames at I_e: half its box or more inside. A throw
+    // may land outside the crop; such an event can be heard but not seen.
+    const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")), static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
+    const cv::Rect b(box[0], box[1], box[2], box[3]);
+    r["visible"] = box[2] > 0 && box[3] > 0 && 2 * (b & frame).area() >= b.area() ? 1 : 0;
     rows.push_back(r);
   }
   return rows;
@@ -457,6 +462,7 @@ struct EventRow {
   double t_hw_s, temperature_c, impact_speed_m_s;
   uint8_t audible;
   double snr_db;
+  uint8_t visible;
 };
 
 h5::Handle EventType() {
@@ -487,6 +493,7 @@ h5::Handle EventType() {
   H5Tinsert(t.get(), "temperature_c", HOFFSET(EventRow, temperature_c), H5T_NATIVE_DOUBLE);
   H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(EventRow, impact_speed_m_s), H5T_NATIVE_DOUBLE);
   H5Tinsert(t.get(), "audible", HOFFSET(EventRow, audible), H5T_NATIVE_UINT8);
+  H5Tinsert(t.get(), "visible", HOFFSET(EventRow, visible), H5T_NATIVE_UINT8);
   H5Tinsert(t.get(), "snr_db", HOFFSET(EventRow, snr_db), H5T_NATIVE_DOUBLE);
   return t;
 }
@@ -618,6 +625,7 @@ class Assembler {
       r.impact_speed_m_s = e["impact_speed_m_s"];
       r.audible = static_cast<uint8_t>(e.value("audible", 1));
       r.snr_db = e.value("snr_db", 0.0);
+      r.visible = static_cast<uint8_t>(e.value("visible", 1));
       part->rows.push_back(r);
     }
     const std::string mat = meta["attrs"]["material"];

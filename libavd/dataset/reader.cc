@@ -143,6 +143,12 @@ std::vector<EventRecord> SplitReader::Events() const {
   h5::Handle ds = h5::OpenDataset(file_.get(), "events");
   const hsize_t n = h5::Dims(ds.get())[0];
   if (n == 0) return out;
+  // Datasets built before `visible` existed: every event counts as visible.
+  bool has_visible = false;
+  {
+    h5::Handle ft(H5Dget_type(ds.get()));
+    has_visible = H5Tget_member_index(ft.get(), "visible") >= 0;
+  }
   // Read field by field through a memory compound type, so the reader does not depend on the
   // writer's struct layout.
   struct Row {
@@ -158,6 +164,7 @@ std::vector<EventRecord> SplitReader::Events() const {
     double t_hw_s, temperature_c, impact_speed_m_s;
     uint8_t audible;
     double snr_db;
+    uint8_t visible;
   };
   h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
   auto str = [](size_t len) {
@@ -186,6 +193,7 @@ std::vector<EventRecord> SplitReader::Events() const {
   H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(Row, impact_speed_m_s), H5T_NATIVE_DOUBLE);
   H5Tinsert(t.get(), "audible", HOFFSET(Row, audible), H5T_NATIVE_UINT8);
   H5Tinsert(t.get(), "snr_db", HOFFSET(Row, snr_db), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "visible", HOFFSET(Row, visible), H5T_NATIVE_UINT8);
   std::vector<Row> rows(n);
   h5::ReadAll(ds.get(), t.get(), rows.data());
   for (const Row& r : rows) {
@@ -207,6 +215,7 @@ std::vector<EventRecord> SplitReader::Events() const {
     e.impact_speed_m_s = r.impact_speed_m_s;
     e.audible = r.audible != 0;
     e.snr_db = r.snr_db;
+    e.visible = !has_visible || r.visible != 0;
     out.push_back(e);
   }
   return out;

@@ -54,10 +54,10 @@ std::string ReportMarkdown(const json& r) {
                 (k == 0 ? StrCat("< ", edges[0], " m") : k == bins.size() - 1 ? StrCat(">= ", edges.back(), " m") : StrCat(edges[k - 1], "-", edges[k], " m"));
   }
   s << "Distance bins: " << bin_text << ". Depth is the range from the camera to the sound source, scored over every "
-       "matched audible event (found or not); missed events are listed below and count against recall. An event is found when the "
+       "matched event that is audible and visible (found or not); missed events are listed below and count against recall. An event is found when the "
        "prediction's mask overlaps the truth's (IoU > 0.5) and its time lies between the true frames around the contact at "
-       "that fps; recall = found audible / audible events, precision = found / predicted (an event too faint to hear that is "
-       "still found is not a false positive).\n\n";
+       "that fps; recall = found / scored events (audible and inside the frames), precision = found / predicted (an event "
+       "too faint to hear that is still found is not a false positive).\n\n";
   // Table III: method × fps (flow interpolation), AbsErr / AbsRel / RMSE per bin.
   s << "## Depth by distance (paper Table III)\n\n| Method | FPS | ";
   for (const char* m : {"AbsErr (m)", "AbsRel (%)", "RMSE (m)"}) {
@@ -116,19 +116,20 @@ std::string ReportMarkdown(const json& r) {
       << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3) << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
   }
   // Events.
-  s << "\n## Events\n\n| FPS | interp | truth | audible | predicted | found | found audible | recall (%) | precision (%) |\n|---|---|---|---|---|---|---|---|---|\n";
+  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | found scored | recall (%) | precision (%) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed") continue;
     const json& e = g["events"];
     s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << e["truth"] << " | " << e["audible"] << " | "
-      << e["predicted"] << " | " << e["found"] << " | " << e["found_audible"] << " | " << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " |\n";
+      << e["visible"] << " | " << e["scorable"] << " | " << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | " << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " |\n";
   }
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top || g["missed"].empty()) continue;
-    s << "\nMissed at " << F(json(top), 0) << " fps (flow): \n\n| sequence | event | range (m) | material | audible | why |\n|---|---|---|---|---|---|\n";
+    s << "\nMissed at " << F(json(top), 0) << " fps (flow): \n\n| sequence | event | range (m) | material | audible | visible | why |\n|---|---|---|---|---|---|---|\n";
     for (const json& m : g["missed"]) {
       s << "| " << m["sequence"].get<std::string>() << " | " << m["event"] << " | " << F(m["range_m"], 2) << " | "
-        << m["material"].get<std::string>() << " | " << (m["audible"].get<bool>() ? "yes" : "no") << " | " << m["reason"].get<std::string>() << " |\n";
+        << m["material"].get<std::string>() << " | " << (m["audible"].get<bool>() ? "yes" : "no") << " | "
+        << (m.value("visible", true) ? "yes" : "no") << " | " << m["reason"].get<std::string>() << " |\n";
     }
   }
   for (const json& n : r["notes"]) s << "\nNote: " << n.get<std::string>() << "\n";

@@ -157,7 +157,7 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
       const dataset::EventRecord* best = nullptr;
       double bd = 0.02;
       for (const dataset::EventRecord& e : truth) {
-        if (e.truth && e.audible && e.sequence == p.sequence && std::abs(e.t_video_s - p.t_video_s) < bd) {
+        if (e.truth && e.audible && e.visible && e.sequence == p.sequence && std::abs(e.t_video_s - p.t_video_s) < bd) {
           bd = std::abs(e.t_video_s - p.t_video_s);
           best = &e;
         }

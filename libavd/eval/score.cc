@@ -127,6 +127,7 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
         t.material = e->material;
         t.object = e->object;
         t.audible = e->audible;
+        t.visible = e->visible;
         t.snr_db = e->snr_db;
         t.bbox = e->bbox;
         if (static_cast<size_t>(e->frame_e) < data.masks.size()) t.mask = data.masks[static_cast<size_t>(e->frame_e)] * 255;
@@ -181,11 +182,13 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     report["notes"].push_back(StrCat(unknown.size(), " predicted sequence id(s) are not in the split and were ignored, e.g. ",
                                      *unknown.begin()));
   }
-  int n_truth_events = 0, n_audible = 0;
+  int n_truth_events = 0, n_audible = 0, n_visible = 0, n_scorable = 0;
   for (const SequenceTruth& s : truth.sequences) {
     for (const TruthEvent& t : s.events) {
       ++n_truth_events;
       n_audible += t.audible;
+      n_visible += t.visible;
+      n_scorable += t.Scorable();
     }
   }
   const auto bins = BinNames(o.bins_m);
@@ -245,15 +248,17 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         if (!used[i]) unmatched.push_back(ps[i]);
       }
     }
-    // Depth over every matched audible event, found or not (a wrong mask still gives a range).
+    // Depth over every matched scorable (audible and visible) event, found or not (a wrong mask
+    // still gives a range).
     std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> by_bin, by_mat;
     std::vector<double> all_p, all_t, inaud_p, inaud_t, verr, aerr;
-    int found = 0, found_audible = 0;
+    int found = 0, found_audible = 0, found_scorable = 0;
     for (const Pair& pr : pairs) {
       found += pr.found;
       found_audible += pr.found && pr.t->audible;
+      found_scorable += pr.found && pr.t->Scorable();
       const double d = pr.p->range_m, g = pr.t->range_m;
-      if (pr.t->audible) {
+      if (pr.t->Scorable()) {
         all_p.push_back(d);
         all_t.push_back(g);
         by_bin[Bin(g, o.bins_m)].first.push_back(d);
@@ -263,7 +268,7 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) verr.push_back((pr.p->t_video_s - pr.t->t_video_s) * 1e3);
         if (pr.t->has_times && std::isfinite(pr.p->t_audio_s)) aerr.push_back((pr.p->t_audio_s - pr.t->t_audio_s) * 1e3);
       } else {
-        inaud_p.push_back(d);
+        inaud_p.push_back(d);  // heard too faintly (or seen outside the frames)
         inaud_t.push_back(g);
       }
       out.csv.push_back({method, StrCat(fps), interp, pr.s->id, StrCat(pr.t->index), pr.t->material, Bin(g, o.bins_m),
@@ -290,7 +295,7 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                              : !pr->in_bracket ? "predicted time outside the true frame bracket"
                                                : StrCat("mask IoU ", pr->iou, " <= ", o.iou_min);
         missed.push_back({{"sequence", s.id}, {"event", t.index}, {"range_m", t.range_m}, {"material", t.material},
-                          {"audible", t.audible}, {"reason", reason}});
+                          {"audible", t.audible}, {"visible", t.visible}, {"reason", reason}});
         if (!pr) {
           out.csv.push_back({method, StrCat(fps), interp, s.id, StrCat(t.index), t.material, Bin(t.range_m, o.bins_m),
                              t.audible ? "1" : "0", "0", "0", "", t.has_times ? StrCat(t.t_video_s) : "", "", "",
@@ -317,8 +322,11 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                 {"matched", pairs.size()},
                 {"found", found},
                 {"found_audible", found_audible},
+                {"visible", n_visible},
+                {"scorable", n_scorable},
+                {"found_scorable", found_scorable},
                 {"unmatched_predictions", unmatched.size()},
-                {"recall", n_audible ? json(static_cast<double>(found_audible) / n_audible) : json(nullptr)},
+                {"recall", n_scorable ? json(static_cast<double>(found_scorable) / n_scorable) : json(nullptr)},
                 {"recall_all", n_truth_events ? json(static_cast<double>(found) / n_truth_events) : json(nullptr)},
                 {"precision", n_pred ? json(static_cast<double>(found) / n_pred) : json(nullptr)}}},
               {"temporal", {{"video_ms", Stats(verr)}, {"audio_ms", Stats(aerr)}}},

@@ -34,7 +34,9 @@ struct TruthEvent {
   double range_m = 0;
   std::string material, object;
   bool audible = true;
+  bool visible = true;  // inside the (cropped) frames
   double snr_db = 0;
+  bool Scorable() const { return audible && visible; }  // findable from the sequence alone
   cv::Mat mask;  // 0/255 at frame_e, empty when none
   cv::Rect bbox;
   std::map<int, cv::Mat> masks_near;  // 0/255 masks of the frames around the contact

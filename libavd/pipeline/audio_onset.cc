@@ -152,6 +152,15 @@ std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& 
 }
 
 Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0, double wb, double we) const {
+  Onset on = DetectWith(audio, rate, t0, wb, we, o_.whiten_order);
+  if (on.confidence <= 0 && o_.whiten_fallback_order > 0 && o_.whiten_order != o_.whiten_fallback_order) {
+    on = DetectWith(audio, rate, t0, wb, we, o_.whiten_fallback_order);
+  }
+  return on;
+}
+
+Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb, double we,
+                                int whiten_order) const {
   Onset best;
   const int64_t n = static_cast<int64_t>(audio.size());
   auto idx = [&](double t) { return static_cast<int64_t>(std::llround((t - t0) * rate)); };
@@ -165,11 +174,11 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   const int64_t gap = static_cast<int64_t>(0.003 * rate);
   // Whitening fitted on the background that ends `gap` before the window opens.
   auto whiten = [&](std::vector<double> x) {
-    if (o_.whiten_order <= 0) return x;
+    if (whiten_order <= 0) return x;
     const int64_t fit = static_cast<int64_t>(o_.whiten_fit_ms * 1e-3 * rate);
     const int64_t f1 = std::max<int64_t>(0, wb_i - gap);
     const int64_t f0 = std::max<int64_t>(0, f1 - fit);
-    const std::vector<double> a = PredictionErrorFilter(x.data() + f0, static_cast<size_t>(f1 - f0), o_.whiten_order);
+    const std::vector<double> a = PredictionErrorFilter(x.data() + f0, static_cast<size_t>(f1 - f0), whiten_order);
     std::vector<double> out(x.size(), 0.0);
     for (size_t i = 0; i < x.size(); ++i) {
       double v = 0;

@@ -19,7 +19,7 @@ struct OnsetOptions {
   double background_ms = 60;  // level before a candidate is measured over this span
   double min_jump_db = 9;     // a candidate rises this far over the background
   double refractory_ms = 25;  // one candidate per impact: later jumps inside this are its tail
-  double window_jump_db = 6;   // inside a physical window the sound is expected: a lower bar
+  double window_jump_db = 4.5; // inside a physical window the sound is expected: a lower bar
   double strong_margin_db = 6;  // the sound is the earliest jump within this of the strongest
   double ring_ms = 10;          // a collision still rings this long after its peak ...
   double ring_min_db = -18;     // ... at least this loud against the peak (a clap does not)
@@ -35,7 +35,10 @@ struct OnsetOptions {
   // Prediction-error (AR) whitening fitted on the background just before the window: a ringing
   // earlier impact (a sum of decaying modes) and coloured noise are predictable, a new impact
   // is not (the AR-AIC picker of seismology). 0: off.
+  // Whitening flattens soft, low-pitched impacts along with the noise, so by default it is only
+  // the second try when the plain detection hears nothing (a bounce under a metal ring).
   int whiten_order = 0;
+  int whiten_fallback_order = 16;
   double whiten_fit_ms = 40;
   void Check() const;
 };
@@ -61,6 +64,8 @@ class OnsetDetector {
                double window_end_s) const;
 
  private:
+  Onset DetectWith(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
+                   double window_end_s, int whiten_order) const;
   OnsetOptions o_;
 };
 

@@ -236,17 +236,58 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
 
 ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Check(); }
 
+namespace {
+// The frame-level result moved by one frame along its track (false when the track has a gap).
+bool Shifted(const FrameLevelResult& f, int by, FrameLevelResult* out) {
+  const TrackedObject& tr = f.track;
+  const long j = static_cast<long>(f.split) + by;
+  if (j < 0 || j + 1 >= static_cast<long>(tr.frames.size())) return false;
+  const size_t u = static_cast<size_t>(j);
+  if (tr.frames[u + 1] != tr.frames[u] + 1) return false;
+  *out = f;
+  out->split = u;
+  out->frame_e = tr.frames[u];
+  out->frame_s = tr.frames[u + 1];
+  out->t_e_s = tr.t_s[u];
+  out->t_s_s = tr.t_s[u + 1];
+  out->mask_e = tr.mask[u];
+  out->box_e = tr.box[u];
+  return true;
+}
+
+// How far inside its own bracket a raw time lies, as a share of the bracket (negative: outside).
+double Inside(const MsLevelResult& r) {
+  const double w = r.frame.t_s_s - r.frame.t_e_s;
+  return w > 0 ? std::min(r.raw_t_s - r.frame.t_e_s, r.frame.t_s_s - r.raw_t_s) / w : 0.0;
+}
+}  // namespace
+
 MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const {
+  MsLevelResult r = TimeIn(seq, f, interp);
+  if (interp == Interp::kNone || o_.edge_frac <= 0) return r;
+  const double w = f.t_s_s - f.t_e_s;
+  const int by = r.raw_t_s - f.t_e_s < o_.edge_frac * w ? -1 : f.t_s_s - r.raw_t_s < o_.edge_frac * w ? 1 : 0;
+  FrameLevelResult g;
+  if (by == 0 || !Shifted(f, by, &g)) return r;
+  MsLevelResult q = TimeIn(seq, g, interp);
+  return Inside(q) > Inside(r) ? q : r;
+}
+
+MsLevelResult ContactTimer::TimeIn(const Sequence& seq, const FrameLevelResult& f, Interp interp) const {
   MsLevelResult r;
+  r.frame = f;
   if (interp == Interp::kNone) {
-    r.t_s = 0.5 * (f.t_e_s + f.t_s_s);
+    r.t_s = r.raw_t_s = 0.5 * (f.t_e_s + f.t_s_s);
     return r;
   }
   if (interp == Interp::kFlow) {
     r = FromFlow(seq, f);
+    r.frame = f;
     if (std::isfinite(r.t_s)) return r;
   }
-  return FromTrack(f, interp == Interp::kFlow ? Interp::kCenter : interp);
+  r = FromTrack(f, interp == Interp::kFlow ? Interp::kCenter : interp);
+  r.frame = f;
+  return r;
 }
 
 MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) const {
@@ -278,6 +319,7 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) 
   }
   double tau = Meet(pre, post, f.t_e_s);
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
+  r.raw_t_s = tau;
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
   return r;
@@ -359,6 +401,7 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2), dev.end());
   r.pixels = static_cast<int>(votes.size());
   r.spread_s = dev[dev.size() / 2];
+  r.raw_t_s = tau;
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
   return r;

@@ -34,7 +34,7 @@ struct FrameLevelOptions {
   // A contact's kink: over kink_frames on each side, one parabola through both sides must fit
   // this many times worse than one parabola per side.
   int kink_frames = 10;
-  double kink_ratio = 4.0;
+  double kink_ratio = 2.0;
   void Check() const;
 };
 
@@ -63,11 +63,18 @@ struct MsLevelOptions {
   int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
   double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing
+  // A time this close to either end of the bracket (share of the frame interval) is checked
+  // against the neighbouring bracket: the one that contains its own estimate wins.
+  double edge_frac = 0.0;  // measured: no gain for flow, worse for bbox (off)
   void Check() const;
 };
 
 struct MsLevelResult {
   double t_s = 0;          // contact time, video clock
+  double raw_t_s = 0;      // before clamping into the bracket
+  // The bracket the time lies in: the frame level's, or its neighbour when the contact fell so
+  // close to a frame that the frame level took the wrong side (then `frame` says which).
+  FrameLevelResult frame;
   int pixels = 0;          // flow variant: pixels that voted
   double spread_s = 0;     // their spread (robust)
   bool clamped = false;    // the meeting point fell outside [t_e, t_s] and was clamped
@@ -79,6 +86,7 @@ class ContactTimer {
   MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
 
  private:
+  MsLevelResult TimeIn(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
   MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp) const;
   MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
   MsLevelOptions o_;
