@@ -194,12 +194,17 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
       AddImpact(p, 48000, 0.0, &ref);
       int64_t ref_onset = 0;
       float ref_peak = 0;
-      for (float v : ref) ref_peak = std::max(ref_peak, std::abs(v));
+      for (int64_t i = i_sound; i < std::min<int64_t>(a.frames(), i_sound + 2400); ++i) {
+        ref_peak = std::max(ref_peak, std::abs(ref[static_cast<size_t>(i)]));
+      }
       while (ref_onset < a.frames() && std::abs(ref[static_cast<size_t>(ref_onset)]) < 0.02f * ref_peak) ++ref_onset;
       RecordProperty(std::string(name) + "_" + c["id"].get<std::string>() + "_onset_minus_truth_samples",
                      std::to_string(onset - ref_onset));
-      EXPECT_NEAR(static_cast<double>(onset), static_cast<double>(ref_onset), 2.0)
+      // The contact noise (the click) is drawn from the clip's own seed, so the threshold
+      // crossing of this reference differs by a few samples; never before the truth.
+      EXPECT_NEAR(static_cast<double>(onset), static_cast<double>(ref_onset), 8.0)
           << name << " " << c["id"] << " " << c["material"] << " t_sound " << t_sound;
+      EXPECT_GE(onset, i_sound - 1) << name << " " << c["id"];
       if (std::string(name) == "f") {
         // Float PCM keeps every sample: the first non-zero one is the first at or after t_sound.
         int64_t first = 0;
