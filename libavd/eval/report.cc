@@ -82,7 +82,7 @@ std::string ReportMarkdown(const json& r) {
   s << "\n## Ablation at " << F(json(top), 0) << " fps (paper Table IV)\n\n"
     << "| Method | AbsErr (m) | AbsRel (%) | RMSE (m) | median err (m) | within 1% / 5% / 10% | Recall (%) | Precision (%) |\n"
     << "|---|---|---|---|---|---|---|---|\n";
-  for (const char* interp : {"none", "center", "bbox", "flow"}) {
+  for (const char* interp : {"none", "center", "bbox", "centroid", "flow"}) {
     for (const json& g : r["groups"]) {
       if (g["method"] == "zed" || g["interp"] != interp || g["fps"].get<double>() != top) continue;
       const json& d = g["depth"]["all"];

@@ -248,10 +248,6 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
     const double bgl = past[past.size() / 2];
     const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
-    if (std::getenv("AVD_DEBUG_ONSET")) {
-      std::fprintf(stderr, "excursion at %.4f s (pk +%ld) pe %.3g later %.3g bg %.3g peak %.1f dB ring %.1f dB\n", t0 + static_cast<double>(b + x.start) / rate, static_cast<long>(pk - x.start), pe, energy(pk + ring, short_win), bgl,
-                   x.peak_db + o_.window_jump_db, 10 * std::log10(later / std::max(pe - bgl, 1e-30)));
-    }
     return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > o_.ring_min_db;
   };
   std::vector<Excursion> kept;

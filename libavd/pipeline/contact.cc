@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <limits>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -31,6 +33,28 @@ Line FitLine(const std::vector<double>& t, const std::vector<double>& y, double 
   l.b = std::abs(den) > 1e-18 ? (n * sty - st * sy) / den : 0.0;
   l.a = (sy - l.b * st) / n;
   return l;
+}
+
+// The pre- and post-contact lines of one coordinate. With `curved` both sides share one
+// quadratic term (gravity, and the projection's bending, act the same just before and just after
+// the contact); it cancels where the two sides meet, so the meeting point stays the root of a
+// line, but the slopes no longer carry the curvature of a long window (low fps).
+std::pair<Line, Line> FitPair(const std::vector<double>& tp, const std::vector<double>& yp, const std::vector<double>& tq,
+                              const std::vector<double>& yq, double ref, bool curved) {
+  if (!curved || tp.size() < 2 || tq.size() < 2 || tp.size() + tq.size() < 6) return {FitLine(tp, yp, ref), FitLine(tq, yq, ref)};
+  constexpr double kScale = 100.0;  // seconds -> 10 ms units: a well-conditioned system
+  cv::Matx<double, 5, 5> a = cv::Matx<double, 5, 5>::zeros();
+  cv::Vec<double, 5> r(0, 0, 0, 0, 0);
+  auto add = [&](double t, double y, bool post) {
+    const double x = (t - ref) * kScale;
+    const cv::Vec<double, 5> row = post ? cv::Vec<double, 5>(0, 0, 1, x, x * x) : cv::Vec<double, 5>(1, x, 0, 0, x * x);
+    a += row * row.t();
+    r += row * y;
+  };
+  for (size_t i = 0; i < tp.size(); ++i) add(tp[i], yp[i], false);
+  for (size_t i = 0; i < tq.size(); ++i) add(tq[i], yq[i], true);
+  const cv::Vec<double, 5> c = a.solve(r, cv::DECOMP_SVD);
+  return {Line{c[0], c[1] * kScale}, Line{c[2], c[3] * kScale}};
 }
 
 // Where a set of per-dimension pre/post lines meet best (least squares over the dimensions).
@@ -72,6 +96,14 @@ double WeightedMedian(std::vector<std::pair<double, double>> v) {
   return v.empty() ? std::numeric_limits<double>::quiet_NaN() : v.back().first;
 }
 
+// Frames per side: k at 240 fps; at lower rates fewer would do, but the shared curvature needs
+// three a side.
+int KFor(const MsLevelOptions& o, double dt_s) {
+  return std::max(3, static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
+}
+
+bool Curved(const MsLevelOptions& o, double dt_s) { return dt_s > o.curved_above_frame_s; }
+
 }  // namespace
 
 const char* InterpName(Interp i) {
@@ -80,6 +112,7 @@ const char* InterpName(Interp i) {
     case Interp::kCenter: return "center";
     case Interp::kBox: return "bbox";
     case Interp::kNone: return "none";
+    case Interp::kCentroid: return "centroid";
   }
   return "?";
 }
@@ -89,7 +122,8 @@ Interp ParseInterp(const std::string& s) {
   if (s == "center") return Interp::kCenter;
   if (s == "bbox") return Interp::kBox;
   if (s == "none") return Interp::kNone;
-  throw Error("pipeline.contact", StrCat("interp '", s, "' is not one of flow, center, bbox, none"), ErrorKind::kUsage);
+  if (s == "centroid") return Interp::kCentroid;
+  throw Error("pipeline.contact", StrCat("interp '", s, "' is not one of flow, center, bbox, none, centroid"), ErrorKind::kUsage);
 }
 
 void FrameLevelOptions::Check() const {
@@ -285,7 +319,7 @@ MsLevelResult ContactTimer::TimeIn(const Sequence& seq, const FrameLevelResult& 
     r.frame = f;
     if (std::isfinite(r.t_s)) return r;
   }
-  r = FromTrack(f, interp == Interp::kFlow ? Interp::kCenter : interp);
+  r = FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp);
   r.frame = f;
   return r;
 }
@@ -294,10 +328,12 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) 
   MsLevelResult r;
   const TrackedObject& tr = f.track;
   const size_t j = f.split;
-  const size_t k = static_cast<size_t>(o_.k);
+  const size_t k = static_cast<size_t>(KFor(o_, f.t_s_s - f.t_e_s));
+  const bool curved = Curved(o_, f.t_s_s - f.t_e_s);
   auto dims = [&](size_t i) {
-    if (interp == Interp::kCenter) return std::vector<double>{tr.centroid[i].x, tr.centroid[i].y};
+    if (interp == Interp::kCentroid) return std::vector<double>{tr.centroid[i].x, tr.centroid[i].y};
     const cv::Rect& b = tr.box[i];
+    if (interp == Interp::kCenter) return std::vector<double>{b.x + 0.5 * b.width, b.y + 0.5 * b.height};
     return std::vector<double>{double(b.x), double(b.y), double(b.x + b.width), double(b.y + b.height)};
   };
   const size_t lo = j + 1 >= k ? j + 1 - k : 0;
@@ -314,8 +350,9 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) 
       tq.push_back(tr.t_s[i]);
       yq.push_back(dims(i)[d]);
     }
-    pre.push_back(FitLine(tp, yp, f.t_e_s));
-    post.push_back(FitLine(tq, yq, f.t_e_s));
+    const auto [lp, lq] = FitPair(tp, yp, tq, yq, f.t_e_s, curved);
+    pre.push_back(lp);
+    post.push_back(lq);
   }
   double tau = Meet(pre, post, f.t_e_s);
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
@@ -332,8 +369,20 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
   // Flow on the object's neighbourhood only: from I_e to each of k frames before and k after,
   // each from the anchor frame, never chained (§IV-C).
-  const cv::Rect b = f.box_e;
-  const int mx = static_cast<int>(std::ceil(b.width * o_.roi_margin)) + 8, my = static_cast<int>(std::ceil(b.height * o_.roi_margin)) + 8;
+  const double dt = f.t_s_s - f.t_e_s;
+  const int k = KFor(o_, dt);
+  const bool curved = Curved(o_, dt);
+  // The object's boxes over the frames used (at low fps it moves far between them), grown.
+  const TrackedObject& tr = f.track;
+  cv::Rect b = f.box_e;
+  std::map<int, cv::Point2d> shift;  // track displacement from I_e, the flow's first guess
+  for (size_t i = 0; i < tr.frames.size(); ++i) {
+    if (tr.frames[i] > f.frame_e - k && tr.frames[i] < f.frame_s + k) {
+      b |= tr.box[i];
+      shift[tr.frames[i]] = tr.centroid[i] - tr.centroid[f.split];
+    }
+  }
+  const int mx = static_cast<int>(std::ceil(f.box_e.width * o_.roi_margin)) + 8, my = static_cast<int>(std::ceil(f.box_e.height * o_.roi_margin)) + 8;
   const cv::Rect roi = cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole;
   if (roi.width < 16 || roi.height < 16) return r;
   auto gray = [&](int i) {
@@ -344,22 +393,29 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   const cv::Mat anchor = gray(f.frame_e);
   cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(o_.dis_preset);
   std::vector<int> pre_frames, post_frames;
-  for (int i = f.frame_e - o_.k + 1; i < f.frame_e; ++i) {
+  for (int i = f.frame_e - k + 1; i < f.frame_e; ++i) {
     if (i >= 0) pre_frames.push_back(i);
   }
-  for (int i = f.frame_s; i < f.frame_s + o_.k && i < n; ++i) post_frames.push_back(i);
+  for (int i = f.frame_s; i < f.frame_s + k && i < n; ++i) post_frames.push_back(i);
   if (pre_frames.empty() || post_frames.size() < 2) return r;
+  // Each flow from the anchor. At low fps the object moves tens of pixels between frames, more
+  // than DIS searches: the target frame is first moved back by the tracked displacement, and the
+  // flow to it is the residual plus that displacement.
+  auto flow_to = [&](int i) {
+    cv::Mat fl, target = gray(i);
+    const auto it = shift.find(i);
+    const bool moved = it != shift.end() && cv::norm(it->second) > 2.0;
+    if (moved) {
+      const cv::Matx23d back(1, 0, -it->second.x, 0, 1, -it->second.y);
+      cv::warpAffine(target, target, back, target.size(), cv::INTER_LINEAR, cv::BORDER_REPLICATE);
+    }
+    dis->calc(anchor, target, fl);
+    if (moved) fl += cv::Scalar(it->second.x, it->second.y);
+    return fl;
+  };
   std::vector<cv::Mat> pre_flow, post_flow;
-  for (int i : pre_frames) {
-    cv::Mat fl;
-    dis->calc(anchor, gray(i), fl);
-    pre_flow.push_back(fl);
-  }
-  for (int i : post_frames) {
-    cv::Mat fl;
-    dis->calc(anchor, gray(i), fl);
-    post_flow.push_back(fl);
-  }
+  for (int i : pre_frames) pre_flow.push_back(flow_to(i));
+  for (int i : post_frames) post_flow.push_back(flow_to(i));
   const cv::Mat mask = f.mask_e(roi);
   const double t_e = f.t_e_s;
   std::vector<double> tp, tq;
@@ -372,20 +428,22 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
     const uint8_t* mrow = mask.ptr<uint8_t>(y);
     for (int x = 0; x < mask.cols; ++x) {
       if (!mrow[x]) continue;
-      for (size_t k = 0; k < pre_flow.size(); ++k) {
-        const cv::Vec2f d = pre_flow[k].at<cv::Vec2f>(y, x);
-        xs[k] = d[0];
-        ys[k] = d[1];
+      for (size_t q = 0; q < pre_flow.size(); ++q) {
+        const cv::Vec2f d = pre_flow[q].at<cv::Vec2f>(y, x);
+        xs[q] = d[0];
+        ys[q] = d[1];
       }
       xs.back() = 0;  // I_e itself: no displacement
       ys.back() = 0;
-      for (size_t k = 0; k < post_flow.size(); ++k) {
-        const cv::Vec2f d = post_flow[k].at<cv::Vec2f>(y, x);
-        xq[k] = d[0];
-        yq[k] = d[1];
+      for (size_t q = 0; q < post_flow.size(); ++q) {
+        const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
+        xq[q] = d[0];
+        yq[q] = d[1];
       }
-      const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
-      const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
+      const auto [px, qx] = FitPair(tp, xs, tq, xq, t_e, curved);
+      const auto [py, qy] = FitPair(tp, ys, tq, yq, t_e, curved);
+      const std::vector<Line> pre = {px, py};
+      const std::vector<Line> post = {qx, qy};
       // Pixels whose motion does not change at the contact say nothing about when it was.
       const double change = std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
       if (change < o_.min_flow_change_px) continue;

@@ -13,10 +13,13 @@
 
 namespace avd::pipeline {
 
-// How the ms-level time is interpolated (the paper's Table IV ablation).
-enum class Interp { kFlow, kCenter, kBox, kNone };
+// How the ms-level time is interpolated (the paper's Table IV ablation): per-pixel optical flow;
+// the object's centre as a detector gives it (its bounding box's centre); the four edges of its
+// bounding box; none (the middle of the frame bracket). `centroid` (the mask's centroid, sub-pixel)
+// is ours, not the paper's: steadier than the box centre, and what flow falls back to.
+enum class Interp { kFlow, kCenter, kBox, kNone, kCentroid };
 const char* InterpName(Interp i);
-Interp ParseInterp(const std::string& s);  // flow, center, bbox, none
+Interp ParseInterp(const std::string& s);  // flow, center, bbox, none, centroid
 
 struct TrackedObject {
   std::vector<int> frames;
@@ -59,7 +62,9 @@ class FrameLocalizer {
 };
 
 struct MsLevelOptions {
-  int k = 4;                  // frames on each side (at 240 fps; fewer are used when the clip has fewer)
+  int k = 4;                  // frames on each side at 240 fps (as many ms at lower fps, at least 3)
+  // Below this frame rate (frame interval above this) both sides share a quadratic term.
+  double curved_above_frame_s = 1.0 / 160;
   int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
   double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing

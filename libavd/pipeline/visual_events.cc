@@ -127,13 +127,6 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
   }
   // Turns: a local lowest point (in the image) reached moving down fast, left slower or upwards.
   const double min_speed = o_.min_speed_frac * full.height;
-  if (std::getenv("AVD_DEBUG_TRACKS")) {
-    for (const Track& tr : tracks) {
-      std::fprintf(stderr, "track %d n=%zu:", tr.id, tr.s.size());
-      for (const Sample& q : tr.s) std::fprintf(stderr, " %d:(%.0f,%.0f)", q.frame, q.centroid.x, q.bottom);
-      std::fprintf(stderr, "\n");
-    }
-  }
   for (const Track& tr : tracks) {
     const auto& s = tr.s;
     if (s.size() < 4) continue;
