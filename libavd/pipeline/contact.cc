@@ -212,6 +212,11 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
       tq.push_back(tr.t_s[k]);
       yq.push_back(tr.centroid[k].y);
     }
+    // The object must be at the bottom of its fall: one still going down after the split has
+    // not landed (a fragment of a blurred object, or a track that jumped, can kink mid-air).
+    double lower = -1e9;
+    for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o_.kink_frames); ++k) lower = std::max(lower, tr.centroid[k].y);
+    if (lower > tr.centroid[j + 1].y + std::max(2.0, 0.25 * tr.box[j + 1].height)) continue;
     const Line pre = FitLine(tp, yp, tr.t_s[j]);
     const Line post = FitLine(tq, yq, tr.t_s[j]);
     // It must be coming down, at a good share of the speed seen at low fps (a split inside the
