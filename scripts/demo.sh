@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
-# The main job on the embedded default: installs, builds, and shows the suite at work.
-# Today: a small synthetic session (avd-synth), the AVD dataset built from it (avd-build), the
-# timing facts of one of its clips and of the bundled real iPhone clip (later stages extend this).
+# The main job on the embedded default: installs, builds, and shows the suite at work on a small
+# synthetic session with exact truth: avd-synth -> avd-build -> avd-eval calibrate (train) ->
+# avd-eval run (test) -> report.md; then one clip measured on its own and the timing facts of the
+# bundled real iPhone clip.
 #   scripts/demo.sh [OUT_DIR]          (default: out/demo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -9,10 +10,10 @@ BUILD=${BUILD:-build}
 OUT=${1:-out/demo}
 scripts/install-deps.sh
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe avd-synth avd-build
+ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe avd-synth avd-build avd-eval
 mkdir -p "$OUT"
 echo "== avd-synth: a synthetic session with exact truth ($OUT/session)"
-"$BUILD/bin/avd-synth" --out "$OUT/session" --clips 6 --seed 1 --force
+"$BUILD/bin/avd-synth" --out "$OUT/session" --clips 12 --seed 1 --force
 /usr/bin/python3 - "$OUT/session/truth.json" <<'PY'
 import json, sys
 t = json.load(open(sys.argv[1]))
@@ -24,15 +25,27 @@ for c in t["clips"]:
 PY
 echo
 echo "== avd-build: the AVD dataset ($OUT/avd)"
-"$BUILD/bin/avd-build" --session "$OUT/session" --out "$OUT/avd"
+echo '{"split": {"train": 0.5, "val": 0, "test": 0.5}}' > "$OUT/build.json"
+"$BUILD/bin/avd-build" --session "$OUT/session" --out "$OUT/avd" --config "$OUT/build.json"
 /usr/bin/python3 - "$OUT/avd" <<'PY'
 import h5py, sys
-for split in ("train", "val", "test"):
+for split in ("train", "test"):
     with h5py.File(f"{sys.argv[1]}/{split}.h5", "r") as f:
         for sid, g in f["sequences"].items():
             print(f"{split:5} {sid:22} video {g['video'].shape} audio {g['audio'].shape[0]} samples "
                   f"range {g.attrs['range_m']:.3f} m (lidar) zed {g.attrs['zed_range_m']:.2f} m")
 PY
+echo
+echo "== avd-eval calibrate: the device offset t_hw on the train split"
+"$BUILD/bin/avd-eval" calibrate --dataset "$OUT/avd" --split train --out "$OUT/calib.json"
+echo
+echo "== avd-eval run: the pipeline on the test split ($OUT/report)"
+"$BUILD/bin/avd-eval" -q run --dataset "$OUT/avd" --split test --calibration "$OUT/calib.json" \
+  --fps 60,240 --interp flow,center,bbox,none --report "$OUT/report" >/dev/null
+cat "$OUT/report/report.md"
+echo
+echo "== avd-eval clip: one clip on its own (how far away was that bang?)"
+"$BUILD/bin/avd-eval" clip "$OUT/session/clips/clip_000.mov" --calibration "$OUT/calib.json"
 echo
 echo "== avd-probe: one of its clips"
 "$BUILD/bin/avd-probe" "$OUT/session/clips/clip_000.mov"

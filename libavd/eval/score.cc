@@ -154,7 +154,7 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
 ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds, const ScoreOptions& o) {
   o.Check();
   ScoreResult out;
-  out.csv.push_back({"method", "fps", "interp", "sequence", "event", "material", "bin", "audible", "matched", "found", "iou",
+  out.csv.push_back({"method", "fps", "interp", "sequence", "event", "material", "bin", "audible", "visible", "matched", "found", "iou",
                      "t_video_true_s", "t_video_pred_s", "video_err_ms", "t_audio_true_s", "t_audio_pred_s", "audio_err_ms",
                      "range_true_m", "range_pred_m", "abs_err_m", "rel_err"});
   std::map<std::string, const SequenceTruth*> by_id;
@@ -272,7 +272,7 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         inaud_t.push_back(g);
       }
       out.csv.push_back({method, StrCat(fps), interp, pr.s->id, StrCat(pr.t->index), pr.t->material, Bin(g, o.bins_m),
-                         pr.t->audible ? "1" : "0", "1", pr.found ? "1" : "0", StrCat(pr.iou),
+                         pr.t->audible ? "1" : "0", pr.t->visible ? "1" : "0", "1", pr.found ? "1" : "0", StrCat(pr.iou),
                          pr.t->has_times ? StrCat(pr.t->t_video_s) : "", StrCat(pr.p->t_video_s),
                          pr.t->has_times ? StrCat((pr.p->t_video_s - pr.t->t_video_s) * 1e3) : "",
                          pr.t->has_times ? StrCat(pr.t->t_audio_s) : "", StrCat(pr.p->t_audio_s),
@@ -298,14 +298,14 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                           {"audible", t.audible}, {"visible", t.visible}, {"reason", reason}});
         if (!pr) {
           out.csv.push_back({method, StrCat(fps), interp, s.id, StrCat(t.index), t.material, Bin(t.range_m, o.bins_m),
-                             t.audible ? "1" : "0", "0", "0", "", t.has_times ? StrCat(t.t_video_s) : "", "", "",
+                             t.audible ? "1" : "0", t.visible ? "1" : "0", "0", "0", "", t.has_times ? StrCat(t.t_video_s) : "", "", "",
                              t.has_times ? StrCat(t.t_audio_s) : "", "", "", StrCat(t.range_m), "", "", ""});
         }
       }
     }
     for (const Prediction* p : unmatched) {
       const SequenceTruth* s = by_id.at(p->sequence);
-      out.csv.push_back({method, StrCat(fps), interp, p->sequence, "", s->material, "", "", "0", "0", "", "", StrCat(p->t_video_s), "", "",
+      out.csv.push_back({method, StrCat(fps), interp, p->sequence, "", s->material, "", "", "", "0", "0", "", "", StrCat(p->t_video_s), "", "",
                          StrCat(p->t_audio_s), "", "", StrCat(p->range_m), "", ""});
     }
     const int n_pred = static_cast<int>(group.size());

@@ -193,6 +193,7 @@ TEST(Score, FoundMissedAndFalsePositives) {
   EXPECT_NEAR(Group(r.report, "zed", 0)["depth"]["all"]["abs_err_m"].get<double>(), 3.0, 1e-12);
   // events.csv: header + 2 matched + 1 missed + 1 unmatched prediction.
   EXPECT_EQ(r.csv.size(), 5u);
+  for (const auto& row : r.csv) EXPECT_EQ(row.size(), r.csv[0].size());
 }
 
 TEST(Score, BracketFollowsTheFps) {
