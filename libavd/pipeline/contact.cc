@@ -96,10 +96,9 @@ double WeightedMedian(std::vector<std::pair<double, double>> v) {
   return v.empty() ? std::numeric_limits<double>::quiet_NaN() : v.back().first;
 }
 
-// Frames per side: k at 240 fps; at lower rates fewer would do, but the shared curvature needs
-// three a side.
+// Frames per side: k at 240 fps, as many milliseconds at lower rates, at least min_k.
 int KFor(const MsLevelOptions& o, double dt_s) {
-  return std::max(3, static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
+  return std::max(o.min_k, static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
 }
 
 bool Curved(const MsLevelOptions& o, double dt_s) { return dt_s > o.curved_above_frame_s; }
@@ -131,7 +130,7 @@ void FrameLevelOptions::Check() const {
 }
 
 void MsLevelOptions::Check() const {
-  CheckOption(k >= 2 && k <= 16, "pipeline.ms", "k must lie in [2, 16]");
+  CheckOption(k >= 2 && k <= 16 && min_k >= 2 && min_k <= k, "pipeline.ms", "k must lie in [2, 16] and min_k in [2, k]");
   CheckOption(dis_preset >= 0 && dis_preset <= 2, "pipeline.ms", "dis_preset must be 0, 1 or 2");
 }
 

@@ -62,8 +62,10 @@ class FrameLocalizer {
 };
 
 struct MsLevelOptions {
-  int k = 4;                  // frames on each side at 240 fps (as many ms at lower fps, at least 3)
-  // Below this frame rate (frame interval above this) both sides share a quadratic term.
+  int k = 4;                  // frames on each side at 240 fps (as many ms at lower fps) ...
+  int min_k = 2;              // ... but at least this many (measured: 3 is worse at 30/60 fps)
+  // Below this frame rate (frame interval above this) both sides share a quadratic term when
+  // they have 3 frames or more (min_k >= 3, or a larger k).
   double curved_above_frame_s = 1.0 / 160;
   int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
