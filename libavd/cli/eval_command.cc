@@ -13,6 +13,15 @@
 #include "libavd/pipeline/sequence.h"
 
 namespace avd::cli {
+namespace {
+eval::ScoreOptions ScoreOpts(const EvalCommandOptions& o) {
+  eval::ScoreOptions s;
+  s.bins_m = o.bins_m;
+  s.bracket_slack_frac = o.bracket_slack_frac;
+  return s;
+}
+}  // namespace
+
 using nlohmann::json;
 namespace {
 pipeline::Calibration LoadCalibration(const std::string& path) {
@@ -43,7 +52,10 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->run->add_option("--split", o->split, "Split")->default_val("test");
   o->run->add_option("--calibration", o->calibration, "calib.json from `avd-eval calibrate`");
   o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")->delimiter(',')->default_str("240");
-  o->run->add_option("--interp", o->interps, "flow, center, bbox, none")->delimiter(',')->default_str("flow");
+  o->run->add_option("--interp", o->interps, "flow, center, bbox, none, centroid")->delimiter(',')->default_str("flow");
+  o->run->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30");
+  o->run->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
+      ->default_str("0.25");
   o->run->add_option("--report", o->report, "Folder for report.json, report.md, events.csv, predictions.jsonl")->required();
   o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)");
 
@@ -51,6 +63,9 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
   o->score->add_option("--split", o->split, "Split")->default_val("test");
   o->score->add_option("--predictions", o->predictions, "predictions.jsonl (schemas/predictions.schema.json)")->required();
+  o->score->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30");
+  o->score->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
+      ->default_str("0.25");
   o->score->add_option("--report", o->report, "Report folder")->required();
 
   o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
@@ -89,7 +104,7 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
     std::filesystem::create_directories(o.report);
     eval::WritePredictions(std::filesystem::path(o.report) / "predictions.jsonl", preds);
-    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, {});
+    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
     res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
     res.report["timing"] = {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
     if (o.calibration.empty()) res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
@@ -99,7 +114,7 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
   }
   if (o.score->parsed()) {
     const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
-    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, {});
+    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
     eval::WriteReport(o.report, res);
     out << eval::ReportMarkdown(res.report);
     return 0;

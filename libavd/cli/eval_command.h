@@ -27,6 +27,8 @@ struct EvalCommandOptions {
   bool no_per_material = false;
   bool json = false;
   int jobs = 0;
+  std::vector<double> bins_m = {10, 30};
+  double bracket_slack_frac = 0.25;
 };
 
 void AddEvalOptions(CLI::App& app, EvalCommandOptions* options);

@@ -56,7 +56,8 @@ std::string ReportMarkdown(const json& r) {
   s << "Distance bins: " << bin_text << ". Depth is the range from the camera to the sound source, scored over every "
        "matched event that is audible and visible (found or not); missed events are listed below and count against recall. An event is found when the "
        "prediction's mask overlaps the truth's (IoU > 0.5) and its time lies between the true frames around the contact at "
-       "that fps; recall = found / scored events (audible and inside the frames), precision = found / predicted (an event "
+       "that fps, give or take a quarter of a frame interval (a frame whose exposure straddles the contact shows both sides of "
+       "it; the strict counts are in the last column); recall = found / scored events (audible and inside the frames), precision = found / predicted (an event "
        "too faint to hear that is still found is not a false positive).\n\n";
   // Table III: method × fps (flow interpolation), AbsErr / AbsRel / RMSE per bin.
   s << "## Depth by distance (paper Table III)\n\n| Method | FPS | ";
@@ -116,12 +117,13 @@ std::string ReportMarkdown(const json& r) {
       << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3) << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
   }
   // Events.
-  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | found scored | recall (%) | precision (%) |\n|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | found scored | recall (%) | precision (%) | strict recall / precision (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed") continue;
     const json& e = g["events"];
     s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << e["truth"] << " | " << e["audible"] << " | "
-      << e["visible"] << " | " << e["scorable"] << " | " << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | " << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " |\n";
+      << e["visible"] << " | " << e["scorable"] << " | " << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | " << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " | "
+      << F(e["recall_strict"], 1, 100) << " / " << F(e["precision_strict"], 1, 100) << " |\n";
   }
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top || g["missed"].empty()) continue;

@@ -83,13 +83,16 @@ struct Pair {
   const SequenceTruth* s = nullptr;
   bool found = false;
   double iou = -1;
-  bool in_bracket = true;
+  bool in_bracket = true;         // with the slack
+  bool in_bracket_strict = true;  // without
+  bool found_strict = false;
 };
 }  // namespace
 
 void ScoreOptions::Check() const {
   CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent, "bins_m must be ascending");
-  CheckOption(iou_min >= 0 && iou_min <= 1 && match_window_s > 0, kComponent, "bad iou_min or match_window_s");
+  CheckOption(iou_min >= 0 && iou_min <= 1 && match_window_s > 0 && bracket_slack_frac >= 0 && bracket_slack_frac < 0.5, kComponent,
+              "bad iou_min, match_window_s or bracket_slack_frac (in [0, 0.5))");
 }
 
 GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string& split) {
@@ -238,9 +241,12 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0) pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
         if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) {
           const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
-          pr.in_bracket = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
+          const double slack = o.bracket_slack_frac * (b - a);
+          pr.in_bracket = pr.p->t_video_s >= a - slack && pr.p->t_video_s <= b + slack;
+          pr.in_bracket_strict = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
         }
         pr.found = (pr.iou < 0 || pr.iou > o.iou_min) && pr.in_bracket;
+        pr.found_strict = pr.found && pr.in_bracket_strict;
         pairs.push_back(pr);
         matched_truth.insert(pr.t);
       }
@@ -252,11 +258,13 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     // still gives a range).
     std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> by_bin, by_mat;
     std::vector<double> all_p, all_t, inaud_p, inaud_t, verr, aerr;
-    int found = 0, found_audible = 0, found_scorable = 0;
+    int found = 0, found_audible = 0, found_scorable = 0, found_strict = 0, found_scorable_strict = 0;
     for (const Pair& pr : pairs) {
       found += pr.found;
       found_audible += pr.found && pr.t->audible;
       found_scorable += pr.found && pr.t->Scorable();
+      found_strict += pr.found_strict;
+      found_scorable_strict += pr.found_strict && pr.t->Scorable();
       const double d = pr.p->range_m, g = pr.t->range_m;
       if (pr.t->Scorable()) {
         all_p.push_back(d);
@@ -328,7 +336,10 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                 {"unmatched_predictions", unmatched.size()},
                 {"recall", n_scorable ? json(static_cast<double>(found_scorable) / n_scorable) : json(nullptr)},
                 {"recall_all", n_truth_events ? json(static_cast<double>(found) / n_truth_events) : json(nullptr)},
-                {"precision", n_pred ? json(static_cast<double>(found) / n_pred) : json(nullptr)}}},
+                {"precision", n_pred ? json(static_cast<double>(found) / n_pred) : json(nullptr)},
+                {"bracket_slack_frac", o.bracket_slack_frac},
+                {"recall_strict", n_scorable ? json(static_cast<double>(found_scorable_strict) / n_scorable) : json(nullptr)},
+                {"precision_strict", n_pred ? json(static_cast<double>(found_strict) / n_pred) : json(nullptr)}}},
               {"temporal", {{"video_ms", Stats(verr)}, {"audio_ms", Stats(aerr)}}},
               {"missed", missed}};
     report["groups"].push_back(g);

@@ -21,6 +21,11 @@ struct ScoreOptions {
   double match_window_s = 0.05; // predictions are paired with truth events this close in time
   // At a lower fps the true bracket is the pair of frames of the subsampled clip (every n-th
   // frame from the first) around the contact, as a pipeline at that fps sees it.
+  // It is widened at each end by this share of its width: a frame whose exposure straddles the
+  // contact shows both sides of it (half a 180-degree shutter's exposure is a quarter of the
+  // frame interval), so either bracket next to it is right. report.json also gives the strict
+  // counts (recall_strict, precision_strict).
+  double bracket_slack_frac = 0.25;
   void Check() const;
 };
 

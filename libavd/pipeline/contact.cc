@@ -149,17 +149,22 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     cv::Mat mask;
   };
   std::vector<Obs> fwd, bwd;
-  auto observe = [&](int i, const cv::Point2d& near, Obs* o) {
+  // The nearest blob of a similar size (a fragment or a speck next to the object would jump the
+  // track), else the nearest.
+  auto observe = [&](int i, const cv::Point2d& near, int near_area, Obs* o) {
     cv::Mat labels;
     const cv::Mat m = fg.Mask(seq.frames[static_cast<size_t>(i)]);
     const std::vector<Blob> blobs = Blobs(m, o_.min_area_px, &labels);
     int best = -1;
-    double bd = gate;
-    for (size_t b = 0; b < blobs.size(); ++b) {
-      const double d = cv::norm(blobs[b].centroid - near);
-      if (d < bd) {
-        bd = d;
-        best = static_cast<int>(b);
+    for (int pass = 0; pass < 2 && best < 0; ++pass) {
+      double bd = gate;
+      for (size_t b = 0; b < blobs.size(); ++b) {
+        if (pass == 0 && near_area > 0 && 3 * blobs[b].area < near_area) continue;
+        const double d = cv::norm(blobs[b].centroid - near);
+        if (d < bd) {
+          bd = d;
+          best = static_cast<int>(b);
+        }
       }
     }
     if (best < 0) return false;
@@ -169,25 +174,33 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     return true;
   };
   Obs start;
-  if (!observe(c.frame, c.centroid, &start)) {
+  if (!observe(c.frame, c.centroid, 0, &start)) {
     r.why = "the object is not in the candidate frame at full resolution";
     return r;
   }
   fwd.push_back(start);
   for (int i = c.frame + 1; i < n && seq.pts_s[static_cast<size_t>(i)] <= c.t_s + search; ++i) {
     Obs o;
-    if (!observe(i, fwd.back().blob.centroid, &o)) break;
+    if (!observe(i, fwd.back().blob.centroid, fwd.back().blob.area, &o)) break;
     fwd.push_back(o);
   }
   for (int i = c.frame - 1; i >= 0 && seq.pts_s[static_cast<size_t>(i)] >= c.t_s - search; --i) {
     Obs o;
-    if (!observe(i, (bwd.empty() ? start : bwd.back()).blob.centroid, &o)) break;
+    const Obs& last = bwd.empty() ? start : bwd.back();
+    if (!observe(i, last.blob.centroid, last.blob.area, &o)) break;
     bwd.push_back(o);
   }
   std::vector<Obs> all(bwd.rbegin(), bwd.rend());
   all.insert(all.end(), fwd.begin(), fwd.end());
   TrackedObject& tr = r.track;
+  // A frame where only a fragment was found (the object lost in the background for a frame)
+  // is a gap, not a sample.
+  std::vector<int> areas;
+  for (const Obs& o : all) areas.push_back(o.blob.area);
+  std::nth_element(areas.begin(), areas.begin() + static_cast<std::ptrdiff_t>(areas.size() / 2), areas.end());
+  const int median_area = areas[areas.size() / 2];
   for (const Obs& o : all) {
+    if (3 * o.blob.area < median_area) continue;
     tr.frames.push_back(o.frame);
     tr.t_s.push_back(seq.pts_s[static_cast<size_t>(o.frame)]);
     tr.centroid.push_back(o.blob.centroid);
@@ -213,9 +226,12 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     }
     // The object must be at the bottom of its fall: one still going down after the split has
     // not landed (a fragment of a blurred object, or a track that jumped, can kink mid-air).
-    double lower = -1e9;
-    for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o_.kink_frames); ++k) lower = std::max(lower, tr.centroid[k].y);
-    if (lower > tr.centroid[j + 1].y + std::max(2.0, 0.25 * tr.box[j + 1].height)) continue;
+    // (Two frames lower: one alone may be a blob the track jumped to.)
+    int lower = 0;
+    for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o_.kink_frames); ++k) {
+      lower += tr.centroid[k].y > tr.centroid[j + 1].y + std::max(2.0, 0.25 * tr.box[j + 1].height);
+    }
+    if (lower >= 2) continue;
     const Line pre = FitLine(tp, yp, tr.t_s[j]);
     const Line post = FitLine(tq, yq, tr.t_s[j]);
     // It must be coming down, at a good share of the speed seen at low fps (a split inside the

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 
 #include "libavd/core/error.h"
 #include "libavd/pipeline/depth.h"
@@ -112,6 +113,44 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     }
     if (t.on.confidence <= 0) {
       for (auto& [interp, res] : out) res.notes.push_back(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
+    }
+  }
+  // Bounce consistency: turns of one track are one object landing at nearly the same place.
+  if (o_.bounce_range_tolerance > 0) {
+    std::map<int, std::vector<Turn*>> by_track;
+    for (Turn& t : turns) {
+      if (t.on.confidence > 0) by_track[t.c->track].push_back(&t);
+    }
+    const double delay = cal.OnsetDelay(seq.material);
+    // Coarse ranges from the middle of each bracket: within half a frame of sound travel.
+    auto range_of = [&](const Turn& t, double t_audio) {
+      return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay, t_hw, seq.temperature_c);
+    };
+    for (auto& [track, ts] : by_track) {
+      if (ts.size() < 2) continue;
+      const Turn* surest = *std::max_element(ts.begin(), ts.end(), [](const Turn* a, const Turn* b) { return a->on.strength_db < b->on.strength_db; });
+      const double ref = range_of(*surest, surest->on.t_s);
+      for (Turn* t : ts) {
+        if (t == surest) continue;
+        const double r = range_of(*t, t->on.t_s);
+        const double tol_m = o_.bounce_range_tolerance * ref + 1.0 + v * (t->f.t_s_s - t->f.t_e_s);
+        if (std::abs(r - ref) <= tol_m) continue;
+        // Where the sound should be: the reference range's arrival, give or take the tolerance.
+        const double tol_s = tol_m / v;
+        const double expect = 0.5 * (t->f.t_e_s + t->f.t_s_s) + t_hw + delay + ref / v;
+        const Onset again = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
+        const bool clash = std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - again.t_s) < 0.004; });
+        for (auto& [interp, res] : out) {
+          res.notes.push_back(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", r, " m but its track's surest bounce ", ref,
+                                     " m; ", again.confidence > 0 && !clash ? "took the sound near the expected arrival" : "dropped"));
+        }
+        if (again.confidence > 0 && !clash) {
+          t->on = again;
+          taken.push_back(again.t_s);
+        } else {
+          t->on.confidence = 0;
+        }
+      }
     }
   }
   for (Turn& t : turns) {

@@ -197,9 +197,10 @@ TEST(Score, FoundMissedAndFalsePositives) {
 }
 
 TEST(Score, BracketFollowsTheFps) {
-  // A 60 fps run's bracket is four source frames wide: 4 ms late is inside it, not inside 240's.
+  // A 60 fps run's bracket is four source frames wide: 6 ms late is inside it, not inside 240's
+  // (even with its quarter-frame slack).
   const GroundTruth g = TwoSequences();
-  Prediction p60 = At("s1", 0.5011 + 0.004, 5.0);
+  Prediction p60 = At("s1", 0.5011 + 0.006, 5.0);
   p60.fps = 60;
   Prediction p240 = p60;
   p240.fps = 240;
@@ -207,6 +208,21 @@ TEST(Score, BracketFollowsTheFps) {
   EXPECT_EQ(Group(r.report, "fbdepth", 60)["events"]["found"], 1);
   EXPECT_EQ(Group(r.report, "fbdepth", 240)["events"]["found"], 0);
   EXPECT_NE(Group(r.report, "fbdepth", 240)["missed"][0]["reason"].get<std::string>().find("bracket"), std::string::npos);
+}
+
+TEST(Score, BracketSlackIsAQuarterFrameAndStrictCountsToo) {
+  // The contact at 0.5011 s lies just after the frame at 0.5 s: 0.3 ms before that frame is
+  // inside the slack (a quarter of 4.17 ms) but not strictly in the bracket; 1.5 ms before is out.
+  const GroundTruth g = TwoSequences();
+  const ScoreResult near = Score(g, {At("s1", 0.5 - 0.0003, 5.0)}, {});
+  EXPECT_EQ(Group(near.report, "fbdepth", 240)["events"]["found"], 1);
+  EXPECT_DOUBLE_EQ(Group(near.report, "fbdepth", 240)["events"]["recall_strict"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(Group(near.report, "fbdepth", 240)["events"]["recall"].get<double>(), 0.5);
+  const ScoreResult far = Score(g, {At("s1", 0.5 - 0.0015, 5.0)}, {});
+  EXPECT_EQ(Group(far.report, "fbdepth", 240)["events"]["found"], 0);
+  ScoreOptions strict;
+  strict.bracket_slack_frac = 0;
+  EXPECT_EQ(Group(Score(g, {At("s1", 0.5 - 0.0003, 5.0)}, strict).report, "fbdepth", 240)["events"]["found"], 0);
 }
 
 TEST(Score, ReportValidatesAndRenders) {
