@@ -3,6 +3,7 @@
 #include <cmath>
 #include <cstdio>
 
+#include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
@@ -152,7 +153,7 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                   {"t_hw_s", cal.For(seq.device, seq.material)},
                   {"calibrated", cal.calibrated},
                   {"temperature_c", o.temperature_c},
-                  {"speed_of_sound_m_s", 331.3 * std::sqrt(1 + o.temperature_c / 273.15)},
+                  {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
                   {"frames", seq.frames.size()},
                   {"notes", r.notes}};
   if (o.json) {

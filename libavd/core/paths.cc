@@ -1,6 +1,14 @@
 #include "libavd/core/paths.h"
 
+#include <fcntl.h>
+#include <linux/fs.h>
+#include <signal.h>
+#include <sys/syscall.h>
 #include <unistd.h>
+
+#include <cerrno>
+#include <cstdlib>
+#include <cstring>
 
 #include <atomic>
 #include <fstream>
@@ -12,6 +20,7 @@
 namespace fs = std::filesystem;
 
 namespace avd {
+using fs_path = std::filesystem::path;
 namespace {
 constexpr const char* kComponent = "core.paths";
 
@@ -93,6 +102,41 @@ std::string ReadFile(const fs::path& path) {
   buffer << in.rdbuf();
   if (in.bad()) throw Error(kComponent, StrCat(path.string(), ": read error"));
   return buffer.str();
+}
+
+fs_path StagingPath(const fs_path& out) {
+  fs_path stage = out;
+  stage += StrCat(".partial-", ::getpid());
+  return stage;
+}
+
+void RemoveStaleStages(const fs_path& out) {
+  std::error_code ec;
+  const fs_path parent = out.has_parent_path() ? out.parent_path() : fs_path(".");
+  if (!std::filesystem::is_directory(parent, ec)) return;
+  const std::string prefix = out.filename().string() + ".partial-";
+  for (const auto& e : std::filesystem::directory_iterator(parent, ec)) {
+    const std::string n = e.path().filename().string();
+    if (n.rfind(prefix, 0) != 0) continue;
+    char* end = nullptr;
+    const long pid = std::strtol(n.c_str() + prefix.size(), &end, 10);
+    if (end && *end == '\0' && pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
+      std::filesystem::remove_all(e.path(), ec);
+    }
+  }
+}
+
+void SwapDirectoryInto(const fs_path& staged, const fs_path& out) {
+  std::error_code ec;
+  if (std::filesystem::exists(out, ec)) {
+    if (::syscall(SYS_renameat2, AT_FDCWD, staged.c_str(), AT_FDCWD, out.c_str(), RENAME_EXCHANGE) != 0) {
+      throw Error("core.paths", StrCat("cannot swap ", staged.string(), " into ", out.string(), ": ", std::strerror(errno)));
+    }
+    std::filesystem::remove_all(staged, ec);  // now the old folder
+  } else {
+    if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
+    std::filesystem::rename(staged, out);
+  }
 }
 
 }  // namespace avd

@@ -39,6 +39,15 @@ class AtomicFile {
 // Writes `content` to `path` through an AtomicFile.
 void WriteFileAtomic(const std::filesystem::path& path, std::string_view content);
 
+// Output folders are staged next to their final path as `<out>.partial-<pid>` and swapped in
+// whole. StagingPath names the stage of this process; RemoveStaleStages removes stages left by
+// processes that no longer run (killed builds); SwapDirectoryInto puts `staged` in place of
+// `out` in one step (renameat2 RENAME_EXCHANGE), so an interrupted run leaves the old folder
+// whole, then removes the old one.
+std::filesystem::path StagingPath(const std::filesystem::path& out);
+void RemoveStaleStages(const std::filesystem::path& out);
+void SwapDirectoryInto(const std::filesystem::path& staged, const std::filesystem::path& out);
+
 // Reads a whole file; the error names the file.
 std::string ReadFile(const std::filesystem::path& path);
 

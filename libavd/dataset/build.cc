@@ -1,11 +1,5 @@
 #include "libavd/dataset/build.h"
 
-#include <signal.h>
-#include <unistd.h>
-#include <sys/syscall.h>
-#include <fcntl.h>
-#include <linux/fs.h>
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -19,6 +13,7 @@
 #include <set>
 #include <thread>
 
+#include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
@@ -26,6 +21,7 @@
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
 #include "libavd/core/version.h"
+#include "libavd/dataset/events_table.h"
 #include "libavd/dataset/h5.h"
 #include "libavd/dataset/manifest.h"
 #include "libavd/lidar/cloud.h"
@@ -39,7 +35,7 @@ namespace avd::dataset {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "dataset.build";
-constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes  // bump when the cached entry layout changes
+constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -209,7 +205,7 @@ Plan MakePlan(const BuildOptions& o) {
       at["object"] = c.object;
       at["anchor"] = c.anchor;
       at["temperature_c"] = c.temperature_c;
-      at["speed_of_sound_m_s"] = 331.3 * std::sqrt(1.0 + c.temperature_c / 273.15);
+      at["speed_of_sound_m_s"] = SpeedOfSound(c.temperature_c);
       at["device_make"] = c.device_make;
       at["device_model"] = c.device_model;
       q.bin = "unknown";
@@ -312,7 +308,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   {
     h5::Handle f = h5::CreateFile(file.temp_path());
     const hsize_t t = table.size();
-    const bool z = o.compression_level > 0;
+    const int level = o.compression_level;
     h5::Handle video = h5::CreateChunked(f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
                                          {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
     std::vector<double> pts;
@@ -324,10 +320,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
         throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ", table.size(), " packets"));
       }
       cv::cvtColor(fr.image, rgb, cv::COLOR_BGR2RGB);
-      const size_t bytes = rgb.total() * 3;
-      const std::string chunk = z ? h5::Deflate(rgb.data, bytes, o.compression_level)
-                                  : std::string(reinterpret_cast<const char*>(rgb.data), bytes);
-      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, chunk, z);
+      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, rgb.data, rgb.total() * 3, level);
       pts.push_back(fr.pts_s);
     }
     if (pts.size() != table.size()) {
@@ -339,19 +332,32 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
     h5::Handle ad = h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
     for (hsize_t off = 0; off < n; off += achunk) {
-      std::vector<float> piece(achunk, 0.0f);
-      std::copy(audio.samples.begin() + static_cast<std::ptrdiff_t>(off),
-                audio.samples.begin() + static_cast<std::ptrdiff_t>(std::min(n, off + achunk)), piece.begin());
-      const std::string chunk = z ? h5::Deflate(piece.data(), piece.size() * 4, o.compression_level)
-                                  : std::string(reinterpret_cast<const char*>(piece.data()), piece.size() * 4);
-      h5::WriteChunk(ad.get(), {off}, chunk, z);
+      const float* from = audio.samples.data() + off;
+      std::vector<float> last;  // only the last chunk is short: zero-padded to the chunk size
+      if (off + achunk > n) {
+        last.assign(achunk, 0.0f);
+        std::copy(from, from + (n - off), last.begin());
+        from = last.data();
+      }
+      h5::WriteChunk(ad.get(), {off}, from, achunk * sizeof(float), level);
     }
     int64_t has_masks = 0;
     if (q.truth_clip && q.truth_clip->contains("masks_file")) {
       const fs::path mf = ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
       const json masks = avd::json::Parse(ReadFile(mf), mf.string());
       const auto& frames = masks["frames"];
-      if (frames.size() == table.size()) {
+      // Each mask belongs to the frame with its PTS, never to a position in a list.
+      if (frames.size() != pts.size()) {
+        throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ", c.path.string(), " decodes to ", pts.size()));
+      }
+      for (size_t i = 0; i < frames.size(); ++i) {
+        const double mp = frames[i].value("pts_s", std::numeric_limits<double>::quiet_NaN());
+        if (!(std::abs(mp - pts[i]) < 0.25 / 1000.0)) {
+          throw Error(kComponent, StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ", i, " of ", c.path.string(),
+                                         " has PTS ", pts[i], " s"));
+        }
+      }
+      {
         has_masks = 1;
         h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w)},
                                           {1, hsize_t(out_h), hsize_t(out_w)}, o.compression_level);
@@ -362,9 +368,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
             if (part.size() != m.size()) cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
             else part.copyTo(m);
           }
-          const std::string chunk = z ? h5::Deflate(m.data, m.total(), o.compression_level)
-                                      : std::string(reinterpret_cast<const char*>(m.data), m.total());
-          h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, chunk, z);
+          h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
         }
       }
     }
@@ -449,55 +453,6 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
 // Assembly: the same code joins an unsharded build and merged shards, so both give the same
 // bytes.
 
-struct EventRow {
-  char sequence[96];
-  int32_t event;
-  uint8_t truth;
-  double t_video_s, t_audio_s;
-  int32_t frame_e, frame_s;
-  double range_m, depth_m;
-  int32_t bbox_x, bbox_y, bbox_w, bbox_h;
-  char material[24];
-  char object[32];
-  double t_hw_s, temperature_c, impact_speed_m_s;
-  uint8_t audible;
-  double snr_db;
-  uint8_t visible;
-};
-
-h5::Handle EventType() {
-  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(EventRow)));
-  auto str = [](size_t n) {
-    hid_t s = H5Tcopy(H5T_C_S1);
-    H5Tset_size(s, n);
-    H5Tset_strpad(s, H5T_STR_NULLTERM);
-    return h5::Handle(s);
-  };
-  const h5::Handle s96 = str(96), s24 = str(24), s32 = str(32);
-  H5Tinsert(t.get(), "sequence", HOFFSET(EventRow, sequence), s96.get());
-  H5Tinsert(t.get(), "event", HOFFSET(EventRow, event), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "truth", HOFFSET(EventRow, truth), H5T_NATIVE_UINT8);
-  H5Tinsert(t.get(), "t_video_s", HOFFSET(EventRow, t_video_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "t_audio_s", HOFFSET(EventRow, t_audio_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "frame_e", HOFFSET(EventRow, frame_e), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "frame_s", HOFFSET(EventRow, frame_s), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "range_m", HOFFSET(EventRow, range_m), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "depth_m", HOFFSET(EventRow, depth_m), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "bbox_x", HOFFSET(EventRow, bbox_x), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_y", HOFFSET(EventRow, bbox_y), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_w", HOFFSET(EventRow, bbox_w), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_h", HOFFSET(EventRow, bbox_h), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "material", HOFFSET(EventRow, material), s24.get());
-  H5Tinsert(t.get(), "object", HOFFSET(EventRow, object), s32.get());
-  H5Tinsert(t.get(), "t_hw_s", HOFFSET(EventRow, t_hw_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "temperature_c", HOFFSET(EventRow, temperature_c), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(EventRow, impact_speed_m_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "audible", HOFFSET(EventRow, audible), H5T_NATIVE_UINT8);
-  H5Tinsert(t.get(), "visible", HOFFSET(EventRow, visible), H5T_NATIVE_UINT8);
-  H5Tinsert(t.get(), "snr_db", HOFFSET(EventRow, snr_db), H5T_NATIVE_DOUBLE);
-  return t;
-}
-
 void CopyStr(char* dst, size_t n, const std::string& s) {
   std::memset(dst, 0, n);
   std::memcpy(dst, s.data(), std::min(n - 1, s.size()));
@@ -520,39 +475,6 @@ struct Assembly {
   std::string plan_key;
 };
 
-void CleanStale(const fs::path& base) {
-  // Leftovers of killed runs: <base>.partial-<pid> and <base>.old-<pid> whose process is gone.
-  std::error_code ec;
-  const fs::path parent = base.has_parent_path() ? base.parent_path() : fs::path(".");
-  if (!fs::is_directory(parent, ec)) return;
-  const std::string stem = base.filename().string();
-  for (const auto& e : fs::directory_iterator(parent, ec)) {
-    const std::string n = e.path().filename().string();
-    for (const std::string tag : {".partial-", ".old-"}) {
-      if (n.rfind(stem + tag, 0) != 0) continue;
-      const std::string pid_text = n.substr(stem.size() + tag.size());
-      char* end = nullptr;
-      const long pid = std::strtol(pid_text.c_str(), &end, 10);
-      if (end && *end == '\0' && pid > 0 && (::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH)) {
-        fs::remove_all(e.path(), ec);
-      }
-    }
-  }
-}
-
-// Puts `staged` in place of `out` in one step: an interrupted run leaves the old folder whole.
-void SwapInto(const fs::path& staged, const fs::path& out) {
-  std::error_code ec;
-  if (fs::exists(out, ec)) {
-    if (syscall(SYS_renameat2, AT_FDCWD, staged.c_str(), AT_FDCWD, out.c_str(), RENAME_EXCHANGE) != 0) {
-      throw Error(kComponent, StrCat("cannot swap ", staged.string(), " into ", out.string(), ": ", std::strerror(errno)));
-    }
-    fs::remove_all(staged, ec);  // now the old dataset
-  } else {
-    fs::rename(staged, out);
-  }
-}
-
 // Writes the three split files sequence by sequence (in global order, so the bytes do not depend
 // on which worker finished first), then the events tables and the card, and swaps the folder in.
 class Assembler {
@@ -561,9 +483,8 @@ class Assembler {
       : out_(fs::absolute(out_in).lexically_normal()),
         config_(config),
         progress_("avd-build: writing", total, progress_on && StderrIsTerminal()) {
-    CleanStale(out_);
-    stage_ = out_;
-    stage_ += StrCat(".partial-", ::getpid());
+    RemoveStaleStages(out_);
+    stage_ = StagingPath(out_);
     std::error_code ec;
     fs::remove_all(stage_, ec);
     fs::create_directories(stage_);
@@ -648,7 +569,7 @@ class Assembler {
   BuildReport Finish(const json& sessions, const json& sources, const json& rejected) {
     progress_.Finish();
     BuildReport rep;
-    const h5::Handle etype = EventType();
+    const h5::Handle etype = EventRowType();
     json counts = json::object(), split_info = json::object();
     for (Part& p : parts_) {
       h5::WriteSmall(p.file.get(), "events", etype.get(), {p.rows.size()}, p.rows.data());
@@ -676,7 +597,7 @@ class Assembler {
                        {"rejected", rejected}};
     avd::json::Validate(card, avd::json::Schema("dataset"), "dataset.json (generated)");
     WriteFileAtomic(stage_ / "dataset.json", card.dump(2) + "\n");
-    SwapInto(stage_, out_);
+    SwapDirectoryInto(stage_, out_);
     finished_ = true;
     rep.out = out_;
     for (const json& r : rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});

@@ -171,10 +171,14 @@ Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::
                       "dataset " + name));
 }
 
-void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const std::string& bytes, bool compressed) {
-  // Filter mask bit 0 set means "the deflate filter was skipped for this chunk".
-  const uint32_t mask = compressed ? 0u : 1u;
-  Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, mask, offset.data(), bytes.size(), bytes.data()), "H5Dwrite_chunk");
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes, int level) {
+  if (level <= 0) {
+    // Filter mask bit 0 set means "the deflate filter was skipped for this chunk".
+    Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 1u, offset.data(), bytes, data), "H5Dwrite_chunk");
+    return;
+  }
+  const std::string z = Deflate(data, bytes, level);
+  Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), z.size(), z.data()), "H5Dwrite_chunk");
 }
 
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data) {

@@ -62,9 +62,9 @@ bool HasAttr(hid_t obj, const std::string& name);
 // (0 = stored raw). Chunks are written whole with WriteChunk.
 Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
                      const std::vector<hsize_t>& chunk, int deflate_level);
-// Writes one chunk at `offset` (element coordinates): `bytes` compressed with zlib framing when
-// the dataset has the deflate filter, raw otherwise.
-void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const std::string& bytes, bool compressed);
+// Writes one whole chunk at `offset` (element coordinates): `bytes` of raw data, deflated here at
+// `level` (the dataset's filter level; 0: stored raw).
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes, int level);
 // A small contiguous dataset written in one go.
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data);
 

@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "libavd/core/error.h"
+#include "libavd/dataset/events_table.h"
 
 namespace avd::dataset {
 namespace {
@@ -143,60 +144,9 @@ std::vector<EventRecord> SplitReader::Events() const {
   h5::Handle ds = h5::OpenDataset(file_.get(), "events");
   const hsize_t n = h5::Dims(ds.get())[0];
   if (n == 0) return out;
-  // Datasets built before `visible` existed: every event counts as visible.
-  bool has_visible = false;
-  {
-    h5::Handle ft(H5Dget_type(ds.get()));
-    has_visible = H5Tget_member_index(ft.get(), "visible") >= 0;
-  }
-  // Read field by field through a memory compound type, so the reader does not depend on the
-  // writer's struct layout.
-  struct Row {
-    char sequence[96];
-    int32_t event;
-    uint8_t truth;
-    double t_video_s, t_audio_s;
-    int32_t frame_e, frame_s;
-    double range_m, depth_m;
-    int32_t bx, by, bw, bh;
-    char material[24];
-    char object[32];
-    double t_hw_s, temperature_c, impact_speed_m_s;
-    uint8_t audible;
-    double snr_db;
-    uint8_t visible;
-  };
-  h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Row)));
-  auto str = [](size_t len) {
-    h5::Handle s(H5Tcopy(H5T_C_S1));
-    H5Tset_size(s.get(), len);
-    return s;
-  };
-  const h5::Handle s96 = str(96), s24 = str(24), s32 = str(32);
-  H5Tinsert(t.get(), "sequence", HOFFSET(Row, sequence), s96.get());
-  H5Tinsert(t.get(), "event", HOFFSET(Row, event), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "truth", HOFFSET(Row, truth), H5T_NATIVE_UINT8);
-  H5Tinsert(t.get(), "t_video_s", HOFFSET(Row, t_video_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "t_audio_s", HOFFSET(Row, t_audio_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "frame_e", HOFFSET(Row, frame_e), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "frame_s", HOFFSET(Row, frame_s), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "range_m", HOFFSET(Row, range_m), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "depth_m", HOFFSET(Row, depth_m), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "bbox_x", HOFFSET(Row, bx), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_y", HOFFSET(Row, by), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_w", HOFFSET(Row, bw), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "bbox_h", HOFFSET(Row, bh), H5T_NATIVE_INT32);
-  H5Tinsert(t.get(), "material", HOFFSET(Row, material), s24.get());
-  H5Tinsert(t.get(), "object", HOFFSET(Row, object), s32.get());
-  H5Tinsert(t.get(), "t_hw_s", HOFFSET(Row, t_hw_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "temperature_c", HOFFSET(Row, temperature_c), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "impact_speed_m_s", HOFFSET(Row, impact_speed_m_s), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "audible", HOFFSET(Row, audible), H5T_NATIVE_UINT8);
-  H5Tinsert(t.get(), "snr_db", HOFFSET(Row, snr_db), H5T_NATIVE_DOUBLE);
-  H5Tinsert(t.get(), "visible", HOFFSET(Row, visible), H5T_NATIVE_UINT8);
-  std::vector<Row> rows(n);
-  h5::ReadAll(ds.get(), t.get(), rows.data());
-  for (const Row& r : rows) {
+  std::vector<EventRow> rows(n);
+  h5::ReadAll(ds.get(), EventRowType().get(), rows.data());
+  for (const EventRow& r : rows) {
     EventRecord e;
     e.sequence = std::string(r.sequence, strnlen(r.sequence, sizeof(r.sequence)));
     e.event = r.event;
@@ -207,7 +157,7 @@ std::vector<EventRecord> SplitReader::Events() const {
     e.frame_s = r.frame_s;
     e.range_m = r.range_m;
     e.depth_m = r.depth_m;
-    if (r.bw > 0 && r.bh > 0) e.bbox = cv::Rect(r.bx, r.by, r.bw, r.bh);
+    if (r.bbox_w > 0 && r.bbox_h > 0) e.bbox = cv::Rect(r.bbox_x, r.bbox_y, r.bbox_w, r.bbox_h);
     e.material = std::string(r.material, strnlen(r.material, sizeof(r.material)));
     e.object = std::string(r.object, strnlen(r.object, sizeof(r.object)));
     e.t_hw_s = r.t_hw_s;
@@ -215,7 +165,7 @@ std::vector<EventRecord> SplitReader::Events() const {
     e.impact_speed_m_s = r.impact_speed_m_s;
     e.audible = r.audible != 0;
     e.snr_db = r.snr_db;
-    e.visible = !has_visible || r.visible != 0;
+    e.visible = r.visible != 0;
     out.push_back(e);
   }
   return out;

@@ -7,6 +7,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/dataset/reader.h"
+#include "libavd/pipeline/foreground.h"
 
 namespace avd::eval {
 using nlohmann::json;
@@ -34,12 +35,6 @@ double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
   return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
 }
 
-double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
-  if (a.empty() || b.empty() || a.size() != b.size()) return -1;
-  const int inter = cv::countNonZero(a & b);
-  const int uni = cv::countNonZero(a | b);
-  return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
-}
 
 json Stats(const std::vector<double>& errs_ms) {
   std::vector<double> a;
@@ -237,7 +232,7 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         // The mask is compared with the truth at the frame the prediction names as I_e.
         const auto near = pr.t->masks_near.find(pr.p->frame_e);
         const cv::Mat& tmask = near != pr.t->masks_near.end() ? near->second : pr.t->mask;
-        if (!tmask.empty() && !pr.p->mask.empty()) pr.iou = MaskIoU(pr.p->mask, tmask);
+        if (!tmask.empty() && !pr.p->mask.empty()) pr.iou = pipeline::MaskIoU(pr.p->mask, tmask);  // a mask of the wrong size overlaps nothing
         else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0) pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
         if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) {
           const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);

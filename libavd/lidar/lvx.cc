@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <cstring>
 #include <fstream>
 #include <limits>
@@ -15,7 +16,7 @@ constexpr const char* kComponent = "lidar.lvx";
 constexpr uint32_t kMagic = 0xAC0EA767;
 constexpr size_t kPublicHeader = 24;
 constexpr double kDegPerUnit = 0.01;  // spherical angles are in 0.01 degree
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 // Little-endian reads with bounds checks that name the byte offset.
 class Reader {

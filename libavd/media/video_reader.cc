@@ -68,6 +68,19 @@ bool LumaFirst(AVPixelFormat f) {
   }
 }
 
+// Whether the luma already spans [0, 255]: the J formats, GRAY8, or a frame flagged full range.
+bool FullRange(const AVFrame* f) {
+  switch (f->format) {
+    case AV_PIX_FMT_YUVJ420P:
+    case AV_PIX_FMT_YUVJ422P:
+    case AV_PIX_FMT_YUVJ444P:
+    case AV_PIX_FMT_GRAY8:
+      return true;
+    default:
+      return f->color_range == AVCOL_RANGE_JPEG;
+  }
+}
+
 // Y in [16, 235] to [0, 255], as swscale does for gray output.
 const cv::Mat& LimitedToFullRange() {
   static const cv::Mat lut = [] {
@@ -203,17 +216,16 @@ struct VideoReader::Impl {
       // Gray is the luma plane: expand limited range with a table, resize with OpenCV. Several
       // times cheaper than swscale's generic gray path.
       const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0], static_cast<size_t>(f->linesize[0]));
+      // Resize first (the decoder's plane is only read), then map the range on the smaller image.
       cv::Mat image;
-      if (f->color_range == AVCOL_RANGE_JPEG || f->format == AV_PIX_FMT_YUVJ420P) {
+      if (out_w != f->width || out_h != f->height) {
+        cv::resize(luma, image, cv::Size(out_w, out_h), 0, 0,
+                   (out_w < f->width || out_h < f->height) ? cv::INTER_AREA : cv::INTER_LINEAR);
+        if (!FullRange(f)) cv::LUT(image, LimitedToFullRange(), image);
+      } else if (FullRange(f)) {
         image = luma.clone();
       } else {
         cv::LUT(luma, LimitedToFullRange(), image);
-      }
-      if (out_w != f->width || out_h != f->height) {
-        cv::Mat resized;
-        cv::resize(image, resized, cv::Size(out_w, out_h), 0, 0,
-                   (out_w < f->width || out_h < f->height) ? cv::INTER_AREA : cv::INTER_LINEAR);
-        image = resized;
       }
       out->image = Rotate(image);
       return;

@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cmath>
+#include <numbers>
 #include <limits>
 
 #include "libavd/core/error.h"
@@ -11,7 +12,7 @@
 namespace avd::pipeline {
 namespace {
 constexpr const char* kComponent = "pipeline.onset";
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 struct Biquad {
   double b0, b1, b2, a1, a2;

@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <cstdlib>
 #include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
@@ -33,28 +32,6 @@ Line FitLine(const std::vector<double>& t, const std::vector<double>& y, double 
   l.b = std::abs(den) > 1e-18 ? (n * sty - st * sy) / den : 0.0;
   l.a = (sy - l.b * st) / n;
   return l;
-}
-
-// The pre- and post-contact lines of one coordinate. With `curved` both sides share one
-// quadratic term (gravity, and the projection's bending, act the same just before and just after
-// the contact); it cancels where the two sides meet, so the meeting point stays the root of a
-// line, but the slopes no longer carry the curvature of a long window (low fps).
-std::pair<Line, Line> FitPair(const std::vector<double>& tp, const std::vector<double>& yp, const std::vector<double>& tq,
-                              const std::vector<double>& yq, double ref, bool curved) {
-  if (!curved || tp.size() < 2 || tq.size() < 2 || tp.size() + tq.size() < 6) return {FitLine(tp, yp, ref), FitLine(tq, yq, ref)};
-  constexpr double kScale = 100.0;  // seconds -> 10 ms units: a well-conditioned system
-  cv::Matx<double, 5, 5> a = cv::Matx<double, 5, 5>::zeros();
-  cv::Vec<double, 5> r(0, 0, 0, 0, 0);
-  auto add = [&](double t, double y, bool post) {
-    const double x = (t - ref) * kScale;
-    const cv::Vec<double, 5> row = post ? cv::Vec<double, 5>(0, 0, 1, x, x * x) : cv::Vec<double, 5>(1, x, 0, 0, x * x);
-    a += row * row.t();
-    r += row * y;
-  };
-  for (size_t i = 0; i < tp.size(); ++i) add(tp[i], yp[i], false);
-  for (size_t i = 0; i < tq.size(); ++i) add(tq[i], yq[i], true);
-  const cv::Vec<double, 5> c = a.solve(r, cv::DECOMP_SVD);
-  return {Line{c[0], c[1] * kScale}, Line{c[2], c[3] * kScale}};
 }
 
 // Where a set of per-dimension pre/post lines meet best (least squares over the dimensions).
@@ -100,8 +77,6 @@ double WeightedMedian(std::vector<std::pair<double, double>> v) {
 int KFor(const MsLevelOptions& o, double dt_s) {
   return std::max(o.min_k, static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
 }
-
-bool Curved(const MsLevelOptions& o, double dt_s) { return dt_s > o.curved_above_frame_s; }
 
 }  // namespace
 
@@ -290,58 +265,17 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
 
 ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Check(); }
 
-namespace {
-// The frame-level result moved by one frame along its track (false when the track has a gap).
-bool Shifted(const FrameLevelResult& f, int by, FrameLevelResult* out) {
-  const TrackedObject& tr = f.track;
-  const long j = static_cast<long>(f.split) + by;
-  if (j < 0 || j + 1 >= static_cast<long>(tr.frames.size())) return false;
-  const size_t u = static_cast<size_t>(j);
-  if (tr.frames[u + 1] != tr.frames[u] + 1) return false;
-  *out = f;
-  out->split = u;
-  out->frame_e = tr.frames[u];
-  out->frame_s = tr.frames[u + 1];
-  out->t_e_s = tr.t_s[u];
-  out->t_s_s = tr.t_s[u + 1];
-  out->mask_e = tr.mask[u];
-  out->box_e = tr.box[u];
-  return true;
-}
-
-// How far inside its own bracket a raw time lies, as a share of the bracket (negative: outside).
-double Inside(const MsLevelResult& r) {
-  const double w = r.frame.t_s_s - r.frame.t_e_s;
-  return w > 0 ? std::min(r.raw_t_s - r.frame.t_e_s, r.frame.t_s_s - r.raw_t_s) / w : 0.0;
-}
-}  // namespace
-
 MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const {
-  MsLevelResult r = TimeIn(seq, f, interp);
-  if (interp == Interp::kNone || o_.edge_frac <= 0) return r;
-  const double w = f.t_s_s - f.t_e_s;
-  const int by = r.raw_t_s - f.t_e_s < o_.edge_frac * w ? -1 : f.t_s_s - r.raw_t_s < o_.edge_frac * w ? 1 : 0;
-  FrameLevelResult g;
-  if (by == 0 || !Shifted(f, by, &g)) return r;
-  MsLevelResult q = TimeIn(seq, g, interp);
-  return Inside(q) > Inside(r) ? q : r;
-}
-
-MsLevelResult ContactTimer::TimeIn(const Sequence& seq, const FrameLevelResult& f, Interp interp) const {
-  MsLevelResult r;
-  r.frame = f;
   if (interp == Interp::kNone) {
-    r.t_s = r.raw_t_s = 0.5 * (f.t_e_s + f.t_s_s);
+    MsLevelResult r;
+    r.t_s = 0.5 * (f.t_e_s + f.t_s_s);
     return r;
   }
   if (interp == Interp::kFlow) {
-    r = FromFlow(seq, f);
-    r.frame = f;
+    const MsLevelResult r = FromFlow(seq, f);
     if (std::isfinite(r.t_s)) return r;
   }
-  r = FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp);
-  r.frame = f;
-  return r;
+  return FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp);
 }
 
 MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) const {
@@ -349,7 +283,6 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) 
   const TrackedObject& tr = f.track;
   const size_t j = f.split;
   const size_t k = static_cast<size_t>(KFor(o_, f.t_s_s - f.t_e_s));
-  const bool curved = Curved(o_, f.t_s_s - f.t_e_s);
   auto dims = [&](size_t i) {
     if (interp == Interp::kCentroid) return std::vector<double>{tr.centroid[i].x, tr.centroid[i].y};
     const cv::Rect& b = tr.box[i];
@@ -358,25 +291,20 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) 
   };
   const size_t lo = j + 1 >= k ? j + 1 - k : 0;
   const size_t hi = std::min(tr.frames.size() - 1, j + k);
+  std::vector<std::vector<double>> values;  // per track sample in [lo, hi]
+  for (size_t i = lo; i <= hi; ++i) values.push_back(dims(i));
   std::vector<Line> pre, post;
-  const size_t nd = dims(j).size();
-  for (size_t d = 0; d < nd; ++d) {
+  for (size_t d = 0; d < values[0].size(); ++d) {
     std::vector<double> tp, yp, tq, yq;
-    for (size_t i = lo; i <= j; ++i) {
-      tp.push_back(tr.t_s[i]);
-      yp.push_back(dims(i)[d]);
+    for (size_t i = lo; i <= hi; ++i) {
+      (i <= j ? tp : tq).push_back(tr.t_s[i]);
+      (i <= j ? yp : yq).push_back(values[i - lo][d]);
     }
-    for (size_t i = j + 1; i <= hi; ++i) {
-      tq.push_back(tr.t_s[i]);
-      yq.push_back(dims(i)[d]);
-    }
-    const auto [lp, lq] = FitPair(tp, yp, tq, yq, f.t_e_s, curved);
-    pre.push_back(lp);
-    post.push_back(lq);
+    pre.push_back(FitLine(tp, yp, f.t_e_s));
+    post.push_back(FitLine(tq, yq, f.t_e_s));
   }
   double tau = Meet(pre, post, f.t_e_s);
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
-  r.raw_t_s = tau;
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
   return r;
@@ -391,7 +319,6 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   // each from the anchor frame, never chained (§IV-C).
   const double dt = f.t_s_s - f.t_e_s;
   const int k = KFor(o_, dt);
-  const bool curved = Curved(o_, dt);
   // The object's boxes over the frames used (at low fps it moves far between them), grown.
   const TrackedObject& tr = f.track;
   cv::Rect b = f.box_e;
@@ -460,10 +387,8 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
         xq[q] = d[0];
         yq[q] = d[1];
       }
-      const auto [px, qx] = FitPair(tp, xs, tq, xq, t_e, curved);
-      const auto [py, qy] = FitPair(tp, ys, tq, yq, t_e, curved);
-      const std::vector<Line> pre = {px, py};
-      const std::vector<Line> post = {qx, qy};
+      const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
+      const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
       // Pixels whose motion does not change at the contact say nothing about when it was.
       const double change = std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
       if (change < o_.min_flow_change_px) continue;
@@ -479,7 +404,6 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2), dev.end());
   r.pixels = static_cast<int>(votes.size());
   r.spread_s = dev[dev.size() / 2];
-  r.raw_t_s = tau;
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
   return r;

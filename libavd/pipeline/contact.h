@@ -64,24 +64,14 @@ class FrameLocalizer {
 struct MsLevelOptions {
   int k = 4;                  // frames on each side at 240 fps (as many ms at lower fps) ...
   int min_k = 2;              // ... but at least this many (measured: 3 is worse at 30/60 fps)
-  // Below this frame rate (frame interval above this) both sides share a quadratic term when
-  // they have 3 frames or more (min_k >= 3, or a larger k).
-  double curved_above_frame_s = 1.0 / 160;
   int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
   double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing
-  // A time this close to either end of the bracket (share of the frame interval) is checked
-  // against the neighbouring bracket: the one that contains its own estimate wins.
-  double edge_frac = 0.0;  // measured: no gain for flow, worse for bbox (off)
   void Check() const;
 };
 
 struct MsLevelResult {
   double t_s = 0;          // contact time, video clock
-  double raw_t_s = 0;      // before clamping into the bracket
-  // The bracket the time lies in: the frame level's, or its neighbour when the contact fell so
-  // close to a frame that the frame level took the wrong side (then `frame` says which).
-  FrameLevelResult frame;
   int pixels = 0;          // flow variant: pixels that voted
   double spread_s = 0;     // their spread (robust)
   bool clamped = false;    // the meeting point fell outside [t_e, t_s] and was clamped
@@ -93,7 +83,6 @@ class ContactTimer {
   MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
 
  private:
-  MsLevelResult TimeIn(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
   MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp) const;
   MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
   MsLevelOptions o_;

@@ -4,8 +4,6 @@
 
 namespace avd::pipeline {
 
-double SpeedOfSound(double temperature_c) { return 331.3 * std::sqrt(1.0 + temperature_c / 273.15); }
-
 double RangeFromTimes(double t_video_s, double t_audio_s, double t_hw_s, double temperature_c) {
   const double v = SpeedOfSound(temperature_c);
   const double c = kSpeedOfLight_m_s;

@@ -3,12 +3,12 @@
 // against its video clock has t_hw_s > 0 (the paper's T_hardware is −t_hw_s).
 #pragma once
 
+#include "libavd/core/air.h"
+
 namespace avd::pipeline {
 
-constexpr double kSpeedOfLight_m_s = 299792458.0;
-
-// 331.3·sqrt(1 + T/273.15) m/s.
-double SpeedOfSound(double temperature_c);
+using avd::kSpeedOfLight_m_s;  // libavd/core/air.h
+using avd::SpeedOfSound;
 
 // Range (m) from the two clock readings of one collision; negative when the sound precedes the
 // light by more than t_hw (a mismatched pair).

@@ -158,21 +158,20 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     const FrameLevelResult& f = t.f;
     for (auto& [interp, res] : out) {
       const MsLevelResult ms = timer.Time(seq, f, interp);
-      const FrameLevelResult& fb = ms.frame;  // the bracket the time lies in
       Event e;
       e.t_video_s = ms.t_s;
       // A rolling shutter reads the contact's row later than the PTS (mid-frame) says.
-      if (o_.readout_s > 0 && !fb.mask_e.empty()) {
-        const double row = fb.box_e.y + fb.box_e.height;
-        e.t_video_s += o_.readout_s * (row / fb.mask_e.rows - 0.5);
+      if (o_.readout_s > 0 && !f.mask_e.empty()) {
+        const double row = f.box_e.y + f.box_e.height;
+        e.t_video_s += o_.readout_s * (row / f.mask_e.rows - 0.5);
       }
       e.t_audio_s = t.on.t_s - cal.OnsetDelay(seq.material);
       e.t_hw_s = t_hw;
       e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, t_hw, seq.temperature_c);
-      e.frame_e = fb.frame_e;
-      e.frame_s = fb.frame_s;
-      e.bbox = fb.box_e;
-      e.mask = fb.mask_e;
+      e.frame_e = f.frame_e;
+      e.frame_s = f.frame_s;
+      e.bbox = f.box_e;
+      e.mask = f.mask_e;
       e.confidence = std::clamp(0.5 * t.c->score + 0.5 * t.on.confidence, 0.0, 1.0);
       e.audio_strength_db = t.on.strength_db;
       e.flow_pixels = ms.pixels;

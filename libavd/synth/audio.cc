@@ -2,13 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <complex>
 
 #include "libavd/synth/rng.h"
 
 namespace avd::synth {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 using cd = std::complex<double>;
 
 // Cut-off of the air-absorption low-pass at range r: ~16 kHz at 2 m, ~3.4 kHz at 65 m.
@@ -174,7 +175,7 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
     ip.range_m = e.range_m;
     ip.t_arrival_s = e.t_sound_s;
     ip.air_absorption = options.air_absorption;
-    ip.seed = rng.Next();
+    ip.seed = e.sound_seed = rng.Next() >> 11;  // 53 bits: exact in any JSON reader
     e.peak_level = AddImpact(ip, options.rate_hz, 0.0, &sound);
   }
   if (options.distractors) {

@@ -15,7 +15,6 @@ const Eigen::Vector3d kG(0, 0, -kGravity_m_s2);
 
 }  // namespace
 
-double SpeedOfSound(double temperature_c) { return 331.3 * std::sqrt(1.0 + temperature_c / 273.15); }
 
 Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r) {
   switch (o.shape) {

@@ -6,15 +6,14 @@
 #include <Eigen/Geometry>
 #include <vector>
 
+#include "libavd/core/air.h"
 #include "libavd/synth/catalogue.h"
 
 namespace avd::synth {
 
 constexpr double kGravity_m_s2 = 9.81;
-constexpr double kSpeedOfLight_m_s = 299792458.0;
-
-// Speed of sound in dry air: 331.3·sqrt(1 + T/273.15) m/s (343.2 m/s at 20 °C).
-double SpeedOfSound(double temperature_c);
+using avd::kSpeedOfLight_m_s;  // libavd/core/air.h
+using avd::SpeedOfSound;
 
 struct Pose {
   Eigen::Vector3d center;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <numbers>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -10,7 +11,7 @@
 namespace avd::synth {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 const Eigen::Vector3d kLight = Eigen::Vector3d(0.4, -0.3, 0.87).normalized();
 
 cv::Vec3d Mix(const cv::Vec3b& a, const cv::Vec3b& b, double t) {

@@ -61,6 +61,7 @@ struct EventTruth {
   int frame_e = -1;  // last frame (by PTS) before the contact
   int frame_s = -1;  // first frame after it
   double peak_level = 0;  // peak amplitude of its sound as recorded
+  uint64_t sound_seed = 0;  // the seed of its contact noise (ImpactParams::seed), drawn at render
 };
 
 struct ClipPlan {

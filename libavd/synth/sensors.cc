@@ -1,6 +1,7 @@
 #include "libavd/synth/sensors.h"
 
 #include <cmath>
+#include <numbers>
 #include <limits>
 #include <opencv2/imgproc.hpp>
 
@@ -9,7 +10,7 @@
 
 namespace avd::synth {
 namespace {
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 }
 
 std::vector<lidar::LidarPoint> ScanLidar(const std::vector<Anchor>& anchors, const Rig& rig,

@@ -1,11 +1,11 @@
 #include "libavd/synth/session.h"
 
-#include <unistd.h>
 
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <exception>
 #include <mutex>
 #include <numeric>
@@ -31,7 +31,7 @@ namespace avd::synth {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "synth.session";
-constexpr double kPi = 3.14159265358979323846;
+constexpr double kPi = std::numbers::pi;
 
 json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
 json Mat3(const Eigen::Matrix3d& m) {
@@ -350,11 +350,11 @@ SessionPlan PlanSession(const SynthOptions& o) {
       SoundDistractor d;
       d.kind = r.Bernoulli(0.5) ? "clap" : "knock";
       d.material = o.materials[static_cast<size_t>(r.Int(0, static_cast<int>(o.materials.size()) - 1))];
-      for (int tries = 0; tries < 50; ++tries) {
+      bool clear = false;
+      for (int tries = 0; tries < 50 && !clear; ++tries) {
         d.t_s = r.Uniform(0.05, o.duration_s - 0.1);
-        bool clear = true;
+        clear = true;
         for (const EventTruth& e : c.events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
-        if (clear) break;
       }
       ImpactParams ip;
       ip.material = c.material;
@@ -362,7 +362,7 @@ SessionPlan PlanSession(const SynthOptions& o) {
       ip.impact_speed_m_s = c.events.front().impact_speed_m_s;
       ip.range_m = c.events.front().range_m;
       d.level = ImpactPeak(ip) * r.Uniform(0.3, 1.5);
-      c.sounds.push_back(d);
+      if (clear) c.sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
     }
     c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) * std::pow(10.0, r.Uniform(-2, 2) / 20.0) : 0.0;
     c.wind_share = o.wind_share;
@@ -500,8 +500,8 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   }
   SessionPlan plan = PlanSession(o);
   const fs::path out = fs::absolute(o.out_dir).lexically_normal();
-  fs::path stage = out;
-  stage += StrCat(".partial-", ::getpid());
+  RemoveStaleStages(out);
+  const fs::path stage = StagingPath(out);
   fs::remove_all(stage, ec);
   for (const char* sub : {"clips", "lidar", "zed", "truth"}) fs::create_directories(stage / sub);
 
@@ -599,7 +599,8 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                  {"frame_s", e.frame_s},
                  {"t_frame_e_s", c.FramePts(static_cast<size_t>(e.frame_e))},
                  {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
-                 {"sound_peak", e.peak_level}};
+                 {"sound_peak", e.peak_level},
+                 {"sound_seed", e.sound_seed}};
       // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
       // real contacts, but no method can time their sound; scores keep them apart.
       const double snr_db = c.noise_rms > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : 120.0;
@@ -679,16 +680,7 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   WriteFileAtomic(stage / "truth.json", truth.dump(2) + "\n");
 
   // Into place: an interrupted run leaves any previous session as it was.
-  if (fs::exists(out, ec)) {
-    fs::path old = out;
-    old += StrCat(".old-", ::getpid());
-    fs::rename(out, old);
-    fs::rename(stage, out);
-    fs::remove_all(old, ec);
-  } else {
-    if (out.has_parent_path()) fs::create_directories(out.parent_path());
-    fs::rename(stage, out);
-  }
+  SwapDirectoryInto(stage, out);
   SynthSummary s;
   s.out_dir = out;
   s.clips = o.clips;

@@ -35,6 +35,7 @@ void ExpectSameFramesAsFfprobe(const std::string& path) {
     if (!f.contains("best_effort_timestamp")) {
       // ffprobe shows no time at all (N/A): ours must say it extrapolated.
       EXPECT_TRUE(p.video->timestamps[i].pts_estimated) << "frame " << i;
+      ASSERT_GT(i, 0u) << "the first frame has no time to extrapolate from";
       EXPECT_GT(p.video->timestamps[i].pts, p.video->timestamps[i - 1].pts);
       continue;
     }

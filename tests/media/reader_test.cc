@@ -1,6 +1,8 @@
 // Video/audio readers: exact random access, crop/scale, resampling, and every bad input.
 #include <gtest/gtest.h>
 
+#include <opencv2/imgproc.hpp>
+
 #include <cmath>
 #include <fstream>
 #include <random>
@@ -286,6 +288,30 @@ TEST(VideoReader, EveryFrameOfTheRealClipAtOddSizes) {
       ASSERT_EQ(f.image.cols, w ? w : 568);
       ASSERT_EQ(f.image.rows, h ? h : 320);
       ASSERT_TRUE(f.image.isContinuous());
+      ++n;
+    }
+    EXPECT_EQ(n, 120);
+  }
+}
+
+// The gray fast path (luma straight from the decoder, range-mapped) shows what the BGR path
+// shows converted to gray, native and scaled. Not exactly: the clip is BT.709 and the BGR path
+// goes through RGB (the round trip alone is off by ~1-2 levels on average); a missing range
+// expansion would be 8 or more.
+TEST(VideoReader, GrayFastPathMatchesBgrToGray) {
+  for (const auto& [w, h] : std::vector<std::pair<int, int>>{{0, 0}, {101, 57}}) {
+    VideoReaderOptions ob, og;
+    ob.width = og.width = w;
+    ob.height = og.height = h;
+    og.pixel_format = PixelFormat::kGray;
+    VideoReader rb(test::DataPath("with-gps.mov").string(), ob), rg(test::DataPath("with-gps.mov").string(), og);
+    VideoFrame fb, fg;
+    int n = 0;
+    while (rb.Read(&fb) && rg.Read(&fg)) {
+      cv::Mat ref, diff;
+      cv::cvtColor(fb.image, ref, cv::COLOR_BGR2GRAY);
+      cv::absdiff(ref, fg.image, diff);
+      ASSERT_LE(cv::mean(diff)[0], 3.0) << "frame " << n << " at " << w << "x" << h;
       ++n;
     }
     EXPECT_EQ(n, 120);

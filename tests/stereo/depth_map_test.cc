@@ -45,7 +45,6 @@ TEST(DepthMap, RealKinectTiff) {
   const cv::Mat r = ReadDepthMap(test::DataPath("kinect_depth_mm.tiff"));
   EXPECT_EQ(r.cols, 640);
   EXPECT_EQ(r.rows, 480);
-  EXPECT_EQ(r.total(), 307200u);
   int valid = 0;
   for (int y = 0; y < r.rows; ++y) {
     for (int x = 0; x < r.cols; ++x) valid += std::isfinite(r.at<float>(y, x)) ? 1 : 0;
