@@ -1,6 +1,9 @@
 #include "libavd/cli/synth_command.h"
 
+#include <cmath>
 #include <sstream>
+#include <tuple>
+#include <utility>
 
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
@@ -17,6 +20,20 @@ std::vector<std::string> Split(const std::string& s, char sep) {
     if (!item.empty()) out.push_back(item);
   }
   return out;
+}
+
+// "A<sep>B" as two numbers, or a usage error naming the flag and the expected form.
+std::pair<double, double> ParsePair(const std::string& text, char sep, const char* flag, const char* form) {
+  const auto parts = Split(text, sep);
+  try {
+    size_t used0 = 0, used1 = 0;
+    if (parts.size() == 2) {
+      const double a = std::stod(parts[0], &used0), b = std::stod(parts[1], &used1);
+      if (used0 == parts[0].size() && used1 == parts[1].size()) return {a, b};
+    }
+  } catch (const std::exception&) {
+  }
+  throw Error(kComponent, StrCat(flag, " '", text, "': expected ", form), ErrorKind::kUsage);
 }
 }  // namespace
 
@@ -68,25 +85,15 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
     s.duration_s = keep.duration_s;
   }
   if (!o.size.empty()) {
-    const auto parts = Split(o.size, 'x');
-    try {
-      if (parts.size() != 2) throw std::invalid_argument("size");
-      s.width = std::stoi(parts[0]);
-      s.height = std::stoi(parts[1]);
-    } catch (const std::exception&) {
-      throw Error(kComponent, StrCat("--size '", o.size, "': expected WIDTHxHEIGHT, e.g. 1280x720"), ErrorKind::kUsage);
+    const char* form = "WIDTHxHEIGHT in whole pixels, e.g. 1280x720";
+    const auto [w, h] = ParsePair(o.size, 'x', "--size", form);
+    if (w != std::floor(w) || h != std::floor(h) || w > 1e5 || h > 1e5) {
+      throw Error(kComponent, StrCat("--size '", o.size, "': expected ", form), ErrorKind::kUsage);
     }
+    s.width = static_cast<int>(w);
+    s.height = static_cast<int>(h);
   }
-  if (!o.range.empty()) {
-    const auto parts = Split(o.range, ':');
-    try {
-      if (parts.size() != 2) throw std::invalid_argument("range");
-      s.range_min_m = std::stod(parts[0]);
-      s.range_max_m = std::stod(parts[1]);
-    } catch (const std::exception&) {
-      throw Error(kComponent, StrCat("--range-m '", o.range, "': expected MIN:MAX, e.g. 2:65"), ErrorKind::kUsage);
-    }
-  }
+  if (!o.range.empty()) std::tie(s.range_min_m, s.range_max_m) = ParsePair(o.range, ':', "--range-m", "MIN:MAX, e.g. 2:65");
   if (!o.materials.empty()) s.materials = Split(o.materials, ',');
   if (!o.audio.empty()) s.audio_codec = o.audio;
   const synth::SynthSummary sum = synth::GenerateSession(s);

@@ -1,5 +1,8 @@
 #include "libavd/core/paths.h"
 
+#include <algorithm>
+#include <cctype>
+
 #include <fcntl.h>
 #include <linux/fs.h>
 #include <signal.h>
@@ -137,6 +140,12 @@ void SwapDirectoryInto(const fs_path& staged, const fs_path& out) {
     if (out.has_parent_path()) std::filesystem::create_directories(out.parent_path());
     std::filesystem::rename(staged, out);
   }
+}
+
+std::string LowerExtension(const std::filesystem::path& path) {
+  std::string ext = path.extension().string();
+  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return ext;
 }
 
 }  // namespace avd

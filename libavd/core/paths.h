@@ -51,4 +51,7 @@ void SwapDirectoryInto(const std::filesystem::path& staged, const std::filesyste
 // Reads a whole file; the error names the file.
 std::string ReadFile(const std::filesystem::path& path);
 
+// The file name's extension in lower case (".PCD" -> ".pcd"), what readers pick a format by.
+std::string LowerExtension(const std::filesystem::path& path);
+
 }  // namespace avd

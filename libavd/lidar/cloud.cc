@@ -13,16 +13,12 @@
 #include <vector>
 
 #include "libavd/core/error.h"
+#include "libavd/core/paths.h"
 #include "libavd/lidar/lvx.h"
 
 namespace avd::lidar {
 namespace {
 constexpr const char* kComponent = "lidar.cloud";
-
-std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
 
 // Reads one field of a point as a double, whatever its stored type.
 double FieldValue(const pcl::PCLPointCloud2& blob, const pcl::PCLPointField& f, size_t point) {
@@ -145,7 +141,7 @@ Cloud::Ptr ReadPointCloud(const std::filesystem::path& path) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw Error(kComponent, StrCat(path.string(), ": no such file"));
   if (std::filesystem::file_size(path, ec) == 0) throw Error(kComponent, StrCat(path.string(), ": file is empty (0 bytes)"));
-  const std::string ext = Lower(path.extension().string());
+  const std::string ext = LowerExtension(path);
   if (ext == ".lvx" || ext == ".lvx2") {
     const LvxFile lvx = ReadLvx(path);
     auto cloud = std::make_shared<Cloud>();

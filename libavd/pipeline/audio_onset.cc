@@ -259,8 +259,14 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   double db_first = -1e9;
   double strongest = -1e9;
   for (const Excursion& x : kept) strongest = std::max(strongest, x.peak_db);
+  // The earliest strong one: near the strongest, or an unmistakable impact in its own right
+  // (what follows may be louder: a knock near the phone drowns a far impact by 10 dB and more).
+  // Noise crosses the bar too, but barely: near the strongest is also at least half as far over
+  // the bar as the strongest (a weak impact's margin would let any noise crossing in).
+  const double strong =
+      std::min(std::max(strongest - o_.strong_margin_db, 0.5 * strongest), o_.sure_jump_db - o_.window_jump_db);
   for (const Excursion& x : kept) {
-    if (x.peak_db >= strongest - o_.strong_margin_db) {
+    if (x.peak_db >= strong) {
       first = x.start;
       db_first = x.peak_db + o_.window_jump_db;
       break;

@@ -37,7 +37,7 @@ struct FrameLevelOptions {
   // A contact's kink: over kink_frames on each side, one parabola through both sides must fit
   // this many times worse than one parabola per side.
   int kink_frames = 10;
-  double kink_ratio = 2.0;
+  double kink_ratio = 1.5;
   void Check() const;
 };
 

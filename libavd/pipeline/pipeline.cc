@@ -126,30 +126,55 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     auto range_of = [&](const Turn& t, double t_audio) {
       return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay, t_hw, seq.temperature_c);
     };
+    auto tolerance_m = [&](double ref_m, const Turn& t) {
+      return o_.bounce_range_tolerance * ref_m + 1.0 + v * (t.f.t_s_s - t.f.t_e_s);
+    };
+    // The sound `t` should have if its track lies ref_m away: its own pick when that agrees
+    // (*as_picked), else one heard near the expected arrival that no other turn took
+    // (confidence 0: none).
+    auto sound_for = [&](const Turn& t, double ref_m, bool* as_picked) {
+      const double tol_m = tolerance_m(ref_m, t);
+      *as_picked = std::abs(range_of(t, t.on.t_s) - ref_m) <= tol_m;
+      if (*as_picked) return t.on;
+      const double tol_s = tol_m / v;
+      const double expect = 0.5 * (t.f.t_e_s + t.f.t_s_s) + t_hw + delay + ref_m / v;
+      Onset again = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
+      if (std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - again.t_s) < 0.004; })) again.confidence = 0;
+      return again;
+    };
     for (auto& [track, ts] : by_track) {
       if (ts.size() < 2) continue;
-      const Turn* surest = *std::max_element(ts.begin(), ts.end(), [](const Turn* a, const Turn* b) { return a->on.strength_db < b->on.strength_db; });
-      const double ref = range_of(*surest, surest->on.t_s);
+      // Each turn's sound, taken as right, says where the others' should be. The reference is
+      // the turn that explains most of them, as picked or heard again near their expected
+      // arrival (a wrong pick among several bounces is outvoted; a knock that drowned one
+      // impact explains no other bounce); the strongest sound among equals.
+      const Turn* ref = nullptr;
+      int ref_explained = -1;
+      for (const Turn* cand : ts) {
+        const double cand_m = range_of(*cand, cand->on.t_s);
+        int explained = 0;
+        for (const Turn* t : ts) {
+          bool as_picked = false;
+          if (t != cand) explained += sound_for(*t, cand_m, &as_picked).confidence > 0;
+        }
+        if (explained > ref_explained || (explained == ref_explained && cand->on.strength_db > ref->on.strength_db)) {
+          ref = cand;
+          ref_explained = explained;
+        }
+      }
+      const double ref_m = range_of(*ref, ref->on.t_s);
       for (Turn* t : ts) {
-        if (t == surest) continue;
-        const double r = range_of(*t, t->on.t_s);
-        const double tol_m = o_.bounce_range_tolerance * ref + 1.0 + v * (t->f.t_s_s - t->f.t_e_s);
-        if (std::abs(r - ref) <= tol_m) continue;
-        // Where the sound should be: the reference range's arrival, give or take the tolerance.
-        const double tol_s = tol_m / v;
-        const double expect = 0.5 * (t->f.t_e_s + t->f.t_s_s) + t_hw + delay + ref / v;
-        const Onset again = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
-        const bool clash = std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - again.t_s) < 0.004; });
+        if (t == ref) continue;
+        bool as_picked = false;
+        const Onset on = sound_for(*t, ref_m, &as_picked);
+        if (as_picked) continue;
         for (auto& [interp, res] : out) {
-          res.notes.push_back(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", r, " m but its track's surest bounce ", ref,
-                                     " m; ", again.confidence > 0 && !clash ? "took the sound near the expected arrival" : "dropped"));
+          res.notes.push_back(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", range_of(*t, t->on.t_s),
+                                     " m but its track's other bounces ", ref_m, " m; ",
+                                     on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
         }
-        if (again.confidence > 0 && !clash) {
-          t->on = again;
-          taken.push_back(again.t_s);
-        } else {
-          t->on.confidence = 0;
-        }
+        t->on = on;
+        if (on.confidence > 0) taken.push_back(on.t_s);
       }
     }
   }

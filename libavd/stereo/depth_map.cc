@@ -16,11 +16,6 @@ namespace avd::stereo {
 namespace {
 constexpr const char* kComponent = "stereo.depth";
 
-std::string Lower(std::string s) {
-  std::transform(s.begin(), s.end(), s.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return s;
-}
-
 cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
   const std::string bytes = ReadFile(path);
   std::istringstream in(bytes);
@@ -60,7 +55,7 @@ cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
 cv::Mat ReadDepthMap(const std::filesystem::path& path, double pfm_unit_m) {
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) throw Error(kComponent, StrCat(path.string(), ": no such file"));
-  const std::string ext = Lower(path.extension().string());
+  const std::string ext = LowerExtension(path);
   if (ext == ".pfm") return ReadPfm(path, pfm_unit_m);
   const cv::Mat raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
   if (raw.empty()) throw Error(kComponent, StrCat(path.string(), ": cannot decode as an image"));

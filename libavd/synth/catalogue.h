@@ -28,12 +28,23 @@ struct MaterialSpec {
 
 enum class Shape { kSphere, kBox, kCylinder };
 
+// One solid of an object. Sphere: radius in x. Box: full extents x, y, z. Cylinder: radius in x,
+// height in z (its axis). Centred at offset_m in the object's frame.
+struct Part {
+  Shape shape;
+  Eigen::Vector3d size_m;
+  Eigen::Vector3d offset_m = Eigen::Vector3d::Zero();
+};
+
 struct ObjectSpec {
   std::string id;        // "wood_block"
   std::string material;  // "wood"
-  Shape shape;
-  // Sphere: radius in x. Box: full extents x, y, z. Cylinder: radius in x, height in z.
-  Eigen::Vector3d size_m;
+  // One part for the simple solids (centrally symmetric: their box centre is their centre of
+  // mass whatever their orientation). Several for the lopsided ones (a mallet, a hammer, a duck):
+  // real objects mostly are, and as they spin their bounding box's centre wanders about their
+  // centre of mass (paper §VI-B, Table IV: centre-based timing "overlooks 3D motion"). The
+  // object's origin is the parts' common centre of mass (uniform density), what it spins about.
+  std::vector<Part> parts;
   cv::Vec3b color_a;  // BGR
   cv::Vec3b color_b;
   double texture_scale_m;  // size of the pattern's cells
@@ -44,6 +55,8 @@ const MaterialSpec& MaterialByName(const std::string& name);  // throws for an u
 const std::vector<ObjectSpec>& Objects();
 std::vector<const ObjectSpec*> ObjectsOf(const std::string& material);
 std::string ShapeName(Shape s);
+// "sphere", "box", "cylinder" for one part; "compound" for several.
+std::string ShapeName(const ObjectSpec& o);
 
 // Radius of the sphere that holds the object.
 double BoundingRadius(const ObjectSpec& o);

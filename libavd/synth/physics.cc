@@ -1,6 +1,7 @@
 #include "libavd/synth/physics.h"
 
 #include <cmath>
+#include <limits>
 
 namespace avd::synth {
 namespace {
@@ -13,10 +14,8 @@ Eigen::Matrix3d Rotate(const Eigen::Vector3d& spin, double dt, const Eigen::Matr
 
 const Eigen::Vector3d kG(0, 0, -kGravity_m_s2);
 
-}  // namespace
-
-
-Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r) {
+// Vector from a part's centre to its lowest point.
+Eigen::Vector3d PartLowestPoint(const Part& o, const Eigen::Matrix3d& r) {
   switch (o.shape) {
     case Shape::kSphere: return Eigen::Vector3d(0, 0, -o.size_m.x());
     case Shape::kBox: {
@@ -37,6 +36,22 @@ Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r)
     }
   }
   return Eigen::Vector3d::Zero();
+}
+
+}  // namespace
+
+
+Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r) {
+  Eigen::Vector3d lowest = Eigen::Vector3d::Zero();
+  double lowest_z = std::numeric_limits<double>::infinity();
+  for (const Part& p : o.parts) {
+    const Eigen::Vector3d off = r * p.offset_m + PartLowestPoint(p, r);
+    if (off.z() < lowest_z) {
+      lowest_z = off.z();
+      lowest = off;
+    }
+  }
+  return lowest;
 }
 
 Trajectory Trajectory::Plan(const TrajectoryParams& p) {

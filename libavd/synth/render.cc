@@ -19,17 +19,17 @@ cv::Vec3d Mix(const cv::Vec3b& a, const cv::Vec3b& b, double t) {
 }
 
 // The object's surface pattern (a checker in its own frame), so optical flow sees it turn.
-double Pattern(const ObjectSpec& obj, const Eigen::Vector3d& p) {
-  switch (obj.shape) {
+double Pattern(const Part& part, double texture_scale_m, const Eigen::Vector3d& p) {
+  switch (part.shape) {
     case Shape::kSphere: {
-      const double r = obj.size_m.x();
+      const double r = part.size_m.x();
       const double lon = std::atan2(p.y(), p.x()) + kPi;
       const double lat = std::acos(std::clamp(p.z() / r, -1.0, 1.0));
       return ((static_cast<int>(lon / (2 * kPi) * 8) + static_cast<int>(lat / kPi * 4)) & 1) ? 1.0 : 0.0;
     }
     case Shape::kBox:
     case Shape::kCylinder: {
-      const double c = obj.texture_scale_m;
+      const double c = texture_scale_m;
       const int k = static_cast<int>(std::floor(p.x() / c)) + static_cast<int>(std::floor(p.y() / c)) +
                     static_cast<int>(std::floor(p.z() / c));
       return (k & 1) ? 1.0 : 0.0;
@@ -40,8 +40,8 @@ double Pattern(const ObjectSpec& obj, const Eigen::Vector3d& p) {
 
 }  // namespace
 
-bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                     double* s_out, Eigen::Vector3d* p_out, Eigen::Vector3d* n_out) {
+bool IntersectPart(const Part& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s_out,
+                   Eigen::Vector3d* p_out, Eigen::Vector3d* n_out) {
   switch (obj.shape) {
     case Shape::kSphere: {
       const double r = obj.size_m.x();
@@ -125,6 +125,23 @@ bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eige
     }
   }
   return false;
+}
+
+bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s_out,
+                     Eigen::Vector3d* p_out, Eigen::Vector3d* n_out, int* part_out) {
+  bool hit = false;
+  for (size_t i = 0; i < obj.parts.size(); ++i) {
+    const Part& part = obj.parts[i];
+    double s;
+    Eigen::Vector3d p, n;
+    if (!IntersectPart(part, o - part.offset_m, d, &s, &p, &n) || (hit && s >= *s_out)) continue;
+    hit = true;
+    *s_out = s;
+    *p_out = p;  // in the part's frame
+    *n_out = n;
+    if (part_out) *part_out = static_cast<int>(i);
+  }
+  return hit;
 }
 
 double CastStatic(const std::vector<Anchor>& anchors, double ground_z, const Eigen::Vector3d& o,
@@ -299,10 +316,15 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
         const Eigen::Vector3d d_l = p.rotation.transpose() * d;
         double s_hit;
         Eigen::Vector3d ph, nh;
-        if (!IntersectObject(obj, o_l, d_l, &s_hit, &ph, &nh)) continue;
+        int part = 0;
+        if (!IntersectObject(obj, o_l, d_l, &s_hit, &ph, &nh, &part)) continue;
         ++hits;
         const double shade = 0.4 + 0.6 * std::max(0.0, (p.rotation * nh).dot(kLight));
-        sum += Mix(obj.color_a, obj.color_b, Pattern(obj, ph)) * shade;
+        // The checker runs on across the parts (each is drawn in the object's frame).
+        const Part& pt = obj.parts[static_cast<size_t>(part)];
+        const double pattern = pt.shape == Shape::kSphere ? Pattern(pt, obj.texture_scale_m, ph)
+                                                          : Pattern(pt, obj.texture_scale_m, ph + pt.offset_m);
+        sum += Mix(obj.color_a, obj.color_b, pattern) * shade;
       }
       cov[x - roi.x] = static_cast<float>(hits) / samples;
       col[x - roi.x] = sum / samples;

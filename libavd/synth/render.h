@@ -42,10 +42,14 @@ class FrameRenderer {
   cv::Mat noise_minus_;
 };
 
-// Ray test against an object in its own frame; true with the hit distance along the ray, the
-// local point and normal.
+// Ray test against one solid in its own frame (centred at its origin); true with the hit distance
+// along the (unit) ray, the local point and normal.
+bool IntersectPart(const Part& part, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s,
+                   Eigen::Vector3d* p, Eigen::Vector3d* n);
+// The nearest hit over an object's parts (ray in the object's frame): the point is in the frame
+// of the part hit, `part` its index.
 bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
-                     double* s, Eigen::Vector3d* p, Eigen::Vector3d* n);
+                     double* s, Eigen::Vector3d* p, Eigen::Vector3d* n, int* part = nullptr);
 
 // Rays against the static world (ground, marker boards, far tree line): hit distance along a
 // normalised direction, or +inf. `what` says what was hit (0 none, 1 ground, 2 marker, 3 far).

@@ -34,6 +34,14 @@ constexpr const char* kComponent = "synth.session";
 constexpr double kPi = std::numbers::pi;
 
 json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
+
+json PartsJson(const ObjectSpec& o) {
+  json parts = json::array();
+  for (const Part& p : o.parts) {
+    parts.push_back({{"shape", ShapeName(p.shape)}, {"size_m", Vec(p.size_m)}, {"offset_m", Vec(p.offset_m)}});
+  }
+  return parts;
+}
 json Mat3(const Eigen::Matrix3d& m) {
   json rows = json::array();
   for (int r = 0; r < 3; ++r) rows.push_back(json::array({m(r, 0), m(r, 1), m(r, 2)}));
@@ -616,8 +624,9 @@ SynthSummary GenerateSession(const SynthOptions& o) {
     truth_clips.push_back({{"id", c.id},
                            {"file", "clips/" + c.id + ".mov"},
                            {"object", c.object->id},
-                           {"shape", ShapeName(c.object->shape)},
-                           {"object_size_m", Vec(c.object->size_m)},
+                           {"shape", ShapeName(*c.object)},
+                           {"object_size_m", Vec(c.object->parts[0].size_m)},
+                           {"parts", PartsJson(*c.object)},
                            {"material", c.material->name},
                            {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
                            {"temperature_c", c.temperature_c},

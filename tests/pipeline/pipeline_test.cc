@@ -122,6 +122,27 @@ TEST(Onset, WindowExcludesEarlierSounds) {
   EXPECT_NEAR(det.Detect(x, kRate, 0.0, 0.45, 0.8).t_s, 0.55, 2.0 / kRate);
 }
 
+TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
+  // A far impact, clear of the noise, then a knock near the phone 20 dB louder, both inside the
+  // physical window. Earliest-near-the-strongest alone would take the knock; an impact this far
+  // over its background is the sound whatever follows.
+  std::vector<float> x = Noise(kRate, 2e-4, 13);
+  synth::ImpactParams far = Impact("wood", 0.25 + 0.4 / kRate, 40.0);
+  synth::AddImpact(far, kRate, 0.0, &x);
+  synth::ImpactParams knock = Impact("plastic", 0.43, 3.0);
+  knock.seed = 4;
+  synth::AddImpact(knock, kRate, 0.0, &x);
+  ASSERT_GT(synth::ImpactPeak(knock), 9 * synth::ImpactPeak(far));
+  const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.5);
+  ASSERT_GT(on.confidence, 0.0);
+  EXPECT_GT(on.t_s, far.t_arrival_s - 1.0 / kRate);  // under noise a few samples late, never early
+  EXPECT_LT(on.t_s, far.t_arrival_s + 0.15e-3);
+  OnsetOptions margin_only;
+  margin_only.sure_jump_db = 1e9;
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(x, kRate, 0.0, 0.2, 0.5).t_s, knock.t_arrival_s, 3.0 / kRate)
+      << "the test's knock must be loud enough to win on the margin alone";
+}
+
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
   // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.36 of the speed
   // is barely above the ring. The whitening predicts the ring away.

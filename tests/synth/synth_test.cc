@@ -3,6 +3,7 @@
 
 #include <cmath>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 
 #include <opencv2/imgproc.hpp>
@@ -17,6 +18,7 @@
 #include "libavd/synth/audio.h"
 #include "libavd/synth/physics.h"
 #include "libavd/synth/render.h"
+#include "libavd/synth/rng.h"
 #include "libavd/synth/sensors.h"
 #include "libavd/synth/session.h"
 #include "support/test_support.h"
@@ -79,7 +81,40 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     // The second contact touches the ground, at the impact speed the first one sent it off with.
     const Contact& c1 = t.contacts()[1];
     EXPECT_NEAR(c1.point_m.z(), p.ground_z_m, 1e-6) << obj.id;
-    EXPECT_NEAR(c1.impact_speed_m_s, 2.1, 0.25) << obj.id;  // the lowest point shifts as it spins
+    // Ballistic in between: what it gains or loses in speed is the height its centre fell (the
+    // lowest point shifts as it spins, most for the long lopsided objects).
+    EXPECT_NEAR(c1.impact_speed_m_s * c1.impact_speed_m_s,
+                2.1 * 2.1 + 2 * kGravity_m_s2 * (c0.center_m.z() - c1.center_m.z()), 1e-6) << obj.id;
+    // Its centre's height at rest on the ground lies in (0, BoundingRadius]: so much can it differ.
+    EXPECT_NEAR(c1.impact_speed_m_s, 2.1, 2 * kGravity_m_s2 * BoundingRadius(obj) / 2.1) << obj.id;
+  }
+}
+
+TEST(Physics, LowestPointIsWhereTheRenderedSolidEndsForEveryPart) {
+  // The ground contact (physics) and the silhouette (renderer) must agree on the object's
+  // geometry, compounds included: rays cast upwards from under the object in a 1 mm grid first
+  // hit it no lower than LowestPointOffset, and some hit within a few millimetres of it.
+  Rng rng(5);
+  for (const ObjectSpec& obj : Objects()) {
+    for (int trial = 0; trial < 3; ++trial) {
+      const Eigen::Matrix3d r = Eigen::AngleAxisd(rng.Uniform(0, 6.28), Eigen::Vector3d(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1)).normalized()).toRotationMatrix();
+      const Eigen::Vector3d low = LowestPointOffset(obj, r);
+      const double br = BoundingRadius(obj);
+      double lowest_hit = std::numeric_limits<double>::infinity();
+      for (double x = low.x() - 0.02; x <= low.x() + 0.02; x += 0.001) {
+        for (double y = low.y() - 0.02; y <= low.y() + 0.02; y += 0.001) {
+          const Eigen::Vector3d o_w(x, y, -2 * br), d_w(0, 0, 1);
+          double s;
+          Eigen::Vector3d p, n;
+          if (IntersectObject(obj, r.transpose() * o_w, r.transpose() * d_w, &s, &p, &n)) {
+            lowest_hit = std::min(lowest_hit, o_w.z() + s);
+          }
+        }
+      }
+      EXPECT_GE(lowest_hit, low.z() - 1e-9) << obj.id;
+      EXPECT_LT(lowest_hit, low.z() + 3e-3) << obj.id;
+      EXPECT_LE(low.norm(), br + 1e-9) << obj.id;
+    }
   }
 }
 
@@ -249,6 +284,8 @@ TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
   int checked = 0;
   double worst = 0;
   for (const ClipPlan& c : plan.clips) {
+    // A lopsided compound's silhouette centroid is not its centre of mass's image.
+    if (c.object->parts.size() > 1) continue;
     const FrameRenderer r(c, plan.anchors, plan.rig, /*sensor_noise=*/false);
     for (size_t i = 0; i < c.frame_ticks.size(); i += 7) {
       const double t = c.FramePts(i);
