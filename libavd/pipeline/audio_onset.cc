@@ -263,8 +263,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   // (what follows may be louder: a knock near the phone drowns a far impact by 10 dB and more).
   // Noise crosses the bar too, but barely: near the strongest is also at least half as far over
   // the bar as the strongest (a weak impact's margin would let any noise crossing in).
-  const double strong =
-      std::min(std::max(strongest - o_.strong_margin_db, 0.5 * strongest), o_.sure_jump_db - o_.window_jump_db);
+  const double strong = std::min(std::max(strongest - o_.strong_margin_db, o_.strong_share * strongest),
+                                 o_.sure_jump_db - o_.window_jump_db);
   for (const Excursion& x : kept) {
     if (x.peak_db >= strong) {
       first = x.start;

@@ -21,7 +21,8 @@ struct OnsetOptions {
   double refractory_ms = 25;  // one candidate per impact: later jumps inside this are its tail
   double window_jump_db = 4.5; // inside a physical window the sound is expected: a lower bar
   double strong_margin_db = 6;  // the sound is the earliest jump within this of the strongest,
-  double sure_jump_db = 12;     // or the earliest this loud (a louder knock may follow it)
+  double sure_jump_db = 12;     // or the earliest this loud (a louder knock may follow it);
+  double strong_share = 0.5;    // near the strongest is also this share as far over the bar
   double ring_ms = 10;          // a collision still rings this long after its peak ...
   double ring_min_db = -18;     // ... at least this loud against the peak (a clap does not)
   double ring_test_min_db = 18; // the test needs a jump this loud to be measurable

@@ -143,6 +143,38 @@ TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
       << "the test's knock must be loud enough to win on the margin alone";
 }
 
+TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
+  // A weak impact (about 10.7 dB over its background) with, 40 ms before it, a faint one that
+  // barely crosses the window's 4.5 dB bar: within 6 dB of the strongest, but not half as far
+  // over the bar. Noise crosses the bar like that all the time; the weak impact is the sound.
+  auto clip = [&](bool faint, bool weak) {
+    std::vector<float> x = Noise(kRate, 1.0, 17);
+    const double peak_10m = synth::ImpactPeak(Impact("wood", 0.0, 10.0));
+    for (float& v : x) v = static_cast<float>(v * peak_10m * 0.05);
+    if (faint) synth::AddImpact(Impact("wood", 0.26, 10.0 / 0.1), kRate, 0.0, &x);  // 10 % of its peak
+    if (weak) {
+      synth::ImpactParams b = Impact("wood", 0.30, 10.0 / 0.25);
+      b.seed = 3;
+      synth::AddImpact(b, kRate, 0.0, &x);
+    }
+    return x;
+  };
+  const OnsetDetector det;
+  const Onset faint = det.Detect(clip(true, false), kRate, 0.0, 0.2, 0.4);
+  const Onset weak = det.Detect(clip(false, true), kRate, 0.0, 0.2, 0.4);
+  // The case as described (a detector change that moves these needs the test redone).
+  ASSERT_GT(faint.strength_db, 4.5);
+  ASSERT_LT(faint.strength_db, 5.5);
+  ASSERT_GT(weak.strength_db, 10.0);
+  ASSERT_LT(weak.strength_db, 11.0);
+  const std::vector<float> both = clip(true, true);
+  EXPECT_NEAR(det.Detect(both, kRate, 0.0, 0.2, 0.4).t_s, weak.t_s, 2.0 / kRate);
+  OnsetOptions margin_only;
+  margin_only.strong_share = 0;
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(both, kRate, 0.0, 0.2, 0.4).t_s, faint.t_s, 2.0 / kRate)
+      << "on the margin alone the faint crossing is taken";
+}
+
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
   // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.36 of the speed
   // is barely above the ring. The whitening predicts the ring away.
