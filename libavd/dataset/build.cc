@@ -669,6 +669,7 @@ void ApplyBuildConfig(const json& cfg, BuildOptions* o) {
     if (l.contains("search_radius_m")) o->marker.search_radius_m = l["search_radius_m"];
     if (l.contains("min_reflectivity")) o->marker.min_reflectivity = l["min_reflectivity"];
     if (l.contains("cluster_tolerance_m")) o->marker.cluster_tolerance_m = l["cluster_tolerance_m"];
+    if (l.contains("cluster_tolerance_per_m")) o->marker.cluster_tolerance_per_m = l["cluster_tolerance_per_m"];
     if (l.contains("min_points")) o->marker.min_points = l["min_points"];
   }
   if (cfg.contains("zed") && cfg["zed"].contains("window_px")) o->zed_window_px = cfg["zed"]["window_px"];
@@ -685,6 +686,7 @@ json BuildConfigJson(const BuildOptions& o) {
            {{"search_radius_m", o.marker.search_radius_m},
             {"min_reflectivity", o.marker.min_reflectivity},
             {"cluster_tolerance_m", o.marker.cluster_tolerance_m},
+            {"cluster_tolerance_per_m", o.marker.cluster_tolerance_per_m},
             {"min_points", o.marker.min_points}}},
           {"zed", {{"window_px", o.zed_window_px}}}};
 }

@@ -3,6 +3,7 @@
 #include <pcl/search/kdtree.h>
 #include <pcl/segmentation/extract_clusters.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -16,7 +17,8 @@ constexpr const char* kComponent = "lidar.marker";
 void MarkerOptions::Check() const {
   CheckOption(search_radius_m > 0, kComponent, "search_radius_m must be > 0");
   CheckOption(min_reflectivity >= 0 && min_reflectivity <= 255, kComponent, "min_reflectivity must lie in [0, 255]");
-  CheckOption(cluster_tolerance_m > 0, kComponent, "cluster_tolerance_m must be > 0");
+  CheckOption(cluster_tolerance_m > 0 && cluster_tolerance_per_m >= 0, kComponent,
+              "cluster_tolerance_m must be > 0 and cluster_tolerance_per_m >= 0");
   CheckOption(min_points >= 1, kComponent, "min_points must be >= 1");
 }
 
@@ -37,7 +39,7 @@ MarkerFit FindMarker(const Cloud& cloud, const Eigen::Vector3d& hint, const Mark
   tree->setInputCloud(bright);
   std::vector<pcl::PointIndices> clusters;
   pcl::EuclideanClusterExtraction<pcl::PointXYZI> ec;
-  ec.setClusterTolerance(o.cluster_tolerance_m);
+  ec.setClusterTolerance(std::max(o.cluster_tolerance_m, o.cluster_tolerance_per_m * hint.norm()));
   ec.setMinClusterSize(o.min_points);
   ec.setMaxClusterSize(std::numeric_limits<int>::max());
   ec.setSearchMethod(tree);

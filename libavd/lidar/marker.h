@@ -11,7 +11,10 @@ namespace avd::lidar {
 struct MarkerOptions {
   double search_radius_m = 2.0;      // around the hint
   double min_reflectivity = 150;     // retro-reflective tape returns 200+, grass 10-50
-  double cluster_tolerance_m = 0.2;  // neighbours closer than this join a cluster
+  double cluster_tolerance_m = 0.2;  // neighbours closer than this join a cluster ...
+  // ... or than this much per metre of the hint's range: a scanner's returns spread with
+  // distance (0.01 rad: a far board's few returns lie half a metre apart at 50 m).
+  double cluster_tolerance_per_m = 0.01;
   int min_points = 3;
   void Check() const;
 };

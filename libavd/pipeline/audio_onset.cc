@@ -40,6 +40,55 @@ Biquad HighPassSection(double fc, double q, int rate) {
   return b;
 }
 
+// RBJ low-pass section.
+Biquad LowPassSection(double fc, double q, int rate) {
+  const double w = 2 * kPi * fc / rate;
+  const double alpha = std::sin(w) / (2 * q);
+  const double c = std::cos(w);
+  const double a0 = 1 + alpha;
+  Biquad b{};
+  b.b0 = (1 - c) / 2 / a0;
+  b.b1 = (1 - c) / a0;
+  b.b2 = (1 - c) / 2 / a0;
+  b.a1 = -2 * c / a0;
+  b.a2 = (1 - alpha) / a0;
+  return b;
+}
+
+// AIC picker (Maeda 1985) over z[lo, lo + m): the split into two stationary parts with the least
+// total log-variance.
+class Aic {
+ public:
+  Aic(const std::vector<double>& z, int64_t lo, int64_t m) : c1_(static_cast<size_t>(m + 1), 0.0), c2_(c1_) {
+    for (int64_t i = 0; i < m; ++i) {
+      const double v = z[static_cast<size_t>(lo + i)];
+      c1_[static_cast<size_t>(i + 1)] = c1_[static_cast<size_t>(i)] + v;
+      c2_[static_cast<size_t>(i + 1)] = c2_[static_cast<size_t>(i)] + v * v;
+    }
+  }
+  double Var(int64_t a, int64_t b) const {  // [a, b)
+    const double cnt = static_cast<double>(b - a);
+    const double s1 = c1_[static_cast<size_t>(b)] - c1_[static_cast<size_t>(a)];
+    const double s2 = c2_[static_cast<size_t>(b)] - c2_[static_cast<size_t>(a)];
+    return std::max(s2 / cnt - (s1 / cnt) * (s1 / cnt), 1e-30);
+  }
+  int64_t Split(int64_t a, int64_t b) const {  // inside [a, b); -1 when too short
+    double best = std::numeric_limits<double>::infinity();
+    int64_t pick = -1;
+    for (int64_t k = a + 4; k < b - 4; ++k) {
+      const double aic = static_cast<double>(k - a) * std::log(Var(a, k)) + static_cast<double>(b - k) * std::log(Var(k, b));
+      if (aic < best) {
+        best = aic;
+        pick = k;
+      }
+    }
+    return b - a > 12 ? pick : -1;
+  }
+
+ private:
+  std::vector<double> c1_, c2_;
+};
+
 // Mean energy per hop and the background level before each hop (median of the preceding span,
 // skipping the last few milliseconds so an onset's own rise is not its background).
 struct Energy {
@@ -124,6 +173,22 @@ std::vector<double> HighPass(const std::vector<float>& x, int rate, double fc, i
   return y;
 }
 
+std::vector<double> BandPass(const std::vector<float>& x, int rate, double lo_hz, double hi_hz, int order) {
+  std::vector<Biquad> sections;
+  for (int k = 0; k < order / 2; ++k) {
+    const double q = 1.0 / (2.0 * std::sin(kPi * (2.0 * k + 1) / (2.0 * order)));
+    sections.push_back(HighPassSection(lo_hz, q, rate));
+    sections.push_back(LowPassSection(hi_hz, q, rate));
+  }
+  std::vector<double> y(x.size());
+  for (size_t i = 0; i < x.size(); ++i) {
+    double v = x[i];
+    for (Biquad& b : sections) v = b.Step(v);
+    y[i] = v;
+  }
+  return y;
+}
+
 OnsetDetector::OnsetDetector(const OnsetOptions& options) : o_(options) { o_.Check(); }
 
 std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& audio, int rate, double t0) const {
@@ -157,7 +222,69 @@ Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0
   if (on.confidence <= 0 && o_.whiten_fallback_order > 0 && o_.whiten_order != o_.whiten_fallback_order) {
     on = DetectWith(audio, rate, t0, wb, we, o_.whiten_fallback_order);
   }
+  if (on.confidence <= 0 && o_.band_z > 0) on = DetectInBands(audio, rate, t0, wb, we);
   return on;
+}
+
+Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, double t0, double wb, double we) const {
+  // A weak impact's energy sits in its modes while the ambient noise spreads over every octave:
+  // in the right octave it stands out where the whole band shows nothing. Per octave, the level
+  // of each window against the median and spread (MAD) of the same octave's recent past; the
+  // earliest window `band_z` spreads over it, in any octave, is the sound.
+  Onset best;
+  const int64_t n = static_cast<int64_t>(audio.size());
+  auto idx = [&](double t) { return static_cast<int64_t>(std::llround((t - t0) * rate)); };
+  const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
+  const int64_t gap = static_cast<int64_t>(0.003 * rate);
+  const int64_t b = std::clamp<int64_t>(idx(wb) - pre - gap, 0, n);
+  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(0.02 * rate), 0, n);
+  const int64_t wb_i = std::clamp<int64_t>(idx(wb), 0, n) - b;
+  const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
+  const int win = std::max(16, static_cast<int>(std::lround(o_.band_window_ms * 1e-3 * rate)));
+  const int hop = std::max(1, static_cast<int>(std::lround(o_.hop_ms * 1e-3 * rate)));
+  if (we_i - wb_i < win || wb_i < pre) return best;
+  const std::vector<float> part(audio.begin() + b, audio.begin() + e);
+  int64_t first = -1;
+  double z_first = 0, db_first = 0;
+  std::vector<double> y_first;
+  std::vector<double> past;
+  for (double lo = o_.band_lowest_hz; 2 * lo <= 0.45 * rate; lo *= 2) {
+    std::vector<double> y = BandPass(part, rate, lo, 2 * lo);
+    std::vector<double> cum(y.size() + 1, 0.0);
+    for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
+    auto level_db = [&](int64_t a) { return 10 * std::log10((cum[static_cast<size_t>(a + win)] - cum[static_cast<size_t>(a)]) / win + 1e-30); };
+    const int64_t last = std::min<int64_t>(first >= 0 ? first : we_i, static_cast<int64_t>(y.size()) - win);
+    for (int64_t i = wb_i; i < last; i += hop) {
+      past.clear();
+      for (int64_t k = i - gap - pre; k + win <= i - gap; k += win / 2) past.push_back(level_db(k));
+      if (past.size() < 8) continue;
+      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
+      const double med = past[past.size() / 2];
+      for (double& v : past) v = std::abs(v - med);
+      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
+      const double spread = std::max(1.4826 * past[past.size() / 2], 0.5);
+      const double z = (level_db(i) - med) / spread;
+      if (z >= o_.band_z) {
+        first = i;
+        z_first = z;
+        db_first = level_db(i) - med;
+        y_first = std::move(y);
+        break;
+      }
+    }
+  }
+  if (first < 0) return best;
+  // To the sample in that octave (the whole band is noise at this level).
+  const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
+  const int64_t hi = std::min<int64_t>(static_cast<int64_t>(y_first.size()) - 1,
+                                       first + win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
+  const int64_t pick = Aic(y_first, lo, hi - lo).Split(0, hi - lo);
+  if (pick < 0) return best;
+  best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
+  best.strength_db = db_first;
+  // Heard only in one octave: little confidence, however far over its spread.
+  best.confidence = std::clamp(0.05 + 0.01 * (z_first - o_.band_z), 0.05, 0.2);
+  return best;
 }
 
 Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb, double we,
@@ -292,32 +419,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
                                        peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
   const int64_t m = hi - lo;
   if (m < 16) return best;
-  std::vector<double> c1(static_cast<size_t>(m + 1), 0.0), c2(static_cast<size_t>(m + 1), 0.0);
-  for (int64_t i = 0; i < m; ++i) {
-    const double v = z[static_cast<size_t>(lo + i)];
-    c1[static_cast<size_t>(i + 1)] = c1[static_cast<size_t>(i)] + v;
-    c2[static_cast<size_t>(i + 1)] = c2[static_cast<size_t>(i)] + v * v;
-  }
-  auto var = [&](int64_t a, int64_t bb) {  // [a, bb)
-    const double cnt = static_cast<double>(bb - a);
-    const double s1 = c1[static_cast<size_t>(bb)] - c1[static_cast<size_t>(a)];
-    const double s2 = c2[static_cast<size_t>(bb)] - c2[static_cast<size_t>(a)];
-    return std::max(s2 / cnt - (s1 / cnt) * (s1 / cnt), 1e-30);
-  };
-  auto aic_in = [&](int64_t a, int64_t bb) {  // the AIC split inside [a, bb)
-    double aic_best = std::numeric_limits<double>::infinity();
-    int64_t pick = -1;
-    const int64_t len = bb - a;
-    for (int64_t k = a + 4; k < bb - 4; ++k) {
-      const double aic = static_cast<double>(k - a) * std::log(var(a, k)) + static_cast<double>(bb - k) * std::log(var(k, bb));
-      if (aic < aic_best) {
-        aic_best = aic;
-        pick = k;
-      }
-    }
-    return len > 12 ? pick : -1;
-  };
-  int64_t pick = aic_in(0, m);
+  const Aic aic(z, lo, m);
+  int64_t pick = aic.Split(0, m);
   if (pick < 0) return best;
   // AAC spreads a transient's quantisation noise a few ms ahead of it (pre-echo), 20-30 dB
   // down: when what follows the pick is far weaker than the transient itself, the pick found
@@ -327,15 +430,15 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     int64_t peak_at = pick;
     double peak_e = 0;
     for (int64_t k = pick; k + ms1 <= m; k += ms1 / 4) {
-      const double e2 = var(k, k + ms1);
+      const double e2 = aic.Var(k, k + ms1);
       if (e2 > peak_e) {
         peak_e = e2;
         peak_at = k;
       }
     }
-    const double head = var(pick, std::min(m, pick + ms1));
+    const double head = aic.Var(pick, std::min(m, pick + ms1));
     if (peak_at <= pick + ms1 || peak_e < head * std::pow(10.0, o_.pre_echo_db / 10.0)) break;
-    const int64_t again = aic_in(pick, std::min(m, peak_at + ms1));
+    const int64_t again = aic.Split(pick, std::min(m, peak_at + ms1));
     if (again <= pick) break;
     pick = again;
   }

@@ -42,6 +42,12 @@ struct OnsetOptions {
   int whiten_order = 0;
   int whiten_fallback_order = 16;
   double whiten_fit_ms = 40;
+  // Last try when nothing is heard: octave bands from band_lowest_hz up, each window's level
+  // against its own octave's past (median, MAD); band_z spreads over it is a sound (0: off).
+  // Measured on 700 windows of 50 ms of synthetic ambient noise: 0.3 % cross 9, 0.7 % cross 8.
+  double band_z = 9;
+  double band_lowest_hz = 600;
+  double band_window_ms = 6;
   void Check() const;
 };
 
@@ -68,6 +74,8 @@ class OnsetDetector {
  private:
   Onset DetectWith(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
                    double window_end_s, int whiten_order) const;
+  Onset DetectInBands(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
+                      double window_end_s) const;
   OnsetOptions o_;
 };
 
@@ -77,5 +85,7 @@ std::vector<double> PredictionErrorFilter(const double* x, std::size_t n, int or
 
 // Second-order-section Butterworth high-pass applied forward (causal: no energy before an onset).
 std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz, int order = 4);
+// The same high-pass at lo_hz followed by a Butterworth low-pass at hi_hz.
+std::vector<double> BandPass(const std::vector<float>& x, int rate_hz, double lo_hz, double hi_hz, int order = 4);
 
 }  // namespace avd::pipeline

@@ -218,5 +218,26 @@ TEST(Marker, FindsTheBrightClusterNearestTheHint) {
   EXPECT_THROW(FindMarker(cloud, Eigen::Vector3d(60, 0, 0)), Error);
 }
 
+TEST(Marker, AFarBoardsFewReturnsStillFormItsCluster) {
+  // A 0.5 x 1.0 m board 52 m away: four returns 0.35-0.45 m apart (a scan spreads with range),
+  // farther apart than the 0.2 m tolerance that suits near boards.
+  Cloud cloud;
+  for (const auto& [y, z] : {std::pair{18.0, -0.6}, {18.35, -0.6}, {18.1, -0.2}, {18.4, 0.1}}) {
+    pcl::PointXYZI p;
+    p.x = 49.0f;
+    p.y = static_cast<float>(y);
+    p.z = static_cast<float>(z);
+    p.intensity = 240;
+    cloud.push_back(p);
+  }
+  const Eigen::Vector3d hint(49.1, 18.2, -0.3);
+  const MarkerFit m = FindMarker(cloud, hint);
+  EXPECT_EQ(m.points, 4);
+  EXPECT_NEAR(m.centroid.y(), 18.2125, 1e-5);
+  MarkerOptions fixed;
+  fixed.cluster_tolerance_per_m = 0;
+  EXPECT_THROW(FindMarker(cloud, hint, fixed), Error);
+}
+
 }  // namespace
 }  // namespace avd::lidar

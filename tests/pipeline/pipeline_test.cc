@@ -175,6 +175,31 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
       << "on the margin alone the faint crossing is taken";
 }
 
+TEST(Onset, AWeakImpactHeardOnlyInItsOctave) {
+  // A wooden hit whose modes (600 Hz to 4 kHz) lie under white noise as loud as its peak,
+  // whole band: nothing jumps broadband, but its octaves do. Heard there, its onset is late by
+  // the band-pass's delay and the slow rise of a weak mode out of the noise (about 2 ms in
+  // this case), never early.
+  std::vector<float> x = Noise(kRate, 1.0, 21);
+  const synth::ImpactParams ref = Impact("wood", 0.0, 10.0);
+  for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
+  synth::ImpactParams hit = Impact("wood", 0.3 + 0.25 / kRate, 10.0 / 1.7);  // peak 1.7x the noise RMS
+  hit.seed = 6;
+  synth::AddImpact(hit, kRate, 0.0, &x);
+  OnsetOptions broadband_only;
+  broadband_only.band_z = 0;
+  EXPECT_EQ(OnsetDetector(broadband_only).Detect(x, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
+  const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.45);
+  ASSERT_GT(on.confidence, 0.0);
+  EXPECT_LE(on.confidence, 0.2) << "heard in one octave only: little confidence";
+  EXPECT_GT(on.t_s, hit.t_arrival_s - 0.5e-3);
+  EXPECT_LT(on.t_s, hit.t_arrival_s + 3e-3);
+  // And nothing in the same noise without the hit.
+  std::vector<float> quiet = Noise(kRate, 1.0, 21);
+  for (float& v : quiet) v = static_cast<float>(v * synth::ImpactPeak(ref));
+  EXPECT_EQ(OnsetDetector().Detect(quiet, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
+}
+
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
   // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.36 of the speed
   // is barely above the ring. The whitening predicts the ring away.
