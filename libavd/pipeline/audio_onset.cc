@@ -157,36 +157,32 @@ std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) 
   return a;
 }
 
-std::vector<double> HighPass(const std::vector<float>& x, int rate, double fc, int order) {
+namespace {
+// Butterworth sections (poles in pairs): a high-pass at lo_hz and/or a low-pass at hi_hz (<= 0:
+// none), run forward.
+std::vector<double> Butterworth(const std::vector<float>& x, int rate, double lo_hz, double hi_hz, int order) {
   std::vector<Biquad> sections;
-  // Butterworth poles as second-order sections.
   for (int k = 0; k < order / 2; ++k) {
-    const double theta = kPi * (2.0 * k + 1) / (2.0 * order);
-    sections.push_back(HighPassSection(fc, 1.0 / (2.0 * std::sin(theta)), rate));
+    const double q = 1.0 / (2.0 * std::sin(kPi * (2.0 * k + 1) / (2.0 * order)));
+    if (lo_hz > 0) sections.push_back(HighPassSection(lo_hz, q, rate));
+    if (hi_hz > 0) sections.push_back(LowPassSection(hi_hz, q, rate));
   }
   std::vector<double> y(x.size());
   for (size_t i = 0; i < x.size(); ++i) {
     double v = x[i];
-    for (Biquad& b : sections) v = b.Step(v);
+    for (Biquad& s : sections) v = s.Step(v);
     y[i] = v;
   }
   return y;
 }
+}  // namespace
+
+std::vector<double> HighPass(const std::vector<float>& x, int rate, double fc, int order) {
+  return Butterworth(x, rate, fc, 0.0, order);
+}
 
 std::vector<double> BandPass(const std::vector<float>& x, int rate, double lo_hz, double hi_hz, int order) {
-  std::vector<Biquad> sections;
-  for (int k = 0; k < order / 2; ++k) {
-    const double q = 1.0 / (2.0 * std::sin(kPi * (2.0 * k + 1) / (2.0 * order)));
-    sections.push_back(HighPassSection(lo_hz, q, rate));
-    sections.push_back(LowPassSection(hi_hz, q, rate));
-  }
-  std::vector<double> y(x.size());
-  for (size_t i = 0; i < x.size(); ++i) {
-    double v = x[i];
-    for (Biquad& b : sections) v = b.Step(v);
-    y[i] = v;
-  }
-  return y;
+  return Butterworth(x, rate, lo_hz, hi_hz, order);
 }
 
 OnsetDetector::OnsetDetector(const OnsetOptions& options) : o_(options) { o_.Check(); }
