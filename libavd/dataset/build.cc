@@ -293,6 +293,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   const int out_w = std::max(2, static_cast<int>(std::lround(crop.width * o.frames.scale)));
   const int out_h = std::max(2, static_cast<int>(std::lround(crop.height * o.frames.scale)));
   media::VideoReaderOptions vo;
+  vo.pixel_format = media::PixelFormat::kRgb;  // the layout's order, straight from swscale
   if (crop != cv::Rect(0, 0, vi.width, vi.height)) vo.crop = crop;
   if (out_w != crop.width || out_h != crop.height) {
     vo.width = out_w;
@@ -314,13 +315,12 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     std::vector<double> pts;
     pts.reserve(table.size());
     media::VideoFrame fr;
-    cv::Mat rgb;
     while (reader.Read(&fr)) {
       if (pts.size() >= table.size()) {
         throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ", table.size(), " packets"));
       }
-      cv::cvtColor(fr.image, rgb, cv::COLOR_BGR2RGB);
-      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, rgb.data, rgb.total() * 3, level);
+      if (!fr.image.isContinuous()) fr.image = fr.image.clone();
+      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data, fr.image.total() * 3, level);
       pts.push_back(fr.pts_s);
     }
     if (pts.size() != table.size()) {

@@ -230,7 +230,8 @@ struct VideoReader::Impl {
       out->image = Rotate(image);
       return;
     }
-    const AVPixelFormat dst_fmt = gray ? AV_PIX_FMT_GRAY8 : AV_PIX_FMT_BGR24;
+    const AVPixelFormat dst_fmt =
+        gray ? AV_PIX_FMT_GRAY8 : options.pixel_format == PixelFormat::kRgb ? AV_PIX_FMT_RGB24 : AV_PIX_FMT_BGR24;
     const int flags = (out_w < f->width || out_h < f->height) ? SWS_AREA : SWS_BILINEAR;
     sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
                                    static_cast<AVPixelFormat>(f->format), out_w, out_h, dst_fmt,

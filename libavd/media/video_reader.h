@@ -10,7 +10,8 @@
 
 namespace avd::media {
 
-enum class PixelFormat { kBgr, kGray };
+// kRgb: what training code (PyTorch, h5py readers) expects; kBgr: OpenCV's own order.
+enum class PixelFormat { kBgr, kRgb, kGray };
 
 struct VideoReaderOptions {
   // Region of the coded picture to keep, in source pixels; empty keeps the whole frame.

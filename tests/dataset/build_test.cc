@@ -94,6 +94,10 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
     EXPECT_NEAR(s["audio_seconds"].get<double>(), 1.0, 1e-6);
     EXPECT_EQ(s["masks"], 1);
     EXPECT_FALSE(s["zed_depth_m"].is_null()) << id;
+    // Stored RGB: the crop is mostly the anchor's orange-and-white board (BGR 30,120,240 and
+    // white), so red outweighs blue; swapped channels would show the opposite.
+    const json& ch = s["mean_first_frame_channels"];
+    EXPECT_GT(ch[0].get<double>(), ch[2].get<double>() + 20) << id << ": channels " << ch;
   }
   RecordProperty("worst_range_error_sigmas", std::to_string(worst_sigmas));
   // The card: counts, sources, and nothing rejected.

@@ -53,6 +53,7 @@ for split in ("train", "val", "test"):
                 "zed_depth_m": None if math.isnan(g.attrs["zed_depth_m"]) else float(g.attrs["zed_depth_m"]),
                 "masks": masks,
                 "mean_first_frame": float(first.mean()),
+                "mean_first_frame_channels": [float(first[..., k].mean()) for k in range(c)],
                 "mean_last_frame": float(last.mean()),
                 "mask_pixels": int(g["masks"][t // 2].sum()) if masks else 0,
             }

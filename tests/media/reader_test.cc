@@ -265,6 +265,28 @@ TEST(Options, ChecksRejectBadValues) {
   }
 }
 
+// RGB comes straight from swscale in the other channel order: the same picture as BGR.
+TEST(VideoReader, RgbIsBgrWithItsChannelsSwapped) {
+  VideoReaderOptions ob, orgb;
+  ob.width = orgb.width = 101;
+  ob.height = orgb.height = 57;
+  orgb.pixel_format = PixelFormat::kRgb;
+  VideoReader rb(test::DataPath("with-gps.mov").string(), ob), rr(test::DataPath("with-gps.mov").string(), orgb);
+  VideoFrame fb, fr;
+  int n = 0;
+  while (rb.Read(&fb) && rr.Read(&fr)) {
+    cv::Mat swapped, diff;
+    cv::cvtColor(fb.image, swapped, cv::COLOR_BGR2RGB);
+    cv::absdiff(swapped, fr.image, diff);
+    double worst = 0;
+    cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
+    ASSERT_LE(worst, 1.0) << "frame " << n;
+    ASSERT_GT(cv::norm(fb.image, fr.image, cv::NORM_L1), 0.0) << "frame " << n << ": the order did not change";
+    ++n;
+  }
+  EXPECT_EQ(n, 120);
+}
+
 }  // namespace
 }  // namespace avd::media
 
