@@ -117,8 +117,15 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
     }
   }
   EXPECT_EQ(counted, 20);
-  // Truth events came along, marked as truth.
-  EXPECT_GE(card["splits"]["train"]["events"].get<int>(), 16);
+  // Truth events came along, every one of each train clip's.
+  std::map<std::string, int> clip_events;
+  for (const json& c : truth["clips"]) clip_events[c["id"]] = static_cast<int>(c["events"].size());
+  int train_events = 0;
+  for (const auto& [id, s] : got["sequences"].items()) {
+    if (s["split"] == "train") train_events += clip_events[s["clip"].get<std::string>()];
+  }
+  EXPECT_GE(train_events, 16);
+  EXPECT_EQ(card["splits"]["train"]["events"].get<int>(), train_events);
 }
 
 TEST_F(BuildTest, RerunReusesEveryClipAndWritesIdenticalFiles) {

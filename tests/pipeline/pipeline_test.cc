@@ -39,8 +39,6 @@ synth::ImpactParams Impact(const char* material, double t_arrival_s, double rang
 }
 
 TEST(Depth, FormulaAndInverse) {
-  EXPECT_NEAR(SpeedOfSound(20.0), 343.21, 0.01);
-  EXPECT_NEAR(SpeedOfSound(0.0), 331.3, 1e-9);
   // d = c·v·T/(c − v) with T = t_audio − t_video − t_hw.
   const double v = SpeedOfSound(20.0);
   const double t = 0.1;

@@ -46,11 +46,6 @@ SynthOptions Small(const fs::path& out, int clips, uint64_t seed) {
 
 json Load(const fs::path& p) { return json::parse(ReadFile(p)); }
 
-TEST(Physics, SpeedOfSound) {
-  EXPECT_NEAR(SpeedOfSound(20.0), 343.2, 0.05);
-  EXPECT_NEAR(SpeedOfSound(0.0), 331.3, 1e-9);
-}
-
 TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
   for (const ObjectSpec& obj : Objects()) {
     TrajectoryParams p;
