@@ -725,16 +725,17 @@ BuildReport Build(const BuildOptions& o) {
   std::set<std::string> session_files;
   for (const Session& s : plan.sessions) {
     a.sessions.push_back({{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
-    auto add_source = [&](const fs::path& p) {
+    // The manifest and the truth were hashed as they were read (LoadSession): not read again.
+    auto add_source = [&](const fs::path& p, const std::string& known_sha256) {
       const std::string rel = s.name + "/" + p.lexically_relative(s.dir).string();
       if (session_files.insert(rel).second) {
-        a.sources.push_back({{"path", rel}, {"sha256", Sha256File(p)}, {"bytes", fs::file_size(p)}});
+        a.sources.push_back({{"path", rel}, {"sha256", known_sha256.empty() ? Sha256File(p) : known_sha256}, {"bytes", fs::file_size(p)}});
       }
     };
-    add_source(s.dir / "session.json");
-    if (s.truth_path) add_source(*s.truth_path);
+    add_source(s.dir / "session.json", s.manifest_sha256);
+    if (s.truth_path) add_source(*s.truth_path, s.truth_sha256);
     for (const AnchorSpec& an : s.anchors) {
-      if (an.lidar && fs::exists(*an.lidar, ec)) add_source(*an.lidar);
+      if (an.lidar && fs::exists(*an.lidar, ec)) add_source(*an.lidar, "");
     }
   }
 

@@ -1,6 +1,8 @@
 // avd-build on a synthetic session with known truth (acceptance of the avd-build issue).
 #include <gtest/gtest.h>
 
+#include <cstring>
+
 #include <cstdlib>
 #include <fstream>
 #include <map>
@@ -8,6 +10,7 @@
 #include <set>
 
 #include "libavd/core/error.h"
+#include "libavd/core/hash.h"
 #include "libavd/core/paths.h"
 #include "libavd/dataset/build.h"
 #include "libavd/dataset/manifest.h"
@@ -107,6 +110,12 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
   int clip_sources = 0;
   for (const json& src : card["sources"]) {
     EXPECT_EQ(src["sha256"].get<std::string>().size(), 64u);
+    const std::string path = src["path"];
+    for (const char* name : {"session.json", "truth.json"}) {
+      if (path.size() > std::strlen(name) && path.ends_with(std::string("/") + name)) {
+        EXPECT_EQ(src["sha256"], Sha256File(Session() / name)) << path;
+      }
+    }
     clip_sources += src["path"].get<std::string>().find("/clips/") != std::string::npos;
   }
   EXPECT_EQ(clip_sources, 20);
