@@ -41,7 +41,10 @@ std::map<std::string, std::string> Hashes(const fs::path& dir) {
 class AvdBuild : public ::testing::Test {
  protected:
   void SetUp() override {
-    if (Session().empty() || !fs::exists(Session() / "session.json")) GTEST_SKIP() << "needs the fixture_session20 CTest fixture";
+    // Outside ctest (no AVD_FIXTURES) there is nothing to test against; under it, a missing
+    // session is the fixture failing, not a reason to pass.
+    if (Session().empty()) GTEST_SKIP() << "needs the fixture_session20 CTest fixture (run through ctest)";
+    ASSERT_TRUE(fs::exists(Session() / "session.json")) << Session() << ": the fixture made no session";
     std::ofstream(dir / "small.json") << R"({"frames": {"crop": [96, 96]}})";
     std::ofstream(dir / "other.json") << R"({"frames": {"crop": [160, 160]}, "seed": 3})";
   }

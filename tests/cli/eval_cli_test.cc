@@ -23,7 +23,8 @@ class AvdEval : public ::testing::Test {
  protected:
   void SetUp() override {
     dataset = test::FixturePath("dataset20");
-    if (dataset.empty() || !fs::exists(dataset / "dataset.json")) GTEST_SKIP() << "needs the fixture_dataset20 CTest fixture";
+    if (dataset.empty()) GTEST_SKIP() << "needs the fixture_dataset20 CTest fixture (run through ctest)";
+    ASSERT_TRUE(fs::exists(dataset / "dataset.json")) << dataset << ": the fixture made no dataset";
   }
   fs::path dataset;
   test::TempDir dir;
