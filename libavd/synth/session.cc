@@ -246,21 +246,6 @@ SessionPlan PlanSession(const SynthOptions& o) {
   std::iota(order.begin(), order.end(), 0);
   for (int i = n_anchors - 1; i > 0; --i) std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng.Int(0, i))]);
   const double cam_height = rig.phone_m.z() - rig.ground_z();
-  // Whether anchor a's board cuts a line of sight from the phone or the ZED to where objects
-  // land at anchor b (just above the ground, and half a metre up where they fall): people lay
-  // markers out so that none hides another, and a hidden anchor makes the ZED baseline measure
-  // the nearer board.
-  auto hides = [&](const Anchor& a, const Anchor& b) {
-    for (const Eigen::Vector3d& eye : {rig.phone_m, rig.zed.center_w}) {
-      for (const double up_m : {0.05, 0.5}) {
-        const Eigen::Vector3d to = b.contact_point_m + Eigen::Vector3d(0, 0, up_m) - eye;
-        int what = 0;
-        const double s = CastStatic({a}, rig.ground_z(), eye, to.normalized(), &what, 1e9);
-        if (what == 2 && s < to.norm()) return true;
-      }
-    }
-    return false;
-  };
   for (int j = 0; j < n_anchors; ++j) {
     Anchor a;
     char id[16];
@@ -269,17 +254,12 @@ SessionPlan PlanSession(const SynthOptions& o) {
     const double frac = (order[static_cast<size_t>(j)] + rng.Uniform(0.1, 0.9)) / n_anchors;
     const double sq = std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
     const double range = sq * sq;
+    const double az = rng.Uniform(-22.0, 22.0) * kPi / 180.0;
     const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
-    // An azimuth in the lidar's and the ZED's view where it hides no anchor and none hides it
-    // (the last of 64 draws if none is clear).
-    for (int attempt = 0; attempt < 64; ++attempt) {
-      const double az = rng.Uniform(-30.0, 30.0) * kPi / 180.0;
-      const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
-      a.contact_point_m = Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
-      a.marker.normal = -away;
-      a.marker.center_m = a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
-      if (std::none_of(plan.anchors.begin(), plan.anchors.end(), [&](const Anchor& p) { return hides(p, a) || hides(a, p); })) break;
-    }
+    const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
+    a.contact_point_m = Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
+    a.marker.normal = -away;
+    a.marker.center_m = a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
     a.hint_m = a.marker.center_m + Eigen::Vector3d(rng.Normal(0, 0.25), rng.Normal(0, 0.25), rng.Normal(0, 0.1));
     plan.anchors.push_back(a);
   }

@@ -312,28 +312,6 @@ TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
   RecordProperty("worst_centroid_error_px", std::to_string(worst));
 }
 
-TEST(Layout, NoBoardHidesAnotherAnchorFromThePhoneOrTheZed) {
-  // 160 clips: 80 anchors in the same 60 degrees. From both cameras, the first thing a ray to
-  // an anchor's landing spot meets is the ground there, not some nearer board (1.0 m boards at
-  // random azimuths within 44 degrees hid about half of them).
-  SynthOptions o = Small("unused", 160, 23);
-  const SessionPlan plan = PlanSession(o);
-  ASSERT_EQ(plan.anchors.size(), 80u);
-  int hidden = 0;
-  for (const Anchor& a : plan.anchors) {
-    for (const Eigen::Vector3d& eye : {plan.rig.phone_m, plan.rig.zed.center_w}) {
-      const Eigen::Vector3d to = a.contact_point_m - eye;
-      int what = 0;
-      const double s = CastStatic(plan.anchors, plan.rig.ground_z(), eye, to.normalized(), &what);
-      const bool clear = what == 1 && std::abs(s - to.norm()) < 1e-6 * to.norm() + 1e-6;
-      hidden += !clear;
-    }
-  }
-  // Not always all of them: 80 boards in 60 degrees leave a few lines no clear azimuth.
-  EXPECT_LE(hidden, static_cast<int>(plan.anchors.size()) / 10) << "of " << 2 * plan.anchors.size() << " lines of sight";
-  RecordProperty("hidden_lines_of_sight", hidden);
-}
-
 TEST(Lidar, ScanRoundTripsThroughLvx) {
   SynthOptions o = Small("unused", 4, 3);
   const SessionPlan plan = PlanSession(o);
