@@ -35,7 +35,7 @@ namespace avd::dataset {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "dataset.build";
-constexpr int kEntryFormat = 1;  // bump when the cached entry layout changes
+constexpr int kEntryFormat = 2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
