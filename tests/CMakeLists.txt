@@ -32,6 +32,9 @@ set(AVD_FIXTURE_DATASET ${AVD_FIXTURES}/dataset20)
 add_test(NAME fixture_dataset20
          COMMAND avd-build -q --session ${AVD_FIXTURE_SESSION} --out ${AVD_FIXTURE_DATASET} --no-cache)
 set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTURES_REQUIRED session20 TIMEOUT 120)
+# --no-cache still refreshes the cache, and the session is new each run: drop its entries after.
+add_test(NAME fixture_dataset20_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURE_DATASET}.cache)
+set_tests_properties(fixture_dataset20_cleanup PROPERTIES FIXTURES_CLEANUP dataset20)
 avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
              DEPS avd_cli
              PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})

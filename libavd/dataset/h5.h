@@ -1,6 +1,6 @@
 // A thin layer over the HDF5 C library for the dataset files: RAII handles, attributes,
-// chunked deflate datasets whose chunks are compressed in parallel by the caller (libdeflate)
-// and written directly, and deterministic files (no object timestamps), so that the same inputs
+// chunked deflate datasets whose chunks WriteChunk deflates in the calling (worker) thread
+// (libdeflate) and writes directly, and deterministic files (no object timestamps), so that the same inputs
 // give byte-identical files. Everything stays readable with plain h5py.
 #pragma once
 

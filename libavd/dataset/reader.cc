@@ -146,6 +146,12 @@ std::vector<EventRecord> SplitReader::Events() const {
   if (n == 0) return out;
   std::vector<EventRow> rows(n);
   h5::ReadAll(ds.get(), EventRowType().get(), rows.data());
+  // Datasets written before the `visible` column: every event counts as in view (HDF5 leaves a
+  // column the file lacks as the buffer had it, zeros).
+  const h5::Handle file_type(H5Dget_type(ds.get()));
+  if (H5Tget_member_index(file_type.get(), "visible") < 0) {
+    for (EventRow& r : rows) r.visible = 1;
+  }
   for (const EventRow& r : rows) {
     EventRecord e;
     e.sequence = std::string(r.sequence, strnlen(r.sequence, sizeof(r.sequence)));

@@ -234,13 +234,20 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         const cv::Mat& tmask = near != pr.t->masks_near.end() ? near->second : pr.t->mask;
         if (!tmask.empty() && !pr.p->mask.empty()) pr.iou = pipeline::MaskIoU(pr.p->mask, tmask);  // a mask of the wrong size overlaps nothing
         else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0) pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
-        if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) {
-          const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
-          const double slack = o.bracket_slack_frac * (b - a);
-          pr.in_bracket = pr.p->t_video_s >= a - slack && pr.p->t_video_s <= b + slack;
-          pr.in_bracket_strict = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
+        if (pr.t->has_times) {
+          // A prediction without a time cannot lie in the bracket.
+          pr.in_bracket = pr.in_bracket_strict = false;
+          if (std::isfinite(pr.p->t_video_s)) {
+            const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
+            const double slack = o.bracket_slack_frac * (b - a);
+            pr.in_bracket = pr.p->t_video_s >= a - slack && pr.p->t_video_s <= b + slack;
+            pr.in_bracket_strict = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
+          }
         }
-        pr.found = (pr.iou < 0 || pr.iou > o.iou_min) && pr.in_bracket;
+        // Where the truth has a mask or a box, the prediction must overlap it (no mask and no
+        // box overlaps nothing); only truth without either is matched on time alone.
+        const bool truth_has_region = !tmask.empty() || pr.t->bbox.area() > 0;
+        pr.found = (truth_has_region ? pr.iou > o.iou_min : true) && pr.in_bracket;
         pr.found_strict = pr.found && pr.in_bracket_strict;
         pairs.push_back(pr);
         matched_truth.insert(pr.t);
@@ -295,8 +302,10 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         }
         if (pr && pr->found) continue;
         std::string reason = !pr ? "no prediction near it"
-                             : !pr->in_bracket ? "predicted time outside the true frame bracket"
-                                               : StrCat("mask IoU ", pr->iou, " <= ", o.iou_min);
+                             : !pr->in_bracket ? (std::isfinite(pr->p->t_video_s) ? "predicted time outside the true frame bracket"
+                                                                                   : "the prediction has no t_video_s")
+                             : pr->iou < 0 ? "the prediction has no mask or box to compare"
+                                           : StrCat("mask IoU ", pr->iou, " <= ", o.iou_min);
         missed.push_back({{"sequence", s.id}, {"event", t.index}, {"range_m", t.range_m}, {"material", t.material},
                           {"audible", t.audible}, {"visible", t.visible}, {"reason", reason}});
         if (!pr) {

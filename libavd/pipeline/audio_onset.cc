@@ -25,31 +25,17 @@ struct Biquad {
   }
 };
 
-// RBJ high-pass section.
-Biquad HighPassSection(double fc, double q, int rate) {
+// RBJ (Audio EQ Cookbook) high- or low-pass section: the two differ only in the numerator.
+Biquad PassSection(bool high, double fc, double q, int rate) {
   const double w = 2 * kPi * fc / rate;
   const double alpha = std::sin(w) / (2 * q);
   const double c = std::cos(w);
   const double a0 = 1 + alpha;
+  const double k = high ? (1 + c) : (1 - c);
   Biquad b{};
-  b.b0 = (1 + c) / 2 / a0;
-  b.b1 = -(1 + c) / a0;
-  b.b2 = (1 + c) / 2 / a0;
-  b.a1 = -2 * c / a0;
-  b.a2 = (1 - alpha) / a0;
-  return b;
-}
-
-// RBJ low-pass section.
-Biquad LowPassSection(double fc, double q, int rate) {
-  const double w = 2 * kPi * fc / rate;
-  const double alpha = std::sin(w) / (2 * q);
-  const double c = std::cos(w);
-  const double a0 = 1 + alpha;
-  Biquad b{};
-  b.b0 = (1 - c) / 2 / a0;
-  b.b1 = (1 - c) / a0;
-  b.b2 = (1 - c) / 2 / a0;
+  b.b0 = k / 2 / a0;
+  b.b1 = (high ? -k : k) / a0;
+  b.b2 = k / 2 / a0;
   b.a1 = -2 * c / a0;
   b.a2 = (1 - alpha) / a0;
   return b;
@@ -164,8 +150,8 @@ std::vector<double> Butterworth(const std::vector<float>& x, int rate, double lo
   std::vector<Biquad> sections;
   for (int k = 0; k < order / 2; ++k) {
     const double q = 1.0 / (2.0 * std::sin(kPi * (2.0 * k + 1) / (2.0 * order)));
-    if (lo_hz > 0) sections.push_back(HighPassSection(lo_hz, q, rate));
-    if (hi_hz > 0) sections.push_back(LowPassSection(hi_hz, q, rate));
+    if (lo_hz > 0) sections.push_back(PassSection(true, lo_hz, q, rate));
+    if (hi_hz > 0) sections.push_back(PassSection(false, hi_hz, q, rate));
   }
   std::vector<double> y(x.size());
   for (size_t i = 0; i < x.size(); ++i) {
@@ -238,7 +224,8 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
   const int win = std::max(16, static_cast<int>(std::lround(o_.band_window_ms * 1e-3 * rate)));
   const int hop = std::max(1, static_cast<int>(std::lround(o_.hop_ms * 1e-3 * rate)));
-  if (we_i - wb_i < win || wb_i < pre) return best;
+  // The background reaches back gap + pre before the window's first step.
+  if (we_i - wb_i < win || wb_i < pre + gap) return best;
   const std::vector<float> part(audio.begin() + b, audio.begin() + e);
   int64_t first = -1;
   double z_first = 0, db_first = 0;

@@ -275,14 +275,14 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
     const MsLevelResult r = FromFlow(seq, f);
     if (std::isfinite(r.t_s)) return r;
   }
-  return FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp);
+  return FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp, seq.FrameInterval());
 }
 
-MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp) const {
+MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const {
   MsLevelResult r;
   const TrackedObject& tr = f.track;
   const size_t j = f.split;
-  const size_t k = static_cast<size_t>(KFor(o_, f.t_s_s - f.t_e_s));
+  const size_t k = static_cast<size_t>(KFor(o_, frame_interval_s));
   auto dims = [&](size_t i) {
     if (interp == Interp::kCentroid) return std::vector<double>{tr.centroid[i].x, tr.centroid[i].y};
     const cv::Rect& b = tr.box[i];
@@ -317,8 +317,9 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
   // Flow on the object's neighbourhood only: from I_e to each of k frames before and k after,
   // each from the anchor frame, never chained (§IV-C).
-  const double dt = f.t_s_s - f.t_e_s;
-  const int k = KFor(o_, dt);
+  // The clip's mean frame step, not this bracket's: at 240 fps in 1/600 ticks brackets alternate
+  // 3.33 and 5.00 ms, which would make k 5 or 3.
+  const int k = KFor(o_, seq.FrameInterval());
   // The object's boxes over the frames used (at low fps it moves far between them), grown.
   const TrackedObject& tr = f.track;
   cv::Rect b = f.box_e;

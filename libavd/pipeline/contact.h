@@ -83,7 +83,7 @@ class ContactTimer {
   MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
 
  private:
-  MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp) const;
+  MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const;
   MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
   MsLevelOptions o_;
 };

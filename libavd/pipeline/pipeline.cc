@@ -148,26 +148,36 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
       // the turn that explains most of them, as picked or heard again near their expected
       // arrival (a wrong pick among several bounces is outvoted; a knock that drowned one
       // impact explains no other bounce); the strongest sound among equals.
-      const Turn* ref = nullptr;
+      struct Reading {
+        Onset on;
+        bool as_picked = false;
+      };
+      size_t ref = 0;
       int ref_explained = -1;
-      for (const Turn* cand : ts) {
-        const double cand_m = range_of(*cand, cand->on.t_s);
+      std::vector<Reading> ref_readings;
+      for (size_t c = 0; c < ts.size(); ++c) {
+        const double cand_m = range_of(*ts[c], ts[c]->on.t_s);
+        std::vector<Reading> readings(ts.size());
         int explained = 0;
-        for (const Turn* t : ts) {
-          bool as_picked = false;
-          if (t != cand) explained += sound_for(*t, cand_m, &as_picked).confidence > 0;
+        for (size_t k = 0; k < ts.size(); ++k) {
+          if (k == c) continue;
+          readings[k].on = sound_for(*ts[k], cand_m, &readings[k].as_picked);
+          explained += readings[k].on.confidence > 0;
         }
-        if (explained > ref_explained || (explained == ref_explained && cand->on.strength_db > ref->on.strength_db)) {
-          ref = cand;
+        if (explained > ref_explained || (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
+          ref = c;
           ref_explained = explained;
+          ref_readings = std::move(readings);
         }
       }
-      const double ref_m = range_of(*ref, ref->on.t_s);
-      for (Turn* t : ts) {
-        if (t == ref) continue;
-        bool as_picked = false;
-        const Onset on = sound_for(*t, ref_m, &as_picked);
-        if (as_picked) continue;
+      // The chosen reference's readings as they were taken (no second look at the audio).
+      const double ref_m = range_of(*ts[ref], ts[ref]->on.t_s);
+      for (size_t k = 0; k < ts.size(); ++k) {
+        Turn* t = ts[k];
+        if (k == ref || ref_readings[k].as_picked) continue;
+        Onset on = ref_readings[k].on;
+        // Two turns of the track may have heard the same sound again: it goes to the first.
+        if (std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - on.t_s) < 0.004; })) on.confidence = 0;
         for (auto& [interp, res] : out) {
           res.notes.push_back(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", range_of(*t, t->on.t_s),
                                      " m but its track's other bounces ", ref_m, " m; ",

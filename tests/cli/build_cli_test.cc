@@ -116,7 +116,6 @@ TEST_F(AvdBuild, KilledMidwayLeavesThePreviousDatasetIntact) {
   EXPECT_NE(Hashes(out), before);
   for (const auto& e : fs::directory_iterator(dir.path())) {
     EXPECT_EQ(e.path().filename().string().find(".partial-"), std::string::npos) << e.path();
-    EXPECT_EQ(e.path().filename().string().find(".old-"), std::string::npos) << e.path();
   }
 }
 

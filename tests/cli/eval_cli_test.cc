@@ -39,8 +39,13 @@ TEST_F(AvdEval, Usage) {
   r = RunCommand(Eval("--version"));
   EXPECT_EQ(r.exit_code, 0);
   EXPECT_NE(r.out.find("avd-eval"), std::string::npos);
-  r = RunCommand(Eval("score --dataset " + Quote((dir / "nowhere").string()) + " --predictions x --report y"));
+  // A readable predictions file, so that the error can only be the missing dataset.
+  const fs::path preds = dir / "one.jsonl";
+  std::ofstream(preds) << R"({"sequence": "a.clip_000", "range_m": 5.0})" << "\n";
+  r = RunCommand(Eval("score --dataset " + Quote((dir / "nowhere").string()) + " --predictions " + Quote(preds.string()) +
+                      " --report " + Quote((dir / "y").string())));
   EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("nowhere"), std::string::npos) << r.err;
 }
 
 TEST_F(AvdEval, CalibrateRunAndScore) {

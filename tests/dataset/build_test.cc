@@ -1,7 +1,6 @@
 // avd-build on a synthetic session with known truth (acceptance of the avd-build issue).
 #include <gtest/gtest.h>
 
-#include <cstring>
 
 #include <cstdlib>
 #include <fstream>
@@ -97,8 +96,9 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
     EXPECT_NEAR(s["audio_seconds"].get<double>(), 1.0, 1e-6);
     EXPECT_EQ(s["masks"], 1);
     EXPECT_FALSE(s["zed_depth_m"].is_null()) << id;
-    // Stored RGB: the crop is mostly the anchor's orange-and-white board (BGR 30,120,240 and
-    // white), so red outweighs blue; swapped channels would show the opposite.
+    // Stored RGB: these 320x180 frames are kept whole (smaller than the crop), and the scene's
+    // orange-and-white boards (BGR 30,120,240), earth and grass make red outweigh blue (about
+    // 182 against 104); swapped channels would show the opposite.
     const json& ch = s["mean_first_frame_channels"];
     EXPECT_GT(ch[0].get<double>(), ch[2].get<double>() + 20) << id << ": channels " << ch;
   }
@@ -112,7 +112,7 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
     EXPECT_EQ(src["sha256"].get<std::string>().size(), 64u);
     const std::string path = src["path"];
     for (const char* name : {"session.json", "truth.json"}) {
-      if (path.size() > std::strlen(name) && path.ends_with(std::string("/") + name)) {
+      if (path.ends_with(std::string("/") + name)) {
         EXPECT_EQ(src["sha256"], Sha256File(Session() / name)) << path;
       }
     }

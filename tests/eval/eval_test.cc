@@ -196,6 +196,25 @@ TEST(Score, FoundMissedAndFalsePositives) {
   for (const auto& row : r.csv) EXPECT_EQ(row.size(), r.csv[0].size());
 }
 
+TEST(Score, ARangeAloneIsScoredForDepthButNeverFound) {
+  // A model that predicts only a range (no time, no mask, no box): its depth counts, but an
+  // event is found only with a time in the bracket and an overlap (Table IV), so not here.
+  const GroundTruth g = TwoSequences();
+  std::vector<Prediction> ps(2);
+  for (Prediction& p : ps) p.interp = "flow";
+  ps[0].sequence = "s1";
+  ps[0].range_m = 5.2;
+  ps[1].sequence = "s2";
+  ps[1].range_m = 20.5;
+  const ScoreResult r = Score(g, ps, {});
+  const json& grp = Group(r.report, "fbdepth", 0);
+  EXPECT_EQ(grp["events"]["found"], 0);
+  EXPECT_EQ(grp["depth"]["all"]["n"], 2);
+  EXPECT_NEAR(grp["depth"]["all"]["abs_err_m"].get<double>(), (0.2 + 0.5) / 2, 1e-12);
+  ASSERT_EQ(grp["missed"].size(), 3u);
+  EXPECT_NE(grp["missed"][0]["reason"].get<std::string>().find("no t_video_s"), std::string::npos) << grp["missed"][0];
+}
+
 TEST(Score, BracketFollowsTheFps) {
   // A 60 fps run's bracket is four source frames wide: 6 ms late is inside it, not inside 240's
   // (even with its quarter-frame slack).

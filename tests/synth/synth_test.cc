@@ -252,10 +252,10 @@ TEST_F(SynthSession, ContactBracketAndMasksFollowTheMotion) {
     for (const json& e : c["events"]) {
       const int fe = e["frame_e"], fs_ = e["frame_s"];
       const double tc = e["t_contact_s"];
+      ASSERT_LT(static_cast<size_t>(fs_), ts.size());
       EXPECT_LE(ts[static_cast<size_t>(fe)].pts_s, tc);
       EXPECT_GT(ts[static_cast<size_t>(fs_)].pts_s, tc);
       // I_s is the next frame by PTS: nothing decodes between them.
-      ASSERT_LT(static_cast<size_t>(fs_), ts.size());
       EXPECT_EQ(fs_, fe + 1);
       EXPECT_LT(ts[static_cast<size_t>(fs_)].pts_s - ts[static_cast<size_t>(fe)].pts_s, 1.5 / 240) << c["id"];
       // In the image the object comes down to the contact and goes back up (or stays) after.
