@@ -34,15 +34,23 @@ Line FitLine(const std::vector<double>& t, const std::vector<double>& y, double 
   return l;
 }
 
-// Where a set of per-dimension pre/post lines meet best (least squares over the dimensions).
-double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref) {
+// Where a set of per-dimension pre/post lines meet best: least squares over the dimensions,
+// each weighted by `weight` (empty: all alike).
+double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref, const std::vector<double>& weight = {}) {
   double num = 0, den = 0;
   for (size_t d = 0; d < pre.size(); ++d) {
     const double da = pre[d].a - post[d].a, db = pre[d].b - post[d].b;
-    num += da * db;
-    den += db * db;
+    const double w = weight.empty() ? 1.0 : weight[d];
+    num += w * da * db;
+    den += w * db * db;
   }
   return den > 1e-18 ? ref - num / den : std::numeric_limits<double>::quiet_NaN();
+}
+
+double SquaredResidual(const Line& l, const std::vector<double>& t, const std::vector<double>& y, double ref) {
+  double sum = 0;
+  for (size_t i = 0; i < t.size(); ++i) sum += std::pow(y[i] - (l.a + l.b * (t[i] - ref)), 2);
+  return sum;
 }
 
 // Sum of squared residuals of the least-squares parabola through (t - ref, y).
@@ -107,6 +115,7 @@ void FrameLevelOptions::Check() const {
 void MsLevelOptions::Check() const {
   CheckOption(k >= 2 && k <= 16 && min_k >= 2 && min_k <= k, "pipeline.ms", "k must lie in [2, 16] and min_k in [2, k]");
   CheckOption(dis_preset >= 0 && dis_preset <= 2, "pipeline.ms", "dis_preset must be 0, 1 or 2");
+  CheckOption(track_noise_floor_px2 > 0, "pipeline.ms", "track_noise_floor_px2 must be positive");
 }
 
 FrameLocalizer::FrameLocalizer(const FrameLevelOptions& options) : o_(options) { o_.Check(); }
@@ -218,9 +227,7 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     if (!std::isfinite(tau)) continue;
     const double slack = 0.1 * (tr.t_s[j + 1] - tr.t_s[j]);
     if (tau < tr.t_s[j] - slack || tau > tr.t_s[j + 1] + slack) continue;
-    double cost = 0;
-    for (size_t k = 0; k < tp.size(); ++k) cost += std::pow(yp[k] - (pre.a + pre.b * (tp[k] - tr.t_s[j])), 2);
-    for (size_t k = 0; k < tq.size(); ++k) cost += std::pow(yq[k] - (post.a + post.b * (tq[k] - tr.t_s[j])), 2);
+    const double cost = SquaredResidual(pre, tp, yp, tr.t_s[j]) + SquaredResidual(post, tq, yq, tr.t_s[j]);
     // A collision is a kink: over a longer span, two parabolas (one per side) fit far better
     // than one smooth parabola through both (a swaying branch turns smoothly; gravity bends a
     // flight smoothly).
@@ -294,6 +301,7 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, 
   std::vector<std::vector<double>> values;  // per track sample in [lo, hi]
   for (size_t i = lo; i <= hi; ++i) values.push_back(dims(i));
   std::vector<Line> pre, post;
+  std::vector<double> weight;
   for (size_t d = 0; d < values[0].size(); ++d) {
     std::vector<double> tp, yp, tq, yq;
     for (size_t i = lo; i <= hi; ++i) {
@@ -302,8 +310,15 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, 
     }
     pre.push_back(FitLine(tp, yp, f.t_e_s));
     post.push_back(FitLine(tq, yq, f.t_e_s));
+    // Each coordinate by the inverse of its own noise, read from how far its samples lie off its
+    // two lines: the edges of a mask's box are not equally clean (a blurred or shadowed side, a
+    // backdrop the mask bleeds into), and the steady ones should decide. The floor is the
+    // variance of rounding to whole pixels, so that a perfect fit does not take all the weight.
+    const double dof = std::max(1.0, static_cast<double>(tp.size() + tq.size()) - 4.0);
+    const double var = (SquaredResidual(pre.back(), tp, yp, f.t_e_s) + SquaredResidual(post.back(), tq, yq, f.t_e_s)) / dof;
+    weight.push_back(1.0 / (var + o_.track_noise_floor_px2));
   }
-  double tau = Meet(pre, post, f.t_e_s);
+  double tau = Meet(pre, post, f.t_e_s, o_.weigh_track_coordinates ? weight : std::vector<double>{});
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);

@@ -67,6 +67,11 @@ struct MsLevelOptions {
   int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
   double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
   double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing
+  // centroid/center/bbox: each tracked coordinate weighted by the inverse of its fit noise
+  // (measured on four sessions: bbox AbsRel 2.46/2.55/3.09/2.69 -> 2.15/2.33/2.67/2.55 %, center
+  // 2.35/2.63/3.12/2.48 -> 2.26/2.66/3.08/2.57 %), with this floor (px², 1/12: whole-pixel rounding).
+  bool weigh_track_coordinates = true;
+  double track_noise_floor_px2 = 1.0 / 12.0;
   void Check() const;
 };
 
