@@ -75,6 +75,22 @@ class Aic {
   std::vector<double> c1_, c2_;
 };
 
+// The median of v (reordered in place).
+double Median(std::vector<double>& v) {
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+// The levels of half-overlapping windows `win` long over the background span before `at`: from
+// `at - gap - pre` (at least 0) up to `at - gap`, so that an onset's own rise is not its
+// background.
+template <class Level>
+void PastLevels(const Level& level, int64_t at, int64_t gap, int64_t pre, int win, std::vector<double>* out) {
+  out->clear();
+  for (int64_t k = std::max<int64_t>(0, at - gap - pre); k + win <= at - gap; k += std::max(1, win / 2)) out->push_back(level(k));
+}
+
 // Mean energy per hop and the background level before each hop (median of the preceding span,
 // skipping the last few milliseconds so an onset's own rise is not its background).
 struct Energy {
@@ -103,8 +119,7 @@ Energy Frames(const std::vector<double>& y, int rate, const OnsetOptions& o, siz
       continue;
     }
     buf.assign(out.e.begin() + lo, out.e.begin() + hi);
-    std::nth_element(buf.begin(), buf.begin() + static_cast<std::ptrdiff_t>(buf.size() / 2), buf.end());
-    out.bg[k] = buf[buf.size() / 2];
+    out.bg[k] = Median(buf);
   }
   return out;
 }
@@ -238,14 +253,11 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
     auto level_db = [&](int64_t a) { return 10 * std::log10((cum[static_cast<size_t>(a + win)] - cum[static_cast<size_t>(a)]) / win + 1e-30); };
     const int64_t last = std::min<int64_t>(first >= 0 ? first : we_i, static_cast<int64_t>(y.size()) - win);
     for (int64_t i = wb_i; i < last; i += hop) {
-      past.clear();
-      for (int64_t k = i - gap - pre; k + win <= i - gap; k += win / 2) past.push_back(level_db(k));
+      PastLevels(level_db, i, gap, pre, win, &past);
       if (past.size() < 8) continue;
-      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
-      const double med = past[past.size() / 2];
+      const double med = Median(past);
       for (double& v : past) v = std::abs(v - med);
-      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
-      const double spread = std::max(1.4826 * past[past.size() / 2], 0.5);
+      const double spread = std::max(1.4826 * Median(past), 0.5);
       const double z = (level_db(i) - med) / spread;
       if (z >= o_.band_z) {
         first = i;
@@ -327,11 +339,9 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     double db_best = -1e9;
     bool over = false;
     for (const Scale& sc : scales) {
-      past.clear();
-      for (int64_t k = std::max<int64_t>(0, i - gap - pre); k + sc.win <= i - gap; k += sc.win / 2) past.push_back(energy(k, sc.win));
+      PastLevels([&](int64_t k) { return energy(k, sc.win); }, i, gap, pre, sc.win, &past);
       if (past.size() < 4) continue;
-      std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
-      const double db = 10 * std::log10(energy(i, sc.win) / past[past.size() / 2]);
+      const double db = 10 * std::log10(energy(i, sc.win) / Median(past));
       db_best = std::max(db_best, db - sc.bar_db);
       over |= db >= sc.bar_db;
     }
@@ -353,11 +363,9 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
       }
     }
     if (pk + ring + short_win >= static_cast<int64_t>(y.size())) return true;
-    past.clear();
-    for (int64_t k = std::max<int64_t>(0, x.start - gap - pre); k + short_win <= x.start - gap; k += short_win / 2) past.push_back(energy(k, short_win));
+    PastLevels([&](int64_t k) { return energy(k, short_win); }, x.start, gap, pre, short_win, &past);
     if (past.empty()) return true;
-    std::nth_element(past.begin(), past.begin() + static_cast<std::ptrdiff_t>(past.size() / 2), past.end());
-    const double bgl = past[past.size() / 2];
+    const double bgl = Median(past);
     const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
     return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > o_.ring_min_db;
   };
@@ -396,7 +404,10 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   }
   // AIC picker (Maeda 1985): the split into two stationary parts with the least total
   // log-variance, on the high-passed signal where the contact click dominates.
-  const std::vector<double> z = whiten(HighPass(part, rate, o_.aic_highpass_hz));
+  // (By default the same filter as the detection's: then it is y itself.)
+  const bool same_filter = o_.aic_highpass_hz == o_.highpass_hz;
+  const std::vector<double> z_own = same_filter ? std::vector<double>{} : whiten(HighPass(part, rate, o_.aic_highpass_hz));
+  const std::vector<double>& z = same_filter ? y : z_own;
   const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
   const int64_t hi = std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
                                        peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
@@ -425,40 +436,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     if (again <= pick) break;
     pick = again;
   }
-  // The AIC split lies where the impact already stands out of the noise, a little after its
-  // first instant. Back-extrapolate the envelope's rise: where it crosses 3 and 6 noise sigmas,
-  // a rise that is linear near its start (a contact force's first half-sine) began at
-  // 2 t3 - t6.
-  double onset = static_cast<double>(pick);
-  if (o_.backoff) {
-    double noise2 = 0;
-    int nn = 0;
-    for (int64_t k = std::max<int64_t>(0, pick - static_cast<int64_t>(0.004 * rate)); k < std::max<int64_t>(0, pick - static_cast<int64_t>(0.001 * rate)); ++k) {
-      noise2 += z[static_cast<size_t>(lo + k)] * z[static_cast<size_t>(lo + k)];
-      ++nn;
-    }
-    const double sigma = nn > 8 ? std::sqrt(noise2 / nn) : 0.0;
-    const int sm = std::max(2, static_cast<int>(o_.envelope_ms * 1e-3 * rate));
-    auto env = [&](int64_t k) {  // mean |z| over sm samples starting at k (relative to lo)
-      double a = 0;
-      for (int q = 0; q < sm; ++q) a += std::abs(z[static_cast<size_t>(lo + k + q)]);
-      return a / sm;
-    };
-    int64_t t3 = -1, t6 = -1;
-    const int64_t from = std::max<int64_t>(0, pick - static_cast<int64_t>(0.001 * rate));
-    for (int64_t k = from; k + sm < m && k < pick + static_cast<int64_t>(0.004 * rate); ++k) {
-      const double level = env(k);
-      if (t3 < 0 && level > o_.backoff_low_sigma * 0.8 * sigma) t3 = k;
-      if (t3 >= 0 && level > 2 * o_.backoff_low_sigma * 0.8 * sigma) {
-        t6 = k;
-        break;
-      }
-    }
-    if (sigma > 0 && t3 >= 0 && t6 > t3) {
-      onset = std::clamp(2.0 * t3 - static_cast<double>(t6), static_cast<double>(from), static_cast<double>(t3));
-    }
-  }
-  best.t_s = t0 + (static_cast<double>(b + lo) + onset) / rate;
+  best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
   best.strength_db = db_first;
   best.confidence = std::clamp((db_first - 3.0) / 24.0, 0.0, 1.0);
   return best;

@@ -30,9 +30,6 @@ struct OnsetOptions {
   double refine_before_ms = 8;
   double refine_after_ms = 4;
   double aic_highpass_hz = 300;  // above the wind; the impact's modes and click stay
-  bool backoff = false;       // back-extrapolate the envelope's rise to its first instant
-  double envelope_ms = 0.15;
-  double backoff_low_sigma = 3;  // the two levels: this and twice this many noise sigmas
   double pre_echo_db = 12;  // a pick followed by a transient this much louder is an AAC pre-echo
   // Prediction-error (AR) whitening fitted on the background just before the window: a ringing
   // earlier impact (a sum of decaying modes) and coloured noise are predictable, a new impact
@@ -64,10 +61,13 @@ class OnsetDetector {
   // Candidates over the whole track (t0_s: time of audio[0]).
   std::vector<AudioCandidate> Candidates(const std::vector<float>& audio, int rate_hz, double t0_s) const;
 
-  // The first impact inside [window_begin_s, window_end_s]: the earliest energy jump of at least
-  // window_jump_db over the level just before the window (a sound arrives once; its tail never
-  // rises above its own onset), refined to the sample with an AIC picker on the high-passed
-  // signal. confidence 0 when nothing is there.
+  // The first impact inside [window_begin_s, window_end_s]. Every excursion of the high-passed
+  // energy (2 and 6 ms windows) over window_jump_db above its own past 60 ms is a candidate;
+  // those that do not ring are claps; the sound is the earliest that is near the strongest
+  // (within strong_margin_db, and strong_share as far over the bar) or sure_jump_db loud in its
+  // own right, refined to the sample with an AIC picker (and an AAC pre-echo re-split). When
+  // nothing is heard: again on the AR-whitened signal, then in octave bands (DetectInBands,
+  // confidence <= 0.2). confidence 0 when nothing is there.
   Onset Detect(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
                double window_end_s) const;
 
