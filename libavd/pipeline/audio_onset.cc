@@ -327,33 +327,40 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   auto energy = [&](int64_t a, int w) { return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20; };
   // Every excursion over the bar in the window: where it starts and how far it rises. The
   // sound is the earliest of the strong ones (noise crosses the bar too, but barely).
+  // Two measures, not to be mixed (the bars differ per scale): how far over its scale's bar
+  // (for "near the strongest") and how far over its background (for "sure" and the strength).
   struct Excursion {
     int64_t start;
-    double peak_db;
+    double peak_db;     // over the bar, best scale
+    double over_bg_db;  // over the background, best scale
   };
   std::vector<Excursion> excursions;
   const int64_t last = std::min<int64_t>(we_i, static_cast<int64_t>(y.size()) - 3 * short_win);
   std::vector<double> past;
   bool inside = false;
   for (int64_t i = wb_i; i <= last; i += hop) {
-    double db_best = -1e9;
+    double db_best = -1e9, bg_best = -1e9;
     bool over = false;
     for (const Scale& sc : scales) {
       PastLevels([&](int64_t k) { return energy(k, sc.win); }, i, gap, pre, sc.win, &past);
       if (past.size() < 4) continue;
       const double db = 10 * std::log10(energy(i, sc.win) / Median(past));
       db_best = std::max(db_best, db - sc.bar_db);
+      bg_best = std::max(bg_best, db);
       over |= db >= sc.bar_db;
     }
-    if (over && !inside) excursions.push_back({i, db_best});
-    if (over) excursions.back().peak_db = std::max(excursions.back().peak_db, db_best);
+    if (over && !inside) excursions.push_back({i, db_best, bg_best});
+    if (over) {
+      excursions.back().peak_db = std::max(excursions.back().peak_db, db_best);
+      excursions.back().over_bg_db = std::max(excursions.back().over_bg_db, bg_best);
+    }
     inside = over;
   }
   // A collision rings (its modes decay over 10 ms and more); a clap or a click is gone in a few
   // ms. Where the jump is loud enough to tell, drop what does not ring.
   const int64_t ring = static_cast<int64_t>(o_.ring_ms * 1e-3 * rate);
   auto rings = [&](const Excursion& x) {
-    if (x.peak_db + o_.window_jump_db < o_.ring_test_min_db) return true;
+    if (x.over_bg_db < o_.ring_test_min_db) return true;
     int64_t pk = x.start;
     double pe = 0;
     for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(0.006 * rate) && i + short_win < static_cast<int64_t>(y.size()); i += hop) {
@@ -374,19 +381,19 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     if (rings(x)) kept.push_back(x);
   }
   int64_t first = -1;
-  double db_first = -1e9;
+  double db_first = -1e9, margin_first = 0;
   double strongest = -1e9;
   for (const Excursion& x : kept) strongest = std::max(strongest, x.peak_db);
   // The earliest strong one: near the strongest, or an unmistakable impact in its own right
   // (what follows may be louder: a knock near the phone drowns a far impact by 10 dB and more).
   // Noise crosses the bar too, but barely: near the strongest is also at least half as far over
   // the bar as the strongest (a weak impact's margin would let any noise crossing in).
-  const double strong = std::min(std::max(strongest - o_.strong_margin_db, o_.strong_share * strongest),
-                                 o_.sure_jump_db - o_.window_jump_db);
+  const double strong = std::max(strongest - o_.strong_margin_db, o_.strong_share * strongest);
   for (const Excursion& x : kept) {
-    if (x.peak_db >= strong) {
+    if (x.peak_db >= strong || x.over_bg_db >= o_.sure_jump_db) {
       first = x.start;
-      db_first = x.peak_db + o_.window_jump_db;
+      db_first = x.over_bg_db;
+      margin_first = x.peak_db;
       break;
     }
   }
@@ -438,7 +445,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   }
   best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
   best.strength_db = db_first;
-  best.confidence = std::clamp((db_first - 3.0) / 24.0, 0.0, 1.0);
+  // From the margin over the bar: every excursion that crossed it is heard (confidence > 0).
+  best.confidence = std::clamp((margin_first + o_.window_jump_db - 3.0) / 24.0, 0.0, 1.0);
   return best;
 }
 

@@ -142,9 +142,10 @@ TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
 }
 
 TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
-  // A weak impact (about 10.7 dB over its background) with, 40 ms before it, a faint one that
-  // barely crosses the window's 4.5 dB bar: within 6 dB of the strongest, but not half as far
-  // over the bar. Noise crosses the bar like that all the time; the weak impact is the sound.
+  // A weak impact (about 10 dB over its background) with, 40 ms before it, a faint one that
+  // barely crosses the bar (about 3.7 dB over its background on the 6 ms scale, whose bar is
+  // 2.5 dB): within 6 dB of the strongest's margin, but not half as far over the bar. Noise
+  // crosses the bar like that all the time; the weak impact is the sound.
   auto clip = [&](bool faint, bool weak) {
     std::vector<float> x = Noise(kRate, 1.0, 17);
     const double peak_10m = synth::ImpactPeak(Impact("wood", 0.0, 10.0));
@@ -161,10 +162,10 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
   const Onset faint = det.Detect(clip(true, false), kRate, 0.0, 0.2, 0.4);
   const Onset weak = det.Detect(clip(false, true), kRate, 0.0, 0.2, 0.4);
   // The case as described (a detector change that moves these needs the test redone).
-  ASSERT_GT(faint.strength_db, 4.5);
-  ASSERT_LT(faint.strength_db, 5.5);
-  ASSERT_GT(weak.strength_db, 10.0);
-  ASSERT_LT(weak.strength_db, 11.0);
+  ASSERT_GT(faint.strength_db, 2.5);
+  ASSERT_LT(faint.strength_db, 4.5);
+  ASSERT_GT(weak.strength_db, 9.0);
+  ASSERT_LT(weak.strength_db, 10.5);
   const std::vector<float> both = clip(true, true);
   EXPECT_NEAR(det.Detect(both, kRate, 0.0, 0.2, 0.4).t_s, weak.t_s, 2.0 / kRate);
   OnsetOptions margin_only;
