@@ -151,19 +151,32 @@ const Json& Schema(std::string_view name) {
   return it->second;
 }
 
-std::vector<Violation> Check(const Json& doc, const Json& schema) {
+struct CompiledSchema::Impl {
+  Json schema;  // kept for the explanations (accepted keys and values)
   valijson::Schema compiled;
+};
+
+CompiledSchema::CompiledSchema(const Json& schema) : impl_(std::make_unique<Impl>()) {
+  impl_->schema = schema;
   valijson::SchemaParser parser;
-  valijson::adapters::NlohmannJsonAdapter schema_adapter(schema);
+  valijson::adapters::NlohmannJsonAdapter schema_adapter(impl_->schema);
   try {
-    parser.populateSchema(schema_adapter, compiled);
+    parser.populateSchema(schema_adapter, impl_->compiled);
   } catch (const std::exception& e) {
     throw Error(kComponent, StrCat("invalid schema: ", e.what()));
   }
+}
+
+CompiledSchema::~CompiledSchema() = default;
+
+std::vector<Violation> Check(const Json& doc, const Json& schema) { return CompiledSchema(schema).Check(doc); }
+
+std::vector<Violation> CompiledSchema::Check(const Json& doc) const {
+  const Json& schema = impl_->schema;
   valijson::Validator validator;
   valijson::ValidationResults results;
   valijson::adapters::NlohmannJsonAdapter doc_adapter(doc);
-  validator.validate(compiled, doc_adapter, &results);
+  validator.validate(impl_->compiled, doc_adapter, &results);
 
   struct Raw {
     std::vector<std::string> segments;

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <string_view>
@@ -32,6 +33,21 @@ const Json& Schema(std::string_view name);
 // Every violation of `doc` against `schema` (a JSON Schema draft 7 document). Enum and
 // unknown-key violations list the accepted values.
 std::vector<Violation> Check(const Json& doc, const Json& schema);
+
+// A schema compiled once, for checking many documents against it (one per line of a JSONL file).
+class CompiledSchema {
+ public:
+  explicit CompiledSchema(const Json& schema);
+  ~CompiledSchema();
+  CompiledSchema(const CompiledSchema&) = delete;
+  CompiledSchema& operator=(const CompiledSchema&) = delete;
+  // As Check(doc, schema).
+  std::vector<Violation> Check(const Json& doc) const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 // Throws an Error naming `source`, each violation's path and its reason.
 void Validate(const Json& doc, const Json& schema, std::string_view source);
 // ParseFile + Validate against the embedded schema `schema_name`.

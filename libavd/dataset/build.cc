@@ -15,6 +15,7 @@
 
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
+#include "libavd/core/rle.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/log.h"
@@ -255,21 +256,11 @@ json FrameOptionsJson(const FrameOptions& f) {
 // Decodes the part inside `crop` of a full-frame COCO RLE mask (column-major runs starting
 // with background) into a 0/1 image of the crop's size.
 cv::Mat DecodeRleCrop(const json& rle, const cv::Rect& crop) {
-  const int64_t h = rle["size"][0];
   cv::Mat m = cv::Mat::zeros(crop.height, crop.width, CV_8U);
-  int64_t pos = 0;
-  bool value = false;
-  for (const json& c : rle["counts"]) {
-    const int64_t n = c.get<int64_t>();
-    if (value) {
-      for (int64_t k = pos; k < pos + n; ++k) {
-        const int x = static_cast<int>(k / h) - crop.x, y = static_cast<int>(k % h) - crop.y;
-        if (x >= 0 && y >= 0 && x < crop.width && y < crop.height) m.at<uint8_t>(y, x) = 1;
-      }
-    }
-    pos += n;
-    value = !value;
-  }
+  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), rle["size"][0].get<int64_t>(), rle["size"][1].get<int64_t>(), [&](int y, int x) {
+    const int cx = x - crop.x, cy = y - crop.y;
+    if (cx >= 0 && cy >= 0 && cx < crop.width && cy < crop.height) m.at<uint8_t>(cy, cx) = 1;
+  });
   return m;
 }
 

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "libavd/core/error.h"
+#include "libavd/core/rle.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
 
@@ -15,39 +16,14 @@ constexpr const char* kComponent = "eval.predictions";
 }
 
 json MaskToRle(const cv::Mat& mask) {
-  std::vector<int64_t> counts;
-  int64_t run = 0;
-  bool cur = false;
-  for (int x = 0; x < mask.cols; ++x) {
-    for (int y = 0; y < mask.rows; ++y) {
-      const bool v = mask.at<uint8_t>(y, x) != 0;
-      if (v != cur) {
-        counts.push_back(run);
-        run = 0;
-        cur = v;
-      }
-      ++run;
-    }
-  }
-  counts.push_back(run);
+  const std::vector<int64_t> counts = RleEncode(mask.rows, mask.cols, [&](int y, int x) { return mask.at<uint8_t>(y, x) != 0; });
   return {{"size", {mask.rows, mask.cols}}, {"counts", counts}};
 }
 
 cv::Mat RleToMask(const json& rle) {
   const int h = rle["size"][0], w = rle["size"][1];
   cv::Mat m = cv::Mat::zeros(h, w, CV_8U);
-  int64_t pos = 0;
-  bool v = false;
-  for (const json& c : rle["counts"]) {
-    const int64_t n = c.get<int64_t>();
-    if (v) {
-      for (int64_t k = pos; k < pos + n && k < static_cast<int64_t>(h) * w; ++k) {
-        m.at<uint8_t>(static_cast<int>(k % h), static_cast<int>(k / h)) = 255;
-      }
-    }
-    pos += n;
-    v = !v;
-  }
+  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), h, w, [&](int y, int x) { m.at<uint8_t>(y, x) = 255; });
   return m;
 }
 
@@ -69,7 +45,7 @@ json Prediction::ToJson() const {
 std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
   std::ifstream in(path);
   if (!in) throw Error(kComponent, StrCat(path.string(), ": cannot open"));
-  const json& schema = avd::json::Schema("predictions");
+  const avd::json::CompiledSchema schema(avd::json::Schema("predictions"));
   std::vector<Prediction> out;
   std::string line;
   int no = 0;
@@ -83,7 +59,7 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     } catch (const json::parse_error& e) {
       throw Error(kComponent, StrCat(where, ": not JSON (", e.what(), ")"));
     }
-    const auto v = avd::json::Check(j, schema);
+    const auto v = schema.Check(j);
     if (!v.empty()) {
       throw Error(kComponent, StrCat(where, ": ", v[0].path.empty() ? "(root)" : v[0].path, ": ", v[0].reason));
     }

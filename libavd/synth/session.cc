@@ -13,6 +13,7 @@
 #include <thread>
 
 #include "libavd/core/error.h"
+#include "libavd/core/rle.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
@@ -389,32 +390,10 @@ std::vector<int64_t> CocoRle(const cv::Mat& mask) {
 }
 
 std::vector<int64_t> CocoRle(const cv::Mat& roi_mask, const cv::Rect& roi, const cv::Size& size) {
-  std::vector<int64_t> counts;
-  int64_t run = 0;
-  bool current = false;  // COCO runs start with zeros
-  for (int x = 0; x < size.width; ++x) {
-    if (x < roi.x || x >= roi.x + roi.width) {
-      // A whole column outside the region: background only.
-      if (current) {
-        counts.push_back(run);
-        run = 0;
-        current = false;
-      }
-      run += size.height;
-      continue;
-    }
-    for (int y = 0; y < size.height; ++y) {
-      const bool v = y >= roi.y && y < roi.y + roi.height && roi_mask.at<uint8_t>(y - roi.y, x - roi.x) != 0;
-      if (v != current) {
-        counts.push_back(run);
-        run = 0;
-        current = v;
-      }
-      ++run;
-    }
-  }
-  counts.push_back(run);
-  return counts;
+  return RleEncode(
+      size.height, size.width,
+      [&](int y, int x) { return y >= roi.y && y < roi.y + roi.height && roi_mask.at<uint8_t>(y - roi.y, x - roi.x) != 0; },
+      [&](int x) { return x < roi.x || x >= roi.x + roi.width; });  // whole columns outside the region
 }
 
 namespace {
