@@ -10,7 +10,6 @@
 #include "libavd/eval/report.h"
 #include "libavd/eval/runner.h"
 #include "libavd/eval/score.h"
-#include "libavd/media/video_reader.h"
 #include "libavd/pipeline/sequence.h"
 
 namespace avd::cli {
@@ -103,12 +102,14 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
     eval::RunTiming timing;
     const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
-    std::filesystem::create_directories(o.report);
-    eval::WritePredictions(std::filesystem::path(o.report) / "predictions.jsonl", preds);
     eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
     res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
     res.report["timing"] = {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
     if (o.calibration.empty()) res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+    // Everything is computed before anything is written: a run that fails while scoring leaves
+    // the previous predictions and report together, not new predictions beside an old report.
+    std::filesystem::create_directories(o.report);
+    eval::WritePredictions(std::filesystem::path(o.report) / "predictions.jsonl", preds);
     eval::WriteReport(o.report, res);
     out << eval::ReportMarkdown(res.report);
     return 0;
@@ -134,9 +135,8 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
   const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   // Boxes in the clip's own pixels.
-  media::VideoReader probe(o.file);
-  const double sx = static_cast<double>(probe.info().width) / seq.frames[0].cols;
-  const double sy = static_cast<double>(probe.info().height) / seq.frames[0].rows;
+  const double sx = seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.width) / seq.frames[0].cols;
+  const double sy = seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.height) / seq.frames[0].rows;
   json events = json::array();
   for (const pipeline::Event& e : r.events) {
     events.push_back({{"t_video_s", e.t_video_s},

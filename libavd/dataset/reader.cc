@@ -97,16 +97,40 @@ json SplitReader::Attrs(const std::string& id) const {
   return ReadAttrs(g.get());
 }
 
+namespace {
+std::vector<double> ReadPts(hid_t group) {
+  h5::Handle pts = h5::OpenDataset(group, "video_pts");
+  std::vector<double> out(h5::Dims(pts.get())[0]);
+  if (!out.empty()) h5::ReadAll(pts.get(), H5T_NATIVE_DOUBLE, out.data());
+  return out;
+}
+}  // namespace
+
+std::vector<double> SplitReader::Pts(const std::string& id) const {
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  return ReadPts(g.get());
+}
+
+std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int last) const {
+  std::map<int, cv::Mat> out;
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  if (!h5::Exists(g.get(), "masks")) return out;
+  h5::Handle m = h5::OpenDataset(g.get(), "masks");
+  const auto d = h5::Dims(m.get());
+  for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
+    cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
+    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data);
+    out.emplace(i, f);
+  }
+  return out;
+}
+
 SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) const {
   SequenceData s;
   s.id = id;
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
   s.attrs = ReadAttrs(g.get());
-  {
-    h5::Handle pts = h5::OpenDataset(g.get(), "video_pts");
-    s.pts_s.resize(h5::Dims(pts.get())[0]);
-    h5::ReadAll(pts.get(), H5T_NATIVE_DOUBLE, s.pts_s.data());
-  }
+  s.pts_s = ReadPts(g.get());
   {
     h5::Handle a = h5::OpenDataset(g.get(), "audio");
     s.audio.resize(h5::Dims(a.get())[0]);

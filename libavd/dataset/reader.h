@@ -3,6 +3,7 @@
 #pragma once
 
 #include <filesystem>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
@@ -47,6 +48,11 @@ class SplitReader {
   SequenceData Read(const std::string& id, bool frames = true, bool masks = true) const;
   // Only the attributes (cheap).
   nlohmann::json Attrs(const std::string& id) const;
+  // Only the frame PTS.
+  std::vector<double> Pts(const std::string& id) const;
+  // The masks of frames [first, last] that the sequence has (CV_8U 0/1), by frame index; none
+  // when the dataset has no masks. Reads only those frames.
+  std::map<int, cv::Mat> Masks(const std::string& id, int first, int last) const;
   std::vector<EventRecord> Events() const;
 
  private:

@@ -12,6 +12,7 @@
 #include "libavd/core/progress.h"
 #include "libavd/eval/metrics.h"
 #include "libavd/pipeline/depth.h"
+#include "libavd/pipeline/sequence.h"
 
 namespace avd::eval {
 using nlohmann::json;
@@ -92,7 +93,7 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     frames += static_cast<int>(full.frames.size());
     const double base_fps = 1.0 / std::max(full.FrameInterval(), 1e-9);
     for (double fps : o.fps) {
-      const int n = std::max(1, static_cast<int>(std::lround(base_fps / fps)));
+      const int n = pipeline::SubsampleStep(full.pts_s, fps);
       if (fps > base_fps * 1.05) {
         throw Error(kComponent, StrCat(data.id, ": asked for ", fps, " fps but the sequence has ", base_fps));
       }
@@ -148,6 +149,8 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   pipeline::Calibration none;
   std::vector<Prediction> preds = RunOnSplit(o, none);
   CalibrationResult r;
+  std::map<std::string, json> attrs;
+  for (const std::string& id : rd.ids()) attrs[id] = rd.Attrs(id);
   // Where the split has exact truth (a synthetic session), learn the onset picker's delay per
   // material first; lidar ranges then give t_hw from the corrected onsets.
   {
@@ -168,17 +171,13 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
       const double n = static_cast<double>(v.size());
       r.calibration.onset_delay_s[m] = Median(v) * n / (n + 2.0);
     }
-    std::map<std::string, std::string> material_of;
-    for (const std::string& id : rd.ids()) material_of[id] = rd.Attrs(id).value("material", "");
-    for (Prediction& p : preds) p.t_audio_s -= r.calibration.OnsetDelay(material_of[p.sequence]);
+    for (Prediction& p : preds) p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
   }
   struct Sample {
     std::string device, material;
     double offset;
   };
   std::vector<Sample> samples;
-  std::map<std::string, json> attrs;
-  for (const std::string& id : rd.ids()) attrs[id] = rd.Attrs(id);
   for (const Prediction& p : preds) {
     const json& at = attrs.at(p.sequence);
     if (!at["range_m"].is_number()) continue;

@@ -8,6 +8,7 @@
 #include "libavd/core/error.h"
 #include "libavd/dataset/reader.h"
 #include "libavd/pipeline/foreground.h"
+#include "libavd/pipeline/sequence.h"
 
 namespace avd::eval {
 using nlohmann::json;
@@ -15,17 +16,22 @@ namespace {
 constexpr const char* kComponent = "eval.score";
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
+// Two edges (the default) name the bins as the paper does; any other number counts them.
+constexpr const char* kThreeBins[] = {"close", "mid", "far"};
+
+std::string BinName(size_t k, const std::vector<double>& edges) {
+  return edges.size() == 2 ? std::string(kThreeBins[k]) : StrCat("bin", k);
+}
+
 std::string Bin(double range, const std::vector<double>& edges) {
-  const std::vector<std::string> names = edges.size() == 2 ? std::vector<std::string>{"close", "mid", "far"} : std::vector<std::string>{};
   size_t k = 0;
   while (k < edges.size() && range >= edges[k]) ++k;
-  return names.empty() ? StrCat("bin", k) : names[k];
+  return BinName(k, edges);
 }
 
 std::vector<std::string> BinNames(const std::vector<double>& edges) {
-  if (edges.size() == 2) return {"close", "mid", "far"};
   std::vector<std::string> out;
-  for (size_t k = 0; k <= edges.size(); ++k) out.push_back(StrCat("bin", k));
+  for (size_t k = 0; k <= edges.size(); ++k) out.push_back(BinName(k, edges));
   return out;
 }
 
@@ -57,9 +63,7 @@ json Stats(const std::vector<double>& errs_ms) {
 // The frames around t in every n-th frame of `pts` (n from the group's fps): what a pipeline at
 // that fps can bracket the contact with.
 std::pair<double, double> Bracket(const std::vector<double>& pts, double fps, double t, double lo, double hi) {
-  if (pts.size() < 2 || fps <= 0) return {lo, hi};
-  const double base = static_cast<double>(pts.size() - 1) / (pts.back() - pts.front());
-  const size_t n = static_cast<size_t>(std::max(1L, std::lround(base / fps)));
+  const size_t n = static_cast<size_t>(pipeline::SubsampleStep(pts, fps));
   if (n == 1) return {lo, hi};
   double a = lo, b = hi;
   for (size_t i = 0; i < pts.size(); i += n) {
@@ -108,8 +112,9 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
       if (e.sequence == id && e.truth) mine.push_back(&e);
     }
     if (!mine.empty()) {
-      const dataset::SequenceData data = rd.Read(id, /*frames=*/false, /*masks=*/true);
-      s.pts_s = data.pts_s;
+      // Only what scoring needs: the PTS and the masks around each event (not the audio, not
+      // every frame's mask).
+      s.pts_s = rd.Pts(id);
       for (const dataset::EventRecord* e : mine) {
         TruthEvent t;
         t.sequence = id;
@@ -119,8 +124,8 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
         t.t_audio_s = e->t_audio_s;
         t.frame_e = e->frame_e;
         t.frame_s = e->frame_s;
-        t.t_frame_e_s = data.pts_s.at(static_cast<size_t>(e->frame_e));
-        t.t_frame_s_s = data.pts_s.at(static_cast<size_t>(e->frame_s));
+        t.t_frame_e_s = s.pts_s.at(static_cast<size_t>(e->frame_e));
+        t.t_frame_s_s = s.pts_s.at(static_cast<size_t>(e->frame_s));
         t.range_m = e->range_m;
         t.material = e->material;
         t.object = e->object;
@@ -128,10 +133,11 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
         t.visible = e->visible;
         t.snr_db = e->snr_db;
         t.bbox = e->bbox;
-        if (static_cast<size_t>(e->frame_e) < data.masks.size()) t.mask = data.masks[static_cast<size_t>(e->frame_e)] * 255;
         // Frames a lower-fps run may name as I_e (30 fps: up to 8 source frames earlier).
-        for (int k = std::max(0, e->frame_e - 10); k <= e->frame_s + 2 && static_cast<size_t>(k) < data.masks.size(); ++k) {
-          if (!data.masks[static_cast<size_t>(k)].empty()) t.masks_near[k] = data.masks[static_cast<size_t>(k)] * 255;
+        for (auto& [k, m] : rd.Masks(id, e->frame_e - 10, e->frame_s + 2)) {
+          cv::Mat m255 = m * 255;
+          if (k == e->frame_e) t.mask = m255;
+          t.masks_near.emplace(k, std::move(m255));
         }
         s.events.push_back(std::move(t));
       }
@@ -196,7 +202,6 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     std::vector<const Prediction*> unmatched;
     std::map<std::string, std::vector<const Prediction*>> per_seq;
     for (const Prediction* p : group) per_seq[p->sequence].push_back(p);
-    std::set<const TruthEvent*> matched_truth;
     for (const SequenceTruth& s : truth.sequences) {
       auto it = per_seq.find(s.id);
       std::vector<const Prediction*> ps = it == per_seq.end() ? std::vector<const Prediction*>{} : it->second;
@@ -250,7 +255,6 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         pr.found = (truth_has_region ? pr.iou > o.iou_min : true) && pr.in_bracket;
         pr.found_strict = pr.found && pr.in_bracket_strict;
         pairs.push_back(pr);
-        matched_truth.insert(pr.t);
       }
       for (size_t i = 0; i < ps.size(); ++i) {
         if (!used[i]) unmatched.push_back(ps[i]);
@@ -294,12 +298,12 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     json materials = json::object();
     for (const auto& [m, v] : by_mat) materials[m] = ComputeDepthMetrics(v.first, v.second).ToJson();
     json missed = json::array();
+    std::map<const TruthEvent*, const Pair*> pair_of;
+    for (const Pair& x : pairs) pair_of[x.t] = &x;
     for (const SequenceTruth& s : truth.sequences) {
       for (const TruthEvent& t : s.events) {
-        const Pair* pr = nullptr;
-        for (const Pair& x : pairs) {
-          if (x.t == &t) pr = &x;
-        }
+        const auto found_pair = pair_of.find(&t);
+        const Pair* pr = found_pair == pair_of.end() ? nullptr : found_pair->second;
         if (pr && pr->found) continue;
         std::string reason = !pr ? "no prediction near it"
                              : !pr->in_bracket ? (std::isfinite(pr->p->t_video_s) ? "predicted time outside the true frame bracket"

@@ -1,5 +1,7 @@
 #include "libavd/pipeline/sequence.h"
 
+#include <algorithm>
+#include <cmath>
 
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/video_reader.h"
@@ -24,11 +26,18 @@ double Sequence::FrameInterval() const {
   return (pts_s.back() - pts_s.front()) / static_cast<double>(pts_s.size() - 1);
 }
 
+int SubsampleStep(const std::vector<double>& pts_s, double fps) {
+  if (pts_s.size() < 2 || fps <= 0 || pts_s.back() <= pts_s.front()) return 1;
+  const double native_fps = static_cast<double>(pts_s.size() - 1) / (pts_s.back() - pts_s.front());
+  return std::max(1, static_cast<int>(std::lround(native_fps / fps)));
+}
+
 Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
   Sequence s;
   s.id = path;
   media::VideoReader reader(path);
   const auto& info = reader.info();
+  s.source_size = cv::Size(info.width, info.height);
   media::VideoReaderOptions vo;
   const int big = std::max(info.width, info.height);
   if (o.max_size_px > 0 && big > o.max_size_px) {

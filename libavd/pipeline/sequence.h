@@ -18,11 +18,16 @@ struct Sequence {
   double temperature_c = 20.0;
   std::string device;  // calibration key ("make model")
   std::string material;  // when known (a dataset's manifest)
+  cv::Size source_size;  // the frames' size in the file before any scaling (LoadClip; else empty)
 
   // Every n-th frame from `phase` (the lower-fps view of a 240 fps clip, paper Table III).
   Sequence Subsampled(int n, int phase = 0) const;
   double FrameInterval() const;  // mean PTS step
 };
+
+// Which n-th frame gives `fps` from frames with these PTS (their mean rate over fps, rounded; at
+// least 1): the runner subsamples with it and the scorer rebuilds the lower-fps brackets with it.
+int SubsampleStep(const std::vector<double>& pts_s, double fps);
 
 struct ClipLoadOptions {
   int max_size_px = 480;  // frames are scaled so that neither side exceeds this (0: native)
