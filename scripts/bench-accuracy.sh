@@ -27,7 +27,7 @@ if [ ! -f "$SESSION/session.json" ]; then
   echo "== avd-synth: $CLIPS clips, seed $SEED"
   "$BUILD/bin/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force
 fi
-echo '{"split": {"train": 0.4, "val": 0, "test": 0.6}}' > "$OUT/build.json"
+echo '{"split": {"train": 0.4, "val": 0, "test": 0.6}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
 if [ ! -f "$DATASET/dataset.json" ]; then
   echo "== avd-build"
   # Exit 3: some clips rejected (listed in dataset.json); the rest is a dataset.

@@ -25,7 +25,7 @@ for c in t["clips"]:
 PY
 echo
 echo "== avd-build: the AVD dataset ($OUT/avd)"
-echo '{"split": {"train": 0.5, "val": 0, "test": 0.5}}' > "$OUT/build.json"
+echo '{"split": {"train": 0.5, "val": 0, "test": 0.5}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
 "$BUILD/bin/avd-build" --session "$OUT/session" --out "$OUT/avd" --config "$OUT/build.json"
 /usr/bin/python3 - "$OUT/avd" <<'PY'
 import h5py, sys

@@ -23,6 +23,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 
+def save(fig, path):
+    """Written beside and renamed: an interrupted run leaves the previous figure whole."""
+    tmp = f"{path}.tmp-{os.getpid()}.png"
+    try:
+        fig.savefig(tmp, dpi=120)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.remove(tmp)
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("report", help="report.json written by avd-eval run / score")
@@ -72,7 +83,7 @@ def main():
     ax[1].set_yscale("symlog", linthresh=1.0)
     fig.suptitle(f"{rep['dataset']} ({rep['split']}): depth error per material, {fps:g} fps, {a.interp}")
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "materials.png"), dpi=120)
+    save(fig, os.path.join(out, "materials.png"))
     plt.close(fig)
 
     # |error| against range.
@@ -88,7 +99,7 @@ def main():
     ax.legend(fontsize=8)
     ax.set_title(f"error against range, {fps:g} fps, {a.interp}")
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "error_vs_range.png"), dpi=120)
+    save(fig, os.path.join(out, "error_vs_range.png"))
     plt.close(fig)
 
     # Temporal-error CDFs per fps (the interp chosen), video and audio.
@@ -111,7 +122,7 @@ def main():
         ax[k].legend(fontsize=8)
     fig.suptitle(f"temporal errors against exact truth ({a.interp})")
     fig.tight_layout()
-    fig.savefig(os.path.join(out, "temporal_cdf.png"), dpi=120)
+    save(fig, os.path.join(out, "temporal_cdf.png"))
     plt.close(fig)
     if not drawn:
         print("plot-report: no exact times in this report (real data): temporal_cdf.png is empty", file=sys.stderr)

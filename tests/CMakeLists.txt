@@ -35,7 +35,7 @@ set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTU
 # --no-cache still refreshes the cache, and the session is new each run: drop its entries after.
 add_test(NAME fixture_dataset20_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURE_DATASET}.cache)
 set_tests_properties(fixture_dataset20_cleanup PROPERTIES FIXTURES_CLEANUP dataset20)
-avd_add_test(cli_tests SOURCES cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
+avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
              DEPS avd_cli
              PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval)

@@ -1,5 +1,6 @@
 #include "libavd/cli/build_command.h"
 
+#include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
 
@@ -67,14 +68,10 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (!o.cache.empty()) b.cache_dir = o.cache;
   b.use_cache = !o.no_cache;
   if (!o.shard.empty()) {
-    const auto slash = o.shard.find('/');
-    try {
-      if (slash == std::string::npos) throw std::invalid_argument("shard");
-      b.shard_index = std::stoi(o.shard.substr(0, slash));
-      b.shard_count = std::stoi(o.shard.substr(slash + 1));
-    } catch (const std::exception&) {
-      throw Error(kComponent, StrCat("--shard '", o.shard, "': expected K/N, e.g. 1/4"), ErrorKind::kUsage);
-    }
+    const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
+    if (k > 1000000 || n > 1000000) throw Error(kComponent, StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"), ErrorKind::kUsage);
+    b.shard_index = static_cast<int>(k);
+    b.shard_count = static_cast<int>(n);
   }
   const dataset::BuildReport r = dataset::Build(b);
   PrintReport(r, o.json, out);

@@ -5,6 +5,7 @@
 #include <tuple>
 #include <utility>
 
+#include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
 
@@ -20,20 +21,6 @@ std::vector<std::string> Split(const std::string& s, char sep) {
     if (!item.empty()) out.push_back(item);
   }
   return out;
-}
-
-// "A<sep>B" as two numbers, or a usage error naming the flag and the expected form.
-std::pair<double, double> ParsePair(const std::string& text, char sep, const char* flag, const char* form) {
-  const auto parts = Split(text, sep);
-  try {
-    size_t used0 = 0, used1 = 0;
-    if (parts.size() == 2) {
-      const double a = std::stod(parts[0], &used0), b = std::stod(parts[1], &used1);
-      if (used0 == parts[0].size() && used1 == parts[1].size()) return {a, b};
-    }
-  } catch (const std::exception&) {
-  }
-  throw Error(kComponent, StrCat(flag, " '", text, "': expected ", form), ErrorKind::kUsage);
 }
 }  // namespace
 
@@ -86,14 +73,14 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
   }
   if (!o.size.empty()) {
     const char* form = "WIDTHxHEIGHT in whole pixels, e.g. 1280x720";
-    const auto [w, h] = ParsePair(o.size, 'x', "--size", form);
-    if (w != std::floor(w) || h != std::floor(h) || w > 1e5 || h > 1e5) {
+    const auto [w, h] = ParseWholePair(o.size, 'x', kComponent, "--size", form);
+    if (w < 1 || h < 1 || w > 100000 || h > 100000) {
       throw Error(kComponent, StrCat("--size '", o.size, "': expected ", form), ErrorKind::kUsage);
     }
     s.width = static_cast<int>(w);
     s.height = static_cast<int>(h);
   }
-  if (!o.range.empty()) std::tie(s.range_min_m, s.range_max_m) = ParsePair(o.range, ':', "--range-m", "MIN:MAX, e.g. 2:65");
+  if (!o.range.empty()) std::tie(s.range_min_m, s.range_max_m) = ParseRealPair(o.range, ':', kComponent, "--range-m", "MIN:MAX, e.g. 2:65");
   if (!o.materials.empty()) s.materials = Split(o.materials, ',');
   if (!o.audio.empty()) s.audio_codec = o.audio;
   const synth::SynthSummary sum = synth::GenerateSession(s);

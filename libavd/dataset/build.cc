@@ -405,6 +405,7 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
   const double cx = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x"));
   const double cy = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y"));
   const double scale = h5::GetAttrDouble(entry.get(), "scale");
+  const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")), static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
   for (const json& e : (*q.truth_clip)["events"]) {
     json r = {{"sequence", q.id},
               {"event", e["index"]},
@@ -432,7 +433,6 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
     r["bbox"] = box;
     // Whether the object is in the (cropped) frames at I_e: half its box or more inside. A throw
     // may land outside the crop; such an event can be heard but not seen.
-    const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")), static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
     const cv::Rect b(box[0], box[1], box[2], box[3]);
     r["visible"] = box[2] > 0 && box[3] > 0 && 2 * (b & frame).area() >= b.area() ? 1 : 0;
     rows.push_back(r);

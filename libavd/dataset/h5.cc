@@ -177,8 +177,9 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
     Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 1u, offset.data(), bytes, data), "H5Dwrite_chunk");
     return;
   }
-  const std::string z = Deflate(data, bytes, level);
-  Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), z.size(), z.data()), "H5Dwrite_chunk");
+  thread_local std::vector<uint8_t> z;  // one buffer per writer thread, grown to the largest chunk
+  const size_t n = Deflate(data, bytes, level, &z);
+  Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), n, z.data()), "H5Dwrite_chunk");
 }
 
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data) {
@@ -217,7 +218,7 @@ void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out
   Check(H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out), "H5Dread rows");
 }
 
-std::string Deflate(const void* data, size_t size, int level) {
+size_t Deflate(const void* data, size_t size, int level, std::vector<uint8_t>* out) {
   struct Freer {
     void operator()(libdeflate_compressor* c) const { libdeflate_free_compressor(c); }
   };
@@ -228,11 +229,11 @@ std::string Deflate(const void* data, size_t size, int level) {
     comp_level = level;
     if (!comp) throw Error(kComponent, StrCat("libdeflate cannot compress at level ", level));
   }
-  std::string out(libdeflate_zlib_compress_bound(comp.get(), size), '\0');
-  const size_t n = libdeflate_zlib_compress(comp.get(), data, size, out.data(), out.size());
+  const size_t bound = libdeflate_zlib_compress_bound(comp.get(), size);
+  if (out->size() < bound) out->resize(bound);  // grown, never shrunk: no fill per chunk
+  const size_t n = libdeflate_zlib_compress(comp.get(), data, size, out->data(), out->size());
   if (n == 0) throw Error(kComponent, "libdeflate: compression failed");
-  out.resize(n);
-  return out;
+  return n;
 }
 
 }  // namespace avd::dataset::h5

@@ -77,7 +77,8 @@ void ReadAll(hid_t dataset, hid_t type, void* out);
 // Reads rows [first, first + count) along dimension 0.
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out);
 
-// zlib-framed deflate of `data` (what HDF5's deflate filter stores), via libdeflate.
-std::string Deflate(const void* data, size_t size, int level);
+// zlib-framed deflate of `data` (what HDF5's deflate filter stores), via libdeflate, into the
+// front of *out (grown when too small, never shrunk); returns the compressed size.
+size_t Deflate(const void* data, size_t size, int level, std::vector<uint8_t>* out);
 
 }  // namespace avd::dataset::h5
