@@ -337,7 +337,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   std::vector<Excursion> excursions;
   const int64_t last = std::min<int64_t>(we_i, static_cast<int64_t>(y.size()) - 3 * short_win);
   std::vector<double> past;
-  bool inside = false;
+  bool inside = false, tail = false;
+  double tail_floor_db = 0;
   for (int64_t i = wb_i; i <= last; i += hop) {
     double db_best = -1e9, bg_best = -1e9;
     bool over = false;
@@ -348,6 +349,19 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
       db_best = std::max(db_best, db - sc.bar_db);
       bg_best = std::max(bg_best, db);
       over |= db >= sc.bar_db;
+    }
+    // Over the bar as the window opens: an earlier sound still ringing (it began before the
+    // window), not an onset in it. What rises after it has fallen back is, and so is a sound
+    // that rises out of it by the bar again (an impact arriving while the tail still rings).
+    if (i == wb_i && over && o_.skip_open_tail) {
+      tail = true;
+      tail_floor_db = db_best;
+    }
+    if (tail) {
+      tail_floor_db = std::min(tail_floor_db, db_best);
+      if (over && db_best < tail_floor_db + o_.window_jump_db) continue;
+      tail = false;
+      inside = false;
     }
     if (over && !inside) excursions.push_back({i, db_best, bg_best});
     if (over) {

@@ -23,6 +23,7 @@ struct OnsetOptions {
   double strong_margin_db = 6;  // the sound is the earliest jump within this of the strongest,
   double sure_jump_db = 12;     // or the earliest this loud (a louder knock may follow it);
   double strong_share = 0.5;    // near the strongest is also this share as far over the bar
+  bool skip_open_tail = true;   // an excursion already under way when the window opens is not its onset
   double ring_ms = 10;          // a collision still rings this long after its peak ...
   double ring_min_db = -18;     // ... at least this loud against the peak (a clap does not)
   double ring_test_min_db = 18; // the test needs a jump this loud to be measurable

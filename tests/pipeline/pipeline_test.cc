@@ -141,6 +141,22 @@ TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
       << "the test's knock must be loud enough to win on the margin alone";
 }
 
+TEST(Onset, ASoundStillRingingAsTheWindowOpensIsNotItsOnset) {
+  // A knock 3 m from the phone still rings (paper: 10 ms modes) as the window opens 15 ms after
+  // it; the impact 10 m away arrives 25 ms into the window, before the knock has died out.
+  std::vector<float> x = Noise(kRate / 2, 1.0, 23);
+  const double peak_10m = synth::ImpactPeak(Impact("wood", 0.0, 10.0));
+  for (float& v : x) v = static_cast<float>(v * peak_10m * 0.02);
+  synth::ImpactParams knock = Impact("paper", 0.100, 3.0);
+  knock.seed = 4;
+  synth::AddImpact(knock, kRate, 0.0, &x);
+  synth::AddImpact(Impact("wood", 0.140, 10.0), kRate, 0.0, &x);
+  EXPECT_NEAR(OnsetDetector().Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.140, 0.2e-3);
+  OnsetOptions o;
+  o.skip_open_tail = false;
+  EXPECT_LT(OnsetDetector(o).Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.135) << "the tail's excursion, open at the window's start, taken";
+}
+
 TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
   // A weak impact (about 10 dB over its background) with, 40 ms before it, a faint one that
   // barely crosses the bar (about 3.7 dB over its background on the 6 ms scale, whose bar is
@@ -353,6 +369,43 @@ TEST(MsLevel, ABoxEdgeThatShakesIsOutweighedByTheSteadyOnes) {
       EXPECT_NEAR(ContactTimer(o).Time(clean_seq, clean, i).t_s, t0, 0.2e-3) << InterpName(i);
     }
   }
+}
+
+TEST(Pipeline, ABounceWhoseSoundAKnockTookGetsItsOwnBack) {
+  // A rubber object bouncing twice, 10.5 m away: both bounces' sounds say the same range. A
+  // knock 3 m from the phone just after the first contact (earlier and louder than that
+  // impact's sound, inside its window) is the first bounce's pick. The second bounce's range
+  // explains the first one's sound heard again near its expected arrival, the knock's range
+  // explains nothing, so the first bounce gets its sound back. With the consistency off the
+  // knock stands.
+  RenderedClip clip = Render(6, "rubber");
+  std::vector<const synth::EventTruth*> bounces;
+  for (const synth::EventTruth& t : clip.plan.events) {
+    if (t.impact_speed_m_s >= 1.0) bounces.push_back(&t);
+  }
+  ASSERT_EQ(bounces.size(), 2u);
+  const synth::EventTruth& first = *bounces[0];
+  ASSERT_GT(first.range_m, 8.0) << "the knock must be far enough ahead of the sound to disagree";
+  synth::ImpactParams knock = Impact("wood", first.t_contact_s + clip.plan.t_hw_s + 0.003, 3.0);
+  knock.seed = 11;
+  synth::AddImpact(knock, kRate, 0.0, &clip.seq.audio);
+  Calibration cal;
+  cal.calibrated = true;
+  cal.t_hw_s = clip.plan.t_hw_s;
+  auto first_event = [&](double tolerance) {
+    PipelineOptions o;
+    o.bounce_range_tolerance = tolerance;
+    for (const Event& e : Pipeline(o).Run(clip.seq, cal).events) {
+      if (std::abs(e.t_video_s - first.t_contact_s) < 0.005) return e;
+    }
+    ADD_FAILURE() << "no event at the first bounce";
+    return Event{};
+  };
+  EXPECT_NEAR(first_event(0.0).t_audio_s, knock.t_arrival_s, 0.5e-3) << "without the consistency the knock is the sound";
+  // Within the consistency's own tolerance of the truth (the knock's tail still under it moves
+  // the sample-level refinement by about 2 ms, 0.5 m).
+  const double tolerance = PipelineOptions{}.bounce_range_tolerance;
+  EXPECT_NEAR(first_event(tolerance).range_m, first.range_m, tolerance * first.range_m + 1.0);
 }
 
 TEST(Pipeline, QuietClipGivesNoEvents) {
