@@ -62,7 +62,27 @@ TEST(Sequence, SubsampledKeepsThePts) {
   EXPECT_EQ(q.pts_s[0], s.pts_s[1]);
   EXPECT_EQ(q.pts_s[2], s.pts_s[9]);
   EXPECT_EQ(q.frames[1].at<cv::Vec3b>(0, 0)[0], 5);
-  EXPECT_NEAR(s.FrameInterval(), (s.pts_s[9] - s.pts_s[0]) / 9, 1e-12);
+}
+
+TEST(Sequence, FrameIntervalAndStepOnIphoneTicks) {
+  // 240 fps in a 1/600 s time base: steps alternate 2 and 3 ticks (3.33 and 5.00 ms). The mean
+  // step is 1/240 s (a median would say 1/200 or 1/300), and the lower rates are every 2nd, 4th,
+  // 8th frame.
+  std::vector<double> pts;
+  int tick = 0;
+  for (int i = 0; i < 241; ++i) {
+    pts.push_back(tick / 600.0);
+    tick += i % 2 == 0 ? 2 : 3;
+  }
+  Sequence s;
+  s.pts_s = pts;
+  EXPECT_NEAR(s.FrameInterval(), 1.0 / 240, 1e-12);
+  EXPECT_EQ(SubsampleStep(pts, 240), 1);
+  EXPECT_EQ(SubsampleStep(pts, 120), 2);
+  EXPECT_EQ(SubsampleStep(pts, 60), 4);
+  EXPECT_EQ(SubsampleStep(pts, 30), 8);
+  EXPECT_EQ(SubsampleStep(pts, 1000), 1) << "never below one frame";
+  EXPECT_EQ(SubsampleStep({0.0}, 30), 1) << "one frame: nothing to step over";
 }
 
 TEST(Onset, ImpactAtAFractionalSample) {
@@ -216,20 +236,25 @@ TEST(Onset, AWeakImpactHeardOnlyInItsOctave) {
 }
 
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
-  // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.36 of the speed
-  // is barely above the ring. The whitening predicts the ring away.
-  OnsetOptions o;
-  o.whiten_order = 16;
-  OnsetDetector det(o);
+  // A metal object rings for hundreds of ms; its bounce 0.3 s later at 0.15 of the speed is
+  // below what the plain detection hears over the ring. The default detector's second try on
+  // the whitened signal (the ring predicted away) hears it; with that try off nothing is heard.
   std::vector<float> x = Noise(kRate, 2e-4, 9);
   synth::AddImpact(Impact("metal", 0.1, 5.0), kRate, 0.0, &x);
   synth::ImpactParams bounce = Impact("metal", 0.4 + 0.3 / kRate, 5.0);
-  bounce.impact_speed_m_s = 1.1;
+  bounce.impact_speed_m_s = 0.45;
   bounce.seed = 2;
   synth::AddImpact(bounce, kRate, 0.0, &x);
-  const Onset on = det.Detect(x, kRate, 0.0, 0.35, 0.6);
+  const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.35, 0.6);
   ASSERT_GT(on.confidence, 0.0);
   EXPECT_NEAR(on.t_s, bounce.t_arrival_s, 3.0 / kRate);
+  OnsetOptions plain;
+  plain.whiten_fallback_order = 0;
+  plain.band_z = 0;
+  EXPECT_EQ(OnsetDetector(plain).Detect(x, kRate, 0.0, 0.35, 0.6).confidence, 0.0) << "the plain detection hears it";
+  OnsetOptions always;
+  always.whiten_order = 16;
+  EXPECT_NEAR(OnsetDetector(always).Detect(x, kRate, 0.0, 0.35, 0.6).t_s, bounce.t_arrival_s, 3.0 / kRate);
 }
 
 TEST(Onset, PredictionErrorFilterRecoversAnAr2Process) {

@@ -80,6 +80,21 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     // lowest point shifts as it spins, most for the long lopsided objects).
     EXPECT_NEAR(c1.impact_speed_m_s * c1.impact_speed_m_s,
                 2.1 * 2.1 + 2 * kGravity_m_s2 * (c0.center_m.z() - c1.center_m.z()), 1e-6) << obj.id;
+    // Independently of how Plan solved it: scanning the planned flight (0.1 ms steps), the
+    // lowest point meets the ground again at c1's time and not before, and the centre then falls
+    // at c1's impact speed.
+    auto gap_m = [&](double tt) {
+      const Pose pose = t.At(tt);
+      return pose.center.z() + LowestPointOffset(obj, pose.rotation).z() - p.ground_z_m;
+    };
+    double first_touch_s = -1;
+    for (double tt = c0.t_s + 1e-3; tt < c1.t_s - 1e-4 && first_touch_s < 0; tt += 1e-4) {
+      if (gap_m(tt) <= 0) first_touch_s = tt;
+    }
+    EXPECT_LT(first_touch_s, 0) << obj.id << ": touches the ground at " << first_touch_s << " s, before the planned " << c1.t_s;
+    EXPECT_NEAR(gap_m(c1.t_s), 0.0, 1e-9) << obj.id;
+    const double h = 1e-6;
+    EXPECT_NEAR((t.At(c1.t_s - 2 * h).center.z() - t.At(c1.t_s - h).center.z()) / h, c1.impact_speed_m_s, 1e-4) << obj.id;
     // Its centre's height at rest on the ground lies in (0, BoundingRadius]: so much can it differ.
     EXPECT_NEAR(c1.impact_speed_m_s, 2.1, 2 * kGravity_m_s2 * BoundingRadius(obj) / 2.1) << obj.id;
   }
