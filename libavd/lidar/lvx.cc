@@ -277,6 +277,17 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
       if (std::find(out.data_types.begin(), out.data_types.end(), data_type) == out.data_types.end()) {
         out.data_types.push_back(data_type);
       }
+      // x, y, z as signed millimetres (int32), reflectivity, and a tag byte when the type has one:
+      // the Cartesian layout shared by LVX2 type 1 and LVX v1 types 0, 2, 4 and 7.
+      auto cartesian_mm = [&](size_t at, bool has_tag) {
+        LidarPoint pt;
+        pt.x = r.Get<int32_t>(at) / 1000.0f;
+        pt.y = r.Get<int32_t>(at + 4) / 1000.0f;
+        pt.z = r.Get<int32_t>(at + 8) / 1000.0f;
+        pt.reflectivity = r.Get<uint8_t>(at + 12);
+        if (has_tag) pt.tag = r.Get<uint8_t>(at + 13);
+        return pt;
+      };
       auto keep = [&](LidarPoint pt) {
         pt.timestamp_ns = ts;
         const bool zero = pt.x == 0.0f && pt.y == 0.0f && pt.z == 0.0f;
@@ -288,11 +299,7 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
         if (out.version == LvxVersion::kV2) {
           LidarPoint pt;
           if (data_type == 1) {
-            pt.x = r.Get<int32_t>(q) / 1000.0f;
-            pt.y = r.Get<int32_t>(q + 4) / 1000.0f;
-            pt.z = r.Get<int32_t>(q + 8) / 1000.0f;
-            pt.reflectivity = r.Get<uint8_t>(q + 12);
-            pt.tag = r.Get<uint8_t>(q + 13);
+            pt = cartesian_mm(q, /*has_tag=*/true);
           } else {
             pt.x = r.Get<int16_t>(q) / 100.0f;
             pt.y = r.Get<int16_t>(q + 2) / 100.0f;
@@ -314,16 +321,7 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
         }
         switch (data_type) {
           case 0:
-          case 2: {
-            LidarPoint pt;
-            pt.x = r.Get<int32_t>(q) / 1000.0f;
-            pt.y = r.Get<int32_t>(q + 4) / 1000.0f;
-            pt.z = r.Get<int32_t>(q + 8) / 1000.0f;
-            pt.reflectivity = r.Get<uint8_t>(q + 12);
-            if (data_type == 2) pt.tag = r.Get<uint8_t>(q + 13);
-            keep(pt);
-            break;
-          }
+          case 2: keep(cartesian_mm(q, /*has_tag=*/data_type == 2)); break;
           case 1:
           case 3: {
             LidarPoint pt = FromSpherical(r.Get<uint32_t>(q), r.Get<uint16_t>(q + 4), r.Get<uint16_t>(q + 6),
@@ -335,13 +333,7 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
           case 7: {
             const int returns = ReturnsOf(data_type);
             for (int k2 = 0; k2 < returns; ++k2) {
-              const size_t s = q + static_cast<size_t>(k2) * 14;
-              LidarPoint pt;
-              pt.x = r.Get<int32_t>(s) / 1000.0f;
-              pt.y = r.Get<int32_t>(s + 4) / 1000.0f;
-              pt.z = r.Get<int32_t>(s + 8) / 1000.0f;
-              pt.reflectivity = r.Get<uint8_t>(s + 12);
-              pt.tag = r.Get<uint8_t>(s + 13);
+              LidarPoint pt = cartesian_mm(q + static_cast<size_t>(k2) * 14, /*has_tag=*/true);
               pt.return_index = static_cast<uint8_t>(k2);
               keep(pt);
             }
