@@ -79,7 +79,10 @@ Trajectory Trajectory::Plan(const TrajectoryParams& p) {
     k.t_s = tc;
     k.center_m = c;
     k.point_m = c + LowestPointOffset(obj, r);
-    k.impact_speed_m_s = -v_in.z();
+    // The centre's fall speed. A lopsided object can swing a part down onto the ground while its
+    // centre still rises: that contact has no fall speed (it makes no sound and the object comes
+    // to rest), not a negative one (whose sound level was NaN).
+    k.impact_speed_m_s = std::max(0.0, -v_in.z());
     const double out = p.restitution * k.impact_speed_m_s;
     Segment s;
     s.t0 = tc;

@@ -590,7 +590,8 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                  {"sound_seed", e.sound_seed}};
       // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
       // real contacts, but no method can time their sound; scores keep them apart.
-      const double snr_db = c.noise_rms > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : 120.0;
+      // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
+      const double snr_db = c.noise_rms <= 0 ? 120.0 : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : -120.0;
       ev["snr_db"] = snr_db;
       ev["audible"] = snr_db >= o.audible_snr_db;
       ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
@@ -662,8 +663,10 @@ SynthSummary GenerateSession(const SynthOptions& o) {
          return a;
        }()},
       {"clips", truth_clips}};
-  avd::json::Validate(session, avd::json::Schema("session"), "session.json (generated)");
-  avd::json::Validate(truth, avd::json::Schema("truth"), "truth.json (generated)");
+  // What is written is checked, not what is in memory: a NaN or an infinity is a number here but
+  // null in the file.
+  avd::json::Validate(json::parse(session.dump()), avd::json::Schema("session"), "session.json (generated)");
+  avd::json::Validate(json::parse(truth.dump()), avd::json::Schema("truth"), "truth.json (generated)");
   WriteFileAtomic(stage / "session.json", session.dump(2) + "\n");
   WriteFileAtomic(stage / "truth.json", truth.dump(2) + "\n");
 

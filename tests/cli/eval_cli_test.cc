@@ -95,26 +95,32 @@ TEST_F(AvdEval, CalibrateRunAndScore) {
 
 TEST_F(AvdEval, ClipPrintsItsEvents) {
   const fs::path session = test::FixturePath("session20");
-  const fs::path clip = session / "clips" / "clip_000.mov";
-  ASSERT_TRUE(fs::exists(clip));
-  // With the clip's true device offset and temperature, its one drop is found at its range.
+  // The first clip of the session: with its true device offset and temperature, its first drop
+  // is found at its range (later bounces may be found too).
   const json truth = json::parse(ReadFile(session / "truth.json"))["clips"][0];
-  ASSERT_EQ(truth["events"].size(), 1u);
+  const fs::path clip = session / truth["file"].get<std::string>();
+  ASSERT_TRUE(fs::exists(clip));
+  ASSERT_GE(truth["events"].size(), 1u);
   const json& te = truth["events"][0];
   auto r = RunCommand(Eval("clip " + Quote(clip.string()) + " --json --t-hw-s " + test::Num(truth["t_hw_s"].get<double>()) +
                            " --temperature-c " + test::Num(truth["temperature_c"].get<double>())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json j = json::parse(r.out);
-  ASSERT_EQ(j["events"].size(), 1u) << r.out;
-  const json& e = j["events"][0];
+  ASSERT_GE(j["events"].size(), 1u) << r.out;
+  ASSERT_LE(j["events"].size(), truth["events"].size()) << r.out;
+  const json* found = nullptr;
+  for (const json& e : j["events"]) {
+    if (e["frame_e"] == te["frame_e"]) found = &e;
+  }
+  ASSERT_NE(found, nullptr) << "no event at frame " << te["frame_e"] << ": " << r.out;
+  const json& e = *found;
   for (const char* k : {"t_video_s", "t_audio_s", "range_m", "frame_e", "frame_s", "bbox", "confidence"}) EXPECT_TRUE(e.contains(k)) << k;
-  EXPECT_EQ(e["frame_e"], te["frame_e"]);
   EXPECT_NEAR(e["t_video_s"].get<double>(), te["t_contact_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["t_audio_s"].get<double>(), te["t_sound_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["range_m"].get<double>(), te["range_m"].get<double>(), 0.3);
   r = RunCommand(Eval("clip " + Quote(clip.string()) + " --t-hw-s 0.04"));
   EXPECT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find("1 event"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(std::to_string(j["events"].size()) + " event(s)"), std::string::npos) << r.out;
   r = RunCommand(Eval("clip " + Quote((dir / "none.mov").string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("none.mov"), std::string::npos) << r.err;

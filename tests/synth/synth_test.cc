@@ -215,15 +215,17 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
       ASSERT_EQ(a.t0_s, 0.0);
       const json& e = c["events"][0];
       const double t_sound = e["t_sound_s"].get<double>();
-      // Onset: the first sample above 2 % of the first impact's peak. Nothing comes before
-      // the first impact in a clean clip.
+      // Onset: the first sample above 10 % of the first impact's peak. Nothing comes before
+      // the first impact in a clean clip but AAC's pre-echo, its quantisation noise spread a
+      // few ms ahead of a transient at up to about -20 dB (2 % caught it 1.8-3.4 ms early on two
+      // clips of another fixture; 10 % is clear of it and still sees a one-sample shift).
       float peak = 0;
       const auto i_sound = static_cast<int64_t>(std::ceil(t_sound * 48000));
       for (int64_t i = i_sound; i < std::min<int64_t>(a.frames(), i_sound + 2400); ++i) {
         peak = std::max(peak, std::abs(a.samples[static_cast<size_t>(i)]));
       }
       int64_t onset = 0;
-      while (onset < a.frames() && std::abs(a.samples[static_cast<size_t>(onset)]) < 0.02f * peak) ++onset;
+      while (onset < a.frames() && std::abs(a.samples[static_cast<size_t>(onset)]) < 0.1f * peak) ++onset;
       // The synthesised impact rises from zero (a contact force is a smooth pulse): the true
       // onset is the first sample after t_sound; the threshold sees it a little later.
       std::vector<float> ref(static_cast<size_t>(a.frames()), 0.0f);
@@ -242,7 +244,7 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
       for (int64_t i = i_sound; i < std::min<int64_t>(a.frames(), i_sound + 2400); ++i) {
         ref_peak = std::max(ref_peak, std::abs(ref[static_cast<size_t>(i)]));
       }
-      while (ref_onset < a.frames() && std::abs(ref[static_cast<size_t>(ref_onset)]) < 0.02f * ref_peak) ++ref_onset;
+      while (ref_onset < a.frames() && std::abs(ref[static_cast<size_t>(ref_onset)]) < 0.1f * ref_peak) ++ref_onset;
       RecordProperty(std::string(name) + "_" + c["id"].get<std::string>() + "_onset_minus_truth_samples",
                      std::to_string(onset - ref_onset));
       EXPECT_NEAR(static_cast<double>(onset), static_cast<double>(ref_onset), 2.0)
