@@ -381,6 +381,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
     h5::SetAttr(f.get(), "audio_samples", static_cast<int64_t>(audio.frames()));
     h5::SetAttr(f.get(), "has_masks", has_masks);
+    h5::FlushFile(f.get(), file.temp_path());
   }
   file.Commit();
 }
@@ -510,6 +511,15 @@ class Assembler {
     }
     const std::string id = meta["attrs"]["id"];
     {
+      // HDF5 1.10 crashes inside H5Ocopy when the disk fills during the copy: look first. The
+      // copy takes about the entry's size (its chunks are copied as they are compressed).
+      std::error_code ec;
+      const uintmax_t need = fs::file_size(entry, ec) + (uintmax_t{16} << 20);
+      const fs::space_info room = fs::space(stage_, ec);
+      if (!ec && room.available < need) {
+        throw Error(kComponent, StrCat(out_.string(), ": no room on its disk for ", id, " (", need >> 20, " MiB needed, ",
+                                       room.available >> 20, " MiB free); nothing was replaced"));
+      }
       h5::Handle src = h5::OpenFile(entry);
       h5::Copy(src.get(), ".", part->group.get(), id);
     }
@@ -564,6 +574,7 @@ class Assembler {
     json counts = json::object(), split_info = json::object();
     for (Part& p : parts_) {
       h5::WriteSmall(p.file.get(), "events", etype.get(), {p.rows.size()}, p.rows.data());
+      h5::FlushFile(p.file.get(), stage_ / (p.name + ".h5"));
       counts[p.name] = p.counts;
       split_info[p.name] = {{"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
       rep.events += static_cast<int>(p.rows.size());

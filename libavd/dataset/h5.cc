@@ -59,6 +59,14 @@ void WriteAttr(hid_t obj, const std::string& name, hid_t type, hid_t space, cons
 }
 }  // namespace
 
+void FlushFile(hid_t file, const std::filesystem::path& path) {
+  if (H5Fflush(file, H5F_SCOPE_GLOBAL) >= 0) return;
+  std::error_code ec;
+  const auto space = std::filesystem::space(path.parent_path(), ec);
+  Fail(StrCat("writing ", path.string(), " failed",
+              ec ? std::string() : StrCat(" (", space.available / (1 << 20), " MiB free on its disk)")));
+}
+
 void Handle::Reset() {
   if (id_ < 0) return;
   switch (H5Iget_type(id_)) {
@@ -75,8 +83,17 @@ void Handle::Reset() {
 }
 
 void SilenceErrors() {
+  // HDF5 closes what is still open at exit; after a failed write (a full disk) that close
+  // crashed, turning a clean error exit into a segfault. The process ends anyway: no exit hook.
   static std::once_flag once;
-  std::call_once(once, [] { H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr); });
+  std::call_once(once, [] { H5dont_atexit(); });
+  // The thread-safe library keeps an error stack per thread: each thread silences its own (our
+  // errors carry the stack's messages).
+  thread_local bool silenced = false;
+  if (!silenced) {
+    H5Eset_auto2(H5E_DEFAULT, nullptr, nullptr);
+    silenced = true;
+  }
 }
 
 Handle CreateFile(const std::filesystem::path& path) {

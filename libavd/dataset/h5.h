@@ -77,6 +77,11 @@ void ReadAll(hid_t dataset, hid_t type, void* out);
 // Reads rows [first, first + count) along dimension 0.
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out);
 
+// Writes everything of `file` to disk and throws, naming `path` and the free space, when that
+// fails (a full disk): HDF5 reports such a failure only here or when the file closes, where no
+// one checks, and a file cut short must never be renamed into place.
+void FlushFile(hid_t file, const std::filesystem::path& path);
+
 // zlib-framed deflate of `data` (what HDF5's deflate filter stores), via libdeflate, into the
 // front of *out (grown when too small, never shrunk); returns the compressed size.
 size_t Deflate(const void* data, size_t size, int level, std::vector<uint8_t>* out);
