@@ -6,18 +6,14 @@
 #include <numeric>
 
 #include "libavd/core/error.h"
+#include "libavd/core/splitmix.h"
 
 namespace avd::dataset {
 namespace {
 constexpr const char* kComponent = "dataset.split";
 
 // SplitMix64: the shuffles depend on the seed only, never on the platform's std::shuffle.
-uint64_t Mix(uint64_t x) {
-  x += 0x9E3779B97F4A7C15ULL;
-  x = (x ^ (x >> 30)) * 0xBF58476D1CE4E5B9ULL;
-  x = (x ^ (x >> 27)) * 0x94D049BB133111EBULL;
-  return x ^ (x >> 31);
-}
+uint64_t Mix(uint64_t x) { return SplitMix64Of(x); }
 uint64_t HashString(const std::string& s, uint64_t seed) {
   uint64_t h = Mix(seed);
   for (unsigned char c : s) h = Mix(h ^ c);

@@ -5,6 +5,8 @@
 #include <cmath>
 #include <cstdint>
 
+#include "libavd/core/splitmix.h"
+
 namespace avd::synth {
 
 class Rng {
@@ -47,12 +49,7 @@ class Rng {
 
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
-  static uint64_t SplitMix(uint64_t* x) {
-    uint64_t z = (*x += 0x9E3779B97F4A7C15ULL);
-    z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9ULL;
-    z = (z ^ (z >> 27)) * 0x94D049BB133111EBULL;
-    return z ^ (z >> 31);
-  }
+  static uint64_t SplitMix(uint64_t* x) { return SplitMix64(x); }
   uint64_t s_[4];
 };
 
