@@ -1,6 +1,5 @@
 #include "libavd/cli/synth_command.h"
 
-#include <cmath>
 #include <sstream>
 #include <tuple>
 #include <utility>

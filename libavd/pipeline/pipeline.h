@@ -46,8 +46,9 @@ struct PipelineOptions {
   double uncalibrated_t_hw_max_s = 0.15;
   double readout_s = 0.0;  // rolling shutter (top to bottom); 0: global
   // Bounces of one object (turns of one visual track) land close together, so their ranges
-  // agree: a sound that puts one more than this share (+ 1 m) away from the range that explains
-  // most of the track's bounces is a wrong pick (a knock, a clap, another impact); the sound is
+  // agree: a sound that puts one more than this share (+ 1 m, + one frame of sound travel: the
+  // coarse ranges use the bracket's middle) away from the range that explains most of the
+  // track's bounces is a wrong pick (a knock, a clap, another impact); the sound is
   // looked for again around the expected arrival, and the turn is dropped when none is there.
   // 0: off.
   double bounce_range_tolerance = 0.1;

@@ -19,17 +19,19 @@ Sequence Sequence::Subsampled(int n, int phase) const {
   return s;
 }
 
-double Sequence::FrameInterval() const {
+double MeanFrameInterval(const std::vector<double>& pts_s) {
   // The mean step: at 240 fps in 1/600 ticks steps alternate 3.33 and 5.00 ms, so a median
   // would say 200 fps.
   if (pts_s.size() < 2) return 0.0;
   return (pts_s.back() - pts_s.front()) / static_cast<double>(pts_s.size() - 1);
 }
 
+double Sequence::FrameInterval() const { return MeanFrameInterval(pts_s); }
+
 int SubsampleStep(const std::vector<double>& pts_s, double fps) {
-  if (pts_s.size() < 2 || fps <= 0 || pts_s.back() <= pts_s.front()) return 1;
-  const double native_fps = static_cast<double>(pts_s.size() - 1) / (pts_s.back() - pts_s.front());
-  return std::max(1, static_cast<int>(std::lround(native_fps / fps)));
+  const double step_s = MeanFrameInterval(pts_s);
+  if (step_s <= 0 || fps <= 0) return 1;
+  return std::max(1, static_cast<int>(std::lround(1.0 / (step_s * fps))));
 }
 
 Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {

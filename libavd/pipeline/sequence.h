@@ -25,6 +25,9 @@ struct Sequence {
   double FrameInterval() const;  // mean PTS step
 };
 
+// The mean PTS step of frames with these PTS (0 for fewer than two).
+double MeanFrameInterval(const std::vector<double>& pts_s);
+
 // Which n-th frame gives `fps` from frames with these PTS (their mean rate over fps, rounded; at
 // least 1): the runner subsamples with it and the scorer rebuilds the lower-fps brackets with it.
 int SubsampleStep(const std::vector<double>& pts_s, double fps);

@@ -665,10 +665,11 @@ SynthSummary GenerateSession(const SynthOptions& o) {
       {"clips", truth_clips}};
   // What is written is checked, not what is in memory: a NaN or an infinity is a number here but
   // null in the file.
-  avd::json::Validate(json::parse(session.dump()), avd::json::Schema("session"), "session.json (generated)");
-  avd::json::Validate(json::parse(truth.dump()), avd::json::Schema("truth"), "truth.json (generated)");
-  WriteFileAtomic(stage / "session.json", session.dump(2) + "\n");
-  WriteFileAtomic(stage / "truth.json", truth.dump(2) + "\n");
+  const std::string session_text = session.dump(2) + "\n", truth_text = truth.dump(2) + "\n";
+  avd::json::Validate(json::parse(session_text), avd::json::Schema("session"), "session.json (generated)");
+  avd::json::Validate(json::parse(truth_text), avd::json::Schema("truth"), "truth.json (generated)");
+  WriteFileAtomic(stage / "session.json", session_text);
+  WriteFileAtomic(stage / "truth.json", truth_text);
 
   // Into place: an interrupted run leaves any previous session as it was.
   SwapDirectoryInto(stage, out);

@@ -1,7 +1,6 @@
 // avd-build on a synthetic session with known truth (acceptance of the avd-build issue).
 #include <gtest/gtest.h>
 
-
 #include <cstdlib>
 #include <fstream>
 #include <map>
