@@ -61,7 +61,10 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (o.sessions.empty()) throw Error(kComponent, "at least one --session DIR is needed", ErrorKind::kUsage);
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
   dataset::BuildOptions b = o.build;
-  if (!o.config.empty()) dataset::ApplyBuildConfig(json::ParseFile(o.config), &b);
+  if (!o.config.empty()) {
+    dataset::ApplyBuildConfig(json::ParseFile(o.config), &b);
+    b.also_read.push_back(o.config);
+  }
   b.sessions.assign(o.sessions.begin(), o.sessions.end());
   b.out = o.out;
   if (!o.split_by.empty()) b.split.by = dataset::ParseSplitBy(o.split_by);
@@ -69,7 +72,10 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   b.use_cache = !o.no_cache;
   if (!o.shard.empty()) {
     const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
-    if (k > 1000000 || n > 1000000) throw Error(kComponent, StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"), ErrorKind::kUsage);
+    if (n < 1 || k < 1 || k > n) {
+      throw Error(kComponent, StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"), ErrorKind::kUsage);
+    }
+    if (n > 1000000) throw Error(kComponent, StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"), ErrorKind::kUsage);
     b.shard_index = static_cast<int>(k);
     b.shard_count = static_cast<int>(n);
   }

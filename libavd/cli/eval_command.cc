@@ -6,6 +6,7 @@
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
+#include "libavd/core/output.h"
 #include "libavd/core/paths.h"
 #include "libavd/eval/report.h"
 #include "libavd/eval/runner.h"
@@ -82,12 +83,14 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
   ro.split = o.split;
   ro.jobs = o.jobs;
   if (o.calibrate->parsed()) {
+    static const OutputKind kCalibration{"avd-eval", "calibration", "", "avd-calibration", ""};
+    const OutputTarget target(o.out, kCalibration, {o.dataset});
     const eval::CalibrationResult r = eval::CalibrateOnSplit(ro, !o.no_per_material);
     json j = r.ToJson();
     j["dataset"] = o.dataset;
     j["split"] = o.split;
     avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
-    WriteFileAtomic(o.out, j.dump(2) + "\n");
+    WriteFileAtomic(target.path(), j.dump(2) + "\n");
     char buf[160];
     std::snprintf(buf, sizeof(buf), "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
                   r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
@@ -95,6 +98,7 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     return 0;
   }
   if (o.run->parsed()) {
+    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration}, "--report");
     ro.fps = o.fps;
     ro.interps.clear();
     for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
@@ -106,18 +110,17 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
     res.report["timing"] = {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
     if (o.calibration.empty()) res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
-    // Everything is computed before anything is written: a run that fails while scoring leaves
-    // the previous predictions and report together, not new predictions beside an old report.
-    std::filesystem::create_directories(o.report);
-    eval::WritePredictions(std::filesystem::path(o.report) / "predictions.jsonl", preds);
-    eval::WriteReport(o.report, res);
+    // Everything is computed before anything is written, and written as one folder: a run that
+    // fails or is killed leaves the previous predictions and report together.
+    eval::WriteReport(target.path(), res, &preds);
     out << eval::ReportMarkdown(res.report);
     return 0;
   }
   if (o.score->parsed()) {
+    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.predictions}, "--report");
     const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
     eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
-    eval::WriteReport(o.report, res);
+    eval::WriteReport(target.path(), res);
     out << eval::ReportMarkdown(res.report);
     return 0;
   }

@@ -69,6 +69,7 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
     s.seed = keep.seed;
     s.fps = keep.fps;
     s.duration_s = keep.duration_s;
+    s.also_read.push_back(o.config);
   }
   if (!o.size.empty()) {
     const char* form = "WIDTHxHEIGHT in whole pixels, e.g. 1280x720";

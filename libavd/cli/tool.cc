@@ -17,6 +17,8 @@ int RunTool(const std::string& name, const std::string& description, int argc, c
   bool quiet = false;
   app.add_flag("-v,--verbose", verbosity, "More detail on stderr (repeat for debug)");
   app.add_flag("-q,--quiet", quiet, "Only errors on stderr");
+  // Common flags (-q, -v) are accepted after a subcommand too: `avd-build merge a b --out m -q`.
+  app.fallthrough();
   try {
     configure(app);
     app.parse(argc, argv);

@@ -54,6 +54,7 @@ struct Seq {
   json attrs = json::object();  // written on /sequences/<id>
   json events = json::array();
   std::string geometry_error;   // non-empty: the clip is rejected
+  std::string zed_missing;      // why the ZED baseline the manifest asks for could not be had
   const json* truth_clip = nullptr;
 };
 
@@ -133,29 +134,44 @@ void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const 
 }
 
 // The stereo baseline (paper Table III): the ZED's depth at the anchor's ZED pixel, and the
-// range from the phone that it implies. Decoding the PNG is per clip, so workers do it.
+// range from the phone that it implies. Decoding the PNG is per clip, so workers do it. A baseline
+// the manifest asks for but that cannot be had is never dropped silently: its reason goes into
+// q->zed_missing (the card's zed_missing list, and a warning).
 void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq* q) {
   json& at = q->attrs;
   double zed_depth = kNaN, zed_range = kNaN, zed_spread = kNaN;
   int zed_valid = 0;
   const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
-  if (c.zed_depth && c.zed_pixel) {
+  if (c.zed_depth) {
     try {
+      if (!c.zed_pixel) throw Error(kComponent, "the manifest gives no zed/pixel for the anchor");
       const cv::Mat d = stereo::ReadDepthMap(*c.zed_depth, c.zed_pfm_unit_m);
-      const stereo::DepthSample smp = stereo::SampleDepth(d, c.zed_pixel->x(), c.zed_pixel->y(), o.zed_window_px);
+      const double u = c.zed_pixel->x(), v = c.zed_pixel->y();
+      if (!(u >= -0.5 && v >= -0.5 && u < d.cols - 0.5 && v < d.rows - 0.5)) {
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": zed/pixel (", u, ", ", v, ") lies outside its ", d.cols, "x",
+                                       d.rows, " depth map"));
+      }
+      const stereo::DepthSample smp = stereo::SampleDepth(d, u, v, o.zed_window_px);
+      if (smp.valid == 0) {
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": no valid depth within ", o.zed_window_px, " px of zed/pixel (",
+                                       u, ", ", v, ")"));
+      }
       zed_depth = smp.depth_m;
       zed_spread = smp.spread_m;
       zed_valid = smp.valid;
       const json& rig = s.manifest.value("rig", json::object());
-      if (std::isfinite(zed_depth) && ext && s.lidar_to_zed && rig.contains("zed") && rig["zed"].contains("camera")) {
-        const json& k = rig["zed"]["camera"];
-        const Eigen::Vector3d p_zed(zed_depth * (c.zed_pixel->x() - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
-                                    zed_depth * (c.zed_pixel->y() - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
-        const Eigen::Vector3d p_lidar = s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
-        zed_range = (p_lidar - ext->Center()).norm();
+      if (!ext || !s.lidar_to_zed || !rig.contains("zed") || !rig["zed"].contains("camera")) {
+        throw Error(kComponent, "the rig gives no lidar_to_zed extrinsics or no zed/camera intrinsics: the ZED depth cannot be "
+                                "turned into a range from the phone");
       }
+      const json& k = rig["zed"]["camera"];
+      const Eigen::Vector3d p_zed(zed_depth * (u - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
+                                  zed_depth * (v - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
+      const Eigen::Vector3d p_lidar = s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
+      zed_range = (p_lidar - ext->Center()).norm();
     } catch (const Error& e) {
       at["zed_error"] = e.what();
+      q->zed_missing = e.what();
     }
   }
   at["zed_depth_m"] = Num(zed_depth);
@@ -174,7 +190,17 @@ struct Plan {
 Plan MakePlan(const BuildOptions& o) {
   Plan p;
   std::set<std::string> names;
+  std::map<fs::path, fs::path> given;  // real folder -> as given
   for (const fs::path& dir : o.sessions) {
+    std::error_code ec;
+    const fs::path real = fs::weakly_canonical(fs::absolute(dir), ec);
+    if (const auto [it, fresh] = given.emplace(real, dir); !fresh) {
+      throw Error(kComponent,
+                  StrCat("--session ", dir.string(), " is given twice",
+                         it->second == dir ? std::string() : StrCat(" (also as ", it->second.string(), ")"),
+                         ": its clips would be in the dataset twice, perhaps in train and in test"),
+                  ErrorKind::kUsage);
+    }
     Session s = LoadSession(dir);
     std::string name = s.name;
     for (int k = 2; names.count(name); ++k) name = StrCat(s.name, "-", k);
@@ -272,6 +298,15 @@ struct EntryInfo {
 
 // Writes the entry file: video [T,H,W,3] RGB, video_pts [T], audio [N], masks [T,H,W] when the
 // truth has them; attributes with the media facts.
+// Rejects a clip whose decoder reported more damage than the build allows (flipped bits, a cut
+// in the data): its frames hold invented pixels and its ranges would be silently wrong.
+void CheckDecodeDamage(const std::string& clip, const media::DecodeDamage& d, int max_errors) {
+  if (d.total() <= max_errors) return;
+  throw Error(kComponent, StrCat(clip, ": damaged data: the decoder concealed errors in ", d.damaged_frames, " frame(s) and refused ",
+                                 d.refused_packets, " packet(s) (first: ", d.first, "); the build allows ", max_errors,
+                                 " (decode.max_errors in build.json)"));
+}
+
 void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
   const ClipSpec& c = *q.clip;
   media::VideoReaderOptions open_options;
@@ -294,7 +329,8 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   media::AudioReaderOptions ao;
   ao.mono = true;
   ao.sample_rate_hz = o.audio_rate_hz;
-  const media::AudioBuffer audio = media::ReadAudio(c.path.string(), ao);
+  media::AudioStreamInfo audio_info;
+  const media::AudioBuffer audio = media::ReadAudio(c.path.string(), ao, &audio_info);
 
   AtomicFile file(path);
   {
@@ -314,6 +350,9 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
       h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data, fr.image.total() * 3, level);
       pts.push_back(fr.pts_s);
     }
+    media::DecodeDamage damage = reader.damage();
+    damage.Add(audio_info.damage);
+    CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
     if (pts.size() != table.size()) {
       throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(), " frames decode but the container lists ",
                                      table.size()));
@@ -381,9 +420,41 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
     h5::SetAttr(f.get(), "audio_samples", static_cast<int64_t>(audio.frames()));
     h5::SetAttr(f.get(), "has_masks", has_masks);
+    h5::SetAttr(f.get(), "decode_damaged_frames", damage.damaged_frames);
+    if (!damage.first.empty()) h5::SetAttr(f.get(), "decode_damage_first", damage.first);
     h5::FlushFile(f.get(), file.temp_path());
   }
   file.Commit();
+}
+
+// Each entry's SHA-256 is recorded beside it (<key>.h5.sha256) once the entry is complete. An
+// entry is reused only while its bytes still hash to that: one damaged on disk, half copied or
+// edited is decoded again, never copied into a dataset (where avd-eval would fail much later).
+fs::path EntryHashPath(const fs::path& entry) { return fs::path(entry.string() + ".sha256"); }
+
+std::string RecordEntryHash(const fs::path& entry) {
+  const std::string sha = Sha256File(entry);
+  WriteFileAtomic(EntryHashPath(entry), sha + "\n");
+  return sha;
+}
+
+// The recorded hash of a cached entry that is intact; empty when there is none to reuse.
+std::string IntactEntry(const fs::path& entry) {
+  std::error_code ec;
+  if (!fs::exists(entry, ec)) return "";
+  std::string recorded;
+  if (fs::exists(EntryHashPath(entry), ec)) recorded = ReadFile(EntryHashPath(entry));
+  while (!recorded.empty() && std::isspace(static_cast<unsigned char>(recorded.back()))) recorded.pop_back();
+  if (recorded.empty()) {
+    LogInfo(kComponent, StrCat(entry.string(), ": cached entry without a recorded hash: decoding the clip again"));
+    return "";
+  }
+  if (Sha256File(entry) != recorded) {
+    LogWarning(kComponent, StrCat(entry.string(), ": cached entry is damaged (its bytes no longer hash to the SHA-256 recorded "
+                                                  "when it was written): decoding the clip again"));
+    return "";
+  }
+  return recorded;
 }
 
 std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptions& o) {
@@ -461,7 +532,6 @@ void SetJsonAttr(hid_t obj, const std::string& key, const json& v) {
 struct Assembly {
   json config;
   json sessions = json::array();
-  json sources = json::array();
   json seqs = json::array();  // metas in global order, each {"attrs", "events", "entry", "split", "order"}
   json rejected = json::array();
   std::string plan_key;
@@ -550,6 +620,10 @@ class Assembler {
       r.visible = static_cast<uint8_t>(e.value("visible", 1));
       part->rows.push_back(r);
     }
+    if (meta.contains("zed_missing")) {
+      zed_missing_.push_back(meta["zed_missing"]);
+      LogWarning("avd-build", StrCat(id, ": no ZED baseline: ", meta["zed_missing"]["reason"].get<std::string>()));
+    }
     const std::string mat = meta["attrs"]["material"];
     const std::string bin = meta["attrs"].value("distance_bin", "unknown");
     json& cell = part->counts[mat][bin];
@@ -596,13 +670,15 @@ class Assembler {
                        {"counts", counts},
                        {"sequences", index_},
                        {"sources", sources},
-                       {"rejected", rejected}};
+                       {"rejected", rejected},
+                       {"zed_missing", zed_missing_}};
     avd::json::Validate(card, avd::json::Schema("dataset"), "dataset.json (generated)");
     WriteFileAtomic(stage_ / "dataset.json", card.dump(2) + "\n");
     SwapDirectoryInto(stage_, out_);
     finished_ = true;
     rep.out = out_;
     for (const json& r : rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+    for (const json& z : zed_missing_) rep.zed_missing.push_back({z["sequence"], z["path"], z["reason"]});
     return rep;
   }
 
@@ -618,6 +694,7 @@ class Assembler {
   json config_;
   Part parts_[3];
   json index_ = json::array();
+  json zed_missing_ = json::array();
   Progress progress_;
   bool finished_ = false;
 };
@@ -701,14 +778,131 @@ json BuildReport::ToJson() const {
           {"rejected", rej},     {"seconds", seconds}};
 }
 
+namespace {
+// The decoded entry of one clip and what the dataset records of it, or why it is rejected.
+json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decoder_threads, fs::path* entry_out, bool* reused) {
+  std::error_code ec;
+  if (!q.geometry_error.empty()) throw Error(kComponent, q.geometry_error);
+  if (!fs::exists(q.clip->path, ec)) throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
+  ZedBaseline(*q.session, *q.clip, o, &q);
+  const std::string sha = Sha256File(q.clip->path);
+  json sources = json::array({{{"path", q.session->name + "/" + q.clip->path_rel}, {"sha256", sha},
+                               {"bytes", fs::file_size(q.clip->path)}}});
+  if (q.clip->zed_depth && fs::is_regular_file(*q.clip->zed_depth, ec)) {
+    sources.push_back({{"path", q.session->name + "/" + q.clip->zed_depth_rel},
+                       {"sha256", Sha256File(*q.clip->zed_depth)},
+                       {"bytes", fs::file_size(*q.clip->zed_depth)}});
+  }
+  const fs::path entry = cache / (EntryKey(q, sha, o) + ".h5");
+  std::string entry_sha = o.use_cache ? IntactEntry(entry) : "";
+  *reused = !entry_sha.empty();
+  if (!*reused) {
+    WriteEntry(q, o, entry, decoder_threads);
+    entry_sha = RecordEntryHash(entry);
+  }
+  h5::Handle f = h5::OpenFile(entry);
+  // A reused entry passed the damage check of the build that wrote it, perhaps with a looser limit.
+  if (h5::HasAttr(f.get(), "decode_damaged_frames")) {
+    media::DecodeDamage d;
+    d.damaged_frames = h5::GetAttrInt(f.get(), "decode_damaged_frames");
+    if (h5::HasAttr(f.get(), "decode_damage_first")) d.first = h5::GetAttrString(f.get(), "decode_damage_first");
+    CheckDecodeDamage(q.clip->path.string(), d, o.max_decode_errors);
+  }
+  json m = {{"attrs", q.attrs}, {"split", SplitName(q.split)}, {"order", q.order}, {"entry", entry.filename().string()},
+            {"entry_sha256", entry_sha}, {"sources", sources}};
+  m["attrs"]["source_sha256"] = sha;
+  m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
+  m["events"] = TruthEvents(q, f);
+  if (!q.zed_missing.empty()) {
+    m["zed_missing"] = {{"sequence", q.id}, {"path", q.session->name + "/" + q.clip->zed_depth_rel}, {"reason", q.zed_missing}};
+  }
+  *entry_out = entry;
+  return m;
+}
+
+// The files every session contributes (manifest, truth, lidar scans), keyed by their dataset path.
+void SessionSources(const Plan& plan, std::map<std::string, json>* sources) {
+  std::error_code ec;
+  for (const Session& s : plan.sessions) {
+    // The manifest and the truth were hashed as they were read (LoadSession): not read again.
+    auto add = [&](const fs::path& p, const std::string& known_sha256) {
+      const std::string rel = s.name + "/" + p.lexically_relative(s.dir).string();
+      if (!sources->count(rel)) {
+        (*sources)[rel] = {{"path", rel}, {"sha256", known_sha256.empty() ? Sha256File(p) : known_sha256}, {"bytes", fs::file_size(p)}};
+      }
+    };
+    add(s.dir / "session.json", s.manifest_sha256);
+    if (s.truth_path) add(*s.truth_path, s.truth_sha256);
+    for (const AnchorSpec& an : s.anchors) {
+      if (an.lidar && fs::is_regular_file(*an.lidar, ec)) add(*an.lidar, "");
+    }
+  }
+}
+
+json SourceList(const std::map<std::string, json>& sources) {
+  json out = json::array();
+  for (const auto& [path, src] : sources) out.push_back(src);
+  return out;
+}
+
+json RejectedRow(const json& attrs, size_t order, const std::string& reason) {
+  return {{"session", attrs["session"]}, {"clip", attrs["clip"]}, {"path", attrs["source"]}, {"reason", reason}, {"order", order}};
+}
+
+// The same recording must not be used twice (a --session given twice under two names, or two
+// sessions sharing a clip): it could land in train and in test. The first in the global order is
+// kept and later copies are rejected, by the unsharded build and by the merge alike.
+class DuplicateFilter {
+ public:
+  // Empty when `meta`'s clip is new, else why it is rejected.
+  std::string Check(const json& meta) {
+    const std::string sha = meta["attrs"]["source_sha256"];
+    const auto [it, fresh] = first_.emplace(sha, meta["attrs"]["id"].get<std::string>());
+    if (fresh) return "";
+    return StrCat("the same recording as ", it->second, " (SHA-256 ", sha.substr(0, 16),
+                  "...): a clip is used once, or it could be in two splits");
+  }
+
+ private:
+  std::map<std::string, std::string> first_;
+};
+
+// A dataset with no sequence is no result: it must not replace a previous one.
+void CheckSomeAccepted(size_t accepted, const json& rejected) {
+  if (accepted > 0) return;
+  std::string first = rejected.empty() ? std::string("there were no clips") : rejected[0]["reason"].get<std::string>();
+  throw Error(kComponent, StrCat("no sequence was accepted (", rejected.size(), " clip(s) rejected; first: ", first,
+                                 "): nothing was written or replaced"));
+}
+}  // namespace
+
+const OutputKind& DatasetOutputKind() {
+  static const OutputKind k{"avd-build", "dataset", "dataset.json", "avd-dataset", "/tool/name"};
+  return k;
+}
+
+const OutputKind& ShardOutputKind() {
+  static const OutputKind k{"avd-build", "shard", "shard.json", "avd-build-shard", ""};
+  return k;
+}
+
 BuildReport Build(const BuildOptions& o) {
   const auto t0 = std::chrono::steady_clock::now();
   o.Check();
-  Plan plan = MakePlan(o);
   const bool sharded = o.shard_count > 0;
-  const fs::path out = fs::absolute(o.out).lexically_normal();
-  fs::path cache = o.cache_dir.empty() ? fs::path(out.string() + ".cache") : fs::absolute(o.cache_dir);
-  if (sharded) cache = out / "entries";
+  std::vector<fs::path> inputs = o.sessions;
+  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
+  // Before any work: the output is normalised, never over an input, locked, and only ever a
+  // previous output of this tool.
+  const OutputTarget target(o.out, sharded ? ShardOutputKind() : DatasetOutputKind(), inputs);
+  const fs::path out = target.path();
+  fs::path cache = sharded ? out / "entries" : fs::path(out.string() + ".cache");
+  if (!sharded && !o.cache_dir.empty()) {
+    cache = NormalizeOutputPath(o.cache_dir, "--cache");
+    inputs.push_back(out);
+    CheckNoOverlap(cache, inputs, "--cache");
+  }
+  Plan plan = MakePlan(o);
   fs::create_directories(cache);
   // Temporary files of killed runs.
   std::error_code ec;
@@ -724,22 +918,11 @@ BuildReport Build(const BuildOptions& o) {
   Assembly a;
   a.config = BuildConfigJson(o);
   a.plan_key = plan.key;
-  std::set<std::string> session_files;
   for (const Session& s : plan.sessions) {
     a.sessions.push_back({{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
-    // The manifest and the truth were hashed as they were read (LoadSession): not read again.
-    auto add_source = [&](const fs::path& p, const std::string& known_sha256) {
-      const std::string rel = s.name + "/" + p.lexically_relative(s.dir).string();
-      if (session_files.insert(rel).second) {
-        a.sources.push_back({{"path", rel}, {"sha256", known_sha256.empty() ? Sha256File(p) : known_sha256}, {"bytes", fs::file_size(p)}});
-      }
-    };
-    add_source(s.dir / "session.json", s.manifest_sha256);
-    if (s.truth_path) add_source(*s.truth_path, s.truth_sha256);
-    for (const AnchorSpec& an : s.anchors) {
-      if (an.lidar && fs::exists(*an.lidar, ec)) add_source(*an.lidar, "");
-    }
   }
+  std::map<std::string, json> sources;
+  SessionSources(plan, &sources);
 
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
   const int workers = std::max(1, std::min(o.jobs > 0 ? o.jobs : static_cast<int>(hw), static_cast<int>(todo.size())));
@@ -747,7 +930,6 @@ BuildReport Build(const BuildOptions& o) {
   std::vector<json> metas(todo.size());
   std::vector<std::string> reasons(todo.size());
   std::vector<fs::path> entry_paths(todo.size());
-  std::vector<json> clip_sources(todo.size());
   std::vector<bool> reused(todo.size(), false);
   std::vector<bool> done(todo.size(), false);
   std::atomic<size_t> next{0};
@@ -763,31 +945,19 @@ BuildReport Build(const BuildOptions& o) {
       if (i >= todo.size()) return;
       Seq& q = *todo[i];
       try {
-        if (!q.geometry_error.empty()) throw Error(kComponent, q.geometry_error);
-        if (!fs::exists(q.clip->path, ec)) throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
-        ZedBaseline(*q.session, *q.clip, o, &q);
-        const std::string sha = Sha256File(q.clip->path);
-        clip_sources[i] = json::array({{{"path", q.session->name + "/" + q.clip->path_rel}, {"sha256", sha},
-                                        {"bytes", fs::file_size(q.clip->path)}}});
-        if (q.clip->zed_depth && fs::exists(*q.clip->zed_depth, ec)) {
-          clip_sources[i].push_back({{"path", q.session->name + "/" + q.clip->zed_depth_rel},
-                                     {"sha256", Sha256File(*q.clip->zed_depth)},
-                                     {"bytes", fs::file_size(*q.clip->zed_depth)}});
+        try {
+          fs::path entry;
+          bool from_cache = false;
+          metas[i] = ProcessClip(q, cache, o, decoder_threads, &entry, &from_cache);
+          entry_paths[i] = entry;
+          reused[i] = from_cache;
+        } catch (const Error&) {
+          throw;
+        } catch (const std::exception& e) {
+          // Not only our own errors: whatever one clip does (a filesystem error, no memory for
+          // its frames) rejects that clip, not the batch.
+          throw Error(kComponent, StrCat(q.clip->path.string(), ": ", e.what()));
         }
-        const std::string key = EntryKey(q, sha, o);
-        const fs::path entry = cache / (key + ".h5");
-        if (o.use_cache && fs::exists(entry, ec)) {
-          reused[i] = true;
-        } else {
-          WriteEntry(q, o, entry, decoder_threads);
-        }
-        h5::Handle f = h5::OpenFile(entry);
-        json m = {{"attrs", q.attrs}, {"split", SplitName(q.split)}, {"order", q.order}, {"entry", entry.filename().string()}};
-        m["attrs"]["source_sha256"] = sha;
-        m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
-        m["events"] = TruthEvents(q, f);
-        metas[i] = std::move(m);
-        entry_paths[i] = entry;
       } catch (const Error& e) {
         reasons[i] = e.what();
         if (o.strict) {
@@ -812,6 +982,7 @@ BuildReport Build(const BuildOptions& o) {
   // While the workers decode, this thread copies finished sequences into the split files, in
   // the global order.
   std::unique_ptr<Assembler> assembler;
+  DuplicateFilter duplicates;
   int n_reused = 0;
   try {
     if (!sharded) assembler = std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
@@ -822,16 +993,19 @@ BuildReport Build(const BuildOptions& o) {
         if (!done[i]) break;
       }
       const Seq& q = *todo[i];
+      // Duplicates are found by the merge of shards, over all of them.
+      if (reasons[i].empty() && !sharded) reasons[i] = duplicates.Check(metas[i]);
       if (!reasons[i].empty()) {
-        a.rejected.push_back({{"session", q.session->name}, {"clip", q.clip->id},
-                              {"path", q.session->name + "/" + q.clip->path_rel}, {"reason", reasons[i]}, {"order", q.order}});
+        a.rejected.push_back(RejectedRow(q.attrs, q.order, reasons[i]));
         LogWarning("avd-build", StrCat("rejected ", q.id, ": ", reasons[i]));
         continue;
       }
       a.seqs.push_back(metas[i]);
-      for (const json& src : clip_sources[i]) a.sources.push_back(src);
       n_reused += reused[i] ? 1 : 0;
-      if (assembler) assembler->Add(metas[i], entry_paths[i]);
+      if (assembler) {
+        for (const json& src : metas[i]["sources"]) sources[src["path"].get<std::string>()] = src;
+        assembler->Add(metas[i], entry_paths[i]);
+      }
     }
   } catch (...) {
     stop = true;
@@ -841,17 +1015,17 @@ BuildReport Build(const BuildOptions& o) {
   for (std::thread& t : pool) t.join();
   progress.Finish();
   if (strict_failure) std::rethrow_exception(strict_failure);
-  std::sort(a.sources.begin(), a.sources.end(), [](const json& x, const json& y) { return x["path"] < y["path"]; });
 
   BuildReport rep;
   if (sharded) {
+    // The merge reads each sequence's own sources, entry hash and ZED notes from its meta.
     const json shard = {{"format", "avd-build-shard"},
-                        {"version", 1},
+                        {"version", 2},
                         {"plan_key", a.plan_key},
                         {"shard", {o.shard_index, o.shard_count}},
                         {"config", a.config},
                         {"sessions", a.sessions},
-                        {"sources", a.sources},
+                        {"sources", SourceList(sources)},
                         {"sequences", a.seqs},
                         {"rejected", a.rejected}};
     WriteFileAtomic(out / "shard.json", shard.dump(2) + "\n");
@@ -860,28 +1034,49 @@ BuildReport Build(const BuildOptions& o) {
     rep.sequences = static_cast<int>(a.seqs.size());
     for (const json& r : a.rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
   } else {
+    CheckSomeAccepted(a.seqs.size(), a.rejected);
     for (json& r : a.rejected) r.erase("order");
-    rep = assembler->Finish(a.sessions, a.sources, a.rejected);
+    rep = assembler->Finish(a.sessions, SourceList(sources), a.rejected);
   }
   rep.reused = n_reused;
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }
 
-BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out, bool progress) {
+namespace {
+// An entry of a shard whose bytes no longer hash to what its shard.json recorded: the merge
+// stops (nothing is replaced) and says which shard to run again; that run decodes it anew.
+void CheckShardEntry(const fs::path& entry, const json& meta, const json& shard) {
+  const std::string want = meta.value("entry_sha256", std::string());
+  if (!want.empty() && Sha256File(entry) == want) return;
+  throw Error(kComponent, StrCat(entry.string(), ": damaged shard entry (", want.empty() ? "no recorded hash" : "its SHA-256 differs from shard.json's",
+                                 "); run shard ", shard["shard"][0].get<int>(), "/", shard["shard"][1].get<int>(),
+                                 " again (avd-build ... --shard K/N --out the same folder): it decodes that clip anew"));
+}
+}  // namespace
+
+BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out_in, bool progress) {
   const auto t0 = std::chrono::steady_clock::now();
   if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
+  const OutputTarget target(out_in, DatasetOutputKind(), shards);
   Assembly a;
-  std::map<std::string, fs::path> entries;
   std::set<int> seen;
   int count = 0;
-  std::vector<json> seqs, rejected;
+  std::vector<std::pair<json, const json*>> seqs;  // meta, its shard.json
+  std::vector<json> docs;
+  docs.reserve(shards.size());
+  json rejected = json::array();
   std::map<std::string, json> sources;
+  std::map<std::string, fs::path> shard_dirs;
   for (const fs::path& dir : shards) {
     const fs::path sj = dir / "shard.json";
     std::error_code ec;
     if (!fs::exists(sj, ec)) throw Error(kComponent, StrCat(dir.string(), ": not a shard folder (no shard.json)"));
-    const json s = avd::json::ParseFile(sj);
+    docs.push_back(avd::json::ParseFile(sj));
+    const json& s = docs.back();
+    if (s.value("format", "") != "avd-build-shard" || s.value("version", 0) != 2) {
+      throw Error(kComponent, StrCat(sj.string(), ": not a shard of this avd-build (format avd-build-shard version 2); build it again"));
+    }
     const int k = s["shard"][0], n = s["shard"][1];
     if (a.plan_key.empty()) {
       a.plan_key = s["plan_key"];
@@ -892,12 +1087,9 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
       throw Error(kComponent, StrCat(sj.string(), ": belongs to a different build (other sessions, config or shard count)"));
     }
     if (!seen.insert(k).second) throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
-    for (const json& m : s["sequences"]) {
-      seqs.push_back(m);
-      entries[m["attrs"]["id"].get<std::string>()] = dir / "entries" / m["entry"].get<std::string>();
-    }
     for (const json& r : s["rejected"]) rejected.push_back(r);
     for (const json& src : s["sources"]) sources[src["path"].get<std::string>()] = src;
+    shard_dirs[s["shard"].dump()] = dir;
   }
   if (static_cast<int>(seen.size()) != count) {
     std::string missing;
@@ -906,14 +1098,35 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
     }
     throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
   }
+  for (const json& s : docs) {
+    for (const json& m : s["sequences"]) seqs.emplace_back(m, &s);
+  }
   auto by_order = [](const json& x, const json& y) { return x["order"].get<size_t>() < y["order"].get<size_t>(); };
-  std::sort(seqs.begin(), seqs.end(), by_order);
+  std::sort(seqs.begin(), seqs.end(), [&](const auto& x, const auto& y) { return by_order(x.first, y.first); });
+  // The same rule as the unsharded build, over every shard: later copies of a recording go.
+  DuplicateFilter duplicates;
+  std::vector<std::pair<json, const json*>> kept;
+  for (auto& [m, shard] : seqs) {
+    const std::string why = duplicates.Check(m);
+    if (why.empty()) {
+      kept.emplace_back(std::move(m), shard);
+    } else {
+      rejected.push_back(RejectedRow(m["attrs"], m["order"].get<size_t>(), why));
+    }
+  }
   std::sort(rejected.begin(), rejected.end(), by_order);
+  CheckSomeAccepted(kept.size(), rejected);
   for (json& r : rejected) r.erase("order");
-  for (const auto& [path, src] : sources) a.sources.push_back(src);
-  Assembler assembler(out, a.config, static_cast<int64_t>(seqs.size()), progress);
-  for (const json& m : seqs) assembler.Add(m, entries.at(m["attrs"]["id"].get<std::string>()));
-  BuildReport rep = assembler.Finish(a.sessions, a.sources, rejected);
+  for (const auto& [m, shard] : kept) {
+    for (const json& src : m["sources"]) sources[src["path"].get<std::string>()] = src;
+  }
+  Assembler assembler(target.path(), a.config, static_cast<int64_t>(kept.size()), progress);
+  for (const auto& [m, shard] : kept) {
+    const fs::path entry = shard_dirs.at((*shard)["shard"].dump()) / "entries" / m["entry"].get<std::string>();
+    CheckShardEntry(entry, m, *shard);
+    assembler.Add(m, entry);
+  }
+  BuildReport rep = assembler.Finish(a.sessions, SourceList(sources), rejected);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "libavd/core/output.h"
 #include "libavd/dataset/split.h"
 #include "libavd/lidar/marker.h"
 
@@ -35,6 +36,12 @@ struct BuildOptions {
   lidar::MarkerOptions marker;
   int zed_window_px = 2;
   std::filesystem::path cache_dir;  // default: <out>.cache
+  // Other files the run reads (the --config file): the output never lies over them either.
+  std::vector<std::filesystem::path> also_read;
+  // Frames the decoder reported damaged (concealed macroblocks, a packet it could not decode)
+  // that a clip may have before it is rejected: such frames hold invented pixels, and a contact
+  // timed on them is wrong. 0: any damage rejects the clip.
+  int max_decode_errors = 0;
   bool use_cache = true;
   bool strict = false;
   int jobs = 0;         // clips at once; 0 = one per core
@@ -56,6 +63,14 @@ struct Rejected {
   std::string reason;
 };
 
+// A ZED baseline the manifest asks for but the build could not have (a missing or 8-bit depth
+// file, a pixel outside the map, no valid depth there): listed in dataset.json as zed_missing.
+struct ZedMissing {
+  std::string sequence;
+  std::string path;
+  std::string reason;
+};
+
 struct BuildReport {
   std::filesystem::path out;
   int sequences = 0;
@@ -63,11 +78,17 @@ struct BuildReport {
   int events = 0;
   int reused = 0;  // clips taken from the cache
   std::vector<Rejected> rejected;
+  std::vector<ZedMissing> zed_missing;
   double seconds = 0;
   bool shard = false;
   int ExitCode() const { return rejected.empty() ? 0 : 3; }
   nlohmann::json ToJson() const;
 };
+
+// What a dataset folder and a shard folder are recognised by (core/output.h): only these are
+// ever replaced by a build or a merge.
+const OutputKind& DatasetOutputKind();
+const OutputKind& ShardOutputKind();
 
 // Builds the dataset (or, with a shard, one slice of it into `out`).
 BuildReport Build(const BuildOptions& options);

@@ -138,17 +138,35 @@ std::string ReportMarkdown(const json& r) {
   return s.str();
 }
 
-void WriteReport(const std::filesystem::path& dir, const ScoreResult& res) {
-  std::filesystem::create_directories(dir);
+const OutputKind& ReportOutputKind() {
+  static const OutputKind k{"avd-eval", "report", "report.json", "avd-report", ""};
+  return k;
+}
+
+void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res, const std::vector<Prediction>* predictions) {
+  const std::filesystem::path dir = NormalizeOutputPath(dir_in, "--report");
+  CheckReplaceable(dir, ReportOutputKind(), "--report");
   avd::json::Validate(res.report, avd::json::Schema("report"), "report.json (generated)");
-  WriteFileAtomic(dir / "report.json", res.report.dump(2) + "\n");
-  WriteFileAtomic(dir / "report.md", ReportMarkdown(res.report));
   std::string csv;
   for (const auto& row : res.csv) {
     for (size_t i = 0; i < row.size(); ++i) csv += (i ? "," : "") + Csv(row[i]);
     csv += "\n";
   }
-  WriteFileAtomic(dir / "events.csv", csv);
+  RemoveStaleStages(dir);
+  const std::filesystem::path stage = StagingPath(dir);
+  std::error_code ec;
+  std::filesystem::remove_all(stage, ec);
+  std::filesystem::create_directories(stage);
+  try {
+    if (predictions) WritePredictions(stage / "predictions.jsonl", *predictions);
+    WriteFileAtomic(stage / "report.md", ReportMarkdown(res.report));
+    WriteFileAtomic(stage / "events.csv", csv);
+    WriteFileAtomic(stage / "report.json", res.report.dump(2) + "\n");  // the marker, last
+    SwapDirectoryInto(stage, dir);
+  } catch (...) {
+    std::filesystem::remove_all(stage, ec);
+    throw;
+  }
 }
 
 }  // namespace avd::eval

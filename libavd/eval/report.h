@@ -5,6 +5,8 @@
 #include <filesystem>
 #include <string>
 
+#include "libavd/core/output.h"
+#include "libavd/eval/predictions.h"
 #include "libavd/eval/score.h"
 
 namespace avd::eval {
@@ -12,7 +14,13 @@ namespace avd::eval {
 // The Markdown report (Table III, Table IV, per material, temporal errors, missed events).
 std::string ReportMarkdown(const nlohmann::json& report);
 
-// Writes the three files into `dir` (created; each written through a temporary file).
-void WriteReport(const std::filesystem::path& dir, const ScoreResult& result);
+// What a report folder is recognised by (core/output.h): only a previous report is replaced.
+const OutputKind& ReportOutputKind();
+
+// Writes report.json, report.md, events.csv and, when given, predictions.jsonl into a fresh folder
+// staged beside `dir` and swaps it in whole: an interrupted run leaves the previous report and its
+// predictions together as they were. `dir` must be new, empty or a previous report.
+void WriteReport(const std::filesystem::path& dir, const ScoreResult& result,
+                 const std::vector<Prediction>* predictions = nullptr);
 
 }  // namespace avd::eval

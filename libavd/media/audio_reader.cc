@@ -134,6 +134,10 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
   while (true) {
     int ret = avcodec_receive_frame(dec, frame.get());
     if (ret == 0) {
+      if (frame->decode_error_flags != 0 || (frame->flags & AV_FRAME_FLAG_CORRUPT)) {
+        ++info.damage.damaged_frames;
+        if (info.damage.first.empty()) info.damage.first = "audio frame decoded with errors concealed";
+      }
       take_frame();
       av_frame_unref(frame.get());
       continue;
@@ -166,8 +170,12 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
     const int64_t pos = pkt->pos;
     av_packet_unref(pkt.get());
     if (ret < 0 && ret != AVERROR(EAGAIN)) {
-      throw Error(kComponent, StrCat(path, ": corrupt audio packet at byte ", pos, ": ",
-                                     AvErrorText(ret), " ", LastLog()));
+      // A damaged packet: skipped and counted; the next frame's timestamp keeps the clock.
+      if (ret == AVERROR(ENOMEM)) throw Error(kComponent, StrCat(path, ": out of memory while decoding audio"));
+      ++info.damage.refused_packets;
+      if (info.damage.first.empty()) {
+        info.damage.first = StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
+      }
     }
   }
   // MOV/MP4: the edit list says where the track ends (encoder padding lies beyond it), which

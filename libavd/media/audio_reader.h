@@ -33,6 +33,9 @@ struct AudioStreamInfo {
   int64_t edit_trim_end_samples = 0;  // decoded past the edit list's end (MOV/MP4), dropped
   int64_t gap_samples = 0;         // silence inserted where timestamps jumped forward
   int64_t overlap_samples = 0;     // samples dropped where timestamps ran backwards
+  // Packets the decoder refused (skipped: their time is silence, the clock stays right) and
+  // frames decoded with errors concealed.
+  DecodeDamage damage;
 };
 
 // Decodes the best audio stream of any container FFmpeg reads (MOV, MP4, WAV, FLAC, ...).

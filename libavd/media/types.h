@@ -37,6 +37,23 @@ struct FrameTimestamp {
   bool pts_estimated = false;  // see VideoFrame::pts_estimated
 };
 
+// What a decoder reported damaged while reading a stream (flipped bits, a cut in the data): frames
+// it concealed errors in, whose pixels or samples are partly invented, and packets it could not
+// decode at all, whose frame is missing (audio keeps its clock: silence fills the gap). A clean
+// clip has none; a contact timed on invented pixels is wrong, so callers count and refuse.
+struct DecodeDamage {
+  int64_t damaged_frames = 0;   // decoded with errors concealed (decode_error_flags, corrupt)
+  int64_t refused_packets = 0;  // the decoder rejected the packet (no frame from it)
+  std::string first;            // the first problem, with its time or byte position
+  int64_t total() const { return damaged_frames + refused_packets; }
+  bool clean() const { return total() == 0; }
+  void Add(const DecodeDamage& o) {
+    damaged_frames += o.damaged_frames;
+    refused_packets += o.refused_packets;
+    if (first.empty()) first = o.first;
+  }
+};
+
 struct AudioBuffer {
   std::vector<float> samples;  // interleaved, `channels` per frame
   int sample_rate_hz = 0;

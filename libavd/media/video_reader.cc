@@ -6,6 +6,7 @@ extern "C" {
 }
 
 #include <algorithm>
+#include <cstdio>
 #include <cmath>
 #include <limits>
 #include <opencv2/core.hpp>
@@ -124,12 +125,16 @@ struct VideoReader::Impl {
   bool table_ready = false;
   int64_t last_ts = AV_NOPTS_VALUE;  // of the last decoded frame, for frames without any time
   int64_t last_delta = 0;
+  DecodeDamage damage;
 
   // Next decoded frame into `frame`; false at the end.
   bool DecodeNext() {
     while (true) {
       int ret = avcodec_receive_frame(vs.codec.get(), frame.get());
-      if (ret == 0) return true;
+      if (ret == 0) {
+        NoteFrameDamage();
+        return true;
+      }
       if (ret == AVERROR_EOF) return false;
       if (ret != AVERROR(EAGAIN)) {
         throw Error(kComponent, StrCat(path, ": decoding failed: ", AvErrorText(ret), " ", LastLog()));
@@ -148,9 +153,27 @@ struct VideoReader::Impl {
       const int64_t pkt_pos = packet->pos;
       av_packet_unref(packet.get());
       if (ret < 0 && ret != AVERROR(EAGAIN)) {
-        throw Error(kComponent, StrCat(path, ": corrupt video packet at byte ", pkt_pos, ": ",
-                                       AvErrorText(ret), " ", LastLog()));
+        // Refused (a damaged packet): skipped and counted, the next keyframe or slice recovers.
+        if (ret == AVERROR(ENOMEM)) throw Error(kComponent, StrCat(path, ": out of memory while decoding"));
+        ++damage.refused_packets;
+        if (damage.first.empty()) {
+          damage.first = StrCat("video packet at byte ", pkt_pos, " refused: ", AvErrorText(ret), " ", LastLog());
+        }
       }
+    }
+  }
+
+  void NoteFrameDamage() {
+    const AVFrame* f = frame.get();
+    if (f->decode_error_flags == 0 && !(f->flags & AV_FRAME_FLAG_CORRUPT)) return;
+    ++damage.damaged_frames;
+    if (damage.first.empty()) {
+      const int64_t ts = FrameTimestampOf(f);
+      char flags[16];
+      std::snprintf(flags, sizeof(flags), "0x%x", static_cast<unsigned>(f->decode_error_flags));
+      damage.first = StrCat("frame at ", ts == AV_NOPTS_VALUE ? std::string("unknown time") : StrCat(info.time_base.seconds(ts), " s"),
+                            " decoded with errors concealed (flags ", flags, f->flags & AV_FRAME_FLAG_CORRUPT ? ", corrupt" : "",
+                            ")");
     }
   }
 
@@ -393,6 +416,8 @@ bool VideoReader::ReadIndex(int64_t index, VideoFrame* frame) {
   Seek(table[static_cast<size_t>(index)].pts_s);
   return Read(frame);
 }
+
+const DecodeDamage& VideoReader::damage() const { return impl_->damage; }
 
 const std::vector<FrameTimestamp>& VideoReader::Timestamps() {
   if (!impl_->table_ready) {

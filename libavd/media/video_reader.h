@@ -74,6 +74,11 @@ class VideoReader {
   // Every frame's timestamp (ScanVideoTimestamps, computed once on first use).
   const std::vector<FrameTimestamp>& Timestamps();
 
+  // What the decoder reported damaged so far. A packet the decoder refuses is skipped (its frame
+  // is missing, as FFmpeg's own tools do) rather than ending the read; frames are counted as
+  // decoded, so after a Seek a frame decoded again is counted again.
+  const DecodeDamage& damage() const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;

@@ -15,6 +15,7 @@
 #include "libavd/core/error.h"
 #include "libavd/core/rle.h"
 #include "libavd/core/json.h"
+#include "libavd/core/output.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
 #include "libavd/core/version.h"
@@ -481,12 +482,16 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   const auto start = std::chrono::steady_clock::now();
   o.Check();
   std::error_code ec;
-  if (fs::exists(o.out_dir, ec) && !fs::is_empty(o.out_dir, ec) && !o.force) {
+  // A session is recognised by its truth.json (generator avd-synth): --force replaces only that,
+  // never a recorded session or a user's folder.
+  static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth", "/generator/tool"};
+  const OutputTarget target(o.out_dir, kSession, o.also_read);
+  const fs::path out = target.path();
+  if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
     throw Error(kComponent, StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
                 ErrorKind::kUsage);
   }
   SessionPlan plan = PlanSession(o);
-  const fs::path out = fs::absolute(o.out_dir).lexically_normal();
   RemoveStaleStages(out);
   const fs::path stage = StagingPath(out);
   fs::remove_all(stage, ec);

@@ -15,7 +15,9 @@ namespace avd::synth {
 
 struct SynthOptions {
   std::filesystem::path out_dir;
-  bool force = false;  // replace an existing out_dir
+  bool force = false;  // replace an existing out_dir (only ever a previous avd-synth session)
+  // Other files the run reads (the --config file): out_dir never lies over them.
+  std::vector<std::filesystem::path> also_read;
   int clips = 6;
   uint64_t seed = 1;
   double fps = 240;
