@@ -31,7 +31,7 @@ void AddBuildOptions(CLI::App& app, BuildCommandOptions* o) {
   app.add_option("--out", o->out, "Dataset folder to write (replaced whole at the end)");
   app.add_option("--config", o->config, "build.json (schemas/build-config.schema.json)");
   app.add_flag("--strict", o->build.strict, "Stop at the first rejected clip (exit 1)");
-  app.add_option("--jobs", o->build.jobs, "Clips processed at once (default: one per core)");
+  app.add_option("--jobs", o->build.jobs, "Clips processed at once (default: one per core)")->check(WholeIn(0, 1024));
   app.add_option("--shard", o->shard, "Build slice K of N (1-based) into --out; join with `avd-build merge`");
   app.add_option("--split-by", o->split_by, "Group the split by sequence (default), object or session")
       ->check(CLI::IsMember({"sequence", "object", "session"}));
@@ -62,7 +62,7 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
   dataset::BuildOptions b = o.build;
   if (!o.config.empty()) {
-    dataset::ApplyBuildConfig(json::ParseFile(o.config), &b);
+    dataset::ApplyBuildConfig(ReadConfigFile(o.config), &b);
     b.also_read.push_back(o.config);
   }
   b.sessions.assign(o.sessions.begin(), o.sessions.end());

@@ -3,9 +3,11 @@
 #include <cmath>
 #include <cstdio>
 
+#include "libavd/cli/parse.h"
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
+#include "libavd/core/log.h"
 #include "libavd/core/output.h"
 #include "libavd/core/paths.h"
 #include "libavd/eval/report.h"
@@ -46,34 +48,38 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->calibrate->add_option("--split", o->split, "Split to calibrate on")->default_val("train");
   o->calibrate->add_option("--out", o->out, "calib.json to write")->required();
   o->calibrate->add_flag("--no-per-material", o->no_per_material, "Only one t_hw per device, no per-material onset offsets");
-  o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)");
+  o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")->check(WholeIn(0, 1024));
 
   o->run = app.add_subcommand("run", "Run the pipeline over a split, write predictions.jsonl and score it");
   o->run->add_option("--dataset", o->dataset, "Dataset folder")->required();
   o->run->add_option("--split", o->split, "Split")->default_val("test");
   o->run->add_option("--calibration", o->calibration, "calib.json from `avd-eval calibrate`");
-  o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")->delimiter(',')->default_str("240");
+  o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")->delimiter(',')->default_str("240")->check(RealIn(1, 1000));
   o->run->add_option("--interp", o->interps, "flow, center, bbox, none, centroid")->delimiter(',')->default_str("flow");
-  o->run->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30");
+  o->run->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30")->check(RealIn(0.01, 10000));
   o->run->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
-      ->default_str("0.25");
+      ->default_str("0.25")
+      ->check(RealIn(0, 1));
   o->run->add_option("--report", o->report, "Folder for report.json, report.md, events.csv, predictions.jsonl")->required();
-  o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)");
+  o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")->check(WholeIn(0, 1024));
 
   o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
   o->score->add_option("--split", o->split, "Split")->default_val("test");
   o->score->add_option("--predictions", o->predictions, "predictions.jsonl (schemas/predictions.schema.json)")->required();
-  o->score->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30");
+  o->score->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30")->check(RealIn(0.01, 10000));
   o->score->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
-      ->default_str("0.25");
+      ->default_str("0.25")
+      ->check(RealIn(0, 1));
   o->score->add_option("--report", o->report, "Report folder")->required();
 
   o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
   o->clip->add_option("file", o->file, "Clip (MOV/MP4, 240 fps slow motion)")->required();
   CLI::Option* clip_cal = o->clip->add_option("--calibration", o->calibration, "calib.json");
-  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)")->excludes(clip_cal);
-  o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)");
+  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)")
+      ->excludes(clip_cal)
+      ->check(RealIn(-10, 10));
+  o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")->check(RealIn(-50, 60));
   o->clip->add_flag("--json", o->json, "Print one JSON object");
 }
 
@@ -158,11 +164,20 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                   {"temperature_c", o.temperature_c},
                   {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
                   {"frames", seq.frames.size()},
+                  {"decode_errors", {{"damaged_frames", seq.damage.damaged_frames},
+                                     {"refused_packets", seq.damage.refused_packets},
+                                     {"first", seq.damage.first}}},
                   {"notes", r.notes}};
+  if (!seq.damage.clean()) {
+    LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ", seq.damage.damaged_frames,
+                                  " frame(s) and refused ", seq.damage.refused_packets, " packet(s) (first: ", seq.damage.first,
+                                  "): the times below may be wrong"));
+  }
   if (o.json) {
     out << j.dump(2) << "\n";
   } else {
-    out << o.file << ": " << r.events.size() << " event(s)" << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)") << "\n";
+    out << o.file << ": " << r.events.size() << " event(s)" << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)")
+        << (seq.damage.clean() ? "" : StrCat(" (DAMAGED: ", seq.damage.total(), " decoder error(s))")) << "\n";
     for (const pipeline::Event& e : r.events) {
       char buf[200];
       std::snprintf(buf, sizeof(buf), "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n", e.t_video_s,

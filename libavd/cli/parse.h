@@ -1,13 +1,25 @@
-// Number pairs on the command line ("1280x720", "2:65", "1/4"): exactly two fields around one
-// separator, each wholly a number of the asked kind ("12x", "1280xx720", "1e3x720" for whole
-// numbers, " 3/4" are refused), else a usage error naming the flag and the expected form.
+// Numbers on the command line. Pairs ("1280x720", "2:65", "1/4"): exactly two fields around one
+// separator, each wholly a finite number of the asked kind ("12x", "1280xx720", "1e3x720" for
+// whole numbers, " 3/4", "nan:3" are refused), else a usage error naming the flag and the form.
 #pragma once
 
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
 #include <cstdint>
 #include <string>
 #include <utility>
 
 namespace avd::cli {
+
+// The one rule for numeric options, in every tool: the whole text is a number ("12x", "" and
+// " 3" are not), finite ("nan", "inf" and "1e400" are not) and inside [lo, hi]; otherwise a usage
+// error (exit 2) naming the option, the value and the range. CLI11 applies it to each element of
+// a list option ("--fps 30,60").
+CLI::Validator RealIn(double lo, double hi);
+CLI::Validator WholeIn(int64_t lo, int64_t hi);
+
+// A --config file: read and parsed, its problems usage errors (it stands for options).
+nlohmann::json ReadConfigFile(const std::string& path);
 
 std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep, const std::string& component,
                                            const std::string& flag, const std::string& form);

@@ -28,6 +28,7 @@ void AddProbeOptions(CLI::App& app, ProbeCommandOptions* o) {
       ->required();
   app.add_flag("--frames", o->frames, "List every video frame: index, PTS, keyframe");
   app.add_flag("--json", o->json, "Print one JSON object (schemas/probe.schema.json)");
+  app.add_flag("--no-decode", o->no_decode, "Do not decode the video to count decoder errors (faster)");
   app.footer(
       "Examples:\n"
       "  avd-probe IMG_0042.MOV\n"
@@ -37,6 +38,7 @@ void AddProbeOptions(CLI::App& app, ProbeCommandOptions* o) {
 int RunProbe(const ProbeCommandOptions& o, std::ostream& out) {
   media::ProbeOptions popt;
   popt.frames = o.frames;
+  popt.decode = !o.no_decode;
   const media::ProbeResult r = media::Probe(o.clip, popt);
   if (o.json) {
     out << media::ProbeToJson(r, o.frames).dump(2) << "\n";
@@ -88,6 +90,21 @@ std::string FormatProbeText(const media::ProbeResult& r, bool with_frames) {
       << a.first_packet_pts << "\n";
   } else {
     s << "  audio      none\n";
+  }
+  if ((r.video && r.video->decoded) || r.audio) {
+    const media::DecodeDamage none;
+    const media::DecodeDamage& vd = r.video ? r.video->damage : none;
+    const media::DecodeDamage& ad = r.audio ? r.audio->damage : none;
+    s << "  decode     ";
+    if (r.decode_errors() == 0) {
+      s << "clean";
+      if (r.video && r.video->decoded) s << " (" << r.video->decoded_frames << " video frames decoded)";
+    } else {
+      s << "DAMAGED: video " << vd.damaged_frames << " frame(s) concealed, " << vd.refused_packets
+        << " packet(s) refused; audio " << ad.damaged_frames << " frame(s) concealed, " << ad.refused_packets
+        << " packet(s) refused";
+    }
+    s << "\n";
   }
   if (const auto off = r.av_offset_s()) {
     s << "  offset     audio start - video start = " << Signed(*off, 6) << " s ("

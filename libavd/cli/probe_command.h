@@ -13,6 +13,7 @@ struct ProbeCommandOptions {
   std::string clip;
   bool frames = false;
   bool json = false;
+  bool no_decode = false;
 };
 
 void AddProbeOptions(CLI::App& app, ProbeCommandOptions* options);

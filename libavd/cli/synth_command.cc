@@ -1,5 +1,6 @@
 #include "libavd/cli/synth_command.h"
 
+#include <limits>
 #include <sstream>
 #include <tuple>
 #include <utility>
@@ -27,10 +28,12 @@ void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
   o->app = &app;
   synth::SynthOptions& s = o->synth;
   app.add_option("--out", s.out_dir, "Session folder to write (replaced only with --force)")->required();
-  app.add_option("--clips", s.clips, "Number of clips")->capture_default_str();
-  app.add_option("--seed", s.seed, "Random seed: the same seed gives the same session")->capture_default_str();
-  app.add_option("--fps", s.fps, "Frame rate")->capture_default_str();
-  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")->capture_default_str();
+  app.add_option("--clips", s.clips, "Number of clips")->capture_default_str()->check(WholeIn(1, 100000));
+  app.add_option("--seed", s.seed, "Random seed: the same seed gives the same session")
+      ->capture_default_str()
+      ->check(WholeIn(0, std::numeric_limits<int64_t>::max()));
+  app.add_option("--fps", s.fps, "Frame rate")->capture_default_str()->check(RealIn(1, 1000));
+  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")->capture_default_str()->check(RealIn(0.5, 60));
   app.add_option("--size", o->size, "Frame size WxH (default 1280x720)");
   app.add_option("--range-m", o->range, "Anchor range MIN:MAX in metres (default 2:65)");
   app.add_option("--materials", o->materials,
@@ -38,7 +41,7 @@ void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
   app.add_option("--config", o->config, "synth.json with any other knob (schemas/synth-config.schema.json)");
   app.add_option("--audio", o->audio, "Audio codec in the clips: aac (default), pcm, float")
       ->check(CLI::IsMember({"aac", "pcm", "float"}));
-  app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)");
+  app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)")->check(WholeIn(0, 1024));
   app.add_flag("--force", s.force, "Replace an existing --out folder");
   app.add_flag("--json", o->json, "Print a JSON summary");
   app.footer(
@@ -54,7 +57,7 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
   // Precedence: defaults, then the config file, then the flags given on the command line.
   if (!o.config.empty()) {
     synth::SynthOptions from_file = s;
-    synth::ApplySynthConfig(json::ParseFile(o.config), &from_file);
+    synth::ApplySynthConfig(ReadConfigFile(o.config), &from_file);
     auto given = [&](const char* flag) { return o.app && o.app->count(flag) > 0; };
     if (!given("--clips")) s.clips = from_file.clips;
     if (!given("--seed")) s.seed = from_file.seed;

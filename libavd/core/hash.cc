@@ -7,6 +7,7 @@
 #include <memory>
 
 #include "libavd/core/error.h"
+#include "libavd/core/paths.h"
 
 namespace avd {
 namespace {
@@ -47,6 +48,7 @@ std::string Sha256Hex(std::string_view data) {
 }
 
 std::string Sha256File(const std::filesystem::path& path) {
+  CheckRegularFile(path, "core.hash");
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error("core.hash", StrCat(path.string(), ": cannot open for reading"));
   Sha256 h;

@@ -115,6 +115,23 @@ Json Parse(std::string_view text, std::string_view source) {
     const auto pos = what.find("parse error");
     throw Error(kComponent, StrCat(source, ": invalid JSON (byte ", e.byte, "): ",
                                    pos == std::string::npos ? what : what.substr(pos)));
+  } catch (const Json::exception& e) {
+    // A number too large for a double ("1e400") is not a parse_error: nlohmann names the token
+    // but not where it is, so find it.
+    std::string what = e.what();
+    const auto close = what.find("] ");
+    if (close != std::string::npos) what = what.substr(close + 2);
+    std::string where;
+    const auto q1 = what.find('\''), q2 = what.rfind('\'');
+    if (q1 != std::string::npos && q2 > q1) {
+      const auto at = text.find(what.substr(q1 + 1, q2 - q1 - 1));
+      if (at != std::string_view::npos) {
+        const auto nl = text.substr(0, at).rfind('\n');
+        where = StrCat(" at line ", 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'),
+                       ", column ", nl == std::string_view::npos ? at + 1 : at - nl, " (byte ", at, ")");
+      }
+    }
+    throw Error(kComponent, StrCat(source, ": invalid JSON", where, ": ", what));
   }
 }
 
@@ -213,7 +230,7 @@ std::vector<Violation> CompiledSchema::Check(const Json& doc) const {
   return out;
 }
 
-void Validate(const Json& doc, const Json& schema, std::string_view source) {
+void Validate(const Json& doc, const Json& schema, std::string_view source, ErrorKind kind) {
   const std::vector<Violation> violations = Check(doc, schema);
   if (violations.empty()) return;
   std::string msg = StrCat(source, ": does not match its schema");
@@ -222,7 +239,7 @@ void Validate(const Json& doc, const Json& schema, std::string_view source) {
   for (const Violation& v : violations) {
     msg += StrCat("\n  ", v.path.empty() ? "(root)" : v.path, ": ", v.reason);
   }
-  throw Error(kComponent, msg);
+  throw Error(kComponent, msg, kind);
 }
 
 Json LoadValidated(const std::filesystem::path& path, std::string_view schema_name) {

@@ -9,6 +9,8 @@
 #include <string_view>
 #include <vector>
 
+#include "libavd/core/error.h"
+
 namespace avd::json {
 
 using Json = nlohmann::json;
@@ -48,8 +50,9 @@ class CompiledSchema {
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
-// Throws an Error naming `source`, each violation's path and its reason.
-void Validate(const Json& doc, const Json& schema, std::string_view source);
+// Throws an Error naming `source`, each violation's path and its reason. `kind`: kUsage for
+// files that stand for options (a --config file), whose mistakes are usage errors (exit 2).
+void Validate(const Json& doc, const Json& schema, std::string_view source, ErrorKind kind = ErrorKind::kFailure);
 // ParseFile + Validate against the embedded schema `schema_name`.
 Json LoadValidated(const std::filesystem::path& path, std::string_view schema_name);
 

@@ -98,7 +98,20 @@ void WriteFileAtomic(const fs::path& path, std::string_view content) {
   file.Commit();
 }
 
+void CheckRegularFile(const fs::path& path, std::string_view component) {
+  std::error_code ec;
+  const fs::file_status st = fs::status(path, ec);
+  const std::string c(component);
+  if (!fs::exists(st)) throw Error(c, StrCat(path.string(), ": no such file"));
+  if (fs::is_directory(st)) throw Error(c, StrCat(path.string(), ": is a folder, not a file"));
+  if (!fs::is_regular_file(st)) {
+    throw Error(c, StrCat(path.string(), ": is not a regular file (", fs::is_fifo(st) ? "a FIFO" : fs::is_socket(st) ? "a socket" : "a device",
+                          "): only files on disk are read"));
+  }
+}
+
 std::string ReadFile(const fs::path& path) {
+  CheckRegularFile(path, kComponent);
   std::ifstream in(path, std::ios::binary);
   if (!in) throw Error(kComponent, StrCat(path.string(), ": cannot open for reading"));
   std::ostringstream buffer;

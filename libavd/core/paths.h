@@ -48,7 +48,11 @@ std::filesystem::path StagingPath(const std::filesystem::path& out);
 void RemoveStaleStages(const std::filesystem::path& out);
 void SwapDirectoryInto(const std::filesystem::path& staged, const std::filesystem::path& out);
 
-// Reads a whole file; the error names the file.
+// Refuses what is not a regular file before anything reads it, naming it: a missing path, a
+// folder (which would read as an empty file), a FIFO or a device (which would block or never end).
+void CheckRegularFile(const std::filesystem::path& path, std::string_view component);
+
+// Reads a whole regular file (CheckRegularFile first); the error names the file.
 std::string ReadFile(const std::filesystem::path& path);
 
 // The file name's extension in lower case (".PCD" -> ".pcd"), what readers pick a format by.

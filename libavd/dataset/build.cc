@@ -374,7 +374,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     int64_t has_masks = 0;
     if (q.truth_clip && q.truth_clip->contains("masks_file")) {
       const fs::path mf = ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
-      const json masks = avd::json::Parse(ReadFile(mf), mf.string());
+      const json masks = LoadMasks(mf);
       const auto& frames = masks["frames"];
       // Each mask belongs to the frame with its PTS, never to a position in a list.
       if (frames.size() != pts.size()) {
@@ -717,12 +717,13 @@ void BuildOptions::Check() const {
   marker.Check();
   CheckOption(zed_window_px >= 0 && zed_window_px <= 50, kComponent, "zed.window_px must lie in [0, 50]");
   CheckOption(jobs >= 0, kComponent, "jobs must be >= 0");
+  CheckOption(max_decode_errors >= 0, kComponent, "decode.max_errors must be >= 0");
   CheckOption(shard_count == 0 || (shard_index >= 1 && shard_index <= shard_count), kComponent,
               "--shard K/N needs 1 <= K <= N");
 }
 
 void ApplyBuildConfig(const json& cfg, BuildOptions* o) {
-  avd::json::Validate(cfg, avd::json::Schema("build-config"), "build config");
+  avd::json::Validate(cfg, avd::json::Schema("build-config"), "build config", ErrorKind::kUsage);
   if (cfg.contains("seed")) o->split.seed = cfg["seed"];
   if (cfg.contains("split")) {
     const json& s = cfg["split"];
@@ -752,6 +753,7 @@ void ApplyBuildConfig(const json& cfg, BuildOptions* o) {
     if (l.contains("min_points")) o->marker.min_points = l["min_points"];
   }
   if (cfg.contains("zed") && cfg["zed"].contains("window_px")) o->zed_window_px = cfg["zed"]["window_px"];
+  if (cfg.contains("decode") && cfg["decode"].contains("max_errors")) o->max_decode_errors = cfg["decode"]["max_errors"];
 }
 
 json BuildConfigJson(const BuildOptions& o) {
@@ -767,7 +769,8 @@ json BuildConfigJson(const BuildOptions& o) {
             {"cluster_tolerance_m", o.marker.cluster_tolerance_m},
             {"cluster_tolerance_per_m", o.marker.cluster_tolerance_per_m},
             {"min_points", o.marker.min_points}}},
-          {"zed", {{"window_px", o.zed_window_px}}}};
+          {"zed", {{"window_px", o.zed_window_px}}},
+          {"decode", {{"max_errors", o.max_decode_errors}}}};
 }
 
 json BuildReport::ToJson() const {

@@ -2,6 +2,8 @@
 
 #include <libdeflate.h>
 
+#include <algorithm>
+#include <cstring>
 #include <memory>
 #include <mutex>
 
@@ -27,6 +29,14 @@ std::string LastH5Error() {
 [[noreturn]] void Fail(const std::string& what) {
   const std::string detail = LastH5Error();
   throw Error(kComponent, detail.empty() ? what : what + ": " + detail);
+}
+
+// "/abs/train.h5: /sequences/s1/video": which file and which object, for a read that failed.
+std::string Where(hid_t obj) {
+  char file[4096] = {}, name[1024] = {};
+  if (H5Fget_name(obj, file, sizeof(file)) < 0) file[0] = 0;
+  if (H5Iget_name(obj, name, sizeof(name)) < 0) name[0] = 0;
+  return StrCat(file[0] ? file : "(unknown file)", ": ", name[0] ? name : "(unnamed object)");
 }
 
 hid_t Check(hid_t id, const std::string& what) {
@@ -116,14 +126,23 @@ Handle CreateGroup(hid_t loc, const std::string& name) {
 }
 
 Handle OpenGroup(hid_t loc, const std::string& name) {
-  return Handle(Check(H5Gopen2(loc, name.c_str(), H5P_DEFAULT), "no group " + name));
+  SilenceErrors();
+  const hid_t g = H5Gopen2(loc, name.c_str(), H5P_DEFAULT);
+  if (g < 0) Fail(StrCat(Where(loc), ": no group ", name));
+  return Handle(g);
 }
 
 Handle OpenDataset(hid_t loc, const std::string& name) {
-  return Handle(Check(H5Dopen2(loc, name.c_str(), H5P_DEFAULT), "no dataset " + name));
+  SilenceErrors();
+  const hid_t d = H5Dopen2(loc, name.c_str(), H5P_DEFAULT);
+  if (d < 0) Fail(StrCat(Where(loc), ": no dataset ", name));
+  return Handle(d);
 }
 
-bool Exists(hid_t loc, const std::string& name) { return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0; }
+bool Exists(hid_t loc, const std::string& name) {
+  SilenceErrors();
+  return H5Lexists(loc, name.c_str(), H5P_DEFAULT) > 0;
+}
 
 void SetAttr(hid_t obj, const std::string& name, double v) {
   Handle s(H5Screate(H5S_SCALAR));
@@ -148,27 +167,55 @@ void SetAttr(hid_t obj, const std::string& name, const std::vector<double>& v) {
   WriteAttr(obj, name, H5T_NATIVE_DOUBLE, s.get(), v.data());
 }
 
-bool HasAttr(hid_t obj, const std::string& name) { return H5Aexists(obj, name.c_str()) > 0; }
+bool HasAttr(hid_t obj, const std::string& name) {
+  SilenceErrors();
+  return H5Aexists(obj, name.c_str()) > 0;
+}
+
+namespace {
+// A scalar attribute opened for reading; errors name the file, the object and the attribute.
+Handle OpenScalarAttr(hid_t obj, const std::string& name) {
+  SilenceErrors();
+  const hid_t a = H5Aopen(obj, name.c_str(), H5P_DEFAULT);
+  if (a < 0) Fail(StrCat(Where(obj), ": no attribute ", name));
+  Handle h(a);
+  Handle space(H5Aget_space(a));
+  if (H5Sget_simple_extent_npoints(space.get()) != 1) Fail(StrCat(Where(obj), ": attribute ", name, " is not a single value"));
+  return h;
+}
+}  // namespace
 
 double GetAttrDouble(hid_t obj, const std::string& name) {
-  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  Handle a = OpenScalarAttr(obj, name);
   double v = 0;
-  Check(H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v), "reading attribute " + name);
+  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) Fail(StrCat(Where(obj), ": attribute ", name, " is not a number"));
   return v;
 }
 
 int64_t GetAttrInt(hid_t obj, const std::string& name) {
-  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  Handle a = OpenScalarAttr(obj, name);
   int64_t v = 0;
-  Check(H5Aread(a.get(), H5T_NATIVE_INT64, &v), "reading attribute " + name);
+  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) Fail(StrCat(Where(obj), ": attribute ", name, " is not an integer"));
   return v;
 }
 
 std::string GetAttrString(hid_t obj, const std::string& name) {
-  Handle a(Check(H5Aopen(obj, name.c_str(), H5P_DEFAULT), "no attribute " + name));
+  Handle a = OpenScalarAttr(obj, name);
+  Handle ftype(H5Aget_type(a.get()));
+  if (H5Tget_class(ftype.get()) != H5T_STRING) Fail(StrCat(Where(obj), ": attribute ", name, " is not a string"));
   Handle t = StringType();
   char* p = nullptr;
-  Check(H5Aread(a.get(), t.get(), &p), "reading attribute " + name);
+  if (H5Tis_variable_str(ftype.get()) <= 0) {
+    // A fixed-length string (h5py writes numpy bytes so): read it as such.
+    const size_t n = H5Tget_size(ftype.get());
+    std::string v(n, '\0');
+    Handle ft(H5Tcopy(H5T_C_S1));
+    H5Tset_size(ft.get(), n);
+    if (H5Aread(a.get(), ft.get(), v.data()) < 0) Fail(StrCat(Where(obj), ": cannot read attribute ", name));
+    v.resize(strnlen(v.data(), n));
+    return v;
+  }
+  if (H5Aread(a.get(), t.get(), &p) < 0) Fail(StrCat(Where(obj), ": cannot read attribute ", name));
   std::string v = p ? p : "";
   Handle s(H5Aget_space(a.get()));
   H5Dvlen_reclaim(t.get(), s.get(), H5P_DEFAULT, &p);
@@ -208,12 +255,16 @@ void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vecto
 }
 
 void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::string& dst_name) {
+  SilenceErrors();
   Handle lcpl(Check(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate"));
   Check(H5Ocopy(src_loc, name.c_str(), dst_loc, dst_name.c_str(), H5P_DEFAULT, lcpl.get()), "copying " + name);
 }
 
 std::vector<hsize_t> Dims(hid_t dataset) {
-  Handle s(Check(H5Dget_space(dataset), "H5Dget_space"));
+  SilenceErrors();
+  const hid_t sid = H5Dget_space(dataset);
+  if (sid < 0) Fail(StrCat(Where(dataset), ": no dataspace"));
+  Handle s(sid);
   const int n = H5Sget_simple_extent_ndims(s.get());
   std::vector<hsize_t> d(static_cast<size_t>(std::max(n, 0)));
   H5Sget_simple_extent_dims(s.get(), d.data(), nullptr);
@@ -221,18 +272,24 @@ std::vector<hsize_t> Dims(hid_t dataset) {
 }
 
 void ReadAll(hid_t dataset, hid_t type, void* out) {
-  Check(H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out), "H5Dread");
+  SilenceErrors();
+  if (H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0) Fail(StrCat(Where(dataset), ": cannot read"));
 }
 
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out) {
   std::vector<hsize_t> dims = Dims(dataset);
+  if (dims.empty() || first + count > dims[0]) {
+    Fail(StrCat(Where(dataset), ": rows ", first, "-", first + count, " lie outside its ", dims.empty() ? 0 : dims[0], " rows"));
+  }
   Handle file_space(H5Dget_space(dataset));
   std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
   start[0] = first;
   cnt[0] = count;
   Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr), "hyperslab");
   Handle mem(H5Screate_simple(static_cast<int>(cnt.size()), cnt.data(), nullptr));
-  Check(H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out), "H5Dread rows");
+  if (H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out) < 0) {
+    Fail(StrCat(Where(dataset), ": cannot read row", count == 1 ? " " : "s ", first, count == 1 ? "" : StrCat("-", first + count - 1)));
+  }
 }
 
 size_t Deflate(const void* data, size_t size, int level, std::vector<uint8_t>* out) {

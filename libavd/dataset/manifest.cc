@@ -152,4 +152,25 @@ Session LoadSession(const fs::path& dir_in) {
   return s;
 }
 
+nlohmann::json LoadMasks(const std::filesystem::path& path) {
+  nlohmann::json m = avd::json::LoadValidated(path, "masks");
+  const nlohmann::json& frames = m["frames"];
+  for (size_t i = 0; i < frames.size(); ++i) {
+    if (!frames[i].contains("rle")) continue;
+    const nlohmann::json& rle = frames[i]["rle"];
+    // Bounded by the schema (16384 a side, runs up to 2^28): neither sum nor product overflows.
+    const int64_t h = rle["size"][0], w = rle["size"][1];
+    int64_t sum = 0;
+    for (const nlohmann::json& c : rle["counts"]) {
+      sum += c.get<int64_t>();
+      if (sum > h * w) break;
+    }
+    if (sum != h * w) {
+      throw Error(kComponent, StrCat(path.string(), ": frames/", i, "/rle/counts: the runs cover ", sum >= h * w ? "more than " : "",
+                                     sum, " pixels but rle/size is ", h, "x", w));
+    }
+  }
+  return m;
+}
+
 }  // namespace avd::dataset

@@ -72,4 +72,9 @@ const std::vector<std::string>& DefaultMaterials();
 // path outside the folder) is an Error naming the file, the JSON path and the reason.
 Session LoadSession(const std::filesystem::path& dir);
 
+// A synthetic clip's per-frame masks (truth/<clip>_masks.json): validated against
+// schemas/masks.schema.json, and every mask's runs checked to cover exactly its size. Errors name
+// the file and the JSON path ("frames/12/rle/counts").
+nlohmann::json LoadMasks(const std::filesystem::path& path);
+
 }  // namespace avd::dataset

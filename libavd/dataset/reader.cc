@@ -15,6 +15,7 @@ constexpr const char* kComponent = "dataset.reader";
 using nlohmann::json;
 
 json ReadAttrs(hid_t obj) {
+  h5::SilenceErrors();
   json out = json::object();
   H5O_info_t info;
   H5Oget_info2(obj, &info, H5O_INFO_NUM_ATTRS);
@@ -48,6 +49,7 @@ json ReadAttrs(hid_t obj) {
 // Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
 // with libdeflate, or a plain hyperslab read when the layout is different.
 void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out) {
+  h5::SilenceErrors();
   hsize_t offset[4] = {i, 0, 0, 0};
   uint32_t filters = 0;
   hsize_t stored = 0;
@@ -98,17 +100,45 @@ json SplitReader::Attrs(const std::string& id) const {
 }
 
 namespace {
-std::vector<double> ReadPts(hid_t group) {
+// Every timestamp of the sequence, checked: the pipeline trusts them to be real and increasing.
+std::vector<double> ReadPts(hid_t group, const std::string& where) {
   h5::Handle pts = h5::OpenDataset(group, "video_pts");
-  std::vector<double> out(h5::Dims(pts.get())[0]);
+  const auto d = h5::Dims(pts.get());
+  if (d.size() != 1) throw Error(kComponent, StrCat(where, ": video_pts is not one-dimensional"));
+  std::vector<double> out(d[0]);
   if (!out.empty()) h5::ReadAll(pts.get(), H5T_NATIVE_DOUBLE, out.data());
+  for (size_t i = 0; i < out.size(); ++i) {
+    if (!std::isfinite(out[i])) throw Error(kComponent, StrCat(where, ": video_pts[", i, "] is not a number (", out[i], ")"));
+    if (i > 0 && !(out[i] > out[i - 1])) {
+      throw Error(kComponent, StrCat(where, ": video_pts[", i, "] = ", out[i], " s is not after video_pts[", i - 1, "] = ",
+                                     out[i - 1], " s (timestamps must increase)"));
+    }
+  }
   return out;
+}
+
+// The [T, H, W(, 3)] shape of a frames dataset, checked against the timestamps and a size that
+// can be held in memory.
+std::vector<hsize_t> FrameDims(hid_t ds, const char* name, size_t channels, size_t frames, const std::string& where) {
+  const auto d = h5::Dims(ds);
+  const size_t rank = channels == 1 ? 3 : 4;
+  if (d.size() != rank || (rank == 4 && d[3] != channels)) {
+    throw Error(kComponent, StrCat(where, ": ", name, " is not [T, H, W", rank == 4 ? ", 3" : "", "]"));
+  }
+  if (d[0] != frames) throw Error(kComponent, StrCat(where, ": ", name, " has ", d[0], " frames but video_pts has ", frames));
+  if (d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384) {
+    throw Error(kComponent, StrCat(where, ": ", name, " frames are ", d[2], "x", d[1], " (1 to 16384 a side)"));
+  }
+  if (d[0] * d[1] * d[2] * channels > (uint64_t{32} << 30)) {
+    throw Error(kComponent, StrCat(where, ": ", name, " is ", (d[0] * d[1] * d[2] * channels) >> 30, " GiB: too large to read whole"));
+  }
+  return d;
 }
 }  // namespace
 
 std::vector<double> SplitReader::Pts(const std::string& id) const {
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
-  return ReadPts(g.get());
+  return ReadPts(g.get(), StrCat(path_.string(), ": sequence ", id));
 }
 
 std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int last) const {
@@ -117,6 +147,9 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
   if (!h5::Exists(g.get(), "masks")) return out;
   h5::Handle m = h5::OpenDataset(g.get(), "masks");
   const auto d = h5::Dims(m.get());
+  if (d.size() != 3 || d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384) {
+    throw Error(kComponent, StrCat(path_.string(), ": sequence ", id, ": masks is not [T, H, W] of 1 to 16384 a side"));
+  }
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
     cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
     ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data);
@@ -128,20 +161,28 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
 SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) const {
   SequenceData s;
   s.id = id;
+  const std::string where = StrCat(path_.string(), ": sequence ", id);
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
   s.attrs = ReadAttrs(g.get());
-  s.pts_s = ReadPts(g.get());
+  s.pts_s = ReadPts(g.get(), where);
   {
     h5::Handle a = h5::OpenDataset(g.get(), "audio");
-    s.audio.resize(h5::Dims(a.get())[0]);
+    const auto d = h5::Dims(a.get());
+    if (d.size() != 1) throw Error(kComponent, StrCat(where, ": audio is not one-dimensional (mono samples)"));
+    s.audio.resize(d[0]);
     if (!s.audio.empty()) h5::ReadAll(a.get(), H5T_NATIVE_FLOAT, s.audio.data());
-    s.audio_t0_s = s.attrs.value("audio_t0_s", 0.0);
-    s.audio_rate = static_cast<int>(s.attrs.value("audio_rate", 48000));
+    const json& t0 = s.attrs.contains("audio_t0_s") ? s.attrs["audio_t0_s"] : json(0.0);
+    const json& rate = s.attrs.contains("audio_rate") ? s.attrs["audio_rate"] : json(48000);
+    if (!t0.is_number()) throw Error(kComponent, StrCat(where, ": audio_t0_s is not a number"));
+    if (!rate.is_number_integer() || rate.get<int64_t>() < 1000 || rate.get<int64_t>() > 768000) {
+      throw Error(kComponent, StrCat(where, ": audio_rate ", rate.dump(), " is not a sample rate in Hz"));
+    }
+    s.audio_t0_s = t0.get<double>();
+    s.audio_rate = static_cast<int>(rate.get<int64_t>());
   }
   if (frames) {
     h5::Handle v = h5::OpenDataset(g.get(), "video");
-    const auto d = h5::Dims(v.get());
-    if (d.size() != 4 || d[3] != 3) throw Error(kComponent, StrCat(path_.string(), ": ", id, "/video is not [T, H, W, 3]"));
+    const auto d = FrameDims(v.get(), "video", 3, s.pts_s.size(), where);
     s.frames_rgb.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
@@ -151,7 +192,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
   }
   if (masks && h5::Exists(g.get(), "masks")) {
     h5::Handle m = h5::OpenDataset(g.get(), "masks");
-    const auto d = h5::Dims(m.get());
+    const auto d = FrameDims(m.get(), "masks", 1, s.pts_s.size(), where);
     s.masks.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);

@@ -43,6 +43,7 @@ json Prediction::ToJson() const {
 }
 
 std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
+  CheckRegularFile(path, kComponent);  // a folder would read as an empty file, a FIFO would hang
   std::ifstream in(path);
   if (!in) throw Error(kComponent, StrCat(path.string(), ": cannot open"));
   const avd::json::CompiledSchema schema(avd::json::Schema("predictions"));
@@ -55,9 +56,9 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     const std::string where = StrCat(path.string(), ": line ", no);
     json j;
     try {
-      j = json::parse(line);
-    } catch (const json::parse_error& e) {
-      throw Error(kComponent, StrCat(where, ": not JSON (", e.what(), ")"));
+      j = avd::json::Parse(line, where);
+    } catch (const Error& e) {
+      throw Error(kComponent, e.message());
     }
     const auto v = schema.Check(j);
     if (!v.empty()) {
@@ -74,9 +75,13 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     p.frame_s = j.value("frame_s", -1);
     if (j.contains("bbox")) p.bbox = cv::Rect(j["bbox"][0], j["bbox"][1], j["bbox"][2], j["bbox"][3]);
     if (j.contains("mask")) {
+      // The schema bounds each side to 16384 and each run to 2^28: no product or sum overflows.
       const int64_t h = j["mask"]["size"][0], w = j["mask"]["size"][1];
       int64_t sum = 0;
-      for (const json& c : j["mask"]["counts"]) sum += c.get<int64_t>();
+      for (const json& c : j["mask"]["counts"]) {
+        sum += c.get<int64_t>();
+        if (sum > h * w) break;
+      }
       if (h * w > (int64_t{1} << 28) || sum != h * w) {
         throw Error(kComponent, StrCat(where, ": mask/counts: the runs cover ", sum, " pixels but mask/size is ", h, "x", w));
       }

@@ -61,7 +61,8 @@ void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
 void RunOptions::Check() const {
   CheckOption(!dataset.empty(), kComponent, "--dataset is required");
   CheckOption(!fps.empty() && !interps.empty(), kComponent, "at least one fps and one interp");
-  for (double f : fps) CheckOption(f > 0, kComponent, "fps must be > 0");
+  for (double f : fps) CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
+  CheckOption(jobs >= 0 && jobs <= 1024, kComponent, "jobs must lie in [0, 1024]");
   pipeline.Check();
 }
 
@@ -84,6 +85,12 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
   const auto t0 = std::chrono::steady_clock::now();
   const dataset::SplitReader rd(o.dataset, o.split);
   const pipeline::Pipeline pipe(o.pipeline);
+  // Before any work: the rates asked for must be ones the sequences give (the first stands for
+  // all; a sequence of another rate still fails on its own below).
+  if (!rd.ids().empty()) {
+    const std::vector<double> pts = rd.Pts(rd.ids()[0]);
+    for (double fps : o.fps) pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
+  }
   std::vector<std::vector<Prediction>> per(rd.ids().size());
   std::atomic<int> frames{0};
   Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()), o.progress && StderrIsTerminal());
@@ -91,12 +98,9 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
     const pipeline::Sequence full = ToPipelineSequence(data);
     frames += static_cast<int>(full.frames.size());
-    const double base_fps = 1.0 / std::max(full.FrameInterval(), 1e-9);
     for (double fps : o.fps) {
+      pipeline::CheckSubsampleRate(full.pts_s, fps, StrCat("sequence ", data.id, " of ", rd.path().string()));
       const int n = pipeline::SubsampleStep(full.pts_s, fps);
-      if (fps > base_fps * 1.05) {
-        throw Error(kComponent, StrCat(data.id, ": asked for ", fps, " fps but the sequence has ", base_fps));
-      }
       const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
       const auto results = pipe.RunAll(seq, cal, o.interps);
       for (const auto& [interp, res] : results) {

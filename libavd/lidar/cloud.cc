@@ -139,7 +139,7 @@ Cloud::Ptr FromBlob(const pcl::PCLPointCloud2& blob, const std::filesystem::path
 
 Cloud::Ptr ReadPointCloud(const std::filesystem::path& path) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw Error(kComponent, StrCat(path.string(), ": no such file"));
+  CheckRegularFile(path, kComponent);  // a FIFO would block PCL's reader
   if (std::filesystem::file_size(path, ec) == 0) throw Error(kComponent, StrCat(path.string(), ": file is empty (0 bytes)"));
   const std::string ext = LowerExtension(path);
   if (ext == ".lvx" || ext == ".lvx2") {

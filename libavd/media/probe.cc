@@ -42,6 +42,30 @@ bool HasStream(const AVFormatContext* fmt, AVMediaType type) {
 
 std::string Ms(double s) { return StrCat(std::round(s * 1e6) / 1e3, " ms"); }
 
+std::string DamageWarning(const char* stream, const DecodeDamage& d) {
+  return StrCat("the ", stream, " decoder reported damage: errors concealed in ", d.damaged_frames, " frame(s), ",
+                d.refused_packets, " packet(s) refused (first: ", d.first,
+                "); what those frames show or sound like is partly invented, so timing from this clip is not to be trusted");
+}
+
+// Decodes every frame (to a tiny gray image: the pixels do not matter) and keeps what the
+// decoder reported damaged: flipped bits in H.264 decode "fine" with concealed macroblocks.
+void CountDecodeDamage(VideoReader* reader, VideoProbe* v, std::vector<std::string>* warnings) {
+  VideoReaderOptions tiny;
+  tiny.pixel_format = PixelFormat::kGray;
+  tiny.width = 16;
+  tiny.height = 16;
+  reader->SetOutput(tiny);
+  VideoFrame f;
+  while (reader->Read(&f)) ++v->decoded_frames;
+  v->decoded = true;
+  v->damage = reader->damage();
+  if (!v->damage.clean()) warnings->push_back(DamageWarning("video", v->damage));
+  if (v->decoded_frames != v->frames) {
+    warnings->push_back(StrCat("the video decodes to ", v->decoded_frames, " frame(s) but the container lists ", v->frames));
+  }
+}
+
 void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe* v,
                std::vector<std::string>* warnings) {
   VideoReader reader(path);  // opens the decoder: an undecodable stream fails here
@@ -106,6 +130,7 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     if (v->duration_s <= 0.0) v->duration_s = v->end_s - v->start_s + info.time_base.seconds(median);
   }
   if (options.frames) v->timestamps = std::move(ts);
+  if (options.decode) CountDecodeDamage(&reader, v, warnings);
 }
 
 void FillAudio(const std::string& path, AudioProbe* a, std::vector<std::string>* warnings) {
@@ -127,6 +152,8 @@ void FillAudio(const std::string& path, AudioProbe* a, std::vector<std::string>*
   a->edit_trim_end_samples = info.edit_trim_end_samples;
   a->initial_padding = info.initial_padding;
   a->gap_samples = info.gap_samples;
+  a->damage = info.damage;
+  if (!a->damage.clean()) warnings->push_back(DamageWarning("audio", a->damage));
   if (info.gap_samples > 0) {
     warnings->push_back(StrCat("audio timestamps jump forward: ", info.gap_samples,
                                " samples of silence were inserted to keep time"));
@@ -137,6 +164,10 @@ void FillAudio(const std::string& path, AudioProbe* a, std::vector<std::string>*
   }
 }
 }  // namespace
+
+int64_t ProbeResult::decode_errors() const {
+  return (video ? video->damage.total() : 0) + (audio ? audio->damage.total() : 0);
+}
 
 std::optional<double> ProbeResult::av_offset_s() const {
   if (!video || !audio || video->frames == 0) return std::nullopt;
@@ -196,6 +227,12 @@ ProbeResult Probe(const std::string& path, const ProbeOptions& options) {
   return r;
 }
 
+namespace {
+nlohmann::json DamageJson(const DecodeDamage& d) {
+  return {{"damaged_frames", d.damaged_frames}, {"refused_packets", d.refused_packets}, {"first", d.first}};
+}
+}  // namespace
+
 nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
   using nlohmann::json;
   json j;
@@ -232,6 +269,10 @@ nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
                   {"end_s", v.end_s},
                   {"duration_s", v.duration_s},
                   {"bit_rate", v.bit_rate}};
+    if (v.decoded) {
+      j["video"]["decoded_frames"] = v.decoded_frames;
+      j["video"]["decode_errors"] = DamageJson(v.damage);
+    }
   } else {
     j["video"] = nullptr;
   }
@@ -253,12 +294,14 @@ nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
                   {"skip_end_samples", a.skip_end_samples},
                   {"edit_trim_end_samples", a.edit_trim_end_samples},
                   {"initial_padding", a.initial_padding},
-                  {"gap_samples", a.gap_samples}};
+                  {"gap_samples", a.gap_samples},
+                  {"decode_errors", DamageJson(a.damage)}};
   } else {
     j["audio"] = nullptr;
   }
   const auto off = r.av_offset_s();
   j["av_offset_s"] = off ? json(*off) : json(nullptr);
+  j["decode_errors"] = r.decode_errors();
   j["warnings"] = r.warnings;
   if (with_frames && r.video) {
     json frames = json::array();

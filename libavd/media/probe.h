@@ -14,6 +14,9 @@ namespace avd::media {
 
 struct ProbeOptions {
   bool frames = false;  // keep every video frame's timestamp in the result
+  // Decode every video frame to count the decoder's damage reports (about the cost of
+  // `ffmpeg -i clip -f null -`); off, only the container and the audio are read.
+  bool decode = true;
 };
 
 struct VideoProbe {
@@ -39,6 +42,9 @@ struct VideoProbe {
   double duration_s = 0.0;
   int64_t bit_rate = 0;
   std::vector<FrameTimestamp> timestamps;  // only with ProbeOptions::frames
+  bool decoded = false;    // every frame was decoded (ProbeOptions::decode)
+  int64_t decoded_frames = 0;
+  DecodeDamage damage;     // what the decoder reported while doing so
 };
 
 struct AudioProbe {
@@ -59,6 +65,7 @@ struct AudioProbe {
   int initial_padding = 0;
   int64_t gap_samples = 0;
   int64_t bit_rate = 0;
+  DecodeDamage damage;  // the audio is always decoded whole
 };
 
 struct ProbeResult {
@@ -73,6 +80,9 @@ struct ProbeResult {
   std::optional<VideoProbe> video;
   std::optional<AudioProbe> audio;
   std::vector<std::string> warnings;
+
+  // Damage of both streams, added up.
+  int64_t decode_errors() const;
 
   // Audio start minus video start, when both exist.
   std::optional<double> av_offset_s() const;

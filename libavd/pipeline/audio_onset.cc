@@ -123,6 +123,14 @@ Energy Frames(const std::vector<double>& y, int rate, const OnsetOptions& o, siz
   }
   return out;
 }
+// The sample at time t of audio starting at t0, clamped to ±2^50: a window far off the clip, or
+// not finite, clamps instead of overflowing.
+int64_t SampleIndex(double t, double t0, int rate) {
+  const double i = (t - t0) * rate;
+  if (!(i > -1e15)) return -(int64_t{1} << 50);  // also NaN
+  if (!(i < 1e15)) return int64_t{1} << 50;
+  return static_cast<int64_t>(std::llround(i));
+}
 }  // namespace
 
 void OnsetOptions::Check() const {
@@ -230,7 +238,7 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   // earliest window `band_z` spreads over it, in any octave, is the sound.
   Onset best;
   const int64_t n = static_cast<int64_t>(audio.size());
-  auto idx = [&](double t) { return static_cast<int64_t>(std::llround((t - t0) * rate)); };
+  auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
   const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
   const int64_t gap = static_cast<int64_t>(0.003 * rate);
   const int64_t b = std::clamp<int64_t>(idx(wb) - pre - gap, 0, n);
@@ -286,7 +294,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
                                 int whiten_order) const {
   Onset best;
   const int64_t n = static_cast<int64_t>(audio.size());
-  auto idx = [&](double t) { return static_cast<int64_t>(std::llround((t - t0) * rate)); };
+  auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
   const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
   const int64_t b = std::clamp<int64_t>(idx(wb) - pre - static_cast<int64_t>(0.02 * rate), 0, n);
   const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(0.02 * rate), 0, n);

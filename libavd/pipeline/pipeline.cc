@@ -57,6 +57,17 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   std::map<Interp, PipelineResult> out;
   for (Interp i : interps) out[i] = PipelineResult{};
   if (seq.frames.size() < 6 || seq.audio.empty()) return out;
+  // What comes from files (a dataset's attributes, calib.json, a command line) is checked here
+  // once: a NaN would flow silently into every time and range.
+  if (!(std::isfinite(seq.temperature_c) && seq.temperature_c >= -90 && seq.temperature_c <= 70)) {
+    throw Error("pipeline", StrCat(seq.id, ": temperature ", seq.temperature_c, " C is not an air temperature (-90 to 70)"));
+  }
+  if (!std::isfinite(seq.audio_t0_s)) throw Error("pipeline", StrCat(seq.id, ": the audio start time is not a number"));
+  for (size_t i = 0; i < seq.pts_s.size(); ++i) {
+    if (!std::isfinite(seq.pts_s[i]) || (i > 0 && !(seq.pts_s[i] > seq.pts_s[i - 1]))) {
+      throw Error("pipeline", StrCat(seq.id, ": frame ", i, " has PTS ", seq.pts_s[i], " s, not after the frame before"));
+    }
+  }
   const Foreground fg(seq.frames, o_.foreground);
   const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
   const OnsetDetector onset(o_.onset);
@@ -65,6 +76,9 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   const ContactTimer timer(o_.ms);
   const double v = SpeedOfSound(seq.temperature_c);
   const double t_hw = cal.For(seq.device, seq.material);
+  if (!(std::isfinite(t_hw) && std::abs(t_hw) <= 10)) {
+    throw Error("pipeline", StrCat("the device offset t_hw ", t_hw, " s for ", seq.device, " is not a clock offset (at most 10 s)"));
+  }
   const double lo_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_min_s;
   const double hi_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_max_s;
   for (auto& [interp, res] : out) {

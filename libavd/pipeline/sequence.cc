@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "libavd/core/error.h"
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/video_reader.h"
 
@@ -34,6 +35,20 @@ int SubsampleStep(const std::vector<double>& pts_s, double fps) {
   return std::max(1, static_cast<int>(std::lround(1.0 / (step_s * fps))));
 }
 
+void CheckSubsampleRate(const std::vector<double>& pts_s, double fps, const std::string& what) {
+  const double step_s = MeanFrameInterval(pts_s);
+  if (step_s <= 0) return;
+  const double base = 1.0 / step_s;
+  const double n = base / fps;
+  const double whole = std::max(1.0, std::round(n));
+  if (std::isfinite(fps) && fps > 0 && fps <= base * 1.005 && std::abs(n - whole) <= 0.005 * whole) return;
+  std::string rates;
+  for (int k = 1; k <= 8; ++k) rates += StrCat(k > 1 ? ", " : "", std::round(base / k * 10) / 10);
+  throw Error("pipeline", StrCat("--fps ", fps, ": ", what, " run at ", std::round(base * 100) / 100,
+                                 " fps, and every n-th frame gives ", rates, ", ... fps only"),
+              ErrorKind::kUsage);
+}
+
 Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
   Sequence s;
   s.id = path;
@@ -56,7 +71,10 @@ Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
   media::AudioReaderOptions ao;
   ao.mono = true;
   ao.sample_rate_hz = o.audio_rate_hz;
-  const media::AudioBuffer a = media::ReadAudio(path, ao);
+  media::AudioStreamInfo ai;
+  const media::AudioBuffer a = media::ReadAudio(path, ao, &ai);
+  s.damage = reader.damage();
+  s.damage.Add(ai.damage);
   s.audio = a.samples;
   s.audio_rate = a.sample_rate_hz;
   s.audio_t0_s = a.t0_s;

@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "libavd/media/types.h"
+
 namespace avd::pipeline {
 
 struct Sequence {
@@ -19,6 +21,9 @@ struct Sequence {
   std::string device;  // calibration key ("make model")
   std::string material;  // when known (a dataset's manifest)
   cv::Size source_size;  // the frames' size in the file before any scaling (LoadClip; else empty)
+  // What the decoders reported damaged while LoadClip read the clip (video and audio added up):
+  // timing on damaged frames is not to be trusted, so callers report it.
+  media::DecodeDamage damage;
 
   // Every n-th frame from `phase` (the lower-fps view of a 240 fps clip, paper Table III).
   Sequence Subsampled(int n, int phase = 0) const;
@@ -31,6 +36,11 @@ double MeanFrameInterval(const std::vector<double>& pts_s);
 // Which n-th frame gives `fps` from frames with these PTS (their mean rate over fps, rounded; at
 // least 1): the runner subsamples with it and the scorer rebuilds the lower-fps brackets with it.
 int SubsampleStep(const std::vector<double>& pts_s, double fps);
+
+// Refuses (a usage error) an `fps` these frames do not give by taking every n-th: their mean rate
+// over a whole n, to 0.5 % (a 240 fps clip gives 240, 120, 80, 60, 48, 40, 30, ...; not 7, which
+// would run at 7.06 and be reported as 7), or more than their own rate. `what` names them.
+void CheckSubsampleRate(const std::vector<double>& pts_s, double fps, const std::string& what);
 
 struct ClipLoadOptions {
   int max_size_px = 480;  // frames are scaled so that neither side exceeds this (0: native)

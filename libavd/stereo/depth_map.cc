@@ -53,8 +53,7 @@ cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
 }  // namespace
 
 cv::Mat ReadDepthMap(const std::filesystem::path& path, double pfm_unit_m) {
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw Error(kComponent, StrCat(path.string(), ": no such file"));
+  CheckRegularFile(path, kComponent);  // a FIFO would block imread
   const std::string ext = LowerExtension(path);
   if (ext == ".pfm") return ReadPfm(path, pfm_unit_m);
   const cv::Mat raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);

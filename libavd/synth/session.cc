@@ -127,7 +127,7 @@ void SynthOptions::Check() const {
 }
 
 void ApplySynthConfig(const json& cfg, SynthOptions* o) {
-  avd::json::Validate(cfg, avd::json::Schema("synth-config"), "synth config");
+  avd::json::Validate(cfg, avd::json::Schema("synth-config"), "synth config", ErrorKind::kUsage);
   auto get = [&](const json& j, const char* key, auto* dst) {
     if (j.contains(key)) *dst = j[key].get<std::remove_pointer_t<decltype(dst)>>();
   };

@@ -58,7 +58,7 @@ TEST(AvdSynth, UsageErrors) {
   EXPECT_NE(r.err.find("'woood'"), std::string::npos) << r.err;
   std::ofstream(dir / "bad.json") << R"({"audio": {"codec": "mp3"}})";
   r = RunCommand(Synth(out + " --config " + Quote((dir / "bad.json").string())));
-  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_EQ(r.exit_code, 2) << "a config file stands for options: its mistakes are usage errors";
   EXPECT_NE(r.err.find("audio/codec"), std::string::npos) << r.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "x"));
   r = RunCommand(Synth("--help"));

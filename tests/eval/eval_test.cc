@@ -100,7 +100,7 @@ TEST(Predictions, BadLinesAreNamed) {
   EXPECT_NE(e2.find("line 2"), std::string::npos) << e2;
   EXPECT_NE(e2.find("sequence"), std::string::npos) << e2;
   WriteFileAtomic(dir / "json.jsonl", good + "\n" + "{\"sequence\": \"a\",\n");
-  EXPECT_NE(ErrorOf(dir / "json.jsonl").find("line 2: not JSON"), std::string::npos);
+  EXPECT_NE(ErrorOf(dir / "json.jsonl").find("line 2: invalid JSON"), std::string::npos);
   WriteFileAtomic(dir / "rle.jsonl", R"({"sequence": "a", "range_m": 1, "mask": {"size": [4, 4], "counts": [3, 2]}})" "\n");
   EXPECT_NE(ErrorOf(dir / "rle.jsonl").find("line 1: mask/counts"), std::string::npos) << ErrorOf(dir / "rle.jsonl");
   WriteFileAtomic(dir / "conf.jsonl", R"({"sequence": "a", "range_m": 1, "confidence": 1.5})" "\n");
