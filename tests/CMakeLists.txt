@@ -35,6 +35,22 @@ set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTU
 # --no-cache still refreshes the cache, and the session is new each run: drop its entries after.
 add_test(NAME fixture_dataset20_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURE_DATASET}.cache)
 set_tests_properties(fixture_dataset20_cleanup PROPERTIES FIXTURES_CLEANUP dataset20)
+# A two-clip session and its dataset, for the bad-input corpus (tests/data/bad/cases.json): each of
+# its rows copies what it breaks, so they must be small.
+add_test(NAME fixture_session2
+         COMMAND avd-synth -q --out ${AVD_FIXTURES}/session2 --clips 2 --seed 7 --size 192x108 --duration-s 0.5
+                 --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-fixture.json --force)
+set_tests_properties(fixture_session2 PROPERTIES FIXTURES_SETUP session2 TIMEOUT 120)
+add_test(NAME fixture_dataset2
+         COMMAND avd-build -q --session ${AVD_FIXTURES}/session2 --out ${AVD_FIXTURES}/dataset2 --no-cache)
+# The kill rows also break the 20-clip fixtures: dataset2 waits for them, so its users have all four.
+set_tests_properties(fixture_dataset2 PROPERTIES FIXTURES_SETUP dataset2 FIXTURES_REQUIRED "session2;dataset20" TIMEOUT 120)
+add_test(NAME fixture_dataset2_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURES}/dataset2.cache)
+set_tests_properties(fixture_dataset2_cleanup PROPERTIES FIXTURES_CLEANUP dataset2)
+avd_add_test(bad_input_tests SOURCES cli/bad_inputs_test.cc DEPS avd_dataset
+             PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES} TIMEOUT 180)
+add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-eval)
+
 avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
              DEPS avd_cli
              PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
@@ -46,6 +62,9 @@ avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc me
              media/sound_file_test.cc
              DEPS avd_media)
 add_dependencies(media_tests avd-probe)
+
+# docs/robustness.md shows the corpus's rows, rendered by this script: the two must agree.
+add_test(NAME robustness_doc COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/robustness-table.py --check)
 
 # The layer rule of design §2, checked on the sources: a module includes only lower modules.
 add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-layers.py

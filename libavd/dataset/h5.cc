@@ -31,12 +31,15 @@ std::string LastH5Error() {
   throw Error(kComponent, detail.empty() ? what : what + ": " + detail);
 }
 
-// "/abs/train.h5: /sequences/s1/video": which file and which object, for a read that failed.
-std::string Where(hid_t obj) {
+// "/abs/train.h5: /sequences/s1/video: cannot read row 3: <HDF5's reason>": the file and the
+// object of a read that failed. HDF5's reason is taken first: naming the object clears it.
+[[noreturn]] void FailAt(hid_t obj, const std::string& what) {
+  const std::string detail = LastH5Error();
   char file[4096] = {}, name[1024] = {};
   if (H5Fget_name(obj, file, sizeof(file)) < 0) file[0] = 0;
   if (H5Iget_name(obj, name, sizeof(name)) < 0) name[0] = 0;
-  return StrCat(file[0] ? file : "(unknown file)", ": ", name[0] ? name : "(unnamed object)");
+  const std::string msg = StrCat(file[0] ? file : "(unknown file)", ": ", name[0] ? name : "(unnamed object)", ": ", what);
+  throw Error(kComponent, detail.empty() ? msg : msg + ": " + detail);
 }
 
 hid_t Check(hid_t id, const std::string& what) {
@@ -128,14 +131,14 @@ Handle CreateGroup(hid_t loc, const std::string& name) {
 Handle OpenGroup(hid_t loc, const std::string& name) {
   SilenceErrors();
   const hid_t g = H5Gopen2(loc, name.c_str(), H5P_DEFAULT);
-  if (g < 0) Fail(StrCat(Where(loc), ": no group ", name));
+  if (g < 0) FailAt(loc, StrCat("no group ", name));
   return Handle(g);
 }
 
 Handle OpenDataset(hid_t loc, const std::string& name) {
   SilenceErrors();
   const hid_t d = H5Dopen2(loc, name.c_str(), H5P_DEFAULT);
-  if (d < 0) Fail(StrCat(Where(loc), ": no dataset ", name));
+  if (d < 0) FailAt(loc, StrCat("no dataset ", name));
   return Handle(d);
 }
 
@@ -177,10 +180,10 @@ namespace {
 Handle OpenScalarAttr(hid_t obj, const std::string& name) {
   SilenceErrors();
   const hid_t a = H5Aopen(obj, name.c_str(), H5P_DEFAULT);
-  if (a < 0) Fail(StrCat(Where(obj), ": no attribute ", name));
+  if (a < 0) FailAt(obj, StrCat("no attribute ", name));
   Handle h(a);
   Handle space(H5Aget_space(a));
-  if (H5Sget_simple_extent_npoints(space.get()) != 1) Fail(StrCat(Where(obj), ": attribute ", name, " is not a single value"));
+  if (H5Sget_simple_extent_npoints(space.get()) != 1) FailAt(obj, StrCat("attribute ", name, " is not a single value"));
   return h;
 }
 }  // namespace
@@ -188,21 +191,21 @@ Handle OpenScalarAttr(hid_t obj, const std::string& name) {
 double GetAttrDouble(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   double v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) Fail(StrCat(Where(obj), ": attribute ", name, " is not a number"));
+  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) FailAt(obj, StrCat("attribute ", name, " is not a number"));
   return v;
 }
 
 int64_t GetAttrInt(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   int64_t v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) Fail(StrCat(Where(obj), ": attribute ", name, " is not an integer"));
+  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) FailAt(obj, StrCat("attribute ", name, " is not an integer"));
   return v;
 }
 
 std::string GetAttrString(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   Handle ftype(H5Aget_type(a.get()));
-  if (H5Tget_class(ftype.get()) != H5T_STRING) Fail(StrCat(Where(obj), ": attribute ", name, " is not a string"));
+  if (H5Tget_class(ftype.get()) != H5T_STRING) FailAt(obj, StrCat("attribute ", name, " is not a string"));
   Handle t = StringType();
   char* p = nullptr;
   if (H5Tis_variable_str(ftype.get()) <= 0) {
@@ -211,11 +214,11 @@ std::string GetAttrString(hid_t obj, const std::string& name) {
     std::string v(n, '\0');
     Handle ft(H5Tcopy(H5T_C_S1));
     H5Tset_size(ft.get(), n);
-    if (H5Aread(a.get(), ft.get(), v.data()) < 0) Fail(StrCat(Where(obj), ": cannot read attribute ", name));
+    if (H5Aread(a.get(), ft.get(), v.data()) < 0) FailAt(obj, StrCat("cannot read attribute ", name));
     v.resize(strnlen(v.data(), n));
     return v;
   }
-  if (H5Aread(a.get(), t.get(), &p) < 0) Fail(StrCat(Where(obj), ": cannot read attribute ", name));
+  if (H5Aread(a.get(), t.get(), &p) < 0) FailAt(obj, StrCat("cannot read attribute ", name));
   std::string v = p ? p : "";
   Handle s(H5Aget_space(a.get()));
   H5Dvlen_reclaim(t.get(), s.get(), H5P_DEFAULT, &p);
@@ -263,7 +266,7 @@ void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::stri
 std::vector<hsize_t> Dims(hid_t dataset) {
   SilenceErrors();
   const hid_t sid = H5Dget_space(dataset);
-  if (sid < 0) Fail(StrCat(Where(dataset), ": no dataspace"));
+  if (sid < 0) FailAt(dataset, StrCat("no dataspace"));
   Handle s(sid);
   const int n = H5Sget_simple_extent_ndims(s.get());
   std::vector<hsize_t> d(static_cast<size_t>(std::max(n, 0)));
@@ -273,13 +276,13 @@ std::vector<hsize_t> Dims(hid_t dataset) {
 
 void ReadAll(hid_t dataset, hid_t type, void* out) {
   SilenceErrors();
-  if (H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0) Fail(StrCat(Where(dataset), ": cannot read"));
+  if (H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0) FailAt(dataset, StrCat("cannot read"));
 }
 
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out) {
   std::vector<hsize_t> dims = Dims(dataset);
   if (dims.empty() || first + count > dims[0]) {
-    Fail(StrCat(Where(dataset), ": rows ", first, "-", first + count, " lie outside its ", dims.empty() ? 0 : dims[0], " rows"));
+    FailAt(dataset, StrCat("rows ", first, "-", first + count, " lie outside its ", dims.empty() ? 0 : dims[0], " rows"));
   }
   Handle file_space(H5Dget_space(dataset));
   std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
@@ -288,7 +291,7 @@ void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out
   Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr), "hyperslab");
   Handle mem(H5Screate_simple(static_cast<int>(cnt.size()), cnt.data(), nullptr));
   if (H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out) < 0) {
-    Fail(StrCat(Where(dataset), ": cannot read row", count == 1 ? " " : "s ", first, count == 1 ? "" : StrCat("-", first + count - 1)));
+    FailAt(dataset, StrCat("cannot read row", count == 1 ? " " : "s ", first, count == 1 ? "" : StrCat("-", first + count - 1)));
   }
 }
 

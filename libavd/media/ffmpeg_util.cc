@@ -4,6 +4,7 @@
 #include <array>
 #include <cstdarg>
 #include <cstdio>
+#include <cstring>
 #include <filesystem>
 #include <mutex>
 #include <regex>
@@ -45,6 +46,37 @@ bool LooksLikeIsoBmff(const std::string& path) {
     if (type == t) return true;
   }
   return false;
+}
+
+// Where a MOV/MP4's top-level 'moov' box runs past the end of the file (a copy cut inside the
+// index, which FFmpeg half-parses into streams with no codec): its offset and declared size.
+bool MoovCutShort(const std::string& path, uint64_t file_size, uint64_t* at, uint64_t* size) {
+  std::FILE* f = std::fopen(path.c_str(), "rb");
+  if (!f) return false;
+  uint64_t pos = 0;
+  bool cut = false;
+  for (int boxes = 0; boxes < 1000 && pos + 8 <= file_size; ++boxes) {
+    unsigned char h[16] = {};
+    if (std::fseek(f, static_cast<long>(pos), SEEK_SET) != 0 || std::fread(h, 1, 8, f) != 8) break;
+    uint64_t n = (uint64_t{h[0]} << 24) | (uint64_t{h[1]} << 16) | (uint64_t{h[2]} << 8) | h[3];
+    if (n == 1) {  // 64-bit size after the type
+      if (std::fread(h + 8, 1, 8, f) != 8) break;
+      n = 0;
+      for (int k = 8; k < 16; ++k) n = (n << 8) | h[k];
+    } else if (n == 0) {
+      n = file_size - pos;  // to the end of the file
+    }
+    if (n < 8) break;
+    if (std::memcmp(h + 4, "moov", 4) == 0 && pos + n > file_size) {
+      *at = pos;
+      *size = n;
+      cut = true;
+      break;
+    }
+    pos += n;
+  }
+  std::fclose(f);
+  return cut;
 }
 
 }  // namespace
@@ -161,6 +193,11 @@ FormatPtr OpenInput(const std::string& path, std::string_view component) {
                              detail.empty() ? AvErrorText(ret) : detail));
   }
   FormatPtr fmt(raw);
+  uint64_t moov_at = 0, moov_size = 0;
+  if (std::string_view(ifmt->name).find("mov") != std::string_view::npos && MoovCutShort(path, file_size, &moov_at, &moov_size)) {
+    throw Error(comp, StrCat(path, ": truncated file: its 'moov' box (the index) at byte ", moov_at, " declares ", moov_size,
+                             " bytes but the file ends at byte ", file_size, " (an incomplete copy)"));
+  }
   // A MOV/MP4 with its index at the front but its media cut short would otherwise just end
   // early: the sample table says where every sample lies, so compare it with the file size.
   for (unsigned i = 0; i < fmt->nb_streams; ++i) {
