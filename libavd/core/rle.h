@@ -46,17 +46,21 @@ std::vector<int64_t> RleEncode(int height, int width, IsSet is_set) {
 }
 
 // Calls set(y, x) for every pixel the runs mark, up to the end of the height × width image
-// (runs past it are cut off).
+// (runs past it are cut off; a negative run, or an image of no pixels, marks nothing more: the
+// callers' checks say why such input is wrong, this only never steps outside the image).
 template <class Set>
 void RleForEachSet(const std::vector<int64_t>& counts, int64_t height, int64_t width, Set set) {
+  if (height <= 0 || width <= 0 || height > (int64_t{1} << 31) / 2 || width > (int64_t{1} << 31) / 2) return;
   const int64_t total = height * width;
   int64_t pos = 0;
   bool value = false;
   for (const int64_t n : counts) {
+    if (n < 0 || pos >= total) return;
+    const int64_t end = n > total - pos ? total : pos + n;
     if (value) {
-      for (int64_t k = pos; k < pos + n && k < total; ++k) set(static_cast<int>(k % height), static_cast<int>(k / height));
+      for (int64_t k = pos; k < end; ++k) set(static_cast<int>(k % height), static_cast<int>(k / height));
     }
-    pos += n;
+    pos = end;
     value = !value;
   }
 }

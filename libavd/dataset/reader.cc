@@ -14,7 +14,7 @@ namespace {
 constexpr const char* kComponent = "dataset.reader";
 using nlohmann::json;
 
-json ReadAttrs(hid_t obj) {
+json ReadAttrs(hid_t obj, const std::string& where) {
   h5::SilenceErrors();
   json out = json::object();
   H5O_info_t info;
@@ -28,15 +28,30 @@ json ReadAttrs(hid_t obj) {
     h5::Handle space(H5Aget_space(a.get()));
     const hssize_t n = H5Sget_simple_extent_npoints(space.get());
     switch (H5Tget_class(type.get())) {
-      case H5T_STRING: out[name] = h5::GetAttrString(obj, name); break;
-      case H5T_INTEGER: out[name] = h5::GetAttrInt(obj, name); break;
+      case H5T_STRING:
+        if (n != 1) throw Error(kComponent, StrCat(where, ": attribute ", name, " is an array of strings, not one string"));
+        out[name] = h5::GetAttrString(obj, name);
+        break;
+      case H5T_INTEGER:
+        if (n == 1) {
+          out[name] = h5::GetAttrInt(obj, name);
+        } else {
+          std::vector<int64_t> v(static_cast<size_t>(std::max<hssize_t>(n, 0)));
+          if (!v.empty() && H5Aread(a.get(), H5T_NATIVE_INT64, v.data()) < 0) {
+            throw Error(kComponent, StrCat(where, ": attribute ", name, ": cannot read its integers"));
+          }
+          out[name] = v;
+        }
+        break;
       case H5T_FLOAT:
         if (n == 1) {
           const double v = h5::GetAttrDouble(obj, name);
           out[name] = std::isfinite(v) ? json(v) : json(nullptr);
         } else {
-          std::vector<double> v(static_cast<size_t>(n));
-          H5Aread(a.get(), H5T_NATIVE_DOUBLE, v.data());
+          std::vector<double> v(static_cast<size_t>(std::max<hssize_t>(n, 0)));
+          if (!v.empty() && H5Aread(a.get(), H5T_NATIVE_DOUBLE, v.data()) < 0) {
+            throw Error(kComponent, StrCat(where, ": attribute ", name, ": cannot read its numbers"));
+          }
           out[name] = v;
         }
         break;
@@ -48,7 +63,7 @@ json ReadAttrs(hid_t obj) {
 
 // Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
 // with libdeflate, or a plain hyperslab read when the layout is different.
-void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out) {
+void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
   h5::SilenceErrors();
   hsize_t offset[4] = {i, 0, 0, 0};
   uint32_t filters = 0;
@@ -58,6 +73,9 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out) {
     raw.resize(stored);
     if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
       if (filters & 1u || stored == bytes) {  // deflate skipped: stored raw
+        if (stored != bytes) {
+          throw Error(kComponent, StrCat(where, ": frame ", i, " is a raw chunk of ", stored, " bytes where a frame takes ", bytes));
+        }
         std::memcpy(out, raw.data(), bytes);
         return;
       }
@@ -96,7 +114,7 @@ SplitReader::SplitReader(const std::filesystem::path& dir, const std::string& sp
 
 json SplitReader::Attrs(const std::string& id) const {
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
-  return ReadAttrs(g.get());
+  return ReadAttrs(g.get(), StrCat(path_.string(), ": sequence ", id));
 }
 
 namespace {
@@ -152,7 +170,7 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
   }
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
     cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
-    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data);
+    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data, StrCat(path_.string(), ": sequence ", id, ": masks"));
     out.emplace(i, f);
   }
   return out;
@@ -163,7 +181,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
   s.id = id;
   const std::string where = StrCat(path_.string(), ": sequence ", id);
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
-  s.attrs = ReadAttrs(g.get());
+  s.attrs = ReadAttrs(g.get(), where);
   s.pts_s = ReadPts(g.get(), where);
   {
     h5::Handle a = h5::OpenDataset(g.get(), "audio");
@@ -186,7 +204,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
     s.frames_rgb.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
-      ReadFrame(v.get(), i, f.total() * 3, f.data);
+      ReadFrame(v.get(), i, f.total() * 3, f.data, where + ": video");
       s.frames_rgb.push_back(f);
     }
   }
@@ -196,7 +214,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
     s.masks.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
-      ReadFrame(m.get(), i, f.total(), f.data);
+      ReadFrame(m.get(), i, f.total(), f.data, where + ": masks");
       s.masks.push_back(f);
     }
   }
@@ -207,7 +225,11 @@ std::vector<EventRecord> SplitReader::Events() const {
   std::vector<EventRecord> out;
   if (!h5::Exists(file_.get(), "events")) return out;
   h5::Handle ds = h5::OpenDataset(file_.get(), "events");
-  const hsize_t n = h5::Dims(ds.get())[0];
+  const auto dims = h5::Dims(ds.get());
+  if (dims.size() != 1) throw Error(kComponent, StrCat(path_.string(), ": /events is not a one-dimensional table"));
+  const h5::Handle type(H5Dget_type(ds.get()));
+  if (H5Tget_class(type.get()) != H5T_COMPOUND) throw Error(kComponent, StrCat(path_.string(), ": /events is not a table of records"));
+  const hsize_t n = dims[0];
   if (n == 0) return out;
   std::vector<EventRow> rows(n);
   h5::ReadAll(ds.get(), EventRowType().get(), rows.data());

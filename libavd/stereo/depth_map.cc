@@ -27,7 +27,9 @@ cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
     throw Error(kComponent, StrCat(path.string(), ": not a PFM file (bad header at byte 0)"));
   }
   in.get();  // the single whitespace after the scale
-  const auto offset = static_cast<size_t>(in.tellg());
+  const std::streamoff at = in.tellg();
+  if (!in || at < 0) throw Error(kComponent, StrCat(path.string(), ": truncated PFM: the header ends at the end of the file"));
+  const auto offset = static_cast<size_t>(at);
   const int channels = magic == "PF" ? 3 : 1;
   const size_t need = static_cast<size_t>(w) * h * channels * 4;
   if (bytes.size() < offset + need) {
@@ -56,7 +58,13 @@ cv::Mat ReadDepthMap(const std::filesystem::path& path, double pfm_unit_m) {
   CheckRegularFile(path, kComponent);  // a FIFO would block imread
   const std::string ext = LowerExtension(path);
   if (ext == ".pfm") return ReadPfm(path, pfm_unit_m);
-  const cv::Mat raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+  cv::Mat raw;
+  try {
+    raw = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    // OpenCV picks the decoder by content and some throw on bad headers.
+    throw Error(kComponent, StrCat(path.string(), ": cannot decode as an image (", e.err, ")"));
+  }
   if (raw.empty()) throw Error(kComponent, StrCat(path.string(), ": cannot decode as an image"));
   if (raw.channels() != 1 || (raw.depth() != CV_16U && raw.depth() != CV_32F)) {
     throw Error(kComponent, StrCat(path.string(), ": a depth map must be one 16-bit channel in mm (or float); this one has ",
