@@ -12,6 +12,8 @@ endif()
 
 option(AVD_WERROR "Treat compiler warnings as errors" ON)
 option(AVD_BUILD_TESTS "Build the tests" ON)
+option(AVD_SANITIZE "Build everything with AddressSanitizer and UBSan (scripts/test.sh --sanitize)" OFF)
+option(AVD_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only, scripts/fuzz.sh)" OFF)
 
 include(cmake/avd.cmake)
 
@@ -31,6 +33,7 @@ find_path(VALIJSON_INCLUDE_DIR valijson/validator.hpp REQUIRED)
 find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
 
 add_subdirectory(libavd)
+avd_sanitizer_source_quirks()
 add_subdirectory(tools)
 add_subdirectory(bench)
 

@@ -33,3 +33,41 @@ function(avd_add_tool name)
   avd_warnings(${name})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
 endfunction()
+
+# Sanitizers for the whole tree, set before any target exists so that every library, tool and
+# test is instrumented alike (mixing instrumented and plain code hides container overflows).
+if(AVD_SANITIZE AND AVD_FUZZ)
+  message(FATAL_ERROR "AVD_SANITIZE and AVD_FUZZ are separate builds; pick one")
+endif()
+if(AVD_SANITIZE)
+  # -fno-sanitize-recover: undefined behaviour aborts the test instead of printing and passing.
+  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
+endif()
+if(AVD_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
+    message(FATAL_ERROR "AVD_FUZZ needs clang (libFuzzer): CXX=clang++-14 CC=clang-14")
+  endif()
+  # Library code gets the coverage hooks but not libFuzzer's main(); the fuzz targets link
+  # -fsanitize=fuzzer themselves (tests/fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
+# GCC 12 with -fsanitize=address warns -Wmaybe-uninitialized inside <regex> (the std::function
+# of a moved regex_automaton.h _State), a false positive that -Werror turns into a failed build.
+# Only the two files that compile a std::regex hit it (json.cc through valijson's "pattern"
+# support, ffmpeg_util.cc itself); they lose that one warning, in the sanitizer build only.
+# Called after add_subdirectory(libavd), since source properties live in the file's directory.
+function(avd_sanitizer_source_quirks)
+  if(NOT AVD_SANITIZE OR NOT CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+    return()
+  endif()
+  foreach(file IN ITEMS core/json.cc media/ffmpeg_util.cc)
+    get_filename_component(dir ${PROJECT_SOURCE_DIR}/libavd/${file} DIRECTORY)
+    set_source_files_properties(${PROJECT_SOURCE_DIR}/libavd/${file} DIRECTORY ${dir}
+                                PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
+  endforeach()
+endfunction()
