@@ -1,13 +1,32 @@
 #!/usr/bin/env bash
 # The test command: installs every dependency (Debian 12), configures, builds with warnings as
 # errors, and runs all tests through ctest. Idempotent; safe to run again and again.
-#   scripts/test.sh            (BUILD=build JOBS=2 by default)
+#   scripts/test.sh              (BUILD=build JOBS=2 by default)
+#   scripts/test.sh --sanitize   the same suite built with ASan + UBSan (BUILD=build-asan)
 set -euo pipefail
 cd "$(dirname "$0")/.."
-BUILD=${BUILD:-build}
+SANITIZE=0
+case "${1:-}" in
+  "") ;;
+  --sanitize) SANITIZE=1 ;;
+  *) echo "usage: scripts/test.sh [--sanitize]" >&2; exit 2 ;;
+esac
 JOBS=${JOBS:-2}
 scripts/install-deps.sh
-cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON
+if [ "$SANITIZE" -eq 0 ]; then
+  BUILD=${BUILD:-build}
+  cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON
+else
+  BUILD=${BUILD:-build-asan}
+  # GCC, as the normal build; AVD_SANITIZE adds -fsanitize=address,undefined everywhere.
+  CC=gcc CXX=g++ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAVD_WERROR=ON \
+    -DAVD_BUILD_TESTS=ON -DAVD_SANITIZE=ON
+  # Stop at the first report of either sanitizer, with its stack; leaks fail the test too.
+  # The CLI tests run the real (sanitized) tools as children, which inherit these.
+  export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1:check_initialization_order=1:strict_init_order=1:detect_stack_use_after_return=0}
+  export UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1}
+  export LSAN_OPTIONS=${LSAN_OPTIONS:-suppressions=$PWD/scripts/lsan.supp:print_suppressions=0}
+fi
 ninja -C "$BUILD" -j"$JOBS"
 cd "$BUILD"
 ctest --output-on-failure -j"$JOBS"

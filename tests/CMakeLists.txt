@@ -10,6 +10,14 @@ target_compile_definitions(avd_test_support PUBLIC
   AVD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 avd_warnings(avd_test_support)
 
+# Time limits in seconds. Sanitized code runs 2-5x slower (more on a loaded 2-core machine):
+# the sanitizer build gives every test four times as long rather than a looser limit for all.
+if(AVD_SANITIZE)
+  set(AVD_TEST_TIMEOUT 480)
+else()
+  set(AVD_TEST_TIMEOUT 120)
+endif()
+
 # avd_add_test(<name> SOURCES ... DEPS ... [PROPERTIES ...]): one gtest binary, its cases
 # registered with CTest.
 function(avd_add_test name)
@@ -17,7 +25,7 @@ function(avd_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} avd_test_support GTest::gtest_main)
   avd_warnings(${name})
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 120 ${ARG_PROPERTIES})
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${AVD_TEST_TIMEOUT} ${ARG_PROPERTIES})
 endfunction()
 
 # A synthetic session shared by the dataset tests, made once per test run by the real avd-synth.
@@ -26,12 +34,12 @@ set(AVD_FIXTURE_SESSION ${AVD_FIXTURES}/session20)
 add_test(NAME fixture_session20
          COMMAND avd-synth --out ${AVD_FIXTURE_SESSION} --clips 20 --seed 5 --size 320x180 --duration-s 1
                  --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-fixture.json --force)
-set_tests_properties(fixture_session20 PROPERTIES FIXTURES_SETUP session20 TIMEOUT 120)
+set_tests_properties(fixture_session20 PROPERTIES FIXTURES_SETUP session20 TIMEOUT ${AVD_TEST_TIMEOUT})
 # ... and a dataset built from it by the real avd-build.
 set(AVD_FIXTURE_DATASET ${AVD_FIXTURES}/dataset20)
 add_test(NAME fixture_dataset20
          COMMAND avd-build -q --session ${AVD_FIXTURE_SESSION} --out ${AVD_FIXTURE_DATASET} --no-cache)
-set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTURES_REQUIRED session20 TIMEOUT 120)
+set_tests_properties(fixture_dataset20 PROPERTIES FIXTURES_SETUP dataset20 FIXTURES_REQUIRED session20 TIMEOUT ${AVD_TEST_TIMEOUT})
 # --no-cache still refreshes the cache, and the session is new each run: drop its entries after.
 add_test(NAME fixture_dataset20_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURE_DATASET}.cache)
 set_tests_properties(fixture_dataset20_cleanup PROPERTIES FIXTURES_CLEANUP dataset20)
