@@ -66,3 +66,5 @@ avd_add_test(dataset_tests SOURCES dataset/build_test.cc DEPS avd_dataset avd_sy
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
 avd_add_test(eval_tests SOURCES eval/eval_test.cc DEPS avd_eval)
+
+add_subdirectory(fuzz)
