@@ -41,9 +41,14 @@ if(AVD_SANITIZE AND AVD_FUZZ)
 endif()
 if(AVD_SANITIZE)
   # -fno-sanitize-recover: undefined behaviour aborts the test instead of printing and passing.
-  add_compile_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer)
-  add_link_options(-fsanitize=address,undefined -fno-sanitize-recover=undefined)
+  # Two UBSan checks stay off: vptr (dynamic type of every polymorphic access) and object-size
+  # (bounds ASan checks anyway) nearly double GCC's compile time on the Eigen/nlohmann-heavy
+  # files (dataset/build.cc: 135 s with them, 67 s without, 29 s unsanitized), which the CI's
+  # 2 cores cannot afford.
+  set(AVD_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr,object-size
+                         -fno-sanitize-recover=undefined)
+  add_compile_options(${AVD_SANITIZE_FLAGS} -fno-omit-frame-pointer)
+  add_link_options(${AVD_SANITIZE_FLAGS})
 endif()
 if(AVD_FUZZ)
   if(NOT CMAKE_CXX_COMPILER_ID STREQUAL "Clang")
