@@ -125,7 +125,7 @@ void WriteUint8(Choices& in, hid_t loc, const char* name, const std::vector<hsiz
     offset[0] = i;
     const uint8_t* bytes = data.data() + i * frame;
     if (layout == 7) {
-      // A stored size a little off the frame's (or far below it), deflated or not.
+      // A stored size 16 bytes short of the frame to 7 past it, deflated or not.
       const int64_t delta = static_cast<int64_t>(in.Pick(24)) - 16;
       const size_t size =
           static_cast<size_t>(std::max<int64_t>(1, static_cast<int64_t>(frame) + delta));
@@ -217,8 +217,9 @@ std::vector<double> Pts(Choices& in, size_t n) {
   if (kind == 1) pts[at] = std::numeric_limits<double>::quiet_NaN();
   if (kind == 2) std::reverse(pts.begin(), pts.end());
   if (kind == 3) pts[at] = -std::numeric_limits<double>::infinity();
-  if (kind == 4)
+  if (kind == 4) {
     for (double& p : pts) p = in.Double();
+  }
   return pts;
 }
 
