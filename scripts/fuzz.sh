@@ -20,11 +20,13 @@ usage() {
 
 build() {
   scripts/install-deps.sh >/dev/null
-  if [ ! -f "$BUILD/build.ninja" ]; then
-    CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-      -DAVD_FUZZ=ON -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON >/dev/null
-  fi
   mkdir -p "$BUILD/logs"
+  if [ ! -f "$BUILD/build.ninja" ] &&
+     ! CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
+         -DAVD_FUZZ=ON -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON >"$BUILD/logs/configure.log" 2>&1; then
+    tail -n 40 "$BUILD/logs/configure.log" >&2
+    exit 1
+  fi
   if ! ninja -C "$BUILD" -j"$JOBS" "${TARGETS[@]/#/fuzz_}" >"$BUILD/logs/build.log" 2>&1; then
     tail -n 40 "$BUILD/logs/build.log" >&2
     exit 1
@@ -85,15 +87,17 @@ run() {
 # "file:line: runtime error", or the sanitizer's summary with the first frame in our code.
 why() {
   local out first frame
-  out=$(TMPDIR=$BUILD/tmp ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer timeout 60 \
+  out=$(TMPDIR=$BUILD/tmp ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer \
+        UBSAN_OPTIONS=halt_on_error=1:print_stacktrace=1 timeout 60 \
         "$BUILD/bin/fuzz_$1" -runs=1 "$2" 2>&1) || true
   first=$(grep -m 1 -E 'avd-fuzz: FINDING|runtime error' <<<"$out" || true)
   if [ -z "$first" ]; then
     first=$(grep -m 1 -E '^SUMMARY|ERROR: libFuzzer' <<<"$out" |
             sed -E 's/^==[0-9]+== ?//; s/ \([^)]*(BuildId|\+0x)[^)]*\)//g' || true)
-    frame=$(grep -m 1 -oE ' in [^ ].* /[^ ]*/(libavd|tests)/[^ ]+' <<<"$out" | grep -oE '(libavd|tests)/[^ ]+$' || true)
-    [ -n "$frame" ] && first="$first (at $frame)"
   fi
+  # A report placed in a system header (a vector's operator[]) is named by its caller in ours.
+  frame=$(grep -m 1 -oE '^ +#[0-9]+ .* /[^ ]*/libavd/[^ ]+' <<<"$out" | grep -oE 'libavd/[^ ]+$' || true)
+  if [ -n "$first" ] && [ -n "$frame" ] && [[ $first != *libavd/* ]]; then first="$first (at $frame)"; fi
   echo "${first:-no longer fails}"
 }
 
