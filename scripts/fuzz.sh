@@ -36,7 +36,7 @@ build() {
 # A number from libFuzzer's final stats ("stat::NAME: N"), 0 when absent.
 final_stat() { grep -o "stat::$1: *[0-9]*" "$2" | grep -o '[0-9]*$' | tail -n 1 || echo 0; }
 # A field of libFuzzer's last status line ("#N: cov: C ft: F corp: K ..." in fork mode).
-status_field() { grep -oE "^#[0-9]+:? .*" "$2" | tail -n 1 | grep -oE "$1[0-9]+" | grep -oE '[0-9]+$' || echo 0; }
+status_field() { grep -oE "^#[0-9]+:?[[:space:]].*" "$2" | tail -n 1 | grep -oE "$1[0-9]+" | grep -oE '[0-9]+$' || echo 0; }
 
 # run TARGET SECONDS MODE: fuzzes and prints one line; returns 1 when the run found something.
 # MODE "one" stops at the first crash (libFuzzer's default; the input to debug). MODE "ci" runs
