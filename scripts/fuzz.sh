@@ -56,6 +56,8 @@ run() {
   if [ -f "tests/fuzz/dicts/$t.dict" ]; then args+=(-dict="tests/fuzz/dicts/$t.dict"); fi
   local rc=0 start=$BUILD/logs/$t.start
   touch "$start"
+  # A crashing input ends its process before the target removes its scratch folder.
+  rm -rf "$BUILD/tmp"/avd-fuzz-*
   # The targets' scratch files go under BUILD/tmp, not the shared /tmp.
   TMPDIR=$BUILD/tmp ASAN_SYMBOLIZER_PATH=/usr/lib/llvm-14/bin/llvm-symbolizer \
     ASAN_OPTIONS=${ASAN_OPTIONS:-detect_leaks=1} UBSAN_OPTIONS=${UBSAN_OPTIONS:-halt_on_error=1:print_stacktrace=1} \
