@@ -61,6 +61,11 @@ json ReadAttrs(hid_t obj, const std::string& where) {
   return out;
 }
 
+bool HasFilter(hid_t ds) {
+  const h5::Handle dcpl(H5Dget_create_plist(ds));
+  return dcpl && H5Pget_nfilters(dcpl.get()) > 0;
+}
+
 // Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
 // with libdeflate, or a plain hyperslab read when the layout is different.
 void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
@@ -72,7 +77,9 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::strin
     thread_local std::vector<uint8_t> raw;
     raw.resize(stored);
     if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
-      if (filters & 1u || stored == bytes) {  // deflate skipped: stored raw
+      // Raw when the dataset has no filter, or when this chunk skipped it (filter mask bit 0):
+      // never guessed from the size, which a deflated chunk can happen to have.
+      if (filters & 1u || !HasFilter(ds)) {
         if (stored != bytes) {
           throw Error(kComponent, StrCat(where, ": frame ", i, " is a raw chunk of ", stored, " bytes where a frame takes ", bytes));
         }

@@ -6,7 +6,7 @@
 set(AVD_FUZZ_NAMES lvx manifest masks predictions zed dataset)
 set(AVD_FUZZ_DEPS_lvx avd_lidar)
 set(AVD_FUZZ_DEPS_manifest avd_dataset)
-set(AVD_FUZZ_DEPS_masks avd_core)
+set(AVD_FUZZ_DEPS_masks avd_dataset)
 set(AVD_FUZZ_DEPS_predictions avd_eval)
 set(AVD_FUZZ_DEPS_zed avd_stereo)
 set(AVD_FUZZ_DEPS_dataset avd_dataset)
