@@ -19,17 +19,6 @@ namespace avd {
 namespace {
 constexpr const char* kComponent = "core.output";
 
-// True when `inner` equals `outer` or lies below it (both absolute and normalised).
-bool Within(const fs::path& outer, const fs::path& inner) {
-  auto o = outer.begin();
-  auto i = inner.begin();
-  for (; o != outer.end(); ++o, ++i) {
-    if (o->empty()) continue;  // a trailing separator
-    if (i == inner.end() || *o != *i) return false;
-  }
-  return true;
-}
-
 fs::path Real(const fs::path& p) {
   std::error_code ec;
   fs::path r = fs::weakly_canonical(fs::absolute(p), ec);
@@ -84,7 +73,7 @@ fs::path NormalizeOutputPath(const fs::path& out, std::string_view flag) {
   }
   std::error_code ec;
   const fs::path cwd = Real(fs::current_path(ec));
-  if (!ec && Within(Real(p), cwd)) {
+  if (!ec && PathWithin(Real(p), cwd)) {
     throw Error(kComponent,
                 StrCat(flag, " '", out.string(), "' is ", Real(p) == cwd ? "the folder you are in" : "a folder above the one you are in",
                        " (", cwd.string(), "): an output folder is replaced whole, which cannot be done from inside it; name it from outside"),
@@ -98,7 +87,7 @@ void CheckNoOverlap(const fs::path& out, const std::vector<fs::path>& inputs, st
   for (const fs::path& in : inputs) {
     if (in.empty()) continue;
     const fs::path i = Real(in);
-    const char* how = o == i ? "is" : Within(i, o) ? "lies inside" : Within(o, i) ? "holds" : nullptr;
+    const char* how = o == i ? "is" : PathWithin(i, o) ? "lies inside" : PathWithin(o, i) ? "holds" : nullptr;
     if (how) {
       throw Error(kComponent, StrCat(flag, " ", out.string(), " ", how, " the input ", in.string(),
                                      ": an output never replaces what the run reads; choose another ", flag));

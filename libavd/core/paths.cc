@@ -27,8 +27,9 @@ using fs_path = std::filesystem::path;
 namespace {
 constexpr const char* kComponent = "core.paths";
 
-// True when `path` equals `root` or lies below it (both normalised, absolute).
-bool IsWithin(const fs::path& root, const fs::path& path) {
+}  // namespace
+
+bool PathWithin(const fs::path& root, const fs::path& path) {
   auto r = root.begin();
   auto p = path.begin();
   for (; r != root.end(); ++r, ++p) {
@@ -37,7 +38,6 @@ bool IsWithin(const fs::path& root, const fs::path& path) {
   }
   return true;
 }
-}  // namespace
 
 fs::path ResolveInside(const fs::path& root, std::string_view relative, std::string_view what) {
   const std::string rel(relative);
@@ -51,13 +51,13 @@ fs::path ResolveInside(const fs::path& root, std::string_view relative, std::str
   const fs::path root_abs = fs::weakly_canonical(fs::absolute(root), ec);
   if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve ", root.string(), ": ", ec.message()));
   fs::path lexical = (root_abs / rel_path).lexically_normal();
-  if (!IsWithin(root_abs, lexical)) {
+  if (!PathWithin(root_abs, lexical)) {
     throw Error(kComponent, StrCat(what, ": '", rel, "' escapes ", root_abs.string()));
   }
   // Follow symlinks of the part that exists: a link may not lead outside either.
   const fs::path real = fs::weakly_canonical(lexical, ec);
   if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve '", rel, "': ", ec.message()));
-  if (!IsWithin(root_abs, real)) {
+  if (!PathWithin(root_abs, real)) {
     throw Error(kComponent, StrCat(what, ": '", rel, "' leads outside ", root_abs.string(),
                                    " (through a symlink to ", real.string(), ")"));
   }

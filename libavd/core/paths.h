@@ -8,6 +8,9 @@
 
 namespace avd {
 
+// True when `path` equals `root` or lies below it (both absolute and normalised).
+bool PathWithin(const std::filesystem::path& root, const std::filesystem::path& path);
+
 // Resolves `relative` (as written in a manifest) inside `root` and returns the absolute,
 // normalised path. Rejects an empty or absolute path, one that climbs out of `root` through
 // "..", and one whose existing part is a symlink leading outside `root`. `what` names the

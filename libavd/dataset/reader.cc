@@ -14,6 +14,16 @@ namespace {
 constexpr const char* kComponent = "dataset.reader";
 using nlohmann::json;
 
+// An attribute of `n` values, as a JSON array.
+template <class T>
+json ArrayAttr(hid_t attr, hid_t mem_type, hssize_t n, const std::string& where, const char* name) {
+  std::vector<T> v(static_cast<size_t>(std::max<hssize_t>(n, 0)));
+  if (!v.empty() && H5Aread(attr, mem_type, v.data()) < 0) {
+    throw Error(kComponent, StrCat(where, ": attribute ", name, ": cannot read its values"));
+  }
+  return v;
+}
+
 json ReadAttrs(hid_t obj, const std::string& where) {
   h5::SilenceErrors();
   json out = json::object();
@@ -33,26 +43,14 @@ json ReadAttrs(hid_t obj, const std::string& where) {
         out[name] = h5::GetAttrString(obj, name);
         break;
       case H5T_INTEGER:
-        if (n == 1) {
-          out[name] = h5::GetAttrInt(obj, name);
-        } else {
-          std::vector<int64_t> v(static_cast<size_t>(std::max<hssize_t>(n, 0)));
-          if (!v.empty() && H5Aread(a.get(), H5T_NATIVE_INT64, v.data()) < 0) {
-            throw Error(kComponent, StrCat(where, ": attribute ", name, ": cannot read its integers"));
-          }
-          out[name] = v;
-        }
+        out[name] = n == 1 ? json(h5::GetAttrInt(obj, name)) : ArrayAttr<int64_t>(a.get(), H5T_NATIVE_INT64, n, where, name);
         break;
       case H5T_FLOAT:
         if (n == 1) {
           const double v = h5::GetAttrDouble(obj, name);
           out[name] = std::isfinite(v) ? json(v) : json(nullptr);
         } else {
-          std::vector<double> v(static_cast<size_t>(std::max<hssize_t>(n, 0)));
-          if (!v.empty() && H5Aread(a.get(), H5T_NATIVE_DOUBLE, v.data()) < 0) {
-            throw Error(kComponent, StrCat(where, ": attribute ", name, ": cannot read its numbers"));
-          }
-          out[name] = v;
+          out[name] = ArrayAttr<double>(a.get(), H5T_NATIVE_DOUBLE, n, where, name);
         }
         break;
       default: break;

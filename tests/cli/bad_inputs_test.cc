@@ -5,7 +5,6 @@
 // the same before and after; `kill_ms` kills the run at those moments and checks them each time).
 #include <fcntl.h>
 #include <gtest/gtest.h>
-#include <hdf5.h>
 #include <signal.h>
 #include <spawn.h>
 #include <sys/file.h>
@@ -24,6 +23,7 @@
 
 #include "libavd/core/hash.h"
 #include "libavd/core/paths.h"
+#include "libavd/dataset/h5.h"
 #include "support/test_support.h"
 
 extern char** environ;
@@ -115,28 +115,29 @@ void BadInput::Flip(const fs::path& file, int count, unsigned seed, double from,
   std::ofstream(file, std::ios::binary | std::ios::trunc) << bytes;
 }
 
+// The first sequence's dataset `name` of a split file (the file stays open with it).
+struct FirstDataset {
+  dataset::h5::Handle file, dataset;
+};
+FirstDataset OpenFirst(const fs::path& file, const std::string& name, bool writable) {
+  FirstDataset d;
+  d.file = dataset::h5::OpenFile(file, writable);
+  const dataset::h5::Handle g = dataset::h5::OpenGroup(d.file.get(), "sequences");
+  char seq[512] = {};
+  H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, 0, seq, sizeof(seq), H5P_DEFAULT);
+  d.dataset = dataset::h5::OpenDataset(g.get(), std::string(seq) + "/" + name);
+  return d;
+}
+
 // video_pts[frame] of the first sequence of a split file set to `value` (a number or "nan").
 void BadInput::SetPts(const fs::path& file, const json& step) const {
-  const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDWR, H5P_DEFAULT);
-  ASSERT_GE(f, 0) << file;
-  const hid_t g = H5Gopen2(f, "sequences", H5P_DEFAULT);
-  char name[512] = {};
-  H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, 0, name, sizeof(name), H5P_DEFAULT);
-  const hid_t d = H5Dopen2(g, (std::string(name) + "/video_pts").c_str(), H5P_DEFAULT);
-  ASSERT_GE(d, 0);
-  hsize_t n = 0;
-  const hid_t space = H5Dget_space(d);
-  H5Sget_simple_extent_dims(space, &n, nullptr);
-  std::vector<double> pts(n);
-  H5Dread(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, pts.data());
+  const FirstDataset d = OpenFirst(file, "video_pts", /*writable=*/true);
+  std::vector<double> pts(dataset::h5::Dims(d.dataset.get())[0]);
+  dataset::h5::ReadAll(d.dataset.get(), H5T_NATIVE_DOUBLE, pts.data());
   const size_t i = step[2].get<size_t>();
   ASSERT_LT(i, pts.size());
   pts[i] = step[3].is_string() ? std::nan("") : step[3].get<double>();
-  H5Dwrite(d, H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, pts.data());
-  H5Sclose(space);
-  H5Dclose(d);
-  H5Gclose(g);
-  H5Fclose(f);
+  ASSERT_GE(H5Dwrite(d.dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, pts.data()), 0);
 }
 
 // Flips bytes inside the stored data of the first sequence's fourth video chunk (not in the file's
@@ -145,19 +146,10 @@ void BadInput::CorruptChunk(const fs::path& file) const {
   haddr_t addr = 0;
   hsize_t size = 0;
   {
-    const hid_t f = H5Fopen(file.c_str(), H5F_ACC_RDONLY, H5P_DEFAULT);
-    ASSERT_GE(f, 0) << file;
-    const hid_t g = H5Gopen2(f, "sequences", H5P_DEFAULT);
-    char name[512] = {};
-    H5Lget_name_by_idx(g, ".", H5_INDEX_NAME, H5_ITER_INC, 0, name, sizeof(name), H5P_DEFAULT);
-    const hid_t d = H5Dopen2(g, (std::string(name) + "/video").c_str(), H5P_DEFAULT);
-    ASSERT_GE(d, 0);
+    const FirstDataset d = OpenFirst(file, "video", /*writable=*/false);
     hsize_t offset[4] = {3, 0, 0, 0};
     unsigned mask = 0;
-    ASSERT_GE(H5Dget_chunk_info_by_coord(d, offset, &mask, &addr, &size), 0);
-    H5Dclose(d);
-    H5Gclose(g);
-    H5Fclose(f);
+    ASSERT_GE(H5Dget_chunk_info_by_coord(d.dataset.get(), offset, &mask, &addr, &size), 0);
   }
   std::fstream io(file, std::ios::binary | std::ios::in | std::ios::out);
   for (hsize_t k = size / 4; k < size / 4 + 16; ++k) {
