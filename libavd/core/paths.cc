@@ -126,6 +126,16 @@ fs_path StagingPath(const fs_path& out) {
   return stage;
 }
 
+namespace {
+// True when `digits` (up to `end`, or a '-' with `dash_ok`) names a pid that no longer runs.
+bool DeadPid(const char* digits, bool dash_ok) {
+  char* end = nullptr;
+  const long pid = std::strtol(digits, &end, 10);
+  if (end == digits || !(*end == '\0' || (dash_ok && *end == '-'))) return false;
+  return pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH;
+}
+}  // namespace
+
 void RemoveStaleStages(const fs_path& out) {
   std::error_code ec;
   const fs_path parent = out.has_parent_path() ? out.parent_path() : fs_path(".");
@@ -133,12 +143,16 @@ void RemoveStaleStages(const fs_path& out) {
   const std::string prefix = out.filename().string() + ".partial-";
   for (const auto& e : std::filesystem::directory_iterator(parent, ec)) {
     const std::string n = e.path().filename().string();
-    if (n.rfind(prefix, 0) != 0) continue;
-    char* end = nullptr;
-    const long pid = std::strtol(n.c_str() + prefix.size(), &end, 10);
-    if (end && *end == '\0' && pid > 0 && ::kill(static_cast<pid_t>(pid), 0) != 0 && errno == ESRCH) {
-      std::filesystem::remove_all(e.path(), ec);
-    }
+    if (n.rfind(prefix, 0) == 0 && DeadPid(n.c_str() + prefix.size(), false)) std::filesystem::remove_all(e.path(), ec);
+  }
+}
+
+void RemoveStaleTemps(const fs_path& dir) {
+  std::error_code ec;
+  for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string n = e.path().filename().string();
+    const size_t at = n.rfind(".tmp-");
+    if (at != std::string::npos && DeadPid(n.c_str() + at + 5, true)) std::filesystem::remove(e.path(), ec);
   }
 }
 

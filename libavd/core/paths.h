@@ -49,6 +49,9 @@ void WriteFileAtomic(const std::filesystem::path& path, std::string_view content
 // whole, then removes the old one.
 std::filesystem::path StagingPath(const std::filesystem::path& out);
 void RemoveStaleStages(const std::filesystem::path& out);
+// Removes the AtomicFile temporaries (`<name>.tmp-<pid>-<n>`) in `dir` whose process no longer
+// runs; those of a live writer (another build sharing a --cache) are left alone.
+void RemoveStaleTemps(const std::filesystem::path& dir);
 void SwapDirectoryInto(const std::filesystem::path& staged, const std::filesystem::path& out);
 
 // Refuses what is not a regular file before anything reads it, naming it: a missing path, a

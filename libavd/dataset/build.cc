@@ -907,11 +907,7 @@ BuildReport Build(const BuildOptions& o) {
   }
   Plan plan = MakePlan(o);
   fs::create_directories(cache);
-  // Temporary files of killed runs.
-  std::error_code ec;
-  for (const auto& e : fs::directory_iterator(cache, ec)) {
-    if (e.path().filename().string().find(".tmp-") != std::string::npos) fs::remove(e.path(), ec);
-  }
+  RemoveStaleTemps(cache);  // entries half-written by killed runs
 
   // This run's sequences: all, or every N-th of a shard.
   std::vector<Seq*> todo;

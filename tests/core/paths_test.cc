@@ -3,6 +3,10 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <string>
+#include <vector>
+
+#include <unistd.h>
 
 #include "libavd/core/error.h"
 #include "support/test_support.h"
@@ -51,6 +55,27 @@ TEST(AtomicFile, OldContentSurvivesUntilCommit) {
     f.Commit();
   }
   EXPECT_EQ(ReadFile(p), "new");
+}
+
+// A dead process's temporaries and stages go; a live writer's (this process) stay.
+TEST(StaleFiles, OnlyThoseOfDeadProcessesAreRemoved) {
+  test::TempDir dir;
+  // pid 2^22+1 is above Linux's pid_max limit, so no process has it.
+  const std::string dead = "4194305";
+  const std::string live = std::to_string(::getpid());
+  for (const std::string& n : std::vector<std::string>{"a.h5.tmp-" + dead + "-0", "a.h5.tmp-" + live + "-3", "a.h5", "b.tmp-x-1"}) {
+    std::ofstream(dir / n) << "x";
+  }
+  fs::create_directories(dir / ("out.partial-" + dead));
+  fs::create_directories(dir / ("out.partial-" + live));
+  RemoveStaleTemps(dir.path());
+  RemoveStaleStages(dir / "out");
+  EXPECT_FALSE(fs::exists(dir / ("a.h5.tmp-" + dead + "-0")));
+  EXPECT_FALSE(fs::exists(dir / ("out.partial-" + dead)));
+  EXPECT_TRUE(fs::exists(dir / ("a.h5.tmp-" + live + "-3")));
+  EXPECT_TRUE(fs::exists(dir / ("out.partial-" + live)));
+  EXPECT_TRUE(fs::exists(dir / "a.h5"));
+  EXPECT_TRUE(fs::exists(dir / "b.tmp-x-1"));
 }
 
 }  // namespace
