@@ -29,7 +29,8 @@ int main(int argc, char** argv) {
         for (int r = 0; r < repeat; ++r) {
           const auto t0 = std::chrono::steady_clock::now();
           avd::media::VideoReaderOptions vo;
-          vo.pixel_format = mode == "gray" ? avd::media::PixelFormat::kGray : avd::media::PixelFormat::kBgr;
+          vo.pixel_format =
+              mode == "gray" ? avd::media::PixelFormat::kGray : avd::media::PixelFormat::kBgr;
           avd::media::VideoReader reader(clip, vo);
           avd::media::VideoFrame f;
           frames = 0;
@@ -37,10 +38,12 @@ int main(int argc, char** argv) {
           avd::media::AudioReaderOptions ao;
           ao.mono = true;
           samples = avd::media::ReadAudio(clip, ao).frames();
-          best_s = std::min(best_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+          best_s = std::min(
+              best_s, std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
         }
-        nlohmann::json j = {{"clip", clip}, {"mode", mode}, {"frames", frames},
-                            {"audio_samples", samples}, {"best_s", best_s}, {"repeat", repeat}};
+        nlohmann::json j = {{"clip", clip},     {"mode", mode},
+                            {"frames", frames}, {"audio_samples", samples},
+                            {"best_s", best_s}, {"repeat", repeat}};
         std::cout << j.dump() << "\n";
         return 0;
       });

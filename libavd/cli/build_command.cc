@@ -16,13 +16,15 @@ void PrintReport(const dataset::BuildReport& r, bool as_json, std::ostream& out)
   char secs[32];
   std::snprintf(secs, sizeof(secs), "%.1f", r.seconds);
   if (r.shard) {
-    out << "avd-build: shard of " << r.sequences << " sequences in " << secs << " s -> " << r.out.string() << "\n";
-  } else {
-    out << "avd-build: " << r.sequences << " sequences (train " << r.train << ", val " << r.val << ", test " << r.test
-        << "), " << r.events << " truth events, " << r.reused << " from the cache, in " << secs << " s -> "
+    out << "avd-build: shard of " << r.sequences << " sequences in " << secs << " s -> "
         << r.out.string() << "\n";
+  } else {
+    out << "avd-build: " << r.sequences << " sequences (train " << r.train << ", val " << r.val
+        << ", test " << r.test << "), " << r.events << " truth events, " << r.reused
+        << " from the cache, in " << secs << " s -> " << r.out.string() << "\n";
   }
-  for (const dataset::Rejected& x : r.rejected) out << "rejected: " << x.path << ": " << x.reason << "\n";
+  for (const dataset::Rejected& x : r.rejected)
+    out << "rejected: " << x.path << ": " << x.reason << "\n";
 }
 }  // namespace
 
@@ -31,19 +33,24 @@ void AddBuildOptions(CLI::App& app, BuildCommandOptions* o) {
   app.add_option("--out", o->out, "Dataset folder to write (replaced whole at the end)");
   app.add_option("--config", o->config, "build.json (schemas/build-config.schema.json)");
   app.add_flag("--strict", o->build.strict, "Stop at the first rejected clip (exit 1)");
-  app.add_option("--jobs", o->build.jobs, "Clips processed at once (default: one per core)")->check(WholeIn(0, 1024));
-  app.add_option("--shard", o->shard, "Build slice K of N (1-based) into --out; join with `avd-build merge`");
-  app.add_option("--split-by", o->split_by, "Group the split by sequence (default), object or session")
+  app.add_option("--jobs", o->build.jobs, "Clips processed at once (default: one per core)")
+      ->check(WholeIn(0, 1024));
+  app.add_option("--shard", o->shard,
+                 "Build slice K of N (1-based) into --out; join with `avd-build merge`");
+  app.add_option("--split-by", o->split_by,
+                 "Group the split by sequence (default), object or session")
       ->check(CLI::IsMember({"sequence", "object", "session"}));
   app.add_option("--cache", o->cache, "Cache of decoded clips (default: <out>.cache)");
   app.add_flag("--no-cache", o->no_cache, "Decode every clip again");
   app.add_flag("--json", o->json, "Print a JSON report");
   app.footer(
-      "Writes DATASET/{train,val,test}.h5 and DATASET/dataset.json (docs/dataset.md). Exit codes: 0 ok,\n"
+      "Writes DATASET/{train,val,test}.h5 and DATASET/dataset.json (docs/dataset.md). Exit codes: "
+      "0 ok,\n"
       "1 failure, 2 usage, 3 some clips rejected (listed in dataset.json).\n\n"
       "Examples:\n"
       "  avd-build --session day1 --session day2 --out avd\n"
-      "  avd-build --session day1 --out part1 --shard 1/2 && avd-build --session day1 --out part2 --shard 2/2\n"
+      "  avd-build --session day1 --out part1 --shard 1/2 && avd-build --session day1 --out part2 "
+      "--shard 2/2\n"
       "  avd-build merge part1 part2 --out avd\n");
   o->merge = app.add_subcommand("merge", "Join shard folders into one dataset");
   o->merge->add_option("shards", o->merge_shards, "Shard folders")->required();
@@ -58,7 +65,8 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
     PrintReport(r, o.json, out);
     return r.ExitCode();
   }
-  if (o.sessions.empty()) throw Error(kComponent, "at least one --session DIR is needed", ErrorKind::kUsage);
+  if (o.sessions.empty())
+    throw Error(kComponent, "at least one --session DIR is needed", ErrorKind::kUsage);
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
   dataset::BuildOptions b = o.build;
   if (!o.config.empty()) {
@@ -73,9 +81,14 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (!o.shard.empty()) {
     const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
     if (n < 1 || k < 1 || k > n) {
-      throw Error(kComponent, StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"), ErrorKind::kUsage);
+      throw Error(kComponent,
+                  StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"),
+                  ErrorKind::kUsage);
     }
-    if (n > 1000000) throw Error(kComponent, StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"), ErrorKind::kUsage);
+    if (n > 1000000)
+      throw Error(kComponent,
+                  StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"),
+                  ErrorKind::kUsage);
     b.shard_index = static_cast<int>(k);
     b.shard_count = static_cast<int>(n);
   }

@@ -43,32 +43,58 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       "      --interp flow,center,bbox,none --report out/\n"
       "  avd-eval score --dataset avd --split test --predictions mine.jsonl --report out/\n"
       "  avd-eval clip IMG_0042.MOV --calibration calib.json --temperature-c 12 --json\n");
-  o->calibrate = app.add_subcommand("calibrate", "Learn the device offset t_hw on a split (lidar ranges as truth)");
+  o->calibrate = app.add_subcommand(
+      "calibrate", "Learn the device offset t_hw on a split (lidar ranges as truth)");
   o->calibrate->add_option("--dataset", o->dataset, "Dataset folder (avd-build)")->required();
   o->calibrate->add_option("--split", o->split, "Split to calibrate on")->default_val("train");
   o->calibrate->add_option("--out", o->out, "calib.json to write")->required();
-  o->calibrate->add_flag("--no-per-material", o->no_per_material, "Only one t_hw per device, no per-material onset offsets");
-  o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")->check(WholeIn(0, 1024));
+  o->calibrate->add_flag("--no-per-material", o->no_per_material,
+                         "Only one t_hw per device, no per-material onset offsets");
+  o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
+      ->check(WholeIn(0, 1024));
 
-  o->run = app.add_subcommand("run", "Run the pipeline over a split, write predictions.jsonl and score it");
+  o->run = app.add_subcommand(
+      "run", "Run the pipeline over a split, write predictions.jsonl and score it");
   o->run->add_option("--dataset", o->dataset, "Dataset folder")->required();
   o->run->add_option("--split", o->split, "Split")->default_val("test");
   o->run->add_option("--calibration", o->calibration, "calib.json from `avd-eval calibrate`");
-  o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")->delimiter(',')->default_str("240")->check(RealIn(1, 1000));
-  o->run->add_option("--interp", o->interps, "flow, center, bbox, none, centroid")->delimiter(',')->default_str("flow");
-  o->run->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30")->check(RealIn(0.01, 10000));
-  o->run->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
+  o->run->add_option("--fps", o->fps, "Frame rates (every n-th frame of the clip)")
+      ->delimiter(',')
+      ->default_str("240")
+      ->check(RealIn(1, 1000));
+  o->run->add_option("--interp", o->interps, "flow, center, bbox, none, centroid")
+      ->delimiter(',')
+      ->default_str("flow");
+  o->run->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")
+      ->delimiter(',')
+      ->default_str("10,30")
+      ->check(RealIn(0.01, 10000));
+  o->run
+      ->add_option("--bracket-slack", o->bracket_slack_frac,
+                   "Share of a frame interval the true bracket is widened by (0: strict)")
       ->default_str("0.25")
       ->check(RealIn(0, 1));
-  o->run->add_option("--report", o->report, "Folder for report.json, report.md, events.csv, predictions.jsonl")->required();
-  o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")->check(WholeIn(0, 1024));
+  o->run
+      ->add_option("--report", o->report,
+                   "Folder for report.json, report.md, events.csv, predictions.jsonl")
+      ->required();
+  o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
+      ->check(WholeIn(0, 1024));
 
   o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
   o->score->add_option("--split", o->split, "Split")->default_val("test");
-  o->score->add_option("--predictions", o->predictions, "predictions.jsonl (schemas/predictions.schema.json)")->required();
-  o->score->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")->delimiter(',')->default_str("10,30")->check(RealIn(0.01, 10000));
-  o->score->add_option("--bracket-slack", o->bracket_slack_frac, "Share of a frame interval the true bracket is widened by (0: strict)")
+  o->score
+      ->add_option("--predictions", o->predictions,
+                   "predictions.jsonl (schemas/predictions.schema.json)")
+      ->required();
+  o->score->add_option("--bins-m", o->bins_m, "Distance bin edges in metres")
+      ->delimiter(',')
+      ->default_str("10,30")
+      ->check(RealIn(0.01, 10000));
+  o->score
+      ->add_option("--bracket-slack", o->bracket_slack_frac,
+                   "Share of a frame interval the true bracket is widened by (0: strict)")
       ->default_str("0.25")
       ->check(RealIn(0, 1));
   o->score->add_option("--report", o->report, "Report folder")->required();
@@ -79,7 +105,8 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)")
       ->excludes(clip_cal)
       ->check(RealIn(-10, 10));
-  o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")->check(RealIn(-50, 60));
+  o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")
+      ->check(RealIn(-50, 60));
   o->clip->add_flag("--json", o->json, "Print one JSON object");
 }
 
@@ -98,13 +125,15 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
     WriteFileAtomic(target.path(), j.dump(2) + "\n");
     char buf[160];
-    std::snprintf(buf, sizeof(buf), "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
+    std::snprintf(buf, sizeof(buf),
+                  "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
                   r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
     out << buf << o.out << "\n";
     return 0;
   }
   if (o.run->parsed()) {
-    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration}, "--report");
+    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration},
+                              "--report");
     ro.fps = o.fps;
     ro.interps.clear();
     for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
@@ -112,10 +141,13 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
     eval::RunTiming timing;
     const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
-    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
+    eval::ScoreResult res =
+        eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
     res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
-    res.report["timing"] = {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
-    if (o.calibration.empty()) res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+    res.report["timing"] = {
+        {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
+    if (o.calibration.empty())
+      res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
     // Everything is computed before anything is written, and written as one folder: a run that
     // fails or is killed leaves the previous predictions and report together.
     eval::WriteReport(target.path(), res, &preds);
@@ -123,9 +155,11 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     return 0;
   }
   if (o.score->parsed()) {
-    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.predictions}, "--report");
+    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.predictions},
+                              "--report");
     const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
-    eval::ScoreResult res = eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
+    eval::ScoreResult res =
+        eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
     eval::WriteReport(target.path(), res);
     out << eval::ReportMarkdown(res.report);
     return 0;
@@ -144,8 +178,10 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
   const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   // Boxes in the clip's own pixels.
-  const double sx = seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.width) / seq.frames[0].cols;
-  const double sy = seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.height) / seq.frames[0].rows;
+  const double sx =
+      seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.width) / seq.frames[0].cols;
+  const double sy =
+      seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.height) / seq.frames[0].rows;
   json events = json::array();
   for (const pipeline::Event& e : r.events) {
     events.push_back({{"t_video_s", e.t_video_s},
@@ -153,8 +189,9 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                       {"range_m", e.range_m},
                       {"frame_e", e.frame_e},
                       {"frame_s", e.frame_s},
-                      {"bbox", {std::lround(e.bbox.x * sx), std::lround(e.bbox.y * sy), std::lround(e.bbox.width * sx),
-                                std::lround(e.bbox.height * sy)}},
+                      {"bbox",
+                       {std::lround(e.bbox.x * sx), std::lround(e.bbox.y * sy),
+                        std::lround(e.bbox.width * sx), std::lround(e.bbox.height * sy)}},
                       {"confidence", e.confidence}});
   }
   const json j = {{"file", o.file},
@@ -164,24 +201,30 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                   {"temperature_c", o.temperature_c},
                   {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
                   {"frames", seq.frames.size()},
-                  {"decode_errors", {{"damaged_frames", seq.damage.damaged_frames},
-                                     {"refused_packets", seq.damage.refused_packets},
-                                     {"first", seq.damage.first}}},
+                  {"decode_errors",
+                   {{"damaged_frames", seq.damage.damaged_frames},
+                    {"refused_packets", seq.damage.refused_packets},
+                    {"first", seq.damage.first}}},
                   {"notes", r.notes}};
   if (!seq.damage.clean()) {
-    LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ", seq.damage.damaged_frames,
-                                  " frame(s) and refused ", seq.damage.refused_packets, " packet(s) (first: ", seq.damage.first,
-                                  "): the times below may be wrong"));
+    LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ",
+                                  seq.damage.damaged_frames, " frame(s) and refused ",
+                                  seq.damage.refused_packets, " packet(s) (first: ",
+                                  seq.damage.first, "): the times below may be wrong"));
   }
   if (o.json) {
     out << j.dump(2) << "\n";
   } else {
-    out << o.file << ": " << r.events.size() << " event(s)" << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)")
-        << (seq.damage.clean() ? "" : StrCat(" (DAMAGED: ", seq.damage.total(), " decoder error(s))")) << "\n";
+    out << o.file << ": " << r.events.size() << " event(s)"
+        << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)")
+        << (seq.damage.clean() ? ""
+                               : StrCat(" (DAMAGED: ", seq.damage.total(), " decoder error(s))"))
+        << "\n";
     for (const pipeline::Event& e : r.events) {
       char buf[200];
-      std::snprintf(buf, sizeof(buf), "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n", e.t_video_s,
-                    e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
+      std::snprintf(buf, sizeof(buf),
+                    "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n",
+                    e.t_video_s, e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
       out << buf;
     }
   }

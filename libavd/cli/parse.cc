@@ -2,8 +2,8 @@
 
 #include <charconv>
 #include <cmath>
-#include <type_traits>
 #include <system_error>
+#include <type_traits>
 
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
@@ -27,8 +27,8 @@ bool WholeText(const std::string& text, T* out) {
 }
 
 template <class T>
-std::pair<T, T> ParsePair(const std::string& text, char sep, const std::string& component, const std::string& flag,
-                          const std::string& form) {
+std::pair<T, T> ParsePair(const std::string& text, char sep, const std::string& component,
+                          const std::string& flag, const std::string& form) {
   const auto cut = text.find(sep);
   T a{}, b{};
   if (cut != std::string::npos && Whole(text.data(), text.data() + cut, &a) &&
@@ -57,22 +57,26 @@ nlohmann::json ReadConfigFile(const std::string& path) {
 }
 
 CLI::Validator RealIn(double lo, double hi) {
-  return CLI::Validator([lo, hi](std::string& text) { return InRange(text, lo, hi, "a finite number"); },
-                        StrCat("NUMBER in [", lo, ", ", hi, "]"));
+  return CLI::Validator(
+      [lo, hi](std::string& text) { return InRange(text, lo, hi, "a finite number"); },
+      StrCat("NUMBER in [", lo, ", ", hi, "]"));
 }
 
 CLI::Validator WholeIn(int64_t lo, int64_t hi) {
-  return CLI::Validator([lo, hi](std::string& text) { return InRange(text, lo, hi, "a whole number"); },
-                        StrCat("INT in [", lo, ", ", hi, "]"));
+  return CLI::Validator(
+      [lo, hi](std::string& text) { return InRange(text, lo, hi, "a whole number"); },
+      StrCat("INT in [", lo, ", ", hi, "]"));
 }
 
-std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep, const std::string& component,
-                                           const std::string& flag, const std::string& form) {
+std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep,
+                                           const std::string& component, const std::string& flag,
+                                           const std::string& form) {
   return ParsePair<int64_t>(text, sep, component, flag, form);
 }
 
-std::pair<double, double> ParseRealPair(const std::string& text, char sep, const std::string& component,
-                                        const std::string& flag, const std::string& form) {
+std::pair<double, double> ParseRealPair(const std::string& text, char sep,
+                                        const std::string& component, const std::string& flag,
+                                        const std::string& form) {
   return ParsePair<double>(text, sep, component, flag, form);
 }
 

@@ -4,8 +4,8 @@
 #pragma once
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
 #include <cstdint>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
 
@@ -21,9 +21,11 @@ CLI::Validator WholeIn(int64_t lo, int64_t hi);
 // A --config file: read and parsed, its problems usage errors (it stands for options).
 nlohmann::json ReadConfigFile(const std::string& path);
 
-std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep, const std::string& component,
-                                           const std::string& flag, const std::string& form);
-std::pair<double, double> ParseRealPair(const std::string& text, char sep, const std::string& component,
-                                        const std::string& flag, const std::string& form);
+std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep,
+                                           const std::string& component, const std::string& flag,
+                                           const std::string& form);
+std::pair<double, double> ParseRealPair(const std::string& text, char sep,
+                                        const std::string& component, const std::string& flag,
+                                        const std::string& form);
 
 }  // namespace avd::cli

@@ -28,7 +28,8 @@ void AddProbeOptions(CLI::App& app, ProbeCommandOptions* o) {
       ->required();
   app.add_flag("--frames", o->frames, "List every video frame: index, PTS, keyframe");
   app.add_flag("--json", o->json, "Print one JSON object (schemas/probe.schema.json)");
-  app.add_flag("--no-decode", o->no_decode, "Do not decode the video to count decoder errors (faster)");
+  app.add_flag("--no-decode", o->no_decode,
+               "Do not decode the video to count decoder errors (faster)");
   app.footer(
       "Examples:\n"
       "  avd-probe IMG_0042.MOV\n"
@@ -67,11 +68,11 @@ std::string FormatProbeText(const media::ProbeResult& r, bool with_frames) {
     if (v.rotation_deg != 0) s << ", rotation " << v.rotation_deg << " deg";
     s << "\n";
     s << "             time base " << v.time_base.str() << ", " << v.frames << " frames ("
-      << v.key_frames << " key), start " << Fixed(v.start_s, 6) << " s, last "
-      << Fixed(v.end_s, 6) << " s\n";
+      << v.key_frames << " key), start " << Fixed(v.start_s, 6) << " s, last " << Fixed(v.end_s, 6)
+      << " s\n";
     s << "             rate: nominal " << Fixed(v.fps_nominal, 3) << " fps, measured "
-      << Fixed(v.fps_measured, 3) << " fps, "
-      << (v.vfr ? "VFR" : "constant") << " (frame " << Fixed(v.frame_duration_min_s * 1e3, 3);
+      << Fixed(v.fps_measured, 3) << " fps, " << (v.vfr ? "VFR" : "constant") << " (frame "
+      << Fixed(v.frame_duration_min_s * 1e3, 3);
     if (v.vfr) s << "-" << Fixed(v.frame_duration_max_s * 1e3, 3);
     s << " ms)\n";
   } else {
@@ -86,8 +87,7 @@ std::string FormatProbeText(const media::ProbeResult& r, bool with_frames) {
     s << "             start " << Fixed(a.start_s, 6) << " s, " << a.samples << " samples ("
       << Fixed(a.duration_s, 3) << " s), priming " << a.skip_start_samples
       << " samples skipped, end padding " << a.skip_end_samples + a.edit_trim_end_samples
-      << ", first packet pts "
-      << a.first_packet_pts << "\n";
+      << ", first packet pts " << a.first_packet_pts << "\n";
   } else {
     s << "  audio      none\n";
   }
@@ -98,11 +98,12 @@ std::string FormatProbeText(const media::ProbeResult& r, bool with_frames) {
     s << "  decode     ";
     if (r.decode_errors() == 0) {
       s << "clean";
-      if (r.video && r.video->decoded) s << " (" << r.video->decoded_frames << " video frames decoded)";
+      if (r.video && r.video->decoded)
+        s << " (" << r.video->decoded_frames << " video frames decoded)";
     } else {
       s << "DAMAGED: video " << vd.damaged_frames << " frame(s) concealed, " << vd.refused_packets
-        << " packet(s) refused; audio " << ad.damaged_frames << " frame(s) concealed, " << ad.refused_packets
-        << " packet(s) refused";
+        << " packet(s) refused; audio " << ad.damaged_frames << " frame(s) concealed, "
+        << ad.refused_packets << " packet(s) refused";
     }
     s << "\n";
   }

@@ -27,21 +27,28 @@ std::vector<std::string> Split(const std::string& s, char sep) {
 void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
   o->app = &app;
   synth::SynthOptions& s = o->synth;
-  app.add_option("--out", s.out_dir, "Session folder to write (replaced only with --force)")->required();
-  app.add_option("--clips", s.clips, "Number of clips")->capture_default_str()->check(WholeIn(1, 100000));
+  app.add_option("--out", s.out_dir, "Session folder to write (replaced only with --force)")
+      ->required();
+  app.add_option("--clips", s.clips, "Number of clips")
+      ->capture_default_str()
+      ->check(WholeIn(1, 100000));
   app.add_option("--seed", s.seed, "Random seed: the same seed gives the same session")
       ->capture_default_str()
       ->check(WholeIn(0, std::numeric_limits<int64_t>::max()));
   app.add_option("--fps", s.fps, "Frame rate")->capture_default_str()->check(RealIn(1, 1000));
-  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")->capture_default_str()->check(RealIn(0.5, 60));
+  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")
+      ->capture_default_str()
+      ->check(RealIn(0.5, 60));
   app.add_option("--size", o->size, "Frame size WxH (default 1280x720)");
   app.add_option("--range-m", o->range, "Anchor range MIN:MAX in metres (default 2:65)");
   app.add_option("--materials", o->materials,
                  "Comma-separated materials (default wood,metal,foam,rubber,plastic,paper)");
-  app.add_option("--config", o->config, "synth.json with any other knob (schemas/synth-config.schema.json)");
+  app.add_option("--config", o->config,
+                 "synth.json with any other knob (schemas/synth-config.schema.json)");
   app.add_option("--audio", o->audio, "Audio codec in the clips: aac (default), pcm, float")
       ->check(CLI::IsMember({"aac", "pcm", "float"}));
-  app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)")->check(WholeIn(0, 1024));
+  app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)")
+      ->check(WholeIn(0, 1024));
   app.add_flag("--force", s.force, "Replace an existing --out folder");
   app.add_flag("--json", o->json, "Print a JSON summary");
   app.footer(
@@ -49,7 +56,8 @@ void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
       "DIR/truth.json and DIR/truth/*_masks.json. Knobs and their defaults: docs/synth.md.\n\n"
       "Examples:\n"
       "  avd-synth --out s --clips 6 --seed 1\n"
-      "  avd-synth --out far --clips 20 --range-m 30:65 --materials wood,metal --config synth.json\n");
+      "  avd-synth --out far --clips 20 --range-m 30:65 --materials wood,metal --config "
+      "synth.json\n");
 }
 
 int RunSynth(SynthCommandOptions& o, std::ostream& out) {
@@ -83,20 +91,24 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
     s.width = static_cast<int>(w);
     s.height = static_cast<int>(h);
   }
-  if (!o.range.empty()) std::tie(s.range_min_m, s.range_max_m) = ParseRealPair(o.range, ':', kComponent, "--range-m", "MIN:MAX, e.g. 2:65");
+  if (!o.range.empty())
+    std::tie(s.range_min_m, s.range_max_m) =
+        ParseRealPair(o.range, ':', kComponent, "--range-m", "MIN:MAX, e.g. 2:65");
   if (!o.materials.empty()) s.materials = Split(o.materials, ',');
   if (!o.audio.empty()) s.audio_codec = o.audio;
   const synth::SynthSummary sum = synth::GenerateSession(s);
   if (o.json) {
-    out << nlohmann::json{{"out", sum.out_dir.string()}, {"clips", sum.clips}, {"events", sum.events},
+    out << nlohmann::json{{"out", sum.out_dir.string()},
+                          {"clips", sum.clips},
+                          {"events", sum.events},
                           {"seconds", sum.seconds}}
                .dump()
         << "\n";
   } else {
     char secs[32];
     std::snprintf(secs, sizeof(secs), "%.1f", sum.seconds);
-    out << "avd-synth: " << sum.clips << " clips, " << sum.events << " events in " << secs << " s -> "
-        << sum.out_dir.string() << "\n";
+    out << "avd-synth: " << sum.clips << " clips, " << sum.events << " events in " << secs
+        << " s -> " << sum.out_dir.string() << "\n";
   }
   return 0;
 }

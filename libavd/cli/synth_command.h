@@ -11,9 +11,9 @@ namespace avd::cli {
 
 struct SynthCommandOptions {
   synth::SynthOptions synth;
-  std::string config;  // synth.json
-  std::string size;    // "1280x720"
-  std::string range;   // "2:65"
+  std::string config;     // synth.json
+  std::string size;       // "1280x720"
+  std::string range;      // "2:65"
   std::string materials;  // "wood,metal"
   std::string audio;
   bool json = false;

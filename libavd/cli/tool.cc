@@ -45,10 +45,10 @@ int RunTool(const std::string& name, const std::string& description, int argc, c
     std::fprintf(stderr, "%s: error: %s\n", name.c_str(), e.what());
     return static_cast<int>(ExitCode::kUsage);
   }
-  SetLogLevel(quiet ? LogLevel::kError
-                    : verbosity >= 2 ? LogLevel::kDebug
-                    : verbosity == 1 ? LogLevel::kInfo
-                                     : LogLevel::kWarning);
+  SetLogLevel(quiet            ? LogLevel::kError
+              : verbosity >= 2 ? LogLevel::kDebug
+              : verbosity == 1 ? LogLevel::kInfo
+                               : LogLevel::kWarning);
   try {
     return run();
   } catch (const Error& e) {

@@ -19,7 +19,8 @@ struct CtxFree {
 class Sha256 {
  public:
   Sha256() : ctx_(EVP_MD_CTX_new()) {
-    if (!ctx_ || EVP_DigestInit_ex(ctx_.get(), EVP_sha256(), nullptr) != 1) throw Error("core.hash", "SHA-256 unavailable");
+    if (!ctx_ || EVP_DigestInit_ex(ctx_.get(), EVP_sha256(), nullptr) != 1)
+      throw Error("core.hash", "SHA-256 unavailable");
   }
   void Update(const void* p, size_t n) { EVP_DigestUpdate(ctx_.get(), p, n); }
   std::string HexDigest() {

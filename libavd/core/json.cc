@@ -43,7 +43,8 @@ const Json* SubschemaAt(const Json& schema, const std::vector<std::string>& segm
       next = &(*node)["properties"][seg];
     } else if (node->contains("items") && (*node)["items"].is_object()) {
       next = &(*node)["items"];
-    } else if (node->contains("additionalProperties") && (*node)["additionalProperties"].is_object()) {
+    } else if (node->contains("additionalProperties") &&
+               (*node)["additionalProperties"].is_object()) {
       next = &(*node)["additionalProperties"];
     }
     node = Deref(schema, next);
@@ -88,8 +89,11 @@ std::string Explain(const Json& doc, const Json& schema, const std::vector<std::
   const Json* value = ValueAt(doc, segments);
   if (description.find("enum values") != std::string::npos && sub && sub->contains("enum")) {
     std::vector<std::string> accepted;
-    for (const Json& v : (*sub)["enum"]) accepted.push_back(v.is_string() ? v.get<std::string>() : v.dump());
-    const std::string shown = value ? (value->is_string() ? "'" + value->get<std::string>() + "'" : value->dump()) : "value";
+    for (const Json& v : (*sub)["enum"])
+      accepted.push_back(v.is_string() ? v.get<std::string>() : v.dump());
+    const std::string shown =
+        value ? (value->is_string() ? "'" + value->get<std::string>() + "'" : value->dump())
+              : "value";
     return shown + " is not one of " + Join(accepted, ", ");
   }
   if (description.find("could not be validated using 'properties'") != std::string::npos && sub &&
@@ -99,7 +103,7 @@ std::string Explain(const Json& doc, const Json& schema, const std::vector<std::
     std::string unknown;
     const auto quote = description.rfind(": '");
     if (quote != std::string::npos) unknown = description.substr(quote + 2);
-    while (!unknown.empty() && (unknown.back() == '.' )) unknown.pop_back();
+    while (!unknown.empty() && (unknown.back() == '.')) unknown.pop_back();
     return "unknown key " + unknown + "; accepted keys: " + Join(accepted, ", ");
   }
   return description;
@@ -113,8 +117,8 @@ Json Parse(std::string_view text, std::string_view source) {
     // nlohmann's message already carries "at line L, column C"; keep only its reason part.
     std::string what = e.what();
     const auto pos = what.find("parse error");
-    throw Error(kComponent, StrCat(source, ": invalid JSON (byte ", e.byte, "): ",
-                                   pos == std::string::npos ? what : what.substr(pos)));
+    throw Error(kComponent, StrCat(source, ": invalid JSON (byte ", e.byte,
+                                   "): ", pos == std::string::npos ? what : what.substr(pos)));
   } catch (const Json::exception& e) {
     // A number too large for a double ("1e400") is not a parse_error: nlohmann names the token
     // but not where it is, so find it.
@@ -127,8 +131,10 @@ Json Parse(std::string_view text, std::string_view source) {
       const auto at = text.find(what.substr(q1 + 1, q2 - q1 - 1));
       if (at != std::string_view::npos) {
         const auto nl = text.substr(0, at).rfind('\n');
-        where = StrCat(" at line ", 1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'),
-                       ", column ", nl == std::string_view::npos ? at + 1 : at - nl, " (byte ", at, ")");
+        where = StrCat(
+            " at line ",
+            1 + std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(at), '\n'),
+            ", column ", nl == std::string_view::npos ? at + 1 : at - nl, " (byte ", at, ")");
       }
     }
     throw Error(kComponent, StrCat(source, ": invalid JSON", where, ": ", what));
@@ -157,13 +163,15 @@ const Json& Schema(std::string_view name) {
     std::map<std::string, Json, std::less<>> m;
     for (int i = 0; i < kEmbeddedSchemaCount; ++i) {
       m.emplace(kEmbeddedSchemas[i].name,
-                Parse(kEmbeddedSchemas[i].text, StrCat("schemas/", kEmbeddedSchemas[i].name, ".schema.json")));
+                Parse(kEmbeddedSchemas[i].text,
+                      StrCat("schemas/", kEmbeddedSchemas[i].name, ".schema.json")));
     }
     return m;
   }();
   const auto it = parsed.find(name);
   if (it == parsed.end()) {
-    throw Error(kComponent, StrCat("no schema named '", name, "' (known: ", Join(SchemaNames(), ", "), ")"));
+    throw Error(kComponent,
+                StrCat("no schema named '", name, "' (known: ", Join(SchemaNames(), ", "), ")"));
   }
   return it->second;
 }
@@ -186,7 +194,9 @@ CompiledSchema::CompiledSchema(const Json& schema) : impl_(std::make_unique<Impl
 
 CompiledSchema::~CompiledSchema() = default;
 
-std::vector<Violation> Check(const Json& doc, const Json& schema) { return CompiledSchema(schema).Check(doc); }
+std::vector<Violation> Check(const Json& doc, const Json& schema) {
+  return CompiledSchema(schema).Check(doc);
+}
 
 std::vector<Violation> CompiledSchema::Check(const Json& doc) const {
   const Json& schema = impl_->schema;
@@ -205,7 +215,8 @@ std::vector<Violation> CompiledSchema::Check(const Json& doc) const {
     Raw r;
     for (const std::string& c : err.context) {
       if (c == "<root>") continue;
-      r.segments.push_back(c.size() >= 2 && c.front() == '[' && c.back() == ']' ? c.substr(1, c.size() - 2) : c);
+      r.segments.push_back(
+          c.size() >= 2 && c.front() == '[' && c.back() == ']' ? c.substr(1, c.size() - 2) : c);
     }
     r.description = err.description;
     raw.push_back(std::move(r));
@@ -218,8 +229,9 @@ std::vector<Violation> CompiledSchema::Check(const Json& doc) const {
       return o.segments.size() > r.segments.size() &&
              std::equal(r.segments.begin(), r.segments.end(), o.segments.begin());
     });
-    const bool wrapper = r.description.rfind("Failed to validate against schema associated", 0) == 0 ||
-                         r.description.rfind("Failed to validate item", 0) == 0;
+    const bool wrapper =
+        r.description.rfind("Failed to validate against schema associated", 0) == 0 ||
+        r.description.rfind("Failed to validate item", 0) == 0;
     if (has_deeper && wrapper) continue;
     Violation v{Join(r.segments, "/"), Explain(doc, schema, r.segments, r.description)};
     const bool dup = std::any_of(out.begin(), out.end(), [&](const Violation& o) {

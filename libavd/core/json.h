@@ -52,7 +52,8 @@ class CompiledSchema {
 };
 // Throws an Error naming `source`, each violation's path and its reason. `kind`: kUsage for
 // files that stand for options (a --config file), whose mistakes are usage errors (exit 2).
-void Validate(const Json& doc, const Json& schema, std::string_view source, ErrorKind kind = ErrorKind::kFailure);
+void Validate(const Json& doc, const Json& schema, std::string_view source,
+              ErrorKind kind = ErrorKind::kFailure);
 // ParseFile + Validate against the embedded schema `schema_name`.
 Json LoadValidated(const std::filesystem::path& path, std::string_view schema_name);
 

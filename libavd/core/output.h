@@ -37,12 +37,13 @@ struct OutputKind {
 std::filesystem::path NormalizeOutputPath(const std::filesystem::path& out, std::string_view flag);
 
 // Refuses `out` when it is, lies inside, or holds any of `inputs` (symlinks followed).
-void CheckNoOverlap(const std::filesystem::path& out, const std::vector<std::filesystem::path>& inputs,
-                    std::string_view flag);
+void CheckNoOverlap(const std::filesystem::path& out,
+                    const std::vector<std::filesystem::path>& inputs, std::string_view flag);
 
 // Whether `out` may be replaced by a new output of `kind`: nothing there, an empty folder (for a
 // folder output), or a previous output of the same kind. Throws otherwise, touching nothing.
-void CheckReplaceable(const std::filesystem::path& out, const OutputKind& kind, std::string_view flag);
+void CheckReplaceable(const std::filesystem::path& out, const OutputKind& kind,
+                      std::string_view flag);
 
 // An exclusive lock on an output: `<out>.lock` beside it, held with flock(2) until destroyed
 // (the kernel drops it when a process dies, so a killed run never blocks the next). The file holds

@@ -1,19 +1,17 @@
 #include "libavd/core/paths.h"
 
-#include <algorithm>
-#include <cctype>
-
 #include <fcntl.h>
 #include <linux/fs.h>
 #include <signal.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
+#include <atomic>
+#include <cctype>
 #include <cerrno>
 #include <cstdlib>
 #include <cstring>
-
-#include <atomic>
 #include <fstream>
 #include <sstream>
 #include <system_error>
@@ -44,12 +42,13 @@ fs::path ResolveInside(const fs::path& root, std::string_view relative, std::str
   if (rel.empty()) throw Error(kComponent, StrCat(what, ": empty path"));
   const fs::path rel_path(rel);
   if (rel_path.is_absolute()) {
-    throw Error(kComponent, StrCat(what, ": '", rel, "' is absolute; paths are relative to ",
-                                   root.string()));
+    throw Error(kComponent,
+                StrCat(what, ": '", rel, "' is absolute; paths are relative to ", root.string()));
   }
   std::error_code ec;
   const fs::path root_abs = fs::weakly_canonical(fs::absolute(root), ec);
-  if (ec) throw Error(kComponent, StrCat(what, ": cannot resolve ", root.string(), ": ", ec.message()));
+  if (ec)
+    throw Error(kComponent, StrCat(what, ": cannot resolve ", root.string(), ": ", ec.message()));
   fs::path lexical = (root_abs / rel_path).lexically_normal();
   if (!PathWithin(root_abs, lexical)) {
     throw Error(kComponent, StrCat(what, ": '", rel, "' escapes ", root_abs.string()));
@@ -105,7 +104,10 @@ void CheckRegularFile(const fs::path& path, std::string_view component) {
   if (!fs::exists(st)) throw Error(c, StrCat(path.string(), ": no such file"));
   if (fs::is_directory(st)) throw Error(c, StrCat(path.string(), ": is a folder, not a file"));
   if (!fs::is_regular_file(st)) {
-    throw Error(c, StrCat(path.string(), ": is not a regular file (", fs::is_fifo(st) ? "a FIFO" : fs::is_socket(st) ? "a socket" : "a device",
+    throw Error(c, StrCat(path.string(), ": is not a regular file (",
+                          fs::is_fifo(st)     ? "a FIFO"
+                          : fs::is_socket(st) ? "a socket"
+                                              : "a device",
                           "): only files on disk are read"));
   }
 }
@@ -143,7 +145,8 @@ void RemoveStaleStages(const fs_path& out) {
   const std::string prefix = out.filename().string() + ".partial-";
   for (const auto& e : std::filesystem::directory_iterator(parent, ec)) {
     const std::string n = e.path().filename().string();
-    if (n.rfind(prefix, 0) == 0 && DeadPid(n.c_str() + prefix.size(), false)) std::filesystem::remove_all(e.path(), ec);
+    if (n.rfind(prefix, 0) == 0 && DeadPid(n.c_str() + prefix.size(), false))
+      std::filesystem::remove_all(e.path(), ec);
   }
 }
 
@@ -152,15 +155,18 @@ void RemoveStaleTemps(const fs_path& dir) {
   for (const auto& e : std::filesystem::directory_iterator(dir, ec)) {
     const std::string n = e.path().filename().string();
     const size_t at = n.rfind(".tmp-");
-    if (at != std::string::npos && DeadPid(n.c_str() + at + 5, true)) std::filesystem::remove(e.path(), ec);
+    if (at != std::string::npos && DeadPid(n.c_str() + at + 5, true))
+      std::filesystem::remove(e.path(), ec);
   }
 }
 
 void SwapDirectoryInto(const fs_path& staged, const fs_path& out) {
   std::error_code ec;
   if (std::filesystem::exists(out, ec)) {
-    if (::syscall(SYS_renameat2, AT_FDCWD, staged.c_str(), AT_FDCWD, out.c_str(), RENAME_EXCHANGE) != 0) {
-      throw Error("core.paths", StrCat("cannot swap ", staged.string(), " into ", out.string(), ": ", std::strerror(errno)));
+    if (::syscall(SYS_renameat2, AT_FDCWD, staged.c_str(), AT_FDCWD, out.c_str(),
+                  RENAME_EXCHANGE) != 0) {
+      throw Error("core.paths", StrCat("cannot swap ", staged.string(), " into ", out.string(),
+                                       ": ", std::strerror(errno)));
     }
     std::filesystem::remove_all(staged, ec);  // now the old folder
   } else {
@@ -171,7 +177,8 @@ void SwapDirectoryInto(const fs_path& staged, const fs_path& out) {
 
 std::string LowerExtension(const std::filesystem::path& path) {
   std::string ext = path.extension().string();
-  std::transform(ext.begin(), ext.end(), ext.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(ext.begin(), ext.end(), ext.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
   return ext;
 }
 

@@ -42,7 +42,8 @@ void Progress::Draw(bool force) {
   last_draw_ = now;
   const double elapsed_s = std::chrono::duration<double>(now - start_).count();
   if (total_ > 0) {
-    const double frac = std::clamp(static_cast<double>(done_) / static_cast<double>(total_), 0.0, 1.0);
+    const double frac =
+        std::clamp(static_cast<double>(done_) / static_cast<double>(total_), 0.0, 1.0);
     const double left_s = frac > 0.0 ? elapsed_s * (1.0 - frac) / frac : 0.0;
     std::fprintf(out_, "\r%s %3d%% (%lld/%lld) %5.1f s left ", label_.c_str(),
                  static_cast<int>(frac * 100.0), static_cast<long long>(done_),

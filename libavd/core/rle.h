@@ -50,7 +50,9 @@ std::vector<int64_t> RleEncode(int height, int width, IsSet is_set) {
 // callers' checks say why such input is wrong, this only never steps outside the image).
 template <class Set>
 void RleForEachSet(const std::vector<int64_t>& counts, int64_t height, int64_t width, Set set) {
-  if (height <= 0 || width <= 0 || height > (int64_t{1} << 31) / 2 || width > (int64_t{1} << 31) / 2) return;
+  if (height <= 0 || width <= 0 || height > (int64_t{1} << 31) / 2 ||
+      width > (int64_t{1} << 31) / 2)
+    return;
   const int64_t total = height * width;
   int64_t pos = 0;
   bool value = false;
@@ -58,7 +60,8 @@ void RleForEachSet(const std::vector<int64_t>& counts, int64_t height, int64_t w
     if (n < 0 || pos >= total) return;
     const int64_t end = n > total - pos ? total : pos + n;
     if (value) {
-      for (int64_t k = pos; k < end; ++k) set(static_cast<int>(k % height), static_cast<int>(k / height));
+      for (int64_t k = pos; k < end; ++k)
+        set(static_cast<int>(k % height), static_cast<int>(k / height));
     }
     pos = end;
     value = !value;

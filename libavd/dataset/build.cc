@@ -4,9 +4,9 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <condition_variable>
 #include <limits>
 #include <map>
-#include <condition_variable>
 #include <memory>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
@@ -15,12 +15,12 @@
 
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
-#include "libavd/core/rle.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/log.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
+#include "libavd/core/rle.h"
 #include "libavd/core/version.h"
 #include "libavd/dataset/events_table.h"
 #include "libavd/dataset/h5.h"
@@ -36,7 +36,8 @@ namespace avd::dataset {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "dataset.build";
-constexpr int kEntryFormat = 2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
+constexpr int kEntryFormat =
+    2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -53,8 +54,8 @@ struct Seq {
   std::string bin;
   json attrs = json::object();  // written on /sequences/<id>
   json events = json::array();
-  std::string geometry_error;   // non-empty: the clip is rejected
-  std::string zed_missing;      // why the ZED baseline the manifest asks for could not be had
+  std::string geometry_error;  // non-empty: the clip is rejected
+  std::string zed_missing;     // why the ZED baseline the manifest asks for could not be had
   const json* truth_clip = nullptr;
 };
 
@@ -69,8 +70,8 @@ struct AnchorResult {
 
 std::string SeqId(const Session& s, const ClipSpec& c) { return s.name + "." + c.id; }
 
-std::map<std::string, AnchorResult> ResolveAnchors(const Session& s, const BuildOptions& o,
-                                                   std::map<std::string, lidar::Cloud::Ptr>* clouds) {
+std::map<std::string, AnchorResult> ResolveAnchors(
+    const Session& s, const BuildOptions& o, std::map<std::string, lidar::Cloud::Ptr>* clouds) {
   std::map<std::string, AnchorResult> out;
   for (const AnchorSpec& a : s.anchors) {
     AnchorResult r;
@@ -100,14 +101,16 @@ std::map<std::string, AnchorResult> ResolveAnchors(const Session& s, const Build
 }
 
 // Range, depth and the ZED baseline of one clip; an error string when they cannot be had.
-void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const BuildOptions& o, Seq* q) {
+void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const BuildOptions& o,
+              Seq* q) {
   if (!a.ok) {
     q->geometry_error = a.error;
     return;
   }
   const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
   if (!ext) {
-    q->geometry_error = "no lidar_to_camera extrinsics (rig or clip): the phone's position is unknown";
+    q->geometry_error =
+        "no lidar_to_camera extrinsics (rig or clip): the phone's position is unknown";
     return;
   }
   const Eigen::Vector3d cam = ext->Center();
@@ -148,26 +151,30 @@ void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq
       const cv::Mat d = stereo::ReadDepthMap(*c.zed_depth, c.zed_pfm_unit_m);
       const double u = c.zed_pixel->x(), v = c.zed_pixel->y();
       if (!(u >= -0.5 && v >= -0.5 && u < d.cols - 0.5 && v < d.rows - 0.5)) {
-        throw Error(kComponent, StrCat(c.zed_depth->string(), ": zed/pixel (", u, ", ", v, ") lies outside its ", d.cols, "x",
-                                       d.rows, " depth map"));
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": zed/pixel (", u, ", ", v,
+                                       ") lies outside its ", d.cols, "x", d.rows, " depth map"));
       }
       const stereo::DepthSample smp = stereo::SampleDepth(d, u, v, o.zed_window_px);
       if (smp.valid == 0) {
-        throw Error(kComponent, StrCat(c.zed_depth->string(), ": no valid depth within ", o.zed_window_px, " px of zed/pixel (",
-                                       u, ", ", v, ")"));
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": no valid depth within ",
+                                       o.zed_window_px, " px of zed/pixel (", u, ", ", v, ")"));
       }
       zed_depth = smp.depth_m;
       zed_spread = smp.spread_m;
       zed_valid = smp.valid;
       const json& rig = s.manifest.value("rig", json::object());
       if (!ext || !s.lidar_to_zed || !rig.contains("zed") || !rig["zed"].contains("camera")) {
-        throw Error(kComponent, "the rig gives no lidar_to_zed extrinsics or no zed/camera intrinsics: the ZED depth cannot be "
-                                "turned into a range from the phone");
+        throw Error(kComponent,
+                    "the rig gives no lidar_to_zed extrinsics or no zed/camera intrinsics: the ZED "
+                    "depth cannot be "
+                    "turned into a range from the phone");
       }
       const json& k = rig["zed"]["camera"];
-      const Eigen::Vector3d p_zed(zed_depth * (u - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
-                                  zed_depth * (v - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
-      const Eigen::Vector3d p_lidar = s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
+      const Eigen::Vector3d p_zed(
+          zed_depth * (u - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
+          zed_depth * (v - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
+      const Eigen::Vector3d p_lidar =
+          s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
       zed_range = (p_lidar - ext->Center()).norm();
     } catch (const Error& e) {
       at["zed_error"] = e.what();
@@ -195,11 +202,12 @@ Plan MakePlan(const BuildOptions& o) {
     std::error_code ec;
     const fs::path real = fs::weakly_canonical(fs::absolute(dir), ec);
     if (const auto [it, fresh] = given.emplace(real, dir); !fresh) {
-      throw Error(kComponent,
-                  StrCat("--session ", dir.string(), " is given twice",
-                         it->second == dir ? std::string() : StrCat(" (also as ", it->second.string(), ")"),
-                         ": its clips would be in the dataset twice, perhaps in train and in test"),
-                  ErrorKind::kUsage);
+      throw Error(
+          kComponent,
+          StrCat("--session ", dir.string(), " is given twice",
+                 it->second == dir ? std::string() : StrCat(" (also as ", it->second.string(), ")"),
+                 ": its clips would be in the dataset twice, perhaps in train and in test"),
+          ErrorKind::kUsage);
     }
     Session s = LoadSession(dir);
     std::string name = s.name;
@@ -276,17 +284,21 @@ cv::Rect CropFor(const ClipSpec& c, int w, int h, const FrameOptions& f) {
 }
 
 json FrameOptionsJson(const FrameOptions& f) {
-  return {{"crop", {f.crop_width, f.crop_height}}, {"anchor_y_frac", f.anchor_y_frac}, {"scale", f.scale}};
+  return {{"crop", {f.crop_width, f.crop_height}},
+          {"anchor_y_frac", f.anchor_y_frac},
+          {"scale", f.scale}};
 }
 
 // Decodes the part inside `crop` of a full-frame COCO RLE mask (column-major runs starting
 // with background) into a 0/1 image of the crop's size.
 cv::Mat DecodeRleCrop(const json& rle, const cv::Rect& crop) {
   cv::Mat m = cv::Mat::zeros(crop.height, crop.width, CV_8U);
-  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), rle["size"][0].get<int64_t>(), rle["size"][1].get<int64_t>(), [&](int y, int x) {
-    const int cx = x - crop.x, cy = y - crop.y;
-    if (cx >= 0 && cy >= 0 && cx < crop.width && cy < crop.height) m.at<uint8_t>(cy, cx) = 1;
-  });
+  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), rle["size"][0].get<int64_t>(),
+                rle["size"][1].get<int64_t>(), [&](int y, int x) {
+                  const int cx = x - crop.x, cy = y - crop.y;
+                  if (cx >= 0 && cy >= 0 && cx < crop.width && cy < crop.height)
+                    m.at<uint8_t>(cy, cx) = 1;
+                });
   return m;
 }
 
@@ -302,9 +314,10 @@ struct EntryInfo {
 // in the data): its frames hold invented pixels and its ranges would be silently wrong.
 void CheckDecodeDamage(const std::string& clip, const media::DecodeDamage& d, int max_errors) {
   if (d.total() <= max_errors) return;
-  throw Error(kComponent, StrCat(clip, ": damaged data: the decoder concealed errors in ", d.damaged_frames, " frame(s) and refused ",
-                                 d.refused_packets, " packet(s) (first: ", d.first, "); the build allows ", max_errors,
-                                 " (decode.max_errors in build.json)"));
+  throw Error(kComponent,
+              StrCat(clip, ": damaged data: the decoder concealed errors in ", d.damaged_frames,
+                     " frame(s) and refused ", d.refused_packets, " packet(s) (first: ", d.first,
+                     "); the build allows ", max_errors, " (decode.max_errors in build.json)"));
 }
 
 void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
@@ -314,7 +327,8 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   media::VideoReader reader(c.path.string(), open_options);
   const media::VideoStreamInfo& vi = reader.info();
   const auto& table = reader.Timestamps();
-  if (table.size() < 2) throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
+  if (table.size() < 2)
+    throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
   const cv::Rect crop = CropFor(c, vi.width, vi.height, o.frames);
   const int out_w = std::max(2, static_cast<int>(std::lround(crop.width * o.frames.scale)));
   const int out_h = std::max(2, static_cast<int>(std::lround(crop.height * o.frames.scale)));
@@ -337,30 +351,34 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     h5::Handle f = h5::CreateFile(file.temp_path());
     const hsize_t t = table.size();
     const int level = o.compression_level;
-    h5::Handle video = h5::CreateChunked(f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
-                                         {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
+    h5::Handle video = h5::CreateChunked(
+        f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
+        {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
     std::vector<double> pts;
     pts.reserve(table.size());
     media::VideoFrame fr;
     while (reader.Read(&fr)) {
       if (pts.size() >= table.size()) {
-        throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ", table.size(), " packets"));
+        throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ",
+                                       table.size(), " packets"));
       }
       if (!fr.image.isContinuous()) fr.image = fr.image.clone();
-      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data, fr.image.total() * 3, level);
+      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data,
+                     fr.image.total() * 3, level);
       pts.push_back(fr.pts_s);
     }
     media::DecodeDamage damage = reader.damage();
     damage.Add(audio_info.damage);
     CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
     if (pts.size() != table.size()) {
-      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(), " frames decode but the container lists ",
-                                     table.size()));
+      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(),
+                                     " frames decode but the container lists ", table.size()));
     }
     h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {t}, pts.data());
     const hsize_t n = static_cast<hsize_t>(audio.samples.size());
     const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
-    h5::Handle ad = h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
+    h5::Handle ad =
+        h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
     for (hsize_t off = 0; off < n; off += achunk) {
       const float* from = audio.samples.data() + off;
       std::vector<float> last;  // only the last chunk is short: zero-padded to the chunk size
@@ -373,30 +391,37 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     }
     int64_t has_masks = 0;
     if (q.truth_clip && q.truth_clip->contains("masks_file")) {
-      const fs::path mf = ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
+      const fs::path mf = ResolveInside(
+          q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
       const json masks = LoadMasks(mf);
       const auto& frames = masks["frames"];
       // Each mask belongs to the frame with its PTS, never to a position in a list.
       if (frames.size() != pts.size()) {
-        throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ", c.path.string(), " decodes to ", pts.size()));
+        throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ",
+                                       c.path.string(), " decodes to ", pts.size()));
       }
       for (size_t i = 0; i < frames.size(); ++i) {
         const double mp = frames[i].value("pts_s", std::numeric_limits<double>::quiet_NaN());
         if (!(std::abs(mp - pts[i]) < 0.25 / 1000.0)) {
-          throw Error(kComponent, StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ", i, " of ", c.path.string(),
-                                         " has PTS ", pts[i], " s"));
+          throw Error(kComponent,
+                      StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ", i,
+                             " of ", c.path.string(), " has PTS ", pts[i], " s"));
         }
       }
       {
         has_masks = 1;
-        h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w)},
+        h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8,
+                                          {t, hsize_t(out_h), hsize_t(out_w)},
                                           {1, hsize_t(out_h), hsize_t(out_w)}, o.compression_level);
         for (size_t i = 0; i < frames.size(); ++i) {
           cv::Mat m = cv::Mat::zeros(out_h, out_w, CV_8U);
-          if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height && frames[i]["rle"]["size"][1] == vi.width) {
+          if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height &&
+              frames[i]["rle"]["size"][1] == vi.width) {
             const cv::Mat part = DecodeRleCrop(frames[i]["rle"], crop);
-            if (part.size() != m.size()) cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
-            else part.copyTo(m);
+            if (part.size() != m.size())
+              cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
+            else
+              part.copyTo(m);
           }
           h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
         }
@@ -444,14 +469,18 @@ std::string IntactEntry(const fs::path& entry) {
   if (!fs::exists(entry, ec)) return "";
   std::string recorded;
   if (fs::exists(EntryHashPath(entry), ec)) recorded = ReadFile(EntryHashPath(entry));
-  while (!recorded.empty() && std::isspace(static_cast<unsigned char>(recorded.back()))) recorded.pop_back();
+  while (!recorded.empty() && std::isspace(static_cast<unsigned char>(recorded.back())))
+    recorded.pop_back();
   if (recorded.empty()) {
-    LogInfo(kComponent, StrCat(entry.string(), ": cached entry without a recorded hash: decoding the clip again"));
+    LogInfo(kComponent, StrCat(entry.string(),
+                               ": cached entry without a recorded hash: decoding the clip again"));
     return "";
   }
   if (Sha256File(entry) != recorded) {
-    LogWarning(kComponent, StrCat(entry.string(), ": cached entry is damaged (its bytes no longer hash to the SHA-256 recorded "
-                                                  "when it was written): decoding the clip again"));
+    LogWarning(kComponent,
+               StrCat(entry.string(),
+                      ": cached entry is damaged (its bytes no longer hash to the SHA-256 recorded "
+                      "when it was written): decoding the clip again"));
     return "";
   }
   return recorded;
@@ -463,9 +492,11 @@ std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptio
             {"frames", FrameOptionsJson(o.frames)},
             {"audio_rate_hz", o.audio_rate_hz},
             {"compression_level", o.compression_level}};
-  if (q.clip->anchor_pixel) k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
+  if (q.clip->anchor_pixel)
+    k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
   if (q.truth_clip && q.truth_clip->contains("masks_file")) {
-    k["masks_sha256"] = Sha256File(ResolveInside(q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
+    k["masks_sha256"] = Sha256File(ResolveInside(
+        q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
   }
   return Sha256Hex(k.dump());
 }
@@ -477,7 +508,8 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
   const double cx = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x"));
   const double cy = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y"));
   const double scale = h5::GetAttrDouble(entry.get(), "scale");
-  const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")), static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
+  const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")),
+                       static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
   for (const json& e : (*q.truth_clip)["events"]) {
     json r = {{"sequence", q.id},
               {"event", e["index"]},
@@ -522,17 +554,23 @@ void CopyStr(char* dst, size_t n, const std::string& s) {
 }
 
 void SetJsonAttr(hid_t obj, const std::string& key, const json& v) {
-  if (v.is_string()) h5::SetAttr(obj, key, v.get<std::string>());
-  else if (v.is_number_integer() || v.is_boolean()) h5::SetAttr(obj, key, v.get<int64_t>());
-  else if (v.is_number()) h5::SetAttr(obj, key, v.get<double>());
-  else if (v.is_null()) h5::SetAttr(obj, key, kNaN);
-  else if (v.is_array()) h5::SetAttr(obj, key, v.get<std::vector<double>>());
+  if (v.is_string())
+    h5::SetAttr(obj, key, v.get<std::string>());
+  else if (v.is_number_integer() || v.is_boolean())
+    h5::SetAttr(obj, key, v.get<int64_t>());
+  else if (v.is_number())
+    h5::SetAttr(obj, key, v.get<double>());
+  else if (v.is_null())
+    h5::SetAttr(obj, key, kNaN);
+  else if (v.is_array())
+    h5::SetAttr(obj, key, v.get<std::vector<double>>());
 }
 
 struct Assembly {
   json config;
   json sessions = json::array();
-  json seqs = json::array();  // metas in global order, each {"attrs", "events", "entry", "split", "order"}
+  json seqs =
+      json::array();  // metas in global order, each {"attrs", "events", "entry", "split", "order"}
   json rejected = json::array();
   std::string plan_key;
 };
@@ -587,8 +625,9 @@ class Assembler {
       const uintmax_t need = fs::file_size(entry, ec) + (uintmax_t{16} << 20);
       const fs::space_info room = fs::space(stage_, ec);
       if (!ec && room.available < need) {
-        throw Error(kComponent, StrCat(out_.string(), ": no room on its disk for ", id, " (", need >> 20, " MiB needed, ",
-                                       room.available >> 20, " MiB free); nothing was replaced"));
+        throw Error(kComponent, StrCat(out_.string(), ": no room on its disk for ", id, " (",
+                                       need >> 20, " MiB needed, ", room.available >> 20,
+                                       " MiB free); nothing was replaced"));
       }
       h5::Handle src = h5::OpenFile(entry);
       h5::Copy(src.get(), ".", part->group.get(), id);
@@ -622,7 +661,9 @@ class Assembler {
     }
     if (meta.contains("zed_missing")) {
       zed_missing_.push_back(meta["zed_missing"]);
-      LogWarning("avd-build", StrCat(id, ": no ZED baseline: ", meta["zed_missing"]["reason"].get<std::string>()));
+      LogWarning(
+          "avd-build",
+          StrCat(id, ": no ZED baseline: ", meta["zed_missing"]["reason"].get<std::string>()));
     }
     const std::string mat = meta["attrs"]["material"];
     const std::string bin = meta["attrs"].value("distance_bin", "unknown");
@@ -650,7 +691,8 @@ class Assembler {
       h5::WriteSmall(p.file.get(), "events", etype.get(), {p.rows.size()}, p.rows.data());
       h5::FlushFile(p.file.get(), stage_ / (p.name + ".h5"));
       counts[p.name] = p.counts;
-      split_info[p.name] = {{"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
+      split_info[p.name] = {
+          {"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
       rep.events += static_cast<int>(p.rows.size());
       rep.sequences += p.sequences;
       p.group.Reset();
@@ -677,8 +719,10 @@ class Assembler {
     SwapDirectoryInto(stage_, out_);
     finished_ = true;
     rep.out = out_;
-    for (const json& r : rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
-    for (const json& z : zed_missing_) rep.zed_missing.push_back({z["sequence"], z["path"], z["reason"]});
+    for (const json& r : rejected)
+      rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+    for (const json& z : zed_missing_)
+      rep.zed_missing.push_back({z["sequence"], z["path"], z["reason"]});
     return rep;
   }
 
@@ -707,15 +751,21 @@ void BuildOptions::Check() const {
   CheckOption(!sessions.empty(), kComponent, "at least one --session is needed");
   CheckOption(!out.empty(), kComponent, "--out is required");
   split.Check();
-  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent, "bins_m must be ascending");
-  CheckOption(frames.crop_width >= 0 && frames.crop_height >= 0 && frames.crop_width % 2 == 0 && frames.crop_height % 2 == 0,
+  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent,
+              "bins_m must be ascending");
+  CheckOption(frames.crop_width >= 0 && frames.crop_height >= 0 && frames.crop_width % 2 == 0 &&
+                  frames.crop_height % 2 == 0,
               kComponent, "frames.crop must be even and >= 0");
-  CheckOption(frames.anchor_y_frac >= 0 && frames.anchor_y_frac <= 1, kComponent, "frames.anchor_y_frac must lie in [0, 1]");
+  CheckOption(frames.anchor_y_frac >= 0 && frames.anchor_y_frac <= 1, kComponent,
+              "frames.anchor_y_frac must lie in [0, 1]");
   CheckOption(frames.scale > 0 && frames.scale <= 1, kComponent, "frames.scale must lie in (0, 1]");
-  CheckOption(audio_rate_hz >= 8000 && audio_rate_hz <= 192000, kComponent, "audio.sample_rate_hz must lie in [8000, 192000]");
-  CheckOption(compression_level >= 0 && compression_level <= 12, kComponent, "compression.level must lie in [0, 12]");
+  CheckOption(audio_rate_hz >= 8000 && audio_rate_hz <= 192000, kComponent,
+              "audio.sample_rate_hz must lie in [8000, 192000]");
+  CheckOption(compression_level >= 0 && compression_level <= 12, kComponent,
+              "compression.level must lie in [0, 12]");
   marker.Check();
-  CheckOption(zed_window_px >= 0 && zed_window_px <= 50, kComponent, "zed.window_px must lie in [0, 50]");
+  CheckOption(zed_window_px >= 0 && zed_window_px <= 50, kComponent,
+              "zed.window_px must lie in [0, 50]");
   CheckOption(jobs >= 0, kComponent, "jobs must be >= 0");
   CheckOption(max_decode_errors >= 0, kComponent, "decode.max_errors must be >= 0");
   CheckOption(shard_count == 0 || (shard_index >= 1 && shard_index <= shard_count), kComponent,
@@ -742,23 +792,32 @@ void ApplyBuildConfig(const json& cfg, BuildOptions* o) {
     if (f.contains("anchor_y_frac")) o->frames.anchor_y_frac = f["anchor_y_frac"];
     if (f.contains("scale")) o->frames.scale = f["scale"];
   }
-  if (cfg.contains("audio") && cfg["audio"].contains("sample_rate_hz")) o->audio_rate_hz = cfg["audio"]["sample_rate_hz"];
-  if (cfg.contains("compression") && cfg["compression"].contains("level")) o->compression_level = cfg["compression"]["level"];
+  if (cfg.contains("audio") && cfg["audio"].contains("sample_rate_hz"))
+    o->audio_rate_hz = cfg["audio"]["sample_rate_hz"];
+  if (cfg.contains("compression") && cfg["compression"].contains("level"))
+    o->compression_level = cfg["compression"]["level"];
   if (cfg.contains("lidar")) {
     const json& l = cfg["lidar"];
     if (l.contains("search_radius_m")) o->marker.search_radius_m = l["search_radius_m"];
     if (l.contains("min_reflectivity")) o->marker.min_reflectivity = l["min_reflectivity"];
     if (l.contains("cluster_tolerance_m")) o->marker.cluster_tolerance_m = l["cluster_tolerance_m"];
-    if (l.contains("cluster_tolerance_per_m")) o->marker.cluster_tolerance_per_m = l["cluster_tolerance_per_m"];
+    if (l.contains("cluster_tolerance_per_m"))
+      o->marker.cluster_tolerance_per_m = l["cluster_tolerance_per_m"];
     if (l.contains("min_points")) o->marker.min_points = l["min_points"];
   }
-  if (cfg.contains("zed") && cfg["zed"].contains("window_px")) o->zed_window_px = cfg["zed"]["window_px"];
-  if (cfg.contains("decode") && cfg["decode"].contains("max_errors")) o->max_decode_errors = cfg["decode"]["max_errors"];
+  if (cfg.contains("zed") && cfg["zed"].contains("window_px"))
+    o->zed_window_px = cfg["zed"]["window_px"];
+  if (cfg.contains("decode") && cfg["decode"].contains("max_errors"))
+    o->max_decode_errors = cfg["decode"]["max_errors"];
 }
 
 json BuildConfigJson(const BuildOptions& o) {
   return {{"seed", o.split.seed},
-          {"split", {{"train", o.split.train}, {"val", o.split.val}, {"test", o.split.test}, {"by", SplitByName(o.split.by)}}},
+          {"split",
+           {{"train", o.split.train},
+            {"val", o.split.val},
+            {"test", o.split.test},
+            {"by", SplitByName(o.split.by)}}},
           {"bins_m", o.bins_m},
           {"frames", FrameOptionsJson(o.frames)},
           {"audio", {{"sample_rate_hz", o.audio_rate_hz}}},
@@ -775,21 +834,26 @@ json BuildConfigJson(const BuildOptions& o) {
 
 json BuildReport::ToJson() const {
   json rej = json::array();
-  for (const Rejected& r : rejected) rej.push_back({{"session", r.session}, {"clip", r.clip}, {"path", r.path}, {"reason", r.reason}});
-  return {{"out", out.string()}, {"shard", shard},   {"sequences", sequences}, {"train", train},
-          {"val", val},          {"test", test},     {"events", events},       {"reused", reused},
+  for (const Rejected& r : rejected)
+    rej.push_back(
+        {{"session", r.session}, {"clip", r.clip}, {"path", r.path}, {"reason", r.reason}});
+  return {{"out", out.string()}, {"shard", shard},    {"sequences", sequences}, {"train", train},
+          {"val", val},          {"test", test},      {"events", events},       {"reused", reused},
           {"rejected", rej},     {"seconds", seconds}};
 }
 
 namespace {
 // The decoded entry of one clip and what the dataset records of it, or why it is rejected.
-json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decoder_threads, fs::path* entry_out, bool* reused) {
+json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decoder_threads,
+                 fs::path* entry_out, bool* reused) {
   std::error_code ec;
   if (!q.geometry_error.empty()) throw Error(kComponent, q.geometry_error);
-  if (!fs::exists(q.clip->path, ec)) throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
+  if (!fs::exists(q.clip->path, ec))
+    throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
   ZedBaseline(*q.session, *q.clip, o, &q);
   const std::string sha = Sha256File(q.clip->path);
-  json sources = json::array({{{"path", q.session->name + "/" + q.clip->path_rel}, {"sha256", sha},
+  json sources = json::array({{{"path", q.session->name + "/" + q.clip->path_rel},
+                               {"sha256", sha},
                                {"bytes", fs::file_size(q.clip->path)}}});
   if (q.clip->zed_depth && fs::is_regular_file(*q.clip->zed_depth, ec)) {
     sources.push_back({{"path", q.session->name + "/" + q.clip->zed_depth_rel},
@@ -808,16 +872,20 @@ json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decod
   if (h5::HasAttr(f.get(), "decode_damaged_frames")) {
     media::DecodeDamage d;
     d.damaged_frames = h5::GetAttrInt(f.get(), "decode_damaged_frames");
-    if (h5::HasAttr(f.get(), "decode_damage_first")) d.first = h5::GetAttrString(f.get(), "decode_damage_first");
+    if (h5::HasAttr(f.get(), "decode_damage_first"))
+      d.first = h5::GetAttrString(f.get(), "decode_damage_first");
     CheckDecodeDamage(q.clip->path.string(), d, o.max_decode_errors);
   }
-  json m = {{"attrs", q.attrs}, {"split", SplitName(q.split)}, {"order", q.order}, {"entry", entry.filename().string()},
+  json m = {{"attrs", q.attrs},          {"split", SplitName(q.split)},
+            {"order", q.order},          {"entry", entry.filename().string()},
             {"entry_sha256", entry_sha}, {"sources", sources}};
   m["attrs"]["source_sha256"] = sha;
   m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
   m["events"] = TruthEvents(q, f);
   if (!q.zed_missing.empty()) {
-    m["zed_missing"] = {{"sequence", q.id}, {"path", q.session->name + "/" + q.clip->zed_depth_rel}, {"reason", q.zed_missing}};
+    m["zed_missing"] = {{"sequence", q.id},
+                        {"path", q.session->name + "/" + q.clip->zed_depth_rel},
+                        {"reason", q.zed_missing}};
   }
   *entry_out = entry;
   return m;
@@ -831,7 +899,9 @@ void SessionSources(const Plan& plan, std::map<std::string, json>* sources) {
     auto add = [&](const fs::path& p, const std::string& known_sha256) {
       const std::string rel = s.name + "/" + p.lexically_relative(s.dir).string();
       if (!sources->count(rel)) {
-        (*sources)[rel] = {{"path", rel}, {"sha256", known_sha256.empty() ? Sha256File(p) : known_sha256}, {"bytes", fs::file_size(p)}};
+        (*sources)[rel] = {{"path", rel},
+                           {"sha256", known_sha256.empty() ? Sha256File(p) : known_sha256},
+                           {"bytes", fs::file_size(p)}};
       }
     };
     add(s.dir / "session.json", s.manifest_sha256);
@@ -849,7 +919,11 @@ json SourceList(const std::map<std::string, json>& sources) {
 }
 
 json RejectedRow(const json& attrs, size_t order, const std::string& reason) {
-  return {{"session", attrs["session"]}, {"clip", attrs["clip"]}, {"path", attrs["source"]}, {"reason", reason}, {"order", order}};
+  return {{"session", attrs["session"]},
+          {"clip", attrs["clip"]},
+          {"path", attrs["source"]},
+          {"reason", reason},
+          {"order", order}};
 }
 
 // The same recording must not be used twice (a --session given twice under two names, or two
@@ -873,9 +947,11 @@ class DuplicateFilter {
 // A dataset with no sequence is no result: it must not replace a previous one.
 void CheckSomeAccepted(size_t accepted, const json& rejected) {
   if (accepted > 0) return;
-  std::string first = rejected.empty() ? std::string("there were no clips") : rejected[0]["reason"].get<std::string>();
-  throw Error(kComponent, StrCat("no sequence was accepted (", rejected.size(), " clip(s) rejected; first: ", first,
-                                 "): nothing was written or replaced"));
+  std::string first = rejected.empty() ? std::string("there were no clips")
+                                       : rejected[0]["reason"].get<std::string>();
+  throw Error(kComponent,
+              StrCat("no sequence was accepted (", rejected.size(),
+                     " clip(s) rejected; first: ", first, "): nothing was written or replaced"));
 }
 }  // namespace
 
@@ -912,19 +988,23 @@ BuildReport Build(const BuildOptions& o) {
   // This run's sequences: all, or every N-th of a shard.
   std::vector<Seq*> todo;
   for (Seq& q : plan.seqs) {
-    if (!sharded || static_cast<int>(q.order % static_cast<size_t>(o.shard_count)) == o.shard_index - 1) todo.push_back(&q);
+    if (!sharded ||
+        static_cast<int>(q.order % static_cast<size_t>(o.shard_count)) == o.shard_index - 1)
+      todo.push_back(&q);
   }
   Assembly a;
   a.config = BuildConfigJson(o);
   a.plan_key = plan.key;
   for (const Session& s : plan.sessions) {
-    a.sessions.push_back({{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
+    a.sessions.push_back(
+        {{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
   }
   std::map<std::string, json> sources;
   SessionSources(plan, &sources);
 
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int workers = std::max(1, std::min(o.jobs > 0 ? o.jobs : static_cast<int>(hw), static_cast<int>(todo.size())));
+  const int workers = std::max(
+      1, std::min(o.jobs > 0 ? o.jobs : static_cast<int>(hw), static_cast<int>(todo.size())));
   const int decoder_threads = std::max(1, static_cast<int>(hw) / workers);
   std::vector<json> metas(todo.size());
   std::vector<std::string> reasons(todo.size());
@@ -936,8 +1016,8 @@ BuildReport Build(const BuildOptions& o) {
   std::mutex mu;
   std::condition_variable cv;
   std::exception_ptr strict_failure;
-  Progress progress(sharded ? "avd-build: shard clips" : "avd-build: clips", static_cast<int64_t>(todo.size()),
-                    o.progress && StderrIsTerminal());
+  Progress progress(sharded ? "avd-build: shard clips" : "avd-build: clips",
+                    static_cast<int64_t>(todo.size()), o.progress && StderrIsTerminal());
   auto work = [&] {
     while (!stop) {
       const size_t i = next++;
@@ -962,7 +1042,8 @@ BuildReport Build(const BuildOptions& o) {
         if (o.strict) {
           std::lock_guard<std::mutex> lock(mu);
           if (!strict_failure) {
-            strict_failure = std::make_exception_ptr(Error(kComponent, StrCat("--strict: ", q.id, " rejected: ", e.what())));
+            strict_failure = std::make_exception_ptr(
+                Error(kComponent, StrCat("--strict: ", q.id, " rejected: ", e.what())));
           }
           stop = true;
           cv.notify_all();
@@ -984,7 +1065,9 @@ BuildReport Build(const BuildOptions& o) {
   DuplicateFilter duplicates;
   int n_reused = 0;
   try {
-    if (!sharded) assembler = std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
+    if (!sharded)
+      assembler =
+          std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
     for (size_t i = 0; i < todo.size(); ++i) {
       {
         std::unique_lock<std::mutex> lock(mu);
@@ -1031,7 +1114,8 @@ BuildReport Build(const BuildOptions& o) {
     rep.out = out;
     rep.shard = true;
     rep.sequences = static_cast<int>(a.seqs.size());
-    for (const json& r : a.rejected) rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+    for (const json& r : a.rejected)
+      rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
   } else {
     CheckSomeAccepted(a.seqs.size(), a.rejected);
     for (json& r : a.rejected) r.erase("order");
@@ -1048,13 +1132,18 @@ namespace {
 void CheckShardEntry(const fs::path& entry, const json& meta, const json& shard) {
   const std::string want = meta.value("entry_sha256", std::string());
   if (!want.empty() && Sha256File(entry) == want) return;
-  throw Error(kComponent, StrCat(entry.string(), ": damaged shard entry (", want.empty() ? "no recorded hash" : "its SHA-256 differs from shard.json's",
-                                 "); run shard ", shard["shard"][0].get<int>(), "/", shard["shard"][1].get<int>(),
-                                 " again (avd-build ... --shard K/N --out the same folder): it decodes that clip anew"));
+  throw Error(
+      kComponent,
+      StrCat(
+          entry.string(), ": damaged shard entry (",
+          want.empty() ? "no recorded hash" : "its SHA-256 differs from shard.json's",
+          "); run shard ", shard["shard"][0].get<int>(), "/", shard["shard"][1].get<int>(),
+          " again (avd-build ... --shard K/N --out the same folder): it decodes that clip anew"));
 }
 }  // namespace
 
-BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out_in, bool progress) {
+BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out_in,
+                        bool progress) {
   const auto t0 = std::chrono::steady_clock::now();
   if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
   const OutputTarget target(out_in, DatasetOutputKind(), shards);
@@ -1070,11 +1159,14 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
   for (const fs::path& dir : shards) {
     const fs::path sj = dir / "shard.json";
     std::error_code ec;
-    if (!fs::exists(sj, ec)) throw Error(kComponent, StrCat(dir.string(), ": not a shard folder (no shard.json)"));
+    if (!fs::exists(sj, ec))
+      throw Error(kComponent, StrCat(dir.string(), ": not a shard folder (no shard.json)"));
     docs.push_back(avd::json::ParseFile(sj));
     const json& s = docs.back();
     if (s.value("format", "") != "avd-build-shard" || s.value("version", 0) != 2) {
-      throw Error(kComponent, StrCat(sj.string(), ": not a shard of this avd-build (format avd-build-shard version 2); build it again"));
+      throw Error(kComponent, StrCat(sj.string(),
+                                     ": not a shard of this avd-build (format avd-build-shard "
+                                     "version 2); build it again"));
     }
     const int k = s["shard"][0], n = s["shard"][1];
     if (a.plan_key.empty()) {
@@ -1083,9 +1175,12 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
       a.sessions = s["sessions"];
       count = n;
     } else if (s["plan_key"] != a.plan_key || n != count) {
-      throw Error(kComponent, StrCat(sj.string(), ": belongs to a different build (other sessions, config or shard count)"));
+      throw Error(kComponent,
+                  StrCat(sj.string(),
+                         ": belongs to a different build (other sessions, config or shard count)"));
     }
-    if (!seen.insert(k).second) throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
+    if (!seen.insert(k).second)
+      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
     for (const json& r : s["rejected"]) rejected.push_back(r);
     for (const json& src : s["sources"]) sources[src["path"].get<std::string>()] = src;
     shard_dirs[s["shard"].dump()] = dir;
@@ -1100,8 +1195,11 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
   for (const json& s : docs) {
     for (const json& m : s["sequences"]) seqs.emplace_back(m, &s);
   }
-  auto by_order = [](const json& x, const json& y) { return x["order"].get<size_t>() < y["order"].get<size_t>(); };
-  std::sort(seqs.begin(), seqs.end(), [&](const auto& x, const auto& y) { return by_order(x.first, y.first); });
+  auto by_order = [](const json& x, const json& y) {
+    return x["order"].get<size_t>() < y["order"].get<size_t>();
+  };
+  std::sort(seqs.begin(), seqs.end(),
+            [&](const auto& x, const auto& y) { return by_order(x.first, y.first); });
   // The same rule as the unsharded build, over every shard: later copies of a recording go.
   DuplicateFilter duplicates;
   std::vector<std::pair<json, const json*>> kept;
@@ -1121,7 +1219,8 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
   }
   Assembler assembler(target.path(), a.config, static_cast<int64_t>(kept.size()), progress);
   for (const auto& [m, shard] : kept) {
-    const fs::path entry = shard_dirs.at((*shard)["shard"].dump()) / "entries" / m["entry"].get<std::string>();
+    const fs::path entry =
+        shard_dirs.at((*shard)["shard"].dump()) / "entries" / m["entry"].get<std::string>();
     CheckShardEntry(entry, m, *shard);
     assembler.Add(m, entry);
   }

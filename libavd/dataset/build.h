@@ -93,7 +93,7 @@ const OutputKind& ShardOutputKind();
 // Builds the dataset (or, with a shard, one slice of it into `out`).
 BuildReport Build(const BuildOptions& options);
 // Joins shard folders into the dataset one unsharded build gives.
-BuildReport MergeShards(const std::vector<std::filesystem::path>& shards, const std::filesystem::path& out,
-                        bool progress = true);
+BuildReport MergeShards(const std::vector<std::filesystem::path>& shards,
+                        const std::filesystem::path& out, bool progress = true);
 
 }  // namespace avd::dataset

@@ -35,5 +35,4 @@ h5::Handle EventRowType() {
   return t;
 }
 
-
 }  // namespace avd::dataset

@@ -16,13 +16,14 @@ constexpr const char* kComponent = "dataset.h5";
 // The text of HDF5's innermost error, for our messages.
 std::string LastH5Error() {
   std::string msg;
-  H5Ewalk2(H5E_DEFAULT, H5E_WALK_UPWARD,
-           [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
-             auto* m = static_cast<std::string*>(data);
-             if (m->empty() && e->desc) *m = e->desc;
-             return 0;
-           },
-           &msg);
+  H5Ewalk2(
+      H5E_DEFAULT, H5E_WALK_UPWARD,
+      [](unsigned, const H5E_error2_t* e, void* data) -> herr_t {
+        auto* m = static_cast<std::string*>(data);
+        if (m->empty() && e->desc) *m = e->desc;
+        return 0;
+      },
+      &msg);
   return msg;
 }
 
@@ -38,7 +39,8 @@ std::string LastH5Error() {
   char file[4096] = {}, name[1024] = {};
   if (H5Fget_name(obj, file, sizeof(file)) < 0) file[0] = 0;
   if (H5Iget_name(obj, name, sizeof(name)) < 0) name[0] = 0;
-  const std::string msg = StrCat(file[0] ? file : "(unknown file)", ": ", name[0] ? name : "(unnamed object)", ": ", what);
+  const std::string msg = StrCat(file[0] ? file : "(unknown file)", ": ",
+                                 name[0] ? name : "(unnamed object)", ": ", what);
   throw Error(kComponent, detail.empty() ? msg : msg + ": " + detail);
 }
 
@@ -67,7 +69,8 @@ Handle StringType() {
 
 void WriteAttr(hid_t obj, const std::string& name, hid_t type, hid_t space, const void* data) {
   if (H5Aexists(obj, name.c_str()) > 0) Check(H5Adelete(obj, name.c_str()), "H5Adelete " + name);
-  Handle a(Check(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT), "attribute " + name));
+  Handle a(Check(H5Acreate2(obj, name.c_str(), type, space, H5P_DEFAULT, H5P_DEFAULT),
+                 "attribute " + name));
   Check(H5Awrite(a.get(), type, data), "writing attribute " + name);
 }
 }  // namespace
@@ -76,21 +79,38 @@ void FlushFile(hid_t file, const std::filesystem::path& path) {
   if (H5Fflush(file, H5F_SCOPE_GLOBAL) >= 0) return;
   std::error_code ec;
   const auto space = std::filesystem::space(path.parent_path(), ec);
-  Fail(StrCat("writing ", path.string(), " failed",
-              ec ? std::string() : StrCat(" (", space.available / (1 << 20), " MiB free on its disk)")));
+  Fail(StrCat(
+      "writing ", path.string(), " failed",
+      ec ? std::string() : StrCat(" (", space.available / (1 << 20), " MiB free on its disk)")));
 }
 
 void Handle::Reset() {
   if (id_ < 0) return;
   switch (H5Iget_type(id_)) {
-    case H5I_FILE: H5Fclose(id_); break;
-    case H5I_GROUP: H5Gclose(id_); break;
-    case H5I_DATASET: H5Dclose(id_); break;
-    case H5I_DATASPACE: H5Sclose(id_); break;
-    case H5I_DATATYPE: H5Tclose(id_); break;
-    case H5I_ATTR: H5Aclose(id_); break;
-    case H5I_GENPROP_LST: H5Pclose(id_); break;
-    default: H5Idec_ref(id_); break;
+    case H5I_FILE:
+      H5Fclose(id_);
+      break;
+    case H5I_GROUP:
+      H5Gclose(id_);
+      break;
+    case H5I_DATASET:
+      H5Dclose(id_);
+      break;
+    case H5I_DATASPACE:
+      H5Sclose(id_);
+      break;
+    case H5I_DATATYPE:
+      H5Tclose(id_);
+      break;
+    case H5I_ATTR:
+      H5Aclose(id_);
+      break;
+    case H5I_GENPROP_LST:
+      H5Pclose(id_);
+      break;
+    default:
+      H5Idec_ref(id_);
+      break;
   }
   id_ = H5I_INVALID_HID;
 }
@@ -125,7 +145,8 @@ Handle OpenFile(const std::filesystem::path& path, bool writable) {
 
 Handle CreateGroup(hid_t loc, const std::string& name) {
   Handle gcpl = Ocpl(H5P_GROUP_CREATE);
-  return Handle(Check(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), "group " + name));
+  return Handle(
+      Check(H5Gcreate2(loc, name.c_str(), H5P_DEFAULT, gcpl.get(), H5P_DEFAULT), "group " + name));
 }
 
 Handle OpenGroup(hid_t loc, const std::string& name) {
@@ -183,7 +204,8 @@ Handle OpenScalarAttr(hid_t obj, const std::string& name) {
   if (a < 0) FailAt(obj, StrCat("no attribute ", name));
   Handle h(a);
   Handle space(H5Aget_space(a));
-  if (H5Sget_simple_extent_npoints(space.get()) != 1) FailAt(obj, StrCat("attribute ", name, " is not a single value"));
+  if (H5Sget_simple_extent_npoints(space.get()) != 1)
+    FailAt(obj, StrCat("attribute ", name, " is not a single value"));
   return h;
 }
 }  // namespace
@@ -191,21 +213,24 @@ Handle OpenScalarAttr(hid_t obj, const std::string& name) {
 double GetAttrDouble(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   double v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0) FailAt(obj, StrCat("attribute ", name, " is not a number"));
+  if (H5Aread(a.get(), H5T_NATIVE_DOUBLE, &v) < 0)
+    FailAt(obj, StrCat("attribute ", name, " is not a number"));
   return v;
 }
 
 int64_t GetAttrInt(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   int64_t v = 0;
-  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0) FailAt(obj, StrCat("attribute ", name, " is not an integer"));
+  if (H5Aread(a.get(), H5T_NATIVE_INT64, &v) < 0)
+    FailAt(obj, StrCat("attribute ", name, " is not an integer"));
   return v;
 }
 
 std::string GetAttrString(hid_t obj, const std::string& name) {
   Handle a = OpenScalarAttr(obj, name);
   Handle ftype(H5Aget_type(a.get()));
-  if (H5Tget_class(ftype.get()) != H5T_STRING) FailAt(obj, StrCat("attribute ", name, " is not a string"));
+  if (H5Tget_class(ftype.get()) != H5T_STRING)
+    FailAt(obj, StrCat("attribute ", name, " is not a string"));
   Handle t = StringType();
   char* p = nullptr;
   if (H5Tis_variable_str(ftype.get()) <= 0) {
@@ -214,7 +239,8 @@ std::string GetAttrString(hid_t obj, const std::string& name) {
     std::string v(n, '\0');
     Handle ft(H5Tcopy(H5T_C_S1));
     H5Tset_size(ft.get(), n);
-    if (H5Aread(a.get(), ft.get(), v.data()) < 0) FailAt(obj, StrCat("cannot read attribute ", name));
+    if (H5Aread(a.get(), ft.get(), v.data()) < 0)
+      FailAt(obj, StrCat("cannot read attribute ", name));
     v.resize(strnlen(v.data(), n));
     return v;
   }
@@ -225,20 +251,25 @@ std::string GetAttrString(hid_t obj, const std::string& name) {
   return v;
 }
 
-Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
-                     const std::vector<hsize_t>& chunk, int deflate_level) {
-  Handle space(Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
+Handle CreateChunked(hid_t loc, const std::string& name, hid_t type,
+                     const std::vector<hsize_t>& dims, const std::vector<hsize_t>& chunk,
+                     int deflate_level) {
+  Handle space(
+      Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
   Handle dcpl = Ocpl(H5P_DATASET_CREATE);
   Check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "H5Pset_chunk");
-  if (deflate_level > 0) Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(deflate_level)), "H5Pset_deflate");
+  if (deflate_level > 0)
+    Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(deflate_level)), "H5Pset_deflate");
   // Chunks are written whole; never pre-fill them.
   Check(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), "H5Pset_fill_time");
   Check(H5Pset_alloc_time(dcpl.get(), H5D_ALLOC_TIME_INCR), "H5Pset_alloc_time");
-  return Handle(Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
-                      "dataset " + name));
+  return Handle(
+      Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+            "dataset " + name));
 }
 
-void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes, int level) {
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes,
+                int level) {
   if (level <= 0) {
     // Filter mask bit 0 set means "the deflate filter was skipped for this chunk".
     Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 1u, offset.data(), bytes, data), "H5Dwrite_chunk");
@@ -249,10 +280,14 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
   Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), n, z.data()), "H5Dwrite_chunk");
 }
 
-void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data) {
-  Handle space(Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
+void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
+                const void* data) {
+  Handle space(
+      Check(H5Screate_simple(static_cast<int>(dims.size()), dims.data(), nullptr), "dataspace"));
   Handle dcpl = Ocpl(H5P_DATASET_CREATE);
-  Handle d(Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT), "dataset " + name));
+  Handle d(
+      Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+            "dataset " + name));
   if (!dims.empty() && dims[0] == 0) return;
   Check(H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "writing " + name);
 }
@@ -260,7 +295,8 @@ void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vecto
 void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::string& dst_name) {
   SilenceErrors();
   Handle lcpl(Check(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate"));
-  Check(H5Ocopy(src_loc, name.c_str(), dst_loc, dst_name.c_str(), H5P_DEFAULT, lcpl.get()), "copying " + name);
+  Check(H5Ocopy(src_loc, name.c_str(), dst_loc, dst_name.c_str(), H5P_DEFAULT, lcpl.get()),
+        "copying " + name);
 }
 
 std::vector<hsize_t> Dims(hid_t dataset) {
@@ -276,22 +312,27 @@ std::vector<hsize_t> Dims(hid_t dataset) {
 
 void ReadAll(hid_t dataset, hid_t type, void* out) {
   SilenceErrors();
-  if (H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0) FailAt(dataset, StrCat("cannot read"));
+  if (H5Dread(dataset, type, H5S_ALL, H5S_ALL, H5P_DEFAULT, out) < 0)
+    FailAt(dataset, StrCat("cannot read"));
 }
 
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out) {
   std::vector<hsize_t> dims = Dims(dataset);
   if (dims.empty() || first + count > dims[0]) {
-    FailAt(dataset, StrCat("rows ", first, "-", first + count, " lie outside its ", dims.empty() ? 0 : dims[0], " rows"));
+    FailAt(dataset, StrCat("rows ", first, "-", first + count, " lie outside its ",
+                           dims.empty() ? 0 : dims[0], " rows"));
   }
   Handle file_space(H5Dget_space(dataset));
   std::vector<hsize_t> start(dims.size(), 0), cnt = dims;
   start[0] = first;
   cnt[0] = count;
-  Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(), nullptr), "hyperslab");
+  Check(H5Sselect_hyperslab(file_space.get(), H5S_SELECT_SET, start.data(), nullptr, cnt.data(),
+                            nullptr),
+        "hyperslab");
   Handle mem(H5Screate_simple(static_cast<int>(cnt.size()), cnt.data(), nullptr));
   if (H5Dread(dataset, type, mem.get(), file_space.get(), H5P_DEFAULT, out) < 0) {
-    FailAt(dataset, StrCat("cannot read row", count == 1 ? " " : "s ", first, count == 1 ? "" : StrCat("-", first + count - 1)));
+    FailAt(dataset, StrCat("cannot read row", count == 1 ? " " : "s ", first,
+                           count == 1 ? "" : StrCat("-", first + count - 1)));
   }
 }
 

@@ -1,7 +1,7 @@
 // A thin layer over the HDF5 C library for the dataset files: RAII handles, attributes,
 // chunked deflate datasets whose chunks WriteChunk deflates in the calling (worker) thread
-// (libdeflate) and writes directly, and deterministic files (no object timestamps), so that the same inputs
-// give byte-identical files. Everything stays readable with plain h5py.
+// (libdeflate) and writes directly, and deterministic files (no object timestamps), so that the
+// same inputs give byte-identical files. Everything stays readable with plain h5py.
 #pragma once
 
 #include <hdf5.h>
@@ -60,13 +60,16 @@ bool HasAttr(hid_t obj, const std::string& name);
 
 // A chunked dataset of `type` (H5T_NATIVE_UINT8, ...) and `dims`, deflate-filtered at `level`
 // (0 = stored raw). Chunks are written whole with WriteChunk.
-Handle CreateChunked(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
-                     const std::vector<hsize_t>& chunk, int deflate_level);
+Handle CreateChunked(hid_t loc, const std::string& name, hid_t type,
+                     const std::vector<hsize_t>& dims, const std::vector<hsize_t>& chunk,
+                     int deflate_level);
 // Writes one whole chunk at `offset` (element coordinates): `bytes` of raw data, deflated here at
 // `level` (the dataset's filter level; 0: stored raw).
-void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes, int level);
+void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes,
+                int level);
 // A small contiguous dataset written in one go.
-void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims, const void* data);
+void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
+                const void* data);
 
 // Copies `name` (dataset or group, with attributes and raw chunks) from one file to another.
 void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::string& dst_name);

@@ -15,12 +15,16 @@ using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "dataset.manifest";
 
-Eigen::Vector3d Vec3(const json& j) { return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>()); }
+Eigen::Vector3d Vec3(const json& j) {
+  return Eigen::Vector3d(j[0].get<double>(), j[1].get<double>(), j[2].get<double>());
+}
 
 Extrinsic ParseExtrinsic(const json& j) {
   Extrinsic e;
   for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) e.rotation(r, c) = j["rotation"][static_cast<size_t>(r)][static_cast<size_t>(c)].get<double>();
+    for (int c = 0; c < 3; ++c)
+      e.rotation(r, c) =
+          j["rotation"][static_cast<size_t>(r)][static_cast<size_t>(c)].get<double>();
   }
   e.translation_m = Vec3(j["translation_m"]);
   return e;
@@ -52,11 +56,14 @@ const std::vector<std::string>& DefaultMaterials() {
 Session LoadSession(const fs::path& dir_in) {
   Session s;
   std::error_code ec;
-  if (!fs::is_directory(dir_in, ec)) throw Error(kComponent, StrCat(dir_in.string(), ": not a session folder"));
+  if (!fs::is_directory(dir_in, ec))
+    throw Error(kComponent, StrCat(dir_in.string(), ": not a session folder"));
   s.dir = fs::weakly_canonical(fs::absolute(dir_in));
   const fs::path manifest_path = s.dir / "session.json";
   if (!fs::exists(manifest_path, ec)) {
-    throw Error(kComponent, StrCat(dir_in.string(), ": no session.json (the manifest, see schemas/session.schema.json)"));
+    throw Error(kComponent,
+                StrCat(dir_in.string(),
+                       ": no session.json (the manifest, see schemas/session.schema.json)"));
   }
   const std::string text = ReadFile(manifest_path);
   s.manifest_sha256 = Sha256Hex(text);
@@ -64,13 +71,18 @@ Session LoadSession(const fs::path& dir_in) {
   avd::json::Validate(s.manifest, avd::json::Schema("session"), manifest_path.string());
   const json& m = s.manifest;
   s.name = m.value("name", s.dir.filename().string());
-  s.materials = m.contains("materials") ? m["materials"].get<std::vector<std::string>>() : DefaultMaterials();
+  s.materials =
+      m.contains("materials") ? m["materials"].get<std::vector<std::string>>() : DefaultMaterials();
   if (m.contains("rig")) {
-    if (m["rig"].contains("lidar_to_camera")) s.lidar_to_camera = ParseExtrinsic(m["rig"]["lidar_to_camera"]);
-    if (m["rig"].contains("lidar_to_zed")) s.lidar_to_zed = ParseExtrinsic(m["rig"]["lidar_to_zed"]);
+    if (m["rig"].contains("lidar_to_camera"))
+      s.lidar_to_camera = ParseExtrinsic(m["rig"]["lidar_to_camera"]);
+    if (m["rig"].contains("lidar_to_zed"))
+      s.lidar_to_zed = ParseExtrinsic(m["rig"]["lidar_to_zed"]);
   }
   std::vector<std::string> problems;
-  auto problem = [&](const std::string& path, const std::string& why) { problems.push_back(path + ": " + why); };
+  auto problem = [&](const std::string& path, const std::string& why) {
+    problems.push_back(path + ": " + why);
+  };
   auto resolve = [&](const std::string& rel, const std::string& what) -> std::optional<fs::path> {
     try {
       return ResolveInside(s.dir, rel, what);
@@ -87,12 +99,14 @@ Session LoadSession(const fs::path& dir_in) {
       const std::string where = StrCat("anchors/", i);
       AnchorSpec spec;
       spec.id = a["id"];
-      if (!anchor_ids.insert(spec.id).second) problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
+      if (!anchor_ids.insert(spec.id).second)
+        problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
       if (a.contains("lidar")) spec.lidar = resolve(a["lidar"], where + "/lidar");
       if (a.contains("marker_hint_m")) spec.hint_m = Vec3(a["marker_hint_m"]);
       if (a.contains("position_m")) spec.position_m = Vec3(a["position_m"]);
       if (a.contains("contact_offset_m")) spec.contact_offset_m = Vec3(a["contact_offset_m"]);
-      if (a.contains("marker") && a["marker"].contains("min_reflectivity")) spec.min_reflectivity = a["marker"]["min_reflectivity"];
+      if (a.contains("marker") && a["marker"].contains("min_reflectivity"))
+        spec.min_reflectivity = a["marker"]["min_reflectivity"];
       if (!spec.position_m && !(spec.lidar && spec.hint_m)) {
         problem(where, "needs position_m, or lidar and marker_hint_m to find its marker");
       }
@@ -107,30 +121,37 @@ Session LoadSession(const fs::path& dir_in) {
     ClipSpec spec;
     spec.index = static_cast<int>(i);
     spec.id = c["id"];
-    if (!clip_ids.insert(spec.id).second) problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
+    if (!clip_ids.insert(spec.id).second)
+      problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
     spec.path_rel = c["path"];
     if (auto p = resolve(spec.path_rel, where + "/path")) spec.path = *p;
     spec.object = c["object"];
     spec.material = c["material"];
     if (std::find(s.materials.begin(), s.materials.end(), spec.material) == s.materials.end()) {
-      problem(where + "/material", StrCat("'", spec.material, "' is not one of ", Join(s.materials)));
+      problem(where + "/material",
+              StrCat("'", spec.material, "' is not one of ", Join(s.materials)));
     }
     spec.anchor = c["anchor"];
     if (!anchor_ids.count(spec.anchor)) {
-      problem(where + "/anchor", StrCat("'", spec.anchor, "' is not an anchor of this session (",
-                                        anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}), ")"));
+      problem(
+          where + "/anchor",
+          StrCat("'", spec.anchor, "' is not an anchor of this session (",
+                 anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}),
+                 ")"));
     }
     spec.temperature_c = c.value("temperature_c", m.value("temperature_c", 20.0));
     const json dev = c.value("device", device);
     spec.device_make = dev.value("make", "");
     spec.device_model = dev.value("model", "");
     if (c.contains("camera")) spec.camera = ParseCamera(c["camera"]);
-    if (c.contains("anchor_pixel")) spec.anchor_pixel = Eigen::Vector2d(c["anchor_pixel"][0], c["anchor_pixel"][1]);
+    if (c.contains("anchor_pixel"))
+      spec.anchor_pixel = Eigen::Vector2d(c["anchor_pixel"][0], c["anchor_pixel"][1]);
     if (c.contains("lidar_to_camera")) spec.lidar_to_camera = ParseExtrinsic(c["lidar_to_camera"]);
     if (c.contains("zed")) {
       spec.zed_depth_rel = c["zed"]["depth"];
       spec.zed_depth = resolve(spec.zed_depth_rel, where + "/zed/depth");
-      if (c["zed"].contains("pixel")) spec.zed_pixel = Eigen::Vector2d(c["zed"]["pixel"][0], c["zed"]["pixel"][1]);
+      if (c["zed"].contains("pixel"))
+        spec.zed_pixel = Eigen::Vector2d(c["zed"]["pixel"][0], c["zed"]["pixel"][1]);
       spec.zed_pfm_unit_m = c["zed"].value("pfm_unit_m", 1.0);
     }
     s.clips.push_back(spec);
@@ -166,8 +187,9 @@ nlohmann::json LoadMasks(const std::filesystem::path& path) {
       if (sum > h * w) break;
     }
     if (sum != h * w) {
-      throw Error(kComponent, StrCat(path.string(), ": frames/", i, "/rle/counts: the runs cover ", sum >= h * w ? "more than " : "",
-                                     sum, " pixels but rle/size is ", h, "x", w));
+      throw Error(kComponent, StrCat(path.string(), ": frames/", i, "/rle/counts: the runs cover ",
+                                     sum >= h * w ? "more than " : "", sum,
+                                     " pixels but rle/size is ", h, "x", w));
     }
   }
   return m;

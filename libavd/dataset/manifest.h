@@ -14,7 +14,9 @@ namespace avd::dataset {
 struct Extrinsic {
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  // p_target = R p_lidar + t
   Eigen::Vector3d translation_m = Eigen::Vector3d::Zero();
-  Eigen::Vector3d Center() const { return -rotation.transpose() * translation_m; }  // in the lidar frame
+  Eigen::Vector3d Center() const {
+    return -rotation.transpose() * translation_m;
+  }  // in the lidar frame
   Eigen::Vector3d Apply(const Eigen::Vector3d& p) const { return rotation * p + translation_m; }
 };
 
@@ -35,8 +37,8 @@ struct AnchorSpec {
 struct ClipSpec {
   int index = 0;  // in the manifest
   std::string id;
-  std::string path_rel;         // as written
-  std::filesystem::path path;   // resolved
+  std::string path_rel;        // as written
+  std::filesystem::path path;  // resolved
   std::string object;
   std::string material;
   std::string anchor;

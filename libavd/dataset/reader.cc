@@ -39,11 +39,14 @@ json ReadAttrs(hid_t obj, const std::string& where) {
     const hssize_t n = H5Sget_simple_extent_npoints(space.get());
     switch (H5Tget_class(type.get())) {
       case H5T_STRING:
-        if (n != 1) throw Error(kComponent, StrCat(where, ": attribute ", name, " is an array of strings, not one string"));
+        if (n != 1)
+          throw Error(kComponent, StrCat(where, ": attribute ", name,
+                                         " is an array of strings, not one string"));
         out[name] = h5::GetAttrString(obj, name);
         break;
       case H5T_INTEGER:
-        out[name] = n == 1 ? json(h5::GetAttrInt(obj, name)) : ArrayAttr<int64_t>(a.get(), H5T_NATIVE_INT64, n, where, name);
+        out[name] = n == 1 ? json(h5::GetAttrInt(obj, name))
+                           : ArrayAttr<int64_t>(a.get(), H5T_NATIVE_INT64, n, where, name);
         break;
       case H5T_FLOAT:
         if (n == 1) {
@@ -53,7 +56,8 @@ json ReadAttrs(hid_t obj, const std::string& where) {
           out[name] = ArrayAttr<double>(a.get(), H5T_NATIVE_DOUBLE, n, where, name);
         }
         break;
-      default: break;
+      default:
+        break;
     }
   }
   return out;
@@ -79,7 +83,8 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::strin
       // never guessed from the size, which a deflated chunk can happen to have.
       if (filters & 1u || !HasFilter(ds)) {
         if (stored != bytes) {
-          throw Error(kComponent, StrCat(where, ": frame ", i, " is a raw chunk of ", stored, " bytes where a frame takes ", bytes));
+          throw Error(kComponent, StrCat(where, ": frame ", i, " is a raw chunk of ", stored,
+                                         " bytes where a frame takes ", bytes));
         }
         std::memcpy(out, raw.data(), bytes);
         return;
@@ -87,9 +92,12 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::strin
       struct Freer {
         void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
       };
-      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(libdeflate_alloc_decompressor());
+      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(
+          libdeflate_alloc_decompressor());
       size_t got = 0;
-      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) == LIBDEFLATE_SUCCESS && got == bytes) {
+      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) ==
+              LIBDEFLATE_SUCCESS &&
+          got == bytes) {
         return;
       }
     }
@@ -98,21 +106,26 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::strin
 }
 }  // namespace
 
-SplitReader::SplitReader(const std::filesystem::path& dir, const std::string& split) : path_(dir / (split + ".h5")) {
+SplitReader::SplitReader(const std::filesystem::path& dir, const std::string& split)
+    : path_(dir / (split + ".h5")) {
   std::error_code ec;
   if (!std::filesystem::exists(path_, ec)) {
-    throw Error(kComponent, StrCat(path_.string(), ": no such split file (is ", dir.string(), " an avd-build dataset?)"));
+    throw Error(kComponent, StrCat(path_.string(), ": no such split file (is ", dir.string(),
+                                   " an avd-build dataset?)"));
   }
   file_ = h5::OpenFile(path_);
-  if (!h5::HasAttr(file_.get(), "format") || h5::GetAttrString(file_.get(), "format") != "avd-dataset") {
-    throw Error(kComponent, StrCat(path_.string(), ": not an AVD dataset file (no format=avd-dataset attribute)"));
+  if (!h5::HasAttr(file_.get(), "format") ||
+      h5::GetAttrString(file_.get(), "format") != "avd-dataset") {
+    throw Error(kComponent, StrCat(path_.string(),
+                                   ": not an AVD dataset file (no format=avd-dataset attribute)"));
   }
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences");
   H5G_info_t info;
   H5Gget_info(g.get(), &info);
   for (hsize_t i = 0; i < info.nlinks; ++i) {
     char name[512] = {};
-    H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof(name), H5P_DEFAULT);
+    H5Lget_name_by_idx(g.get(), ".", H5_INDEX_NAME, H5_ITER_INC, i, name, sizeof(name),
+                       H5P_DEFAULT);
     ids_.emplace_back(name);
   }
 }
@@ -131,10 +144,12 @@ std::vector<double> ReadPts(hid_t group, const std::string& where) {
   std::vector<double> out(d[0]);
   if (!out.empty()) h5::ReadAll(pts.get(), H5T_NATIVE_DOUBLE, out.data());
   for (size_t i = 0; i < out.size(); ++i) {
-    if (!std::isfinite(out[i])) throw Error(kComponent, StrCat(where, ": video_pts[", i, "] is not a number (", out[i], ")"));
+    if (!std::isfinite(out[i]))
+      throw Error(kComponent, StrCat(where, ": video_pts[", i, "] is not a number (", out[i], ")"));
     if (i > 0 && !(out[i] > out[i - 1])) {
-      throw Error(kComponent, StrCat(where, ": video_pts[", i, "] = ", out[i], " s is not after video_pts[", i - 1, "] = ",
-                                     out[i - 1], " s (timestamps must increase)"));
+      throw Error(kComponent,
+                  StrCat(where, ": video_pts[", i, "] = ", out[i], " s is not after video_pts[",
+                         i - 1, "] = ", out[i - 1], " s (timestamps must increase)"));
     }
   }
   return out;
@@ -142,18 +157,24 @@ std::vector<double> ReadPts(hid_t group, const std::string& where) {
 
 // The [T, H, W(, 3)] shape of a frames dataset, checked against the timestamps and a size that
 // can be held in memory.
-std::vector<hsize_t> FrameDims(hid_t ds, const char* name, size_t channels, size_t frames, const std::string& where) {
+std::vector<hsize_t> FrameDims(hid_t ds, const char* name, size_t channels, size_t frames,
+                               const std::string& where) {
   const auto d = h5::Dims(ds);
   const size_t rank = channels == 1 ? 3 : 4;
   if (d.size() != rank || (rank == 4 && d[3] != channels)) {
-    throw Error(kComponent, StrCat(where, ": ", name, " is not [T, H, W", rank == 4 ? ", 3" : "", "]"));
+    throw Error(kComponent,
+                StrCat(where, ": ", name, " is not [T, H, W", rank == 4 ? ", 3" : "", "]"));
   }
-  if (d[0] != frames) throw Error(kComponent, StrCat(where, ": ", name, " has ", d[0], " frames but video_pts has ", frames));
+  if (d[0] != frames)
+    throw Error(kComponent,
+                StrCat(where, ": ", name, " has ", d[0], " frames but video_pts has ", frames));
   if (d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384) {
-    throw Error(kComponent, StrCat(where, ": ", name, " frames are ", d[2], "x", d[1], " (1 to 16384 a side)"));
+    throw Error(kComponent,
+                StrCat(where, ": ", name, " frames are ", d[2], "x", d[1], " (1 to 16384 a side)"));
   }
   if (d[0] * d[1] * d[2] * channels > (uint64_t{32} << 30)) {
-    throw Error(kComponent, StrCat(where, ": ", name, " is ", (d[0] * d[1] * d[2] * channels) >> 30, " GiB: too large to read whole"));
+    throw Error(kComponent, StrCat(where, ": ", name, " is ", (d[0] * d[1] * d[2] * channels) >> 30,
+                                   " GiB: too large to read whole"));
   }
   return d;
 }
@@ -171,11 +192,13 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
   h5::Handle m = h5::OpenDataset(g.get(), "masks");
   const auto d = h5::Dims(m.get());
   if (d.size() != 3 || d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384) {
-    throw Error(kComponent, StrCat(path_.string(), ": sequence ", id, ": masks is not [T, H, W] of 1 to 16384 a side"));
+    throw Error(kComponent, StrCat(path_.string(), ": sequence ", id,
+                                   ": masks is not [T, H, W] of 1 to 16384 a side"));
   }
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
     cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
-    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data, StrCat(path_.string(), ": sequence ", id, ": masks"));
+    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data,
+              StrCat(path_.string(), ": sequence ", id, ": masks"));
     out.emplace(i, f);
   }
   return out;
@@ -191,14 +214,16 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
   {
     h5::Handle a = h5::OpenDataset(g.get(), "audio");
     const auto d = h5::Dims(a.get());
-    if (d.size() != 1) throw Error(kComponent, StrCat(where, ": audio is not one-dimensional (mono samples)"));
+    if (d.size() != 1)
+      throw Error(kComponent, StrCat(where, ": audio is not one-dimensional (mono samples)"));
     s.audio.resize(d[0]);
     if (!s.audio.empty()) h5::ReadAll(a.get(), H5T_NATIVE_FLOAT, s.audio.data());
     const json& t0 = s.attrs.contains("audio_t0_s") ? s.attrs["audio_t0_s"] : json(0.0);
     const json& rate = s.attrs.contains("audio_rate") ? s.attrs["audio_rate"] : json(48000);
     if (!t0.is_number()) throw Error(kComponent, StrCat(where, ": audio_t0_s is not a number"));
     if (!rate.is_number_integer() || rate.get<int64_t>() < 1000 || rate.get<int64_t>() > 768000) {
-      throw Error(kComponent, StrCat(where, ": audio_rate ", rate.dump(), " is not a sample rate in Hz"));
+      throw Error(kComponent,
+                  StrCat(where, ": audio_rate ", rate.dump(), " is not a sample rate in Hz"));
     }
     s.audio_t0_s = t0.get<double>();
     s.audio_rate = static_cast<int>(rate.get<int64_t>());
@@ -231,9 +256,11 @@ std::vector<EventRecord> SplitReader::Events() const {
   if (!h5::Exists(file_.get(), "events")) return out;
   h5::Handle ds = h5::OpenDataset(file_.get(), "events");
   const auto dims = h5::Dims(ds.get());
-  if (dims.size() != 1) throw Error(kComponent, StrCat(path_.string(), ": /events is not a one-dimensional table"));
+  if (dims.size() != 1)
+    throw Error(kComponent, StrCat(path_.string(), ": /events is not a one-dimensional table"));
   const h5::Handle type(H5Dget_type(ds.get()));
-  if (H5Tget_class(type.get()) != H5T_COMPOUND) throw Error(kComponent, StrCat(path_.string(), ": /events is not a table of records"));
+  if (H5Tget_class(type.get()) != H5T_COMPOUND)
+    throw Error(kComponent, StrCat(path_.string(), ": /events is not a table of records"));
   const hsize_t n = dims[0];
   if (n == 0) return out;
   std::vector<EventRow> rows(n);

@@ -23,7 +23,8 @@ struct EventRecord {
   cv::Rect bbox;  // empty when none
   std::string material, object;
   double t_hw_s = 0, temperature_c = 0, impact_speed_m_s = 0;
-  bool audible = true;  // its sound peaks over the noise (synthetic truth); inaudible ones are not scored
+  bool audible =
+      true;  // its sound peaks over the noise (synthetic truth); inaudible ones are not scored
   double snr_db = 0;
   bool visible = true;  // the object is inside the (cropped) frames at I_e
 };

@@ -23,9 +23,12 @@ uint64_t HashString(const std::string& s, uint64_t seed) {
 
 const char* SplitName(Split s) {
   switch (s) {
-    case Split::kTrain: return "train";
-    case Split::kVal: return "val";
-    case Split::kTest: return "test";
+    case Split::kTrain:
+      return "train";
+    case Split::kVal:
+      return "val";
+    case Split::kTest:
+      return "test";
   }
   return "?";
 }
@@ -34,14 +37,18 @@ SplitBy ParseSplitBy(const std::string& s) {
   if (s == "sequence") return SplitBy::kSequence;
   if (s == "object") return SplitBy::kObject;
   if (s == "session") return SplitBy::kSession;
-  throw Error(kComponent, StrCat("split-by '", s, "' is not one of sequence, object, session"), ErrorKind::kUsage);
+  throw Error(kComponent, StrCat("split-by '", s, "' is not one of sequence, object, session"),
+              ErrorKind::kUsage);
 }
 
 const char* SplitByName(SplitBy b) {
   switch (b) {
-    case SplitBy::kSequence: return "sequence";
-    case SplitBy::kObject: return "object";
-    case SplitBy::kSession: return "session";
+    case SplitBy::kSequence:
+      return "sequence";
+    case SplitBy::kObject:
+      return "object";
+    case SplitBy::kSession:
+      return "session";
   }
   return "?";
 }
@@ -56,7 +63,8 @@ std::vector<Split> AssignSplits(const std::vector<SplitUnit>& units, const Split
   // Groups: each sequence alone, or all sequences of one object / session together.
   std::map<std::string, std::vector<size_t>> groups;
   for (size_t i = 0; i < units.size(); ++i) {
-    const std::string key = o.by == SplitBy::kSequence ? "seq:" + units[i].id : "grp:" + units[i].group;
+    const std::string key =
+        o.by == SplitBy::kSequence ? "seq:" + units[i].id : "grp:" + units[i].group;
     groups[key].push_back(i);
   }
   // A group's stratum: the most common among its members (ties: the smallest name).
@@ -81,7 +89,8 @@ std::vector<Split> AssignSplits(const std::vector<SplitUnit>& units, const Split
   }
   // Strata in a shuffled order, members shuffled within: one long list of groups.
   std::vector<std::pair<uint64_t, std::string>> strata_order;
-  for (const auto& [name, unused] : strata) strata_order.emplace_back(HashString("stratum:" + name, o.seed), name);
+  for (const auto& [name, unused] : strata)
+    strata_order.emplace_back(HashString("stratum:" + name, o.seed), name);
   std::sort(strata_order.begin(), strata_order.end());
   std::vector<const G*> list;
   for (const auto& [h, name] : strata_order) {

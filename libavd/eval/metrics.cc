@@ -7,7 +7,9 @@
 namespace avd::eval {
 
 nlohmann::json DepthMetrics::ToJson() const {
-  auto num = [](double v) { return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr); };
+  auto num = [](double v) {
+    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+  };
   return {{"n", n},
           {"abs_err_m", num(abs_err_m)},
           {"abs_rel", num(abs_rel)},
@@ -23,7 +25,8 @@ nlohmann::json DepthMetrics::ToJson() const {
           {"within_10pct", num(within_10pct)}};
 }
 
-DepthMetrics ComputeDepthMetrics(const std::vector<double>& pred, const std::vector<double>& truth) {
+DepthMetrics ComputeDepthMetrics(const std::vector<double>& pred,
+                                 const std::vector<double>& truth) {
   DepthMetrics m;
   const size_t n = std::min(pred.size(), truth.size());
   m.n = static_cast<int>(n);

@@ -5,9 +5,9 @@
 #include <sstream>
 
 #include "libavd/core/error.h"
-#include "libavd/core/rle.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
+#include "libavd/core/rle.h"
 
 namespace avd::eval {
 using nlohmann::json;
@@ -16,19 +16,22 @@ constexpr const char* kComponent = "eval.predictions";
 }
 
 json MaskToRle(const cv::Mat& mask) {
-  const std::vector<int64_t> counts = RleEncode(mask.rows, mask.cols, [&](int y, int x) { return mask.at<uint8_t>(y, x) != 0; });
+  const std::vector<int64_t> counts =
+      RleEncode(mask.rows, mask.cols, [&](int y, int x) { return mask.at<uint8_t>(y, x) != 0; });
   return {{"size", {mask.rows, mask.cols}}, {"counts", counts}};
 }
 
 cv::Mat RleToMask(const json& rle) {
   const int h = rle["size"][0], w = rle["size"][1];
   cv::Mat m = cv::Mat::zeros(h, w, CV_8U);
-  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), h, w, [&](int y, int x) { m.at<uint8_t>(y, x) = 255; });
+  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), h, w,
+                [&](int y, int x) { m.at<uint8_t>(y, x) = 255; });
   return m;
 }
 
 json Prediction::ToJson() const {
-  json j = {{"sequence", sequence}, {"range_m", range_m}, {"confidence", confidence}, {"method", method}};
+  json j = {
+      {"sequence", sequence}, {"range_m", range_m}, {"confidence", confidence}, {"method", method}};
   if (std::isfinite(depth_m)) j["depth_m"] = depth_m;
   if (std::isfinite(t_video_s)) j["t_video_s"] = t_video_s;
   if (std::isfinite(t_audio_s)) j["t_audio_s"] = t_audio_s;
@@ -62,7 +65,8 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     }
     const auto v = schema.Check(j);
     if (!v.empty()) {
-      throw Error(kComponent, StrCat(where, ": ", v[0].path.empty() ? "(root)" : v[0].path, ": ", v[0].reason));
+      throw Error(kComponent,
+                  StrCat(where, ": ", v[0].path.empty() ? "(root)" : v[0].path, ": ", v[0].reason));
     }
     Prediction p;
     p.line = no;
@@ -73,7 +77,8 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     p.t_audio_s = j.value("t_audio_s", p.t_audio_s);
     p.frame_e = j.value("frame_e", -1);
     p.frame_s = j.value("frame_s", -1);
-    if (j.contains("bbox")) p.bbox = cv::Rect(j["bbox"][0], j["bbox"][1], j["bbox"][2], j["bbox"][3]);
+    if (j.contains("bbox"))
+      p.bbox = cv::Rect(j["bbox"][0], j["bbox"][1], j["bbox"][2], j["bbox"][3]);
     if (j.contains("mask")) {
       // The schema bounds each side to 16384 and each run to 2^28: no product or sum overflows.
       const int64_t h = j["mask"]["size"][0], w = j["mask"]["size"][1];
@@ -83,7 +88,8 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
         if (sum > h * w) break;
       }
       if (h * w > (int64_t{1} << 28) || sum != h * w) {
-        throw Error(kComponent, StrCat(where, ": mask/counts: the runs cover ", sum, " pixels but mask/size is ", h, "x", w));
+        throw Error(kComponent, StrCat(where, ": mask/counts: the runs cover ", sum,
+                                       " pixels but mask/size is ", h, "x", w));
       }
       p.mask = RleToMask(j["mask"]);
     }

@@ -32,7 +32,8 @@ struct Prediction {
 // Reads and validates every line; the first bad line is an Error naming the file, the line and
 // the JSON path ("P.jsonl: line 17: range_m: ...").
 std::vector<Prediction> ReadPredictions(const std::filesystem::path& path);
-void WritePredictions(const std::filesystem::path& path, const std::vector<Prediction>& predictions);
+void WritePredictions(const std::filesystem::path& path,
+                      const std::vector<Prediction>& predictions);
 
 // COCO RLE <-> 0/255 masks.
 nlohmann::json MaskToRle(const cv::Mat& mask);

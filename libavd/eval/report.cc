@@ -19,13 +19,12 @@ std::string F(const json& v, int digits, double scale = 1.0) {
   return buf;
 }
 
-std::string FpsName(const json& g) {
-  return g["method"] == "zed" ? "–" : F(g["fps"], 0);
-}
+std::string FpsName(const json& g) { return g["method"] == "zed" ? "–" : F(g["fps"], 0); }
 
 std::string MethodName(const json& g) {
   if (g["method"] == "zed") return "ZED stereo (S)";
-  return g["method"].get<std::string>() == "fbdepth" ? "FBDepth (A+V)" : g["method"].get<std::string>();
+  return g["method"].get<std::string>() == "fbdepth" ? "FBDepth (A+V)"
+                                                     : g["method"].get<std::string>();
 }
 
 std::string Csv(const std::string& s) {
@@ -41,23 +40,32 @@ std::string ReportMarkdown(const json& r) {
   std::ostringstream s;
   const auto bins = r["bin_names"].get<std::vector<std::string>>();
   const auto edges = r["bins_m"].get<std::vector<double>>();
-  s << "# FBDepth evaluation: " << r["dataset"].get<std::string>() << " (" << r["split"].get<std::string>() << ", "
-    << r["sequences"] << " sequences)\n\n";
+  s << "# FBDepth evaluation: " << r["dataset"].get<std::string>() << " ("
+    << r["split"].get<std::string>() << ", " << r["sequences"] << " sequences)\n\n";
   if (r.contains("calibration") && r["calibration"].is_object()) {
     s << "Calibration: t_hw = " << F(r["calibration"]["t_hw_s"], 3, 1e3) << " ms";
-    if (r["calibration"].contains("material_offsets_s") && !r["calibration"]["material_offsets_s"].empty()) s << " (with per-material offsets)";
+    if (r["calibration"].contains("material_offsets_s") &&
+        !r["calibration"]["material_offsets_s"].empty())
+      s << " (with per-material offsets)";
     s << ".\n\n";
   }
   std::string bin_text;
   for (size_t k = 0; k < bins.size(); ++k) {
     bin_text += (k ? ", " : "") + bins[k] + " " +
-                (k == 0 ? StrCat("< ", edges[0], " m") : k == bins.size() - 1 ? StrCat(">= ", edges.back(), " m") : StrCat(edges[k - 1], "-", edges[k], " m"));
+                (k == 0                 ? StrCat("< ", edges[0], " m")
+                 : k == bins.size() - 1 ? StrCat(">= ", edges.back(), " m")
+                                        : StrCat(edges[k - 1], "-", edges[k], " m"));
   }
-  s << "Distance bins: " << bin_text << ". Depth is the range from the camera to the sound source, scored over every "
-       "matched event that is audible and visible (found or not); missed events are listed below and count against recall. An event is found when the "
-       "prediction's mask overlaps the truth's (IoU > 0.5) and its time lies between the true frames around the contact at "
-       "that fps, give or take a quarter of a frame interval (a frame whose exposure straddles the contact shows both sides of "
-       "it; the strict counts are in the last column); recall = found / scored events (audible and inside the frames), precision = found / predicted (an event "
+  s << "Distance bins: " << bin_text
+    << ". Depth is the range from the camera to the sound source, scored over every "
+       "matched event that is audible and visible (found or not); missed events are listed below "
+       "and count against recall. An event is found when the "
+       "prediction's mask overlaps the truth's (IoU > 0.5) and its time lies between the true "
+       "frames around the contact at "
+       "that fps, give or take a quarter of a frame interval (a frame whose exposure straddles the "
+       "contact shows both sides of "
+       "it; the strict counts are in the last column); recall = found / scored events (audible and "
+       "inside the frames), precision = found / predicted (an event "
        "too faint to hear that is still found is not a false positive).\n\n";
   // Table III: method × fps (flow interpolation), AbsErr / AbsRel / RMSE per bin.
   s << "## Depth by distance (paper Table III)\n\n| Method | FPS | ";
@@ -71,7 +79,10 @@ std::string ReportMarkdown(const json& r) {
     if (g["method"] != "zed" && g["interp"] != "flow" && g["interp"] != "") continue;
     s << "| " << MethodName(g) << " | " << FpsName(g) << " | ";
     for (const char* key : {"abs_err_m", "abs_rel", "rmse_m"}) {
-      for (const std::string& b : bins) s << F(g["depth"][b][key], std::string(key) == "abs_rel" ? 2 : 3, std::string(key) == "abs_rel" ? 100.0 : 1.0) << " | ";
+      for (const std::string& b : bins)
+        s << F(g["depth"][b][key], std::string(key) == "abs_rel" ? 2 : 3,
+               std::string(key) == "abs_rel" ? 100.0 : 1.0)
+          << " | ";
     }
     s << F(g["depth"]["all"]["abs_rel"], 2, 100.0) << " | " << g["depth"]["all"]["n"] << " |\n";
   }
@@ -81,57 +92,75 @@ std::string ReportMarkdown(const json& r) {
     if (g["method"] != "zed") top = std::max(top, g["fps"].get<double>());
   }
   s << "\n## Ablation at " << F(json(top), 0) << " fps (paper Table IV)\n\n"
-    << "| Method | AbsErr (m) | AbsRel (%) | RMSE (m) | median err (m) | within 1% / 5% / 10% | Recall (%) | Precision (%) |\n"
+    << "| Method | AbsErr (m) | AbsRel (%) | RMSE (m) | median err (m) | within 1% / 5% / 10% | "
+       "Recall (%) | Precision (%) |\n"
     << "|---|---|---|---|---|---|---|---|\n";
   for (const char* interp : {"none", "center", "bbox", "centroid", "flow"}) {
     for (const json& g : r["groups"]) {
       if (g["method"] == "zed" || g["interp"] != interp || g["fps"].get<double>() != top) continue;
       const json& d = g["depth"]["all"];
-      const std::string name = std::string(interp) == "none" ? "FBDepth w/o interp" : std::string(interp) == "flow" ? "FBDepth (flow)" : StrCat("FBDepth w/ ", interp);
-      s << "| " << name << " | " << F(d["abs_err_m"], 3) << " | " << F(d["abs_rel"], 2, 100) << " | " << F(d["rmse_m"], 3) << " | "
-        << F(d["median_abs_err_m"], 3) << " | " << F(d["within_1pct"], 0, 100) << " / " << F(d["within_5pct"], 0, 100) << " / "
-        << F(d["within_10pct"], 0, 100) << " | " << F(g["events"]["recall"], 1, 100) << " | " << F(g["events"]["precision"], 1, 100)
-        << " |\n";
+      const std::string name = std::string(interp) == "none"   ? "FBDepth w/o interp"
+                               : std::string(interp) == "flow" ? "FBDepth (flow)"
+                                                               : StrCat("FBDepth w/ ", interp);
+      s << "| " << name << " | " << F(d["abs_err_m"], 3) << " | " << F(d["abs_rel"], 2, 100)
+        << " | " << F(d["rmse_m"], 3) << " | " << F(d["median_abs_err_m"], 3) << " | "
+        << F(d["within_1pct"], 0, 100) << " / " << F(d["within_5pct"], 0, 100) << " / "
+        << F(d["within_10pct"], 0, 100) << " | " << F(g["events"]["recall"], 1, 100) << " | "
+        << F(g["events"]["precision"], 1, 100) << " |\n";
     }
   }
   // Per material (Fig. 5).
   s << "\n## Depth per material at " << F(json(top), 0) << " fps, flow (paper Fig. 5)\n\n"
-    << "| Material | n | median AbsErr (m) | AbsErr (m) | AbsRel (%) | RMSE (m) |\n|---|---|---|---|---|---|\n";
+    << "| Material | n | median AbsErr (m) | AbsErr (m) | AbsRel (%) | RMSE (m) "
+       "|\n|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top) continue;
     for (const auto& [m, d] : g["materials"].items()) {
-      s << "| " << m << " | " << d["n"] << " | " << F(d["median_abs_err_m"], 3) << " | " << F(d["abs_err_m"], 3) << " | "
-        << F(d["abs_rel"], 2, 100) << " | " << F(d["rmse_m"], 3) << " |\n";
+      s << "| " << m << " | " << d["n"] << " | " << F(d["median_abs_err_m"], 3) << " | "
+        << F(d["abs_err_m"], 3) << " | " << F(d["abs_rel"], 2, 100) << " | " << F(d["rmse_m"], 3)
+        << " |\n";
     }
   }
   // Temporal errors per fps (Fig. 4), where truth has exact times.
   s << "\n## Timing errors against exact truth (paper Fig. 4)\n\n"
-    << "| FPS | interp | n | video median abs (ms) | video p90 (ms) | video bias (ms) | audio median abs (ms) | audio p90 (ms) |\n"
+    << "| FPS | interp | n | video median abs (ms) | video p90 (ms) | video bias (ms) | audio "
+       "median abs (ms) | audio p90 (ms) |\n"
     << "|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || !g.contains("temporal")) continue;
     const json& v = g["temporal"]["video_ms"];
     const json& a = g["temporal"]["audio_ms"];
     if (v["n"].get<int>() == 0) continue;
-    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << v["n"] << " | " << F(v["median_abs_ms"], 3) << " | "
-      << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3) << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
+    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << v["n"] << " | "
+      << F(v["median_abs_ms"], 3) << " | " << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3)
+      << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
   }
   // Events.
-  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | found scored | recall (%) | precision (%) | strict recall / precision (%) |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | "
+       "found scored | recall (%) | precision (%) | strict recall / precision (%) "
+       "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed") continue;
     const json& e = g["events"];
-    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << e["truth"] << " | " << e["audible"] << " | "
-      << e["visible"] << " | " << e["scorable"] << " | " << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | " << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " | "
+    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << e["truth"]
+      << " | " << e["audible"] << " | " << e["visible"] << " | " << e["scorable"] << " | "
+      << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | "
+      << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " | "
       << F(e["recall_strict"], 1, 100) << " / " << F(e["precision_strict"], 1, 100) << " |\n";
   }
   for (const json& g : r["groups"]) {
-    if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top || g["missed"].empty()) continue;
-    s << "\nMissed at " << F(json(top), 0) << " fps (flow): \n\n| sequence | event | range (m) | material | audible | visible | why |\n|---|---|---|---|---|---|---|\n";
+    if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top ||
+        g["missed"].empty())
+      continue;
+    s << "\nMissed at " << F(json(top), 0)
+      << " fps (flow): \n\n| sequence | event | range (m) | material | audible | visible | why "
+         "|\n|---|---|---|---|---|---|---|\n";
     for (const json& m : g["missed"]) {
-      s << "| " << m["sequence"].get<std::string>() << " | " << m["event"] << " | " << F(m["range_m"], 2) << " | "
-        << m["material"].get<std::string>() << " | " << (m["audible"].get<bool>() ? "yes" : "no") << " | "
-        << (m.value("visible", true) ? "yes" : "no") << " | " << m["reason"].get<std::string>() << " |\n";
+      s << "| " << m["sequence"].get<std::string>() << " | " << m["event"] << " | "
+        << F(m["range_m"], 2) << " | " << m["material"].get<std::string>() << " | "
+        << (m["audible"].get<bool>() ? "yes" : "no") << " | "
+        << (m.value("visible", true) ? "yes" : "no") << " | " << m["reason"].get<std::string>()
+        << " |\n";
     }
   }
   for (const json& n : r["notes"]) s << "\nNote: " << n.get<std::string>() << "\n";
@@ -143,7 +172,8 @@ const OutputKind& ReportOutputKind() {
   return k;
 }
 
-void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res, const std::vector<Prediction>* predictions) {
+void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res,
+                 const std::vector<Prediction>* predictions) {
   const std::filesystem::path dir = NormalizeOutputPath(dir_in, "--report");
   CheckReplaceable(dir, ReportOutputKind(), "--report");
   avd::json::Validate(res.report, avd::json::Schema("report"), "report.json (generated)");

@@ -50,7 +50,8 @@ void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
     }
   };
   const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int workers = std::max(1, std::min(jobs > 0 ? jobs : static_cast<int>(hw), static_cast<int>(n)));
+  const int workers =
+      std::max(1, std::min(jobs > 0 ? jobs : static_cast<int>(hw), static_cast<int>(n)));
   std::vector<std::thread> pool;
   for (int k = 0; k < workers; ++k) pool.emplace_back(work);
   for (std::thread& t : pool) t.join();
@@ -61,7 +62,8 @@ void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
 void RunOptions::Check() const {
   CheckOption(!dataset.empty(), kComponent, "--dataset is required");
   CheckOption(!fps.empty() && !interps.empty(), kComponent, "at least one fps and one interp");
-  for (double f : fps) CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
+  for (double f : fps)
+    CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
   CheckOption(jobs >= 0 && jobs <= 1024, kComponent, "jobs must lie in [0, 1024]");
   pipeline.Check();
 }
@@ -80,7 +82,8 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
   return q;
 }
 
-std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal, RunTiming* timing) {
+std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal,
+                                   RunTiming* timing) {
   o.Check();
   const auto t0 = std::chrono::steady_clock::now();
   const dataset::SplitReader rd(o.dataset, o.split);
@@ -89,17 +92,20 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
   // all; a sequence of another rate still fails on its own below).
   if (!rd.ids().empty()) {
     const std::vector<double> pts = rd.Pts(rd.ids()[0]);
-    for (double fps : o.fps) pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
+    for (double fps : o.fps)
+      pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
   }
   std::vector<std::vector<Prediction>> per(rd.ids().size());
   std::atomic<int> frames{0};
-  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()), o.progress && StderrIsTerminal());
+  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()),
+                    o.progress && StderrIsTerminal());
   Parallel(rd.ids().size(), o.jobs, &progress, [&](size_t i) {
     const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
     const pipeline::Sequence full = ToPipelineSequence(data);
     frames += static_cast<int>(full.frames.size());
     for (double fps : o.fps) {
-      pipeline::CheckSubsampleRate(full.pts_s, fps, StrCat("sequence ", data.id, " of ", rd.path().string()));
+      pipeline::CheckSubsampleRate(full.pts_s, fps,
+                                   StrCat("sequence ", data.id, " of ", rd.path().string()));
       const int n = pipeline::SubsampleStep(full.pts_s, fps);
       const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
       const auto results = pipe.RunAll(seq, cal, o.interps);
@@ -164,18 +170,21 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
       const dataset::EventRecord* best = nullptr;
       double bd = 0.02;
       for (const dataset::EventRecord& e : truth) {
-        if (e.truth && e.audible && e.visible && e.sequence == p.sequence && std::abs(e.t_video_s - p.t_video_s) < bd) {
+        if (e.truth && e.audible && e.visible && e.sequence == p.sequence &&
+            std::abs(e.t_video_s - p.t_video_s) < bd) {
           bd = std::abs(e.t_video_s - p.t_video_s);
           best = &e;
         }
       }
-      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005) delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
+      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005)
+        delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
     }
     for (const auto& [m, v] : delays) {
       const double n = static_cast<double>(v.size());
       r.calibration.onset_delay_s[m] = Median(v) * n / (n + 2.0);
     }
-    for (Prediction& p : preds) p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
+    for (Prediction& p : preds)
+      p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
   }
   struct Sample {
     std::string device, material;
@@ -186,9 +195,13 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
     const json& at = attrs.at(p.sequence);
     if (!at["range_m"].is_number()) continue;
     samples.push_back({DeviceOf(at), at.value("material", ""),
-                       pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(), at.value("temperature_c", 20.0))});
+                       pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(),
+                                           at.value("temperature_c", 20.0))});
   }
-  if (samples.empty()) throw Error("eval.calibrate", StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
+  if (samples.empty())
+    throw Error(
+        "eval.calibrate",
+        StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
   // Robust consensus: median, then drop pairs more than 10 ms off it (a mismatched sound) and
   // take the median again.
   std::vector<double> all;
@@ -216,7 +229,8 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
     // The onset of a soft impact is picked later than a hard one's: learn each material's share,
     // shrunk towards 0 when it has few events.
     std::map<std::string, std::vector<double>> by_mat;
-    for (const Sample& s : kept) by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
+    for (const Sample& s : kept)
+      by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
     for (const auto& [m, v] : by_mat) {
       if (m.empty()) continue;
       const double n = static_cast<double>(v.size());

@@ -31,14 +31,15 @@ struct RunTiming {
   int frames = 0;
 };
 
-std::vector<Prediction> RunOnSplit(const RunOptions& options, const pipeline::Calibration& calibration,
+std::vector<Prediction> RunOnSplit(const RunOptions& options,
+                                   const pipeline::Calibration& calibration,
                                    RunTiming* timing = nullptr);
 
 struct CalibrationResult {
   pipeline::Calibration calibration;
   int events = 0;
-  int rejected = 0;   // pairs too far from the consensus (mismatched sounds)
-  double spread_s = 0;  // median absolute deviation of the offsets
+  int rejected = 0;               // pairs too far from the consensus (mismatched sounds)
+  double spread_s = 0;            // median absolute deviation of the offsets
   nlohmann::json ToJson() const;  // schemas/calibration.schema.json
 };
 

@@ -41,13 +41,15 @@ double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
   return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
 }
 
-
 json Stats(const std::vector<double>& errs_ms) {
   std::vector<double> a;
   for (double e : errs_ms) a.push_back(std::abs(e));
   json cdf = json::array();
   for (double ms : {0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0}) {
-    const double share = a.empty() ? 0.0 : static_cast<double>(std::count_if(a.begin(), a.end(), [&](double x) { return x <= ms; })) / a.size();
+    const double share = a.empty() ? 0.0
+                                   : static_cast<double>(std::count_if(
+                                         a.begin(), a.end(), [&](double x) { return x <= ms; })) /
+                                         a.size();
     cdf.push_back({ms, share});
   }
   auto num = [](double v) { return std::isfinite(v) ? json(v) : json(nullptr); };
@@ -62,7 +64,8 @@ json Stats(const std::vector<double>& errs_ms) {
 
 // The frames around t in every n-th frame of `pts` (n from the group's fps): what a pipeline at
 // that fps can bracket the contact with.
-std::pair<double, double> Bracket(const std::vector<double>& pts, double fps, double t, double lo, double hi) {
+std::pair<double, double> Bracket(const std::vector<double>& pts, double fps, double t, double lo,
+                                  double hi) {
   const size_t n = static_cast<size_t>(pipeline::SubsampleStep(pts, fps));
   if (n == 1) return {lo, hi};
   double a = lo, b = hi;
@@ -89,9 +92,11 @@ struct Pair {
 }  // namespace
 
 void ScoreOptions::Check() const {
-  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent, "bins_m must be ascending");
-  CheckOption(iou_min >= 0 && iou_min <= 1 && match_window_s > 0 && bracket_slack_frac >= 0 && bracket_slack_frac < 0.5, kComponent,
-              "bad iou_min, match_window_s or bracket_slack_frac (in [0, 0.5))");
+  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent,
+              "bins_m must be ascending");
+  CheckOption(iou_min >= 0 && iou_min <= 1 && match_window_s > 0 && bracket_slack_frac >= 0 &&
+                  bracket_slack_frac < 0.5,
+              kComponent, "bad iou_min, match_window_s or bracket_slack_frac (in [0, 0.5))");
 }
 
 GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string& split) {
@@ -106,7 +111,9 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
     const json at = rd.Attrs(id);
     s.material = at.value("material", "");
     s.range_m = at["range_m"].is_number() ? at["range_m"].get<double>() : kNaN;
-    s.zed_range_m = at.contains("zed_range_m") && at["zed_range_m"].is_number() ? at["zed_range_m"].get<double>() : kNaN;
+    s.zed_range_m = at.contains("zed_range_m") && at["zed_range_m"].is_number()
+                        ? at["zed_range_m"].get<double>()
+                        : kNaN;
     std::vector<const dataset::EventRecord*> mine;
     for (const auto& e : events) {
       if (e.sequence == id && e.truth) mine.push_back(&e);
@@ -155,12 +162,32 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
   return g;
 }
 
-ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds, const ScoreOptions& o) {
+ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds,
+                  const ScoreOptions& o) {
   o.Check();
   ScoreResult out;
-  out.csv.push_back({"method", "fps", "interp", "sequence", "event", "material", "bin", "audible", "visible", "matched", "found", "iou",
-                     "t_video_true_s", "t_video_pred_s", "video_err_ms", "t_audio_true_s", "t_audio_pred_s", "audio_err_ms",
-                     "range_true_m", "range_pred_m", "abs_err_m", "rel_err"});
+  out.csv.push_back({"method",
+                     "fps",
+                     "interp",
+                     "sequence",
+                     "event",
+                     "material",
+                     "bin",
+                     "audible",
+                     "visible",
+                     "matched",
+                     "found",
+                     "iou",
+                     "t_video_true_s",
+                     "t_video_pred_s",
+                     "video_err_ms",
+                     "t_audio_true_s",
+                     "t_audio_pred_s",
+                     "audio_err_ms",
+                     "range_true_m",
+                     "range_pred_m",
+                     "abs_err_m",
+                     "rel_err"});
   std::map<std::string, const SequenceTruth*> by_id;
   for (const SequenceTruth& s : truth.sequences) by_id[s.id] = &s;
   // Groups: method × fps × interp.
@@ -183,8 +210,9 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                  {"groups", json::array()},
                  {"notes", json::array()}};
   if (!unknown.empty()) {
-    report["notes"].push_back(StrCat(unknown.size(), " predicted sequence id(s) are not in the split and were ignored, e.g. ",
-                                     *unknown.begin()));
+    report["notes"].push_back(StrCat(
+        unknown.size(), " predicted sequence id(s) are not in the split and were ignored, e.g. ",
+        *unknown.begin()));
   }
   int n_truth_events = 0, n_audible = 0, n_visible = 0, n_scorable = 0;
   for (const SequenceTruth& s : truth.sequences) {
@@ -204,7 +232,8 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     for (const Prediction* p : group) per_seq[p->sequence].push_back(p);
     for (const SequenceTruth& s : truth.sequences) {
       auto it = per_seq.find(s.id);
-      std::vector<const Prediction*> ps = it == per_seq.end() ? std::vector<const Prediction*>{} : it->second;
+      std::vector<const Prediction*> ps =
+          it == per_seq.end() ? std::vector<const Prediction*>{} : it->second;
       std::vector<bool> used(ps.size(), false);
       // Pair by time where both have times (closest first), else by confidence in order.
       struct Cand {
@@ -223,7 +252,8 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
           }
         }
       }
-      std::sort(cands.begin(), cands.end(), [](const Cand& a, const Cand& b) { return a.cost < b.cost; });
+      std::sort(cands.begin(), cands.end(),
+                [](const Cand& a, const Cand& b) { return a.cost < b.cost; });
       std::vector<bool> tused(s.events.size(), false);
       for (const Cand& c : cands) {
         if (used[c.p] || tused[c.t]) continue;
@@ -237,13 +267,17 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         // The mask is compared with the truth at the frame the prediction names as I_e.
         const auto near = pr.t->masks_near.find(pr.p->frame_e);
         const cv::Mat& tmask = near != pr.t->masks_near.end() ? near->second : pr.t->mask;
-        if (!tmask.empty() && !pr.p->mask.empty()) pr.iou = pipeline::MaskIoU(pr.p->mask, tmask);  // a mask of the wrong size overlaps nothing
-        else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0) pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
+        if (!tmask.empty() && !pr.p->mask.empty())
+          pr.iou =
+              pipeline::MaskIoU(pr.p->mask, tmask);  // a mask of the wrong size overlaps nothing
+        else if (pr.t->bbox.area() > 0 && pr.p->bbox.area() > 0)
+          pr.iou = BoxIoU(pr.p->bbox, pr.t->bbox);
         if (pr.t->has_times) {
           // A prediction without a time cannot lie in the bracket.
           pr.in_bracket = pr.in_bracket_strict = false;
           if (std::isfinite(pr.p->t_video_s)) {
-            const auto [a, b] = Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
+            const auto [a, b] =
+                Bracket(s.pts_s, pr.p->fps, pr.t->t_video_s, pr.t->t_frame_e_s, pr.t->t_frame_s_s);
             const double slack = o.bracket_slack_frac * (b - a);
             pr.in_bracket = pr.p->t_video_s >= a - slack && pr.p->t_video_s <= b + slack;
             pr.in_bracket_strict = pr.p->t_video_s >= a && pr.p->t_video_s <= b;
@@ -264,7 +298,8 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     // still gives a range).
     std::map<std::string, std::pair<std::vector<double>, std::vector<double>>> by_bin, by_mat;
     std::vector<double> all_p, all_t, inaud_p, inaud_t, verr, aerr;
-    int found = 0, found_audible = 0, found_scorable = 0, found_strict = 0, found_scorable_strict = 0;
+    int found = 0, found_audible = 0, found_scorable = 0, found_strict = 0,
+        found_scorable_strict = 0;
     for (const Pair& pr : pairs) {
       found += pr.found;
       found_audible += pr.found && pr.t->audible;
@@ -279,24 +314,43 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         by_bin[Bin(g, o.bins_m)].second.push_back(g);
         by_mat[pr.t->material].first.push_back(d);
         by_mat[pr.t->material].second.push_back(g);
-        if (pr.t->has_times && std::isfinite(pr.p->t_video_s)) verr.push_back((pr.p->t_video_s - pr.t->t_video_s) * 1e3);
-        if (pr.t->has_times && std::isfinite(pr.p->t_audio_s)) aerr.push_back((pr.p->t_audio_s - pr.t->t_audio_s) * 1e3);
+        if (pr.t->has_times && std::isfinite(pr.p->t_video_s))
+          verr.push_back((pr.p->t_video_s - pr.t->t_video_s) * 1e3);
+        if (pr.t->has_times && std::isfinite(pr.p->t_audio_s))
+          aerr.push_back((pr.p->t_audio_s - pr.t->t_audio_s) * 1e3);
       } else {
         inaud_p.push_back(d);  // heard too faintly (or seen outside the frames)
         inaud_t.push_back(g);
       }
-      out.csv.push_back({method, StrCat(fps), interp, pr.s->id, StrCat(pr.t->index), pr.t->material, Bin(g, o.bins_m),
-                         pr.t->audible ? "1" : "0", pr.t->visible ? "1" : "0", "1", pr.found ? "1" : "0", StrCat(pr.iou),
-                         pr.t->has_times ? StrCat(pr.t->t_video_s) : "", StrCat(pr.p->t_video_s),
+      out.csv.push_back({method,
+                         StrCat(fps),
+                         interp,
+                         pr.s->id,
+                         StrCat(pr.t->index),
+                         pr.t->material,
+                         Bin(g, o.bins_m),
+                         pr.t->audible ? "1" : "0",
+                         pr.t->visible ? "1" : "0",
+                         "1",
+                         pr.found ? "1" : "0",
+                         StrCat(pr.iou),
+                         pr.t->has_times ? StrCat(pr.t->t_video_s) : "",
+                         StrCat(pr.p->t_video_s),
                          pr.t->has_times ? StrCat((pr.p->t_video_s - pr.t->t_video_s) * 1e3) : "",
-                         pr.t->has_times ? StrCat(pr.t->t_audio_s) : "", StrCat(pr.p->t_audio_s),
-                         pr.t->has_times ? StrCat((pr.p->t_audio_s - pr.t->t_audio_s) * 1e3) : "", StrCat(g), StrCat(d),
-                         StrCat(std::abs(d - g)), StrCat(std::abs(d - g) / g)});
+                         pr.t->has_times ? StrCat(pr.t->t_audio_s) : "",
+                         StrCat(pr.p->t_audio_s),
+                         pr.t->has_times ? StrCat((pr.p->t_audio_s - pr.t->t_audio_s) * 1e3) : "",
+                         StrCat(g),
+                         StrCat(d),
+                         StrCat(std::abs(d - g)),
+                         StrCat(std::abs(d - g) / g)});
     }
     json depth = {{"all", ComputeDepthMetrics(all_p, all_t).ToJson()}};
-    for (const std::string& b : bins) depth[b] = ComputeDepthMetrics(by_bin[b].first, by_bin[b].second).ToJson();
+    for (const std::string& b : bins)
+      depth[b] = ComputeDepthMetrics(by_bin[b].first, by_bin[b].second).ToJson();
     json materials = json::object();
-    for (const auto& [m, v] : by_mat) materials[m] = ComputeDepthMetrics(v.first, v.second).ToJson();
+    for (const auto& [m, v] : by_mat)
+      materials[m] = ComputeDepthMetrics(v.first, v.second).ToJson();
     json missed = json::array();
     std::map<const TruthEvent*, const Pair*> pair_of;
     for (const Pair& x : pairs) pair_of[x.t] = &x;
@@ -305,24 +359,70 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
         const auto found_pair = pair_of.find(&t);
         const Pair* pr = found_pair == pair_of.end() ? nullptr : found_pair->second;
         if (pr && pr->found) continue;
-        std::string reason = !pr ? "no prediction near it"
-                             : !pr->in_bracket ? (std::isfinite(pr->p->t_video_s) ? "predicted time outside the true frame bracket"
-                                                                                   : "the prediction has no t_video_s")
-                             : pr->iou < 0 ? "the prediction has no mask or box to compare"
-                                           : StrCat("mask IoU ", pr->iou, " <= ", o.iou_min);
-        missed.push_back({{"sequence", s.id}, {"event", t.index}, {"range_m", t.range_m}, {"material", t.material},
-                          {"audible", t.audible}, {"visible", t.visible}, {"reason", reason}});
+        std::string reason =
+            !pr ? "no prediction near it"
+            : !pr->in_bracket
+                ? (std::isfinite(pr->p->t_video_s) ? "predicted time outside the true frame bracket"
+                                                   : "the prediction has no t_video_s")
+            : pr->iou < 0 ? "the prediction has no mask or box to compare"
+                          : StrCat("mask IoU ", pr->iou, " <= ", o.iou_min);
+        missed.push_back({{"sequence", s.id},
+                          {"event", t.index},
+                          {"range_m", t.range_m},
+                          {"material", t.material},
+                          {"audible", t.audible},
+                          {"visible", t.visible},
+                          {"reason", reason}});
         if (!pr) {
-          out.csv.push_back({method, StrCat(fps), interp, s.id, StrCat(t.index), t.material, Bin(t.range_m, o.bins_m),
-                             t.audible ? "1" : "0", t.visible ? "1" : "0", "0", "0", "", t.has_times ? StrCat(t.t_video_s) : "", "", "",
-                             t.has_times ? StrCat(t.t_audio_s) : "", "", "", StrCat(t.range_m), "", "", ""});
+          out.csv.push_back({method,
+                             StrCat(fps),
+                             interp,
+                             s.id,
+                             StrCat(t.index),
+                             t.material,
+                             Bin(t.range_m, o.bins_m),
+                             t.audible ? "1" : "0",
+                             t.visible ? "1" : "0",
+                             "0",
+                             "0",
+                             "",
+                             t.has_times ? StrCat(t.t_video_s) : "",
+                             "",
+                             "",
+                             t.has_times ? StrCat(t.t_audio_s) : "",
+                             "",
+                             "",
+                             StrCat(t.range_m),
+                             "",
+                             "",
+                             ""});
         }
       }
     }
     for (const Prediction* p : unmatched) {
       const SequenceTruth* s = by_id.at(p->sequence);
-      out.csv.push_back({method, StrCat(fps), interp, p->sequence, "", s->material, "", "", "", "0", "0", "", "", StrCat(p->t_video_s), "", "",
-                         StrCat(p->t_audio_s), "", "", StrCat(p->range_m), "", ""});
+      out.csv.push_back({method,
+                         StrCat(fps),
+                         interp,
+                         p->sequence,
+                         "",
+                         s->material,
+                         "",
+                         "",
+                         "",
+                         "0",
+                         "0",
+                         "",
+                         "",
+                         StrCat(p->t_video_s),
+                         "",
+                         "",
+                         StrCat(p->t_audio_s),
+                         "",
+                         "",
+                         StrCat(p->range_m),
+                         "",
+                         ""});
     }
     const int n_pred = static_cast<int>(group.size());
     json g = {{"method", method},
@@ -342,12 +442,17 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
                 {"scorable", n_scorable},
                 {"found_scorable", found_scorable},
                 {"unmatched_predictions", unmatched.size()},
-                {"recall", n_scorable ? json(static_cast<double>(found_scorable) / n_scorable) : json(nullptr)},
-                {"recall_all", n_truth_events ? json(static_cast<double>(found) / n_truth_events) : json(nullptr)},
+                {"recall", n_scorable ? json(static_cast<double>(found_scorable) / n_scorable)
+                                      : json(nullptr)},
+                {"recall_all", n_truth_events ? json(static_cast<double>(found) / n_truth_events)
+                                              : json(nullptr)},
                 {"precision", n_pred ? json(static_cast<double>(found) / n_pred) : json(nullptr)},
                 {"bracket_slack_frac", o.bracket_slack_frac},
-                {"recall_strict", n_scorable ? json(static_cast<double>(found_scorable_strict) / n_scorable) : json(nullptr)},
-                {"precision_strict", n_pred ? json(static_cast<double>(found_strict) / n_pred) : json(nullptr)}}},
+                {"recall_strict",
+                 n_scorable ? json(static_cast<double>(found_scorable_strict) / n_scorable)
+                            : json(nullptr)},
+                {"precision_strict",
+                 n_pred ? json(static_cast<double>(found_strict) / n_pred) : json(nullptr)}}},
               {"temporal", {{"video_ms", Stats(verr)}, {"audio_ms", Stats(aerr)}}},
               {"missed", missed}};
     report["groups"].push_back(g);
@@ -370,8 +475,12 @@ ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& preds
     }
     if (!all_p.empty()) {
       json depth = {{"all", ComputeDepthMetrics(all_p, all_t).ToJson()}};
-      for (const std::string& b : bins) depth[b] = ComputeDepthMetrics(by_bin[b].first, by_bin[b].second).ToJson();
-      report["groups"].push_back({{"method", "zed"}, {"fps", 0}, {"interp", "stereo"}, {"depth", depth},
+      for (const std::string& b : bins)
+        depth[b] = ComputeDepthMetrics(by_bin[b].first, by_bin[b].second).ToJson();
+      report["groups"].push_back({{"method", "zed"},
+                                  {"fps", 0},
+                                  {"interp", "stereo"},
+                                  {"depth", depth},
                                   {"sequences_without_zed", missing}});
     }
   }

@@ -17,8 +17,8 @@ namespace avd::eval {
 
 struct ScoreOptions {
   std::vector<double> bins_m = {10, 30};
-  double iou_min = 0.5;         // an event is found when its mask (or box) overlaps this much
-  double match_window_s = 0.05; // predictions are paired with truth events this close in time
+  double iou_min = 0.5;          // an event is found when its mask (or box) overlaps this much
+  double match_window_s = 0.05;  // predictions are paired with truth events this close in time
   // At a lower fps the true bracket is the pair of frames of the subsampled clip (every n-th
   // frame from the first) around the contact, as a pipeline at that fps sees it.
   // It is widened at each end by this share of its width: a frame whose exposure straddles the
@@ -42,7 +42,7 @@ struct TruthEvent {
   bool visible = true;  // inside the (cropped) frames
   double snr_db = 0;
   bool Scorable() const { return audible && visible; }  // findable from the sequence alone
-  cv::Mat mask;  // 0/255 at frame_e, empty when none
+  cv::Mat mask;                                         // 0/255 at frame_e, empty when none
   cv::Rect bbox;
   std::map<int, cv::Mat> masks_near;  // 0/255 masks of the frames around the contact
 };
@@ -50,9 +50,9 @@ struct TruthEvent {
 struct SequenceTruth {
   std::string id;
   std::string material;
-  double range_m = 0;      // lidar range of the anchor
+  double range_m = 0;  // lidar range of the anchor
   double zed_range_m = std::numeric_limits<double>::quiet_NaN();
-  std::vector<double> pts_s;  // frame PTS (for the bracket at lower fps); empty without truth
+  std::vector<double> pts_s;       // frame PTS (for the bracket at lower fps); empty without truth
   std::vector<TruthEvent> events;  // synthetic truth, or one event at the anchor (no times)
 };
 
@@ -70,6 +70,7 @@ struct ScoreResult {
   std::vector<std::vector<std::string>> csv;  // header first
 };
 
-ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& predictions, const ScoreOptions& options);
+ScoreResult Score(const GroundTruth& truth, const std::vector<Prediction>& predictions,
+                  const ScoreOptions& options);
 
 }  // namespace avd::eval

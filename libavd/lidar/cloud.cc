@@ -24,15 +24,42 @@ constexpr const char* kComponent = "lidar.cloud";
 double FieldValue(const pcl::PCLPointCloud2& blob, const pcl::PCLPointField& f, size_t point) {
   const uint8_t* p = blob.data.data() + point * blob.point_step + f.offset;
   switch (f.datatype) {
-    case pcl::PCLPointField::INT8: return *reinterpret_cast<const int8_t*>(p);
-    case pcl::PCLPointField::UINT8: return *p;
-    case pcl::PCLPointField::INT16: { int16_t v; std::memcpy(&v, p, 2); return v; }
-    case pcl::PCLPointField::UINT16: { uint16_t v; std::memcpy(&v, p, 2); return v; }
-    case pcl::PCLPointField::INT32: { int32_t v; std::memcpy(&v, p, 4); return v; }
-    case pcl::PCLPointField::UINT32: { uint32_t v; std::memcpy(&v, p, 4); return v; }
-    case pcl::PCLPointField::FLOAT32: { float v; std::memcpy(&v, p, 4); return v; }
-    case pcl::PCLPointField::FLOAT64: { double v; std::memcpy(&v, p, 8); return v; }
-    default: return 0.0;
+    case pcl::PCLPointField::INT8:
+      return *reinterpret_cast<const int8_t*>(p);
+    case pcl::PCLPointField::UINT8:
+      return *p;
+    case pcl::PCLPointField::INT16: {
+      int16_t v;
+      std::memcpy(&v, p, 2);
+      return v;
+    }
+    case pcl::PCLPointField::UINT16: {
+      uint16_t v;
+      std::memcpy(&v, p, 2);
+      return v;
+    }
+    case pcl::PCLPointField::INT32: {
+      int32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case pcl::PCLPointField::UINT32: {
+      uint32_t v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case pcl::PCLPointField::FLOAT32: {
+      float v;
+      std::memcpy(&v, p, 4);
+      return v;
+    }
+    case pcl::PCLPointField::FLOAT64: {
+      double v;
+      std::memcpy(&v, p, 8);
+      return v;
+    }
+    default:
+      return 0.0;
   }
 }
 
@@ -58,13 +85,18 @@ void CheckPcdHeader(const std::filesystem::path& path) {
     std::vector<std::string> vals;
     for (std::string v; ls >> v;) vals.push_back(v);
     auto fail = [&](const std::string& why) {
-      throw Error(kComponent, StrCat(path.string(), ": line ", line_no, " (byte ", line_start, "): ", why));
+      throw Error(kComponent,
+                  StrCat(path.string(), ": line ", line_no, " (byte ", line_start, "): ", why));
     };
     if (key == "VERSION") continue;
-    if (key == "FIELDS") n_fields = vals.size();
-    else if (key == "SIZE") n_size = vals.size();
-    else if (key == "TYPE") n_type = vals.size();
-    else if (key == "COUNT") n_count = vals.size();
+    if (key == "FIELDS")
+      n_fields = vals.size();
+    else if (key == "SIZE")
+      n_size = vals.size();
+    else if (key == "TYPE")
+      n_type = vals.size();
+    else if (key == "COUNT")
+      n_count = vals.size();
     else if (key == "WIDTH" || key == "HEIGHT" || key == "POINTS") {
       try {
         const long long v = vals.size() == 1 ? std::stoll(vals[0]) : -1;
@@ -81,7 +113,8 @@ void CheckPcdHeader(const std::filesystem::path& path) {
       if (data != "ascii" && data != "binary" && data != "binary_compressed") {
         fail("DATA must be ascii, binary or binary_compressed");
       }
-      if (n_fields == 0 || n_size != n_fields || n_type != n_fields || (n_count != 0 && n_count != n_fields)) {
+      if (n_fields == 0 || n_size != n_fields || n_type != n_fields ||
+          (n_count != 0 && n_count != n_fields)) {
         fail("FIELDS, SIZE, TYPE (and COUNT) must be present and list as many entries");
       }
       if (width < 0 || height < 0) fail("WIDTH and HEIGHT must come before DATA");
@@ -97,7 +130,8 @@ void CheckPlyHeader(const std::filesystem::path& path) {
   std::ifstream in(path, std::ios::binary);
   std::string line;
   if (!std::getline(in, line) || line.rfind("ply", 0) != 0) {
-    throw Error(kComponent, StrCat(path.string(), ": byte 0: not a PLY file (it must start with \"ply\")"));
+    throw Error(kComponent,
+                StrCat(path.string(), ": byte 0: not a PLY file (it must start with \"ply\")"));
   }
   size_t lines = 0;
   while (std::getline(in, line) && ++lines < 10000) {
@@ -112,12 +146,17 @@ Cloud::Ptr FromBlob(const pcl::PCLPointCloud2& blob, const std::filesystem::path
   const pcl::PCLPointField* fz = nullptr;
   const pcl::PCLPointField* fi = nullptr;
   for (const auto& f : blob.fields) {
-    if (f.name == "x") fx = &f;
-    else if (f.name == "y") fy = &f;
-    else if (f.name == "z") fz = &f;
-    else if (f.name == "intensity" || f.name == "reflectivity") fi = &f;
+    if (f.name == "x")
+      fx = &f;
+    else if (f.name == "y")
+      fy = &f;
+    else if (f.name == "z")
+      fz = &f;
+    else if (f.name == "intensity" || f.name == "reflectivity")
+      fi = &f;
   }
-  if (!fx || !fy || !fz) throw Error(kComponent, StrCat(path.string(), ": the cloud has no x, y, z fields"));
+  if (!fx || !fy || !fz)
+    throw Error(kComponent, StrCat(path.string(), ": the cloud has no x, y, z fields"));
   auto cloud = std::make_shared<Cloud>();
   const size_t n = static_cast<size_t>(blob.width) * blob.height;
   cloud->reserve(n);
@@ -140,7 +179,8 @@ Cloud::Ptr FromBlob(const pcl::PCLPointCloud2& blob, const std::filesystem::path
 Cloud::Ptr ReadPointCloud(const std::filesystem::path& path) {
   std::error_code ec;
   CheckRegularFile(path, kComponent);  // a FIFO would block PCL's reader
-  if (std::filesystem::file_size(path, ec) == 0) throw Error(kComponent, StrCat(path.string(), ": file is empty (0 bytes)"));
+  if (std::filesystem::file_size(path, ec) == 0)
+    throw Error(kComponent, StrCat(path.string(), ": file is empty (0 bytes)"));
   const std::string ext = LowerExtension(path);
   if (ext == ".lvx" || ext == ".lvx2") {
     const LvxFile lvx = ReadLvx(path);
@@ -171,10 +211,12 @@ Cloud::Ptr ReadPointCloud(const std::filesystem::path& path) {
     pcl::PLYReader reader;
     ret = reader.read(path.string(), blob);
   } else {
-    throw Error(kComponent, StrCat(path.string(), ": unknown point cloud format '", ext, "' (use .lvx, .lvx2, .pcd or .ply)"));
+    throw Error(kComponent, StrCat(path.string(), ": unknown point cloud format '", ext,
+                                   "' (use .lvx, .lvx2, .pcd or .ply)"));
   }
   if (ret < 0) {
-    throw Error(kComponent, StrCat(path.string(), ": PCL cannot read this ", ext.substr(1), " file (malformed or truncated)"));
+    throw Error(kComponent, StrCat(path.string(), ": PCL cannot read this ", ext.substr(1),
+                                   " file (malformed or truncated)"));
   }
   return FromBlob(blob, path);
 }

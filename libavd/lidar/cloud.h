@@ -2,9 +2,10 @@
 // (through PCL), as a PCL cloud whose intensity is the return's reflectivity (0-255).
 #pragma once
 
-#include <filesystem>
 #include <pcl/point_cloud.h>
 #include <pcl/point_types.h>
+
+#include <filesystem>
 
 namespace avd::lidar {
 

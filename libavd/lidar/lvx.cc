@@ -2,10 +2,10 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <cstring>
 #include <fstream>
 #include <limits>
+#include <numbers>
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
@@ -25,9 +25,9 @@ class Reader {
   size_t size() const { return data_.size(); }
   void Need(size_t offset, size_t n, const char* what) const {
     if (offset + n > data_.size()) {
-      throw Error(kComponent, StrCat(file_, ": truncated at byte ", offset, ": ", what, " needs ", n,
-                                     " bytes, the file has ", data_.size() - std::min(offset, data_.size()),
-                                     " left"));
+      throw Error(kComponent, StrCat(file_, ": truncated at byte ", offset, ": ", what, " needs ",
+                                     n, " bytes, the file has ",
+                                     data_.size() - std::min(offset, data_.size()), " left"));
     }
   }
   template <typename T>
@@ -76,14 +76,18 @@ class Writer {
 int ReturnsOf(int data_type) {
   switch (data_type) {
     case 4:
-    case 5: return 2;
+    case 5:
+      return 2;
     case 7:
-    case 8: return 3;
-    default: return 1;
+    case 8:
+      return 3;
+    default:
+      return 1;
   }
 }
 
-LidarPoint FromSpherical(uint32_t depth_mm, uint16_t theta, uint16_t phi, uint8_t refl, uint8_t tag) {
+LidarPoint FromSpherical(uint32_t depth_mm, uint16_t theta, uint16_t phi, uint8_t refl,
+                         uint8_t tag) {
   const double r = depth_mm / 1000.0;
   const double th = theta * kDegPerUnit * kPi / 180.0;
   const double ph = phi * kDegPerUnit * kPi / 180.0;
@@ -115,36 +119,53 @@ int16_t Cm(float m) {
 int LvxPointsPerPackage(int t) {
   switch (t) {
     case 0:
-    case 1: return 100;
+    case 1:
+      return 100;
     case 2:
-    case 3: return 96;
+    case 3:
+      return 96;
     case 4:
-    case 5: return 48;
-    case 6: return 1;
+    case 5:
+      return 48;
+    case 6:
+      return 1;
     case 7:
-    case 8: return 30;
-    default: return 0;
+    case 8:
+      return 30;
+    default:
+      return 0;
   }
 }
 
 int LvxBytesPerPoint(int t) {
   switch (t) {
-    case 0: return 13;
-    case 1: return 9;
-    case 2: return 14;
-    case 3: return 10;
-    case 4: return 28;
-    case 5: return 16;
-    case 6: return 24;
-    case 7: return 42;
-    case 8: return 22;
-    default: return 0;
+    case 0:
+      return 13;
+    case 1:
+      return 9;
+    case 2:
+      return 14;
+    case 3:
+      return 10;
+    case 4:
+      return 28;
+    case 5:
+      return 16;
+    case 6:
+      return 24;
+    case 7:
+      return 42;
+    case 8:
+      return 22;
+    default:
+      return 0;
   }
 }
 
 void LvxWriteOptions::Check() const {
   if (version == LvxVersion::kV2) {
-    CheckOption(data_type == 1 || data_type == 2, kComponent, "LVX2 data_type must be 1 (mm) or 2 (cm)");
+    CheckOption(data_type == 1 || data_type == 2, kComponent,
+                "LVX2 data_type must be 1 (mm) or 2 (cm)");
   } else if (version == LvxVersion::kV1_1) {
     CheckOption(LvxPointsPerPackage(data_type) > 0 && data_type != 6, kComponent,
                 "LVX v1.1 data_type must be one of 0, 1, 2, 3, 4, 5, 7, 8");
@@ -167,11 +188,17 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
   }
   const uint8_t v0 = r.Get<uint8_t>(16), v1 = r.Get<uint8_t>(17);
   const uint32_t magic = r.Get<uint32_t>(20);
-  if (magic != kMagic) r.Fail(20, StrCat("bad magic 0x", std::hex, magic, " (expected 0xac0ea767)"));
-  if (v0 == 1 && v1 == 1) out.version = LvxVersion::kV1_1;
-  else if (v0 == 1 && v1 == 0) out.version = LvxVersion::kV1_0;
-  else if (v0 == 2 && v1 == 0) out.version = LvxVersion::kV2;
-  else r.Fail(16, StrCat("unknown LVX version ", int(v0), ".", int(v1), ".", int(r.Get<uint8_t>(18)), ".", int(r.Get<uint8_t>(19))));
+  if (magic != kMagic)
+    r.Fail(20, StrCat("bad magic 0x", std::hex, magic, " (expected 0xac0ea767)"));
+  if (v0 == 1 && v1 == 1)
+    out.version = LvxVersion::kV1_1;
+  else if (v0 == 1 && v1 == 0)
+    out.version = LvxVersion::kV1_0;
+  else if (v0 == 2 && v1 == 0)
+    out.version = LvxVersion::kV2;
+  else
+    r.Fail(16, StrCat("unknown LVX version ", int(v0), ".", int(v1), ".", int(r.Get<uint8_t>(18)),
+                      ".", int(r.Get<uint8_t>(19))));
 
   size_t off = kPublicHeader;
   uint8_t device_count = 0;
@@ -185,7 +212,9 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
     device_count = r.Get<uint8_t>(off + 4);
     off += 5;
   }
-  const size_t dev_size = out.version == LvxVersion::kV1_0 ? 58 : out.version == LvxVersion::kV1_1 ? 59 : 63;
+  const size_t dev_size = out.version == LvxVersion::kV1_0   ? 58
+                          : out.version == LvxVersion::kV1_1 ? 59
+                                                             : 63;
   for (int i = 0; i < device_count; ++i) {
     r.Need(off, dev_size, StrCat("device info ", i).c_str());
     LvxDevice d;
@@ -221,13 +250,16 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
     const uint64_t current = r.Get<uint64_t>(off);
     const uint64_t next = r.Get<uint64_t>(off + 8);
     if (current != off) {
-      r.Fail(off, StrCat("frame ", expected_index, ": current_offset ", current, " is not where the frame lies"));
+      r.Fail(off, StrCat("frame ", expected_index, ": current_offset ", current,
+                         " is not where the frame lies"));
     }
     if (next <= current) {
-      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next, " before current_offset ", current));
+      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next,
+                         " before current_offset ", current));
     }
     if (next > r.size()) {
-      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next, " past the end of the file (", r.size(), " bytes)"));
+      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next,
+                         " past the end of the file (", r.size(), " bytes)"));
     }
     size_t p = off + frame_header;
     while (p < next) {
@@ -242,7 +274,8 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
         const uint32_t length = r.Get<uint32_t>(p + 18);
         point_bytes = data_type == 1 ? 14 : data_type == 2 ? 8 : 0;
         if (point_bytes == 0) r.Fail(p, StrCat("package of unknown LVX2 data type ", data_type));
-        if (length % point_bytes != 0) r.Fail(p, StrCat("package length ", length, " is not a multiple of ", point_bytes));
+        if (length % point_bytes != 0)
+          r.Fail(p, StrCat("package length ", length, " is not a multiple of ", point_bytes));
         n_points = length / point_bytes;
       } else {
         const uint8_t ts_type = r.Get<uint8_t>(p + 9);
@@ -266,7 +299,8 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
       const size_t body = p + package_header;
       r.Need(body, n_points * point_bytes, StrCat("a package of data type ", data_type).c_str());
       if (body + n_points * point_bytes > next) {
-        r.Fail(p, StrCat("package of data type ", data_type, " runs past its frame's end at byte ", next));
+        r.Fail(p, StrCat("package of data type ", data_type, " runs past its frame's end at byte ",
+                         next));
       }
       ++out.packages;
       if (data_type == 6 && out.version != LvxVersion::kV2) {
@@ -274,7 +308,8 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
         p = body + n_points * point_bytes;
         continue;
       }
-      if (std::find(out.data_types.begin(), out.data_types.end(), data_type) == out.data_types.end()) {
+      if (std::find(out.data_types.begin(), out.data_types.end(), data_type) ==
+          out.data_types.end()) {
         out.data_types.push_back(data_type);
       }
       // x, y, z as signed millimetres (int32), reflectivity, and a tag byte when the type has one:
@@ -321,11 +356,14 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
         }
         switch (data_type) {
           case 0:
-          case 2: keep(cartesian_mm(q, /*has_tag=*/data_type == 2)); break;
+          case 2:
+            keep(cartesian_mm(q, /*has_tag=*/data_type == 2));
+            break;
           case 1:
           case 3: {
-            LidarPoint pt = FromSpherical(r.Get<uint32_t>(q), r.Get<uint16_t>(q + 4), r.Get<uint16_t>(q + 6),
-                                          r.Get<uint8_t>(q + 8), data_type == 3 ? r.Get<uint8_t>(q + 9) : 0);
+            LidarPoint pt =
+                FromSpherical(r.Get<uint32_t>(q), r.Get<uint16_t>(q + 4), r.Get<uint16_t>(q + 6),
+                              r.Get<uint8_t>(q + 8), data_type == 3 ? r.Get<uint8_t>(q + 9) : 0);
             keep(pt);
             break;
           }
@@ -345,13 +383,15 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
             const uint16_t theta = r.Get<uint16_t>(q), phi = r.Get<uint16_t>(q + 2);
             for (int k2 = 0; k2 < returns; ++k2) {
               const size_t s = q + 4 + static_cast<size_t>(k2) * 6;
-              LidarPoint pt = FromSpherical(r.Get<uint32_t>(s), theta, phi, r.Get<uint8_t>(s + 4), r.Get<uint8_t>(s + 5));
+              LidarPoint pt = FromSpherical(r.Get<uint32_t>(s), theta, phi, r.Get<uint8_t>(s + 4),
+                                            r.Get<uint8_t>(s + 5));
               pt.return_index = static_cast<uint8_t>(k2);
               keep(pt);
             }
             break;
           }
-          default: r.Fail(p, StrCat("package of unknown data type ", data_type));
+          default:
+            r.Fail(p, StrCat("package of unknown data type ", data_type));
         }
       }
       p = body + n_points * point_bytes;
@@ -410,7 +450,8 @@ void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& d
     if (v10) w.Put<uint64_t>(0);  // packet_count, patched below
     uint64_t packages = 0;
     const uint64_t frame_end_ns = t_first + (frame_index + 1) * frame_ns;
-    while (firing < firings && (points[firing * returns].timestamp_ns < frame_end_ns || packages == 0)) {
+    while (firing < firings &&
+           (points[firing * returns].timestamp_ns < frame_end_ns || packages == 0)) {
       const size_t n = std::min(per_package, firings - firing);
       const uint64_t ts = points[firing * returns].timestamp_ns;
       if (v2) {
@@ -445,31 +486,42 @@ void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& d
         const LidarPoint& p = real ? points[(firing + k) * returns] : zero;
         if (v2) {
           if (data_type == 1) {
-            w.Put<int32_t>(Mm(p.x)); w.Put<int32_t>(Mm(p.y)); w.Put<int32_t>(Mm(p.z));
+            w.Put<int32_t>(Mm(p.x));
+            w.Put<int32_t>(Mm(p.y));
+            w.Put<int32_t>(Mm(p.z));
           } else {
-            w.Put<int16_t>(Cm(p.x)); w.Put<int16_t>(Cm(p.y)); w.Put<int16_t>(Cm(p.z));
+            w.Put<int16_t>(Cm(p.x));
+            w.Put<int16_t>(Cm(p.y));
+            w.Put<int16_t>(Cm(p.z));
           }
           w.Put<uint8_t>(p.reflectivity);
           w.Put<uint8_t>(p.tag);
           continue;
         }
         if (v10) {
-          w.Put<float>(p.x); w.Put<float>(p.y); w.Put<float>(p.z);
+          w.Put<float>(p.x);
+          w.Put<float>(p.y);
+          w.Put<float>(p.z);
           w.Put<uint8_t>(p.reflectivity);
           continue;
         }
         switch (data_type) {
           case 0:
           case 2:
-            w.Put<int32_t>(Mm(p.x)); w.Put<int32_t>(Mm(p.y)); w.Put<int32_t>(Mm(p.z));
+            w.Put<int32_t>(Mm(p.x));
+            w.Put<int32_t>(Mm(p.y));
+            w.Put<int32_t>(Mm(p.z));
             w.Put<uint8_t>(p.reflectivity);
             if (data_type == 2) w.Put<uint8_t>(p.tag);
             break;
           case 1:
           case 3: {
-            uint32_t depth; uint16_t th, ph;
+            uint32_t depth;
+            uint16_t th, ph;
             ToSpherical(p, &depth, &th, &ph);
-            w.Put<uint32_t>(depth); w.Put<uint16_t>(th); w.Put<uint16_t>(ph);
+            w.Put<uint32_t>(depth);
+            w.Put<uint16_t>(th);
+            w.Put<uint16_t>(ph);
             w.Put<uint8_t>(p.reflectivity);
             if (data_type == 3) w.Put<uint8_t>(p.tag);
             break;
@@ -478,25 +530,35 @@ void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& d
           case 7:
             for (int k2 = 0; k2 < returns; ++k2) {
               const LidarPoint& q = real ? points[(firing + k) * returns + k2] : zero;
-              w.Put<int32_t>(Mm(q.x)); w.Put<int32_t>(Mm(q.y)); w.Put<int32_t>(Mm(q.z));
-              w.Put<uint8_t>(q.reflectivity); w.Put<uint8_t>(q.tag);
+              w.Put<int32_t>(Mm(q.x));
+              w.Put<int32_t>(Mm(q.y));
+              w.Put<int32_t>(Mm(q.z));
+              w.Put<uint8_t>(q.reflectivity);
+              w.Put<uint8_t>(q.tag);
             }
             break;
           case 5:
           case 8: {
             // One direction for all returns: that of the first.
-            uint32_t depth; uint16_t th, ph;
+            uint32_t depth;
+            uint16_t th, ph;
             ToSpherical(p, &depth, &th, &ph);
-            w.Put<uint16_t>(th); w.Put<uint16_t>(ph);
+            w.Put<uint16_t>(th);
+            w.Put<uint16_t>(ph);
             for (int k2 = 0; k2 < returns; ++k2) {
               const LidarPoint& q = real ? points[(firing + k) * returns + k2] : zero;
-              uint32_t d2; uint16_t t2, p2;
+              uint32_t d2;
+              uint16_t t2, p2;
               ToSpherical(q, &d2, &t2, &p2);
-              w.Put<uint32_t>(d2); w.Put<uint8_t>(q.reflectivity); w.Put<uint8_t>(q.tag);
+              w.Put<uint32_t>(d2);
+              w.Put<uint8_t>(q.reflectivity);
+              w.Put<uint8_t>(q.tag);
             }
             break;
           }
-          default: throw Error(kComponent, StrCat("WriteLvx: data type ", data_type, " cannot be written"));
+          default:
+            throw Error(kComponent,
+                        StrCat("WriteLvx: data type ", data_type, " cannot be written"));
         }
       }
       firing += n;

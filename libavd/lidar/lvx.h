@@ -14,7 +14,7 @@ struct LidarPoint {
   float x = 0, y = 0, z = 0;  // metres, in the lidar's frame (x forward, y left, z up)
   uint8_t reflectivity = 0;
   uint8_t tag = 0;
-  uint8_t return_index = 0;  // 0 for single return; 0/1/2 for dual/triple return
+  uint8_t return_index = 0;   // 0 for single return; 0/1/2 for dual/triple return
   uint64_t timestamp_ns = 0;  // of the point's package
 };
 
@@ -22,7 +22,8 @@ struct LvxDevice {
   std::string lidar_sn;
   std::string hub_sn;
   uint8_t index = 0;
-  uint8_t type = 6;  // 0 hub, 1 Mid-40/100, 2 Tele-15, 3 Horizon, 6 Mid-70, 7 Avia; LVX2: 9 Mid-360, 10 HAP
+  uint8_t type =
+      6;  // 0 hub, 1 Mid-40/100, 2 Tele-15, 3 Horizon, 6 Mid-70, 7 Avia; LVX2: 9 Mid-360, 10 HAP
   uint32_t lidar_id = 0;  // LVX2 only
   bool extrinsic_enable = false;
   float roll_deg = 0, pitch_deg = 0, yaw_deg = 0;

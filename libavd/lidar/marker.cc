@@ -16,7 +16,8 @@ constexpr const char* kComponent = "lidar.marker";
 
 void MarkerOptions::Check() const {
   CheckOption(search_radius_m > 0, kComponent, "search_radius_m must be > 0");
-  CheckOption(min_reflectivity >= 0 && min_reflectivity <= 255, kComponent, "min_reflectivity must lie in [0, 255]");
+  CheckOption(min_reflectivity >= 0 && min_reflectivity <= 255, kComponent,
+              "min_reflectivity must lie in [0, 255]");
   CheckOption(cluster_tolerance_m > 0 && cluster_tolerance_per_m >= 0, kComponent,
               "cluster_tolerance_m must be > 0 and cluster_tolerance_per_m >= 0");
   CheckOption(min_points >= 1, kComponent, "min_points must be >= 1");
@@ -32,8 +33,9 @@ MarkerFit FindMarker(const Cloud& cloud, const Eigen::Vector3d& hint, const Mark
   }
   auto where = [&] { return StrCat("near [", hint.x(), ", ", hint.y(), ", ", hint.z(), "] m"); };
   if (static_cast<int>(bright->size()) < o.min_points) {
-    throw Error(kComponent, StrCat("no marker ", where(), ": ", bright->size(), " returns of reflectivity >= ",
-                                   o.min_reflectivity, " within ", o.search_radius_m, " m (", o.min_points, " needed)"));
+    throw Error(kComponent, StrCat("no marker ", where(), ": ", bright->size(),
+                                   " returns of reflectivity >= ", o.min_reflectivity, " within ",
+                                   o.search_radius_m, " m (", o.min_points, " needed)"));
   }
   auto tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZI>>();
   tree->setInputCloud(bright);
@@ -53,13 +55,15 @@ MarkerFit FindMarker(const Cloud& cloud, const Eigen::Vector3d& hint, const Mark
   best.hint_distance_m = std::numeric_limits<double>::infinity();
   for (const pcl::PointIndices& c : clusters) {
     Eigen::Vector3d sum = Eigen::Vector3d::Zero();
-    for (int i : c.indices) sum += bright->points[static_cast<size_t>(i)].getVector3fMap().cast<double>();
+    for (int i : c.indices)
+      sum += bright->points[static_cast<size_t>(i)].getVector3fMap().cast<double>();
     const Eigen::Vector3d centroid = sum / static_cast<double>(c.indices.size());
     const double d = (centroid - hint).norm();
     if (d >= best.hint_distance_m) continue;
     Eigen::Vector3d var = Eigen::Vector3d::Zero();
     for (int i : c.indices) {
-      const Eigen::Vector3d q = bright->points[static_cast<size_t>(i)].getVector3fMap().cast<double>() - centroid;
+      const Eigen::Vector3d q =
+          bright->points[static_cast<size_t>(i)].getVector3fMap().cast<double>() - centroid;
       var += q.cwiseProduct(q);
     }
     best.centroid = centroid;

@@ -31,6 +31,7 @@ struct MarkerFit {
 
 // Throws an Error naming the hint when no cluster with enough bright points lies within the
 // search radius.
-MarkerFit FindMarker(const Cloud& cloud, const Eigen::Vector3d& hint_m, const MarkerOptions& options = {});
+MarkerFit FindMarker(const Cloud& cloud, const Eigen::Vector3d& hint_m,
+                     const MarkerOptions& options = {});
 
 }  // namespace avd::lidar

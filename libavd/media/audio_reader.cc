@@ -23,8 +23,8 @@ using internal::LastLog;
 using internal::MakeFrame;
 using internal::MakePacket;
 using internal::OpenDecoder;
-using internal::OpenInput;
 using internal::OpenedStream;
+using internal::OpenInput;
 using internal::PacketPtr;
 using internal::ReadPacket;
 using internal::SwrPtr;
@@ -44,13 +44,28 @@ void AppendFloat(const AVFrame* f, int channels, std::vector<float>* out) {
       const int k = planar ? i : i * channels + c;
       float v = 0.0f;
       switch (av_get_packed_sample_fmt(fmt)) {
-        case AV_SAMPLE_FMT_FLT: v = reinterpret_cast<const float*>(plane)[k]; break;
-        case AV_SAMPLE_FMT_DBL: v = static_cast<float>(reinterpret_cast<const double*>(plane)[k]); break;
-        case AV_SAMPLE_FMT_S16: v = reinterpret_cast<const int16_t*>(plane)[k] / 32768.0f; break;
-        case AV_SAMPLE_FMT_S32: v = static_cast<float>(reinterpret_cast<const int32_t*>(plane)[k] / 2147483648.0); break;
-        case AV_SAMPLE_FMT_S64: v = static_cast<float>(static_cast<double>(reinterpret_cast<const int64_t*>(plane)[k]) / 9223372036854775808.0); break;
-        case AV_SAMPLE_FMT_U8: v = (plane[k] - 128) / 128.0f; break;
-        default: throw Error(kComponent, StrCat("unsupported sample format ", av_get_sample_fmt_name(fmt)));
+        case AV_SAMPLE_FMT_FLT:
+          v = reinterpret_cast<const float*>(plane)[k];
+          break;
+        case AV_SAMPLE_FMT_DBL:
+          v = static_cast<float>(reinterpret_cast<const double*>(plane)[k]);
+          break;
+        case AV_SAMPLE_FMT_S16:
+          v = reinterpret_cast<const int16_t*>(plane)[k] / 32768.0f;
+          break;
+        case AV_SAMPLE_FMT_S32:
+          v = static_cast<float>(reinterpret_cast<const int32_t*>(plane)[k] / 2147483648.0);
+          break;
+        case AV_SAMPLE_FMT_S64:
+          v = static_cast<float>(static_cast<double>(reinterpret_cast<const int64_t*>(plane)[k]) /
+                                 9223372036854775808.0);
+          break;
+        case AV_SAMPLE_FMT_U8:
+          v = (plane[k] - 128) / 128.0f;
+          break;
+        default:
+          throw Error(kComponent,
+                      StrCat("unsupported sample format ", av_get_sample_fmt_name(fmt)));
       }
       dst[static_cast<size_t>(i) * channels + c] = v;
     }
@@ -75,7 +90,8 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
   AudioStreamInfo info;
   info.stream_index = as.index;
   info.codec = avcodec_get_name(as.stream->codecpar->codec_id);
-  if (const char* prof = avcodec_profile_name(as.stream->codecpar->codec_id, as.stream->codecpar->profile)) {
+  if (const char* prof =
+          avcodec_profile_name(as.stream->codecpar->codec_id, as.stream->codecpar->profile)) {
     info.profile = prof;
   }
   info.sample_rate_hz = dec->sample_rate;
@@ -86,7 +102,8 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
   info.time_base = TimeBase{as.stream->time_base.num, as.stream->time_base.den};
   info.initial_padding = as.stream->codecpar->initial_padding;
   if (info.sample_rate_hz <= 0 || info.channels <= 0) {
-    throw Error(kComponent, StrCat(path, ": audio stream #", as.index, " has no sample rate or channels"));
+    throw Error(kComponent,
+                StrCat(path, ": audio stream #", as.index, " has no sample rate or channels"));
   }
 
   AudioBuffer buf;
@@ -102,9 +119,12 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
   bool flushing = false;
 
   auto take_frame = [&]() {
-    int64_t ts = frame->best_effort_timestamp != AV_NOPTS_VALUE ? frame->best_effort_timestamp : frame->pts;
-    if (frame->ch_layout.nb_channels != info.channels || frame->sample_rate != info.sample_rate_hz) {
-      throw Error(kComponent, StrCat(path, ": audio changes its channels or rate mid-stream, which "
+    int64_t ts =
+        frame->best_effort_timestamp != AV_NOPTS_VALUE ? frame->best_effort_timestamp : frame->pts;
+    if (frame->ch_layout.nb_channels != info.channels ||
+        frame->sample_rate != info.sample_rate_hz) {
+      throw Error(kComponent, StrCat(path,
+                                     ": audio changes its channels or rate mid-stream, which "
                                      "the suite does not support"));
     }
     if (!have_t0) {
@@ -136,7 +156,8 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
     if (ret == 0) {
       if (frame->decode_error_flags != 0 || (frame->flags & AV_FRAME_FLAG_CORRUPT)) {
         ++info.damage.damaged_frames;
-        if (info.damage.first.empty()) info.damage.first = "audio frame decoded with errors concealed";
+        if (info.damage.first.empty())
+          info.damage.first = "audio frame decoded with errors concealed";
       }
       take_frame();
       av_frame_unref(frame.get());
@@ -144,7 +165,8 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
     }
     if (ret == AVERROR_EOF) break;
     if (ret != AVERROR(EAGAIN)) {
-      throw Error(kComponent, StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
+      throw Error(kComponent,
+                  StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
     }
     if (flushing) break;
     if (!ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
@@ -171,10 +193,12 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
     av_packet_unref(pkt.get());
     if (ret < 0 && ret != AVERROR(EAGAIN)) {
       // A damaged packet: skipped and counted; the next frame's timestamp keeps the clock.
-      if (ret == AVERROR(ENOMEM)) throw Error(kComponent, StrCat(path, ": out of memory while decoding audio"));
+      if (ret == AVERROR(ENOMEM))
+        throw Error(kComponent, StrCat(path, ": out of memory while decoding audio"));
       ++info.damage.refused_packets;
       if (info.damage.first.empty()) {
-        info.damage.first = StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
+        info.damage.first =
+            StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
       }
     }
   }
@@ -208,7 +232,8 @@ AudioBuffer DownmixMono(const AudioBuffer& in) {
   out.samples.resize(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) {
     double sum = 0.0;
-    for (int c = 0; c < in.channels; ++c) sum += in.samples[static_cast<size_t>(i * in.channels + c)];
+    for (int c = 0; c < in.channels; ++c)
+      sum += in.samples[static_cast<size_t>(i * in.channels + c)];
     out.samples[static_cast<size_t>(i)] = static_cast<float>(sum / in.channels);
   }
   return out;
@@ -228,10 +253,11 @@ AudioBuffer Resample(const AudioBuffer& in, int rate_hz) {
   AVChannelLayout layout;
   av_channel_layout_default(&layout, in.channels);
   SwrContext* raw = nullptr;
-  int ret = swr_alloc_set_opts2(&raw, &layout, AV_SAMPLE_FMT_FLT, rate_hz, &layout, AV_SAMPLE_FMT_FLT,
-                                in.sample_rate_hz, 0, nullptr);
+  int ret = swr_alloc_set_opts2(&raw, &layout, AV_SAMPLE_FMT_FLT, rate_hz, &layout,
+                                AV_SAMPLE_FMT_FLT, in.sample_rate_hz, 0, nullptr);
   SwrPtr swr(raw);
-  if (ret < 0 || !swr) throw Error(kComponent, StrCat("resample: cannot set up swresample: ", AvErrorText(ret)));
+  if (ret < 0 || !swr)
+    throw Error(kComponent, StrCat("resample: cannot set up swresample: ", AvErrorText(ret)));
   // A longer filter than the default keeps an impact's onset sharp after resampling.
   av_opt_set_int(swr.get(), "filter_size", 64, 0);
   av_opt_set_double(swr.get(), "cutoff", 0.97, 0);
@@ -247,7 +273,8 @@ AudioBuffer Resample(const AudioBuffer& in, int rate_hz) {
     uint8_t* dst[1] = {reinterpret_cast<uint8_t*>(res.data() + written * in.channels)};
     const int cap = static_cast<int>(static_cast<int64_t>(res.size()) / in.channels - written);
     const int got = swr_convert(swr.get(), dst, cap, s, n);
-    if (got < 0) throw Error(kComponent, StrCat("resample: swr_convert failed: ", AvErrorText(got)));
+    if (got < 0)
+      throw Error(kComponent, StrCat("resample: swr_convert failed: ", AvErrorText(got)));
     written += got;
   };
   convert(src, static_cast<int>(n_in));

@@ -21,8 +21,8 @@ struct AudioReaderOptions {
 struct AudioStreamInfo {
   int stream_index = -1;
   std::string codec;
-  std::string profile;       // "LC" for AAC-LC
-  int sample_rate_hz = 0;    // native rate
+  std::string profile;     // "LC" for AAC-LC
+  int sample_rate_hz = 0;  // native rate
   int channels = 0;
   std::string channel_layout;
   TimeBase time_base;
@@ -31,8 +31,8 @@ struct AudioStreamInfo {
   int64_t skip_end_samples = 0;    // padding dropped at the end
   int initial_padding = 0;         // codec parameters' initial_padding (where the demuxer sets it)
   int64_t edit_trim_end_samples = 0;  // decoded past the edit list's end (MOV/MP4), dropped
-  int64_t gap_samples = 0;         // silence inserted where timestamps jumped forward
-  int64_t overlap_samples = 0;     // samples dropped where timestamps ran backwards
+  int64_t gap_samples = 0;            // silence inserted where timestamps jumped forward
+  int64_t overlap_samples = 0;        // samples dropped where timestamps ran backwards
   // Packets the decoder refused (skipped: their time is silence, the clock stays right) and
   // frames decoded with errors concealed.
   DecodeDamage damage;

@@ -28,11 +28,16 @@ using internal::SwsPtr;
 
 const char* EncoderName(AudioCodec c) {
   switch (c) {
-    case AudioCodec::kAac: return "aac";
-    case AudioCodec::kPcm16: return "pcm_s16le";
-    case AudioCodec::kPcm24: return "pcm_s24le";
-    case AudioCodec::kPcmFloat: return "pcm_f32le";
-    case AudioCodec::kNone: break;
+    case AudioCodec::kAac:
+      return "aac";
+    case AudioCodec::kPcm16:
+      return "pcm_s16le";
+    case AudioCodec::kPcm24:
+      return "pcm_s24le";
+    case AudioCodec::kPcmFloat:
+      return "pcm_f32le";
+    case AudioCodec::kNone:
+      break;
   }
   return nullptr;
 }
@@ -46,13 +51,15 @@ void ClipWriterOptions::Check() const {
               "video_time_base must be positive");
   CheckOption(nominal_fps > 0.0, kComponent, "nominal_fps must be > 0");
   CheckOption(crf >= 0 && crf <= 51, kComponent, "crf must lie in [0, 51]");
-  CheckOption(max_b_frames >= -1 && max_b_frames <= 16, kComponent, "max_b_frames must lie in [-1, 16]");
+  CheckOption(max_b_frames >= -1 && max_b_frames <= 16, kComponent,
+              "max_b_frames must lie in [-1, 16]");
   CheckOption(gop_size >= 0, kComponent, "gop_size must be >= 0");
   CheckOption(threads >= 0, kComponent, "threads must be >= 0");
   CheckOption(width > 0 || audio_codec != AudioCodec::kNone, kComponent,
               "nothing to write: no video (width 0) and no audio (codec none)");
   if (audio_codec != AudioCodec::kNone) {
-    CheckOption(sample_rate_hz > 0 && sample_rate_hz <= 384000, kComponent, "sample_rate_hz must lie in (0, 384000]");
+    CheckOption(sample_rate_hz > 0 && sample_rate_hz <= 384000, kComponent,
+                "sample_rate_hz must lie in (0, 384000]");
     CheckOption(channels >= 1 && channels <= 8, kComponent, "channels must lie in [1, 8]");
     CheckOption(audio_t0_s >= 0.0, kComponent,
                 "audio_t0_s must be >= 0 (a MOV track cannot start before the movie)");
@@ -126,15 +133,19 @@ struct ClipWriter::Impl {
         uint8_t* plane = planar ? f->extended_data[c] : f->extended_data[0];
         switch (aenc->sample_fmt) {
           case AV_SAMPLE_FMT_FLTP:
-          case AV_SAMPLE_FMT_FLT: reinterpret_cast<float*>(plane)[k] = v; break;
+          case AV_SAMPLE_FMT_FLT:
+            reinterpret_cast<float*>(plane)[k] = v;
+            break;
           case AV_SAMPLE_FMT_S16:
-            reinterpret_cast<int16_t*>(plane)[k] = static_cast<int16_t>(std::lrint(std::min(v * 32768.0f, 32767.0f)));
+            reinterpret_cast<int16_t*>(plane)[k] =
+                static_cast<int16_t>(std::lrint(std::min(v * 32768.0f, 32767.0f)));
             break;
           case AV_SAMPLE_FMT_S32:
-            reinterpret_cast<int32_t*>(plane)[k] =
-                static_cast<int32_t>(std::llrint(std::min(static_cast<double>(v) * 2147483648.0, 2147483647.0)));
+            reinterpret_cast<int32_t*>(plane)[k] = static_cast<int32_t>(
+                std::llrint(std::min(static_cast<double>(v) * 2147483648.0, 2147483647.0)));
             break;
-          default: throw Error(kComponent, "unexpected encoder sample format");
+          default:
+            throw Error(kComponent, "unexpected encoder sample format");
         }
       }
     }
@@ -156,8 +167,9 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
   d.options = options;
   const AVOutputFormat* ofmt = av_guess_format(nullptr, path.string().c_str(), nullptr);
   if (!ofmt) {
-    throw Error(kComponent, StrCat(path.string(), ": no container for extension '",
-                                   path.extension().string(), "' (use .mov or .mp4)"),
+    throw Error(kComponent,
+                StrCat(path.string(), ": no container for extension '", path.extension().string(),
+                       "' (use .mov or .mp4)"),
                 ErrorKind::kUsage);
   }
   d.file = std::make_unique<AtomicFile>(path);
@@ -199,17 +211,29 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
   }
   if (options.audio_codec != AudioCodec::kNone) {
     const AVCodec* codec = avcodec_find_encoder_by_name(EncoderName(options.audio_codec));
-    if (!codec) throw Error(kComponent, StrCat("FFmpeg has no encoder ", EncoderName(options.audio_codec)));
+    if (!codec)
+      throw Error(kComponent, StrCat("FFmpeg has no encoder ", EncoderName(options.audio_codec)));
     d.aenc.reset(avcodec_alloc_context3(codec));
     AVCodecContext* c = d.aenc.get();
     c->sample_rate = options.sample_rate_hz;
     av_channel_layout_default(&c->ch_layout, options.channels);
     switch (options.audio_codec) {
-      case AudioCodec::kAac: c->sample_fmt = AV_SAMPLE_FMT_FLTP; c->bit_rate = options.audio_bitrate; break;
-      case AudioCodec::kPcm16: c->sample_fmt = AV_SAMPLE_FMT_S16; break;
-      case AudioCodec::kPcm24: c->sample_fmt = AV_SAMPLE_FMT_S32; c->bits_per_raw_sample = 24; break;
-      case AudioCodec::kPcmFloat: c->sample_fmt = AV_SAMPLE_FMT_FLT; break;
-      case AudioCodec::kNone: break;
+      case AudioCodec::kAac:
+        c->sample_fmt = AV_SAMPLE_FMT_FLTP;
+        c->bit_rate = options.audio_bitrate;
+        break;
+      case AudioCodec::kPcm16:
+        c->sample_fmt = AV_SAMPLE_FMT_S16;
+        break;
+      case AudioCodec::kPcm24:
+        c->sample_fmt = AV_SAMPLE_FMT_S32;
+        c->bits_per_raw_sample = 24;
+        break;
+      case AudioCodec::kPcmFloat:
+        c->sample_fmt = AV_SAMPLE_FMT_FLT;
+        break;
+      case AudioCodec::kNone:
+        break;
     }
     c->time_base = AVRational{1, options.sample_rate_hz};
     if (d.fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
@@ -223,7 +247,8 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
     d.audio_next_pts = std::llround(options.audio_t0_s * options.sample_rate_hz);
     track_timescale_lcm = std::lcm(track_timescale_lcm, options.sample_rate_hz);
   }
-  for (const auto& [key, value] : options.metadata) av_dict_set(&d.fmt->metadata, key.c_str(), value.c_str(), 0);
+  for (const auto& [key, value] : options.metadata)
+    av_dict_set(&d.fmt->metadata, key.c_str(), value.c_str(), 0);
 
   AVDictionary* io_opts = nullptr;
   av_dict_set(&io_opts, "protocol_whitelist", "file", 0);
@@ -234,7 +259,8 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
   AVDictionary* mux_opts = nullptr;
   const std::string fmt_name = d.fmt->oformat->name;
   if (fmt_name == "mov" || fmt_name == "mp4" || fmt_name == "ipod") {
-    if (options.width > 0) av_dict_set_int(&mux_opts, "video_track_timescale", options.video_time_base.den, 0);
+    if (options.width > 0)
+      av_dict_set_int(&mux_opts, "video_track_timescale", options.video_time_base.den, 0);
     // Edit lists are counted in the movie timescale (default 1000: whole milliseconds); one that
     // every track's timescale divides keeps track starts exact.
     if (track_timescale_lcm > 0 && track_timescale_lcm < (1 << 30)) {
@@ -257,26 +283,31 @@ const std::filesystem::path& ClipWriter::path() const { return impl_->final_path
 
 double ClipWriter::WriteVideoFrame(const cv::Mat& bgr, double pts_s) {
   const TimeBase tb = impl_->options.video_time_base;
-  const auto ticks = static_cast<int64_t>(std::llround(static_cast<long double>(pts_s) * tb.den / tb.num));
+  const auto ticks =
+      static_cast<int64_t>(std::llround(static_cast<long double>(pts_s) * tb.den / tb.num));
   WriteVideoFrameTicks(bgr, ticks);
   return tb.seconds(ticks);
 }
 
 void ClipWriter::WriteVideoFrameTicks(const cv::Mat& bgr, int64_t pts_ticks) {
   Impl& d = *impl_;
-  if (!d.venc) throw Error(kComponent, StrCat(d.final_path.string(), ": this clip has no video track"), ErrorKind::kUsage);
-  if (d.finished) throw Error(kComponent, StrCat(d.final_path.string(), ": already finished"), ErrorKind::kUsage);
+  if (!d.venc)
+    throw Error(kComponent, StrCat(d.final_path.string(), ": this clip has no video track"),
+                ErrorKind::kUsage);
+  if (d.finished)
+    throw Error(kComponent, StrCat(d.final_path.string(), ": already finished"), ErrorKind::kUsage);
   if (bgr.type() != CV_8UC3 || bgr.cols != d.options.width || bgr.rows != d.options.height) {
-    throw Error(kComponent, StrCat(d.final_path.string(), ": frame ", d.frames_written, " is ",
-                                   bgr.cols, "x", bgr.rows, " type ", bgr.type(), "; expected ",
-                                   d.options.width, "x", d.options.height, " CV_8UC3 (BGR)"),
+    throw Error(kComponent,
+                StrCat(d.final_path.string(), ": frame ", d.frames_written, " is ", bgr.cols, "x",
+                       bgr.rows, " type ", bgr.type(), "; expected ", d.options.width, "x",
+                       d.options.height, " CV_8UC3 (BGR)"),
                 ErrorKind::kUsage);
   }
   if (pts_ticks <= d.last_pts) {
-    throw Error(kComponent, StrCat(d.final_path.string(), ": frame ", d.frames_written, " PTS ",
-                                   pts_ticks, " (", d.options.video_time_base.str(),
-                                   ") does not increase past ", d.last_pts,
-                                   "; use a finer time base"),
+    throw Error(kComponent,
+                StrCat(d.final_path.string(), ": frame ", d.frames_written, " PTS ", pts_ticks,
+                       " (", d.options.video_time_base.str(), ") does not increase past ",
+                       d.last_pts, "; use a finer time base"),
                 ErrorKind::kUsage);
   }
   AVFrame* f = d.vframe.get();
@@ -307,17 +338,22 @@ void ClipWriter::WriteVideoFrameTicks(const cv::Mat& bgr, int64_t pts_ticks) {
 
 void ClipWriter::WriteAudio(const float* interleaved, int64_t frames) {
   Impl& d = *impl_;
-  if (!d.aenc) throw Error(kComponent, StrCat(d.final_path.string(), ": this clip has no audio track"), ErrorKind::kUsage);
-  if (d.finished) throw Error(kComponent, StrCat(d.final_path.string(), ": already finished"), ErrorKind::kUsage);
+  if (!d.aenc)
+    throw Error(kComponent, StrCat(d.final_path.string(), ": this clip has no audio track"),
+                ErrorKind::kUsage);
+  if (d.finished)
+    throw Error(kComponent, StrCat(d.final_path.string(), ": already finished"), ErrorKind::kUsage);
   d.pending.insert(d.pending.end(), interleaved, interleaved + frames * d.options.channels);
   const auto per_frame = static_cast<size_t>(d.audio_frame_size) * d.options.channels;
   while (d.pending.size() - d.pending_pos >= per_frame) d.EncodeAudioFrame(d.audio_frame_size);
-  d.pending.erase(d.pending.begin(), d.pending.begin() + static_cast<std::ptrdiff_t>(d.pending_pos));
+  d.pending.erase(d.pending.begin(),
+                  d.pending.begin() + static_cast<std::ptrdiff_t>(d.pending_pos));
   d.pending_pos = 0;
 }
 
 void ClipWriter::WriteAudio(const std::vector<float>& interleaved) {
-  WriteAudio(interleaved.data(), static_cast<int64_t>(interleaved.size()) / impl_->options.channels);
+  WriteAudio(interleaved.data(),
+             static_cast<int64_t>(interleaved.size()) / impl_->options.channels);
 }
 
 void ClipWriter::Finish() {

@@ -27,9 +27,9 @@ struct ClipWriterOptions {
   double nominal_fps = 240.0;  // rate-control and container hint only; PTS are what count
   int crf = 23;                // libx264 quality (23 ~ a phone's bitrate at 720p)
   std::string preset = "veryfast";
-  int max_b_frames = 0;        // -1: libx264's default (3); phones write none
-  int gop_size = 0;            // 0: libx264's default
-  int threads = 0;             // encoder threads; 0: libx264 chooses
+  int max_b_frames = 0;  // -1: libx264's default (3); phones write none
+  int gop_size = 0;      // 0: libx264's default
+  int threads = 0;       // encoder threads; 0: libx264 chooses
 
   // Audio; kNone writes no audio track.
   AudioCodec audio_codec = AudioCodec::kNone;

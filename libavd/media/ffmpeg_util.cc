@@ -22,7 +22,8 @@ void LogCallback(void* avcl, int level, const char* fmt, va_list vl) {
   if (level > AV_LOG_ERROR) return;
   std::array<char, 1024> line{};
   int print_prefix = 0;  // no "[mov,mp4,... @ 0x55...]" in our messages
-  av_log_format_line2(avcl, level, fmt, vl, line.data(), static_cast<int>(line.size()), &print_prefix);
+  av_log_format_line2(avcl, level, fmt, vl, line.data(), static_cast<int>(line.size()),
+                      &print_prefix);
   std::string text(line.data());
   while (!text.empty() && (text.back() == '\n' || text.back() == ' ')) text.pop_back();
   if (!text.empty()) t_last_log = text;
@@ -30,7 +31,7 @@ void LogCallback(void* avcl, int level, const char* fmt, va_list vl) {
 
 // Demuxers that read other files or network resources named inside the input.
 constexpr std::array<const char*, 11> kRefusedDemuxers = {
-    "hls", "dash", "concat", "sdp", "rtsp", "rtp", "image2", "webm_dash_manifest",
+    "hls", "dash",     "concat",     "sdp", "rtsp", "rtp", "image2", "webm_dash_manifest",
     "imf", "avisynth", "vapoursynth"};
 
 // True when the file starts like a MOV/MP4: a box header whose type is one that opens such files.
@@ -42,7 +43,8 @@ bool LooksLikeIsoBmff(const std::string& path) {
   std::fclose(f);
   if (n < 8) return false;
   const std::string type(reinterpret_cast<const char*>(head + 4), 4);
-  for (const char* t : {"ftyp", "moov", "mdat", "wide", "free", "skip", "pnot", "uuid", "styp", "sidx"}) {
+  for (const char* t :
+       {"ftyp", "moov", "mdat", "wide", "free", "skip", "pnot", "uuid", "styp", "sidx"}) {
     if (type == t) return true;
   }
   return false;
@@ -114,8 +116,9 @@ void CheckLocalFile(const std::string& path, std::string_view component) {
   if (path.empty()) throw Error(comp, "empty path");
   std::error_code ec;
   const bool exists = fs::exists(path, ec);
-  // "http://host/x", "concat:a|b", "pipe:0", "subfile,,start,0,,:x": a scheme followed by ':' is a protocol, unless a
-  // local file of that very name exists (then it is opened as that file, never as a protocol).
+  // "http://host/x", "concat:a|b", "pipe:0", "subfile,,start,0,,:x": a scheme followed by ':' is a
+  // protocol, unless a local file of that very name exists (then it is opened as that file, never
+  // as a protocol).
   static const std::regex kScheme("^[A-Za-z][A-Za-z0-9+.\\-]*(:|,[^/]*:)");
   std::smatch m;
   if (!exists && std::regex_search(path, m, kScheme) && m.length(0) > 2) {
@@ -123,7 +126,8 @@ void CheckLocalFile(const std::string& path, std::string_view component) {
                              "') are never opened; give the path of a file on disk"));
   }
   if (!exists) throw Error(comp, StrCat(path, ": no such file"));
-  if (fs::is_directory(path, ec)) throw Error(comp, StrCat(path, ": is a directory, not a media file"));
+  if (fs::is_directory(path, ec))
+    throw Error(comp, StrCat(path, ": is a directory, not a media file"));
   if (!fs::is_regular_file(path, ec)) throw Error(comp, StrCat(path, ": not a regular file"));
   const auto size = fs::file_size(path, ec);
   if (ec) throw Error(comp, StrCat(path, ": cannot read its size: ", ec.message()));
@@ -189,14 +193,16 @@ FormatPtr OpenInput(const std::string& path, std::string_view component) {
                                " bytes): ", detail.empty() ? AvErrorText(ret) : detail,
                                " (a recording that was not finalised has no 'moov' box)"));
     }
-    throw Error(comp, StrCat(path, ": cannot read ", name, " container: ",
-                             detail.empty() ? AvErrorText(ret) : detail));
+    throw Error(comp, StrCat(path, ": cannot read ", name,
+                             " container: ", detail.empty() ? AvErrorText(ret) : detail));
   }
   FormatPtr fmt(raw);
   uint64_t moov_at = 0, moov_size = 0;
-  if (std::string_view(ifmt->name).find("mov") != std::string_view::npos && MoovCutShort(path, file_size, &moov_at, &moov_size)) {
-    throw Error(comp, StrCat(path, ": truncated file: its 'moov' box (the index) at byte ", moov_at, " declares ", moov_size,
-                             " bytes but the file ends at byte ", file_size, " (an incomplete copy)"));
+  if (std::string_view(ifmt->name).find("mov") != std::string_view::npos &&
+      MoovCutShort(path, file_size, &moov_at, &moov_size)) {
+    throw Error(comp, StrCat(path, ": truncated file: its 'moov' box (the index) at byte ", moov_at,
+                             " declares ", moov_size, " bytes but the file ends at byte ",
+                             file_size, " (an incomplete copy)"));
   }
   // A MOV/MP4 with its index at the front but its media cut short would otherwise just end
   // early: the sample table says where every sample lies, so compare it with the file size.
@@ -209,20 +215,22 @@ FormatPtr OpenInput(const std::string& path, std::string_view component) {
       end = std::max<int64_t>(end, e->pos + e->size);
     }
     if (end > static_cast<int64_t>(file_size)) {
-      throw Error(comp, StrCat(path, ": truncated file: stream #", i, "'s sample table reaches byte ",
-                               end, " but the file ends at byte ", file_size,
-                               " (an incomplete copy)"));
+      throw Error(
+          comp, StrCat(path, ": truncated file: stream #", i, "'s sample table reaches byte ", end,
+                       " but the file ends at byte ", file_size, " (an incomplete copy)"));
     }
   }
   ClearLastLog();
   ret = avformat_find_stream_info(fmt.get(), nullptr);
   if (ret < 0) {
-    throw Error(comp, StrCat(path, ": cannot read stream info: ", AvErrorText(ret), " ", LastLog()));
+    throw Error(comp,
+                StrCat(path, ": cannot read stream info: ", AvErrorText(ret), " ", LastLog()));
   }
   return fmt;
 }
 
-bool ReadPacket(AVFormatContext* fmt, AVPacket* pkt, const std::string& path, std::string_view component) {
+bool ReadPacket(AVFormatContext* fmt, AVPacket* pkt, const std::string& path,
+                std::string_view component) {
   ClearLastLog();
   const int ret = av_read_frame(fmt, pkt);
   if (ret == AVERROR_EOF) return false;
@@ -251,14 +259,14 @@ OpenedStream OpenDecoder(AVFormatContext* fmt, AVMediaType type, const std::stri
       }
     }
     if (!present) {
-      throw Error(comp, StrCat(path, ": no ", type_name, " stream (the file has: ",
-                               DescribeStreams(fmt), ")"));
+      throw Error(comp, StrCat(path, ": no ", type_name,
+                               " stream (the file has: ", DescribeStreams(fmt), ")"));
     }
     const AVCodecParameters* par = fmt->streams[first]->codecpar;
     char tag[AV_FOURCC_MAX_STRING_SIZE] = {};
     av_fourcc_make_string(tag, par->codec_tag);
-    throw Error(comp, StrCat(path, ": unknown codec: ", type_name, " stream #", first, " has codec '",
-                             avcodec_get_name(par->codec_id), "' (tag '", tag,
+    throw Error(comp, StrCat(path, ": unknown codec: ", type_name, " stream #", first,
+                             " has codec '", avcodec_get_name(par->codec_id), "' (tag '", tag,
                              "') which FFmpeg cannot decode"));
   }
   OpenedStream out;

@@ -75,7 +75,8 @@ OpenedStream OpenDecoder(AVFormatContext* fmt, AVMediaType type, const std::stri
 
 // av_read_frame() for the readers: true with a packet, false at the end of the file; any other
 // failure is an Error naming the file and the byte where demuxing stopped.
-bool ReadPacket(AVFormatContext* fmt, AVPacket* pkt, const std::string& path, std::string_view component);
+bool ReadPacket(AVFormatContext* fmt, AVPacket* pkt, const std::string& path,
+                std::string_view component);
 
 // "video h264, audio aac, data none" — for messages.
 std::string DescribeStreams(const AVFormatContext* fmt);

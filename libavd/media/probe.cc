@@ -22,7 +22,8 @@ using internal::FormatPtr;
 using internal::OpenInput;
 using internal::TicksToSeconds;
 
-std::string Tag(const std::map<std::string, std::string>& tags, std::initializer_list<const char*> keys) {
+std::string Tag(const std::map<std::string, std::string>& tags,
+                std::initializer_list<const char*> keys) {
   for (const char* k : keys) {
     const auto it = tags.find(k);
     if (it != tags.end() && !it->second.empty()) return it->second;
@@ -43,9 +44,10 @@ bool HasStream(const AVFormatContext* fmt, AVMediaType type) {
 std::string Ms(double s) { return StrCat(std::round(s * 1e6) / 1e3, " ms"); }
 
 std::string DamageWarning(const char* stream, const DecodeDamage& d) {
-  return StrCat("the ", stream, " decoder reported damage: errors concealed in ", d.damaged_frames, " frame(s), ",
-                d.refused_packets, " packet(s) refused (first: ", d.first,
-                "); what those frames show or sound like is partly invented, so timing from this clip is not to be trusted");
+  return StrCat("the ", stream, " decoder reported damage: errors concealed in ", d.damaged_frames,
+                " frame(s), ", d.refused_packets, " packet(s) refused (first: ", d.first,
+                "); what those frames show or sound like is partly invented, so timing from this "
+                "clip is not to be trusted");
 }
 
 // Decodes every frame (to a tiny gray image: the pixels do not matter) and keeps what the
@@ -62,7 +64,8 @@ void CountDecodeDamage(VideoReader* reader, VideoProbe* v, std::vector<std::stri
   v->damage = reader->damage();
   if (!v->damage.clean()) warnings->push_back(DamageWarning("video", v->damage));
   if (v->decoded_frames != v->frames) {
-    warnings->push_back(StrCat("the video decodes to ", v->decoded_frames, " frame(s) but the container lists ", v->frames));
+    warnings->push_back(StrCat("the video decodes to ", v->decoded_frames,
+                               " frame(s) but the container lists ", v->frames));
   }
 }
 
@@ -82,7 +85,8 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     const AVStream* st = fmt->streams[info.stream_index];
     const AVCodecParameters* par = st->codecpar;
     if (const char* p = avcodec_profile_name(par->codec_id, par->profile)) v->profile = p;
-    if (const char* pf = av_get_pix_fmt_name(static_cast<AVPixelFormat>(par->format))) v->pix_fmt = pf;
+    if (const char* pf = av_get_pix_fmt_name(static_cast<AVPixelFormat>(par->format)))
+      v->pix_fmt = pf;
     v->fps_r = st->r_frame_rate.den ? av_q2d(st->r_frame_rate) : 0.0;
     v->bit_rate = par->bit_rate;
     if (st->duration != AV_NOPTS_VALUE) v->duration_s = TicksToSeconds(st->duration, st->time_base);
@@ -93,11 +97,13 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     warnings->push_back("the video stream has no frames");
     return;
   }
-  v->key_frames = std::count_if(ts.begin(), ts.end(), [](const FrameTimestamp& t) { return t.key; });
+  v->key_frames =
+      std::count_if(ts.begin(), ts.end(), [](const FrameTimestamp& t) { return t.key; });
   v->estimated_pts_frames =
       std::count_if(ts.begin(), ts.end(), [](const FrameTimestamp& t) { return t.pts_estimated; });
   if (v->estimated_pts_frames > 0) {
-    warnings->push_back(StrCat(v->estimated_pts_frames, " frame(s) have no timestamp in the container ",
+    warnings->push_back(StrCat(v->estimated_pts_frames,
+                               " frame(s) have no timestamp in the container ",
                                "nor from FFmpeg; their PTS is extrapolated from the frame before"));
   }
   v->start_s = ts.front().pts_s;
@@ -112,7 +118,8 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     v->vfr = *mn != *mx;
     v->fps_measured = static_cast<double>(ts.size() - 1) / (v->end_s - v->start_s);
     std::vector<int64_t> sorted = d;
-    std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
+    std::nth_element(sorted.begin(),
+                     sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
     const int64_t median = sorted[sorted.size() / 2];
     int64_t gaps = 0;
     size_t worst = 0;
@@ -123,11 +130,13 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
       }
     }
     if (gaps > 0) {
-      warnings->push_back(StrCat(gaps, " frame interval(s) longer than 1.5 frames (dropped frames?); the ",
-                                 "longest is ", Ms(info.time_base.seconds(d[worst])), " after frame ",
-                                 worst, " at ", ts[worst].pts_s, " s"));
+      warnings->push_back(
+          StrCat(gaps, " frame interval(s) longer than 1.5 frames (dropped frames?); the ",
+                 "longest is ", Ms(info.time_base.seconds(d[worst])), " after frame ", worst,
+                 " at ", ts[worst].pts_s, " s"));
     }
-    if (v->duration_s <= 0.0) v->duration_s = v->end_s - v->start_s + info.time_base.seconds(median);
+    if (v->duration_s <= 0.0)
+      v->duration_s = v->end_s - v->start_s + info.time_base.seconds(median);
   }
   if (options.frames) v->timestamps = std::move(ts);
   if (options.decode) CountDecodeDamage(&reader, v, warnings);
@@ -182,10 +191,12 @@ ProbeResult Probe(const std::string& path, const ProbeOptions& options) {
     r.size_bytes = static_cast<int64_t>(fs::file_size(path));
     r.format = fmt->iformat->name;
     if (fmt->iformat->long_name) r.format_long = fmt->iformat->long_name;
-    if (fmt->duration != AV_NOPTS_VALUE) r.duration_s = static_cast<double>(fmt->duration) / AV_TIME_BASE;
+    if (fmt->duration != AV_NOPTS_VALUE)
+      r.duration_s = static_cast<double>(fmt->duration) / AV_TIME_BASE;
     r.bit_rate = fmt->bit_rate;
     const AVDictionaryEntry* e = nullptr;
-    while ((e = av_dict_get(fmt->metadata, "", e, AV_DICT_IGNORE_SUFFIX))) r.tags[e->key] = e->value;
+    while ((e = av_dict_get(fmt->metadata, "", e, AV_DICT_IGNORE_SUFFIX)))
+      r.tags[e->key] = e->value;
     r.make = Tag(r.tags, {"com.apple.quicktime.make", "make", "com.android.manufacturer"});
     r.model = Tag(r.tags, {"com.apple.quicktime.model", "model", "com.android.model"});
     r.software = Tag(r.tags, {"com.apple.quicktime.software", "com.android.version", "software"});
@@ -194,10 +205,14 @@ ProbeResult Probe(const std::string& path, const ProbeOptions& options) {
     if (HasStream(fmt.get(), AVMEDIA_TYPE_VIDEO)) r.video.emplace();
     if (HasStream(fmt.get(), AVMEDIA_TYPE_AUDIO)) r.audio.emplace();
   }
-  if (r.video) FillVideo(path, options, &*r.video, &r.warnings);
-  else r.warnings.push_back("no video stream: flash-to-bang timing needs the video");
-  if (r.audio) FillAudio(path, &*r.audio, &r.warnings);
-  else r.warnings.push_back("no audio stream: flash-to-bang timing needs the sound");
+  if (r.video)
+    FillVideo(path, options, &*r.video, &r.warnings);
+  else
+    r.warnings.push_back("no video stream: flash-to-bang timing needs the video");
+  if (r.audio)
+    FillAudio(path, &*r.audio, &r.warnings);
+  else
+    r.warnings.push_back("no audio stream: flash-to-bang timing needs the sound");
 
   if (r.video && r.video->frames > 1) {
     const bool apple = r.make == "Apple";
@@ -219,8 +234,9 @@ ProbeResult Probe(const std::string& path, const ProbeOptions& options) {
     aae.replace_extension(ext);
     std::error_code ec;
     if (fs::exists(aae, ec)) {
-      r.warnings.push_back(StrCat("found Photos edits in ", aae.filename().string(),
-                                  ": exports of this clip are re-timed; the file given here is the one measured"));
+      r.warnings.push_back(
+          StrCat("found Photos edits in ", aae.filename().string(),
+                 ": exports of this clip are re-timed; the file given here is the one measured"));
       break;
     }
   }
@@ -229,7 +245,9 @@ ProbeResult Probe(const std::string& path, const ProbeOptions& options) {
 
 namespace {
 nlohmann::json DamageJson(const DecodeDamage& d) {
-  return {{"damaged_frames", d.damaged_frames}, {"refused_packets", d.refused_packets}, {"first", d.first}};
+  return {{"damaged_frames", d.damaged_frames},
+          {"refused_packets", d.refused_packets},
+          {"first", d.first}};
 }
 }  // namespace
 
@@ -238,8 +256,10 @@ nlohmann::json ProbeToJson(const ProbeResult& r, bool with_frames) {
   json j;
   j["file"] = r.path;
   j["size_bytes"] = r.size_bytes;
-  j["container"] = {{"format", r.format},       {"format_long", r.format_long},
-                    {"duration_s", r.duration_s}, {"bit_rate", r.bit_rate},
+  j["container"] = {{"format", r.format},
+                    {"format_long", r.format_long},
+                    {"duration_s", r.duration_s},
+                    {"bit_rate", r.bit_rate},
                     {"tags", r.tags}};
   j["device"] = {{"make", r.make},
                  {"model", r.model},

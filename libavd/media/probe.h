@@ -37,14 +37,14 @@ struct VideoProbe {
   int64_t frames = 0;
   int64_t key_frames = 0;
   int64_t estimated_pts_frames = 0;  // frames with no timestamp at all (extrapolated)
-  double start_s = 0.0;  // first frame's PTS
-  double end_s = 0.0;    // last frame's PTS
+  double start_s = 0.0;              // first frame's PTS
+  double end_s = 0.0;                // last frame's PTS
   double duration_s = 0.0;
   int64_t bit_rate = 0;
   std::vector<FrameTimestamp> timestamps;  // only with ProbeOptions::frames
-  bool decoded = false;    // every frame was decoded (ProbeOptions::decode)
+  bool decoded = false;                    // every frame was decoded (ProbeOptions::decode)
   int64_t decoded_frames = 0;
-  DecodeDamage damage;     // what the decoder reported while doing so
+  DecodeDamage damage;  // what the decoder reported while doing so
 };
 
 struct AudioProbe {
@@ -71,7 +71,7 @@ struct AudioProbe {
 struct ProbeResult {
   std::string path;
   int64_t size_bytes = 0;
-  std::string format;       // FFmpeg demuxer names, "mov,mp4,m4a,3gp,3g2,mj2"
+  std::string format;  // FFmpeg demuxer names, "mov,mp4,m4a,3gp,3g2,mj2"
   std::string format_long;
   double duration_s = 0.0;
   int64_t bit_rate = 0;

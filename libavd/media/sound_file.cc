@@ -18,11 +18,16 @@ using SndPtr = std::unique_ptr<SNDFILE, SndCloser>;
 
 int FormatCode(SoundFormat f) {
   switch (f) {
-    case SoundFormat::kWavPcm16: return SF_FORMAT_WAV | SF_FORMAT_PCM_16;
-    case SoundFormat::kWavPcm24: return SF_FORMAT_WAV | SF_FORMAT_PCM_24;
-    case SoundFormat::kWavFloat: return SF_FORMAT_WAV | SF_FORMAT_FLOAT;
-    case SoundFormat::kFlac16: return SF_FORMAT_FLAC | SF_FORMAT_PCM_16;
-    case SoundFormat::kFlac24: return SF_FORMAT_FLAC | SF_FORMAT_PCM_24;
+    case SoundFormat::kWavPcm16:
+      return SF_FORMAT_WAV | SF_FORMAT_PCM_16;
+    case SoundFormat::kWavPcm24:
+      return SF_FORMAT_WAV | SF_FORMAT_PCM_24;
+    case SoundFormat::kWavFloat:
+      return SF_FORMAT_WAV | SF_FORMAT_FLOAT;
+    case SoundFormat::kFlac16:
+      return SF_FORMAT_FLAC | SF_FORMAT_PCM_16;
+    case SoundFormat::kFlac24:
+      return SF_FORMAT_FLAC | SF_FORMAT_PCM_24;
   }
   return 0;
 }
@@ -30,7 +35,8 @@ int FormatCode(SoundFormat f) {
 
 AudioBuffer ReadSoundFile(const std::filesystem::path& path) {
   std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) throw Error(kComponent, StrCat(path.string(), ": no such file"));
+  if (!std::filesystem::exists(path, ec))
+    throw Error(kComponent, StrCat(path.string(), ": no such file"));
   if (std::filesystem::file_size(path, ec) == 0) {
     throw Error(kComponent, StrCat(path.string(), ": file is empty (0 bytes)"));
   }
@@ -50,9 +56,11 @@ AudioBuffer ReadSoundFile(const std::filesystem::path& path) {
   return out;
 }
 
-void WriteSoundFile(const std::filesystem::path& path, const AudioBuffer& audio, SoundFormat format) {
+void WriteSoundFile(const std::filesystem::path& path, const AudioBuffer& audio,
+                    SoundFormat format) {
   if (audio.channels <= 0 || audio.sample_rate_hz <= 0) {
-    throw Error(kComponent, StrCat(path.string(), ": audio has no channels or rate"), ErrorKind::kUsage);
+    throw Error(kComponent, StrCat(path.string(), ": audio has no channels or rate"),
+                ErrorKind::kUsage);
   }
   AtomicFile out(path);
   SF_INFO info{};
@@ -61,7 +69,8 @@ void WriteSoundFile(const std::filesystem::path& path, const AudioBuffer& audio,
   info.format = FormatCode(format);
   {
     SndPtr file(sf_open(out.temp_path().c_str(), SFM_WRITE, &info));
-    if (!file) throw Error(kComponent, StrCat(path.string(), ": cannot create: ", sf_strerror(nullptr)));
+    if (!file)
+      throw Error(kComponent, StrCat(path.string(), ": cannot create: ", sf_strerror(nullptr)));
     // Clip instead of wrapping around when a float sample exceeds full scale.
     sf_command(file.get(), SFC_SET_CLIPPING, nullptr, SF_TRUE);
     const sf_count_t n = audio.frames();

@@ -13,6 +13,7 @@ enum class SoundFormat { kWavPcm16, kWavPcm24, kWavFloat, kFlac16, kFlac24 };
 AudioBuffer ReadSoundFile(const std::filesystem::path& path);
 
 // Writes `audio` (t0_s is not stored) through a temporary file renamed into place.
-void WriteSoundFile(const std::filesystem::path& path, const AudioBuffer& audio, SoundFormat format);
+void WriteSoundFile(const std::filesystem::path& path, const AudioBuffer& audio,
+                    SoundFormat format);
 
 }  // namespace avd::media

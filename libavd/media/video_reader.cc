@@ -6,8 +6,8 @@ extern "C" {
 }
 
 #include <algorithm>
-#include <cstdio>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
@@ -27,8 +27,8 @@ using internal::LastLog;
 using internal::MakeFrame;
 using internal::MakePacket;
 using internal::OpenDecoder;
-using internal::OpenInput;
 using internal::OpenedStream;
+using internal::OpenInput;
 using internal::PacketPtr;
 using internal::ReadPacket;
 using internal::SwsPtr;
@@ -137,7 +137,8 @@ struct VideoReader::Impl {
       }
       if (ret == AVERROR_EOF) return false;
       if (ret != AVERROR(EAGAIN)) {
-        throw Error(kComponent, StrCat(path, ": decoding failed: ", AvErrorText(ret), " ", LastLog()));
+        throw Error(kComponent,
+                    StrCat(path, ": decoding failed: ", AvErrorText(ret), " ", LastLog()));
       }
       if (flushing) return false;
       if (!ReadPacket(fmt.get(), packet.get(), path, kComponent)) {
@@ -154,10 +155,12 @@ struct VideoReader::Impl {
       av_packet_unref(packet.get());
       if (ret < 0 && ret != AVERROR(EAGAIN)) {
         // Refused (a damaged packet): skipped and counted, the next keyframe or slice recovers.
-        if (ret == AVERROR(ENOMEM)) throw Error(kComponent, StrCat(path, ": out of memory while decoding"));
+        if (ret == AVERROR(ENOMEM))
+          throw Error(kComponent, StrCat(path, ": out of memory while decoding"));
         ++damage.refused_packets;
         if (damage.first.empty()) {
-          damage.first = StrCat("video packet at byte ", pkt_pos, " refused: ", AvErrorText(ret), " ", LastLog());
+          damage.first = StrCat("video packet at byte ", pkt_pos, " refused: ", AvErrorText(ret),
+                                " ", LastLog());
         }
       }
     }
@@ -171,9 +174,11 @@ struct VideoReader::Impl {
       const int64_t ts = FrameTimestampOf(f);
       char flags[16];
       std::snprintf(flags, sizeof(flags), "0x%x", static_cast<unsigned>(f->decode_error_flags));
-      damage.first = StrCat("frame at ", ts == AV_NOPTS_VALUE ? std::string("unknown time") : StrCat(info.time_base.seconds(ts), " s"),
-                            " decoded with errors concealed (flags ", flags, f->flags & AV_FRAME_FLAG_CORRUPT ? ", corrupt" : "",
-                            ")");
+      damage.first = StrCat("frame at ",
+                            ts == AV_NOPTS_VALUE ? std::string("unknown time")
+                                                 : StrCat(info.time_base.seconds(ts), " s"),
+                            " decoded with errors concealed (flags ", flags,
+                            f->flags & AV_FRAME_FLAG_CORRUPT ? ", corrupt" : "", ")");
     }
   }
 
@@ -195,8 +200,10 @@ struct VideoReader::Impl {
   // supports, then by timestamp.
   void SeekToStart() {
     int ret = av_seek_frame(fmt.get(), vs.index, StreamStartTicks(), AVSEEK_FLAG_BACKWARD);
-    if (ret < 0) ret = avformat_seek_file(fmt.get(), -1, std::numeric_limits<int64_t>::min(), 0, 0, 0);
-    if (ret < 0) throw Error(kComponent, StrCat(path, ": cannot seek to the start: ", AvErrorText(ret)));
+    if (ret < 0)
+      ret = avformat_seek_file(fmt.get(), -1, std::numeric_limits<int64_t>::min(), 0, 0, 0);
+    if (ret < 0)
+      throw Error(kComponent, StrCat(path, ": cannot seek to the start: ", AvErrorText(ret)));
     avcodec_flush_buffers(vs.codec.get());
     flushing = false;
     done = false;
@@ -213,9 +220,10 @@ struct VideoReader::Impl {
       const cv::Rect whole(0, 0, f->width, f->height);
       const cv::Rect c = options.crop & whole;
       if (c != options.crop) {
-        throw Error(kComponent, StrCat(path, ": crop ", options.crop.width, "x", options.crop.height,
-                                       "+", options.crop.x, "+", options.crop.y,
-                                       " lies outside the ", f->width, "x", f->height, " frame"));
+        throw Error(kComponent,
+                    StrCat(path, ": crop ", options.crop.width, "x", options.crop.height, "+",
+                           options.crop.x, "+", options.crop.y, " lies outside the ", f->width, "x",
+                           f->height, " frame"));
       }
       f->crop_left = static_cast<size_t>(c.x);
       f->crop_top = static_cast<size_t>(c.y);
@@ -230,15 +238,18 @@ struct VideoReader::Impl {
       out_w = f->width;
       out_h = f->height;
     } else if (out_w == 0) {
-      out_w = std::max(1, static_cast<int>(std::lround(static_cast<double>(f->width) * out_h / f->height)));
+      out_w = std::max(
+          1, static_cast<int>(std::lround(static_cast<double>(f->width) * out_h / f->height)));
     } else if (out_h == 0) {
-      out_h = std::max(1, static_cast<int>(std::lround(static_cast<double>(f->height) * out_w / f->width)));
+      out_h = std::max(
+          1, static_cast<int>(std::lround(static_cast<double>(f->height) * out_w / f->width)));
     }
     const bool gray = options.pixel_format == PixelFormat::kGray;
     if (gray && LumaFirst(static_cast<AVPixelFormat>(f->format))) {
       // Gray is the luma plane: expand limited range with a table, resize with OpenCV. Several
       // times cheaper than swscale's generic gray path.
-      const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0], static_cast<size_t>(f->linesize[0]));
+      const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0],
+                         static_cast<size_t>(f->linesize[0]));
       // Resize first (the decoder's plane is only read), then map the range on the smaller image.
       cv::Mat image;
       if (out_w != f->width || out_h != f->height) {
@@ -253,8 +264,9 @@ struct VideoReader::Impl {
       out->image = Rotate(image);
       return;
     }
-    const AVPixelFormat dst_fmt =
-        gray ? AV_PIX_FMT_GRAY8 : options.pixel_format == PixelFormat::kRgb ? AV_PIX_FMT_RGB24 : AV_PIX_FMT_BGR24;
+    const AVPixelFormat dst_fmt = gray                                        ? AV_PIX_FMT_GRAY8
+                                  : options.pixel_format == PixelFormat::kRgb ? AV_PIX_FMT_RGB24
+                                                                              : AV_PIX_FMT_BGR24;
     const int flags = (out_w < f->width || out_h < f->height) ? SWS_AREA : SWS_BILINEAR;
     sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
                                    static_cast<AVPixelFormat>(f->format), out_w, out_h, dst_fmt,
@@ -264,10 +276,11 @@ struct VideoReader::Impl {
                                      av_get_pix_fmt_name(static_cast<AVPixelFormat>(f->format))));
     }
     // Use the stream's own matrix and range (iPhone: BT.709, limited range).
-    const int* coeffs = sws_getCoefficients(f->colorspace == AVCOL_SPC_BT709 ? SWS_CS_ITU709 : SWS_CS_DEFAULT);
+    const int* coeffs =
+        sws_getCoefficients(f->colorspace == AVCOL_SPC_BT709 ? SWS_CS_ITU709 : SWS_CS_DEFAULT);
     const int src_full = f->color_range == AVCOL_RANGE_JPEG ? 1 : 0;
-    sws_setColorspaceDetails(sws.get(), coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1,
-                             0, 1 << 16, 1 << 16);
+    sws_setColorspaceDetails(sws.get(), coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1, 0,
+                             1 << 16, 1 << 16);
     // swscale's SIMD converters may write up to 64 bytes past the last row's end: give them
     // spare rows. rowRange() of a continuous Mat stays continuous.
     const int row_bytes = out_w * (gray ? 1 : 3);
@@ -285,10 +298,14 @@ struct VideoReader::Impl {
     // av_display_rotation_get() is counter-clockwise; -90 means "turn clockwise to view".
     const int theta = -info.rotation_deg;
     cv::Mat rotated;
-    if (theta == 90 || theta == -270) cv::rotate(image, rotated, cv::ROTATE_90_CLOCKWISE);
-    else if (theta == -90 || theta == 270) cv::rotate(image, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
-    else if (theta == 180 || theta == -180) cv::rotate(image, rotated, cv::ROTATE_180);
-    else rotated = image;
+    if (theta == 90 || theta == -270)
+      cv::rotate(image, rotated, cv::ROTATE_90_CLOCKWISE);
+    else if (theta == -90 || theta == 270)
+      cv::rotate(image, rotated, cv::ROTATE_90_COUNTERCLOCKWISE);
+    else if (theta == 180 || theta == -180)
+      cv::rotate(image, rotated, cv::ROTATE_180);
+    else
+      rotated = image;
     return rotated;
   }
 };
@@ -379,8 +396,9 @@ bool VideoReader::Read(VideoFrame* out) {
     out->pts_estimated = estimated;
     if (d.next_index < 0) {
       const auto& table = Timestamps();
-      const auto it = std::lower_bound(table.begin(), table.end(), ts,
-                                       [](const FrameTimestamp& a, int64_t v) { return a.pts < v; });
+      const auto it =
+          std::lower_bound(table.begin(), table.end(), ts,
+                           [](const FrameTimestamp& a, int64_t v) { return a.pts < v; });
       d.next_index = it - table.begin();
     }
     out->index = d.next_index++;
@@ -431,7 +449,8 @@ std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
   FormatPtr fmt = OpenInput(path, kComponent);
   const int idx = av_find_best_stream(fmt.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
   if (idx < 0) {
-    throw Error(kComponent, StrCat(path, ": no video stream (the file has: ", DescribeStreams(fmt.get()), ")"));
+    throw Error(kComponent,
+                StrCat(path, ": no video stream (the file has: ", DescribeStreams(fmt.get()), ")"));
   }
   for (unsigned i = 0; i < fmt->nb_streams; ++i) {
     if (static_cast<int>(i) != idx) fmt->streams[i]->discard = AVDISCARD_ALL;
@@ -443,7 +462,8 @@ std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
   while (ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
     if (pkt->stream_index == idx && !(pkt->flags & AV_PKT_FLAG_DISCARD)) {
       if (pkt->pts == AV_NOPTS_VALUE) missing_pts = true;
-      out.push_back({pkt->pts, TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0, false});
+      out.push_back(
+          {pkt->pts, TicksToSeconds(pkt->pts, tb), (pkt->flags & AV_PKT_FLAG_KEY) != 0, false});
     }
     av_packet_unref(pkt.get());
   }

@@ -33,7 +33,7 @@ struct VideoReaderOptions {
 struct VideoStreamInfo {
   int stream_index = -1;
   std::string codec;
-  int width = 0;   // coded size
+  int width = 0;  // coded size
   int height = 0;
   int rotation_deg = 0;  // display rotation (counter-clockwise, as ffprobe prints it)
   TimeBase time_base;

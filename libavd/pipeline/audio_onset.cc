@@ -1,11 +1,11 @@
 #include "libavd/pipeline/audio_onset.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
-#include <numbers>
 #include <limits>
+#include <numbers>
 
 #include "libavd/core/error.h"
 
@@ -45,7 +45,8 @@ Biquad PassSection(bool high, double fc, double q, int rate) {
 // total log-variance.
 class Aic {
  public:
-  Aic(const std::vector<double>& z, int64_t lo, int64_t m) : c1_(static_cast<size_t>(m + 1), 0.0), c2_(c1_) {
+  Aic(const std::vector<double>& z, int64_t lo, int64_t m)
+      : c1_(static_cast<size_t>(m + 1), 0.0), c2_(c1_) {
     for (int64_t i = 0; i < m; ++i) {
       const double v = z[static_cast<size_t>(lo + i)];
       c1_[static_cast<size_t>(i + 1)] = c1_[static_cast<size_t>(i)] + v;
@@ -62,7 +63,8 @@ class Aic {
     double best = std::numeric_limits<double>::infinity();
     int64_t pick = -1;
     for (int64_t k = a + 4; k < b - 4; ++k) {
-      const double aic = static_cast<double>(k - a) * std::log(Var(a, k)) + static_cast<double>(b - k) * std::log(Var(k, b));
+      const double aic = static_cast<double>(k - a) * std::log(Var(a, k)) +
+                         static_cast<double>(b - k) * std::log(Var(k, b));
       if (aic < best) {
         best = aic;
         pick = k;
@@ -86,9 +88,12 @@ double Median(std::vector<double>& v) {
 // `at - gap - pre` (at least 0) up to `at - gap`, so that an onset's own rise is not its
 // background.
 template <class Level>
-void PastLevels(const Level& level, int64_t at, int64_t gap, int64_t pre, int win, std::vector<double>* out) {
+void PastLevels(const Level& level, int64_t at, int64_t gap, int64_t pre, int win,
+                std::vector<double>* out) {
   out->clear();
-  for (int64_t k = std::max<int64_t>(0, at - gap - pre); k + win <= at - gap; k += std::max(1, win / 2)) out->push_back(level(k));
+  for (int64_t k = std::max<int64_t>(0, at - gap - pre); k + win <= at - gap;
+       k += std::max(1, win / 2))
+    out->push_back(level(k));
 }
 
 // Mean energy per hop and the background level before each hop (median of the preceding span,
@@ -98,13 +103,16 @@ struct Energy {
   int hop = 1, win = 1;
 };
 
-Energy Frames(const std::vector<double>& y, int rate, const OnsetOptions& o, size_t begin, size_t end) {
+Energy Frames(const std::vector<double>& y, int rate, const OnsetOptions& o, size_t begin,
+              size_t end) {
   Energy out;
   out.hop = std::max(1, static_cast<int>(std::lround(o.hop_ms * 1e-3 * rate)));
   out.win = std::max(out.hop, static_cast<int>(std::lround(o.window_ms * 1e-3 * rate)));
-  for (size_t i = begin; i + static_cast<size_t>(out.win) <= end; i += static_cast<size_t>(out.hop)) {
+  for (size_t i = begin; i + static_cast<size_t>(out.win) <= end;
+       i += static_cast<size_t>(out.hop)) {
     double s = 0;
-    for (int k = 0; k < out.win; ++k) s += y[i + static_cast<size_t>(k)] * y[i + static_cast<size_t>(k)];
+    for (int k = 0; k < out.win; ++k)
+      s += y[i + static_cast<size_t>(k)] * y[i + static_cast<size_t>(k)];
     out.e.push_back(s / out.win + 1e-20);
   }
   const int span = std::max(1, static_cast<int>(o.background_ms / o.hop_ms));
@@ -134,7 +142,8 @@ int64_t SampleIndex(double t, double t0, int rate) {
 }  // namespace
 
 void OnsetOptions::Check() const {
-  CheckOption(highpass_hz > 0 && hop_ms > 0 && window_ms >= hop_ms, kComponent, "bad onset filter or frame sizes");
+  CheckOption(highpass_hz > 0 && hop_ms > 0 && window_ms >= hop_ms, kComponent,
+              "bad onset filter or frame sizes");
   CheckOption(refine_before_ms > 0 && refine_after_ms > 0, kComponent, "refine window must be > 0");
 }
 
@@ -142,10 +151,14 @@ std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) 
   std::vector<double> a{1.0};
   if (order <= 0 || n < static_cast<size_t>(4 * order)) return a;
   std::vector<double> w(n);
-  for (size_t i = 0; i < n; ++i) w[i] = x[i] * (0.5 - 0.5 * std::cos(2 * kPi * (static_cast<double>(i) + 0.5) / static_cast<double>(n)));
+  for (size_t i = 0; i < n; ++i)
+    w[i] =
+        x[i] *
+        (0.5 - 0.5 * std::cos(2 * kPi * (static_cast<double>(i) + 0.5) / static_cast<double>(n)));
   std::vector<double> r(static_cast<size_t>(order) + 1, 0.0);
   for (int k = 0; k <= order; ++k) {
-    for (size_t i = static_cast<size_t>(k); i < n; ++i) r[static_cast<size_t>(k)] += w[i] * w[i - static_cast<size_t>(k)];
+    for (size_t i = static_cast<size_t>(k); i < n; ++i)
+      r[static_cast<size_t>(k)] += w[i] * w[i - static_cast<size_t>(k)];
   }
   if (r[0] <= 1e-30) return a;
   r[0] *= 1.0 + 1e-9;  // a touch of white noise keeps the recursion stable
@@ -158,7 +171,9 @@ std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) 
     for (int j = 1; j < i; ++j) acc += a[static_cast<size_t>(j)] * r[static_cast<size_t>(i - j)];
     const double k = -acc / err;
     prev = a;
-    for (int j = 1; j < i; ++j) a[static_cast<size_t>(j)] = prev[static_cast<size_t>(j)] + k * prev[static_cast<size_t>(i - j)];
+    for (int j = 1; j < i; ++j)
+      a[static_cast<size_t>(j)] =
+          prev[static_cast<size_t>(j)] + k * prev[static_cast<size_t>(i - j)];
     a[static_cast<size_t>(i)] = k;
     err *= 1 - k * k;
     if (err <= 1e-30) break;
@@ -169,7 +184,8 @@ std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) 
 namespace {
 // Butterworth sections (poles in pairs): a high-pass at lo_hz and/or a low-pass at hi_hz (<= 0:
 // none), run forward.
-std::vector<double> Butterworth(const std::vector<float>& x, int rate, double lo_hz, double hi_hz, int order) {
+std::vector<double> Butterworth(const std::vector<float>& x, int rate, double lo_hz, double hi_hz,
+                                int order) {
   std::vector<Biquad> sections;
   for (int k = 0; k < order / 2; ++k) {
     const double q = 1.0 / (2.0 * std::sin(kPi * (2.0 * k + 1) / (2.0 * order)));
@@ -190,13 +206,15 @@ std::vector<double> HighPass(const std::vector<float>& x, int rate, double fc, i
   return Butterworth(x, rate, fc, 0.0, order);
 }
 
-std::vector<double> BandPass(const std::vector<float>& x, int rate, double lo_hz, double hi_hz, int order) {
+std::vector<double> BandPass(const std::vector<float>& x, int rate, double lo_hz, double hi_hz,
+                             int order) {
   return Butterworth(x, rate, lo_hz, hi_hz, order);
 }
 
 OnsetDetector::OnsetDetector(const OnsetOptions& options) : o_(options) { o_.Check(); }
 
-std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& audio, int rate, double t0) const {
+std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& audio, int rate,
+                                                      double t0) const {
   std::vector<AudioCandidate> out;
   if (audio.size() < 64) return out;
   const std::vector<double> y = HighPass(audio, rate, o_.highpass_hz);
@@ -209,8 +227,10 @@ std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& 
     const double db = 10 * std::log10(en.e[static_cast<size_t>(k)] / en.bg[static_cast<size_t>(k)]);
     if (db < o_.min_jump_db) continue;
     bool is_max = true;
-    for (int j = std::max(0, k - local); j <= std::min(static_cast<int>(en.e.size()) - 1, k + local) && is_max; ++j) {
-      const double dj = 10 * std::log10(en.e[static_cast<size_t>(j)] / en.bg[static_cast<size_t>(j)]);
+    for (int j = std::max(0, k - local);
+         j <= std::min(static_cast<int>(en.e.size()) - 1, k + local) && is_max; ++j) {
+      const double dj =
+          10 * std::log10(en.e[static_cast<size_t>(j)] / en.bg[static_cast<size_t>(j)]);
       if (dj > db) is_max = false;
     }
     if (!is_max) continue;
@@ -222,16 +242,19 @@ std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& 
   return out;
 }
 
-Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0, double wb, double we) const {
+Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0, double wb,
+                            double we) const {
   Onset on = DetectWith(audio, rate, t0, wb, we, o_.whiten_order);
-  if (on.confidence <= 0 && o_.whiten_fallback_order > 0 && o_.whiten_order != o_.whiten_fallback_order) {
+  if (on.confidence <= 0 && o_.whiten_fallback_order > 0 &&
+      o_.whiten_order != o_.whiten_fallback_order) {
     on = DetectWith(audio, rate, t0, wb, we, o_.whiten_fallback_order);
   }
   if (on.confidence <= 0 && o_.band_z > 0) on = DetectInBands(audio, rate, t0, wb, we);
   return on;
 }
 
-Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, double t0, double wb, double we) const {
+Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, double t0, double wb,
+                                   double we) const {
   // A weak impact's energy sits in its modes while the ambient noise spreads over every octave:
   // in the right octave it stands out where the whole band shows nothing. Per octave, the level
   // of each window against the median and spread (MAD) of the same octave's recent past; the
@@ -258,8 +281,13 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
     std::vector<double> y = BandPass(part, rate, lo, 2 * lo);
     std::vector<double> cum(y.size() + 1, 0.0);
     for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
-    auto level_db = [&](int64_t a) { return 10 * std::log10((cum[static_cast<size_t>(a + win)] - cum[static_cast<size_t>(a)]) / win + 1e-30); };
-    const int64_t last = std::min<int64_t>(first >= 0 ? first : we_i, static_cast<int64_t>(y.size()) - win);
+    auto level_db = [&](int64_t a) {
+      return 10 *
+             std::log10((cum[static_cast<size_t>(a + win)] - cum[static_cast<size_t>(a)]) / win +
+                        1e-30);
+    };
+    const int64_t last =
+        std::min<int64_t>(first >= 0 ? first : we_i, static_cast<int64_t>(y.size()) - win);
     for (int64_t i = wb_i; i < last; i += hop) {
       PastLevels(level_db, i, gap, pre, win, &past);
       if (past.size() < 8) continue;
@@ -278,9 +306,11 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   }
   if (first < 0) return best;
   // To the sample in that octave (the whole band is noise at this level).
-  const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
-  const int64_t hi = std::min<int64_t>(static_cast<int64_t>(y_first.size()) - 1,
-                                       first + win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
+  const int64_t lo =
+      std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
+  const int64_t hi =
+      std::min<int64_t>(static_cast<int64_t>(y_first.size()) - 1,
+                        first + win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
   const int64_t pick = Aic(y_first, lo, hi - lo).Split(0, hi - lo);
   if (pick < 0) return best;
   best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
@@ -290,8 +320,8 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   return best;
 }
 
-Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb, double we,
-                                int whiten_order) const {
+Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb,
+                                double we, int whiten_order) const {
   Onset best;
   const int64_t n = static_cast<int64_t>(audio.size());
   auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
@@ -309,7 +339,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     const int64_t fit = static_cast<int64_t>(o_.whiten_fit_ms * 1e-3 * rate);
     const int64_t f1 = std::max<int64_t>(0, wb_i - gap);
     const int64_t f0 = std::max<int64_t>(0, f1 - fit);
-    const std::vector<double> a = PredictionErrorFilter(x.data() + f0, static_cast<size_t>(f1 - f0), whiten_order);
+    const std::vector<double> a =
+        PredictionErrorFilter(x.data() + f0, static_cast<size_t>(f1 - f0), whiten_order);
     std::vector<double> out(x.size(), 0.0);
     for (size_t i = 0; i < x.size(); ++i) {
       double v = 0;
@@ -327,12 +358,16 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     int win;
     double bar_db;
   };
-  const int short_win = std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
-  const Scale scales[2] = {{short_win, o_.window_jump_db}, {3 * short_win, o_.window_jump_db - 2.0}};
+  const int short_win =
+      std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
+  const Scale scales[2] = {{short_win, o_.window_jump_db},
+                           {3 * short_win, o_.window_jump_db - 2.0}};
   const int hop = std::max(1, short_win / 4);
   std::vector<double> cum(y.size() + 1, 0.0);
   for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
-  auto energy = [&](int64_t a, int w) { return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20; };
+  auto energy = [&](int64_t a, int w) {
+    return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20;
+  };
   // Every excursion over the bar in the window: where it starts and how far it rises. The
   // sound is the earliest of the strong ones (noise crosses the bar too, but barely).
   // Two measures, not to be mixed (the bars differ per scale): how far over its scale's bar
@@ -385,14 +420,17 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     if (x.over_bg_db < o_.ring_test_min_db) return true;
     int64_t pk = x.start;
     double pe = 0;
-    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(0.006 * rate) && i + short_win < static_cast<int64_t>(y.size()); i += hop) {
+    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(0.006 * rate) &&
+                              i + short_win < static_cast<int64_t>(y.size());
+         i += hop) {
       if (energy(i, short_win) > pe) {
         pe = energy(i, short_win);
         pk = i;
       }
     }
     if (pk + ring + short_win >= static_cast<int64_t>(y.size())) return true;
-    PastLevels([&](int64_t k) { return energy(k, short_win); }, x.start, gap, pre, short_win, &past);
+    PastLevels([&](int64_t k) { return energy(k, short_win); }, x.start, gap, pre, short_win,
+               &past);
     if (past.empty()) return true;
     const double bgl = Median(past);
     const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
@@ -424,7 +462,9 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   // jumped first may be AAC's pre-echo of it).
   int64_t peak = first;
   double loudest = 0;
-  for (int64_t i = first; i + short_win < static_cast<int64_t>(y.size()) && i <= first + static_cast<int64_t>(0.008 * rate); i += hop) {
+  for (int64_t i = first; i + short_win < static_cast<int64_t>(y.size()) &&
+                          i <= first + static_cast<int64_t>(0.008 * rate);
+       i += hop) {
     const double e2 = energy(i, short_win);
     if (e2 > loudest) {
       loudest = e2;
@@ -435,11 +475,14 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   // log-variance, on the high-passed signal where the contact click dominates.
   // (By default the same filter as the detection's: then it is y itself.)
   const bool same_filter = o_.aic_highpass_hz == o_.highpass_hz;
-  const std::vector<double> z_own = same_filter ? std::vector<double>{} : whiten(HighPass(part, rate, o_.aic_highpass_hz));
+  const std::vector<double> z_own =
+      same_filter ? std::vector<double>{} : whiten(HighPass(part, rate, o_.aic_highpass_hz));
   const std::vector<double>& z = same_filter ? y : z_own;
-  const int64_t lo = std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
-  const int64_t hi = std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
-                                       peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
+  const int64_t lo =
+      std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
+  const int64_t hi =
+      std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
+                        peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
   const int64_t m = hi - lo;
   if (m < 16) return best;
   const Aic aic(z, lo, m);

@@ -13,20 +13,21 @@ struct AudioCandidate {
 };
 
 struct OnsetOptions {
-  double highpass_hz = 300;   // below: wind
-  double hop_ms = 0.5;        // energy frames
+  double highpass_hz = 300;  // below: wind
+  double hop_ms = 0.5;       // energy frames
   double window_ms = 1.0;
-  double background_ms = 60;  // level before a candidate is measured over this span
-  double min_jump_db = 9;     // a candidate rises this far over the background
-  double refractory_ms = 25;  // one candidate per impact: later jumps inside this are its tail
-  double window_jump_db = 4.5; // inside a physical window the sound is expected: a lower bar
+  double background_ms = 60;    // level before a candidate is measured over this span
+  double min_jump_db = 9;       // a candidate rises this far over the background
+  double refractory_ms = 25;    // one candidate per impact: later jumps inside this are its tail
+  double window_jump_db = 4.5;  // inside a physical window the sound is expected: a lower bar
   double strong_margin_db = 6;  // the sound is the earliest jump within this of the strongest,
   double sure_jump_db = 12;     // or the earliest this loud (a louder knock may follow it);
   double strong_share = 0.5;    // near the strongest is also this share as far over the bar
-  bool skip_open_tail = true;   // an excursion already under way when the window opens is not its onset
-  double ring_ms = 10;          // a collision still rings this long after its peak ...
-  double ring_min_db = -18;     // ... at least this loud against the peak (a clap does not)
-  double ring_test_min_db = 18; // the test needs a jump this loud to be measurable
+  bool skip_open_tail =
+      true;             // an excursion already under way when the window opens is not its onset
+  double ring_ms = 10;  // a collision still rings this long after its peak ...
+  double ring_min_db = -18;       // ... at least this loud against the peak (a clap does not)
+  double ring_test_min_db = 18;   // the test needs a jump this loud to be measurable
   double detect_window_ms = 2.0;  // energy frames for the windowed detection (steadier in noise)
   double refine_before_ms = 8;
   double refine_after_ms = 4;
@@ -50,8 +51,8 @@ struct OnsetOptions {
 };
 
 struct Onset {
-  double t_s = 0;          // first sample of the impact (audio clock)
-  double confidence = 0;   // 0..1 from the energy jump
+  double t_s = 0;         // first sample of the impact (audio clock)
+  double confidence = 0;  // 0..1 from the energy jump
   double strength_db = 0;
 };
 
@@ -60,7 +61,8 @@ class OnsetDetector {
   explicit OnsetDetector(const OnsetOptions& options = {});
 
   // Candidates over the whole track (t0_s: time of audio[0]).
-  std::vector<AudioCandidate> Candidates(const std::vector<float>& audio, int rate_hz, double t0_s) const;
+  std::vector<AudioCandidate> Candidates(const std::vector<float>& audio, int rate_hz,
+                                         double t0_s) const;
 
   // The first impact inside [window_begin_s, window_end_s]. Every excursion of the high-passed
   // energy (2 and 6 ms windows) over window_jump_db above its own past 60 ms is a candidate;
@@ -75,8 +77,8 @@ class OnsetDetector {
  private:
   Onset DetectWith(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
                    double window_end_s, int whiten_order) const;
-  Onset DetectInBands(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
-                      double window_end_s) const;
+  Onset DetectInBands(const std::vector<float>& audio, int rate_hz, double t0_s,
+                      double window_begin_s, double window_end_s) const;
   OnsetOptions o_;
 };
 
@@ -85,8 +87,10 @@ class OnsetDetector {
 std::vector<double> PredictionErrorFilter(const double* x, std::size_t n, int order);
 
 // Second-order-section Butterworth high-pass applied forward (causal: no energy before an onset).
-std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz, int order = 4);
+std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz,
+                             int order = 4);
 // The same high-pass at lo_hz followed by a Butterworth low-pass at hi_hz.
-std::vector<double> BandPass(const std::vector<float>& x, int rate_hz, double lo_hz, double hi_hz, int order = 4);
+std::vector<double> BandPass(const std::vector<float>& x, int rate_hz, double lo_hz, double hi_hz,
+                             int order = 4);
 
 }  // namespace avd::pipeline

@@ -36,7 +36,8 @@ Line FitLine(const std::vector<double>& t, const std::vector<double>& y, double 
 
 // Where a set of per-dimension pre/post lines meet best: least squares over the dimensions,
 // each weighted by `weight` (empty: all alike).
-double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref, const std::vector<double>& weight = {}) {
+double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref,
+            const std::vector<double>& weight = {}) {
   double num = 0, den = 0;
   for (size_t d = 0; d < pre.size(); ++d) {
     const double da = pre[d].a - post[d].a, db = pre[d].b - post[d].b;
@@ -47,7 +48,8 @@ double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double 
   return den > 1e-18 ? ref - num / den : std::numeric_limits<double>::quiet_NaN();
 }
 
-double SquaredResidual(const Line& l, const std::vector<double>& t, const std::vector<double>& y, double ref) {
+double SquaredResidual(const Line& l, const std::vector<double>& t, const std::vector<double>& y,
+                       double ref) {
   double sum = 0;
   for (size_t i = 0; i < t.size(); ++i) sum += std::pow(y[i] - (l.a + l.b * (t[i] - ref)), 2);
   return sum;
@@ -83,18 +85,24 @@ double WeightedMedian(std::vector<std::pair<double, double>> v) {
 
 // Frames per side: k at 240 fps, as many milliseconds at lower rates, at least min_k.
 int KFor(const MsLevelOptions& o, double dt_s) {
-  return std::max(o.min_k, static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
+  return std::max(o.min_k,
+                  static_cast<int>(std::lround(o.k * (1.0 / 240.0) / std::max(dt_s, 1e-6))));
 }
 
 }  // namespace
 
 const char* InterpName(Interp i) {
   switch (i) {
-    case Interp::kFlow: return "flow";
-    case Interp::kCenter: return "center";
-    case Interp::kBox: return "bbox";
-    case Interp::kNone: return "none";
-    case Interp::kCentroid: return "centroid";
+    case Interp::kFlow:
+      return "flow";
+    case Interp::kCenter:
+      return "center";
+    case Interp::kBox:
+      return "bbox";
+    case Interp::kNone:
+      return "none";
+    case Interp::kCentroid:
+      return "centroid";
   }
   return "?";
 }
@@ -105,22 +113,27 @@ Interp ParseInterp(const std::string& s) {
   if (s == "bbox") return Interp::kBox;
   if (s == "none") return Interp::kNone;
   if (s == "centroid") return Interp::kCentroid;
-  throw Error("pipeline.contact", StrCat("interp '", s, "' is not one of flow, center, bbox, none, centroid"), ErrorKind::kUsage);
+  throw Error("pipeline.contact",
+              StrCat("interp '", s, "' is not one of flow, center, bbox, none, centroid"),
+              ErrorKind::kUsage);
 }
 
 void FrameLevelOptions::Check() const {
-  CheckOption(search_s > 0 && fit_frames >= 2 && gate_frac > 0, "pipeline.frame", "bad frame-level options");
+  CheckOption(search_s > 0 && fit_frames >= 2 && gate_frac > 0, "pipeline.frame",
+              "bad frame-level options");
 }
 
 void MsLevelOptions::Check() const {
-  CheckOption(k >= 2 && k <= 16 && min_k >= 2 && min_k <= k, "pipeline.ms", "k must lie in [2, 16] and min_k in [2, k]");
+  CheckOption(k >= 2 && k <= 16 && min_k >= 2 && min_k <= k, "pipeline.ms",
+              "k must lie in [2, 16] and min_k in [2, k]");
   CheckOption(dis_preset >= 0 && dis_preset <= 2, "pipeline.ms", "dis_preset must be 0, 1 or 2");
   CheckOption(track_noise_floor_px2 > 0, "pipeline.ms", "track_noise_floor_px2 must be positive");
 }
 
 FrameLocalizer::FrameLocalizer(const FrameLevelOptions& options) : o_(options) { o_.Check(); }
 
-FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground& fg, const VisualCandidate& c) const {
+FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground& fg,
+                                          const VisualCandidate& c) const {
   FrameLevelResult r;
   const int n = static_cast<int>(seq.frames.size());
   const double dt = seq.FrameInterval();
@@ -181,7 +194,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
   // is a gap, not a sample.
   std::vector<int> areas;
   for (const Obs& o : all) areas.push_back(o.blob.area);
-  std::nth_element(areas.begin(), areas.begin() + static_cast<std::ptrdiff_t>(areas.size() / 2), areas.end());
+  std::nth_element(areas.begin(), areas.begin() + static_cast<std::ptrdiff_t>(areas.size() / 2),
+                   areas.end());
   const int median_area = areas[areas.size() / 2];
   for (const Obs& o : all) {
     if (3 * o.blob.area < median_area) continue;
@@ -212,7 +226,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     // not landed (a fragment of a blurred object, or a track that jumped, can kink mid-air).
     // (Two frames lower: one alone may be a blob the track jumped to.)
     int lower = 0;
-    for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o_.kink_frames); ++k) {
+    for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o_.kink_frames);
+         ++k) {
       lower += tr.centroid[k].y > tr.centroid[j + 1].y + std::max(2.0, 0.25 * tr.box[j + 1].height);
     }
     if (lower >= 2) continue;
@@ -227,7 +242,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     if (!std::isfinite(tau)) continue;
     const double slack = 0.1 * (tr.t_s[j + 1] - tr.t_s[j]);
     if (tau < tr.t_s[j] - slack || tau > tr.t_s[j + 1] + slack) continue;
-    const double cost = SquaredResidual(pre, tp, yp, tr.t_s[j]) + SquaredResidual(post, tq, yq, tr.t_s[j]);
+    const double cost =
+        SquaredResidual(pre, tp, yp, tr.t_s[j]) + SquaredResidual(post, tq, yq, tr.t_s[j]);
     // A collision is a kink: over a longer span, two parabolas (one per side) fit far better
     // than one smooth parabola through both (a swaying branch turns smoothly; gravity bends a
     // flight smoothly).
@@ -257,7 +273,9 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     }
   }
   if (!std::isfinite(best_cost)) {
-    r.why = StrCat("no pair of frames brackets a turn of the tracked object (sharpest turn: kink ratio ", best_kink, ")");
+    r.why = StrCat(
+        "no pair of frames brackets a turn of the tracked object (sharpest turn: kink ratio ",
+        best_kink, ")");
     return r;
   }
   r.ok = true;
@@ -272,7 +290,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
 
 ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Check(); }
 
-MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const {
+MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
+                                 Interp interp) const {
   if (interp == Interp::kNone) {
     MsLevelResult r;
     r.t_s = 0.5 * (f.t_e_s + f.t_s_s);
@@ -285,7 +304,8 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
   return FromTrack(f, interp == Interp::kFlow ? Interp::kCentroid : interp, seq.FrameInterval());
 }
 
-MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const {
+MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
+                                      double frame_interval_s) const {
   MsLevelResult r;
   const TrackedObject& tr = f.track;
   const size_t j = f.split;
@@ -293,8 +313,10 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, 
   auto dims = [&](size_t i) {
     if (interp == Interp::kCentroid) return std::vector<double>{tr.centroid[i].x, tr.centroid[i].y};
     const cv::Rect& b = tr.box[i];
-    if (interp == Interp::kCenter) return std::vector<double>{b.x + 0.5 * b.width, b.y + 0.5 * b.height};
-    return std::vector<double>{double(b.x), double(b.y), double(b.x + b.width), double(b.y + b.height)};
+    if (interp == Interp::kCenter)
+      return std::vector<double>{b.x + 0.5 * b.width, b.y + 0.5 * b.height};
+    return std::vector<double>{double(b.x), double(b.y), double(b.x + b.width),
+                               double(b.y + b.height)};
   };
   const size_t lo = j + 1 >= k ? j + 1 - k : 0;
   const size_t hi = std::min(tr.frames.size() - 1, j + k);
@@ -315,10 +337,13 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp, 
     // backdrop the mask bleeds into), and the steady ones should decide. The floor is the
     // variance of rounding to whole pixels, so that a perfect fit does not take all the weight.
     const double dof = std::max(1.0, static_cast<double>(tp.size() + tq.size()) - 4.0);
-    const double var = (SquaredResidual(pre.back(), tp, yp, f.t_e_s) + SquaredResidual(post.back(), tq, yq, f.t_e_s)) / dof;
+    const double var = (SquaredResidual(pre.back(), tp, yp, f.t_e_s) +
+                        SquaredResidual(post.back(), tq, yq, f.t_e_s)) /
+                       dof;
     weight.push_back(1.0 / (var + o_.track_noise_floor_px2));
   }
-  double tau = Meet(pre, post, f.t_e_s, o_.weigh_track_coordinates ? weight : std::vector<double>{});
+  double tau =
+      Meet(pre, post, f.t_e_s, o_.weigh_track_coordinates ? weight : std::vector<double>{});
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
@@ -345,7 +370,8 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
       shift[tr.frames[i]] = tr.centroid[i] - tr.centroid[f.split];
     }
   }
-  const int mx = static_cast<int>(std::ceil(f.box_e.width * o_.roi_margin)) + 8, my = static_cast<int>(std::ceil(f.box_e.height * o_.roi_margin)) + 8;
+  const int mx = static_cast<int>(std::ceil(f.box_e.width * o_.roi_margin)) + 8,
+            my = static_cast<int>(std::ceil(f.box_e.height * o_.roi_margin)) + 8;
   const cv::Rect roi = cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole;
   if (roi.width < 16 || roi.height < 16) return r;
   auto gray = [&](int i) {
@@ -406,7 +432,8 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
       const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
       const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
       // Pixels whose motion does not change at the contact say nothing about when it was.
-      const double change = std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
+      const double change =
+          std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
       if (change < o_.min_flow_change_px) continue;
       const double tau = Meet(pre, post, t_e);
       if (!std::isfinite(tau)) continue;
@@ -417,7 +444,8 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;
   for (const auto& [t, w] : votes) dev.push_back(std::abs(t - tau));
-  std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2), dev.end());
+  std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2),
+                   dev.end());
   r.pixels = static_cast<int>(votes.size());
   r.spread_s = dev[dev.size() / 2];
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;

@@ -43,7 +43,7 @@ struct FrameLevelOptions {
 
 struct FrameLevelResult {
   bool ok = false;
-  std::string why;  // when not ok
+  std::string why;                 // when not ok
   int frame_e = -1, frame_s = -1;  // sequence indices
   double t_e_s = 0, t_s_s = 0;
   cv::Mat mask_e;  // 0/255
@@ -55,31 +55,33 @@ struct FrameLevelResult {
 class FrameLocalizer {
  public:
   explicit FrameLocalizer(const FrameLevelOptions& options = {});
-  FrameLevelResult Localize(const Sequence& seq, const Foreground& fg, const VisualCandidate& c) const;
+  FrameLevelResult Localize(const Sequence& seq, const Foreground& fg,
+                            const VisualCandidate& c) const;
 
  private:
   FrameLevelOptions o_;
 };
 
 struct MsLevelOptions {
-  int k = 4;                  // frames on each side at 240 fps (as many ms at lower fps) ...
-  int min_k = 2;              // ... but at least this many (measured: 3 is worse at 30/60 fps)
-  int dis_preset = 2;         // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
-  double roi_margin = 1.0;    // flow is computed on the object's box grown by this share on each side
+  int k = 4;                // frames on each side at 240 fps (as many ms at lower fps) ...
+  int min_k = 2;            // ... but at least this many (measured: 3 is worse at 30/60 fps)
+  int dis_preset = 2;       // cv::DISOpticalFlow preset: 0 ultrafast, 1 fast, 2 medium
+  double roi_margin = 1.0;  // flow is computed on the object's box grown by this share on each side
   double min_flow_change_px = 0.3;  // pixels whose pre and post motions differ less carry no timing
   // centroid/center/bbox: each tracked coordinate weighted by the inverse of its fit noise
   // (measured on four sessions: bbox AbsRel 2.46/2.55/3.09/2.69 -> 2.15/2.33/2.67/2.55 %, center
-  // 2.35/2.63/3.12/2.48 -> 2.26/2.66/3.08/2.57 %), with this floor (px², 1/12: whole-pixel rounding).
+  // 2.35/2.63/3.12/2.48 -> 2.26/2.66/3.08/2.57 %), with this floor (px², 1/12: whole-pixel
+  // rounding).
   bool weigh_track_coordinates = true;
   double track_noise_floor_px2 = 1.0 / 12.0;
   void Check() const;
 };
 
 struct MsLevelResult {
-  double t_s = 0;          // contact time, video clock
-  int pixels = 0;          // flow variant: pixels that voted
-  double spread_s = 0;     // their spread (robust)
-  bool clamped = false;    // the meeting point fell outside [t_e, t_s] and was clamped
+  double t_s = 0;        // contact time, video clock
+  int pixels = 0;        // flow variant: pixels that voted
+  double spread_s = 0;   // their spread (robust)
+  bool clamped = false;  // the meeting point fell outside [t_e, t_s] and was clamped
 };
 
 class ContactTimer {

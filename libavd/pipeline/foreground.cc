@@ -9,16 +9,20 @@ namespace avd::pipeline {
 
 void ForegroundOptions::Check() const {
   constexpr const char* c = "pipeline.foreground";
-  CheckOption(background_fraction > 0 && background_fraction <= 1, c, "background_fraction must lie in (0, 1]");
-  CheckOption(min_background_frames >= 1 && max_background_frames >= min_background_frames, c, "bad background frame counts");
+  CheckOption(background_fraction > 0 && background_fraction <= 1, c,
+              "background_fraction must lie in (0, 1]");
+  CheckOption(min_background_frames >= 1 && max_background_frames >= min_background_frames, c,
+              "bad background frame counts");
   CheckOption(threshold > 0 && threshold < 255, c, "threshold must lie in (0, 255)");
 }
 
-Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options) : o_(options) {
+Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options)
+    : o_(options) {
   o_.Check();
   if (frames.empty()) throw Error("pipeline.foreground", "no frames");
   const int avail = static_cast<int>(frames.size());
-  const int span = std::clamp(static_cast<int>(avail * o_.background_fraction), std::min(avail, o_.min_background_frames), avail);
+  const int span = std::clamp(static_cast<int>(avail * o_.background_fraction),
+                              std::min(avail, o_.min_background_frames), avail);
   const int n = std::min(span, o_.max_background_frames);
   std::vector<const uint8_t*> ptrs;
   for (int k = 0; k < n; ++k) {
@@ -51,10 +55,14 @@ cv::Mat Foreground::Mask(const cv::Mat& frame) const {
   cv::Mat mask;
   cv::threshold(gray, mask, o_.threshold, 255, cv::THRESH_BINARY);
   if (o_.open_px > 1) {
-    cv::morphologyEx(mask, mask, cv::MORPH_OPEN, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(o_.open_px, o_.open_px)));
+    cv::morphologyEx(
+        mask, mask, cv::MORPH_OPEN,
+        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(o_.open_px, o_.open_px)));
   }
   if (o_.close_px > 1) {
-    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(o_.close_px, o_.close_px)));
+    cv::morphologyEx(
+        mask, mask, cv::MORPH_CLOSE,
+        cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(o_.close_px, o_.close_px)));
   }
   return mask;
 }
@@ -69,8 +77,8 @@ std::vector<Blob> Blobs(const cv::Mat& mask, int min_area, cv::Mat* labels_out) 
     Blob b;
     b.label = i;
     b.area = area;
-    b.box = cv::Rect(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP), stats.at<int>(i, cv::CC_STAT_WIDTH),
-                     stats.at<int>(i, cv::CC_STAT_HEIGHT));
+    b.box = cv::Rect(stats.at<int>(i, cv::CC_STAT_LEFT), stats.at<int>(i, cv::CC_STAT_TOP),
+                     stats.at<int>(i, cv::CC_STAT_WIDTH), stats.at<int>(i, cv::CC_STAT_HEIGHT));
     b.centroid = cv::Point2d(centroids.at<double>(i, 0), centroids.at<double>(i, 1));
     b.bottom_y = b.box.y + b.box.height - 1;
     out.push_back(b);

@@ -8,7 +8,8 @@
 namespace avd::pipeline {
 
 struct ForegroundOptions {
-  double background_fraction = 0.15;  // of the frames, from the start, whose median is the background
+  double background_fraction =
+      0.15;  // of the frames, from the start, whose median is the background
   int min_background_frames = 8;
   int max_background_frames = 24;
   int threshold = 24;  // grey levels on the largest channel difference

@@ -36,13 +36,16 @@ Calibration Calibration::FromJson(const json& j) {
   c.calibrated = true;
   c.t_hw_s = j.at("t_hw_s").get<double>();
   if (j.contains("devices")) c.device_t_hw_s = j["devices"].get<std::map<std::string, double>>();
-  if (j.contains("material_offsets_s")) c.material_offset_s = j["material_offsets_s"].get<std::map<std::string, double>>();
-  if (j.contains("onset_delay_s")) c.onset_delay_s = j["onset_delay_s"].get<std::map<std::string, double>>();
+  if (j.contains("material_offsets_s"))
+    c.material_offset_s = j["material_offsets_s"].get<std::map<std::string, double>>();
+  if (j.contains("onset_delay_s"))
+    c.onset_delay_s = j["onset_delay_s"].get<std::map<std::string, double>>();
   return c;
 }
 
 void PipelineOptions::Check() const {
-  CheckOption(min_range_m >= 0 && max_range_m > min_range_m, "pipeline", "range window must satisfy 0 <= min < max");
+  CheckOption(min_range_m >= 0 && max_range_m > min_range_m, "pipeline",
+              "range window must satisfy 0 <= min < max");
   CheckOption(readout_s >= 0, "pipeline", "readout_s must be >= 0");
 }
 
@@ -60,24 +63,29 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   // What comes from files (a dataset's attributes, calib.json, a command line) is checked here
   // once: a NaN would flow silently into every time and range.
   if (!(std::isfinite(seq.temperature_c) && seq.temperature_c >= -90 && seq.temperature_c <= 70)) {
-    throw Error("pipeline", StrCat(seq.id, ": temperature ", seq.temperature_c, " C is not an air temperature (-90 to 70)"));
+    throw Error("pipeline", StrCat(seq.id, ": temperature ", seq.temperature_c,
+                                   " C is not an air temperature (-90 to 70)"));
   }
-  if (!std::isfinite(seq.audio_t0_s)) throw Error("pipeline", StrCat(seq.id, ": the audio start time is not a number"));
+  if (!std::isfinite(seq.audio_t0_s))
+    throw Error("pipeline", StrCat(seq.id, ": the audio start time is not a number"));
   for (size_t i = 0; i < seq.pts_s.size(); ++i) {
     if (!std::isfinite(seq.pts_s[i]) || (i > 0 && !(seq.pts_s[i] > seq.pts_s[i - 1]))) {
-      throw Error("pipeline", StrCat(seq.id, ": frame ", i, " has PTS ", seq.pts_s[i], " s, not after the frame before"));
+      throw Error("pipeline", StrCat(seq.id, ": frame ", i, " has PTS ", seq.pts_s[i],
+                                     " s, not after the frame before"));
     }
   }
   const Foreground fg(seq.frames, o_.foreground);
   const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
   const OnsetDetector onset(o_.onset);
-  const std::vector<AudioCandidate> audio = onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);
+  const std::vector<AudioCandidate> audio =
+      onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);
   const FrameLocalizer frame(o_.frame);
   const ContactTimer timer(o_.ms);
   const double v = SpeedOfSound(seq.temperature_c);
   const double t_hw = cal.For(seq.device, seq.material);
   if (!(std::isfinite(t_hw) && std::abs(t_hw) <= 10)) {
-    throw Error("pipeline", StrCat("the device offset t_hw ", t_hw, " s for ", seq.device, " is not a clock offset (at most 10 s)"));
+    throw Error("pipeline", StrCat("the device offset t_hw ", t_hw, " s for ", seq.device,
+                                   " is not a clock offset (at most 10 s)"));
   }
   const double lo_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_min_s;
   const double hi_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_max_s;
@@ -97,7 +105,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   for (const VisualCandidate& c : visual) {
     FrameLevelResult f = frame.Localize(seq, fg, c);
     if (!f.ok) {
-      for (auto& [interp, res] : out) res.notes.push_back(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
+      for (auto& [interp, res] : out)
+        res.notes.push_back(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
       continue;
     }
     // The sound comes after the light: inside [range_min, range_max] / v (+ t_hw), §IV-A.
@@ -109,7 +118,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   }
   std::vector<size_t> order(turns.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) { return turns[a].c->score > turns[b].c->score; });
+  std::stable_sort(order.begin(), order.end(),
+                   [&](size_t a, size_t b) { return turns[a].c->score > turns[b].c->score; });
   std::vector<double> taken;
   for (size_t i : order) {
     Turn& t = turns[i];
@@ -117,7 +127,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     for (int attempt = 0; attempt < 4; ++attempt) {
       const Onset on = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, from, t.we);
       if (on.confidence <= 0) break;
-      const bool clash = std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - on.t_s) < 0.004; });
+      const bool clash = std::any_of(taken.begin(), taken.end(),
+                                     [&](double x) { return std::abs(x - on.t_s) < 0.004; });
       if (!clash) {
         t.on = on;
         taken.push_back(on.t_s);
@@ -126,7 +137,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
       from = on.t_s + 0.004;
     }
     if (t.on.confidence <= 0) {
-      for (auto& [interp, res] : out) res.notes.push_back(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
+      for (auto& [interp, res] : out)
+        res.notes.push_back(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
     }
   }
   // Bounce consistency: turns of one track are one object landing at nearly the same place.
@@ -138,7 +150,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     const double delay = cal.OnsetDelay(seq.material);
     // Coarse ranges from the middle of each bracket: within half a frame of sound travel.
     auto range_of = [&](const Turn& t, double t_audio) {
-      return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay, t_hw, seq.temperature_c);
+      return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay, t_hw,
+                            seq.temperature_c);
     };
     auto tolerance_m = [&](double ref_m, const Turn& t) {
       return o_.bounce_range_tolerance * ref_m + 1.0 + v * (t.f.t_s_s - t.f.t_e_s);
@@ -152,8 +165,11 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
       if (*as_picked) return t.on;
       const double tol_s = tol_m / v;
       const double expect = 0.5 * (t.f.t_e_s + t.f.t_s_s) + t_hw + delay + ref_m / v;
-      Onset again = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
-      if (std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - again.t_s) < 0.004; })) again.confidence = 0;
+      Onset again =
+          onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
+      if (std::any_of(taken.begin(), taken.end(),
+                      [&](double x) { return std::abs(x - again.t_s) < 0.004; }))
+        again.confidence = 0;
       return again;
     };
     for (auto& [track, ts] : by_track) {
@@ -178,7 +194,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
           readings[k].on = sound_for(*ts[k], cand_m, &readings[k].as_picked);
           explained += readings[k].on.confidence > 0;
         }
-        if (explained > ref_explained || (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
+        if (explained > ref_explained ||
+            (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
           ref = c;
           ref_explained = explained;
           ref_readings = std::move(readings);
@@ -191,11 +208,14 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
         if (k == ref || ref_readings[k].as_picked) continue;
         Onset on = ref_readings[k].on;
         // Two turns of the track may have heard the same sound again: it goes to the first.
-        if (std::any_of(taken.begin(), taken.end(), [&](double x) { return std::abs(x - on.t_s) < 0.004; })) on.confidence = 0;
+        if (std::any_of(taken.begin(), taken.end(),
+                        [&](double x) { return std::abs(x - on.t_s) < 0.004; }))
+          on.confidence = 0;
         for (auto& [interp, res] : out) {
-          res.notes.push_back(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", range_of(*t, t->on.t_s),
-                                     " m but its track's other bounces ", ref_m, " m; ",
-                                     on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
+          res.notes.push_back(
+              StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", range_of(*t, t->on.t_s),
+                     " m but its track's other bounces ", ref_m, " m; ",
+                     on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
         }
         t->on = on;
         if (on.confidence > 0) taken.push_back(on.t_s);
@@ -229,7 +249,8 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     }
   }
   for (auto& [interp, res] : out) {
-    std::sort(res.events.begin(), res.events.end(), [](const Event& a, const Event& b) { return a.t_video_s < b.t_video_s; });
+    std::sort(res.events.begin(), res.events.end(),
+              [](const Event& a, const Event& b) { return a.t_video_s < b.t_video_s; });
   }
   return out;
 }

@@ -60,8 +60,8 @@ struct Event {
   double t_audio_s = 0;
   double range_m = 0;
   int frame_e = -1, frame_s = -1;
-  cv::Rect bbox;   // at I_e
-  cv::Mat mask;    // 0/255 at I_e
+  cv::Rect bbox;  // at I_e
+  cv::Mat mask;   // 0/255 at I_e
   double confidence = 0;
   double t_hw_s = 0;
   double audio_strength_db = 0;

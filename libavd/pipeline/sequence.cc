@@ -41,11 +41,13 @@ void CheckSubsampleRate(const std::vector<double>& pts_s, double fps, const std:
   const double base = 1.0 / step_s;
   const double n = base / fps;
   const double whole = std::max(1.0, std::round(n));
-  if (std::isfinite(fps) && fps > 0 && fps <= base * 1.005 && std::abs(n - whole) <= 0.005 * whole) return;
+  if (std::isfinite(fps) && fps > 0 && fps <= base * 1.005 && std::abs(n - whole) <= 0.005 * whole)
+    return;
   std::string rates;
   for (int k = 1; k <= 8; ++k) rates += StrCat(k > 1 ? ", " : "", std::round(base / k * 10) / 10);
-  throw Error("pipeline", StrCat("--fps ", fps, ": ", what, " run at ", std::round(base * 100) / 100,
-                                 " fps, and every n-th frame gives ", rates, ", ... fps only"),
+  throw Error("pipeline",
+              StrCat("--fps ", fps, ": ", what, " run at ", std::round(base * 100) / 100,
+                     " fps, and every n-th frame gives ", rates, ", ... fps only"),
               ErrorKind::kUsage);
 }
 

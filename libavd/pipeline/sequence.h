@@ -18,7 +18,7 @@ struct Sequence {
   int audio_rate = 48000;
   double audio_t0_s = 0.0;
   double temperature_c = 20.0;
-  std::string device;  // calibration key ("make model")
+  std::string device;    // calibration key ("make model")
   std::string material;  // when known (a dataset's manifest)
   cv::Size source_size;  // the frames' size in the file before any scaling (LoadClip; else empty)
   // What the decoders reported damaged while LoadClip read the clip (video and audio added up):

@@ -1,9 +1,9 @@
 #include "libavd/pipeline/visual_events.h"
 
 #include <algorithm>
+#include <cmath>
 #include <cstdio>
 #include <cstdlib>
-#include <cmath>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
@@ -42,21 +42,27 @@ void VisualEventOptions::Check() const {
   CheckOption(turn_frac > 0 && turn_frac <= 2, c, "turn_frac must lie in (0, 2]");
 }
 
-VisualEventDetector::VisualEventDetector(const VisualEventOptions& options) : o_(options) { o_.Check(); }
+VisualEventDetector::VisualEventDetector(const VisualEventOptions& options) : o_(options) {
+  o_.Check();
+}
 
-std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, const Foreground& fg) const {
+std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
+                                                         const Foreground& fg) const {
   std::vector<VisualCandidate> out;
   if (seq.frames.size() < 6) return out;
   const double dt = seq.FrameInterval();
   const int step = std::max(1, static_cast<int>(std::lround(1.0 / (dt * o_.low_fps))));
   const cv::Size full = seq.frames[0].size();
-  const double scale = std::min(1.0, static_cast<double>(o_.max_size_px) / std::max(full.width, full.height));
+  const double scale =
+      std::min(1.0, static_cast<double>(o_.max_size_px) / std::max(full.width, full.height));
   const cv::Size small(std::max(8, static_cast<int>(std::lround(full.width * scale))),
                        std::max(8, static_cast<int>(std::lround(full.height * scale))));
-  const double sx = static_cast<double>(full.width) / small.width, sy = static_cast<double>(full.height) / small.height;
+  const double sx = static_cast<double>(full.width) / small.width,
+               sy = static_cast<double>(full.height) / small.height;
   cv::Mat bg_small;
   cv::resize(fg.background(), bg_small, small, 0, 0, cv::INTER_AREA);
-  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
+  cv::Ptr<cv::DISOpticalFlow> dis =
+      cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
   cv::Mat prev_gray;
   std::vector<Track> tracks;
   int next_id = 0;
@@ -68,7 +74,8 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
     cv::Mat gray;
     cv::cvtColor(img, gray, cv::COLOR_RGB2GRAY);
     cv::Mat mask;
-    cv::threshold(MaxChannelDiff(img, bg_small), mask, fg.options().threshold, 255, cv::THRESH_BINARY);
+    cv::threshold(MaxChannelDiff(img, bg_small), mask, fg.options().threshold, 255,
+                  cv::THRESH_BINARY);
     cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel);
     cv::Mat flow;
     if (!prev_gray.empty()) dis->calc(prev_gray, gray, flow);
@@ -98,8 +105,11 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
       }
       used[static_cast<size_t>(best)] = true;
       const Blob& bl = blobs[static_cast<size_t>(best)];
-      Sample smp{t, static_cast<int>(i), {bl.centroid.x * sx, bl.centroid.y * sy},
-                 cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy), static_cast<int>(std::ceil(bl.box.width * sx)),
+      Sample smp{t,
+                 static_cast<int>(i),
+                 {bl.centroid.x * sx, bl.centroid.y * sy},
+                 cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
+                          static_cast<int>(std::ceil(bl.box.width * sx)),
                           static_cast<int>(std::ceil(bl.box.height * sy))),
                  (bl.bottom_y + 0.5) * sy};
       if (!flow.empty()) {
@@ -118,9 +128,12 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
       Track tr;
       tr.id = next_id++;
       const Blob& bl = blobs[b];
-      tr.s.push_back({t, static_cast<int>(i), {bl.centroid.x * sx, bl.centroid.y * sy},
+      tr.s.push_back({t,
+                      static_cast<int>(i),
+                      {bl.centroid.x * sx, bl.centroid.y * sy},
                       cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
-                               static_cast<int>(std::ceil(bl.box.width * sx)), static_cast<int>(std::ceil(bl.box.height * sy))),
+                               static_cast<int>(std::ceil(bl.box.width * sx)),
+                               static_cast<int>(std::ceil(bl.box.height * sy))),
                       (bl.bottom_y + 0.5) * sy});
       tracks.push_back(tr);
     }
@@ -150,7 +163,8 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
       out.push_back(c);
     }
   }
-  std::sort(out.begin(), out.end(), [](const VisualCandidate& x, const VisualCandidate& y) { return x.t_s < y.t_s; });
+  std::sort(out.begin(), out.end(),
+            [](const VisualCandidate& x, const VisualCandidate& y) { return x.t_s < y.t_s; });
   // One candidate per turn: the strongest within min_separation on the same track.
   std::vector<VisualCandidate> kept;
   for (const VisualCandidate& c : out) {

@@ -23,13 +23,13 @@ struct VisualEventOptions {
 };
 
 struct VisualCandidate {
-  double t_s = 0;         // the low-fps frame at the turn
-  int frame = 0;          // its index in the sequence
-  cv::Point2d centroid;   // full-resolution pixels
+  double t_s = 0;        // the low-fps frame at the turn
+  int frame = 0;         // its index in the sequence
+  cv::Point2d centroid;  // full-resolution pixels
   cv::Rect box;
   double speed_px_s = 0;  // incoming vertical speed, full-resolution pixels
   int track = 0;
-  double score = 0;       // 0..1
+  double score = 0;  // 0..1
 };
 
 class VisualEventDetector {

@@ -28,13 +28,16 @@ cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
   }
   in.get();  // the single whitespace after the scale
   const std::streamoff at = in.tellg();
-  if (!in || at < 0) throw Error(kComponent, StrCat(path.string(), ": truncated PFM: the header ends at the end of the file"));
+  if (!in || at < 0)
+    throw Error(kComponent,
+                StrCat(path.string(), ": truncated PFM: the header ends at the end of the file"));
   const auto offset = static_cast<size_t>(at);
   const int channels = magic == "PF" ? 3 : 1;
   const size_t need = static_cast<size_t>(w) * h * channels * 4;
   if (bytes.size() < offset + need) {
-    throw Error(kComponent, StrCat(path.string(), ": truncated PFM: ", need, " bytes of data expected at byte ",
-                                   offset, ", ", bytes.size() - offset, " there"));
+    throw Error(kComponent,
+                StrCat(path.string(), ": truncated PFM: ", need, " bytes of data expected at byte ",
+                       offset, ", ", bytes.size() - offset, " there"));
   }
   const bool little = scale < 0;
   cv::Mat out(h, w, CV_32F);
@@ -47,7 +50,8 @@ cv::Mat ReadPfm(const std::filesystem::path& path, double unit_m) {
       if (!little) u = __builtin_bswap32(u);
       float f;
       std::memcpy(&f, &u, 4);
-      out.at<float>(y, x) = std::isfinite(f) && f > 0 ? static_cast<float>(f * unit_m) : std::numeric_limits<float>::quiet_NaN();
+      out.at<float>(y, x) = std::isfinite(f) && f > 0 ? static_cast<float>(f * unit_m)
+                                                      : std::numeric_limits<float>::quiet_NaN();
     }
   }
   return out;
@@ -67,14 +71,18 @@ cv::Mat ReadDepthMap(const std::filesystem::path& path, double pfm_unit_m) {
   }
   if (raw.empty()) throw Error(kComponent, StrCat(path.string(), ": cannot decode as an image"));
   if (raw.channels() != 1 || (raw.depth() != CV_16U && raw.depth() != CV_32F)) {
-    throw Error(kComponent, StrCat(path.string(), ": a depth map must be one 16-bit channel in mm (or float); this one has ",
-                                   raw.channels(), " channel(s) of depth ", raw.depth()));
+    throw Error(kComponent,
+                StrCat(path.string(),
+                       ": a depth map must be one 16-bit channel in mm (or float); this one has ",
+                       raw.channels(), " channel(s) of depth ", raw.depth()));
   }
   cv::Mat out(raw.rows, raw.cols, CV_32F);
   for (int y = 0; y < raw.rows; ++y) {
     for (int x = 0; x < raw.cols; ++x) {
-      const double v = raw.depth() == CV_16U ? raw.at<uint16_t>(y, x) / 1000.0 : raw.at<float>(y, x) / 1000.0;
-      out.at<float>(y, x) = v > 0 && std::isfinite(v) ? static_cast<float>(v) : std::numeric_limits<float>::quiet_NaN();
+      const double v =
+          raw.depth() == CV_16U ? raw.at<uint16_t>(y, x) / 1000.0 : raw.at<float>(y, x) / 1000.0;
+      out.at<float>(y, x) = v > 0 && std::isfinite(v) ? static_cast<float>(v)
+                                                      : std::numeric_limits<float>::quiet_NaN();
     }
   }
   return out;
@@ -86,11 +94,14 @@ void WriteDepthPng16(const std::filesystem::path& path, const cv::Mat& depth_m) 
   for (int y = 0; y < depth_m.rows; ++y) {
     for (int x = 0; x < depth_m.cols; ++x) {
       const float d = depth_m.at<float>(y, x);
-      mm.at<uint16_t>(y, x) = std::isfinite(d) && d > 0 ? static_cast<uint16_t>(std::min(65535L, std::lround(d * 1000.0))) : 0;
+      mm.at<uint16_t>(y, x) = std::isfinite(d) && d > 0
+                                  ? static_cast<uint16_t>(std::min(65535L, std::lround(d * 1000.0)))
+                                  : 0;
     }
   }
   std::vector<uchar> buf;
-  if (!cv::imencode(".png", mm, buf)) throw Error(kComponent, StrCat(path.string(), ": PNG encoding failed"));
+  if (!cv::imencode(".png", mm, buf))
+    throw Error(kComponent, StrCat(path.string(), ": PNG encoding failed"));
   WriteFileAtomic(path, std::string_view(reinterpret_cast<const char*>(buf.data()), buf.size()));
 }
 
@@ -98,7 +109,8 @@ void WriteDepthPfm(const std::filesystem::path& path, const cv::Mat& depth_m) {
   CV_Assert(depth_m.type() == CV_32F);
   std::string out = StrCat("Pf\n", depth_m.cols, " ", depth_m.rows, "\n-1.0\n");
   for (int y = depth_m.rows - 1; y >= 0; --y) {
-    out.append(reinterpret_cast<const char*>(depth_m.ptr<float>(y)), static_cast<size_t>(depth_m.cols) * 4);
+    out.append(reinterpret_cast<const char*>(depth_m.ptr<float>(y)),
+               static_cast<size_t>(depth_m.cols) * 4);
   }
   WriteFileAtomic(path, out);
 }
@@ -122,7 +134,8 @@ DepthSample SampleDepth(const cv::Mat& depth_m, double u, double v, int radius_p
     const size_t m = x.size() / 2;
     std::nth_element(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(m), x.end());
     double med = x[m];
-    if (x.size() % 2 == 0) med = 0.5 * (med + *std::max_element(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(m)));
+    if (x.size() % 2 == 0)
+      med = 0.5 * (med + *std::max_element(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(m)));
     return med;
   };
   s.depth_m = median(vals);

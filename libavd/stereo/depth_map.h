@@ -17,8 +17,8 @@ void WriteDepthPng16(const std::filesystem::path& path, const cv::Mat& depth_m);
 void WriteDepthPfm(const std::filesystem::path& path, const cv::Mat& depth_m);
 
 struct DepthSample {
-  double depth_m = 0.0;  // NaN when no valid pixel
-  int valid = 0;         // valid pixels in the window
+  double depth_m = 0.0;   // NaN when no valid pixel
+  int valid = 0;          // valid pixels in the window
   double spread_m = 0.0;  // median absolute deviation of the valid pixels
 };
 // Median of the valid depths in a (2r+1)^2 window at (u, v), as a robust anchor depth.

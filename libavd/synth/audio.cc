@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <complex>
+#include <numbers>
 
 #include "libavd/synth/rng.h"
 
@@ -107,7 +107,8 @@ std::vector<double> Reverb(const std::vector<double>& dry, int rate_hz, double r
 
 double ImpactPeak(const ImpactParams& p) {
   const double size_gain = std::sqrt(std::max(p.size_m, 0.02) / 0.1);
-  return p.material->loudness * std::pow(p.impact_speed_m_s / 3.0, 1.2) * size_gain / std::max(p.range_m, 0.1);
+  return p.material->loudness * std::pow(p.impact_speed_m_s / 3.0, 1.2) * size_gain /
+         std::max(p.range_m, 0.1);
 }
 
 double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out) {
@@ -135,7 +136,8 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
   std::vector<double> modal(static_cast<size_t>(end - i0), 0.0), click(modal.size(), 0.0);
   Rng rng(p.seed);
   for (size_t k = 0; k < modal.size(); ++k) {
-    const double tau = (static_cast<double>(i0 + static_cast<int64_t>(k)) / rate_hz + t0_s) - p.t_arrival_s;
+    const double tau =
+        (static_cast<double>(i0 + static_cast<int64_t>(k)) / rate_hz + t0_s) - p.t_arrival_s;
     double v = 0;
     for (size_t j = 0; j < modes.size(); ++j) v += amps[j] * modes[j].At(tau);
     modal[k] = v;
@@ -150,7 +152,8 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
   const double pm = peak_of(modal), pc = peak_of(click);
   std::vector<double> y(modal.size(), 0.0);
   for (size_t k = 0; k < y.size(); ++k) {
-    y[k] = (pm > 0 ? (1.0 - m.click) * modal[k] / pm : 0.0) + (pc > 0 ? m.click * click[k] / pc : 0.0);
+    y[k] =
+        (pm > 0 ? (1.0 - m.click) * modal[k] / pm : 0.0) + (pc > 0 ? m.click * click[k] / pc : 0.0);
   }
   if (p.air_absorption) OnePoleLowpass(&y, AirCutoffHz(p.range_m), rate_hz);
   double peak = 0;
@@ -194,7 +197,8 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
         Rng crng(rng.Next());
         const auto i0 = static_cast<size_t>(std::ceil(d.t_s * options.rate_hz));
         std::vector<double> burst(static_cast<size_t>(0.03 * options.rate_hz));
-        for (size_t k = 0; k < burst.size(); ++k) burst[k] = crng.Normal() * std::exp(-static_cast<double>(k) / (0.004 * options.rate_hz));
+        for (size_t k = 0; k < burst.size(); ++k)
+          burst[k] = crng.Normal() * std::exp(-static_cast<double>(k) / (0.004 * options.rate_hz));
         OnePoleLowpass(&burst, 5000.0, options.rate_hz);
         double peak = 0;
         for (double v : burst) peak = std::max(peak, std::abs(v));
@@ -211,7 +215,8 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
   }
   if (options.noise && clip->noise_rms > 0) {
     Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
-    const std::vector<double> amb = AmbientNoise(n, options.rate_hz, clip->noise_rms, clip->wind_share, &nrng);
+    const std::vector<double> amb =
+        AmbientNoise(n, options.rate_hz, clip->noise_rms, clip->wind_share, &nrng);
     for (size_t i = 0; i < n; ++i) mix[i] += amb[i];
   }
   std::vector<float> out(n);

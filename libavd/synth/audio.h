@@ -14,12 +14,12 @@ namespace avd::synth {
 
 struct ImpactParams {
   const MaterialSpec* material = nullptr;
-  double size_m = 0.1;            // frequencies scale with 1 / size
+  double size_m = 0.1;  // frequencies scale with 1 / size
   double impact_speed_m_s = 3.0;
   double range_m = 1.0;
-  double t_arrival_s = 0.0;       // audio clock: the first instant of sound
+  double t_arrival_s = 0.0;  // audio clock: the first instant of sound
   bool air_absorption = true;
-  uint64_t seed = 1;              // the contact noise
+  uint64_t seed = 1;  // the contact noise
 };
 
 // Peak amplitude the impact has at `range_m` (1/r from its level at 1 m).
@@ -31,9 +31,9 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
 
 struct ClipAudioOptions {
   int rate_hz = 48000;
-  bool noise = true;           // wind + background
-  bool distractors = true;     // the plan's distracting transients
-  bool reverb = true;          // when the plan asks for it
+  bool noise = true;        // wind + background
+  bool distractors = true;  // the plan's distracting transients
+  bool reverb = true;       // when the plan asks for it
   bool air_absorption = true;
 };
 

@@ -33,7 +33,8 @@ void AimAt(Camera* cam, const Eigen::Vector3d& target_w, double u, double v) {
   double pitch = std::atan2(d.z(), std::hypot(d.x(), d.y()));
   // A few fixed-point steps: move the axis by the angle the target still misses by.
   for (int it = 0; it < 8; ++it) {
-    const Eigen::Vector3d f(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+    const Eigen::Vector3d f(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
+                            std::sin(pitch));
     cam->r_cw = LevelRotation(f);
     Eigen::Vector2d uv;
     if (!cam->Project(target_w, &uv)) break;
@@ -42,7 +43,8 @@ void AimAt(Camera* cam, const Eigen::Vector3d& target_w, double u, double v) {
     yaw -= std::atan((uv.x() - u) / cam->fx);
     pitch -= std::atan((uv.y() - v) / cam->fy);
   }
-  const Eigen::Vector3d f(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw), std::sin(pitch));
+  const Eigen::Vector3d f(std::cos(pitch) * std::cos(yaw), std::cos(pitch) * std::sin(yaw),
+                          std::sin(pitch));
   cam->r_cw = LevelRotation(f);
 }
 

@@ -12,7 +12,7 @@ struct Camera {
   int height = 720;
   double fx = 1024, fy = 1024, cx = 639.5, cy = 359.5;
   Eigen::Matrix3d r_cw = Eigen::Matrix3d::Identity();  // world → camera rotation
-  Eigen::Vector3d center_w = Eigen::Vector3d::Zero();   // camera centre in the world
+  Eigen::Vector3d center_w = Eigen::Vector3d::Zero();  // camera centre in the world
 
   Eigen::Vector3d ToCamera(const Eigen::Vector3d& p_w) const { return r_cw * (p_w - center_w); }
   // Pixel of a world point; false when it lies behind the camera.

@@ -19,10 +19,10 @@ struct Mode {
 
 struct MaterialSpec {
   std::string name;
-  double restitution;    // vertical speed out / in
-  double contact_s;      // duration of the contact force pulse (soft materials: longer)
-  double loudness;       // peak level at 1 m for a 3 m/s impact of a 10 cm object
-  double click;          // share of broadband contact noise in the sound
+  double restitution;       // vertical speed out / in
+  double contact_s;         // duration of the contact force pulse (soft materials: longer)
+  double loudness;          // peak level at 1 m for a 3 m/s impact of a 10 cm object
+  double click;             // share of broadband contact noise in the sound
   std::vector<Mode> modes;  // for a 10 cm object; frequencies scale with 1/size
 };
 

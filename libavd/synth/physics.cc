@@ -17,7 +17,8 @@ const Eigen::Vector3d kG(0, 0, -kGravity_m_s2);
 // Vector from a part's centre to its lowest point.
 Eigen::Vector3d PartLowestPoint(const Part& o, const Eigen::Matrix3d& r) {
   switch (o.shape) {
-    case Shape::kSphere: return Eigen::Vector3d(0, 0, -o.size_m.x());
+    case Shape::kSphere:
+      return Eigen::Vector3d(0, 0, -o.size_m.x());
     case Shape::kBox: {
       Eigen::Vector3d off = Eigen::Vector3d::Zero();
       for (int i = 0; i < 3; ++i) {
@@ -39,7 +40,6 @@ Eigen::Vector3d PartLowestPoint(const Part& o, const Eigen::Matrix3d& r) {
 }
 
 }  // namespace
-
 
 Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r) {
   Eigen::Vector3d lowest = Eigen::Vector3d::Zero();

@@ -25,11 +25,11 @@ struct Pose {
 Eigen::Vector3d LowestPointOffset(const ObjectSpec& object, const Eigen::Matrix3d& rotation);
 
 struct Contact {
-  double t_s = 0;                 // on the video clock
-  Eigen::Vector3d point_m;        // where it touches the ground
+  double t_s = 0;           // on the video clock
+  Eigen::Vector3d point_m;  // where it touches the ground
   Eigen::Vector3d center_m;
-  double impact_speed_m_s = 0;    // normal speed into the ground
-  double out_speed_m_s = 0;       // normal speed out (0: comes to rest)
+  double impact_speed_m_s = 0;  // normal speed into the ground
+  double out_speed_m_s = 0;     // normal speed out (0: comes to rest)
 };
 
 struct TrajectoryParams {
@@ -38,12 +38,12 @@ struct TrajectoryParams {
   double ground_z_m = 0;
   Eigen::Vector3d first_contact_point;  // on the ground
   double t_first_contact_s = 1.0;
-  Eigen::Vector3d velocity_in;          // just before the first contact
+  Eigen::Vector3d velocity_in;  // just before the first contact
   Eigen::Matrix3d rotation_at_contact = Eigen::Matrix3d::Identity();
-  Eigen::Vector3d spin_in;              // rad/s, world frame
-  double tangential_keep = 0.75;        // horizontal speed kept through a bounce
-  double rest_speed_m_s = 1.0;          // below this out-speed the object stays down (a hop under 5 cm)
-  double t_end_s = 2.0;                 // no contacts are planned past this
+  Eigen::Vector3d spin_in;        // rad/s, world frame
+  double tangential_keep = 0.75;  // horizontal speed kept through a bounce
+  double rest_speed_m_s = 1.0;    // below this out-speed the object stays down (a hop under 5 cm)
+  double t_end_s = 2.0;           // no contacts are planned past this
 };
 
 // A piecewise ballistic trajectory through its contacts with the ground.

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
-#include <numbers>
 #include <limits>
+#include <numbers>
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/synth/rng.h"
@@ -25,12 +25,14 @@ double Pattern(const Part& part, double texture_scale_m, const Eigen::Vector3d& 
       const double r = part.size_m.x();
       const double lon = std::atan2(p.y(), p.x()) + kPi;
       const double lat = std::acos(std::clamp(p.z() / r, -1.0, 1.0));
-      return ((static_cast<int>(lon / (2 * kPi) * 8) + static_cast<int>(lat / kPi * 4)) & 1) ? 1.0 : 0.0;
+      return ((static_cast<int>(lon / (2 * kPi) * 8) + static_cast<int>(lat / kPi * 4)) & 1) ? 1.0
+                                                                                             : 0.0;
     }
     case Shape::kBox:
     case Shape::kCylinder: {
       const double c = texture_scale_m;
-      const int k = static_cast<int>(std::floor(p.x() / c)) + static_cast<int>(std::floor(p.y() / c)) +
+      const int k = static_cast<int>(std::floor(p.x() / c)) +
+                    static_cast<int>(std::floor(p.y() / c)) +
                     static_cast<int>(std::floor(p.z() / c));
       return (k & 1) ? 1.0 : 0.0;
     }
@@ -40,8 +42,8 @@ double Pattern(const Part& part, double texture_scale_m, const Eigen::Vector3d& 
 
 }  // namespace
 
-bool IntersectPart(const Part& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s_out,
-                   Eigen::Vector3d* p_out, Eigen::Vector3d* n_out) {
+bool IntersectPart(const Part& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                   double* s_out, Eigen::Vector3d* p_out, Eigen::Vector3d* n_out) {
   switch (obj.shape) {
     case Shape::kSphere: {
       const double r = obj.size_m.x();
@@ -127,8 +129,8 @@ bool IntersectPart(const Part& obj, const Eigen::Vector3d& o, const Eigen::Vecto
   return false;
 }
 
-bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d, double* s_out,
-                     Eigen::Vector3d* p_out, Eigen::Vector3d* n_out, int* part_out) {
+bool IntersectObject(const ObjectSpec& obj, const Eigen::Vector3d& o, const Eigen::Vector3d& d,
+                     double* s_out, Eigen::Vector3d* p_out, Eigen::Vector3d* n_out, int* part_out) {
   bool hit = false;
   for (size_t i = 0; i < obj.parts.size(); ++i) {
     const Part& part = obj.parts[i];
@@ -179,8 +181,8 @@ double CastStatic(const std::vector<Anchor>& anchors, double ground_z, const Eig
   return best;
 }
 
-FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& anchors, const Rig& rig,
-                             bool sensor_noise)
+FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& anchors,
+                             const Rig& rig, bool sensor_noise)
     : clip_(clip), noise_(sensor_noise) {
   const Camera& cam = clip.camera;
   background_.create(cam.height, cam.width, CV_8UC3);
@@ -199,7 +201,8 @@ FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& an
         const double mix = Fbm(p.x(), p.y(), 3.0, 3, seed);
         const double detail = Fbm(p.x(), p.y(), 0.25, 4, seed + 7);
         const double fine = ValueNoise(p.x() / 0.012, p.y() / 0.012, seed + 11);
-        c = Mix(cv::Vec3b(45, 120, 70), cv::Vec3b(70, 100, 125), std::clamp(mix * 1.6 - 0.3, 0.0, 1.0));
+        c = Mix(cv::Vec3b(45, 120, 70), cv::Vec3b(70, 100, 125),
+                std::clamp(mix * 1.6 - 0.3, 0.0, 1.0));
         c *= 0.65 + 0.5 * detail + 0.15 * (fine - 0.5);
       } else if (what == 2) {
         const Eigen::Vector3d p = cam.center_w + s * d;
@@ -215,12 +218,14 @@ FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& an
         } else {
           const double elev = std::atan2(d.z(), std::hypot(d.x(), d.y()));
           const double cloud = Fbm(az * 40.0, elev * 40.0, 2.0, 3, seed + 9);
-          c = Mix(cv::Vec3b(235, 215, 195), cv::Vec3b(250, 245, 240), std::clamp(cloud * 1.4 - 0.3, 0.0, 1.0));
+          c = Mix(cv::Vec3b(235, 215, 195), cv::Vec3b(250, 245, 240),
+                  std::clamp(cloud * 1.4 - 0.3, 0.0, 1.0));
         }
       } else {
         c = cv::Vec3d(235, 215, 195);
       }
-      row[x] = cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]), cv::saturate_cast<uchar>(c[2]));
+      row[x] = cv::Vec3b(cv::saturate_cast<uchar>(c[0]), cv::saturate_cast<uchar>(c[1]),
+                         cv::saturate_cast<uchar>(c[2]));
     }
   }
   if (noise_ && clip.noise_sigma > 0) {
@@ -282,9 +287,11 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
     out->coverage.release();
     return;
   }
-  const cv::Rect roi = cv::Rect(cv::Point(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0))),
-                                cv::Point(static_cast<int>(std::ceil(u1)) + 1, static_cast<int>(std::ceil(v1)) + 1)) &
-                       frame;
+  const cv::Rect roi =
+      cv::Rect(
+          cv::Point(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0))),
+          cv::Point(static_cast<int>(std::ceil(u1)) + 1, static_cast<int>(std::ceil(v1)) + 1)) &
+      frame;
   out->roi = roi;
   if (roi.empty()) {
     out->coverage.release();
@@ -322,8 +329,9 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
         const double shade = 0.4 + 0.6 * std::max(0.0, (p.rotation * nh).dot(kLight));
         // The checker runs on across the parts (each is drawn in the object's frame).
         const Part& pt = obj.parts[static_cast<size_t>(part)];
-        const double pattern = pt.shape == Shape::kSphere ? Pattern(pt, obj.texture_scale_m, ph)
-                                                          : Pattern(pt, obj.texture_scale_m, ph + pt.offset_m);
+        const double pattern = pt.shape == Shape::kSphere
+                                   ? Pattern(pt, obj.texture_scale_m, ph)
+                                   : Pattern(pt, obj.texture_scale_m, ph + pt.offset_m);
         sum += Mix(obj.color_a, obj.color_b, pattern) * shade;
       }
       cov[x - roi.x] = static_cast<float>(hits) / samples;
@@ -339,7 +347,8 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
     const auto* col = color.ptr<cv::Vec3d>(y);
     for (int x = 0; x < roi.width; ++x) {
       if (cov[x] <= 0) continue;
-      for (int c = 0; c < 3; ++c) px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1.0 - cov[x]) + col[x][c]);
+      for (int c = 0; c < 3; ++c)
+        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1.0 - cov[x]) + col[x][c]);
     }
   }
 }
@@ -359,32 +368,42 @@ void FrameRenderer::DrawDistractor(double t, cv::Mat* img) const {
     const double swing = 0.45 * std::sin(2 * kPi * 1.8 * t + clip_.visual_phase * 6);
     const cv::Scalar color(55, 50, 48);
     const int thick = std::max(2, static_cast<int>(height / 12));
-    auto pt = [](double px, double py) { return cv::Point(static_cast<int>(px * 16), static_cast<int>(py * 16)); };
+    auto pt = [](double px, double py) {
+      return cv::Point(static_cast<int>(px * 16), static_cast<int>(py * 16));
+    };
     for (double sgn : {1.0, -1.0}) {
-      cv::line(*img, pt(x, hip), pt(x + sgn * std::sin(swing) * 0.48 * height, feet), color, thick, cv::LINE_AA, 4);
-      cv::line(*img, pt(x, hip - 0.30 * height), pt(x - sgn * std::sin(swing) * 0.3 * height, hip - 0.05 * height),
-               color, std::max(1, thick * 2 / 3), cv::LINE_AA, 4);
+      cv::line(*img, pt(x, hip), pt(x + sgn * std::sin(swing) * 0.48 * height, feet), color, thick,
+               cv::LINE_AA, 4);
+      cv::line(*img, pt(x, hip - 0.30 * height),
+               pt(x - sgn * std::sin(swing) * 0.3 * height, hip - 0.05 * height), color,
+               std::max(1, thick * 2 / 3), cv::LINE_AA, 4);
     }
-    cv::ellipse(*img, pt(x, hip - 0.17 * height), cv::Size(static_cast<int>(height * 0.09 * 16), static_cast<int>(height * 0.2 * 16)),
+    cv::ellipse(*img, pt(x, hip - 0.17 * height),
+                cv::Size(static_cast<int>(height * 0.09 * 16), static_cast<int>(height * 0.2 * 16)),
                 0, 0, 360, color, cv::FILLED, cv::LINE_AA, 4);
-    cv::circle(*img, pt(x, hip - 0.44 * height), static_cast<int>(height * 0.07 * 16), cv::Scalar(80, 95, 140),
-               cv::FILLED, cv::LINE_AA, 4);
+    cv::circle(*img, pt(x, hip - 0.44 * height), static_cast<int>(height * 0.07 * 16),
+               cv::Scalar(80, 95, 140), cv::FILLED, cv::LINE_AA, 4);
   } else {
     // A branch hanging into the top of the view, swaying in the wind.
     const double px = 0.5 * (band0 + band1);
     const double len = 0.5 * h;
-    const double angle = 0.25 * clip_.visual_side + 0.12 * std::sin(2 * kPi * 0.9 * t + clip_.visual_phase * 6);
+    const double angle =
+        0.25 * clip_.visual_side + 0.12 * std::sin(2 * kPi * 0.9 * t + clip_.visual_phase * 6);
     auto at = [&](double f) {
       return cv::Point2d(px + std::sin(angle) * len * f, -0.05 * h + std::cos(angle) * len * f);
     };
-    auto pt = [](const cv::Point2d& p) { return cv::Point(static_cast<int>(p.x * 16), static_cast<int>(p.y * 16)); };
-    cv::line(*img, pt(at(0)), pt(at(1)), cv::Scalar(40, 60, 80), std::max(3, h / 90), cv::LINE_AA, 4);
+    auto pt = [](const cv::Point2d& p) {
+      return cv::Point(static_cast<int>(p.x * 16), static_cast<int>(p.y * 16));
+    };
+    cv::line(*img, pt(at(0)), pt(at(1)), cv::Scalar(40, 60, 80), std::max(3, h / 90), cv::LINE_AA,
+             4);
     for (int k = 1; k <= 6; ++k) {
       const cv::Point2d c = at(k / 6.5);
       const double side = (k % 2) ? 1 : -1;
       cv::ellipse(*img, pt(c + cv::Point2d(side * 0.04 * h, 0)),
                   cv::Size(static_cast<int>(0.05 * h * 16), static_cast<int>(0.022 * h * 16)),
-                  (angle * 180 / kPi) + side * 30, 0, 360, cv::Scalar(40, 120 + 10 * k, 60), cv::FILLED, cv::LINE_AA, 4);
+                  (angle * 180 / kPi) + side * 30, 0, 360, cv::Scalar(40, 120 + 10 * k, 60),
+                  cv::FILLED, cv::LINE_AA, 4);
     }
   }
 }

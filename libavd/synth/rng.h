@@ -57,7 +57,8 @@ class Rng {
 // a texture needs no table and is the same wherever it is evaluated.
 inline double ValueNoise(double x, double y, uint64_t seed) {
   auto hash = [seed](int64_t ix, int64_t iy) {
-    uint64_t h = static_cast<uint64_t>(ix) * 0x9E3779B97F4A7C15ULL ^ static_cast<uint64_t>(iy) * 0xC2B2AE3D27D4EB4FULL ^ seed;
+    uint64_t h = static_cast<uint64_t>(ix) * 0x9E3779B97F4A7C15ULL ^
+                 static_cast<uint64_t>(iy) * 0xC2B2AE3D27D4EB4FULL ^ seed;
     h ^= h >> 33;
     h *= 0xFF51AFD7ED558CCDULL;
     h ^= h >> 33;
@@ -70,7 +71,8 @@ inline double ValueNoise(double x, double y, uint64_t seed) {
   double tx = x - fx, ty = y - fy;
   tx = tx * tx * (3 - 2 * tx);
   ty = ty * ty * (3 - 2 * ty);
-  const double a = hash(ix, iy), b = hash(ix + 1, iy), c = hash(ix, iy + 1), d = hash(ix + 1, iy + 1);
+  const double a = hash(ix, iy), b = hash(ix + 1, iy), c = hash(ix, iy + 1),
+               d = hash(ix + 1, iy + 1);
   return (a + (b - a) * tx) + ((c + (d - c) * tx) - (a + (b - a) * tx)) * ty;
 }
 

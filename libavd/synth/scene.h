@@ -28,25 +28,25 @@ struct Anchor {
   std::string id;
   Eigen::Vector3d contact_point_m;  // on the ground, where objects land
   Marker marker;
-  Eigen::Vector3d hint_m;           // what a person notes in the manifest: the marker, roughly
+  Eigen::Vector3d hint_m;  // what a person notes in the manifest: the marker, roughly
 };
 
 struct Rig {
-  double lidar_height_m = 1.35;  // ground is z = -lidar_height_m
+  double lidar_height_m = 1.35;                 // ground is z = -lidar_height_m
   Eigen::Vector3d phone_m{0.05, -0.10, -0.15};  // phone camera centre in the lidar frame
   Eigen::Vector3d zed_m{0.02, 0.15, -0.10};     // ZED left camera centre
   double zed_baseline_m = 0.12;
-  Camera zed;                                   // pose and intrinsics (HD720)
+  Camera zed;  // pose and intrinsics (HD720)
   double ground_z() const { return -lidar_height_m; }
 };
 
 enum class VisualDistractor { kNone, kWalker, kBranch };
 
 struct SoundDistractor {
-  double t_s = 0;          // on the audio clock
-  std::string kind;        // "clap" or "knock"
-  double level = 0;        // peak amplitude
-  std::string material;    // for knocks
+  double t_s = 0;        // on the audio clock
+  std::string kind;      // "clap" or "knock"
+  double level = 0;      // peak amplitude
+  std::string material;  // for knocks
 };
 
 struct EventTruth {
@@ -58,9 +58,9 @@ struct EventTruth {
   Eigen::Vector3d point_m;  // contact point, lidar frame
   double impact_speed_m_s = 0;
   bool comes_to_rest = false;
-  int frame_e = -1;  // last frame (by PTS) before the contact
-  int frame_s = -1;  // first frame after it
-  double peak_level = 0;  // peak amplitude of its sound as recorded
+  int frame_e = -1;         // last frame (by PTS) before the contact
+  int frame_s = -1;         // first frame after it
+  double peak_level = 0;    // peak amplitude of its sound as recorded
   uint64_t sound_seed = 0;  // the seed of its contact noise (ImpactParams::seed), drawn at render
 };
 
@@ -80,7 +80,7 @@ struct ClipPlan {
   int64_t time_base_den = 600;
   std::vector<int64_t> frame_ticks;  // PTS in 1/time_base_den
   double exposure_s = 1.0 / 480;
-  double readout_s = 0.0;            // rolling shutter: top-to-bottom row delay; 0 = global
+  double readout_s = 0.0;  // rolling shutter: top-to-bottom row delay; 0 = global
   double noise_sigma = 2.0;
 
   Trajectory trajectory;

@@ -1,8 +1,8 @@
 #include "libavd/synth/sensors.h"
 
 #include <cmath>
-#include <numbers>
 #include <limits>
+#include <numbers>
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/synth/render.h"
@@ -27,7 +27,8 @@ std::vector<lidar::LidarPoint> ScanLidar(const std::vector<Anchor>& anchors, con
     // incommensurate rates, so the pattern never repeats and coverage grows with time.
     const double rho = half_fov * std::abs(std::sin(2 * kPi * 127.31 * t));
     const double phi = 2 * kPi * 71.93 * t;
-    const Eigen::Vector3d d(std::cos(rho), std::sin(rho) * std::cos(phi), std::sin(rho) * std::sin(phi));
+    const Eigen::Vector3d d(std::cos(rho), std::sin(rho) * std::cos(phi),
+                            std::sin(rho) * std::sin(phi));
     int what = 0;
     double s = CastStatic(anchors, rig.ground_z(), origin, d, &what, /*far_range_m=*/85.0);
     lidar::LidarPoint p;
@@ -48,7 +49,8 @@ std::vector<lidar::LidarPoint> ScanLidar(const std::vector<Anchor>& anchors, con
     if (what == 2) {
       p.reflectivity = static_cast<uint8_t>(std::clamp(240.0 + rng.Normal(0, 6), 200.0, 255.0));
     } else if (what == 1) {
-      p.reflectivity = static_cast<uint8_t>(std::clamp(12.0 + 30.0 * Fbm(hit.x(), hit.y(), 2.0, 2, seed) + rng.Normal(0, 3), 1.0, 90.0));
+      p.reflectivity = static_cast<uint8_t>(std::clamp(
+          12.0 + 30.0 * Fbm(hit.x(), hit.y(), 2.0, 2, seed) + rng.Normal(0, 3), 1.0, 90.0));
     } else {
       p.reflectivity = static_cast<uint8_t>(std::clamp(55.0 + rng.Normal(0, 8), 1.0, 120.0));
     }
@@ -61,7 +63,8 @@ double ZedDepthSigma(double depth_m, const Rig& rig, const ZedOptions& o) {
   return depth_m * depth_m * o.disparity_noise_px / (rig.zed.fx * rig.zed_baseline_m);
 }
 
-cv::Mat RenderZedDepth(const std::vector<Anchor>& anchors, const Rig& rig, const ZedOptions& o, uint64_t seed) {
+cv::Mat RenderZedDepth(const std::vector<Anchor>& anchors, const Rig& rig, const ZedOptions& o,
+                       uint64_t seed) {
   const Camera& cam = rig.zed;
   Rng rng(seed);
   // Stereo errors are smooth over patches (matching windows): correlated noise from a coarse

@@ -32,7 +32,7 @@ struct ZedOptions {
 double ZedDepthSigma(double depth_m, const Rig& rig, const ZedOptions& options);
 
 // A ZED depth map (CV_32F metres, NaN = no depth) of the static scene.
-cv::Mat RenderZedDepth(const std::vector<Anchor>& anchors, const Rig& rig, const ZedOptions& options,
-                       uint64_t seed);
+cv::Mat RenderZedDepth(const std::vector<Anchor>& anchors, const Rig& rig,
+                       const ZedOptions& options, uint64_t seed);
 
 }  // namespace avd::synth

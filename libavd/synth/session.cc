@@ -1,23 +1,22 @@
 #include "libavd/synth/session.h"
 
-
 #include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
-#include <numbers>
 #include <exception>
 #include <mutex>
+#include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
 #include <thread>
 
 #include "libavd/core/error.h"
-#include "libavd/core/rle.h"
 #include "libavd/core/json.h"
 #include "libavd/core/output.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
+#include "libavd/core/rle.h"
 #include "libavd/core/version.h"
 #include "libavd/lidar/lvx.h"
 #include "libavd/media/clip_writer.h"
@@ -40,7 +39,8 @@ json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); 
 json PartsJson(const ObjectSpec& o) {
   json parts = json::array();
   for (const Part& p : o.parts) {
-    parts.push_back({{"shape", ShapeName(p.shape)}, {"size_m", Vec(p.size_m)}, {"offset_m", Vec(p.offset_m)}});
+    parts.push_back(
+        {{"shape", ShapeName(p.shape)}, {"size_m", Vec(p.size_m)}, {"offset_m", Vec(p.offset_m)}});
   }
   return parts;
 }
@@ -57,8 +57,9 @@ json Extrinsic(const Eigen::Matrix3d& r_cw, const Eigen::Vector3d& center_w) {
 Eigen::Matrix3d RandomRotation(Rng* rng) {
   // Uniform unit quaternion (Shoemake).
   const double u1 = rng->Uniform(), u2 = rng->Uniform(), u3 = rng->Uniform();
-  const Eigen::Quaterniond q(std::sqrt(u1) * std::cos(2 * kPi * u3), std::sqrt(1 - u1) * std::sin(2 * kPi * u2),
-                             std::sqrt(1 - u1) * std::cos(2 * kPi * u2), std::sqrt(u1) * std::sin(2 * kPi * u3));
+  const Eigen::Quaterniond q(
+      std::sqrt(u1) * std::cos(2 * kPi * u3), std::sqrt(1 - u1) * std::sin(2 * kPi * u2),
+      std::sqrt(1 - u1) * std::cos(2 * kPi * u2), std::sqrt(u1) * std::sin(2 * kPi * u3));
   return q.normalized().toRotationMatrix();
 }
 
@@ -105,21 +106,28 @@ void SynthOptions::Check() const {
               "range must satisfy 1.5 <= min < max <= 200 m");
   CheckOption(!materials.empty(), c, "materials must not be empty");
   for (const std::string& m : materials) MaterialByName(m);
-  CheckOption(max_zoom >= 1 && target_object_px > 0, c, "max_zoom must be >= 1, target_object_px > 0");
+  CheckOption(max_zoom >= 1 && target_object_px > 0, c,
+              "max_zoom must be >= 1, target_object_px > 0");
   CheckOption(exposure_s >= 0 && exposure_s <= 1.0 / fps, c, "exposure_s must lie in [0, 1/fps]");
   CheckOption(readout_s >= 0 && readout_s <= 1.0 / fps, c, "readout_s must lie in [0, 1/fps]");
   CheckOption(noise_sigma >= 0 && noise_sigma <= 50, c, "noise_sigma must lie in [0, 50]");
   CheckOption(audio_codec == "aac" || audio_codec == "pcm" || audio_codec == "float", c,
               "audio codec must be aac, pcm or float");
-  CheckOption(sample_rate_hz >= 8000 && sample_rate_hz <= 192000, c, "sample_rate_hz must lie in [8000, 192000]");
-  CheckOption(t_hw_min_s <= t_hw_max_s && t_hw_jitter_s >= 0, c, "t_hw range must be ordered, jitter >= 0");
-  CheckOption(t_hw_min_s + contact_min_frac * duration_s >= 0, c, "t_hw may not move the sound before the clip");
-  CheckOption(contact_min_frac > 0.05 && contact_max_frac < 0.9 && contact_min_frac <= contact_max_frac, c,
-              "contact fractions must satisfy 0.05 < min <= max < 0.9");
+  CheckOption(sample_rate_hz >= 8000 && sample_rate_hz <= 192000, c,
+              "sample_rate_hz must lie in [8000, 192000]");
+  CheckOption(t_hw_min_s <= t_hw_max_s && t_hw_jitter_s >= 0, c,
+              "t_hw range must be ordered, jitter >= 0");
+  CheckOption(t_hw_min_s + contact_min_frac * duration_s >= 0, c,
+              "t_hw may not move the sound before the clip");
+  CheckOption(
+      contact_min_frac > 0.05 && contact_max_frac < 0.9 && contact_min_frac <= contact_max_frac, c,
+      "contact fractions must satisfy 0.05 < min <= max < 0.9");
   CheckOption(clips_per_anchor >= 1, c, "clips_per_anchor must be >= 1");
-  CheckOption(temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c, c,
-              "temperature range must lie in [-40, 60] C");
-  for (double p : {sound_distractor_prob, visual_distractor_prob, reverb_prob, throw_prob, wind_share}) {
+  CheckOption(
+      temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c,
+      c, "temperature range must lie in [-40, 60] C");
+  for (double p :
+       {sound_distractor_prob, visual_distractor_prob, reverb_prob, throw_prob, wind_share}) {
     CheckOption(p >= 0 && p <= 1, c, "probabilities and shares must lie in [0, 1]");
   }
   CheckOption(lidar_scan_s > 0 && lidar_scan_s <= 60, c, "lidar scan_s must lie in (0, 60]");
@@ -205,8 +213,14 @@ json SynthConfigJson(const SynthOptions& o) {
       {"height", o.height},
       {"range_m", {o.range_min_m, o.range_max_m}},
       {"materials", o.materials},
-      {"camera", {{"focal_px", o.focal_px}, {"max_zoom", o.max_zoom}, {"target_object_px", o.target_object_px}}},
-      {"exposure", {{"exposure_s", o.exposure_s}, {"rolling_shutter_readout_s", o.readout_s}, {"noise_sigma", o.noise_sigma}}},
+      {"camera",
+       {{"focal_px", o.focal_px},
+        {"max_zoom", o.max_zoom},
+        {"target_object_px", o.target_object_px}}},
+      {"exposure",
+       {{"exposure_s", o.exposure_s},
+        {"rolling_shutter_readout_s", o.readout_s},
+        {"noise_sigma", o.noise_sigma}}},
       {"encoder", {{"crf", o.crf}, {"preset", o.preset}}},
       {"audio",
        {{"codec", o.audio_codec},
@@ -246,7 +260,8 @@ SessionPlan PlanSession(const SynthOptions& o) {
   const int n_anchors = (o.clips + o.clips_per_anchor - 1) / o.clips_per_anchor;
   std::vector<int> order(static_cast<size_t>(n_anchors));
   std::iota(order.begin(), order.end(), 0);
-  for (int i = n_anchors - 1; i > 0; --i) std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng.Int(0, i))]);
+  for (int i = n_anchors - 1; i > 0; --i)
+    std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng.Int(0, i))]);
   const double cam_height = rig.phone_m.z() - rig.ground_z();
   for (int j = 0; j < n_anchors; ++j) {
     Anchor a;
@@ -254,25 +269,32 @@ SessionPlan PlanSession(const SynthOptions& o) {
     std::snprintf(id, sizeof(id), "A%02d", j);
     a.id = id;
     const double frac = (order[static_cast<size_t>(j)] + rng.Uniform(0.1, 0.9)) / n_anchors;
-    const double sq = std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
+    const double sq =
+        std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
     const double range = sq * sq;
     const double az = rng.Uniform(-22.0, 22.0) * kPi / 180.0;
     const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
     const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
-    a.contact_point_m = Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
+    a.contact_point_m =
+        Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
     a.marker.normal = -away;
-    a.marker.center_m = a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
-    a.hint_m = a.marker.center_m + Eigen::Vector3d(rng.Normal(0, 0.25), rng.Normal(0, 0.25), rng.Normal(0, 0.1));
+    a.marker.center_m =
+        a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
+    a.hint_m = a.marker.center_m +
+               Eigen::Vector3d(rng.Normal(0, 0.25), rng.Normal(0, 0.25), rng.Normal(0, 0.1));
     plan.anchors.push_back(a);
   }
 
   // Materials balanced over the clips, in a shuffled order; anchors likewise.
   std::vector<std::string> materials;
-  for (int i = 0; i < o.clips; ++i) materials.push_back(o.materials[static_cast<size_t>(i) % o.materials.size()]);
-  for (int i = o.clips - 1; i > 0; --i) std::swap(materials[static_cast<size_t>(i)], materials[static_cast<size_t>(rng.Int(0, i))]);
+  for (int i = 0; i < o.clips; ++i)
+    materials.push_back(o.materials[static_cast<size_t>(i) % o.materials.size()]);
+  for (int i = o.clips - 1; i > 0; --i)
+    std::swap(materials[static_cast<size_t>(i)], materials[static_cast<size_t>(rng.Int(0, i))]);
   std::vector<int> anchor_of(static_cast<size_t>(o.clips));
   for (int i = 0; i < o.clips; ++i) anchor_of[static_cast<size_t>(i)] = i % n_anchors;
-  for (int i = o.clips - 1; i > 0; --i) std::swap(anchor_of[static_cast<size_t>(i)], anchor_of[static_cast<size_t>(rng.Int(0, i))]);
+  for (int i = o.clips - 1; i > 0; --i)
+    std::swap(anchor_of[static_cast<size_t>(i)], anchor_of[static_cast<size_t>(rng.Int(0, i))]);
 
   const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
   const auto n_frames = static_cast<size_t>(std::floor(o.duration_s * o.fps + 1e-9));
@@ -292,7 +314,8 @@ SessionPlan PlanSession(const SynthOptions& o) {
     c.duration_s = o.duration_s;
     c.time_base_den = o.time_base_den;
     for (size_t k = 0; k < n_frames; ++k) {
-      c.frame_ticks.push_back(static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
+      c.frame_ticks.push_back(
+          static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
     }
     c.exposure_s = o.exposure_s;
     c.readout_s = o.readout_s;
@@ -301,14 +324,16 @@ SessionPlan PlanSession(const SynthOptions& o) {
     // Camera: zoom so that the object stays tens of pixels wide, aimed at the anchor.
     const double range = (anchor.contact_point_m - rig.phone_m).norm();
     const double size = CharacteristicSize(*c.object);
-    c.zoom = std::clamp(std::round(2.0 * o.target_object_px * range / (size * f_base)) / 2.0, 1.0, o.max_zoom);
+    c.zoom = std::clamp(std::round(2.0 * o.target_object_px * range / (size * f_base)) / 2.0, 1.0,
+                        o.max_zoom);
     c.camera.width = o.width;
     c.camera.height = o.height;
     c.camera.fx = c.camera.fy = f_base * c.zoom;
     c.camera.cx = 0.5 * o.width - 0.5 + r.Uniform(-3, 3);
     c.camera.cy = 0.5 * o.height - 0.5 + r.Uniform(-3, 3);
     c.camera.center_w = rig.phone_m;
-    AimAt(&c.camera, anchor.contact_point_m, o.width * (0.5 + r.Uniform(-0.08, 0.08)), o.height * r.Uniform(0.58, 0.68));
+    AimAt(&c.camera, anchor.contact_point_m, o.width * (0.5 + r.Uniform(-0.08, 0.08)),
+          o.height * r.Uniform(0.58, 0.68));
 
     // The throw: a drop or a toss, landing on the anchor off the frame grid.
     double t_contact = r.Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
@@ -339,14 +364,17 @@ SessionPlan PlanSession(const SynthOptions& o) {
       e.range_m = (k.point_m - rig.phone_m).norm();
       e.depth_m = c.camera.ToCamera(k.point_m).z();
       // Seen after range/c, heard after range/v: T = range·(1/v − 1/c), the paper's §III.
-      e.t_sound_s = k.t_s + e.range_m / c.speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c.t_hw_s;
+      e.t_sound_s =
+          k.t_s + e.range_m / c.speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c.t_hw_s;
       e.impact_speed_m_s = k.impact_speed_m_s;
       e.comes_to_rest = k.out_speed_m_s == 0;
       for (size_t f = 0; f < n_frames; ++f) {
         if (c.FramePts(f) <= k.t_s) e.frame_e = static_cast<int>(f);
       }
       e.frame_s = e.frame_e + 1;
-      if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) || e.t_sound_s > o.duration_s - 0.05) continue;
+      if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) ||
+          e.t_sound_s > o.duration_s - 0.05)
+        continue;
       c.events.push_back(e);
     }
 
@@ -359,7 +387,8 @@ SessionPlan PlanSession(const SynthOptions& o) {
     if (r.Bernoulli(o.sound_distractor_prob) && !c.events.empty()) {
       SoundDistractor d;
       d.kind = r.Bernoulli(0.5) ? "clap" : "knock";
-      d.material = o.materials[static_cast<size_t>(r.Int(0, static_cast<int>(o.materials.size()) - 1))];
+      d.material =
+          o.materials[static_cast<size_t>(r.Int(0, static_cast<int>(o.materials.size()) - 1))];
       bool clear = false;
       for (int tries = 0; tries < 50 && !clear; ++tries) {
         d.t_s = r.Uniform(0.05, o.duration_s - 0.1);
@@ -374,7 +403,9 @@ SessionPlan PlanSession(const SynthOptions& o) {
       d.level = ImpactPeak(ip) * r.Uniform(0.3, 1.5);
       if (clear) c.sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
     }
-    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) * std::pow(10.0, r.Uniform(-2, 2) / 20.0) : 0.0;
+    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) *
+                                      std::pow(10.0, r.Uniform(-2, 2) / 20.0)
+                                : 0.0;
     c.wind_share = o.wind_share;
     c.reverb = r.Bernoulli(o.reverb_prob);
     c.reverb_rt60_s = o.reverb_rt60_s;
@@ -393,21 +424,26 @@ std::vector<int64_t> CocoRle(const cv::Mat& mask) {
 std::vector<int64_t> CocoRle(const cv::Mat& roi_mask, const cv::Rect& roi, const cv::Size& size) {
   return RleEncode(
       size.height, size.width,
-      [&](int y, int x) { return y >= roi.y && y < roi.y + roi.height && roi_mask.at<uint8_t>(y - roi.y, x - roi.x) != 0; },
-      [&](int x) { return x < roi.x || x >= roi.x + roi.width; });  // whole columns outside the region
+      [&](int y, int x) {
+        return y >= roi.y && y < roi.y + roi.height &&
+               roi_mask.at<uint8_t>(y - roi.y, x - roi.x) != 0;
+      },
+      [&](int x) {
+        return x < roi.x || x >= roi.x + roi.width;
+      });  // whole columns outside the region
 }
 
 namespace {
 
 struct ClipOutput {
-  json masks;                   // the side file
+  json masks;                     // the side file
   std::vector<json> event_boxes;  // bbox at frame_e per event
   cv::Point2d zed_pixel{-1, -1};
   cv::Point2d anchor_pixel{-1, -1};
 };
 
-ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions& o, const fs::path& stage,
-                     int encoder_threads) {
+ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions& o,
+                     const fs::path& stage, int encoder_threads) {
   ClipOutput out;
   const FrameRenderer renderer(*clip, plan.anchors, plan.rig);
   media::ClipWriterOptions w;
@@ -418,7 +454,7 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
   w.crf = o.crf;
   w.preset = o.preset;
   w.threads = encoder_threads;
-  w.audio_codec = o.audio_codec == "aac" ? media::AudioCodec::kAac
+  w.audio_codec = o.audio_codec == "aac"   ? media::AudioCodec::kAac
                   : o.audio_codec == "pcm" ? media::AudioCodec::kPcm16
                                            : media::AudioCodec::kPcmFloat;
   w.sample_rate_hz = o.sample_rate_hz;
@@ -442,13 +478,15 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
         box += f.roi.tl();
         fr["bbox"] = {box.x, box.y, box.width, box.height};
         fr["area_px"] = cv::countNonZero(roi_mask);
-        fr["rle"] = {{"size", {o.height, o.width}}, {"counts", CocoRle(roi_mask, f.roi, cv::Size(o.width, o.height))}};
+        fr["rle"] = {{"size", {o.height, o.width}},
+                     {"counts", CocoRle(roi_mask, f.roi, cv::Size(o.width, o.height))}};
         boxes[i] = fr["bbox"];
       }
     }
     frames.push_back(std::move(fr));
   }
-  const std::vector<float> audio = RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true});
+  const std::vector<float> audio =
+      RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true});
   writer.WriteAudio(audio);
   writer.Finish();
   out.masks = {{"format", "avd-masks"},
@@ -457,7 +495,8 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
                {"size", {o.height, o.width}},
                {"encoding", "COCO uncompressed RLE, column-major, first run is background"},
                {"frames", std::move(frames)}};
-  for (const EventTruth& e : clip->events) out.event_boxes.push_back(boxes[static_cast<size_t>(e.frame_e)]);
+  for (const EventTruth& e : clip->events)
+    out.event_boxes.push_back(boxes[static_cast<size_t>(e.frame_e)]);
   Eigen::Vector2d uv;
   const Anchor& anchor = plan.anchors[static_cast<size_t>(clip->anchor)];
   if (clip->camera.Project(anchor.contact_point_m, &uv)) out.anchor_pixel = {uv.x(), uv.y()};
@@ -473,7 +512,8 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
 }
 
 json CameraJson(const Camera& c) {
-  return {{"width", c.width}, {"height", c.height}, {"fx_px", c.fx}, {"fy_px", c.fy}, {"cx_px", c.cx}, {"cy_px", c.cy}};
+  return {{"width", c.width}, {"height", c.height}, {"fx_px", c.fx},
+          {"fy_px", c.fy},    {"cx_px", c.cx},      {"cy_px", c.cy}};
 }
 
 }  // namespace
@@ -484,11 +524,13 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   std::error_code ec;
   // A session is recognised by its truth.json (generator avd-synth): --force replaces only that,
   // never a recorded session or a user's folder.
-  static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth", "/generator/tool"};
+  static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth",
+                                   "/generator/tool"};
   const OutputTarget target(o.out_dir, kSession, o.also_read);
   const fs::path out = target.path();
   if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
-    throw Error(kComponent, StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
+    throw Error(kComponent,
+                StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
                 ErrorKind::kUsage);
   }
   SessionPlan plan = PlanSession(o);
@@ -517,7 +559,8 @@ SynthSummary GenerateSession(const SynthOptions& o) {
         if (failure) return;
       }
       try {
-        outputs[static_cast<size_t>(i)] = WriteClip(&plan.clips[static_cast<size_t>(i)], plan, o, stage, encoder_threads);
+        outputs[static_cast<size_t>(i)] =
+            WriteClip(&plan.clips[static_cast<size_t>(i)], plan, o, stage, encoder_threads);
         std::lock_guard<std::mutex> lock(mu);
         progress.Advance();
       } catch (...) {
@@ -543,7 +586,8 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   lidar::LvxDevice dev;
   dev.lidar_sn = "3GGDJ6K00100101";
   dev.type = 6;  // Mid-70
-  lidar::WriteLvx(stage / "lidar" / "scan_000.lvx", {dev}, ScanLidar(plan.anchors, plan.rig, lo, o.seed ^ 0x11DA5ULL));
+  lidar::WriteLvx(stage / "lidar" / "scan_000.lvx", {dev},
+                  ScanLidar(plan.anchors, plan.rig, lo, o.seed ^ 0x11DA5ULL));
 
   // session.json: what a person writes after a day of recording (design §4).
   const Rig& rig = plan.rig;
@@ -553,7 +597,10 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                        {"lidar", "lidar/scan_000.lvx"},
                        {"marker_hint_m", Vec(a.hint_m)},
                        {"contact_offset_m", Vec(a.contact_point_m - a.marker.center_m)},
-                       {"marker", {{"width_m", a.marker.width_m}, {"height_m", a.marker.height_m}, {"min_reflectivity", 150}}}});
+                       {"marker",
+                        {{"width_m", a.marker.width_m},
+                         {"height_m", a.marker.height_m},
+                         {"min_reflectivity", 150}}}});
   }
   json clips = json::array();
   json truth_clips = json::array();
@@ -596,7 +643,9 @@ SynthSummary GenerateSession(const SynthOptions& o) {
       // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
       // real contacts, but no method can time their sound; scores keep them apart.
       // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
-      const double snr_db = c.noise_rms <= 0 ? 120.0 : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : -120.0;
+      const double snr_db = c.noise_rms <= 0   ? 120.0
+                            : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms)
+                                               : -120.0;
       ev["snr_db"] = snr_db;
       ev["audible"] = snr_db >= o.audible_snr_db;
       ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
@@ -604,8 +653,11 @@ SynthSummary GenerateSession(const SynthOptions& o) {
       ++n_events;
     }
     json sounds = json::array();
-    for (const SoundDistractor& d : c.sounds) sounds.push_back({{"kind", d.kind}, {"t_s", d.t_s}, {"peak", d.level}});
-    const char* visual = c.visual == VisualDistractor::kWalker ? "walker" : c.visual == VisualDistractor::kBranch ? "branch" : "none";
+    for (const SoundDistractor& d : c.sounds)
+      sounds.push_back({{"kind", d.kind}, {"t_s", d.t_s}, {"peak", d.level}});
+    const char* visual = c.visual == VisualDistractor::kWalker   ? "walker"
+                         : c.visual == VisualDistractor::kBranch ? "branch"
+                                                                 : "none";
     truth_clips.push_back({{"id", c.id},
                            {"file", "clips/" + c.id + ".mov"},
                            {"object", c.object->id},
@@ -631,31 +683,41 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                            {"masks_file", "truth/" + c.id + "_masks.json"},
                            {"events", events}});
   }
-  const json session = {
-      {"format", "avd-session"},
-      {"version", 1},
-      {"name", StrCat("synth-seed", o.seed)},
-      {"device", {{"make", "avd-synth"}, {"model", "synthetic 240 fps camera"}, {"rolling_shutter_readout_s", o.readout_s}}},
-      {"temperature_c", 20.0},
-      {"materials", o.materials},
-      {"rig",
-       {{"lidar", {{"model", "Livox Mid-70"}, {"height_m", rig.lidar_height_m}}},
-        {"lidar_to_camera", Extrinsic(PhoneBaseRotation(), rig.phone_m)},
-        {"lidar_to_zed", Extrinsic(rig.zed.r_cw, rig.zed.center_w)},
-        {"zed", {{"model", "ZED 2"}, {"baseline_m", rig.zed_baseline_m}, {"camera", CameraJson(rig.zed)}}}}},
-      {"anchors", anchors},
-      {"clips", clips},
-      {"truth", "truth.json"}};
+  const json session = {{"format", "avd-session"},
+                        {"version", 1},
+                        {"name", StrCat("synth-seed", o.seed)},
+                        {"device",
+                         {{"make", "avd-synth"},
+                          {"model", "synthetic 240 fps camera"},
+                          {"rolling_shutter_readout_s", o.readout_s}}},
+                        {"temperature_c", 20.0},
+                        {"materials", o.materials},
+                        {"rig",
+                         {{"lidar", {{"model", "Livox Mid-70"}, {"height_m", rig.lidar_height_m}}},
+                          {"lidar_to_camera", Extrinsic(PhoneBaseRotation(), rig.phone_m)},
+                          {"lidar_to_zed", Extrinsic(rig.zed.r_cw, rig.zed.center_w)},
+                          {"zed",
+                           {{"model", "ZED 2"},
+                            {"baseline_m", rig.zed_baseline_m},
+                            {"camera", CameraJson(rig.zed)}}}}},
+                        {"anchors", anchors},
+                        {"clips", clips},
+                        {"truth", "truth.json"}};
   const json truth = {
       {"format", "avd-truth"},
       {"version", 1},
-      {"generator", {{"tool", "avd-synth"}, {"version", VersionString()}, {"config", SynthConfigJson(o)}}},
+      {"generator",
+       {{"tool", "avd-synth"}, {"version", VersionString()}, {"config", SynthConfigJson(o)}}},
       {"conventions",
        {{"clock", "seconds on each stream's container clock; frame PTS are mid-exposure"},
         {"t_sound_s", "t_contact_s + range_m * (1/v - 1/c) + t_hw_s, v = 331.3*sqrt(1 + T/273.15)"},
         {"frames", "frame_e: last frame with PTS <= t_contact_s; frame_s = frame_e + 1"},
-        {"frames_world", "lidar frame: x forward, y left, z up; camera: x right, y down, z forward"}}},
-      {"session", {{"t_hw_s", plan.t_hw_session_s}, {"t_hw_jitter_s", o.t_hw_jitter_s}, {"lidar_height_m", rig.lidar_height_m}}},
+        {"frames_world",
+         "lidar frame: x forward, y left, z up; camera: x right, y down, z forward"}}},
+      {"session",
+       {{"t_hw_s", plan.t_hw_session_s},
+        {"t_hw_jitter_s", o.t_hw_jitter_s},
+        {"lidar_height_m", rig.lidar_height_m}}},
       {"anchors",
        [&] {
          json a = json::array();
@@ -671,8 +733,10 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   // What is written is checked, not what is in memory: a NaN or an infinity is a number here but
   // null in the file.
   const std::string session_text = session.dump(2) + "\n", truth_text = truth.dump(2) + "\n";
-  avd::json::Validate(json::parse(session_text), avd::json::Schema("session"), "session.json (generated)");
-  avd::json::Validate(json::parse(truth_text), avd::json::Schema("truth"), "truth.json (generated)");
+  avd::json::Validate(json::parse(session_text), avd::json::Schema("session"),
+                      "session.json (generated)");
+  avd::json::Validate(json::parse(truth_text), avd::json::Schema("truth"),
+                      "truth.json (generated)");
   WriteFileAtomic(stage / "session.json", session_text);
   WriteFileAtomic(stage / "truth.json", truth_text);
 

@@ -45,7 +45,8 @@ struct SynthOptions {
   // Audio.
   std::string audio_codec = "aac";  // or "pcm" (16-bit), "float"
   int sample_rate_hz = 48000;
-  double snr_2m_db = 40;  // impact peak of a 3 m/s wood hit at 2 m over the noise RMS (10 dB at 65 m)
+  double snr_2m_db =
+      40;  // impact peak of a 3 m/s wood hit at 2 m over the noise RMS (10 dB at 65 m)
   double audible_snr_db = 9;  // events whose sound peaks less over the noise are marked inaudible
   double wind_share = 0.7;
   bool audio_noise = true;

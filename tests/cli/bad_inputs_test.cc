@@ -50,7 +50,8 @@ std::vector<Case> LoadCases() {
 }
 
 std::string Replace(std::string s, const std::string& from, const std::string& to) {
-  for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size())) s.replace(at, from.size(), to);
+  for (size_t at = s.find(from); at != std::string::npos; at = s.find(from, at + to.size()))
+    s.replace(at, from.size(), to);
   return s;
 }
 
@@ -73,9 +74,12 @@ std::map<std::string, std::string> Tree(const fs::path& p) {
 class BadInput : public ::testing::TestWithParam<Case> {
  protected:
   void SetUp() override {
-    if (test::FixturePath("session2").empty()) GTEST_SKIP() << "needs the fixture_session2 CTest fixture (run through ctest)";
-    ASSERT_TRUE(fs::exists(test::FixturePath("session2") / "session.json")) << "the fixture made no session";
-    ASSERT_TRUE(fs::exists(test::FixturePath("dataset2") / "dataset.json")) << "the fixture made no dataset";
+    if (test::FixturePath("session2").empty())
+      GTEST_SKIP() << "needs the fixture_session2 CTest fixture (run through ctest)";
+    ASSERT_TRUE(fs::exists(test::FixturePath("session2") / "session.json"))
+        << "the fixture made no session";
+    ASSERT_TRUE(fs::exists(test::FixturePath("dataset2") / "dataset.json"))
+        << "the fixture made no dataset";
   }
 
   std::string Expand(const std::string& s) const {
@@ -91,7 +95,8 @@ class BadInput : public ::testing::TestWithParam<Case> {
   }
   // The shell line that runs a row's command: the suite's tools first on PATH, in `cwd`.
   std::string Line(const std::string& cmd, const std::string& cwd) const {
-    return "cd " + test::Quote(cwd) + " && PATH=" + test::Quote(test::ToolPath("").string()) + ":$PATH timeout 60 " + Expand(cmd);
+    return "cd " + test::Quote(cwd) + " && PATH=" + test::Quote(test::ToolPath("").string()) +
+           ":$PATH timeout 60 " + Expand(cmd);
   }
 
   void Setup(const json& step);
@@ -137,7 +142,8 @@ void BadInput::SetPts(const fs::path& file, const json& step) const {
   const size_t i = step[2].get<size_t>();
   ASSERT_LT(i, pts.size());
   pts[i] = step[3].is_string() ? std::nan("") : step[3].get<double>();
-  ASSERT_GE(H5Dwrite(d.dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, pts.data()), 0);
+  ASSERT_GE(H5Dwrite(d.dataset.get(), H5T_NATIVE_DOUBLE, H5S_ALL, H5S_ALL, H5P_DEFAULT, pts.data()),
+            0);
 }
 
 // Flips bytes inside the stored data of the first sequence's fourth video chunk (not in the file's
@@ -163,7 +169,8 @@ void BadInput::CorruptChunk(const fs::path& file) const {
 void BadInput::Setup(const json& s) {
   const std::string verb = s[0];
   if (verb == "session" || verb == "dataset") {
-    fs::copy(test::FixturePath(verb == "session" ? "session2" : "dataset2"), P(s[1]), fs::copy_options::recursive);
+    fs::copy(test::FixturePath(verb == "session" ? "session2" : "dataset2"), P(s[1]),
+             fs::copy_options::recursive);
   } else if (verb == "copy") {
     fs::create_directories(P(s[2]).parent_path());
     fs::copy(P(s[1]), P(s[2]), fs::copy_options::recursive | fs::copy_options::overwrite_existing);
@@ -172,9 +179,11 @@ void BadInput::Setup(const json& s) {
     std::ofstream(P(s[1]), std::ios::binary | std::ios::trunc) << Expand(s[2].get<std::string>());
   } else if (verb == "truncate") {
     const fs::path f = P(s[1]);
-    fs::resize_file(f, static_cast<uintmax_t>(s[2].get<double>() * static_cast<double>(fs::file_size(f))));
+    fs::resize_file(
+        f, static_cast<uintmax_t>(s[2].get<double>() * static_cast<double>(fs::file_size(f))));
   } else if (verb == "flip") {
-    Flip(P(s[1]), s[2], s[3], s.size() > 4 ? s[4].get<double>() : 0.2, s.size() > 5 ? s[5].get<double>() : 0.8);
+    Flip(P(s[1]), s[2], s[3], s.size() > 4 ? s[4].get<double>() : 0.2,
+         s.size() > 5 ? s[5].get<double>() : 0.8);
   } else if (verb == "mkfifo") {
     ASSERT_EQ(::mkfifo(P(s[1]).c_str(), 0644), 0);
   } else if (verb == "mkdir") {
@@ -199,10 +208,12 @@ void BadInput::Setup(const json& s) {
     std::fstream io(P(s[1]), std::ios::binary | std::ios::in | std::ios::out);
     io.seekp(s[2].get<std::streamoff>());
     const std::string hex = s[3];
-    for (size_t k = 0; k + 1 < hex.size(); k += 2) io.put(static_cast<char>(std::stoi(hex.substr(k, 2), nullptr, 16)));
+    for (size_t k = 0; k + 1 < hex.size(); k += 2)
+      io.put(static_cast<char>(std::stoi(hex.substr(k, 2), nullptr, 16)));
   } else if (verb == "ffmpeg") {
     std::string line = "cd " + test::Quote(dir.path().string()) + " && ffmpeg -nostdin -v error -y";
-    for (size_t k = 1; k < s.size(); ++k) line += " " + test::Quote(Expand(s[k].get<std::string>()));
+    for (size_t k = 1; k < s.size(); ++k)
+      line += " " + test::Quote(Expand(s[k].get<std::string>()));
     const auto r = test::RunCommand(line);
     ASSERT_EQ(r.exit_code, 0) << line << "\n" << r.err;
   } else if (verb == "run") {
@@ -217,7 +228,8 @@ void BadInput::Setup(const json& s) {
     std::vector<fs::path> files;
     for (const auto& e : fs::directory_iterator(P(s[1]))) {
       const std::string n = e.path().filename().string();
-      if (n.size() >= s[2].get<std::string>().size() && n.ends_with(s[2].get<std::string>())) files.push_back(e.path());
+      if (n.size() >= s[2].get<std::string>().size() && n.ends_with(s[2].get<std::string>()))
+        files.push_back(e.path());
     }
     ASSERT_FALSE(files.empty()) << "nothing ending with " << s[2] << " in " << P(s[1]);
     std::sort(files.begin(), files.end());
@@ -249,14 +261,16 @@ void BadInput::Kill(const json& row, const std::string& cwd) {
     env.push_back(const_cast<char*>(path_env.c_str()));
     env.push_back(nullptr);
     pid_t pid = 0;
-    ASSERT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), env.data()), 0);
+    ASSERT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), env.data()),
+              0);
     std::this_thread::sleep_for(std::chrono::milliseconds(ms.get<int>()));
     int status = 0;
     if (waitpid(pid, &status, WNOHANG) == pid) break;  // it finished first: later moments would too
     ::kill(pid, SIGKILL);
     waitpid(pid, &status, 0);
     ++killed;
-    for (const auto& [path, tree] : before) EXPECT_EQ(Tree(path), tree) << path << " changed: killed after " << ms << " ms";
+    for (const auto& [path, tree] : before)
+      EXPECT_EQ(Tree(path), tree) << path << " changed: killed after " << ms << " ms";
   }
   EXPECT_GE(killed, 2) << "the run ended before it could be killed twice: make the input bigger";
 }
@@ -280,23 +294,28 @@ TEST_P(BadInput, Holds) {
     const auto r = test::RunCommand(Line(row["run"], cwd));
     RecordProperty("exit_code", r.exit_code);
     RecordProperty("stderr", r.err.substr(0, 2000));
-    EXPECT_EQ(r.exit_code, row["exit"].get<int>()) << row["run"] << "\nstdout: " << r.out << "\nstderr: " << r.err;
+    EXPECT_EQ(r.exit_code, row["exit"].get<int>())
+        << row["run"] << "\nstdout: " << r.out << "\nstderr: " << r.err;
     auto has = [&](const std::string& text, const json& want, const char* stream) {
       for (const json& w : want.is_array() ? want : json::array({want})) {
-        EXPECT_NE(text.find(Expand(w)), std::string::npos) << stream << " lacks: " << Expand(w) << "\n" << stream << ": " << text;
+        EXPECT_NE(text.find(Expand(w)), std::string::npos)
+            << stream << " lacks: " << Expand(w) << "\n"
+            << stream << ": " << text;
       }
     };
     if (row.contains("stderr")) has(r.err, row["stderr"], "stderr");
     if (row.contains("stdout")) has(r.out, row["stdout"], "stdout");
     EXPECT_EQ(r.err.find("internal error"), std::string::npos) << r.err;
-    EXPECT_EQ(r.err.find("HDF5-DIAG"), std::string::npos) << "HDF5 printed its own error stack:\n" << r.err;
+    EXPECT_EQ(r.err.find("HDF5-DIAG"), std::string::npos) << "HDF5 printed its own error stack:\n"
+                                                          << r.err;
     for (const auto& [path, tree] : before) EXPECT_EQ(Tree(path), tree) << path << " was changed";
     for (const json& p : row.value("absent", json::array())) EXPECT_FALSE(fs::exists(P(p))) << P(p);
     for (const json& c : row.value("json", json::array())) {
       const json j = json::parse(ReadFile(P(c[0])));
       const json::json_pointer ptr(c[1].get<std::string>());
       ASSERT_TRUE(j.contains(ptr)) << P(c[0]) << " has no " << c[1];
-      EXPECT_NE(j.at(ptr).dump().find(c[2].get<std::string>()), std::string::npos) << c[1] << " = " << j.at(ptr).dump();
+      EXPECT_NE(j.at(ptr).dump().find(c[2].get<std::string>()), std::string::npos)
+          << c[1] << " = " << j.at(ptr).dump();
     }
   }
   // No stage or temporary file of the run is left beside its output.

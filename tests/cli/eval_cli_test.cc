@@ -17,13 +17,16 @@ using test::Quote;
 using test::RunCommand;
 namespace fs = std::filesystem;
 
-std::string Eval(const std::string& args) { return Quote(test::ToolPath("avd-eval").string()) + " " + args; }
+std::string Eval(const std::string& args) {
+  return Quote(test::ToolPath("avd-eval").string()) + " " + args;
+}
 
 class AvdEval : public ::testing::Test {
  protected:
   void SetUp() override {
     dataset = test::FixturePath("dataset20");
-    if (dataset.empty()) GTEST_SKIP() << "needs the fixture_dataset20 CTest fixture (run through ctest)";
+    if (dataset.empty())
+      GTEST_SKIP() << "needs the fixture_dataset20 CTest fixture (run through ctest)";
     ASSERT_TRUE(fs::exists(dataset / "dataset.json")) << dataset << ": the fixture made no dataset";
   }
   fs::path dataset;
@@ -33,7 +36,8 @@ class AvdEval : public ::testing::Test {
 TEST_F(AvdEval, Usage) {
   EXPECT_EQ(RunCommand(Eval("")).exit_code, 2);
   EXPECT_EQ(RunCommand(Eval("run --dataset x")).exit_code, 2) << "--report missing";
-  auto r = RunCommand(Eval("run --dataset " + Quote(dataset.string()) + " --interp spline --report " + Quote((dir / "o").string())));
+  auto r = RunCommand(Eval("run --dataset " + Quote(dataset.string()) +
+                           " --interp spline --report " + Quote((dir / "o").string())));
   EXPECT_EQ(r.exit_code, 2);
   EXPECT_NE(r.err.find("spline"), std::string::npos) << r.err;
   r = RunCommand(Eval("--version"));
@@ -41,16 +45,18 @@ TEST_F(AvdEval, Usage) {
   EXPECT_NE(r.out.find("avd-eval"), std::string::npos);
   // A readable predictions file, so that the error can only be the missing dataset.
   const fs::path preds = dir / "one.jsonl";
-  std::ofstream(preds) << R"({"sequence": "a.clip_000", "range_m": 5.0})" << "\n";
-  r = RunCommand(Eval("score --dataset " + Quote((dir / "nowhere").string()) + " --predictions " + Quote(preds.string()) +
-                      " --report " + Quote((dir / "y").string())));
+  std::ofstream(preds) << R"({"sequence": "a.clip_000", "range_m": 5.0})"
+                       << "\n";
+  r = RunCommand(Eval("score --dataset " + Quote((dir / "nowhere").string()) + " --predictions " +
+                      Quote(preds.string()) + " --report " + Quote((dir / "y").string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("nowhere"), std::string::npos) << r.err;
 }
 
 TEST_F(AvdEval, CalibrateRunAndScore) {
   const fs::path calib = dir / "calib.json";
-  auto r = RunCommand(Eval("-q calibrate --dataset " + Quote(dataset.string()) + " --split train --out " + Quote(calib.string())));
+  auto r = RunCommand(Eval("-q calibrate --dataset " + Quote(dataset.string()) +
+                           " --split train --out " + Quote(calib.string())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json c = json::parse(ReadFile(calib));
   EXPECT_EQ(c["format"], "avd-calibration");
@@ -59,10 +65,12 @@ TEST_F(AvdEval, CalibrateRunAndScore) {
   EXPECT_LT(c["t_hw_s"].get<double>(), 0.061);
 
   const fs::path out = dir / "out";
-  r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) + " --split test --calibration " + Quote(calib.string()) +
+  r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) +
+                      " --split test --calibration " + Quote(calib.string()) +
                       " --fps 60,240 --interp flow,none --report " + Quote(out.string())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
-  for (const char* f : {"report.json", "report.md", "events.csv", "predictions.jsonl"}) EXPECT_TRUE(fs::exists(out / f)) << f;
+  for (const char* f : {"report.json", "report.md", "events.csv", "predictions.jsonl"})
+    EXPECT_TRUE(fs::exists(out / f)) << f;
   const json rep = json::parse(ReadFile(out / "report.json"));
   int groups = 0;
   for (const json& g : rep["groups"]) groups += g["method"] == "fbdepth";
@@ -71,8 +79,9 @@ TEST_F(AvdEval, CalibrateRunAndScore) {
 
   // Scoring our own predictions again gives the same report.
   const fs::path again = dir / "again";
-  r = RunCommand(Eval("-q score --dataset " + Quote(dataset.string()) + " --split test --predictions " +
-                      Quote((out / "predictions.jsonl").string()) + " --report " + Quote(again.string())));
+  r = RunCommand(Eval("-q score --dataset " + Quote(dataset.string()) +
+                      " --split test --predictions " + Quote((out / "predictions.jsonl").string()) +
+                      " --report " + Quote(again.string())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   EXPECT_EQ(json::parse(ReadFile(again / "report.json"))["groups"], rep["groups"]);
 
@@ -80,13 +89,17 @@ TEST_F(AvdEval, CalibrateRunAndScore) {
   const std::string lines = ReadFile(out / "predictions.jsonl");
   const size_t first = lines.find('\n');
   ASSERT_NE(first, std::string::npos);
-  WriteFileAtomic(dir / "bad.jsonl", lines.substr(0, first + 1) + R"({"sequence": "x", "range_m": -}")" + "\n");
-  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) + " --split test --predictions " + Quote((dir / "bad.jsonl").string()) +
+  WriteFileAtomic(dir / "bad.jsonl",
+                  lines.substr(0, first + 1) + R"({"sequence": "x", "range_m": -}")" + "\n");
+  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) +
+                      " --split test --predictions " + Quote((dir / "bad.jsonl").string()) +
                       " --report " + Quote(again.string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("bad.jsonl: line 2"), std::string::npos) << r.err;
-  WriteFileAtomic(dir / "bad2.jsonl", lines.substr(0, first + 1) + lines.substr(0, first + 1) + R"({"sequence": 3, "range_m": 1})" + "\n");
-  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) + " --split test --predictions " + Quote((dir / "bad2.jsonl").string()) +
+  WriteFileAtomic(dir / "bad2.jsonl", lines.substr(0, first + 1) + lines.substr(0, first + 1) +
+                                          R"({"sequence": 3, "range_m": 1})" + "\n");
+  r = RunCommand(Eval("score --dataset " + Quote(dataset.string()) +
+                      " --split test --predictions " + Quote((dir / "bad2.jsonl").string()) +
                       " --report " + Quote(again.string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("line 3: sequence"), std::string::npos) << r.err;
@@ -102,8 +115,9 @@ TEST_F(AvdEval, ClipPrintsItsEvents) {
   ASSERT_TRUE(fs::exists(clip));
   ASSERT_GE(truth["events"].size(), 1u);
   const json& te = truth["events"][0];
-  auto r = RunCommand(Eval("clip " + Quote(clip.string()) + " --json --t-hw-s " + test::Num(truth["t_hw_s"].get<double>()) +
-                           " --temperature-c " + test::Num(truth["temperature_c"].get<double>())));
+  auto r = RunCommand(Eval("clip " + Quote(clip.string()) + " --json --t-hw-s " +
+                           test::Num(truth["t_hw_s"].get<double>()) + " --temperature-c " +
+                           test::Num(truth["temperature_c"].get<double>())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json j = json::parse(r.out);
   ASSERT_GE(j["events"].size(), 1u) << r.out;
@@ -114,13 +128,16 @@ TEST_F(AvdEval, ClipPrintsItsEvents) {
   }
   ASSERT_NE(found, nullptr) << "no event at frame " << te["frame_e"] << ": " << r.out;
   const json& e = *found;
-  for (const char* k : {"t_video_s", "t_audio_s", "range_m", "frame_e", "frame_s", "bbox", "confidence"}) EXPECT_TRUE(e.contains(k)) << k;
+  for (const char* k :
+       {"t_video_s", "t_audio_s", "range_m", "frame_e", "frame_s", "bbox", "confidence"})
+    EXPECT_TRUE(e.contains(k)) << k;
   EXPECT_NEAR(e["t_video_s"].get<double>(), te["t_contact_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["t_audio_s"].get<double>(), te["t_sound_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["range_m"].get<double>(), te["range_m"].get<double>(), 0.3);
   r = RunCommand(Eval("clip " + Quote(clip.string()) + " --t-hw-s 0.04"));
   EXPECT_EQ(r.exit_code, 0) << r.err;
-  EXPECT_NE(r.out.find(std::to_string(j["events"].size()) + " event(s)"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find(std::to_string(j["events"].size()) + " event(s)"), std::string::npos)
+      << r.out;
   r = RunCommand(Eval("clip " + Quote((dir / "none.mov").string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("none.mov"), std::string::npos) << r.err;

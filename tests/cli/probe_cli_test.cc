@@ -15,10 +15,13 @@ using nlohmann::json;
 using test::Quote;
 using test::RunCommand;
 
-std::string Probe(const std::string& args) { return Quote(test::ToolPath("avd-probe").string()) + " " + args; }
+std::string Probe(const std::string& args) {
+  return Quote(test::ToolPath("avd-probe").string()) + " " + args;
+}
 
 TEST(AvdProbe, JsonHasTheContractKeys) {
-  const auto r = RunCommand(Probe("--json --frames " + Quote(test::DataPath("with-gps.mov").string())));
+  const auto r =
+      RunCommand(Probe("--json --frames " + Quote(test::DataPath("with-gps.mov").string())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json j = json::parse(r.out);
   EXPECT_TRUE(avd::json::Check(j, avd::json::Schema("probe")).empty());
@@ -82,7 +85,8 @@ class AvdProbeBadInput : public ::testing::Test {
     o.faststart = faststart;
     const auto p = dir / name;
     media::ClipWriter w(p, o);
-    for (int i = 0; i < 48; ++i) w.WriteVideoFrameTicks(test::PatternFrame(64, 48, i, -1), (5 * i + 1) / 2);
+    for (int i = 0; i < 48; ++i)
+      w.WriteVideoFrameTicks(test::PatternFrame(64, 48, i, -1), (5 * i + 1) / 2);
     w.WriteAudio(std::vector<float>(9600, 0.0f));
     w.Finish();
     return p;
@@ -98,11 +102,14 @@ class AvdProbeBadInput : public ::testing::Test {
   }
 };
 
-TEST_F(AvdProbeBadInput, ZeroByteFile) { ExpectFailure(Bytes("zero.mov", "").string(), "file is empty (0 bytes)"); }
+TEST_F(AvdProbeBadInput, ZeroByteFile) {
+  ExpectFailure(Bytes("zero.mov", "").string(), "file is empty (0 bytes)");
+}
 
 TEST_F(AvdProbeBadInput, TruncatedFiles) {
   const std::string whole = Slurp(Clip("a.mov"));
-  ExpectFailure(Bytes("cut.mov", whole.substr(0, whole.size() / 2)).string(), "truncated or incomplete MOV/MP4");
+  ExpectFailure(Bytes("cut.mov", whole.substr(0, whole.size() / 2)).string(),
+                "truncated or incomplete MOV/MP4");
   const std::string fast = Slurp(Clip("b.mov", /*faststart=*/true));
   ExpectFailure(Bytes("cut2.mov", fast.substr(0, fast.size() * 2 / 3)).string(), "truncated file");
 }

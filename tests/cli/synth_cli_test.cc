@@ -13,16 +13,21 @@ using nlohmann::json;
 using test::Quote;
 using test::RunCommand;
 
-std::string Synth(const std::string& args) { return Quote(test::ToolPath("avd-synth").string()) + " " + args; }
+std::string Synth(const std::string& args) {
+  return Quote(test::ToolPath("avd-synth").string()) + " " + args;
+}
 
 TEST(AvdSynth, SmallSessionWithConfigFileAndJsonSummary) {
   test::TempDir dir;
   const auto cfg = dir / "synth.json";
-  std::ofstream(cfg) << R"({"encoder": {"preset": "ultrafast"}, "lidar": {"scan_s": 0.2}, "clips": 9})";
+  std::ofstream(cfg)
+      << R"({"encoder": {"preset": "ultrafast"}, "lidar": {"scan_s": 0.2}, "clips": 9})";
   const auto out = dir / "s";
   // --clips on the command line wins over the config's 9.
-  const auto r = RunCommand(Synth("--out " + Quote(out.string()) + " --clips 2 --seed 3 --size 320x180 --duration-s 1 "
-                                  "--range-m 3:12 --materials wood,rubber --config " + Quote(cfg.string()) + " --json"));
+  const auto r = RunCommand(Synth("--out " + Quote(out.string()) +
+                                  " --clips 2 --seed 3 --size 320x180 --duration-s 1 "
+                                  "--range-m 3:12 --materials wood,rubber --config " +
+                                  Quote(cfg.string()) + " --json"));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   const json summary = json::parse(r.out);
   EXPECT_EQ(summary["clips"], 2);

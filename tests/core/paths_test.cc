@@ -1,12 +1,11 @@
 #include "libavd/core/paths.h"
 
 #include <gtest/gtest.h>
+#include <unistd.h>
 
 #include <fstream>
 #include <string>
 #include <vector>
-
-#include <unistd.h>
 
 #include "libavd/core/error.h"
 #include "support/test_support.h"
@@ -63,7 +62,8 @@ TEST(StaleFiles, OnlyThoseOfDeadProcessesAreRemoved) {
   // pid 2^22+1 is above Linux's pid_max limit, so no process has it.
   const std::string dead = "4194305";
   const std::string live = std::to_string(::getpid());
-  for (const std::string& n : std::vector<std::string>{"a.h5.tmp-" + dead + "-0", "a.h5.tmp-" + live + "-3", "a.h5", "b.tmp-x-1"}) {
+  for (const std::string& n : std::vector<std::string>{
+           "a.h5.tmp-" + dead + "-0", "a.h5.tmp-" + live + "-3", "a.h5", "b.tmp-x-1"}) {
     std::ofstream(dir / n) << "x";
   }
   fs::create_directories(dir / ("out.partial-" + dead));

@@ -1,4 +1,6 @@
 // avd-build on a synthetic session with known truth (acceptance of the avd-build issue).
+#include "libavd/dataset/build.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdlib>
@@ -10,7 +12,6 @@
 #include "libavd/core/error.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/paths.h"
-#include "libavd/dataset/build.h"
 #include "libavd/dataset/manifest.h"
 #include "libavd/dataset/split.h"
 #include "libavd/synth/session.h"
@@ -30,7 +31,8 @@ class BuildTest : public ::testing::Test {
     dir_ = new test::TempDir;
     // CTest makes the session once for all the tests (fixture_session20); run by hand, the
     // binary makes its own with the same settings.
-    if (const fs::path shared = test::FixturePath("session20"); !shared.empty() && fs::exists(shared / "session.json")) {
+    if (const fs::path shared = test::FixturePath("session20");
+        !shared.empty() && fs::exists(shared / "session.json")) {
       session_ = shared;
       return;
     }
@@ -73,8 +75,10 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
   EXPECT_EQ(r.train, 16);
   EXPECT_EQ(r.val, 2);
   EXPECT_EQ(r.test, 2);
-  const auto py = test::RunCommand("/usr/bin/python3 " + test::Quote(std::string(AVD_SOURCE_DIR) + "/tests/dataset/check_dataset.py") +
-                                   " " + test::Quote((out / "avd").string()));
+  const auto py = test::RunCommand(
+      "/usr/bin/python3 " +
+      test::Quote(std::string(AVD_SOURCE_DIR) + "/tests/dataset/check_dataset.py") + " " +
+      test::Quote((out / "avd").string()));
   ASSERT_EQ(py.exit_code, 0) << py.out << py.err;
   const json got = json::parse(py.out);
   ASSERT_EQ(got["sequences"].size(), 20u);
@@ -88,7 +92,8 @@ TEST_F(BuildTest, SplitsTruthAndH5pyReadsEverything) {
     const double truth_range = anchor_range[clip_anchor[s["clip"].get<std::string>()]];
     const double err = std::abs(s["range_m"].get<double>() - truth_range);
     const double sigma = s["range_sigma_m"].get<double>();
-    EXPECT_LE(err, 4 * sigma + 0.002) << id << ": " << s["range_m"] << " vs " << truth_range << " (sigma " << sigma << ")";
+    EXPECT_LE(err, 4 * sigma + 0.002)
+        << id << ": " << s["range_m"] << " vs " << truth_range << " (sigma " << sigma << ")";
     worst_sigmas = std::max(worst_sigmas, err / sigma);
     EXPECT_EQ(s["frames"], 240);
     EXPECT_EQ(s["audio_rate"], 48000);
@@ -141,10 +146,12 @@ TEST_F(BuildTest, RerunReusesEveryClipAndWritesIdenticalFiles) {
   BuildOptions o = Options(out / "avd");
   Build(o);
   std::map<std::string, std::string> before;
-  for (const char* f : {"train.h5", "val.h5", "test.h5", "dataset.json"}) before[f] = ReadFile(out / "avd" / f);
+  for (const char* f : {"train.h5", "val.h5", "test.h5", "dataset.json"})
+    before[f] = ReadFile(out / "avd" / f);
   const BuildReport again = Build(o);
   EXPECT_EQ(again.reused, 20);
-  for (const auto& [f, bytes] : before) EXPECT_TRUE(ReadFile(out / "avd" / f) == bytes) << f << " differs";
+  for (const auto& [f, bytes] : before)
+    EXPECT_TRUE(ReadFile(out / "avd" / f) == bytes) << f << " differs";
 }
 
 TEST_F(BuildTest, ShardsMergeIntoTheSameBytes) {
@@ -160,10 +167,12 @@ TEST_F(BuildTest, ShardsMergeIntoTheSameBytes) {
     EXPECT_TRUE(r.shard);
     shards.push_back(out / StrCat("part", k));
   }
-  EXPECT_THROW(MergeShards({shards[0], shards[1]}, out / "merged", false), Error) << "a missing shard is an error";
+  EXPECT_THROW(MergeShards({shards[0], shards[1]}, out / "merged", false), Error)
+      << "a missing shard is an error";
   MergeShards(shards, out / "merged", false);
   for (const char* f : {"train.h5", "val.h5", "test.h5", "dataset.json"}) {
-    EXPECT_TRUE(ReadFile(out / "merged" / f) == ReadFile(out / "whole" / f)) << f << " differs after merge";
+    EXPECT_TRUE(ReadFile(out / "merged" / f) == ReadFile(out / "whole" / f))
+        << f << " differs after merge";
   }
 }
 
@@ -204,8 +213,11 @@ TEST_F(BrokenSession, ManifestErrorsNameTheJsonPath) {
   } catch (const Error& e) {
     const std::string what = e.what();
     EXPECT_NE(what.find("session.json"), std::string::npos) << what;
-    EXPECT_NE(what.find("clips/3/material: 'woood' is not one of wood, metal, foam, rubber, plastic, paper"),
-              std::string::npos) << what;
+    EXPECT_NE(
+        what.find(
+            "clips/3/material: 'woood' is not one of wood, metal, foam, rubber, plastic, paper"),
+        std::string::npos)
+        << what;
   }
   EditManifest(s, [](json& m) {
     m["clips"][3]["material"] = "wood";
@@ -215,7 +227,9 @@ TEST_F(BrokenSession, ManifestErrorsNameTheJsonPath) {
     LoadSession(s);
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("clips/0/path: '../../etc/passwd' escapes"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("clips/0/path: '../../etc/passwd' escapes"),
+              std::string::npos)
+        << e.what();
   }
   EditManifest(s, [](json& m) {
     m["clips"][0]["path"] = "clips/clip_000.mov";
@@ -225,7 +239,8 @@ TEST_F(BrokenSession, ManifestErrorsNameTheJsonPath) {
     LoadSession(s);
     FAIL();
   } catch (const Error& e) {
-    EXPECT_NE(std::string(e.what()).find("clips/1: unknown key 'frobnicate'"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("clips/1: unknown key 'frobnicate'"), std::string::npos)
+        << e.what();
   }
 }
 
@@ -233,7 +248,8 @@ TEST_F(BrokenSession, OneBadClipIsRejectedAndTheBuildGoesOnUnlessStrict) {
   test::TempDir where;
   const fs::path s = Copy(where);
   const std::string bytes = ReadFile(s / "clips" / "clip_004.mov");
-  std::ofstream(s / "clips" / "clip_004.mov", std::ios::binary) << bytes.substr(0, bytes.size() / 3);
+  std::ofstream(s / "clips" / "clip_004.mov", std::ios::binary)
+      << bytes.substr(0, bytes.size() / 3);
   BuildOptions o = Options(where / "avd");
   o.sessions = {s};
   const BuildReport r = Build(o);
@@ -255,7 +271,9 @@ TEST(Split, RatiosStrataAndDeterminism) {
   std::vector<SplitUnit> units;
   const char* mats[] = {"wood", "metal", "foam"};
   const char* bins[] = {"close", "mid", "far"};
-  for (int i = 0; i < 90; ++i) units.push_back({StrCat("s", i), StrCat("o", i % 9), StrCat(mats[i % 3], "/", bins[(i / 3) % 3])});
+  for (int i = 0; i < 90; ++i)
+    units.push_back(
+        {StrCat("s", i), StrCat("o", i % 9), StrCat(mats[i % 3], "/", bins[(i / 3) % 3])});
   SplitOptions o;
   const auto a = AssignSplits(units, o);
   EXPECT_EQ(AssignSplits(units, o), a);

@@ -91,7 +91,8 @@ std::string ErrorOf(const std::filesystem::path& p) {
 TEST(Predictions, BadLinesAreNamed) {
   test::TempDir dir;
   const std::string good = R"({"sequence": "a", "range_m": 3.5})";
-  WriteFileAtomic(dir / "type.jsonl", good + "\n\n" + R"({"sequence": "a", "range_m": "far"})" + "\n");
+  WriteFileAtomic(dir / "type.jsonl",
+                  good + "\n\n" + R"({"sequence": "a", "range_m": "far"})" + "\n");
   const std::string e1 = ErrorOf(dir / "type.jsonl");
   EXPECT_NE(e1.find("type.jsonl: line 3"), std::string::npos) << e1;
   EXPECT_NE(e1.find("range_m"), std::string::npos) << e1;
@@ -101,10 +102,15 @@ TEST(Predictions, BadLinesAreNamed) {
   EXPECT_NE(e2.find("sequence"), std::string::npos) << e2;
   WriteFileAtomic(dir / "json.jsonl", good + "\n" + "{\"sequence\": \"a\",\n");
   EXPECT_NE(ErrorOf(dir / "json.jsonl").find("line 2: invalid JSON"), std::string::npos);
-  WriteFileAtomic(dir / "rle.jsonl", R"({"sequence": "a", "range_m": 1, "mask": {"size": [4, 4], "counts": [3, 2]}})" "\n");
-  EXPECT_NE(ErrorOf(dir / "rle.jsonl").find("line 1: mask/counts"), std::string::npos) << ErrorOf(dir / "rle.jsonl");
-  WriteFileAtomic(dir / "conf.jsonl", R"({"sequence": "a", "range_m": 1, "confidence": 1.5})" "\n");
-  EXPECT_NE(ErrorOf(dir / "conf.jsonl").find("line 1: confidence"), std::string::npos) << ErrorOf(dir / "conf.jsonl");
+  WriteFileAtomic(dir / "rle.jsonl",
+                  R"({"sequence": "a", "range_m": 1, "mask": {"size": [4, 4], "counts": [3, 2]}})"
+                  "\n");
+  EXPECT_NE(ErrorOf(dir / "rle.jsonl").find("line 1: mask/counts"), std::string::npos)
+      << ErrorOf(dir / "rle.jsonl");
+  WriteFileAtomic(dir / "conf.jsonl", R"({"sequence": "a", "range_m": 1, "confidence": 1.5})"
+                                      "\n");
+  EXPECT_NE(ErrorOf(dir / "conf.jsonl").find("line 1: confidence"), std::string::npos)
+      << ErrorOf(dir / "conf.jsonl");
 }
 
 // Two sequences with exact truth: s1 has events at 0.5 s and 1.0 s (the second inaudible),
@@ -165,9 +171,10 @@ const json& Group(const json& report, const std::string& method, double fps) {
 TEST(Score, FoundMissedAndFalsePositives) {
   const GroundTruth g = TwoSequences();
   std::vector<Prediction> ps = {
-      At("s1", 0.5013, 5.5),                           // found: in the bracket, same box
-      At("s2", 0.7003, 19.0, cv::Rect(60, 60, 20, 20)),  // matched in time, box elsewhere: not found
-      At("s2", 0.3, 8.0),                              // nothing near it: a false positive
+      At("s1", 0.5013, 5.5),  // found: in the bracket, same box
+      At("s2", 0.7003, 19.0,
+         cv::Rect(60, 60, 20, 20)),  // matched in time, box elsewhere: not found
+      At("s2", 0.3, 8.0),            // nothing near it: a false positive
   };
   const ScoreResult r = Score(g, ps, {});
   const json& grp = Group(r.report, "fbdepth", 240);
@@ -212,7 +219,8 @@ TEST(Score, ARangeAloneIsScoredForDepthButNeverFound) {
   EXPECT_EQ(grp["depth"]["all"]["n"], 2);
   EXPECT_NEAR(grp["depth"]["all"]["abs_err_m"].get<double>(), (0.2 + 0.5) / 2, 1e-12);
   ASSERT_EQ(grp["missed"].size(), 3u);
-  EXPECT_NE(grp["missed"][0]["reason"].get<std::string>().find("no t_video_s"), std::string::npos) << grp["missed"][0];
+  EXPECT_NE(grp["missed"][0]["reason"].get<std::string>().find("no t_video_s"), std::string::npos)
+      << grp["missed"][0];
 }
 
 TEST(Score, BracketFollowsTheFps) {
@@ -226,7 +234,9 @@ TEST(Score, BracketFollowsTheFps) {
   const ScoreResult r = Score(g, {p60, p240}, {});
   EXPECT_EQ(Group(r.report, "fbdepth", 60)["events"]["found"], 1);
   EXPECT_EQ(Group(r.report, "fbdepth", 240)["events"]["found"], 0);
-  EXPECT_NE(Group(r.report, "fbdepth", 240)["missed"][0]["reason"].get<std::string>().find("bracket"), std::string::npos);
+  EXPECT_NE(
+      Group(r.report, "fbdepth", 240)["missed"][0]["reason"].get<std::string>().find("bracket"),
+      std::string::npos);
 }
 
 TEST(Score, BracketSlackIsAQuarterFrameAndStrictCountsToo) {
@@ -235,13 +245,16 @@ TEST(Score, BracketSlackIsAQuarterFrameAndStrictCountsToo) {
   const GroundTruth g = TwoSequences();
   const ScoreResult near = Score(g, {At("s1", 0.5 - 0.0003, 5.0)}, {});
   EXPECT_EQ(Group(near.report, "fbdepth", 240)["events"]["found"], 1);
-  EXPECT_DOUBLE_EQ(Group(near.report, "fbdepth", 240)["events"]["recall_strict"].get<double>(), 0.0);
+  EXPECT_DOUBLE_EQ(Group(near.report, "fbdepth", 240)["events"]["recall_strict"].get<double>(),
+                   0.0);
   EXPECT_DOUBLE_EQ(Group(near.report, "fbdepth", 240)["events"]["recall"].get<double>(), 0.5);
   const ScoreResult far = Score(g, {At("s1", 0.5 - 0.0015, 5.0)}, {});
   EXPECT_EQ(Group(far.report, "fbdepth", 240)["events"]["found"], 0);
   ScoreOptions strict;
   strict.bracket_slack_frac = 0;
-  EXPECT_EQ(Group(Score(g, {At("s1", 0.5 - 0.0003, 5.0)}, strict).report, "fbdepth", 240)["events"]["found"], 0);
+  EXPECT_EQ(Group(Score(g, {At("s1", 0.5 - 0.0003, 5.0)}, strict).report, "fbdepth",
+                  240)["events"]["found"],
+            0);
 }
 
 TEST(Score, ReportValidatesAndRenders) {

@@ -18,7 +18,8 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
       const int64_t h = f["rle"]["size"][0], w = f["rle"]["size"][1];
       int64_t set_pixels = 0;
       avd::RleForEachSet(f["rle"]["counts"].get<std::vector<int64_t>>(), h, w, [&](int y, int x) {
-        avd::fuzz::Expect(y >= 0 && y < h && x >= 0 && x < w, "RleForEachSet: a pixel outside the image");
+        avd::fuzz::Expect(y >= 0 && y < h && x >= 0 && x < w,
+                          "RleForEachSet: a pixel outside the image");
         ++set_pixels;
       });
       avd::fuzz::Expect(set_pixels <= h * w, "RleForEachSet: more pixels than the image has");

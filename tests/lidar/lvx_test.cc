@@ -71,14 +71,18 @@ TEST_P(LvxRoundTrip, PointsComeBack) {
     EXPECT_TRUE(f.devices[0].extrinsic_enable);
   }
   EXPECT_GE(f.frames, 2);
-  const int returns = c.data_type == 4 || c.data_type == 5 ? 2 : c.data_type == 7 || c.data_type == 8 ? 3 : 1;
-  const size_t expected = (pts.size() / static_cast<size_t>(returns)) * static_cast<size_t>(returns);
+  const int returns = c.data_type == 4 || c.data_type == 5   ? 2
+                      : c.data_type == 7 || c.data_type == 8 ? 3
+                                                             : 1;
+  const size_t expected =
+      (pts.size() / static_cast<size_t>(returns)) * static_cast<size_t>(returns);
   ASSERT_EQ(f.points.size(), expected) << "padding zero points are dropped, real ones kept";
   double worst = 0;
   for (size_t i = 0; i < expected; ++i) {
     const LidarPoint& a = pts[i];
     const LidarPoint& b = f.points[i];
-    worst = std::max({worst, std::abs(double(a.x) - b.x), std::abs(double(a.y) - b.y), std::abs(double(a.z) - b.z)});
+    worst = std::max({worst, std::abs(double(a.x) - b.x), std::abs(double(a.y) - b.y),
+                      std::abs(double(a.z) - b.z)});
     // Multi-return spherical types share one direction per firing: compare ranges there.
     EXPECT_EQ(b.reflectivity, a.reflectivity) << i;
     if (c.tag) {
@@ -155,7 +159,8 @@ TEST(LvxReader, RejectsBrokenFilesWithTheByteOffset) {
   // The first package header follows the 24-byte frame header; its data type is byte 10 of it.
   b = ok;
   b[88 + 24 + 10] = 42;
-  ExpectRejected(write("type.lvx", b), StrCat("byte ", 88 + 24, ": package of unknown data type 42"));
+  ExpectRejected(write("type.lvx", b),
+                 StrCat("byte ", 88 + 24, ": package of unknown data type 42"));
   ExpectRejected(write("cut.lvx", ok.substr(0, ok.size() - 700)), "past the end of the file");
   ExpectRejected(write("header.lvx", ok.substr(0, 50)), "truncated at byte 29");
 }
@@ -207,8 +212,10 @@ TEST(Marker, FindsTheBrightClusterNearestTheHint) {
     p.intensity = refl;
     cloud.push_back(p);
   };
-  for (int i = 0; i < 40; ++i) add(20 + 0.01 * (i % 5), 3 + 0.05 * (i % 8), -0.8 + 0.05 * (i / 8), 240);  // marker
-  for (int i = 0; i < 40; ++i) add(21.5 + 0.01 * i, 3.0, -0.9, 230);  // another bright thing 1.5 m away
+  for (int i = 0; i < 40; ++i)
+    add(20 + 0.01 * (i % 5), 3 + 0.05 * (i % 8), -0.8 + 0.05 * (i / 8), 240);  // marker
+  for (int i = 0; i < 40; ++i)
+    add(21.5 + 0.01 * i, 3.0, -0.9, 230);  // another bright thing 1.5 m away
   for (int i = 0; i < 500; ++i) add(5 + 0.1 * i, -2 + 0.01 * i, -1.35, 30);  // ground
   const MarkerFit m = FindMarker(cloud, Eigen::Vector3d(20.2, 3.3, -0.7));
   EXPECT_EQ(m.points, 40);

@@ -1,11 +1,12 @@
 // Probe facts against ffprobe, frame by frame (acceptance 3 of the foundation).
+#include "libavd/media/probe.h"
+
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>
 
 #include "libavd/core/json.h"
 #include "libavd/media/clip_writer.h"
-#include "libavd/media/probe.h"
 #include "support/test_support.h"
 
 namespace avd::media {
@@ -16,9 +17,10 @@ using test::Quote;
 
 // ffprobe's view of every video frame: pts (ticks), pts_time and key_frame.
 json FfprobeFrames(const std::string& path) {
-  const auto r = test::RunCommand("ffprobe -v error -select_streams v:0 -show_entries "
-                                  "frame=pts,pts_time,best_effort_timestamp,key_frame -of json " +
-                                  Quote(path));
+  const auto r = test::RunCommand(
+      "ffprobe -v error -select_streams v:0 -show_entries "
+      "frame=pts,pts_time,best_effort_timestamp,key_frame -of json " +
+      Quote(path));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   return json::parse(r.out)["frames"];
 }
@@ -40,7 +42,8 @@ void ExpectSameFramesAsFfprobe(const std::string& path) {
       continue;
     }
     EXPECT_FALSE(p.video->timestamps[i].pts_estimated) << "frame " << i;
-    const int64_t ticks = f.contains("pts") ? f["pts"].get<int64_t>() : f["best_effort_timestamp"].get<int64_t>();
+    const int64_t ticks =
+        f.contains("pts") ? f["pts"].get<int64_t>() : f["best_effort_timestamp"].get<int64_t>();
     EXPECT_EQ(p.video->timestamps[i].pts, ticks) << "frame " << i;
     const double ff_s = f.contains("pts_time") ? std::stod(f["pts_time"].get<std::string>())
                                                : p.video->time_base.seconds(ticks);
@@ -75,7 +78,8 @@ TEST(Probe, RealIphoneClipFacts) {
   ASSERT_TRUE(p.av_offset_s());
   EXPECT_EQ(*p.av_offset_s(), 0.0);
   bool slow_motion_warning = false;
-  for (const auto& w : p.warnings) slow_motion_warning |= w.find("not slow motion") != std::string::npos;
+  for (const auto& w : p.warnings)
+    slow_motion_warning |= w.find("not slow motion") != std::string::npos;
   EXPECT_TRUE(slow_motion_warning);
   ExpectSameFramesAsFfprobe(path);
   // The JSON form holds to its schema.
@@ -91,10 +95,12 @@ TEST(Probe, GeneratedClipsWithBFramesAndAacMatchFfprobe) {
     o.max_b_frames = b;
     o.gop_size = 30;
     o.audio_codec = AudioCodec::kAac;
-    o.metadata = {{"com.apple.quicktime.make", "Apple"}, {"com.apple.quicktime.model", "iPhone XR"}};
+    o.metadata = {{"com.apple.quicktime.make", "Apple"},
+                  {"com.apple.quicktime.model", "iPhone XR"}};
     const auto path = dir / ("b" + std::to_string(b) + ".mov");
     ClipWriter w(path, o);
-    for (int i = 0; i < 100; ++i) w.WriteVideoFrameTicks(test::PatternFrame(96, 64, i, -1), (5 * i + 1) / 2);
+    for (int i = 0; i < 100; ++i)
+      w.WriteVideoFrameTicks(test::PatternFrame(96, 64, i, -1), (5 * i + 1) / 2);
     w.WriteAudio(std::vector<float>(48000 / 2, 0.0f));
     w.Finish();
     ExpectSameFramesAsFfprobe(path.string());
@@ -118,8 +124,10 @@ namespace {
 TEST(Probe, AviWithoutPtsGetsBestEffortTimestamps) {
   test::TempDir dir;
   const auto path = (dir / "old.avi").string();
-  const auto made = test::RunCommand("ffmpeg -v error -y -f lavfi -i testsrc=rate=240:size=96x64 -frames:v 48 "
-                                     "-c:v mpeg4 -bf 2 " + test::Quote(path));
+  const auto made = test::RunCommand(
+      "ffmpeg -v error -y -f lavfi -i testsrc=rate=240:size=96x64 -frames:v 48 "
+      "-c:v mpeg4 -bf 2 " +
+      test::Quote(path));
   ASSERT_EQ(made.exit_code, 0) << made.err;
   ExpectSameFramesAsFfprobe(path);
   const ProbeResult p = Probe(path);

@@ -1,10 +1,9 @@
 // Video/audio readers: exact random access, crop/scale, resampling, and every bad input.
 #include <gtest/gtest.h>
 
-#include <opencv2/imgproc.hpp>
-
 #include <cmath>
 #include <fstream>
+#include <opencv2/imgproc.hpp>
 #include <random>
 
 #include "libavd/core/error.h"
@@ -23,7 +22,8 @@ constexpr int kW = 128;
 constexpr int kH = 80;
 
 // 120 frames at 240 fps (1/600 ticks, 2/3 alternating), keyframe every 24 frames, B-frames.
-fs::path WriteSeekClip(const TempDir& dir, const std::string& name = "seek.mov", bool faststart = false) {
+fs::path WriteSeekClip(const TempDir& dir, const std::string& name = "seek.mov",
+                       bool faststart = false) {
   ClipWriterOptions o;
   o.width = kW;
   o.height = kH;
@@ -33,7 +33,8 @@ fs::path WriteSeekClip(const TempDir& dir, const std::string& name = "seek.mov",
   o.faststart = faststart;
   const fs::path path = dir / name;
   ClipWriter w(path, o);
-  for (int i = 0; i < 120; ++i) w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), (5 * i + 1) / 2);
+  for (int i = 0; i < 120; ++i)
+    w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), (5 * i + 1) / 2);
   w.WriteAudio(test::ClickTrack(48000, 24000, 0.0, 0.25));
   w.Finish();
   return path;
@@ -48,7 +49,8 @@ std::string ErrorOf(const std::function<void()>& f) {
   return "";
 }
 
-void ExpectError(const std::function<void()>& f, const std::string& file, const std::string& needle) {
+void ExpectError(const std::function<void()>& f, const std::string& file,
+                 const std::string& needle) {
   const std::string msg = ErrorOf(f);
   ASSERT_FALSE(msg.empty()) << "expected an avd::Error containing '" << needle << "'";
   EXPECT_NE(msg.find(file), std::string::npos) << msg;
@@ -271,7 +273,8 @@ TEST(VideoReader, RgbIsBgrWithItsChannelsSwapped) {
   ob.width = orgb.width = 101;
   ob.height = orgb.height = 57;
   orgb.pixel_format = PixelFormat::kRgb;
-  VideoReader rb(test::DataPath("with-gps.mov").string(), ob), rr(test::DataPath("with-gps.mov").string(), orgb);
+  VideoReader rb(test::DataPath("with-gps.mov").string(), ob),
+      rr(test::DataPath("with-gps.mov").string(), orgb);
   VideoFrame fb, fr;
   int n = 0;
   while (rb.Read(&fb) && rr.Read(&fr)) {
@@ -281,7 +284,8 @@ TEST(VideoReader, RgbIsBgrWithItsChannelsSwapped) {
     double worst = 0;
     cv::minMaxLoc(diff.reshape(1), nullptr, &worst);
     ASSERT_LE(worst, 1.0) << "frame " << n;
-    ASSERT_GT(cv::norm(fb.image, fr.image, cv::NORM_L1), 0.0) << "frame " << n << ": the order did not change";
+    ASSERT_GT(cv::norm(fb.image, fr.image, cv::NORM_L1), 0.0)
+        << "frame " << n << ": the order did not change";
     ++n;
   }
   EXPECT_EQ(n, 120);
@@ -296,9 +300,11 @@ namespace {
 // Odd sizes (568 wide: rows not a multiple of the SIMD width) at native and scaled size, in BGR
 // and gray: every frame decodes, with the size asked for.
 TEST(VideoReader, EveryFrameOfTheRealClipAtOddSizes) {
-  for (const auto& [w, h, fmt] : std::vector<std::tuple<int, int, PixelFormat>>{
-           {0, 0, PixelFormat::kBgr}, {0, 0, PixelFormat::kGray}, {101, 57, PixelFormat::kBgr},
-           {101, 57, PixelFormat::kGray}}) {
+  for (const auto& [w, h, fmt] :
+       std::vector<std::tuple<int, int, PixelFormat>>{{0, 0, PixelFormat::kBgr},
+                                                      {0, 0, PixelFormat::kGray},
+                                                      {101, 57, PixelFormat::kBgr},
+                                                      {101, 57, PixelFormat::kGray}}) {
     VideoReaderOptions o;
     o.width = w;
     o.height = h;
@@ -326,7 +332,8 @@ TEST(VideoReader, GrayFastPathMatchesBgrToGray) {
     ob.width = og.width = w;
     ob.height = og.height = h;
     og.pixel_format = PixelFormat::kGray;
-    VideoReader rb(test::DataPath("with-gps.mov").string(), ob), rg(test::DataPath("with-gps.mov").string(), og);
+    VideoReader rb(test::DataPath("with-gps.mov").string(), ob),
+        rg(test::DataPath("with-gps.mov").string(), og);
     VideoFrame fb, fg;
     int n = 0;
     while (rb.Read(&fb) && rg.Read(&fg)) {

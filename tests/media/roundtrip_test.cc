@@ -31,8 +31,8 @@ void PrintTo(const Case& c, std::ostream* os) { *os << c.name; }
 // 240 fps as an iPhone writes it at time base 1/600: ticks 0, 3, 5, 8, 10, ... (2/3 alternate).
 int64_t IphoneTicks(int64_t i) { return (5 * i + 1) / 2; }
 
-void WriteClip(const std::filesystem::path& path, const Case& c, int64_t frames,
-               double t_click_s, std::vector<int64_t>* ticks_out) {
+void WriteClip(const std::filesystem::path& path, const Case& c, int64_t frames, double t_click_s,
+               std::vector<int64_t>* ticks_out) {
   ClipWriterOptions o;
   o.width = kW;
   o.height = kH;
@@ -172,7 +172,8 @@ TEST(RoundTripPcm, DelayedAudioTrackStartsWhereAsked) {
   o.audio_codec = AudioCodec::kPcm24;
   o.audio_t0_s = 0.0371;  // 1780.8 samples: rounded to the sample grid
   ClipWriter w(path, o);
-  for (int i = 0; i < 24; ++i) w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), IphoneTicks(i));
+  for (int i = 0; i < 24; ++i)
+    w.WriteVideoFrameTicks(test::PatternFrame(kW, kH, i, -1), IphoneTicks(i));
   const double t0 = 1781.0 / 48000.0;
   w.WriteAudio(test::ClickTrack(48000, 4800, t0, 0.06));
   w.Finish();

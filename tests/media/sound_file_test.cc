@@ -1,10 +1,11 @@
+#include "libavd/media/sound_file.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
 
 #include "libavd/core/error.h"
 #include "libavd/media/audio_reader.h"
-#include "libavd/media/sound_file.h"
 #include "support/test_support.h"
 
 namespace avd::media {
@@ -37,22 +38,25 @@ TEST_P(SoundFileRoundTrip, SamplesComeBack) {
   ASSERT_EQ(b.channels, 2);
   ASSERT_EQ(b.samples.size(), a.samples.size());
   double worst = 0.0;
-  for (size_t i = 0; i < a.samples.size(); ++i) worst = std::max(worst, std::abs(static_cast<double>(a.samples[i] - b.samples[i])));
+  for (size_t i = 0; i < a.samples.size(); ++i)
+    worst = std::max(worst, std::abs(static_cast<double>(a.samples[i] - b.samples[i])));
   EXPECT_LE(worst, c.tolerance);
   // FFmpeg reads the same file to the same samples.
   const AudioBuffer viaff = ReadAudio(path.string());
   ASSERT_EQ(viaff.samples.size(), b.samples.size());
   EXPECT_EQ(viaff.t0_s, 0.0);
-  for (size_t i = 0; i < b.samples.size(); i += 97) EXPECT_NEAR(viaff.samples[i], b.samples[i], 1e-6);
+  for (size_t i = 0; i < b.samples.size(); i += 97)
+    EXPECT_NEAR(viaff.samples[i], b.samples[i], 1e-6);
 }
 
-INSTANTIATE_TEST_SUITE_P(Formats, SoundFileRoundTrip,
-                         ::testing::Values(FormatCase{"wav16", SoundFormat::kWavPcm16, "wav", 1.0 / 32768},
-                                           FormatCase{"wav24", SoundFormat::kWavPcm24, "wav", 1.0 / 8388608},
-                                           FormatCase{"wavfloat", SoundFormat::kWavFloat, "wav", 0.0},
-                                           FormatCase{"flac16", SoundFormat::kFlac16, "flac", 1.0 / 32768},
-                                           FormatCase{"flac24", SoundFormat::kFlac24, "flac", 1.0 / 8388608}),
-                         [](const auto& p) { return std::string(p.param.name); });
+INSTANTIATE_TEST_SUITE_P(
+    Formats, SoundFileRoundTrip,
+    ::testing::Values(FormatCase{"wav16", SoundFormat::kWavPcm16, "wav", 1.0 / 32768},
+                      FormatCase{"wav24", SoundFormat::kWavPcm24, "wav", 1.0 / 8388608},
+                      FormatCase{"wavfloat", SoundFormat::kWavFloat, "wav", 0.0},
+                      FormatCase{"flac16", SoundFormat::kFlac16, "flac", 1.0 / 32768},
+                      FormatCase{"flac24", SoundFormat::kFlac24, "flac", 1.0 / 8388608}),
+    [](const auto& p) { return std::string(p.param.name); });
 
 TEST(SoundFile, RealImpactRecording) {
   const AudioBuffer a = ReadSoundFile(test::DataPath("perc_impact1.flac"));

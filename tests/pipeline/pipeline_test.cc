@@ -1,6 +1,8 @@
 // The pipeline's stages on inputs with known answers: a synthetic clip whose contacts fall
 // between frames (libavd/synth renders them from exact trajectories), impacts starting at a
 // fractional sample, and the depth formula.
+#include "libavd/pipeline/pipeline.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -11,7 +13,6 @@
 #include "libavd/pipeline/audio_onset.h"
 #include "libavd/pipeline/contact.h"
 #include "libavd/pipeline/depth.h"
-#include "libavd/pipeline/pipeline.h"
 #include "libavd/synth/audio.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/session.h"
@@ -157,7 +158,8 @@ TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
   EXPECT_LT(on.t_s, far.t_arrival_s + 0.15e-3);
   OnsetOptions margin_only;
   margin_only.sure_jump_db = 1e9;
-  EXPECT_NEAR(OnsetDetector(margin_only).Detect(x, kRate, 0.0, 0.2, 0.5).t_s, knock.t_arrival_s, 3.0 / kRate)
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(x, kRate, 0.0, 0.2, 0.5).t_s, knock.t_arrival_s,
+              3.0 / kRate)
       << "the test's knock must be loud enough to win on the margin alone";
 }
 
@@ -174,7 +176,8 @@ TEST(Onset, ASoundStillRingingAsTheWindowOpensIsNotItsOnset) {
   EXPECT_NEAR(OnsetDetector().Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.140, 0.2e-3);
   OnsetOptions o;
   o.skip_open_tail = false;
-  EXPECT_LT(OnsetDetector(o).Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.135) << "the tail's excursion, open at the window's start, taken";
+  EXPECT_LT(OnsetDetector(o).Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.135)
+      << "the tail's excursion, open at the window's start, taken";
 }
 
 TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
@@ -186,7 +189,8 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
     std::vector<float> x = Noise(kRate, 1.0, 17);
     const double peak_10m = synth::ImpactPeak(Impact("wood", 0.0, 10.0));
     for (float& v : x) v = static_cast<float>(v * peak_10m * 0.05);
-    if (faint) synth::AddImpact(Impact("wood", 0.26, 10.0 / 0.1), kRate, 0.0, &x);  // 10 % of its peak
+    if (faint)
+      synth::AddImpact(Impact("wood", 0.26, 10.0 / 0.1), kRate, 0.0, &x);  // 10 % of its peak
     if (weak) {
       synth::ImpactParams b = Impact("wood", 0.30, 10.0 / 0.25);
       b.seed = 3;
@@ -206,7 +210,8 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
   EXPECT_NEAR(det.Detect(both, kRate, 0.0, 0.2, 0.4).t_s, weak.t_s, 2.0 / kRate);
   OnsetOptions margin_only;
   margin_only.strong_share = 0;
-  EXPECT_NEAR(OnsetDetector(margin_only).Detect(both, kRate, 0.0, 0.2, 0.4).t_s, faint.t_s, 2.0 / kRate)
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(both, kRate, 0.0, 0.2, 0.4).t_s, faint.t_s,
+              2.0 / kRate)
       << "on the margin alone the faint crossing is taken";
 }
 
@@ -218,7 +223,8 @@ TEST(Onset, AWeakImpactHeardOnlyInItsOctave) {
   std::vector<float> x = Noise(kRate, 1.0, 21);
   const synth::ImpactParams ref = Impact("wood", 0.0, 10.0);
   for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
-  synth::ImpactParams hit = Impact("wood", 0.3 + 0.25 / kRate, 10.0 / 1.7);  // peak 1.7x the noise RMS
+  synth::ImpactParams hit =
+      Impact("wood", 0.3 + 0.25 / kRate, 10.0 / 1.7);  // peak 1.7x the noise RMS
   hit.seed = 6;
   synth::AddImpact(hit, kRate, 0.0, &x);
   OnsetOptions broadband_only;
@@ -251,10 +257,12 @@ TEST(Onset, BounceUnderTheRingOfAMetalHit) {
   OnsetOptions plain;
   plain.whiten_fallback_order = 0;
   plain.band_z = 0;
-  EXPECT_EQ(OnsetDetector(plain).Detect(x, kRate, 0.0, 0.35, 0.6).confidence, 0.0) << "the plain detection hears it";
+  EXPECT_EQ(OnsetDetector(plain).Detect(x, kRate, 0.0, 0.35, 0.6).confidence, 0.0)
+      << "the plain detection hears it";
   OnsetOptions always;
   always.whiten_order = 16;
-  EXPECT_NEAR(OnsetDetector(always).Detect(x, kRate, 0.0, 0.35, 0.6).t_s, bounce.t_arrival_s, 3.0 / kRate);
+  EXPECT_NEAR(OnsetDetector(always).Detect(x, kRate, 0.0, 0.35, 0.6).t_s, bounce.t_arrival_s,
+              3.0 / kRate);
 }
 
 TEST(Onset, PredictionErrorFilterRecoversAnAr2Process) {
@@ -335,7 +343,8 @@ TEST(Pipeline, ContactBetweenFramesAndItsDepth) {
   EXPECT_GE(checked, 1);
   // Without interpolation the time is the middle of the bracket (frame level only).
   for (const Event& e : res.at(Interp::kNone).events) {
-    const double mid = 0.5 * (clip.seq.pts_s[static_cast<size_t>(e.frame_e)] + clip.seq.pts_s[static_cast<size_t>(e.frame_s)]);
+    const double mid = 0.5 * (clip.seq.pts_s[static_cast<size_t>(e.frame_e)] +
+                              clip.seq.pts_s[static_cast<size_t>(e.frame_s)]);
     EXPECT_DOUBLE_EQ(e.t_video_s, mid);
   }
 }
@@ -426,7 +435,8 @@ TEST(Pipeline, ABounceWhoseSoundAKnockTookGetsItsOwnBack) {
     ADD_FAILURE() << "no event at the first bounce";
     return Event{};
   };
-  EXPECT_NEAR(first_event(0.0).t_audio_s, knock.t_arrival_s, 0.5e-3) << "without the consistency the knock is the sound";
+  EXPECT_NEAR(first_event(0.0).t_audio_s, knock.t_arrival_s, 0.5e-3)
+      << "without the consistency the knock is the sound";
   // Within the consistency's own tolerance of the truth (the knock's tail still under it moves
   // the sample-level refinement by about 2 ms, 0.5 m).
   const double tolerance = PipelineOptions{}.bounce_range_tolerance;

@@ -13,7 +13,8 @@ namespace {
 cv::Mat Ramp() {
   cv::Mat d(40, 60, CV_32F);
   for (int y = 0; y < d.rows; ++y) {
-    for (int x = 0; x < d.cols; ++x) d.at<float>(y, x) = static_cast<float>(0.5 + 0.7 * x + 0.01 * y);
+    for (int x = 0; x < d.cols; ++x)
+      d.at<float>(y, x) = static_cast<float>(0.5 + 0.7 * x + 0.01 * y);
   }
   d.at<float>(3, 4) = std::numeric_limits<float>::quiet_NaN();
   d.at<float>(5, 6) = 80.0f;  // past a 16-bit PNG's 65.535 m

@@ -1,6 +1,5 @@
 #include "support/test_support.h"
 
-#include <cstdlib>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -8,6 +7,7 @@
 #include <atomic>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <fstream>
 #include <random>
 #include <sstream>
@@ -47,8 +47,10 @@ fs::path ToolPath(const std::string& tool) { return fs::path(AVD_BIN_DIR) / tool
 std::string Quote(const std::string& s) {
   std::string out = "'";
   for (char c : s) {
-    if (c == '\'') out += "'\\''";
-    else out += c;
+    if (c == '\'')
+      out += "'\\''";
+    else
+      out += c;
   }
   return out + "'";
 }
@@ -81,7 +83,8 @@ cv::Mat PatternFrame(int width, int height, int64_t index, int64_t flash_index) 
   for (int y = 0; y < height; ++y) {
     auto* row = m.ptr<cv::Vec3b>(y);
     for (int x = 0; x < width; ++x) {
-      const int v = (x * 3 + y * 2 + static_cast<int>(index) * 5) & 0x7f;  // a drifting ramp, never bright
+      const int v =
+          (x * 3 + y * 2 + static_cast<int>(index) * 5) & 0x7f;  // a drifting ramp, never bright
       row[x] = cv::Vec3b(static_cast<uint8_t>(v), static_cast<uint8_t>(64 + v / 2),
                          static_cast<uint8_t>(((x / 16 + y / 16 + index) & 1) ? 100 : 30));
     }
@@ -89,15 +92,16 @@ cv::Mat PatternFrame(int width, int height, int64_t index, int64_t flash_index) 
   return m;
 }
 
-std::vector<float> ClickTrack(int rate_hz, int64_t samples, double t0_s, double t_click_s, float amplitude) {
+std::vector<float> ClickTrack(int rate_hz, int64_t samples, double t0_s, double t_click_s,
+                              float amplitude) {
   std::vector<float> out(static_cast<size_t>(samples), 0.0f);
   constexpr double kSigma = 0.4e-3;
   constexpr double kFreq = 2000.0;
   for (int64_t i = 0; i < samples; ++i) {
     const double t = t0_s + static_cast<double>(i) / rate_hz - t_click_s;
     if (std::abs(t) > 8 * kSigma) continue;
-    out[static_cast<size_t>(i)] =
-        static_cast<float>(amplitude * std::exp(-0.5 * t * t / (kSigma * kSigma)) * std::cos(2 * M_PI * kFreq * t));
+    out[static_cast<size_t>(i)] = static_cast<float>(
+        amplitude * std::exp(-0.5 * t * t / (kSigma * kSigma)) * std::cos(2 * M_PI * kFreq * t));
   }
   return out;
 }

@@ -5,7 +5,6 @@
 #include <fstream>
 #include <limits>
 #include <nlohmann/json.hpp>
-
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/core/error.h"
@@ -55,7 +54,8 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     p.first_contact_point = Eigen::Vector3d(20, 3, -1.35);
     p.t_first_contact_s = 0.8123;
     p.velocity_in = Eigen::Vector3d(0.5, -0.3, -3.5);
-    p.rotation_at_contact = Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
+    p.rotation_at_contact =
+        Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
     p.spin_in = Eigen::Vector3d(3, -5, 2);
     p.t_end_s = 2.0;
     const Trajectory t = Trajectory::Plan(p);
@@ -71,7 +71,8 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     EXPECT_NEAR(t.Velocity(t.release_s()).z(), 0.0, 1e-9) << "let go at the top of the flight";
     for (double tt = t.release_s(); tt < 2.0; tt += 0.001) {
       const Pose pose = t.At(tt);
-      EXPECT_GT(pose.center.z() + LowestPointOffset(obj, pose.rotation).z(), p.ground_z_m - 2e-3) << obj.id << " t=" << tt;
+      EXPECT_GT(pose.center.z() + LowestPointOffset(obj, pose.rotation).z(), p.ground_z_m - 2e-3)
+          << obj.id << " t=" << tt;
     }
     // The second contact touches the ground, at the impact speed the first one sent it off with.
     const Contact& c1 = t.contacts()[1];
@@ -79,7 +80,8 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     // Ballistic in between: what it gains or loses in speed is the height its centre fell (the
     // lowest point shifts as it spins, most for the long lopsided objects).
     EXPECT_NEAR(c1.impact_speed_m_s * c1.impact_speed_m_s,
-                2.1 * 2.1 + 2 * kGravity_m_s2 * (c0.center_m.z() - c1.center_m.z()), 1e-6) << obj.id;
+                2.1 * 2.1 + 2 * kGravity_m_s2 * (c0.center_m.z() - c1.center_m.z()), 1e-6)
+        << obj.id;
     // Independently of how Plan solved it: scanning the planned flight (0.1 ms steps), the
     // lowest point meets the ground again at c1's time and not before, and the centre then falls
     // at c1's impact speed.
@@ -91,10 +93,13 @@ TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
     for (double tt = c0.t_s + 1e-3; tt < c1.t_s - 1e-4 && first_touch_s < 0; tt += 1e-4) {
       if (gap_m(tt) <= 0) first_touch_s = tt;
     }
-    EXPECT_LT(first_touch_s, 0) << obj.id << ": touches the ground at " << first_touch_s << " s, before the planned " << c1.t_s;
+    EXPECT_LT(first_touch_s, 0) << obj.id << ": touches the ground at " << first_touch_s
+                                << " s, before the planned " << c1.t_s;
     EXPECT_NEAR(gap_m(c1.t_s), 0.0, 1e-9) << obj.id;
     const double h = 1e-6;
-    EXPECT_NEAR((t.At(c1.t_s - 2 * h).center.z() - t.At(c1.t_s - h).center.z()) / h, c1.impact_speed_m_s, 1e-4) << obj.id;
+    EXPECT_NEAR((t.At(c1.t_s - 2 * h).center.z() - t.At(c1.t_s - h).center.z()) / h,
+                c1.impact_speed_m_s, 1e-4)
+        << obj.id;
     // Its centre's height at rest on the ground lies in (0, BoundingRadius]: so much can it differ.
     EXPECT_NEAR(c1.impact_speed_m_s, 2.1, 2 * kGravity_m_s2 * BoundingRadius(obj) / 2.1) << obj.id;
   }
@@ -107,7 +112,11 @@ TEST(Physics, LowestPointIsWhereTheRenderedSolidEndsForEveryPart) {
   Rng rng(5);
   for (const ObjectSpec& obj : Objects()) {
     for (int trial = 0; trial < 3; ++trial) {
-      const Eigen::Matrix3d r = Eigen::AngleAxisd(rng.Uniform(0, 6.28), Eigen::Vector3d(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1)).normalized()).toRotationMatrix();
+      const Eigen::Matrix3d r =
+          Eigen::AngleAxisd(
+              rng.Uniform(0, 6.28),
+              Eigen::Vector3d(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1)).normalized())
+              .toRotationMatrix();
       const Eigen::Vector3d low = LowestPointOffset(obj, r);
       const double br = BoundingRadius(obj);
       double lowest_hit = std::numeric_limits<double>::infinity();
@@ -139,7 +148,8 @@ TEST(Audio, ImpactStartsExactlyAtItsArrival) {
       AddImpact(p, 48000, 0.0, &out);
       size_t first = 0;
       while (first < out.size() && out[first] == 0.0f) ++first;
-      EXPECT_EQ(first, static_cast<size_t>(std::ceil(t_arrival * 48000))) << m.name << " " << t_arrival;
+      EXPECT_EQ(first, static_cast<size_t>(std::ceil(t_arrival * 48000)))
+          << m.name << " " << t_arrival;
       float peak = 0;
       for (float v : out) peak = std::max(peak, std::abs(v));
       EXPECT_NEAR(peak, ImpactPeak(p), 1e-6);
@@ -167,7 +177,7 @@ class SynthSession : public ::testing::Test {
   static void SetUpTestSuite() {
     dir_ = new test::TempDir;
     SynthOptions o = Small(dir_->path() / "s", 4, 7);
-    o.audio_noise = false;           // clean: the impact alone
+    o.audio_noise = false;  // clean: the impact alone
     o.sound_distractor_prob = 0.0;
     o.audio_codec = "aac";
     GenerateSession(o);
@@ -225,7 +235,8 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
         peak = std::max(peak, std::abs(a.samples[static_cast<size_t>(i)]));
       }
       int64_t onset = 0;
-      while (onset < a.frames() && std::abs(a.samples[static_cast<size_t>(onset)]) < 0.1f * peak) ++onset;
+      while (onset < a.frames() && std::abs(a.samples[static_cast<size_t>(onset)]) < 0.1f * peak)
+        ++onset;
       // The synthesised impact rises from zero (a contact force is a smooth pulse): the true
       // onset is the first sample after t_sound; the threshold sees it a little later.
       std::vector<float> ref(static_cast<size_t>(a.frames()), 0.0f);
@@ -244,9 +255,12 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
       for (int64_t i = i_sound; i < std::min<int64_t>(a.frames(), i_sound + 2400); ++i) {
         ref_peak = std::max(ref_peak, std::abs(ref[static_cast<size_t>(i)]));
       }
-      while (ref_onset < a.frames() && std::abs(ref[static_cast<size_t>(ref_onset)]) < 0.1f * ref_peak) ++ref_onset;
-      RecordProperty(std::string(name) + "_" + c["id"].get<std::string>() + "_onset_minus_truth_samples",
-                     std::to_string(onset - ref_onset));
+      while (ref_onset < a.frames() &&
+             std::abs(ref[static_cast<size_t>(ref_onset)]) < 0.1f * ref_peak)
+        ++ref_onset;
+      RecordProperty(
+          std::string(name) + "_" + c["id"].get<std::string>() + "_onset_minus_truth_samples",
+          std::to_string(onset - ref_onset));
       EXPECT_NEAR(static_cast<double>(onset), static_cast<double>(ref_onset), 2.0)
           << name << " " << c["id"] << " " << c["material"] << " t_sound " << t_sound;
       if (std::string(name) == "f") {
@@ -274,7 +288,8 @@ TEST_F(SynthSession, ContactBracketAndMasksFollowTheMotion) {
       EXPECT_GT(ts[static_cast<size_t>(fs_)].pts_s, tc);
       // I_s is the next frame by PTS: nothing decodes between them.
       EXPECT_EQ(fs_, fe + 1);
-      EXPECT_LT(ts[static_cast<size_t>(fs_)].pts_s - ts[static_cast<size_t>(fe)].pts_s, 1.5 / 240) << c["id"];
+      EXPECT_LT(ts[static_cast<size_t>(fs_)].pts_s - ts[static_cast<size_t>(fe)].pts_s, 1.5 / 240)
+          << c["id"];
       // In the image the object comes down to the contact and goes back up (or stays) after.
       auto cy = [&](int f) {
         const json& b = masks["frames"][static_cast<size_t>(f)]["bbox"];
@@ -302,7 +317,8 @@ TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
     for (size_t i = 0; i < c.frame_ticks.size(); i += 7) {
       const double t = c.FramePts(i);
       bool near_contact = false;
-      for (const Contact& k : c.trajectory.contacts()) near_contact |= std::abs(k.t_s - t) < 0.6 * c.exposure_s;
+      for (const Contact& k : c.trajectory.contacts())
+        near_contact |= std::abs(k.t_s - t) < 0.6 * c.exposure_s;
       near_contact |= std::abs(c.trajectory.release_s() - t) < 0.6 * c.exposure_s;
       if (near_contact) continue;
       const RenderedFrame f = r.Render(i);
@@ -310,7 +326,9 @@ TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
       const cv::Moments m = cv::moments(f.coverage);
       if (m.m00 < 30) continue;  // mostly out of view
       const cv::Rect& roi = f.roi;
-      if (roi.x == 0 || roi.y == 0 || roi.x + roi.width == o.width || roi.y + roi.height == o.height) continue;
+      if (roi.x == 0 || roi.y == 0 || roi.x + roi.width == o.width ||
+          roi.y + roi.height == o.height)
+        continue;
       // The blurred image's centroid is the mean position over the exposure.
       Eigen::Vector2d mean(0, 0);
       for (int k = 0; k < 16; ++k) {
@@ -356,7 +374,9 @@ TEST(Lidar, ScanRoundTripsThroughLvx) {
   for (const Anchor& a : plan.anchors) {
     int bright = 0;
     for (const auto& p : pts) {
-      if (p.reflectivity >= 150 && (Eigen::Vector3d(p.x, p.y, p.z) - a.marker.center_m).norm() < 1.0) ++bright;
+      if (p.reflectivity >= 150 &&
+          (Eigen::Vector3d(p.x, p.y, p.z) - a.marker.center_m).norm() < 1.0)
+        ++bright;
     }
     EXPECT_GT(bright, 0) << a.id;
   }
@@ -377,10 +397,12 @@ TEST_F(SynthSession, ZedDepthAtTheAnchorPixelIsTheAnchorDepth) {
     for (const json& a : truth["anchors"]) {
       if (a["id"] == c["anchor"]) anchor = a;
     }
-    const Eigen::Vector3d p(anchor["contact_point_m"][0], anchor["contact_point_m"][1], anchor["contact_point_m"][2]);
+    const Eigen::Vector3d p(anchor["contact_point_m"][0], anchor["contact_point_m"][1],
+                            anchor["contact_point_m"][2]);
     const double z = rig.zed.ToCamera(p).z();
     ASSERT_TRUE(std::isfinite(sample.depth_m)) << c["id"];
-    EXPECT_NEAR(sample.depth_m, z, 4 * ZedDepthSigma(z, rig, ZedOptions{}) + 0.002) << c["id"] << " at " << z << " m";
+    EXPECT_NEAR(sample.depth_m, z, 4 * ZedDepthSigma(z, rig, ZedOptions{}) + 0.002)
+        << c["id"] << " at " << z << " m";
   }
 }
 
@@ -396,7 +418,8 @@ TEST(SynthDeterminism, SameSeedSameTruthBytes) {
   GenerateSession(c);
   EXPECT_EQ(ReadFile(dir / "a" / "truth.json"), ReadFile(dir / "b" / "truth.json"));
   EXPECT_EQ(ReadFile(dir / "a" / "session.json"), ReadFile(dir / "b" / "session.json"));
-  EXPECT_EQ(ReadFile(dir / "a" / "truth" / "clip_000_masks.json"), ReadFile(dir / "b" / "truth" / "clip_000_masks.json"));
+  EXPECT_EQ(ReadFile(dir / "a" / "truth" / "clip_000_masks.json"),
+            ReadFile(dir / "b" / "truth" / "clip_000_masks.json"));
   EXPECT_NE(ReadFile(dir / "a" / "truth.json"), ReadFile(dir / "c" / "truth.json"));
 }
 
@@ -411,7 +434,8 @@ TEST(SynthOutput, RefusesToOverwriteWithoutForceAndKeepsTheOldSession) {
   o.force = true;
   GenerateSession(o);
   EXPECT_NE(ReadFile(dir / "s" / "truth.json"), before);
-  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()), 1) << "no staging left";
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir.path()), fs::directory_iterator()), 1)
+      << "no staging left";
 }
 
 }  // namespace
