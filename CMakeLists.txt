@@ -1,4 +1,10 @@
 cmake_minimum_required(VERSION 3.25)
+# Build folders live beside the sources (build/, build-asan/): an in-source build would mix
+# CMake's files into the tree.
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_BINARY_DIR)
+  message(FATAL_ERROR "In-source builds are refused: remove CMakeCache.txt and CMakeFiles/ here, "
+                      "then run: cmake -S . -B build -G Ninja")
+endif()
 project(fbdepth VERSION 0.1.0 LANGUAGES C CXX
         DESCRIPTION "Flash-to-bang depth (FBDepth): AVD dataset and evaluation suite")
 

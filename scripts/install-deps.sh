@@ -17,6 +17,8 @@ PACKAGES=(
   nlohmann-json3-dev libvalijson-dev libcli11-dev libgtest-dev libgmock-dev
   # fuzzing (scripts/fuzz.sh): clang with libFuzzer and its sanitizer runtimes, llvm-symbolizer
   clang-14 libclang-rt-14-dev llvm-14
+  # code habits (scripts/check-format.sh, scripts/check-tidy.sh)
+  clang-format-14 clang-tidy-14
   # python helpers (h5py checks, plots)
   python3 python3-numpy python3-h5py python3-matplotlib
 )
