@@ -66,7 +66,7 @@ avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth
              PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval)
 
-avd_add_test(core_tests SOURCES core/air_test.cc core/error_test.cc core/json_test.cc core/paths_test.cc core/progress_test.cc core/rle_test.cc
+avd_add_test(core_tests SOURCES core/air_test.cc core/error_test.cc core/json_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc
              DEPS avd_core)
 avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc media/probe_test.cc
              media/sound_file_test.cc
@@ -82,10 +82,19 @@ add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/chec
 avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
-avd_add_test(dataset_tests SOURCES dataset/build_test.cc DEPS avd_dataset avd_synth
+avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
 avd_add_test(eval_tests SOURCES eval/eval_test.cc DEPS avd_eval)
 
 add_subdirectory(fuzz)
+
+# Another project finds the installed suite with find_package(avd) (cmake/avdConfig.cmake.in).
+# Not in the sanitizer build: its static libraries need the sanitizer runtimes to link.
+if(NOT AVD_SANITIZE)
+  add_test(NAME install_find_package
+           COMMAND ${CMAKE_COMMAND} -DBUILD=${PROJECT_BINARY_DIR} -DSRC=${CMAKE_CURRENT_SOURCE_DIR}/install
+                   -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install-check -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check.cmake)
+  set_tests_properties(install_find_package PROPERTIES TIMEOUT ${AVD_TEST_TIMEOUT})
+endif()

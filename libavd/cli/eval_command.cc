@@ -102,7 +102,11 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
   o->clip->add_option("file", o->file, "Clip (MOV/MP4, 240 fps slow motion)")->required();
   CLI::Option* clip_cal = o->clip->add_option("--calibration", o->calibration, "calib.json");
-  o->clip->add_option("--t-hw-s", o->t_hw_s, "Device offset in seconds (instead of a calibration)")
+  o->clip
+      ->add_option(
+          "--t-hw-s", o->t_hw_s,
+          "Device offset in seconds (instead of a calibration): how late the audio clock runs; "
+          "T = t_audio - t_video - t_hw_s (the paper's T_hardware is -t_hw_s)")
       ->excludes(clip_cal)
       ->check(RealIn(-10, 10));
   o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")

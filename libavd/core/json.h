@@ -2,6 +2,7 @@
 // the file, the JSON path ("clips/3/material") and the reason, before any work starts.
 #pragma once
 
+#include <cmath>
 #include <filesystem>
 #include <memory>
 #include <nlohmann/json.hpp>
@@ -14,6 +15,10 @@
 namespace avd::json {
 
 using Json = nlohmann::json;
+
+// A number as JSON: the value when finite, null otherwise (JSON has no NaN or infinity; a
+// missing measurement, such as a ZED baseline without a depth map, is written as null).
+inline Json NumberOrNull(double v) { return std::isfinite(v) ? Json(v) : Json(nullptr); }
 
 // Parses `text`; `source` (usually a file name) starts the error message.
 Json Parse(std::string_view text, std::string_view source);

@@ -1,14 +1,11 @@
 #include "libavd/dataset/build.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <condition_variable>
 #include <limits>
 #include <map>
 #include <memory>
-#include <mutex>
 #include <opencv2/imgproc.hpp>
 #include <set>
 #include <thread>
@@ -18,11 +15,13 @@
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/log.h"
+#include "libavd/core/parallel.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
 #include "libavd/core/rle.h"
+#include "libavd/core/stats.h"
 #include "libavd/core/version.h"
-#include "libavd/dataset/events_table.h"
+#include "libavd/dataset/event_record.h"
 #include "libavd/dataset/h5.h"
 #include "libavd/dataset/manifest.h"
 #include "libavd/lidar/cloud.h"
@@ -40,7 +39,7 @@ constexpr int kEntryFormat =
     2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-json Num(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
+constexpr auto Num = avd::json::NumberOrNull;
 
 // ----------------------------------------------------------------------------------------
 // Plan: every raw sequence of every session, with its split and ground truth.
@@ -132,7 +131,7 @@ void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const 
   at["anchor_method"] = a.method;
   at["anchor_points"] = a.points;
   at["contact_point_m"] = json::array({a.contact.x(), a.contact.y(), a.contact.z()});
-  q->bin = DistanceBin(range, o.bins_m);
+  q->bin = RangeBins(o.bins_m, kComponent).NameOf(range);
   at["distance_bin"] = q->bin;
 }
 
@@ -505,41 +504,20 @@ std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptio
 json TruthEvents(const Seq& q, const h5::Handle& entry) {
   json rows = json::array();
   if (!q.truth_clip) return rows;
-  const double cx = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x"));
-  const double cy = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y"));
-  const double scale = h5::GetAttrDouble(entry.get(), "scale");
+  const PixelMap map{.crop_x = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x")),
+                     .crop_y = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y")),
+                     .scale = h5::GetAttrDouble(entry.get(), "scale")};
   const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")),
                        static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
-  for (const json& e : (*q.truth_clip)["events"]) {
-    json r = {{"sequence", q.id},
-              {"event", e["index"]},
-              {"truth", 1},
-              {"t_video_s", e["t_contact_s"]},
-              {"t_audio_s", e["t_sound_s"]},
-              {"frame_e", e["frame_e"]},
-              {"frame_s", e["frame_s"]},
-              {"range_m", e["range_m"]},
-              {"depth_m", e["depth_m"]},
-              {"material", q.clip->material},
-              {"object", q.clip->object},
-              {"t_hw_s", (*q.truth_clip)["t_hw_s"]},
-              {"temperature_c", (*q.truth_clip)["temperature_c"]},
-              {"impact_speed_m_s", e.value("impact_speed_m_s", 0.0)},
-              {"audible", e.value("audible", true) ? 1 : 0},
-              {"snr_db", e.value("snr_db", 0.0)}};
-    std::vector<int> box = {-1, -1, -1, -1};
-    if (e.contains("bbox_e") && e["bbox_e"].is_array()) {
-      box = {static_cast<int>(std::lround((e["bbox_e"][0].get<double>() - cx) * scale)),
-             static_cast<int>(std::lround((e["bbox_e"][1].get<double>() - cy) * scale)),
-             static_cast<int>(std::lround(e["bbox_e"][2].get<double>() * scale)),
-             static_cast<int>(std::lround(e["bbox_e"][3].get<double>() * scale))};
-    }
-    r["bbox"] = box;
+  for (const json& t : (*q.truth_clip)["events"]) {
+    EventRecord e = EventFromTruth(t, *q.truth_clip, map);
+    e.sequence = q.id;
+    e.material = q.clip->material;
+    e.object = q.clip->object;
     // Whether the object is in the (cropped) frames at I_e: half its box or more inside. A throw
     // may land outside the crop; such an event can be heard but not seen.
-    const cv::Rect b(box[0], box[1], box[2], box[3]);
-    r["visible"] = box[2] > 0 && box[3] > 0 && 2 * (b & frame).area() >= b.area() ? 1 : 0;
-    rows.push_back(r);
+    e.visible = !e.bbox.empty() && 2 * (e.bbox & frame).area() >= e.bbox.area();
+    rows.push_back(ToJson(e));
   }
   return rows;
 }
@@ -547,11 +525,6 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
 // ----------------------------------------------------------------------------------------
 // Assembly: the same code joins an unsharded build and merged shards, so both give the same
 // bytes.
-
-void CopyStr(char* dst, size_t n, const std::string& s) {
-  std::memset(dst, 0, n);
-  std::memcpy(dst, s.data(), std::min(n - 1, s.size()));
-}
 
 void SetJsonAttr(hid_t obj, const std::string& key, const json& v) {
   if (v.is_string())
@@ -634,31 +607,7 @@ class Assembler {
     }
     h5::Handle g = h5::OpenGroup(part->group.get(), id);
     for (const auto& [k, v] : meta["attrs"].items()) SetJsonAttr(g.get(), k, v);
-    for (const json& e : meta["events"]) {
-      EventRow r{};
-      CopyStr(r.sequence, sizeof(r.sequence), e["sequence"]);
-      r.event = e["event"];
-      r.truth = static_cast<uint8_t>(e["truth"].get<int>());
-      r.t_video_s = e["t_video_s"];
-      r.t_audio_s = e["t_audio_s"];
-      r.frame_e = e["frame_e"];
-      r.frame_s = e["frame_s"];
-      r.range_m = e["range_m"];
-      r.depth_m = e["depth_m"];
-      r.bbox_x = e["bbox"][0];
-      r.bbox_y = e["bbox"][1];
-      r.bbox_w = e["bbox"][2];
-      r.bbox_h = e["bbox"][3];
-      CopyStr(r.material, sizeof(r.material), e["material"]);
-      CopyStr(r.object, sizeof(r.object), e["object"]);
-      r.t_hw_s = e["t_hw_s"];
-      r.temperature_c = e["temperature_c"];
-      r.impact_speed_m_s = e["impact_speed_m_s"];
-      r.audible = static_cast<uint8_t>(e.value("audible", 1));
-      r.snr_db = e.value("snr_db", 0.0);
-      r.visible = static_cast<uint8_t>(e.value("visible", 1));
-      part->rows.push_back(r);
-    }
+    for (const json& e : meta["events"]) part->rows.push_back(ToRow(EventFromJson(e)));
     if (meta.contains("zed_missing")) {
       zed_missing_.push_back(meta["zed_missing"]);
       LogWarning(
@@ -701,19 +650,20 @@ class Assembler {
     rep.train = parts_[0].sequences;
     rep.val = parts_[1].sequences;
     rep.test = parts_[2].sequences;
-    const json card = {{"format", "avd-dataset"},
-                       {"version", 1},
-                       {"tool", {{"name", "avd-build"}, {"version", VersionString()}}},
-                       {"config", config_},
-                       {"bins_m", config_["bins_m"]},
-                       {"bin_names", BinNames(config_["bins_m"].get<std::vector<double>>())},
-                       {"sessions", sessions},
-                       {"splits", split_info},
-                       {"counts", counts},
-                       {"sequences", index_},
-                       {"sources", sources},
-                       {"rejected", rejected},
-                       {"zed_missing", zed_missing_}};
+    const json card = {
+        {"format", "avd-dataset"},
+        {"version", 1},
+        {"tool", {{"name", "avd-build"}, {"version", VersionString()}}},
+        {"config", config_},
+        {"bins_m", config_["bins_m"]},
+        {"bin_names", RangeBins(config_["bins_m"].get<std::vector<double>>()).names()},
+        {"sessions", sessions},
+        {"splits", split_info},
+        {"counts", counts},
+        {"sequences", index_},
+        {"sources", sources},
+        {"rejected", rejected},
+        {"zed_missing", zed_missing_}};
     avd::json::Validate(card, avd::json::Schema("dataset"), "dataset.json (generated)");
     WriteFileAtomic(stage_ / "dataset.json", card.dump(2) + "\n");
     SwapDirectoryInto(stage_, out_);
@@ -751,8 +701,8 @@ void BuildOptions::Check() const {
   CheckOption(!sessions.empty(), kComponent, "at least one --session is needed");
   CheckOption(!out.empty(), kComponent, "--out is required");
   split.Check();
-  CheckOption(!bins_m.empty() && std::is_sorted(bins_m.begin(), bins_m.end()), kComponent,
-              "bins_m must be ascending");
+  CheckOption(RangeBins::Valid(bins_m), kComponent,
+              "bins_m must be finite, ascending edges in metres");
   CheckOption(frames.crop_width >= 0 && frames.crop_height >= 0 && frames.crop_width % 2 == 0 &&
                   frames.crop_height % 2 == 0,
               kComponent, "frames.crop must be even and >= 0");
@@ -1002,34 +952,34 @@ BuildReport Build(const BuildOptions& o) {
   std::map<std::string, json> sources;
   SessionSources(plan, &sources);
 
-  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int workers = std::max(
-      1, std::min(o.jobs > 0 ? o.jobs : static_cast<int>(hw), static_cast<int>(todo.size())));
-  const int decoder_threads = std::max(1, static_cast<int>(hw) / workers);
-  std::vector<json> metas(todo.size());
-  std::vector<std::string> reasons(todo.size());
-  std::vector<fs::path> entry_paths(todo.size());
-  std::vector<bool> reused(todo.size(), false);
-  std::vector<bool> done(todo.size(), false);
-  std::atomic<size_t> next{0};
-  std::atomic<bool> stop{false};
-  std::mutex mu;
-  std::condition_variable cv;
-  std::exception_ptr strict_failure;
+  // Clips decode on the pool; this thread copies finished sequences into the split files in the
+  // global order (ParallelOrdered), so the bytes do not depend on timing.
+  const ParallelOptions pool{.jobs = o.jobs};
+  const int decoder_threads =
+      std::max(1, static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) /
+                      pool.Workers(todo.size()));
+  struct ClipDone {
+    json meta;
+    fs::path entry;
+    bool reused = false;
+  };
   Progress progress(sharded ? "avd-build: shard clips" : "avd-build: clips",
                     static_cast<int64_t>(todo.size()), o.progress && StderrIsTerminal());
-  auto work = [&] {
-    while (!stop) {
-      const size_t i = next++;
-      if (i >= todo.size()) return;
-      Seq& q = *todo[i];
-      try {
+  std::unique_ptr<Assembler> assembler;
+  if (!sharded) {
+    assembler =
+        std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
+  }
+  DuplicateFilter duplicates;
+  int n_reused = 0;
+  std::exception_ptr strict_failure;
+  ParallelOrdered<ClipDone>(
+      todo.size(), pool,
+      [&](size_t i) {
+        Seq& q = *todo[i];
+        ClipDone d;
         try {
-          fs::path entry;
-          bool from_cache = false;
-          metas[i] = ProcessClip(q, cache, o, decoder_threads, &entry, &from_cache);
-          entry_paths[i] = entry;
-          reused[i] = from_cache;
+          d.meta = ProcessClip(q, cache, o, decoder_threads, &d.entry, &d.reused);
         } catch (const Error&) {
           throw;
         } catch (const std::exception& e) {
@@ -1037,64 +987,33 @@ BuildReport Build(const BuildOptions& o) {
           // its frames) rejects that clip, not the batch.
           throw Error(kComponent, StrCat(q.clip->path.string(), ": ", e.what()));
         }
-      } catch (const Error& e) {
-        reasons[i] = e.what();
-        if (o.strict) {
-          std::lock_guard<std::mutex> lock(mu);
-          if (!strict_failure) {
-            strict_failure = std::make_exception_ptr(
-                Error(kComponent, StrCat("--strict: ", q.id, " rejected: ", e.what())));
-          }
-          stop = true;
-          cv.notify_all();
-          return;
+        return d;
+      },
+      [&](size_t i, Outcome<ClipDone>& r) {
+        progress.Advance();
+        const Seq& q = *todo[i];
+        std::string reason = r.message();
+        if (!reason.empty() && o.strict) {
+          strict_failure = std::make_exception_ptr(
+              Error(kComponent, StrCat("--strict: ", q.id, " rejected: ", reason)));
+          return false;
         }
-      }
-      std::lock_guard<std::mutex> lock(mu);
-      done[i] = true;
-      progress.Advance();
-      cv.notify_all();
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
-
-  // While the workers decode, this thread copies finished sequences into the split files, in
-  // the global order.
-  std::unique_ptr<Assembler> assembler;
-  DuplicateFilter duplicates;
-  int n_reused = 0;
-  try {
-    if (!sharded)
-      assembler =
-          std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
-    for (size_t i = 0; i < todo.size(); ++i) {
-      {
-        std::unique_lock<std::mutex> lock(mu);
-        cv.wait(lock, [&] { return done[i] || stop.load(); });
-        if (!done[i]) break;
-      }
-      const Seq& q = *todo[i];
-      // Duplicates are found by the merge of shards, over all of them.
-      if (reasons[i].empty() && !sharded) reasons[i] = duplicates.Check(metas[i]);
-      if (!reasons[i].empty()) {
-        a.rejected.push_back(RejectedRow(q.attrs, q.order, reasons[i]));
-        LogWarning("avd-build", StrCat("rejected ", q.id, ": ", reasons[i]));
-        continue;
-      }
-      a.seqs.push_back(metas[i]);
-      n_reused += reused[i] ? 1 : 0;
-      if (assembler) {
-        for (const json& src : metas[i]["sources"]) sources[src["path"].get<std::string>()] = src;
-        assembler->Add(metas[i], entry_paths[i]);
-      }
-    }
-  } catch (...) {
-    stop = true;
-    for (std::thread& t : pool) t.join();
-    throw;
-  }
-  for (std::thread& t : pool) t.join();
+        // Duplicates are found by the merge of shards, over all of them.
+        if (reason.empty() && !sharded) reason = duplicates.Check(r.value().meta);
+        if (!reason.empty()) {
+          a.rejected.push_back(RejectedRow(q.attrs, q.order, reason));
+          LogWarning("avd-build", StrCat("rejected ", q.id, ": ", reason));
+          return true;
+        }
+        ClipDone& d = r.value();
+        n_reused += d.reused ? 1 : 0;
+        if (assembler) {
+          for (const json& src : d.meta["sources"]) sources[src["path"].get<std::string>()] = src;
+          assembler->Add(d.meta, d.entry);
+        }
+        a.seqs.push_back(std::move(d.meta));
+        return true;
+      });
   progress.Finish();
   if (strict_failure) std::rethrow_exception(strict_failure);
 

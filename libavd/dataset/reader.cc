@@ -7,7 +7,8 @@
 #include <memory>
 
 #include "libavd/core/error.h"
-#include "libavd/dataset/events_table.h"
+#include "libavd/core/json.h"
+#include "libavd/dataset/event_record.h"
 
 namespace avd::dataset {
 namespace {
@@ -51,7 +52,7 @@ json ReadAttrs(hid_t obj, const std::string& where) {
       case H5T_FLOAT:
         if (n == 1) {
           const double v = h5::GetAttrDouble(obj, name);
-          out[name] = std::isfinite(v) ? json(v) : json(nullptr);
+          out[name] = avd::json::NumberOrNull(v);
         } else {
           out[name] = ArrayAttr<double>(a.get(), H5T_NATIVE_DOUBLE, n, where, name);
         }
@@ -271,28 +272,7 @@ std::vector<EventRecord> SplitReader::Events() const {
   if (H5Tget_member_index(file_type.get(), "visible") < 0) {
     for (EventRow& r : rows) r.visible = 1;
   }
-  for (const EventRow& r : rows) {
-    EventRecord e;
-    e.sequence = std::string(r.sequence, strnlen(r.sequence, sizeof(r.sequence)));
-    e.event = r.event;
-    e.truth = r.truth != 0;
-    e.t_video_s = r.t_video_s;
-    e.t_audio_s = r.t_audio_s;
-    e.frame_e = r.frame_e;
-    e.frame_s = r.frame_s;
-    e.range_m = r.range_m;
-    e.depth_m = r.depth_m;
-    if (r.bbox_w > 0 && r.bbox_h > 0) e.bbox = cv::Rect(r.bbox_x, r.bbox_y, r.bbox_w, r.bbox_h);
-    e.material = std::string(r.material, strnlen(r.material, sizeof(r.material)));
-    e.object = std::string(r.object, strnlen(r.object, sizeof(r.object)));
-    e.t_hw_s = r.t_hw_s;
-    e.temperature_c = r.temperature_c;
-    e.impact_speed_m_s = r.impact_speed_m_s;
-    e.audible = r.audible != 0;
-    e.snr_db = r.snr_db;
-    e.visible = r.visible != 0;
-    out.push_back(e);
-  }
+  for (const EventRow& r : rows) out.push_back(FromRow(r));
   return out;
 }
 

@@ -9,25 +9,10 @@
 #include <string>
 #include <vector>
 
+#include "libavd/dataset/event_record.h"
 #include "libavd/dataset/h5.h"
 
 namespace avd::dataset {
-
-struct EventRecord {
-  std::string sequence;
-  int event = 0;
-  bool truth = false;
-  double t_video_s = 0, t_audio_s = 0;
-  int frame_e = -1, frame_s = -1;
-  double range_m = 0, depth_m = 0;
-  cv::Rect bbox;  // empty when none
-  std::string material, object;
-  double t_hw_s = 0, temperature_c = 0, impact_speed_m_s = 0;
-  bool audible =
-      true;  // its sound peaks over the noise (synthetic truth); inaudible ones are not scored
-  double snr_db = 0;
-  bool visible = true;  // the object is inside the (cropped) frames at I_e
-};
 
 struct SequenceData {
   std::string id;

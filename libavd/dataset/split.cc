@@ -127,19 +127,4 @@ std::vector<Split> AssignSplits(const std::vector<SplitUnit>& units, const Split
   return out;
 }
 
-std::string DistanceBin(double range_m, const std::vector<double>& edges) {
-  const auto names = BinNames(edges);
-  if (!std::isfinite(range_m)) return "unknown";
-  size_t k = 0;
-  while (k < edges.size() && range_m >= edges[k]) ++k;
-  return names[k];
-}
-
-std::vector<std::string> BinNames(const std::vector<double>& edges) {
-  if (edges.size() == 2) return {"close", "mid", "far"};
-  std::vector<std::string> out;
-  for (size_t k = 0; k <= edges.size(); ++k) out.push_back(StrCat("bin", k));
-  return out;
-}
-
 }  // namespace avd::dataset

@@ -33,8 +33,4 @@ struct SplitUnit {
 // spread over the splits in proportion. Units sharing a group always share a split.
 std::vector<Split> AssignSplits(const std::vector<SplitUnit>& units, const SplitOptions& options);
 
-// "close" / "mid" / "far" for the default bins {10, 30}; bin_k otherwise.
-std::string DistanceBin(double range_m, const std::vector<double>& edges_m);
-std::vector<std::string> BinNames(const std::vector<double>& edges_m);
-
 }  // namespace avd::dataset

@@ -4,12 +4,12 @@
 #include <cmath>
 #include <limits>
 
+#include "libavd/core/json.h"
+
 namespace avd::eval {
 
 nlohmann::json DepthMetrics::ToJson() const {
-  auto num = [](double v) {
-    return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-  };
+  const auto num = avd::json::NumberOrNull;
   return {{"n", n},
           {"abs_err_m", num(abs_err_m)},
           {"abs_rel", num(abs_rel)},
@@ -70,24 +70,6 @@ DepthMetrics ComputeDepthMetrics(const std::vector<double>& pred,
   m.within_5pct /= dn;
   m.within_10pct /= dn;
   return m;
-}
-
-double Median(std::vector<double> v) { return Percentile(std::move(v), 50.0); }
-
-double Percentile(std::vector<double> v, double p) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  std::sort(v.begin(), v.end());
-  const double pos = p / 100.0 * static_cast<double>(v.size() - 1);
-  const auto lo = static_cast<size_t>(std::floor(pos));
-  const size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (v[hi] - v[lo]) * (pos - static_cast<double>(lo));
-}
-
-double Mean(const std::vector<double>& v) {
-  if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
-  double s = 0;
-  for (double x : v) s += x;
-  return s / static_cast<double>(v.size());
 }
 
 }  // namespace avd::eval

@@ -1,9 +1,10 @@
-// Depth metrics (paper Table III; monodepth2/KITTI definitions) and the small statistics the
-// reports need.
+// Depth metrics (paper Table III; monodepth2/KITTI definitions).
 #pragma once
 
 #include <nlohmann/json.hpp>
 #include <vector>
+
+#include "libavd/core/stats.h"  // Median, Percentile, Mean: the reports' statistics
 
 namespace avd::eval {
 
@@ -23,9 +24,5 @@ struct DepthMetrics {
 // `pred` and `truth` pair up; a non-positive prediction counts as the worst case in the ratio
 // measures and is clamped to 1 mm in the logarithm.
 DepthMetrics ComputeDepthMetrics(const std::vector<double>& pred, const std::vector<double>& truth);
-
-double Median(std::vector<double> v);
-double Percentile(std::vector<double> v, double p);  // p in [0, 100], linear interpolation
-double Mean(const std::vector<double>& v);
 
 }  // namespace avd::eval

@@ -5,10 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <mutex>
-#include <thread>
 
 #include "libavd/core/error.h"
+#include "libavd/core/parallel.h"
 #include "libavd/core/progress.h"
 #include "libavd/eval/metrics.h"
 #include "libavd/pipeline/depth.h"
@@ -24,39 +23,6 @@ std::string DeviceOf(const json& at) {
   return make.empty() && model.empty() ? std::string() : make + " " + model;
 }
 
-// Runs `fn(index)` over [0, n) on `jobs` threads; the first exception stops the rest.
-template <typename Fn>
-void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
-  std::atomic<size_t> next{0};
-  std::mutex mu;
-  std::exception_ptr failure;
-  auto work = [&] {
-    while (true) {
-      const size_t i = next++;
-      if (i >= n) return;
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        if (failure) return;
-      }
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!failure) failure = std::current_exception();
-        return;
-      }
-      std::lock_guard<std::mutex> lock(mu);
-      if (progress) progress->Advance();
-    }
-  };
-  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int workers =
-      std::max(1, std::min(jobs > 0 ? jobs : static_cast<int>(hw), static_cast<int>(n)));
-  std::vector<std::thread> pool;
-  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
-}
 }  // namespace
 
 void RunOptions::Check() const {
@@ -99,37 +65,42 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
   std::atomic<int> frames{0};
   Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()),
                     o.progress && StderrIsTerminal());
-  Parallel(rd.ids().size(), o.jobs, &progress, [&](size_t i) {
-    const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
-    const pipeline::Sequence full = ToPipelineSequence(data);
-    frames += static_cast<int>(full.frames.size());
-    for (double fps : o.fps) {
-      pipeline::CheckSubsampleRate(full.pts_s, fps,
-                                   StrCat("sequence ", data.id, " of ", rd.path().string()));
-      const int n = pipeline::SubsampleStep(full.pts_s, fps);
-      const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
-      const auto results = pipe.RunAll(seq, cal, o.interps);
-      for (const auto& [interp, res] : results) {
-        for (const pipeline::Event& e : res.events) {
-          Prediction p;
-          p.sequence = data.id;
-          p.range_m = e.range_m;
-          p.t_video_s = e.t_video_s;
-          p.t_audio_s = e.t_audio_s;
-          p.frame_e = e.frame_e * n;  // in the sequence's own frames
-          p.frame_s = e.frame_s * n;
-          p.bbox = e.bbox;
-          p.mask = e.mask;
-          p.confidence = e.confidence;
-          p.method = "fbdepth";
-          p.fps = fps;
-          p.interp = pipeline::InterpName(interp);
-          p.t_hw_s = e.t_hw_s;
-          per[i].push_back(std::move(p));
+  // A failing sequence (unreadable, a rate it cannot give) fails the run: scores over a subset
+  // would not be the split's.
+  ParallelFor(
+      rd.ids().size(), {.jobs = o.jobs},
+      [&](size_t i) {
+        const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
+        const pipeline::Sequence full = ToPipelineSequence(data);
+        frames += static_cast<int>(full.frames.size());
+        for (double fps : o.fps) {
+          pipeline::CheckSubsampleRate(full.pts_s, fps,
+                                       StrCat("sequence ", data.id, " of ", rd.path().string()));
+          const int n = pipeline::SubsampleStep(full.pts_s, fps);
+          const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
+          const auto results = pipe.RunAll(seq, cal, o.interps);
+          for (const auto& [interp, res] : results) {
+            for (const pipeline::Event& e : res.events) {
+              Prediction p;
+              p.sequence = data.id;
+              p.range_m = e.range_m;
+              p.t_video_s = e.t_video_s;
+              p.t_audio_s = e.t_audio_s;
+              p.frame_e = e.frame_e * n;  // in the sequence's own frames
+              p.frame_s = e.frame_s * n;
+              p.bbox = e.bbox;
+              p.mask = e.mask;
+              p.confidence = e.confidence;
+              p.method = "fbdepth";
+              p.fps = fps;
+              p.interp = pipeline::InterpName(interp);
+              p.t_hw_s = e.t_hw_s;
+              per[i].push_back(std::move(p));
+            }
+          }
         }
-      }
-    }
-  });
+      },
+      [&](size_t) { progress.Advance(); });
   progress.Finish();
   std::vector<Prediction> out;
   for (auto& v : per) {

@@ -10,6 +10,7 @@
 #include <string>
 #include <vector>
 
+#include "libavd/dataset/event_record.h"
 #include "libavd/eval/metrics.h"
 #include "libavd/eval/predictions.h"
 
@@ -29,21 +30,13 @@ struct ScoreOptions {
   void Check() const;
 };
 
-struct TruthEvent {
-  std::string sequence;
-  int index = 0;
-  bool has_times = false;  // exact synthetic truth
-  double t_video_s = 0, t_audio_s = 0;
-  int frame_e = -1, frame_s = -1;
-  double t_frame_e_s = 0, t_frame_s_s = 0;
-  double range_m = 0;
-  std::string material, object;
-  bool audible = true;
-  bool visible = true;  // inside the (cropped) frames
-  double snr_db = 0;
+// A truth event as scoring sees it: the dataset's record (`truth` when its exact times are
+// known, false for a real recording's one event at the anchor, known by its range only) and
+// what matching needs around it.
+struct TruthEvent : dataset::EventRecord {
+  double t_frame_e_s = 0, t_frame_s_s = 0;              // PTS of I_e and I_s
   bool Scorable() const { return audible && visible; }  // findable from the sequence alone
   cv::Mat mask;                                         // 0/255 at frame_e, empty when none
-  cv::Rect bbox;
   std::map<int, cv::Mat> masks_near;  // 0/255 masks of the frames around the contact
 };
 

@@ -9,6 +9,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
+#include "libavd/core/stats.h"
 
 namespace avd::lidar {
 namespace {
@@ -16,7 +17,6 @@ constexpr const char* kComponent = "lidar.lvx";
 constexpr uint32_t kMagic = 0xAC0EA767;
 constexpr size_t kPublicHeader = 24;
 constexpr double kDegPerUnit = 0.01;  // spherical angles are in 0.01 degree
-constexpr double kPi = std::numbers::pi;
 
 // Little-endian reads with bounds checks that name the byte offset.
 class Reader {
@@ -73,17 +73,46 @@ class Writer {
   std::string buf_;
 };
 
-int ReturnsOf(int data_type) {
-  switch (data_type) {
-    case 4:
-    case 5:
-      return 2;
-    case 7:
-    case 8:
-      return 3;
-    default:
-      return 1;
+// How a package of one point data type is laid out (Livox LVX spec; docs/formats.md): one row
+// per type, read by the reader, the writer and the size checks alike.
+enum class Coords {
+  kNone,             // type 6: an IMU sample, not points
+  kFloatM,           // LVX v1.0 type 0: x, y, z as float metres, reflectivity
+  kCartesianMm,      // x, y, z as int32 mm, reflectivity, [tag]; 14 bytes a return
+  kCartesianCm,      // LVX2 type 2: x, y, z as int16 cm, reflectivity, tag
+  kSpherical,        // depth u32 mm, theta u16, phi u16 (0.01 deg), reflectivity, [tag]
+  kSphericalShared,  // theta, phi once, then depth, reflectivity, tag per return (6 bytes)
+};
+struct PointType {
+  int points_per_package;  // records in a package (0: decided by the package length)
+  int bytes_per_point;     // bytes of one record
+  int returns;             // points per record: 1, or 2 / 3 for dual / triple return
+  Coords coords;
+  bool tag;
+};
+constexpr PointType kV1Types[] = {
+    {100, 13, 1, Coords::kCartesianMm, false},  {100, 9, 1, Coords::kSpherical, false},
+    {96, 14, 1, Coords::kCartesianMm, true},    {96, 10, 1, Coords::kSpherical, true},
+    {48, 28, 2, Coords::kCartesianMm, true},    {48, 16, 2, Coords::kSphericalShared, true},
+    {1, 24, 0, Coords::kNone, false},           {30, 42, 3, Coords::kCartesianMm, true},
+    {30, 22, 3, Coords::kSphericalShared, true}};
+constexpr PointType kV1_0Type0 = {100, 13, 1, Coords::kFloatM, false};
+constexpr PointType kV2Types[] = {{0, 0, 0, Coords::kNone, false},
+                                  {0, 14, 1, Coords::kCartesianMm, true},
+                                  {0, 8, 1, Coords::kCartesianCm, true}};
+
+// The row of `data_type` in `version`, or nullptr when the version has no such type.
+const PointType* PointTypeOf(LvxVersion version, int data_type) {
+  if (version == LvxVersion::kV2) {
+    return data_type == 1 || data_type == 2 ? &kV2Types[data_type] : nullptr;
   }
+  if (version == LvxVersion::kV1_0 && data_type == 0) return &kV1_0Type0;
+  return data_type >= 0 && data_type < 9 ? &kV1Types[data_type] : nullptr;
+}
+
+int ReturnsOf(int data_type) {
+  const PointType* t = PointTypeOf(LvxVersion::kV1_1, data_type);
+  return t && t->returns > 0 ? t->returns : 1;
 }
 
 LidarPoint FromSpherical(uint32_t depth_mm, uint16_t theta, uint16_t phi, uint8_t refl,
@@ -117,49 +146,13 @@ int16_t Cm(float m) {
 }  // namespace
 
 int LvxPointsPerPackage(int t) {
-  switch (t) {
-    case 0:
-    case 1:
-      return 100;
-    case 2:
-    case 3:
-      return 96;
-    case 4:
-    case 5:
-      return 48;
-    case 6:
-      return 1;
-    case 7:
-    case 8:
-      return 30;
-    default:
-      return 0;
-  }
+  const PointType* p = PointTypeOf(LvxVersion::kV1_1, t);
+  return p ? p->points_per_package : 0;
 }
 
 int LvxBytesPerPoint(int t) {
-  switch (t) {
-    case 0:
-      return 13;
-    case 1:
-      return 9;
-    case 2:
-      return 14;
-    case 3:
-      return 10;
-    case 4:
-      return 28;
-    case 5:
-      return 16;
-    case 6:
-      return 24;
-    case 7:
-      return 42;
-    case 8:
-      return 22;
-    default:
-      return 0;
-  }
+  const PointType* p = PointTypeOf(LvxVersion::kV1_1, t);
+  return p ? p->bytes_per_point : 0;
 }
 
 void LvxWriteOptions::Check() const {
@@ -173,6 +166,214 @@ void LvxWriteOptions::Check() const {
   CheckOption(frame_duration_ms > 0, kComponent, "frame_duration_ms must be > 0");
 }
 
+namespace {
+// The public header: signature, version, magic.
+LvxVersion ReadPublicHeader(const Reader& r, const std::string& bytes) {
+  r.Need(0, kPublicHeader, "the public header");
+  if (std::memcmp(bytes.data(), "livox_tech", 10) != 0) {
+    r.Fail(0, "not an LVX file (signature is not \"livox_tech\")");
+  }
+  const uint8_t v0 = r.Get<uint8_t>(16), v1 = r.Get<uint8_t>(17);
+  const uint32_t magic = r.Get<uint32_t>(20);
+  if (magic != kMagic)
+    r.Fail(20, StrCat("bad magic 0x", std::hex, magic, " (expected 0xac0ea767)"));
+  if (v0 == 1 && v1 == 1) return LvxVersion::kV1_1;
+  if (v0 == 1 && v1 == 0) return LvxVersion::kV1_0;
+  if (v0 == 2 && v1 == 0) return LvxVersion::kV2;
+  r.Fail(16, StrCat("unknown LVX version ", int(v0), ".", int(v1), ".", int(r.Get<uint8_t>(18)),
+                    ".", int(r.Get<uint8_t>(19))));
+}
+
+// One device info block of `size` bytes at `off`.
+LvxDevice ReadDevice(const Reader& r, size_t off, LvxVersion version, int i) {
+  LvxDevice d;
+  d.lidar_sn = r.Str(off, 16);
+  d.hub_sn = r.Str(off + 16, 16);
+  size_t p = off + 32;
+  if (version == LvxVersion::kV2) {
+    d.lidar_id = r.Get<uint32_t>(p);
+    p += 4;
+    p += 1;  // lidar_type
+    d.type = r.Get<uint8_t>(p++);
+    d.index = static_cast<uint8_t>(i);
+  } else {
+    d.index = r.Get<uint8_t>(p++);
+    d.type = r.Get<uint8_t>(p++);
+  }
+  if (version != LvxVersion::kV1_0) d.extrinsic_enable = r.Get<uint8_t>(p++) != 0;
+  d.roll_deg = r.Get<float>(p);
+  d.pitch_deg = r.Get<float>(p + 4);
+  d.yaw_deg = r.Get<float>(p + 8);
+  d.x_m = r.Get<float>(p + 12);
+  d.y_m = r.Get<float>(p + 16);
+  d.z_m = r.Get<float>(p + 20);
+  return d;
+}
+
+// The private header (frame duration, device count) and the device infos; returns the offset
+// of the first frame.
+size_t ReadDevices(const Reader& r, LvxFile* out) {
+  size_t off = kPublicHeader;
+  uint8_t device_count = 0;
+  if (out->version == LvxVersion::kV1_0) {
+    r.Need(off, 1, "the private header");
+    device_count = r.Get<uint8_t>(off);
+    off += 1;
+  } else {
+    r.Need(off, 5, "the private header");
+    out->frame_duration_ms = r.Get<uint32_t>(off);
+    device_count = r.Get<uint8_t>(off + 4);
+    off += 5;
+  }
+  const size_t dev_size = out->version == LvxVersion::kV1_0   ? 58
+                          : out->version == LvxVersion::kV1_1 ? 59
+                                                              : 63;
+  for (int i = 0; i < device_count; ++i) {
+    r.Need(off, dev_size, StrCat("device info ", i).c_str());
+    out->devices.push_back(ReadDevice(r, off, out->version, i));
+    off += dev_size;
+  }
+  return off;
+}
+
+struct PackageHeader {
+  int data_type = 0;
+  uint64_t timestamp_ns = 0;
+  const PointType* type = nullptr;
+  size_t points = 0;  // records
+};
+
+PackageHeader ReadPackageHeader(const Reader& r, size_t p, LvxVersion version) {
+  PackageHeader h;
+  if (version == LvxVersion::kV2) {
+    h.timestamp_ns = r.Get<uint64_t>(p + 7);
+    h.data_type = r.Get<uint8_t>(p + 17);
+    const uint32_t length = r.Get<uint32_t>(p + 18);
+    h.type = PointTypeOf(version, h.data_type);
+    if (!h.type) r.Fail(p, StrCat("package of unknown LVX2 data type ", h.data_type));
+    const auto bytes = static_cast<uint32_t>(h.type->bytes_per_point);
+    if (length % bytes != 0)
+      r.Fail(p, StrCat("package length ", length, " is not a multiple of ", bytes));
+    h.points = length / bytes;
+    return h;
+  }
+  const uint8_t ts_type = r.Get<uint8_t>(p + 9);
+  h.data_type = r.Get<uint8_t>(p + 10);
+  h.timestamp_ns = r.Get<uint64_t>(p + 11);
+  if (ts_type == 3) {
+    // PPS+GPS/UTC: year-2000, month, day, hour, then u32 microseconds in the hour.
+    h.timestamp_ns = static_cast<uint64_t>(r.Get<uint32_t>(p + 15)) * 1000ULL;
+  }
+  h.type = PointTypeOf(version, h.data_type);
+  if (!h.type) r.Fail(p, StrCat("package of unknown data type ", h.data_type));
+  h.points = static_cast<size_t>(h.type->points_per_package);
+  return h;
+}
+
+// The points of one record at `q`, passed to `keep` (return_index set for multi-return types).
+template <class Keep>
+void DecodeRecord(const Reader& r, size_t q, const PointType& t, Keep& keep) {
+  auto cartesian_mm = [&](size_t at) {
+    LidarPoint pt;
+    pt.x = r.Get<int32_t>(at) / 1000.0f;
+    pt.y = r.Get<int32_t>(at + 4) / 1000.0f;
+    pt.z = r.Get<int32_t>(at + 8) / 1000.0f;
+    pt.reflectivity = r.Get<uint8_t>(at + 12);
+    if (t.tag) pt.tag = r.Get<uint8_t>(at + 13);
+    return pt;
+  };
+  for (int k = 0; k < t.returns; ++k) {
+    const auto ks = static_cast<size_t>(k);
+    LidarPoint pt;
+    switch (t.coords) {
+      case Coords::kNone:
+        return;
+      case Coords::kFloatM:
+        pt.x = r.Get<float>(q);
+        pt.y = r.Get<float>(q + 4);
+        pt.z = r.Get<float>(q + 8);
+        pt.reflectivity = r.Get<uint8_t>(q + 12);
+        break;
+      case Coords::kCartesianMm:
+        pt = cartesian_mm(q + ks * 14);
+        break;
+      case Coords::kCartesianCm:
+        pt.x = r.Get<int16_t>(q) / 100.0f;
+        pt.y = r.Get<int16_t>(q + 2) / 100.0f;
+        pt.z = r.Get<int16_t>(q + 4) / 100.0f;
+        pt.reflectivity = r.Get<uint8_t>(q + 6);
+        pt.tag = r.Get<uint8_t>(q + 7);
+        break;
+      case Coords::kSpherical:
+        pt = FromSpherical(r.Get<uint32_t>(q), r.Get<uint16_t>(q + 4), r.Get<uint16_t>(q + 6),
+                           r.Get<uint8_t>(q + 8), t.tag ? r.Get<uint8_t>(q + 9) : 0);
+        break;
+      case Coords::kSphericalShared: {
+        const size_t s = q + 4 + ks * 6;
+        pt = FromSpherical(r.Get<uint32_t>(s), r.Get<uint16_t>(q), r.Get<uint16_t>(q + 2),
+                           r.Get<uint8_t>(s + 4), r.Get<uint8_t>(s + 5));
+        break;
+      }
+    }
+    pt.return_index = static_cast<uint8_t>(k);
+    keep(pt);
+  }
+}
+
+// The frame at `off` (index `index`): its header, checked against the file, and its packages.
+// Returns the offset of the next frame.
+size_t ReadFrame(const Reader& r, size_t off, int64_t index, const LvxReadOptions& options,
+                 LvxFile* out) {
+  const size_t frame_header = out->version == LvxVersion::kV1_0 ? 32 : 24;
+  const size_t package_header = out->version == LvxVersion::kV2 ? 27 : 19;
+  r.Need(off, frame_header, StrCat("frame ", index, "'s header").c_str());
+  const uint64_t current = r.Get<uint64_t>(off);
+  const uint64_t next = r.Get<uint64_t>(off + 8);
+  if (current != off) {
+    r.Fail(off,
+           StrCat("frame ", index, ": current_offset ", current, " is not where the frame lies"));
+  }
+  if (next <= current) {
+    r.Fail(off,
+           StrCat("frame ", index, ": next_offset ", next, " before current_offset ", current));
+  }
+  if (next > r.size()) {
+    r.Fail(off, StrCat("frame ", index, ": next_offset ", next, " past the end of the file (",
+                       r.size(), " bytes)"));
+  }
+  size_t p = off + frame_header;
+  while (p < next) {
+    r.Need(p, package_header, "a package header");
+    const PackageHeader h = ReadPackageHeader(r, p, out->version);
+    const auto record = static_cast<size_t>(h.type->bytes_per_point);
+    const size_t body = p + package_header, end = body + h.points * record;
+    r.Need(body, h.points * record, StrCat("a package of data type ", h.data_type).c_str());
+    if (end > next) {
+      r.Fail(p, StrCat("package of data type ", h.data_type, " runs past its frame's end at byte ",
+                       next));
+    }
+    ++out->packages;
+    p = end;
+    if (h.type->coords == Coords::kNone) {
+      ++out->imu_packages;
+      continue;
+    }
+    if (std::find(out->data_types.begin(), out->data_types.end(), h.data_type) ==
+        out->data_types.end()) {
+      out->data_types.push_back(h.data_type);
+    }
+    auto keep = [&](LidarPoint pt) {
+      pt.timestamp_ns = h.timestamp_ns;
+      const bool zero = pt.x == 0.0f && pt.y == 0.0f && pt.z == 0.0f;
+      if (zero) ++out->zero_points;
+      if (!zero || options.keep_zero_points) out->points.push_back(pt);
+    };
+    for (size_t k = 0; k < h.points; ++k) DecodeRecord(r, body + k * record, *h.type, keep);
+  }
+  return next;
+}
+}  // namespace
+
 LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options) {
   std::string bytes;
   try {
@@ -182,223 +383,11 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
   }
   const Reader r(bytes, path.string());
   LvxFile out;
-  r.Need(0, kPublicHeader, "the public header");
-  if (std::memcmp(bytes.data(), "livox_tech", 10) != 0) {
-    r.Fail(0, "not an LVX file (signature is not \"livox_tech\")");
-  }
-  const uint8_t v0 = r.Get<uint8_t>(16), v1 = r.Get<uint8_t>(17);
-  const uint32_t magic = r.Get<uint32_t>(20);
-  if (magic != kMagic)
-    r.Fail(20, StrCat("bad magic 0x", std::hex, magic, " (expected 0xac0ea767)"));
-  if (v0 == 1 && v1 == 1)
-    out.version = LvxVersion::kV1_1;
-  else if (v0 == 1 && v1 == 0)
-    out.version = LvxVersion::kV1_0;
-  else if (v0 == 2 && v1 == 0)
-    out.version = LvxVersion::kV2;
-  else
-    r.Fail(16, StrCat("unknown LVX version ", int(v0), ".", int(v1), ".", int(r.Get<uint8_t>(18)),
-                      ".", int(r.Get<uint8_t>(19))));
-
-  size_t off = kPublicHeader;
-  uint8_t device_count = 0;
-  if (out.version == LvxVersion::kV1_0) {
-    r.Need(off, 1, "the private header");
-    device_count = r.Get<uint8_t>(off);
-    off += 1;
-  } else {
-    r.Need(off, 5, "the private header");
-    out.frame_duration_ms = r.Get<uint32_t>(off);
-    device_count = r.Get<uint8_t>(off + 4);
-    off += 5;
-  }
-  const size_t dev_size = out.version == LvxVersion::kV1_0   ? 58
-                          : out.version == LvxVersion::kV1_1 ? 59
-                                                             : 63;
-  for (int i = 0; i < device_count; ++i) {
-    r.Need(off, dev_size, StrCat("device info ", i).c_str());
-    LvxDevice d;
-    d.lidar_sn = r.Str(off, 16);
-    d.hub_sn = r.Str(off + 16, 16);
-    size_t p = off + 32;
-    if (out.version == LvxVersion::kV2) {
-      d.lidar_id = r.Get<uint32_t>(p);
-      p += 4;
-      p += 1;  // lidar_type
-      d.type = r.Get<uint8_t>(p++);
-      d.index = static_cast<uint8_t>(i);
-    } else {
-      d.index = r.Get<uint8_t>(p++);
-      d.type = r.Get<uint8_t>(p++);
-    }
-    if (out.version != LvxVersion::kV1_0) d.extrinsic_enable = r.Get<uint8_t>(p++) != 0;
-    d.roll_deg = r.Get<float>(p);
-    d.pitch_deg = r.Get<float>(p + 4);
-    d.yaw_deg = r.Get<float>(p + 8);
-    d.x_m = r.Get<float>(p + 12);
-    d.y_m = r.Get<float>(p + 16);
-    d.z_m = r.Get<float>(p + 20);
-    out.devices.push_back(d);
-    off += dev_size;
-  }
-
-  const size_t frame_header = out.version == LvxVersion::kV1_0 ? 32 : 24;
-  const size_t package_header = out.version == LvxVersion::kV2 ? 27 : 19;
-  int64_t expected_index = 0;
-  while (off < r.size()) {
-    r.Need(off, frame_header, StrCat("frame ", expected_index, "'s header").c_str());
-    const uint64_t current = r.Get<uint64_t>(off);
-    const uint64_t next = r.Get<uint64_t>(off + 8);
-    if (current != off) {
-      r.Fail(off, StrCat("frame ", expected_index, ": current_offset ", current,
-                         " is not where the frame lies"));
-    }
-    if (next <= current) {
-      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next,
-                         " before current_offset ", current));
-    }
-    if (next > r.size()) {
-      r.Fail(off, StrCat("frame ", expected_index, ": next_offset ", next,
-                         " past the end of the file (", r.size(), " bytes)"));
-    }
-    size_t p = off + frame_header;
-    while (p < next) {
-      r.Need(p, package_header, "a package header");
-      int data_type = 0;
-      uint64_t ts = 0;
-      size_t n_points = 0;
-      size_t point_bytes = 0;
-      if (out.version == LvxVersion::kV2) {
-        std::memcpy(&ts, bytes.data() + p + 7, 8);
-        data_type = r.Get<uint8_t>(p + 17);
-        const uint32_t length = r.Get<uint32_t>(p + 18);
-        point_bytes = data_type == 1 ? 14 : data_type == 2 ? 8 : 0;
-        if (point_bytes == 0) r.Fail(p, StrCat("package of unknown LVX2 data type ", data_type));
-        if (length % point_bytes != 0)
-          r.Fail(p, StrCat("package length ", length, " is not a multiple of ", point_bytes));
-        n_points = length / point_bytes;
-      } else {
-        const uint8_t ts_type = r.Get<uint8_t>(p + 9);
-        data_type = r.Get<uint8_t>(p + 10);
-        std::memcpy(&ts, bytes.data() + p + 11, 8);
-        if (ts_type == 3) {
-          // PPS+GPS/UTC: year-2000, month, day, hour, then u32 microseconds in the hour.
-          uint32_t us = 0;
-          std::memcpy(&us, bytes.data() + p + 15, 4);
-          ts = static_cast<uint64_t>(us) * 1000ULL;
-        }
-        if (out.version == LvxVersion::kV1_0 && data_type == 0) {
-          n_points = 100;
-          point_bytes = 13;
-        } else {
-          n_points = static_cast<size_t>(LvxPointsPerPackage(data_type));
-          point_bytes = static_cast<size_t>(LvxBytesPerPoint(data_type));
-        }
-        if (n_points == 0) r.Fail(p, StrCat("package of unknown data type ", data_type));
-      }
-      const size_t body = p + package_header;
-      r.Need(body, n_points * point_bytes, StrCat("a package of data type ", data_type).c_str());
-      if (body + n_points * point_bytes > next) {
-        r.Fail(p, StrCat("package of data type ", data_type, " runs past its frame's end at byte ",
-                         next));
-      }
-      ++out.packages;
-      if (data_type == 6 && out.version != LvxVersion::kV2) {
-        ++out.imu_packages;
-        p = body + n_points * point_bytes;
-        continue;
-      }
-      if (std::find(out.data_types.begin(), out.data_types.end(), data_type) ==
-          out.data_types.end()) {
-        out.data_types.push_back(data_type);
-      }
-      // x, y, z as signed millimetres (int32), reflectivity, and a tag byte when the type has one:
-      // the Cartesian layout shared by LVX2 type 1 and LVX v1 types 0, 2, 4 and 7.
-      auto cartesian_mm = [&](size_t at, bool has_tag) {
-        LidarPoint pt;
-        pt.x = r.Get<int32_t>(at) / 1000.0f;
-        pt.y = r.Get<int32_t>(at + 4) / 1000.0f;
-        pt.z = r.Get<int32_t>(at + 8) / 1000.0f;
-        pt.reflectivity = r.Get<uint8_t>(at + 12);
-        if (has_tag) pt.tag = r.Get<uint8_t>(at + 13);
-        return pt;
-      };
-      auto keep = [&](LidarPoint pt) {
-        pt.timestamp_ns = ts;
-        const bool zero = pt.x == 0.0f && pt.y == 0.0f && pt.z == 0.0f;
-        if (zero) ++out.zero_points;
-        if (!zero || options.keep_zero_points) out.points.push_back(pt);
-      };
-      for (size_t k = 0; k < n_points; ++k) {
-        const size_t q = body + k * point_bytes;
-        if (out.version == LvxVersion::kV2) {
-          LidarPoint pt;
-          if (data_type == 1) {
-            pt = cartesian_mm(q, /*has_tag=*/true);
-          } else {
-            pt.x = r.Get<int16_t>(q) / 100.0f;
-            pt.y = r.Get<int16_t>(q + 2) / 100.0f;
-            pt.z = r.Get<int16_t>(q + 4) / 100.0f;
-            pt.reflectivity = r.Get<uint8_t>(q + 6);
-            pt.tag = r.Get<uint8_t>(q + 7);
-          }
-          keep(pt);
-          continue;
-        }
-        if (out.version == LvxVersion::kV1_0 && data_type == 0) {
-          LidarPoint pt;
-          pt.x = r.Get<float>(q);
-          pt.y = r.Get<float>(q + 4);
-          pt.z = r.Get<float>(q + 8);
-          pt.reflectivity = r.Get<uint8_t>(q + 12);
-          keep(pt);
-          continue;
-        }
-        switch (data_type) {
-          case 0:
-          case 2:
-            keep(cartesian_mm(q, /*has_tag=*/data_type == 2));
-            break;
-          case 1:
-          case 3: {
-            LidarPoint pt =
-                FromSpherical(r.Get<uint32_t>(q), r.Get<uint16_t>(q + 4), r.Get<uint16_t>(q + 6),
-                              r.Get<uint8_t>(q + 8), data_type == 3 ? r.Get<uint8_t>(q + 9) : 0);
-            keep(pt);
-            break;
-          }
-          case 4:
-          case 7: {
-            const int returns = ReturnsOf(data_type);
-            for (int k2 = 0; k2 < returns; ++k2) {
-              LidarPoint pt = cartesian_mm(q + static_cast<size_t>(k2) * 14, /*has_tag=*/true);
-              pt.return_index = static_cast<uint8_t>(k2);
-              keep(pt);
-            }
-            break;
-          }
-          case 5:
-          case 8: {
-            const int returns = ReturnsOf(data_type);
-            const uint16_t theta = r.Get<uint16_t>(q), phi = r.Get<uint16_t>(q + 2);
-            for (int k2 = 0; k2 < returns; ++k2) {
-              const size_t s = q + 4 + static_cast<size_t>(k2) * 6;
-              LidarPoint pt = FromSpherical(r.Get<uint32_t>(s), theta, phi, r.Get<uint8_t>(s + 4),
-                                            r.Get<uint8_t>(s + 5));
-              pt.return_index = static_cast<uint8_t>(k2);
-              keep(pt);
-            }
-            break;
-          }
-          default:
-            r.Fail(p, StrCat("package of unknown data type ", data_type));
-        }
-      }
-      p = body + n_points * point_bytes;
-    }
+  out.version = ReadPublicHeader(r, bytes);
+  size_t off = ReadDevices(r, &out);
+  for (int64_t index = 0; off < r.size(); ++index) {
+    off = ReadFrame(r, off, index, options, &out);
     ++out.frames;
-    ++expected_index;
-    off = next;
   }
   return out;
 }

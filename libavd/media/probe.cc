@@ -9,6 +9,7 @@ extern "C" {
 #include <filesystem>
 
 #include "libavd/core/error.h"
+#include "libavd/core/stats.h"
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/ffmpeg_util.h"
 #include "libavd/media/video_reader.h"
@@ -118,9 +119,7 @@ void FillVideo(const std::string& path, const ProbeOptions& options, VideoProbe*
     v->vfr = *mn != *mx;
     v->fps_measured = static_cast<double>(ts.size() - 1) / (v->end_s - v->start_s);
     std::vector<int64_t> sorted = d;
-    std::nth_element(sorted.begin(),
-                     sorted.begin() + static_cast<std::ptrdiff_t>(sorted.size() / 2), sorted.end());
-    const int64_t median = sorted[sorted.size() / 2];
+    const int64_t median = UpperMedian(sorted);
     int64_t gaps = 0;
     size_t worst = 0;
     for (size_t i = 0; i < d.size(); ++i) {

@@ -8,11 +8,36 @@
 #include <numbers>
 
 #include "libavd/core/error.h"
+#include "libavd/core/stats.h"
 
 namespace avd::pipeline {
 namespace {
 constexpr const char* kComponent = "pipeline.onset";
-constexpr double kPi = std::numbers::pi;
+
+// Tuning constants of the windowed detection (DetectWith), named once with their reasons.
+// Audio read beyond each end of the window: the filters settle before it opens, and the AIC and
+// ring tests can look past its close.
+constexpr double kContextPadS = 0.02;
+// The background ends this long before the level it is compared with: an onset's own rise
+// (a few ms of attack) is not its background.
+constexpr double kBackgroundGapS = 0.003;
+// Fewer samples than this in the window, or before it, leave nothing to measure.
+constexpr int64_t kMinSpanSamples = 32;
+// The long energy scale is this many short windows, with a bar this much lower: more of a weak
+// impact's energy against steadier noise.
+constexpr int kLongScaleWindows = 3;
+constexpr double kLongScaleBarDropDb = 2.0;
+// Where an excursion's peak is looked for: the ring test (an impact's modes build up within a
+// few ms) and the transient after the first jump (AAC's pre-echo leads it by up to ~8 ms).
+constexpr double kRingPeakSearchS = 0.006;
+constexpr double kTransientSearchS = 0.008;
+// The AIC split needs this many samples around the pick to compare two variances.
+constexpr int64_t kMinAicSpan = 16;
+// Pre-echo re-splits (each moves the pick towards the transient); two reach it in practice.
+constexpr int kPreEchoPasses = 2;
+// Confidence from the best margin over the bar: 3 dB under the plain bar is 0, 21 dB over it 1.
+constexpr double kConfidenceFloorDb = 3.0;
+constexpr double kConfidenceSpanDb = 24.0;
 
 struct Biquad {
   double b0, b1, b2, a1, a2;
@@ -77,13 +102,6 @@ class Aic {
   std::vector<double> c1_, c2_;
 };
 
-// The median of v (reordered in place).
-double Median(std::vector<double>& v) {
-  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
-  std::nth_element(v.begin(), mid, v.end());
-  return *mid;
-}
-
 // The levels of half-overlapping windows `win` long over the background span before `at`: from
 // `at - gap - pre` (at least 0) up to `at - gap`, so that an onset's own rise is not its
 // background.
@@ -127,7 +145,7 @@ Energy Frames(const std::vector<double>& y, int rate, const OnsetOptions& o, siz
       continue;
     }
     buf.assign(out.e.begin() + lo, out.e.begin() + hi);
-    out.bg[k] = Median(buf);
+    out.bg[k] = UpperMedian(buf);
   }
   return out;
 }
@@ -263,9 +281,9 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   const int64_t n = static_cast<int64_t>(audio.size());
   auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
   const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
-  const int64_t gap = static_cast<int64_t>(0.003 * rate);
+  const int64_t gap = static_cast<int64_t>(kBackgroundGapS * rate);
   const int64_t b = std::clamp<int64_t>(idx(wb) - pre - gap, 0, n);
-  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(0.02 * rate), 0, n);
+  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(kContextPadS * rate), 0, n);
   const int64_t wb_i = std::clamp<int64_t>(idx(wb), 0, n) - b;
   const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
   const int win = std::max(16, static_cast<int>(std::lround(o_.band_window_ms * 1e-3 * rate)));
@@ -291,9 +309,9 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
     for (int64_t i = wb_i; i < last; i += hop) {
       PastLevels(level_db, i, gap, pre, win, &past);
       if (past.size() < 8) continue;
-      const double med = Median(past);
+      const double med = UpperMedian(past);
       for (double& v : past) v = std::abs(v - med);
-      const double spread = std::max(1.4826 * Median(past), 0.5);
+      const double spread = std::max(kMadToSigma * UpperMedian(past), 0.5);
       const double z = (level_db(i) - med) / spread;
       if (z >= o_.band_z) {
         first = i;
@@ -326,13 +344,14 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   const int64_t n = static_cast<int64_t>(audio.size());
   auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
   const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
-  const int64_t b = std::clamp<int64_t>(idx(wb) - pre - static_cast<int64_t>(0.02 * rate), 0, n);
-  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(0.02 * rate), 0, n);
+  const int64_t b =
+      std::clamp<int64_t>(idx(wb) - pre - static_cast<int64_t>(kContextPadS * rate), 0, n);
+  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(kContextPadS * rate), 0, n);
   const int64_t wb_i = std::clamp<int64_t>(idx(wb), 0, n) - b;
   const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
-  if (we_i - wb_i < 32 || wb_i < 32) return best;
+  if (we_i - wb_i < kMinSpanSamples || wb_i < kMinSpanSamples) return best;
   const std::vector<float> part(audio.begin() + b, audio.begin() + e);
-  const int64_t gap = static_cast<int64_t>(0.003 * rate);
+  const int64_t gap = static_cast<int64_t>(kBackgroundGapS * rate);
   // Whitening fitted on the background that ends `gap` before the window opens.
   auto whiten = [&](std::vector<double> x) {
     if (whiten_order <= 0) return x;
@@ -360,8 +379,9 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   };
   const int short_win =
       std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
-  const Scale scales[2] = {{short_win, o_.window_jump_db},
-                           {3 * short_win, o_.window_jump_db - 2.0}};
+  const Scale scales[2] = {
+      {short_win, o_.window_jump_db},
+      {kLongScaleWindows * short_win, o_.window_jump_db - kLongScaleBarDropDb}};
   const int hop = std::max(1, short_win / 4);
   std::vector<double> cum(y.size() + 1, 0.0);
   for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
@@ -388,7 +408,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     for (const Scale& sc : scales) {
       PastLevels([&](int64_t k) { return energy(k, sc.win); }, i, gap, pre, sc.win, &past);
       if (past.size() < 4) continue;
-      const double db = 10 * std::log10(energy(i, sc.win) / Median(past));
+      const double db = 10 * std::log10(energy(i, sc.win) / UpperMedian(past));
       db_best = std::max(db_best, db - sc.bar_db);
       bg_best = std::max(bg_best, db);
       over |= db >= sc.bar_db;
@@ -420,7 +440,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     if (x.over_bg_db < o_.ring_test_min_db) return true;
     int64_t pk = x.start;
     double pe = 0;
-    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(0.006 * rate) &&
+    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(kRingPeakSearchS * rate) &&
                               i + short_win < static_cast<int64_t>(y.size());
          i += hop) {
       if (energy(i, short_win) > pe) {
@@ -432,7 +452,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     PastLevels([&](int64_t k) { return energy(k, short_win); }, x.start, gap, pre, short_win,
                &past);
     if (past.empty()) return true;
-    const double bgl = Median(past);
+    const double bgl = UpperMedian(past);
     const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
     return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > o_.ring_min_db;
   };
@@ -463,7 +483,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   int64_t peak = first;
   double loudest = 0;
   for (int64_t i = first; i + short_win < static_cast<int64_t>(y.size()) &&
-                          i <= first + static_cast<int64_t>(0.008 * rate);
+                          i <= first + static_cast<int64_t>(kTransientSearchS * rate);
        i += hop) {
     const double e2 = energy(i, short_win);
     if (e2 > loudest) {
@@ -484,7 +504,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
       std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
                         peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
   const int64_t m = hi - lo;
-  if (m < 16) return best;
+  if (m < kMinAicSpan) return best;
   const Aic aic(z, lo, m);
   int64_t pick = aic.Split(0, m);
   if (pick < 0) return best;
@@ -492,7 +512,7 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   // down: when what follows the pick is far weaker than the transient itself, the pick found
   // the pre-echo; split again between it and the transient.
   const int64_t ms1 = std::max<int64_t>(8, rate / 1000);
-  for (int pass = 0; pass < 2; ++pass) {
+  for (int pass = 0; pass < kPreEchoPasses; ++pass) {
     int64_t peak_at = pick;
     double peak_e = 0;
     for (int64_t k = pick; k + ms1 <= m; k += ms1 / 4) {
@@ -511,7 +531,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
   best.strength_db = db_first;
   // From the margin over the bar: every excursion that crossed it is heard (confidence > 0).
-  best.confidence = std::clamp((margin_first + o_.window_jump_db - 3.0) / 24.0, 0.0, 1.0);
+  best.confidence = std::clamp(
+      (margin_first + o_.window_jump_db - kConfidenceFloorDb) / kConfidenceSpanDb, 0.0, 1.0);
   return best;
 }
 

@@ -8,6 +8,7 @@
 #include <opencv2/video/tracking.hpp>
 
 #include "libavd/core/error.h"
+#include "libavd/core/stats.h"
 
 namespace avd::pipeline {
 namespace {
@@ -69,18 +70,6 @@ double ParabolaResidual(const std::vector<double>& t, const std::vector<double>&
   cv::solve(a, b, coef, cv::DECOMP_SVD);
   const cv::Mat r = a * coef - b;
   return r.dot(r);
-}
-
-double WeightedMedian(std::vector<std::pair<double, double>> v) {
-  std::sort(v.begin(), v.end());
-  double total = 0;
-  for (const auto& [x, w] : v) total += w;
-  double acc = 0;
-  for (const auto& [x, w] : v) {
-    acc += w;
-    if (acc >= 0.5 * total) return x;
-  }
-  return v.empty() ? std::numeric_limits<double>::quiet_NaN() : v.back().first;
 }
 
 // Frames per side: k at 240 fps, as many milliseconds at lower rates, at least min_k.
@@ -194,9 +183,7 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
   // is a gap, not a sample.
   std::vector<int> areas;
   for (const Obs& o : all) areas.push_back(o.blob.area);
-  std::nth_element(areas.begin(), areas.begin() + static_cast<std::ptrdiff_t>(areas.size() / 2),
-                   areas.end());
-  const int median_area = areas[areas.size() / 2];
+  const int median_area = UpperMedian(areas);
   for (const Obs& o : all) {
     if (3 * o.blob.area < median_area) continue;
     tr.frames.push_back(o.frame);
@@ -444,10 +431,8 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;
   for (const auto& [t, w] : votes) dev.push_back(std::abs(t - tau));
-  std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(dev.size() / 2),
-                   dev.end());
   r.pixels = static_cast<int>(votes.size());
-  r.spread_s = dev[dev.size() / 2];
+  r.spread_s = UpperMedian(dev);
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
   return r;

@@ -4,6 +4,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/core/error.h"
+#include "libavd/core/stats.h"
 
 namespace avd::pipeline {
 
@@ -36,8 +37,7 @@ Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptio
   uint8_t* out = background_.ptr<uint8_t>();
   for (size_t i = 0; i < total; ++i) {
     for (int k = 0; k < n; ++k) vals[static_cast<size_t>(k)] = ptrs[static_cast<size_t>(k)][i];
-    std::nth_element(vals.begin(), vals.begin() + n / 2, vals.end());
-    out[i] = vals[static_cast<size_t>(n / 2)];
+    out[i] = UpperMedian(vals);
   }
 }
 

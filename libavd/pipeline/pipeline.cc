@@ -55,13 +55,20 @@ PipelineResult Pipeline::Run(const Sequence& seq, const Calibration& calibration
   return RunAll(seq, calibration, {o_.interp}).at(o_.interp);
 }
 
-std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Calibration& cal,
-                                                  const std::vector<Interp>& interps) const {
-  std::map<Interp, PipelineResult> out;
-  for (Interp i : interps) out[i] = PipelineResult{};
-  if (seq.frames.size() < 6 || seq.audio.empty()) return out;
-  // What comes from files (a dataset's attributes, calib.json, a command line) is checked here
-  // once: a NaN would flow silently into every time and range.
+namespace {
+// Two onsets closer than this are one sound (a turn's pick, a bounce heard again, a sound two
+// turns claim): the detector's spread on one impact is well under a millisecond, while distinct
+// impacts of one throw (its bounces) come tens of milliseconds apart.
+constexpr double kSameSoundS = 0.004;
+// Slack on each side of a turn's sound window [t_e + range_min / v, t_s + range_max / v]
+// (+ t_hw, §IV-A), for the onset's own jitter at the window's edges.
+constexpr double kWindowMarginS = 0.003;
+// Picks per turn before it gives up: each later pick starts after a sound another turn took.
+constexpr int kSoundAttempts = 4;
+
+// What comes from files (a dataset's attributes, calib.json, a command line) is checked once
+// here: a NaN would flow silently into every time and range.
+void CheckInputs(const Sequence& seq) {
   if (!(std::isfinite(seq.temperature_c) && seq.temperature_c >= -90 && seq.temperature_c <= 70)) {
     throw Error("pipeline", StrCat(seq.id, ": temperature ", seq.temperature_c,
                                    " C is not an air temperature (-90 to 70)"));
@@ -74,169 +81,191 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
                                      " s, not after the frame before"));
     }
   }
-  const Foreground fg(seq.frames, o_.foreground);
-  const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
-  const OnsetDetector onset(o_.onset);
-  const std::vector<AudioCandidate> audio =
-      onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);
-  const FrameLocalizer frame(o_.frame);
-  const ContactTimer timer(o_.ms);
-  const double v = SpeedOfSound(seq.temperature_c);
-  const double t_hw = cal.For(seq.device, seq.material);
-  if (!(std::isfinite(t_hw) && std::abs(t_hw) <= 10)) {
-    throw Error("pipeline", StrCat("the device offset t_hw ", t_hw, " s for ", seq.device,
-                                   " is not a clock offset (at most 10 s)"));
+}
+
+// A visual turn localised at frame level, its sound window and the sound it was given.
+struct Turn {
+  const VisualCandidate* c;
+  FrameLevelResult f;
+  double wb, we;
+  Onset on;
+};
+
+// What the stages of one sequence share.
+struct SequenceRun {
+  const Sequence& seq;
+  const PipelineOptions& o;
+  const Calibration& cal;
+  const OnsetDetector& onset;
+  double v = 0, t_hw = 0;
+  std::vector<double> taken;  // onset times given to a turn
+  std::map<Interp, PipelineResult>* out;
+
+  bool Taken(double t) const {
+    return std::any_of(taken.begin(), taken.end(),
+                       [&](double x) { return std::abs(x - t) < kSameSoundS; });
   }
-  const double lo_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_min_s;
-  const double hi_hw = cal.calibrated ? t_hw : o_.uncalibrated_t_hw_max_s;
-  for (auto& [interp, res] : out) {
-    res.visual_candidates = static_cast<int>(visual.size());
-    res.audio_candidates = static_cast<int>(audio.size());
+  void Note(const std::string& note) const {
+    for (auto& [interp, res] : *out) res.notes.push_back(note);
   }
-  // Frame level for every visual turn, then the sounds: each turn's first sound in its window;
-  // a sound heard once goes to the strongest turn claiming it, the others look further on.
-  struct Turn {
-    const VisualCandidate* c;
-    FrameLevelResult f;
-    double wb, we;
-    Onset on;
-  };
+  Onset Listen(double from_s, double to_s) const {
+    return onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, from_s, to_s);
+  }
+};
+
+// Frame level for every visual turn, with the window its sound must arrive in.
+std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<VisualCandidate>& visual,
+                                const Foreground& fg) {
+  const FrameLocalizer frame(run.o.frame);
+  const double lo_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_min_s;
+  const double hi_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_max_s;
   std::vector<Turn> turns;
   for (const VisualCandidate& c : visual) {
-    FrameLevelResult f = frame.Localize(seq, fg, c);
+    FrameLevelResult f = frame.Localize(run.seq, fg, c);
     if (!f.ok) {
-      for (auto& [interp, res] : out)
-        res.notes.push_back(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
+      run.Note(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
       continue;
     }
-    // The sound comes after the light: inside [range_min, range_max] / v (+ t_hw), §IV-A.
-    const double margin = 0.003;
     Turn t{&c, std::move(f), 0, 0, {}};
-    t.wb = t.f.t_e_s + lo_hw + o_.min_range_m / v - margin;
-    t.we = t.f.t_s_s + hi_hw + o_.max_range_m / v + margin;
+    t.wb = t.f.t_e_s + lo_hw + run.o.min_range_m / run.v - kWindowMarginS;
+    t.we = t.f.t_s_s + hi_hw + run.o.max_range_m / run.v + kWindowMarginS;
     turns.push_back(std::move(t));
   }
+  return turns;
+}
+
+// Each turn, strongest first, takes the first sound in its window that no other turn took.
+void AssignSounds(SequenceRun& run, std::vector<Turn>& turns) {
   std::vector<size_t> order(turns.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::stable_sort(order.begin(), order.end(),
                    [&](size_t a, size_t b) { return turns[a].c->score > turns[b].c->score; });
-  std::vector<double> taken;
   for (size_t i : order) {
     Turn& t = turns[i];
     double from = t.wb;
-    for (int attempt = 0; attempt < 4; ++attempt) {
-      const Onset on = onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, from, t.we);
+    for (int attempt = 0; attempt < kSoundAttempts; ++attempt) {
+      const Onset on = run.Listen(from, t.we);
       if (on.confidence <= 0) break;
-      const bool clash = std::any_of(taken.begin(), taken.end(),
-                                     [&](double x) { return std::abs(x - on.t_s) < 0.004; });
-      if (!clash) {
+      if (!run.Taken(on.t_s)) {
         t.on = on;
-        taken.push_back(on.t_s);
+        run.taken.push_back(on.t_s);
         break;
       }
-      from = on.t_s + 0.004;
+      from = on.t_s + kSameSoundS;
     }
-    if (t.on.confidence <= 0) {
-      for (auto& [interp, res] : out)
-        res.notes.push_back(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
-    }
+    if (t.on.confidence <= 0)
+      run.Note(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
   }
-  // Bounce consistency: turns of one track are one object landing at nearly the same place.
-  if (o_.bounce_range_tolerance > 0) {
-    std::map<int, std::vector<Turn*>> by_track;
-    for (Turn& t : turns) {
-      if (t.on.confidence > 0) by_track[t.c->track].push_back(&t);
-    }
-    const double delay = cal.OnsetDelay(seq.material);
-    // Coarse ranges from the middle of each bracket: within half a frame of sound travel.
-    auto range_of = [&](const Turn& t, double t_audio) {
-      return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay, t_hw,
-                            seq.temperature_c);
-    };
-    auto tolerance_m = [&](double ref_m, const Turn& t) {
-      return o_.bounce_range_tolerance * ref_m + 1.0 + v * (t.f.t_s_s - t.f.t_e_s);
-    };
-    // The sound `t` should have if its track lies ref_m away: its own pick when that agrees
-    // (*as_picked), else one heard near the expected arrival that no other turn took
-    // (confidence 0: none).
-    auto sound_for = [&](const Turn& t, double ref_m, bool* as_picked) {
-      const double tol_m = tolerance_m(ref_m, t);
-      *as_picked = std::abs(range_of(t, t.on.t_s) - ref_m) <= tol_m;
-      if (*as_picked) return t.on;
-      const double tol_s = tol_m / v;
-      const double expect = 0.5 * (t.f.t_e_s + t.f.t_s_s) + t_hw + delay + ref_m / v;
-      Onset again =
-          onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, expect - tol_s, expect + tol_s);
-      if (std::any_of(taken.begin(), taken.end(),
-                      [&](double x) { return std::abs(x - again.t_s) < 0.004; }))
-        again.confidence = 0;
-      return again;
-    };
-    for (auto& [track, ts] : by_track) {
-      if (ts.size() < 2) continue;
-      // Each turn's sound, taken as right, says where the others' should be. The reference is
-      // the turn that explains most of them, as picked or heard again near their expected
-      // arrival (a wrong pick among several bounces is outvoted; a knock that drowned one
-      // impact explains no other bounce); the strongest sound among equals.
-      struct Reading {
-        Onset on;
-        bool as_picked = false;
-      };
-      size_t ref = 0;
-      int ref_explained = -1;
-      std::vector<Reading> ref_readings;
-      for (size_t c = 0; c < ts.size(); ++c) {
-        const double cand_m = range_of(*ts[c], ts[c]->on.t_s);
-        std::vector<Reading> readings(ts.size());
-        int explained = 0;
-        for (size_t k = 0; k < ts.size(); ++k) {
-          if (k == c) continue;
-          readings[k].on = sound_for(*ts[k], cand_m, &readings[k].as_picked);
-          explained += readings[k].on.confidence > 0;
-        }
-        if (explained > ref_explained ||
-            (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
-          ref = c;
-          ref_explained = explained;
-          ref_readings = std::move(readings);
-        }
-      }
-      // The chosen reference's readings as they were taken (no second look at the audio).
-      const double ref_m = range_of(*ts[ref], ts[ref]->on.t_s);
+}
+
+// Bounce consistency for one track's turns (one object landing at nearly one place): the range
+// that explains most of them stands; a turn whose sound disagrees gets the sound near its
+// expected arrival, or is dropped.
+class BounceCheck {
+ public:
+  explicit BounceCheck(SequenceRun& run)
+      : run_(run), delay_(run.cal.OnsetDelay(run.seq.material)) {}
+
+  void Reconcile(const std::vector<Turn*>& ts) {
+    // Each turn's sound, taken as right, says where the others' should be. The reference is the
+    // turn that explains most of them, as picked or heard again near their expected arrival (a
+    // wrong pick among several bounces is outvoted; a knock that drowned one impact explains no
+    // other bounce); the strongest sound among equals.
+    size_t ref = 0;
+    int ref_explained = -1;
+    std::vector<Reading> ref_readings;
+    for (size_t c = 0; c < ts.size(); ++c) {
+      const double cand_m = RangeOf(*ts[c], ts[c]->on.t_s);
+      std::vector<Reading> readings(ts.size());
+      int explained = 0;
       for (size_t k = 0; k < ts.size(); ++k) {
-        Turn* t = ts[k];
-        if (k == ref || ref_readings[k].as_picked) continue;
-        Onset on = ref_readings[k].on;
-        // Two turns of the track may have heard the same sound again: it goes to the first.
-        if (std::any_of(taken.begin(), taken.end(),
-                        [&](double x) { return std::abs(x - on.t_s) < 0.004; }))
-          on.confidence = 0;
-        for (auto& [interp, res] : out) {
-          res.notes.push_back(
-              StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", range_of(*t, t->on.t_s),
-                     " m but its track's other bounces ", ref_m, " m; ",
-                     on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
-        }
-        t->on = on;
-        if (on.confidence > 0) taken.push_back(on.t_s);
+        if (k == c) continue;
+        readings[k].on = SoundFor(*ts[k], cand_m, &readings[k].as_picked);
+        explained += readings[k].on.confidence > 0;
+      }
+      if (explained > ref_explained ||
+          (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
+        ref = c;
+        ref_explained = explained;
+        ref_readings = std::move(readings);
       }
     }
+    // The chosen reference's readings as they were taken (no second look at the audio).
+    const double ref_m = RangeOf(*ts[ref], ts[ref]->on.t_s);
+    for (size_t k = 0; k < ts.size(); ++k) {
+      Turn* t = ts[k];
+      if (k == ref || ref_readings[k].as_picked) continue;
+      Onset on = ref_readings[k].on;
+      // Two turns of the track may have heard the same sound again: it goes to the first.
+      if (run_.Taken(on.t_s)) on.confidence = 0;
+      run_.Note(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", RangeOf(*t, t->on.t_s),
+                       " m but its track's other bounces ", ref_m, " m; ",
+                       on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
+      t->on = on;
+      if (on.confidence > 0) run_.taken.push_back(on.t_s);
+    }
   }
+
+ private:
+  struct Reading {
+    Onset on;
+    bool as_picked = false;
+  };
+  // Coarse ranges from the middle of each bracket: within half a frame of sound travel.
+  double RangeOf(const Turn& t, double t_audio) const {
+    return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay_, run_.t_hw,
+                          run_.seq.temperature_c);
+  }
+  double ToleranceM(double ref_m, const Turn& t) const {
+    return run_.o.bounce_range_tolerance * ref_m + 1.0 + run_.v * (t.f.t_s_s - t.f.t_e_s);
+  }
+  // The sound `t` should have if its track lies ref_m away: its own pick when that agrees
+  // (*as_picked), else one heard near the expected arrival that no other turn took
+  // (confidence 0: none).
+  Onset SoundFor(const Turn& t, double ref_m, bool* as_picked) const {
+    const double tol_m = ToleranceM(ref_m, t);
+    *as_picked = std::abs(RangeOf(t, t.on.t_s) - ref_m) <= tol_m;
+    if (*as_picked) return t.on;
+    const double tol_s = tol_m / run_.v;
+    const double expect = 0.5 * (t.f.t_e_s + t.f.t_s_s) + run_.t_hw + delay_ + ref_m / run_.v;
+    Onset again = run_.Listen(expect - tol_s, expect + tol_s);
+    if (run_.Taken(again.t_s)) again.confidence = 0;
+    return again;
+  }
+
+  SequenceRun& run_;
+  double delay_;
+};
+
+void ReconcileBounces(SequenceRun& run, std::vector<Turn>& turns) {
+  std::map<int, std::vector<Turn*>> by_track;
   for (Turn& t : turns) {
+    if (t.on.confidence > 0) by_track[t.c->track].push_back(&t);
+  }
+  BounceCheck check(run);
+  for (auto& [track, ts] : by_track) {
+    if (ts.size() >= 2) check.Reconcile(ts);
+  }
+}
+
+// The ms level for every requested interpolation, and the events, by contact time.
+void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
+  const ContactTimer timer(run.o.ms);
+  for (const Turn& t : turns) {
     if (t.on.confidence <= 0) continue;
     const FrameLevelResult& f = t.f;
-    for (auto& [interp, res] : out) {
-      const MsLevelResult ms = timer.Time(seq, f, interp);
+    for (auto& [interp, res] : *run.out) {
+      const MsLevelResult ms = timer.Time(run.seq, f, interp);
       Event e;
       e.t_video_s = ms.t_s;
       // A rolling shutter reads the contact's row later than the PTS (mid-frame) says.
-      if (o_.readout_s > 0 && !f.mask_e.empty()) {
+      if (run.o.readout_s > 0 && !f.mask_e.empty()) {
         const double row = f.box_e.y + f.box_e.height;
-        e.t_video_s += o_.readout_s * (row / f.mask_e.rows - 0.5);
+        e.t_video_s += run.o.readout_s * (row / f.mask_e.rows - 0.5);
       }
-      e.t_audio_s = t.on.t_s - cal.OnsetDelay(seq.material);
-      e.t_hw_s = t_hw;
-      e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, t_hw, seq.temperature_c);
+      e.t_audio_s = t.on.t_s - run.cal.OnsetDelay(run.seq.material);
+      e.t_hw_s = run.t_hw;
+      e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, run.t_hw, run.seq.temperature_c);
       e.frame_e = f.frame_e;
       e.frame_s = f.frame_s;
       e.bbox = f.box_e;
@@ -248,10 +277,41 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
       res.events.push_back(e);
     }
   }
-  for (auto& [interp, res] : out) {
+  for (auto& [interp, res] : *run.out) {
     std::sort(res.events.begin(), res.events.end(),
               [](const Event& a, const Event& b) { return a.t_video_s < b.t_video_s; });
   }
+}
+}  // namespace
+
+// Paper §IV: visual turns (event level) → frame level → each turn's sound → bounce
+// consistency → ms level and range.
+std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Calibration& cal,
+                                                  const std::vector<Interp>& interps) const {
+  std::map<Interp, PipelineResult> out;
+  for (Interp i : interps) out[i] = PipelineResult{};
+  if (seq.frames.size() < 6 || seq.audio.empty()) return out;
+  CheckInputs(seq);
+  const Foreground fg(seq.frames, o_.foreground);
+  const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
+  const OnsetDetector onset(o_.onset);
+  const std::vector<AudioCandidate> audio =
+      onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);
+  SequenceRun run{
+      seq, o_,  cal, onset, SpeedOfSound(seq.temperature_c), cal.For(seq.device, seq.material),
+      {},  &out};
+  if (!(std::isfinite(run.t_hw) && std::abs(run.t_hw) <= 10)) {
+    throw Error("pipeline", StrCat("the device offset t_hw ", run.t_hw, " s for ", seq.device,
+                                   " is not a clock offset (at most 10 s)"));
+  }
+  for (auto& [interp, res] : out) {
+    res.visual_candidates = static_cast<int>(visual.size());
+    res.audio_candidates = static_cast<int>(audio.size());
+  }
+  std::vector<Turn> turns = LocalizeTurns(run, visual, fg);
+  AssignSounds(run, turns);
+  if (o_.bounce_range_tolerance > 0) ReconcileBounces(run, turns);
+  Emit(run, turns);
   return out;
 }
 

@@ -11,6 +11,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
+#include "libavd/core/stats.h"
 
 namespace avd::stereo {
 namespace {
@@ -130,19 +131,11 @@ DepthSample SampleDepth(const cv::Mat& depth_m, double u, double v, int radius_p
   }
   s.valid = static_cast<int>(vals.size());
   if (vals.empty()) return s;
-  auto median = [](std::vector<double> x) {
-    const size_t m = x.size() / 2;
-    std::nth_element(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(m), x.end());
-    double med = x[m];
-    if (x.size() % 2 == 0)
-      med = 0.5 * (med + *std::max_element(x.begin(), x.begin() + static_cast<std::ptrdiff_t>(m)));
-    return med;
-  };
-  s.depth_m = median(vals);
+  s.depth_m = Median(vals);
   std::vector<double> dev;
   dev.reserve(vals.size());
   for (double d : vals) dev.push_back(std::abs(d - s.depth_m));
-  s.spread_m = median(dev);
+  s.spread_m = Median(dev);
   return s;
 }
 

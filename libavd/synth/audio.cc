@@ -5,11 +5,11 @@
 #include <complex>
 #include <numbers>
 
+#include "libavd/core/stats.h"
 #include "libavd/synth/rng.h"
 
 namespace avd::synth {
 namespace {
-constexpr double kPi = std::numbers::pi;
 using cd = std::complex<double>;
 
 // Cut-off of the air-absorption low-pass at range r: ~16 kHz at 2 m, ~3.4 kHz at 65 m.

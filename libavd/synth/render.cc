@@ -6,12 +6,12 @@
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
+#include "libavd/core/stats.h"
 #include "libavd/synth/rng.h"
 
 namespace avd::synth {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 const Eigen::Vector3d kLight = Eigen::Vector3d(0.4, -0.3, 0.87).normalized();
 
 cv::Vec3d Mix(const cv::Vec3b& a, const cv::Vec3b& b, double t) {

@@ -5,13 +5,12 @@
 #include <numbers>
 #include <opencv2/imgproc.hpp>
 
+#include "libavd/core/stats.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
 
 namespace avd::synth {
-namespace {
-constexpr double kPi = std::numbers::pi;
-}
+namespace {}
 
 std::vector<lidar::LidarPoint> ScanLidar(const std::vector<Anchor>& anchors, const Rig& rig,
                                          const LidarScanOptions& o, uint64_t seed) {

@@ -1,22 +1,21 @@
 #include "libavd/synth/session.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <exception>
-#include <mutex>
 #include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
-#include <thread>
 
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
 #include "libavd/core/output.h"
+#include "libavd/core/parallel.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
 #include "libavd/core/rle.h"
+#include "libavd/core/stats.h"
 #include "libavd/core/version.h"
 #include "libavd/lidar/lvx.h"
 #include "libavd/media/clip_writer.h"
@@ -32,7 +31,6 @@ namespace avd::synth {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "synth.session";
-constexpr double kPi = std::numbers::pi;
 
 json Vec(const Eigen::Vector3d& v) { return json::array({v.x(), v.y(), v.z()}); }
 
@@ -539,45 +537,22 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   fs::remove_all(stage, ec);
   for (const char* sub : {"clips", "lidar", "zed", "truth"}) fs::create_directories(stage / sub);
 
-  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int jobs = o.jobs > 0 ? o.jobs : static_cast<int>(hw);
-  const int workers = std::min(jobs, o.clips);
   // One encoder thread per clip: x264 output then depends on nothing but the inputs, and the
   // clips are parallel anyway.
   const int encoder_threads = 1;
   std::vector<ClipOutput> outputs(plan.clips.size());
-  std::atomic<int> next{0};
-  std::mutex mu;
-  std::exception_ptr failure;
   Progress progress("avd-synth: clips", o.clips, o.progress && StderrIsTerminal());
-  auto work = [&] {
-    while (true) {
-      const int i = next++;
-      if (i >= o.clips) return;
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        if (failure) return;
-      }
-      try {
-        outputs[static_cast<size_t>(i)] =
-            WriteClip(&plan.clips[static_cast<size_t>(i)], plan, o, stage, encoder_threads);
-        std::lock_guard<std::mutex> lock(mu);
-        progress.Advance();
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!failure) failure = std::current_exception();
-        return;
-      }
-    }
-  };
-  std::vector<std::thread> pool;
-  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  progress.Finish();
-  if (failure) {
+  // One clip that cannot be written fails the session (a session is generated whole).
+  try {
+    ParallelFor(
+        plan.clips.size(), {.jobs = o.jobs},
+        [&](size_t i) { outputs[i] = WriteClip(&plan.clips[i], plan, o, stage, encoder_threads); },
+        [&](size_t) { progress.Advance(); });
+  } catch (...) {
     fs::remove_all(stage, ec);
-    std::rethrow_exception(failure);
+    throw;
   }
+  progress.Finish();
 
   // The lidar scan of the whole scene: every anchor's marker.
   LidarScanOptions lo;

@@ -292,9 +292,6 @@ TEST(Split, RatiosStrataAndDeterminism) {
   }
   o.seed = 1;
   EXPECT_NE(AssignSplits(units, o), a) << "another seed, another split";
-  EXPECT_EQ(DistanceBin(9.99, {10, 30}), "close");
-  EXPECT_EQ(DistanceBin(10, {10, 30}), "mid");
-  EXPECT_EQ(DistanceBin(30, {10, 30}), "far");
 }
 
 }  // namespace

@@ -46,8 +46,6 @@ TEST(Metrics, EmptyAndNonPositive) {
   const DepthMetrics z = ComputeDepthMetrics({-1.0}, {10.0});
   EXPECT_DOUBLE_EQ(z.delta3, 0.0);  // a negative range is never within any ratio
   EXPECT_NEAR(z.abs_rel, 1.1, 1e-12);
-  EXPECT_NEAR(Percentile({1, 2, 3, 4}, 90), 3.7, 1e-12);
-  EXPECT_NEAR(Median({5, 1, 3}), 3.0, 1e-12);
 }
 
 TEST(Predictions, RoundTripWithMask) {
@@ -128,8 +126,8 @@ GroundTruth TwoSequences() {
     for (const auto& [t, r] : events) {
       TruthEvent e;
       e.sequence = id;
-      e.index = k++;
-      e.has_times = true;
+      e.event = k++;
+      e.truth = true;
       e.t_video_s = t;
       e.t_audio_s = t + r / 343.0;
       e.frame_e = static_cast<int>(std::floor(t * 240));

@@ -19,7 +19,7 @@
 #include <vector>
 
 #include "fuzz_support.h"
-#include "libavd/dataset/events_table.h"
+#include "libavd/dataset/event_record.h"
 #include "libavd/dataset/h5.h"
 #include "libavd/dataset/reader.h"
 

@@ -7,7 +7,6 @@
 
 #include <algorithm>
 #include <cmath>
-#include <random>
 
 #include "libavd/core/error.h"
 #include "libavd/pipeline/audio_onset.h"
@@ -15,18 +14,22 @@
 #include "libavd/pipeline/depth.h"
 #include "libavd/synth/audio.h"
 #include "libavd/synth/render.h"
+#include "libavd/synth/rng.h"
 #include "libavd/synth/session.h"
 
 namespace avd::pipeline {
 namespace {
 
 constexpr int kRate = 48000;
+// The buried hits' peak over the noise RMS (at 1.5 some onsets land 1 ms early or 8 ms late).
+constexpr double kWeakPeakRatio = 1.7;
 
+// Gaussian noise from the suite's own generator: std::normal_distribution differs across
+// standard libraries, and these tests compare numbers.
 std::vector<float> Noise(size_t n, double rms, uint32_t seed) {
-  std::mt19937 g(seed);
-  std::normal_distribution<float> d(0.0f, static_cast<float>(rms));
+  synth::Rng g(seed);
   std::vector<float> x(n);
-  for (float& v : x) v = d(g);
+  for (float& v : x) v = static_cast<float>(g.Normal(0.0, rms));
   return x;
 }
 
@@ -215,30 +218,41 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
       << "on the margin alone the faint crossing is taken";
 }
 
-TEST(Onset, AWeakImpactHeardOnlyInItsOctave) {
-  // A wooden hit whose modes (600 Hz to 4 kHz) lie under white noise as loud as its peak,
-  // whole band: nothing jumps broadband, but its octaves do. Heard there, its onset is late by
-  // the band-pass's delay and the slow rise of a weak mode out of the noise (about 2 ms in
-  // this case), never early.
-  std::vector<float> x = Noise(kRate, 1.0, 21);
+TEST(Onset, WeakImpactsAreHeardInTheirOctaves) {
+  // Wooden hits whose modes (600 Hz to 4 kHz) lie under white noise as loud as their peak,
+  // whole band: broadband they barely jump, in their octaves they do. Over twelve noise
+  // realisations (one is luck either way), the octave bands hear more of them than broadband
+  // alone; a hit heard there is late by the band-pass's delay and the slow rise of a weak mode
+  // out of the noise (a few ms), never early, and the same noise without a hit stays silent.
   const synth::ImpactParams ref = Impact("wood", 0.0, 10.0);
-  for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
-  synth::ImpactParams hit =
-      Impact("wood", 0.3 + 0.25 / kRate, 10.0 / 1.7);  // peak 1.7x the noise RMS
-  hit.seed = 6;
-  synth::AddImpact(hit, kRate, 0.0, &x);
+  const double peak_ratio = kWeakPeakRatio;
   OnsetOptions broadband_only;
   broadband_only.band_z = 0;
-  EXPECT_EQ(OnsetDetector(broadband_only).Detect(x, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
-  const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.45);
-  ASSERT_GT(on.confidence, 0.0);
-  EXPECT_LE(on.confidence, 0.2) << "heard in one octave only: little confidence";
-  EXPECT_GT(on.t_s, hit.t_arrival_s - 0.5e-3);
-  EXPECT_LT(on.t_s, hit.t_arrival_s + 3e-3);
-  // And nothing in the same noise without the hit.
-  std::vector<float> quiet = Noise(kRate, 1.0, 21);
-  for (float& v : quiet) v = static_cast<float>(v * synth::ImpactPeak(ref));
-  EXPECT_EQ(OnsetDetector().Detect(quiet, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
+  int heard_broadband = 0, heard_banded = 0;
+  for (uint32_t seed = 100; seed < 112; ++seed) {
+    std::vector<float> x = Noise(kRate, 1.0, seed);
+    for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
+    const std::vector<float> quiet = x;
+    synth::ImpactParams hit = Impact("wood", 0.3 + 0.25 / kRate, 10.0 / peak_ratio);
+    hit.seed = seed;
+    synth::AddImpact(hit, kRate, 0.0, &x);
+    const Onset broadband = OnsetDetector(broadband_only).Detect(x, kRate, 0.0, 0.2, 0.45);
+    const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.45);
+    heard_broadband += broadband.confidence > 0;
+    heard_banded += on.confidence > 0;
+    if (on.confidence > 0) {
+      EXPECT_GT(on.t_s, hit.t_arrival_s - 0.5e-3) << "seed " << seed;
+      EXPECT_LT(on.t_s, hit.t_arrival_s + 3e-3) << "seed " << seed;
+    }
+    if (on.confidence > 0 && broadband.confidence <= 0) {
+      EXPECT_LE(on.confidence, 0.2) << "heard in one octave only: little confidence";
+    }
+    EXPECT_EQ(OnsetDetector().Detect(quiet, kRate, 0.0, 0.2, 0.45).confidence, 0.0)
+        << "seed " << seed;
+  }
+  RecordProperty("heard_broadband", heard_broadband);
+  RecordProperty("heard_banded", heard_banded);
+  EXPECT_GT(heard_banded, heard_broadband);
 }
 
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
@@ -267,10 +281,9 @@ TEST(Onset, BounceUnderTheRingOfAMetalHit) {
 
 TEST(Onset, PredictionErrorFilterRecoversAnAr2Process) {
   // x[n] = 1.6 x[n-1] - 0.8 x[n-2] + e[n]: the filter is [1, -1.6, 0.8].
-  std::mt19937 g(1);
-  std::normal_distribution<double> d(0.0, 1.0);
+  synth::Rng g(1);
   std::vector<double> x(20000, 0.0);
-  for (size_t n = 2; n < x.size(); ++n) x[n] = 1.6 * x[n - 1] - 0.8 * x[n - 2] + d(g);
+  for (size_t n = 2; n < x.size(); ++n) x[n] = 1.6 * x[n - 1] - 0.8 * x[n - 2] + g.Normal();
   const std::vector<double> a = PredictionErrorFilter(x.data(), x.size(), 2);
   ASSERT_EQ(a.size(), 3u);
   EXPECT_NEAR(a[1], -1.6, 0.03);
