@@ -18,7 +18,9 @@ endif()
 
 option(AVD_WERROR "Treat compiler warnings as errors" ON)
 option(AVD_BUILD_TESTS "Build the tests" ON)
-option(AVD_SANITIZE "Build everything with AddressSanitizer and UBSan (scripts/test.sh --sanitize)" OFF)
+# AVD_SANITIZE: empty/OFF, or the sanitizers for -fsanitize= ("address,undefined", the CI's
+# scripts/test.sh --sanitize; ON means the same).
+set(AVD_SANITIZE "" CACHE STRING "Sanitizers for the whole build, e.g. address,undefined (ON = address,undefined)")
 option(AVD_FUZZ "Build the libFuzzer targets of tests/fuzz (clang only, scripts/fuzz.sh)" OFF)
 
 include(cmake/avd.cmake)
@@ -36,12 +38,13 @@ find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs video)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_path(VALIJSON_INCLUDE_DIR valijson/validator.hpp REQUIRED)
-find_path(CLI11_INCLUDE_DIR CLI/CLI.hpp REQUIRED)
+find_package(CLI11 2.1 CONFIG REQUIRED)
 
 add_subdirectory(libavd)
 avd_sanitizer_source_quirks()
 add_subdirectory(tools)
 add_subdirectory(bench)
+avd_install_package()
 
 if(AVD_BUILD_TESTS)
   enable_testing()

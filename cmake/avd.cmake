@@ -1,4 +1,6 @@
 # Helpers shared by every target of the suite.
+include(GNUInstallDirs)
+include(CMakePackageConfigHelpers)
 
 # Compiler warnings for our own code (never for third-party headers, which are SYSTEM).
 function(avd_warnings target)
@@ -19,9 +21,13 @@ function(avd_add_library module)
   set(target avd_${module})
   add_library(${target} STATIC ${ARG_SOURCES})
   add_library(avd::${module} ALIAS ${target})
-  target_include_directories(${target} PUBLIC ${PROJECT_SOURCE_DIR} ${PROJECT_BINARY_DIR}/include)
+  target_include_directories(${target} PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}>
+                                              $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_link_libraries(${target} PUBLIC ${ARG_PUBLIC_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
-  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON)
+  set_target_properties(${target} PROPERTIES POSITION_INDEPENDENT_CODE ON EXPORT_NAME ${module})
+  install(TARGETS ${target} EXPORT avdTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/libavd/${module}
+          FILES_MATCHING PATTERN "*.h")
   avd_warnings(${target})
 endfunction()
 
@@ -32,6 +38,7 @@ function(avd_add_tool name)
   target_link_libraries(${name} PRIVATE ${ARG_DEPS})
   avd_warnings(${name})
   set_target_properties(${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/bin)
+  install(TARGETS ${name} RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 endfunction()
 
 # Sanitizers for the whole tree, set before any target exists so that every library, tool and
@@ -45,8 +52,17 @@ if(AVD_SANITIZE)
   # (bounds ASan checks anyway) nearly double GCC's compile time on the Eigen/nlohmann-heavy
   # files (dataset/build.cc: 135 s with them, 67 s without, 29 s unsanitized), which the CI's
   # 2 cores cannot afford.
-  set(AVD_SANITIZE_FLAGS -fsanitize=address,undefined -fno-sanitize=vptr,object-size
-                         -fno-sanitize-recover=undefined)
+  set(AVD_SANITIZERS "${AVD_SANITIZE}")
+  if(AVD_SANITIZERS MATCHES "^(ON|on|On|TRUE|true|1|YES|yes)$")
+    set(AVD_SANITIZERS address,undefined)
+  endif()
+  if(NOT AVD_SANITIZERS MATCHES "^[a-z,-]+$")
+    message(FATAL_ERROR "AVD_SANITIZE=${AVD_SANITIZE}: give sanitizer names, e.g. address,undefined")
+  endif()
+  set(AVD_SANITIZE_FLAGS -fsanitize=${AVD_SANITIZERS})
+  if(AVD_SANITIZERS MATCHES "undefined")
+    list(APPEND AVD_SANITIZE_FLAGS -fno-sanitize=vptr,object-size -fno-sanitize-recover=undefined)
+  endif()
   add_compile_options(${AVD_SANITIZE_FLAGS} -fno-omit-frame-pointer)
   add_link_options(${AVD_SANITIZE_FLAGS})
 endif()
@@ -75,4 +91,19 @@ function(avd_sanitizer_source_quirks)
     set_source_files_properties(${PROJECT_SOURCE_DIR}/libavd/${file} DIRECTORY ${dir}
                                 PROPERTIES COMPILE_OPTIONS -Wno-maybe-uninitialized)
   endforeach()
+endfunction()
+
+# `cmake --install build --prefix P` puts the tools in P/bin, the avd_* libraries and headers in
+# P/lib and P/include/libavd, and a package config, so that another project can
+#   find_package(avd CONFIG REQUIRED)  target_link_libraries(app PRIVATE avd::eval)
+# (tests/install/ checks it). The config finds the same Debian packages this build used.
+function(avd_install_package)
+  set(dir ${CMAKE_INSTALL_LIBDIR}/cmake/avd)
+  install(EXPORT avdTargets NAMESPACE avd:: DESTINATION ${dir})
+  configure_package_config_file(${PROJECT_SOURCE_DIR}/cmake/avdConfig.cmake.in
+                                ${PROJECT_BINARY_DIR}/avdConfig.cmake INSTALL_DESTINATION ${dir})
+  write_basic_package_version_file(${PROJECT_BINARY_DIR}/avdConfigVersion.cmake
+                                   COMPATIBILITY SameMinorVersion)
+  install(FILES ${PROJECT_BINARY_DIR}/avdConfig.cmake ${PROJECT_BINARY_DIR}/avdConfigVersion.cmake
+          DESTINATION ${dir})
 endfunction()

@@ -20,7 +20,7 @@ else
   BUILD=${BUILD:-build-asan}
   # GCC, as the normal build; AVD_SANITIZE adds -fsanitize=address,undefined everywhere.
   CC=gcc CXX=g++ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAVD_WERROR=ON \
-    -DAVD_BUILD_TESTS=ON -DAVD_SANITIZE=ON
+    -DAVD_BUILD_TESTS=ON -DAVD_SANITIZE=address,undefined
   # Stop at the first report of either sanitizer, with its stack; leaks fail the test too.
   # The CLI tests run the real (sanitized) tools as children, which inherit these.
   export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1:check_initialization_order=1:strict_init_order=1:detect_stack_use_after_return=0}

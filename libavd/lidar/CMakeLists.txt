@@ -2,4 +2,3 @@ find_package(PCL 1.13 REQUIRED COMPONENTS common io kdtree search segmentation)
 avd_add_library(lidar SOURCES cloud.cc lvx.cc marker.cc
   PUBLIC_DEPS avd_core pcl_common Eigen3::Eigen
   PRIVATE_DEPS pcl_io pcl_kdtree pcl_search pcl_segmentation)
-target_include_directories(avd_lidar SYSTEM PUBLIC ${PCL_INCLUDE_DIRS})

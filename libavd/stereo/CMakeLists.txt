@@ -1,2 +1,1 @@
 avd_add_library(stereo SOURCES depth_map.cc PUBLIC_DEPS avd_core opencv_core PRIVATE_DEPS opencv_imgcodecs)
-target_include_directories(avd_stereo SYSTEM PUBLIC ${OpenCV_INCLUDE_DIRS})

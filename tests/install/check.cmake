@@ -1,0 +1,26 @@
+# Installs the build at BUILD into WORK/prefix, configures and builds tests/install (SRC) against
+# it with find_package(avd), and runs the result. Usage:
+#   cmake -DBUILD=... -DSRC=... -DWORK=... -P check.cmake
+file(REMOVE_RECURSE ${WORK})
+function(run)
+  execute_process(COMMAND ${ARGN} RESULT_VARIABLE rc OUTPUT_VARIABLE out ERROR_VARIABLE err)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "failed (${rc}): ${ARGN}\n${out}\n${err}")
+  endif()
+  set(out "${out}" PARENT_SCOPE)
+endfunction()
+run(${CMAKE_COMMAND} --install ${BUILD} --prefix ${WORK}/prefix)
+foreach(f bin/avd-build bin/avd-eval include/libavd/core/stats.h lib/cmake/avd/avdConfig.cmake)
+  if(NOT EXISTS ${WORK}/prefix/${f})
+    message(FATAL_ERROR "not installed: ${f}")
+  endif()
+endforeach()
+run(${CMAKE_COMMAND} -S ${SRC} -B ${WORK}/build -G Ninja -DCMAKE_BUILD_TYPE=Release
+    -DCMAKE_PREFIX_PATH=${WORK}/prefix)
+run(${CMAKE_COMMAND} --build ${WORK}/build)
+run(${WORK}/build/consumer)
+if(NOT out MATCHES "^avd [0-9]+\\.[0-9]+\\.[0-9]+.*: s.clip_000 at 20.0 m")
+  message(FATAL_ERROR "unexpected output: ${out}")
+endif()
+message(STATUS "find_package(avd) works: ${out}")
+file(REMOVE_RECURSE ${WORK})
