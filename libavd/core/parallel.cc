@@ -10,7 +10,9 @@ int ParallelOptions::Workers(size_t items) const {
   return static_cast<int>(std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(want), items)));
 }
 
-void ParallelOptions::Check() const { CheckOption(jobs >= 0, "core.parallel", "jobs must be >= 0"); }
+void ParallelOptions::Check() const {
+  CheckOption(jobs >= 0, "core.parallel", "jobs must be >= 0");
+}
 
 std::string ExceptionMessage(const std::exception_ptr& error) {
   try {

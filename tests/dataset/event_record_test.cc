@@ -76,10 +76,17 @@ TEST(EventRecord, JsonBeforeTheVisibleColumnCountsAsVisible) {
 
 TEST(EventRecord, FromSynthTruthMapsTimesAndBox) {
   const json clip = {{"t_hw_s", 0.041}, {"temperature_c", 12.0}};
-  const json ev = {{"index", 1},          {"t_contact_s", 0.5},     {"t_sound_s", 0.58},
-                   {"range_m", 27.0},     {"depth_m", 26.5},        {"frame_e", 120},
-                   {"frame_s", 121},      {"impact_speed_m_s", 3.0}, {"snr_db", 31.0},
-                   {"audible", true},     {"bbox_e", {110.4, 60.6, 20.0, 10.2}}};
+  const json ev = {{"index", 1},
+                   {"t_contact_s", 0.5},
+                   {"t_sound_s", 0.58},
+                   {"range_m", 27.0},
+                   {"depth_m", 26.5},
+                   {"frame_e", 120},
+                   {"frame_s", 121},
+                   {"impact_speed_m_s", 3.0},
+                   {"snr_db", 31.0},
+                   {"audible", true},
+                   {"bbox_e", {110.4, 60.6, 20.0, 10.2}}};
   const EventRecord e = EventFromTruth(ev, clip, {.crop_x = 100, .crop_y = 50, .scale = 0.5});
   EXPECT_TRUE(e.truth);
   EXPECT_EQ(e.event, 1);
