@@ -39,8 +39,6 @@ constexpr int kEntryFormat =
     2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-constexpr auto Num = avd::json::NumberOrNull;
-
 // ----------------------------------------------------------------------------------------
 // Plan: every raw sequence of every session, with its split and ground truth.
 
@@ -180,9 +178,9 @@ void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq
       q->zed_missing = e.what();
     }
   }
-  at["zed_depth_m"] = Num(zed_depth);
-  at["zed_range_m"] = Num(zed_range);
-  at["zed_spread_m"] = Num(zed_spread);
+  at["zed_depth_m"] = avd::json::NumberOrNull(zed_depth);
+  at["zed_range_m"] = avd::json::NumberOrNull(zed_range);
+  at["zed_spread_m"] = avd::json::NumberOrNull(zed_spread);
   at["zed_valid_px"] = zed_valid;
 }
 
@@ -457,7 +455,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
 fs::path EntryHashPath(const fs::path& entry) { return fs::path(entry.string() + ".sha256"); }
 
 std::string RecordEntryHash(const fs::path& entry) {
-  const std::string sha = Sha256File(entry);
+  std::string sha = Sha256File(entry);
   WriteFileAtomic(EntryHashPath(entry), sha + "\n");
   return sha;
 }
@@ -924,7 +922,7 @@ BuildReport Build(const BuildOptions& o) {
   // Before any work: the output is normalised, never over an input, locked, and only ever a
   // previous output of this tool.
   const OutputTarget target(o.out, sharded ? ShardOutputKind() : DatasetOutputKind(), inputs);
-  const fs::path out = target.path();
+  const fs::path& out = target.path();
   fs::path cache = sharded ? out / "entries" : fs::path(out.string() + ".cache");
   if (!sharded && !o.cache_dir.empty()) {
     cache = NormalizeOutputPath(o.cache_dir, "--cache");

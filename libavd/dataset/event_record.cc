@@ -44,7 +44,7 @@ using nlohmann::json;
 
 void CopyStr(char* dst, size_t n, const std::string& s) {
   std::memset(dst, 0, n);
-  std::memcpy(dst, s.data(), std::min(n - 1, s.size()));
+  std::copy_n(s.data(), std::min(n - 1, s.size()), dst);  // dst[n - 1] stays 0
 }
 
 std::string FromStr(const char* s, size_t n) { return std::string(s, strnlen(s, n)); }

@@ -160,7 +160,7 @@ std::vector<double> ReadPts(hid_t group, const std::string& where) {
 // can be held in memory.
 std::vector<hsize_t> FrameDims(hid_t ds, const char* name, size_t channels, size_t frames,
                                const std::string& where) {
-  const auto d = h5::Dims(ds);
+  auto d = h5::Dims(ds);
   const size_t rank = channels == 1 ? 3 : 4;
   if (d.size() != rank || (rank == 4 && d[3] != channels)) {
     throw Error(kComponent,

@@ -89,6 +89,7 @@ std::vector<Split> AssignSplits(const std::vector<SplitUnit>& units, const Split
   }
   // Strata in a shuffled order, members shuffled within: one long list of groups.
   std::vector<std::pair<uint64_t, std::string>> strata_order;
+  strata_order.reserve(strata.size());
   for (const auto& [name, unused] : strata)
     strata_order.emplace_back(HashString("stratum:" + name, o.seed), name);
   std::sort(strata_order.begin(), strata_order.end());

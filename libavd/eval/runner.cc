@@ -176,6 +176,7 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   // Robust consensus: median, then drop pairs more than 10 ms off it (a mismatched sound) and
   // take the median again.
   std::vector<double> all;
+  all.reserve(samples.size());
   for (const Sample& s : samples) all.push_back(s.offset);
   const double first = Median(all);
   std::vector<Sample> kept;
@@ -185,10 +186,12 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   r.rejected = static_cast<int>(samples.size() - kept.size());
   r.events = static_cast<int>(kept.size());
   std::vector<double> ko;
+  ko.reserve(kept.size());
   for (const Sample& s : kept) ko.push_back(s.offset);
   r.calibration.calibrated = true;
   r.calibration.t_hw_s = Median(ko);
   std::vector<double> dev;
+  dev.reserve(ko.size());
   for (double x : ko) dev.push_back(std::abs(x - r.calibration.t_hw_s));
   r.spread_s = Median(dev);
   std::map<std::string, std::vector<double>> by_device;

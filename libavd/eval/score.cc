@@ -26,6 +26,7 @@ double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
 
 json Stats(const std::vector<double>& errs_ms) {
   std::vector<double> a;
+  a.reserve(errs_ms.size());
   for (double e : errs_ms) a.push_back(std::abs(e));
   json cdf = json::array();
   for (double ms : {0.05, 0.1, 0.2, 0.5, 1.0, 2.0, 5.0, 10.0}) {

@@ -16,7 +16,6 @@ namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.audio";
 using internal::AvErrorText;
-using internal::ClearLastLog;
 using internal::FormatPtr;
 using internal::FramePtr;
 using internal::LastLog;

@@ -19,7 +19,6 @@ namespace avd::media {
 namespace {
 constexpr const char* kComponent = "media.reader";
 using internal::AvErrorText;
-using internal::ClearLastLog;
 using internal::DescribeStreams;
 using internal::FormatPtr;
 using internal::FramePtr;

@@ -167,7 +167,7 @@ void OnsetOptions::Check() const {
 
 std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) {
   std::vector<double> a{1.0};
-  if (order <= 0 || n < static_cast<size_t>(4 * order)) return a;
+  if (order <= 0 || n < 4 * static_cast<size_t>(order)) return a;
   std::vector<double> w(n);
   for (size_t i = 0; i < n; ++i)
     w[i] =
@@ -398,7 +398,8 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     double over_bg_db;  // over the background, best scale
   };
   std::vector<Excursion> excursions;
-  const int64_t last = std::min<int64_t>(we_i, static_cast<int64_t>(y.size()) - 3 * short_win);
+  const int64_t last = std::min<int64_t>(
+      we_i, static_cast<int64_t>(y.size()) - int64_t{kLongScaleWindows} * short_win);
   std::vector<double> past;
   bool inside = false, tail = false;
   double tail_floor_db = 0;

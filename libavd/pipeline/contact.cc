@@ -130,7 +130,7 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
   // Track the object outwards from the candidate frame, nearest blob to nearest blob.
   const double gate = std::max(o_.gate_frac * seq.frames[0].rows, 12.0);
   struct Obs {
-    int frame;
+    int frame = 0;
     Blob blob;
     cv::Mat mask;
   };
@@ -182,6 +182,7 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
   // A frame where only a fragment was found (the object lost in the background for a frame)
   // is a gap, not a sample.
   std::vector<int> areas;
+  areas.reserve(all.size());
   for (const Obs& o : all) areas.push_back(o.blob.area);
   const int median_area = UpperMedian(areas);
   for (const Obs& o : all) {
@@ -430,6 +431,7 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   if (votes.size() < 4) return r;
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;
+  dev.reserve(votes.size());
   for (const auto& [t, w] : votes) dev.push_back(std::abs(t - tau));
   r.pixels = static_cast<int>(votes.size());
   r.spread_s = UpperMedian(dev);

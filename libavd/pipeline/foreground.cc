@@ -9,12 +9,12 @@
 namespace avd::pipeline {
 
 void ForegroundOptions::Check() const {
-  constexpr const char* c = "pipeline.foreground";
-  CheckOption(background_fraction > 0 && background_fraction <= 1, c,
+  constexpr const char* kOptions = "pipeline.foreground";
+  CheckOption(background_fraction > 0 && background_fraction <= 1, kOptions,
               "background_fraction must lie in (0, 1]");
-  CheckOption(min_background_frames >= 1 && max_background_frames >= min_background_frames, c,
-              "bad background frame counts");
-  CheckOption(threshold > 0 && threshold < 255, c, "threshold must lie in (0, 255)");
+  CheckOption(min_background_frames >= 1 && max_background_frames >= min_background_frames,
+              kOptions, "bad background frame counts");
+  CheckOption(threshold > 0 && threshold < 255, kOptions, "threshold must lie in (0, 255)");
 }
 
 Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options)

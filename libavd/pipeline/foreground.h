@@ -28,7 +28,7 @@ struct Blob {
 
 class Foreground {
  public:
-  Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options = {});
+  explicit Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options = {});
   // 0/255 mask of `frame`'s foreground.
   cv::Mat Mask(const cv::Mat& frame) const;
   const cv::Mat& background() const { return background_; }

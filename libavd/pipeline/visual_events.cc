@@ -37,9 +37,9 @@ cv::Mat MaxChannelDiff(const cv::Mat& a, const cv::Mat& b) {
 }  // namespace
 
 void VisualEventOptions::Check() const {
-  constexpr const char* c = "pipeline.visual";
-  CheckOption(low_fps > 0 && max_size_px >= 16 && min_area_px >= 1, c, "bad low-fps view");
-  CheckOption(turn_frac > 0 && turn_frac <= 2, c, "turn_frac must lie in (0, 2]");
+  constexpr const char* kOptions = "pipeline.visual";
+  CheckOption(low_fps > 0 && max_size_px >= 16 && min_area_px >= 1, kOptions, "bad low-fps view");
+  CheckOption(turn_frac > 0 && turn_frac <= 2, kOptions, "turn_frac must lie in (0, 2]");
 }
 
 VisualEventDetector::VisualEventDetector(const VisualEventOptions& options) : o_(options) {

@@ -30,7 +30,7 @@ Eigen::Vector3d PartLowestPoint(const Part& o, const Eigen::Matrix3d& r) {
     case Shape::kCylinder: {
       const Eigen::Vector3d a = r.col(2);
       const double half_h = 0.5 * o.size_m.z();
-      const Eigen::Vector3d rim_side = (a.z() > 0 ? -half_h : half_h) * a;
+      Eigen::Vector3d rim_side = (a.z() > 0 ? -half_h : half_h) * a;
       Eigen::Vector3d radial = Eigen::Vector3d(0, 0, -1) + a.z() * a;  // -z, minus its part along a
       if (radial.norm() < 1e-9) return rim_side;                       // standing on a cap
       return rim_side + o.size_m.x() * radial.normalized();

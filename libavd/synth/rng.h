@@ -50,7 +50,7 @@ class Rng {
  private:
   static uint64_t Rotl(uint64_t x, int k) { return (x << k) | (x >> (64 - k)); }
   static uint64_t SplitMix(uint64_t* x) { return SplitMix64(x); }
-  uint64_t s_[4];
+  uint64_t s_[4] = {};
 };
 
 // Smooth value noise in [0, 1] at (x, y) (lattice spacing 1), from a hash of the lattice point:

@@ -92,44 +92,47 @@ std::string ClipId(int i) {
 }  // namespace
 
 void SynthOptions::Check() const {
-  constexpr const char* c = "synth.options";
-  CheckOption(!out_dir.empty(), c, "--out is required");
-  CheckOption(clips >= 1 && clips <= 100000, c, "clips must lie in [1, 100000]");
-  CheckOption(fps > 0 && fps <= 1000, c, "fps must lie in (0, 1000]");
-  CheckOption(time_base_den >= fps, c, "time_base_den must be at least fps (a tick per frame)");
-  CheckOption(duration_s >= 0.5 && duration_s <= 60, c, "duration_s must lie in [0.5, 60]");
-  CheckOption(width >= 64 && height >= 64 && width % 2 == 0 && height % 2 == 0, c,
+  constexpr const char* kOptions = "synth.options";
+  CheckOption(!out_dir.empty(), kOptions, "--out is required");
+  CheckOption(clips >= 1 && clips <= 100000, kOptions, "clips must lie in [1, 100000]");
+  CheckOption(fps > 0 && fps <= 1000, kOptions, "fps must lie in (0, 1000]");
+  CheckOption(time_base_den >= fps, kOptions,
+              "time_base_den must be at least fps (a tick per frame)");
+  CheckOption(duration_s >= 0.5 && duration_s <= 60, kOptions, "duration_s must lie in [0.5, 60]");
+  CheckOption(width >= 64 && height >= 64 && width % 2 == 0 && height % 2 == 0, kOptions,
               "size must be even and at least 64x64");
-  CheckOption(range_min_m >= 1.5 && range_max_m > range_min_m && range_max_m <= 200, c,
+  CheckOption(range_min_m >= 1.5 && range_max_m > range_min_m && range_max_m <= 200, kOptions,
               "range must satisfy 1.5 <= min < max <= 200 m");
-  CheckOption(!materials.empty(), c, "materials must not be empty");
+  CheckOption(!materials.empty(), kOptions, "materials must not be empty");
   for (const std::string& m : materials) MaterialByName(m);
-  CheckOption(max_zoom >= 1 && target_object_px > 0, c,
+  CheckOption(max_zoom >= 1 && target_object_px > 0, kOptions,
               "max_zoom must be >= 1, target_object_px > 0");
-  CheckOption(exposure_s >= 0 && exposure_s <= 1.0 / fps, c, "exposure_s must lie in [0, 1/fps]");
-  CheckOption(readout_s >= 0 && readout_s <= 1.0 / fps, c, "readout_s must lie in [0, 1/fps]");
-  CheckOption(noise_sigma >= 0 && noise_sigma <= 50, c, "noise_sigma must lie in [0, 50]");
-  CheckOption(audio_codec == "aac" || audio_codec == "pcm" || audio_codec == "float", c,
+  CheckOption(exposure_s >= 0 && exposure_s <= 1.0 / fps, kOptions,
+              "exposure_s must lie in [0, 1/fps]");
+  CheckOption(readout_s >= 0 && readout_s <= 1.0 / fps, kOptions,
+              "readout_s must lie in [0, 1/fps]");
+  CheckOption(noise_sigma >= 0 && noise_sigma <= 50, kOptions, "noise_sigma must lie in [0, 50]");
+  CheckOption(audio_codec == "aac" || audio_codec == "pcm" || audio_codec == "float", kOptions,
               "audio codec must be aac, pcm or float");
-  CheckOption(sample_rate_hz >= 8000 && sample_rate_hz <= 192000, c,
+  CheckOption(sample_rate_hz >= 8000 && sample_rate_hz <= 192000, kOptions,
               "sample_rate_hz must lie in [8000, 192000]");
-  CheckOption(t_hw_min_s <= t_hw_max_s && t_hw_jitter_s >= 0, c,
+  CheckOption(t_hw_min_s <= t_hw_max_s && t_hw_jitter_s >= 0, kOptions,
               "t_hw range must be ordered, jitter >= 0");
-  CheckOption(t_hw_min_s + contact_min_frac * duration_s >= 0, c,
+  CheckOption(t_hw_min_s + contact_min_frac * duration_s >= 0, kOptions,
               "t_hw may not move the sound before the clip");
   CheckOption(
-      contact_min_frac > 0.05 && contact_max_frac < 0.9 && contact_min_frac <= contact_max_frac, c,
-      "contact fractions must satisfy 0.05 < min <= max < 0.9");
-  CheckOption(clips_per_anchor >= 1, c, "clips_per_anchor must be >= 1");
+      contact_min_frac > 0.05 && contact_max_frac < 0.9 && contact_min_frac <= contact_max_frac,
+      kOptions, "contact fractions must satisfy 0.05 < min <= max < 0.9");
+  CheckOption(clips_per_anchor >= 1, kOptions, "clips_per_anchor must be >= 1");
   CheckOption(
       temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c,
-      c, "temperature range must lie in [-40, 60] C");
+      kOptions, "temperature range must lie in [-40, 60] C");
   for (double p :
        {sound_distractor_prob, visual_distractor_prob, reverb_prob, throw_prob, wind_share}) {
-    CheckOption(p >= 0 && p <= 1, c, "probabilities and shares must lie in [0, 1]");
+    CheckOption(p >= 0 && p <= 1, kOptions, "probabilities and shares must lie in [0, 1]");
   }
-  CheckOption(lidar_scan_s > 0 && lidar_scan_s <= 60, c, "lidar scan_s must lie in (0, 60]");
-  CheckOption(jobs >= 0, c, "jobs must be >= 0");
+  CheckOption(lidar_scan_s > 0 && lidar_scan_s <= 60, kOptions, "lidar scan_s must lie in (0, 60]");
+  CheckOption(jobs >= 0, kOptions, "jobs must be >= 0");
 }
 
 void ApplySynthConfig(const json& cfg, SynthOptions* o) {
@@ -285,6 +288,7 @@ SessionPlan PlanSession(const SynthOptions& o) {
 
   // Materials balanced over the clips, in a shuffled order; anchors likewise.
   std::vector<std::string> materials;
+  materials.reserve(static_cast<size_t>(o.clips));
   for (int i = 0; i < o.clips; ++i)
     materials.push_back(o.materials[static_cast<size_t>(i) % o.materials.size()]);
   for (int i = o.clips - 1; i > 0; --i)
@@ -525,7 +529,7 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth",
                                    "/generator/tool"};
   const OutputTarget target(o.out_dir, kSession, o.also_read);
-  const fs::path out = target.path();
+  const fs::path& out = target.path();
   if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
     throw Error(kComponent,
                 StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
