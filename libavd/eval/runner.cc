@@ -5,10 +5,9 @@
 #include <chrono>
 #include <cmath>
 #include <map>
-#include <mutex>
-#include <thread>
 
 #include "libavd/core/error.h"
+#include "libavd/core/parallel.h"
 #include "libavd/core/progress.h"
 #include "libavd/eval/metrics.h"
 #include "libavd/pipeline/depth.h"
@@ -24,44 +23,13 @@ std::string DeviceOf(const json& at) {
   return make.empty() && model.empty() ? std::string() : make + " " + model;
 }
 
-// Runs `fn(index)` over [0, n) on `jobs` threads; the first exception stops the rest.
-template <typename Fn>
-void Parallel(size_t n, int jobs, Progress* progress, Fn fn) {
-  std::atomic<size_t> next{0};
-  std::mutex mu;
-  std::exception_ptr failure;
-  auto work = [&] {
-    while (true) {
-      const size_t i = next++;
-      if (i >= n) return;
-      {
-        std::lock_guard<std::mutex> lock(mu);
-        if (failure) return;
-      }
-      try {
-        fn(i);
-      } catch (...) {
-        std::lock_guard<std::mutex> lock(mu);
-        if (!failure) failure = std::current_exception();
-        return;
-      }
-      std::lock_guard<std::mutex> lock(mu);
-      if (progress) progress->Advance();
-    }
-  };
-  const unsigned hw = std::max(1u, std::thread::hardware_concurrency());
-  const int workers = std::max(1, std::min(jobs > 0 ? jobs : static_cast<int>(hw), static_cast<int>(n)));
-  std::vector<std::thread> pool;
-  for (int k = 0; k < workers; ++k) pool.emplace_back(work);
-  for (std::thread& t : pool) t.join();
-  if (failure) std::rethrow_exception(failure);
-}
 }  // namespace
 
 void RunOptions::Check() const {
   CheckOption(!dataset.empty(), kComponent, "--dataset is required");
   CheckOption(!fps.empty() && !interps.empty(), kComponent, "at least one fps and one interp");
-  for (double f : fps) CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
+  for (double f : fps)
+    CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
   CheckOption(jobs >= 0 && jobs <= 1024, kComponent, "jobs must lie in [0, 1024]");
   pipeline.Check();
 }
@@ -80,7 +48,8 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
   return q;
 }
 
-std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal, RunTiming* timing) {
+std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal,
+                                   RunTiming* timing) {
   o.Check();
   const auto t0 = std::chrono::steady_clock::now();
   const dataset::SplitReader rd(o.dataset, o.split);
@@ -89,41 +58,49 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
   // all; a sequence of another rate still fails on its own below).
   if (!rd.ids().empty()) {
     const std::vector<double> pts = rd.Pts(rd.ids()[0]);
-    for (double fps : o.fps) pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
+    for (double fps : o.fps)
+      pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
   }
   std::vector<std::vector<Prediction>> per(rd.ids().size());
   std::atomic<int> frames{0};
-  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()), o.progress && StderrIsTerminal());
-  Parallel(rd.ids().size(), o.jobs, &progress, [&](size_t i) {
-    const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
-    const pipeline::Sequence full = ToPipelineSequence(data);
-    frames += static_cast<int>(full.frames.size());
-    for (double fps : o.fps) {
-      pipeline::CheckSubsampleRate(full.pts_s, fps, StrCat("sequence ", data.id, " of ", rd.path().string()));
-      const int n = pipeline::SubsampleStep(full.pts_s, fps);
-      const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
-      const auto results = pipe.RunAll(seq, cal, o.interps);
-      for (const auto& [interp, res] : results) {
-        for (const pipeline::Event& e : res.events) {
-          Prediction p;
-          p.sequence = data.id;
-          p.range_m = e.range_m;
-          p.t_video_s = e.t_video_s;
-          p.t_audio_s = e.t_audio_s;
-          p.frame_e = e.frame_e * n;  // in the sequence's own frames
-          p.frame_s = e.frame_s * n;
-          p.bbox = e.bbox;
-          p.mask = e.mask;
-          p.confidence = e.confidence;
-          p.method = "fbdepth";
-          p.fps = fps;
-          p.interp = pipeline::InterpName(interp);
-          p.t_hw_s = e.t_hw_s;
-          per[i].push_back(std::move(p));
+  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()),
+                    o.progress && StderrIsTerminal());
+  // A failing sequence (unreadable, a rate it cannot give) fails the run: scores over a subset
+  // would not be the split's.
+  ParallelFor(
+      rd.ids().size(), {.jobs = o.jobs},
+      [&](size_t i) {
+        const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
+        const pipeline::Sequence full = ToPipelineSequence(data);
+        frames += static_cast<int>(full.frames.size());
+        for (double fps : o.fps) {
+          pipeline::CheckSubsampleRate(full.pts_s, fps,
+                                       StrCat("sequence ", data.id, " of ", rd.path().string()));
+          const int n = pipeline::SubsampleStep(full.pts_s, fps);
+          const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
+          const auto results = pipe.RunAll(seq, cal, o.interps);
+          for (const auto& [interp, res] : results) {
+            for (const pipeline::Event& e : res.events) {
+              Prediction p;
+              p.sequence = data.id;
+              p.range_m = e.range_m;
+              p.t_video_s = e.t_video_s;
+              p.t_audio_s = e.t_audio_s;
+              p.frame_e = e.frame_e * n;  // in the sequence's own frames
+              p.frame_s = e.frame_s * n;
+              p.bbox = e.bbox;
+              p.mask = e.mask;
+              p.confidence = e.confidence;
+              p.method = "fbdepth";
+              p.fps = fps;
+              p.interp = pipeline::InterpName(interp);
+              p.t_hw_s = e.t_hw_s;
+              per[i].push_back(std::move(p));
+            }
+          }
         }
-      }
-    }
-  });
+      },
+      [&](size_t) { progress.Advance(); });
   progress.Finish();
   std::vector<Prediction> out;
   for (auto& v : per) {
@@ -164,18 +141,21 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
       const dataset::EventRecord* best = nullptr;
       double bd = 0.02;
       for (const dataset::EventRecord& e : truth) {
-        if (e.truth && e.audible && e.visible && e.sequence == p.sequence && std::abs(e.t_video_s - p.t_video_s) < bd) {
+        if (e.truth && e.audible && e.visible && e.sequence == p.sequence &&
+            std::abs(e.t_video_s - p.t_video_s) < bd) {
           bd = std::abs(e.t_video_s - p.t_video_s);
           best = &e;
         }
       }
-      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005) delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
+      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005)
+        delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
     }
     for (const auto& [m, v] : delays) {
       const double n = static_cast<double>(v.size());
       r.calibration.onset_delay_s[m] = Median(v) * n / (n + 2.0);
     }
-    for (Prediction& p : preds) p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
+    for (Prediction& p : preds)
+      p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
   }
   struct Sample {
     std::string device, material;
@@ -186,12 +166,17 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
     const json& at = attrs.at(p.sequence);
     if (!at["range_m"].is_number()) continue;
     samples.push_back({DeviceOf(at), at.value("material", ""),
-                       pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(), at.value("temperature_c", 20.0))});
+                       pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(),
+                                           at.value("temperature_c", 20.0))});
   }
-  if (samples.empty()) throw Error("eval.calibrate", StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
+  if (samples.empty())
+    throw Error(
+        "eval.calibrate",
+        StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
   // Robust consensus: median, then drop pairs more than 10 ms off it (a mismatched sound) and
   // take the median again.
   std::vector<double> all;
+  all.reserve(samples.size());
   for (const Sample& s : samples) all.push_back(s.offset);
   const double first = Median(all);
   std::vector<Sample> kept;
@@ -201,10 +186,12 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   r.rejected = static_cast<int>(samples.size() - kept.size());
   r.events = static_cast<int>(kept.size());
   std::vector<double> ko;
+  ko.reserve(kept.size());
   for (const Sample& s : kept) ko.push_back(s.offset);
   r.calibration.calibrated = true;
   r.calibration.t_hw_s = Median(ko);
   std::vector<double> dev;
+  dev.reserve(ko.size());
   for (double x : ko) dev.push_back(std::abs(x - r.calibration.t_hw_s));
   r.spread_s = Median(dev);
   std::map<std::string, std::vector<double>> by_device;
@@ -216,7 +203,8 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
     // The onset of a soft impact is picked later than a hard one's: learn each material's share,
     // shrunk towards 0 when it has few events.
     std::map<std::string, std::vector<double>> by_mat;
-    for (const Sample& s : kept) by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
+    for (const Sample& s : kept)
+      by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
     for (const auto& [m, v] : by_mat) {
       if (m.empty()) continue;
       const double n = static_cast<double>(v.size());

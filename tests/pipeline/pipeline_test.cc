@@ -1,31 +1,35 @@
 // The pipeline's stages on inputs with known answers: a synthetic clip whose contacts fall
 // between frames (libavd/synth renders them from exact trajectories), impacts starting at a
 // fractional sample, and the depth formula.
+#include "libavd/pipeline/pipeline.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
 #include <cmath>
-#include <random>
 
 #include "libavd/core/error.h"
 #include "libavd/pipeline/audio_onset.h"
 #include "libavd/pipeline/contact.h"
 #include "libavd/pipeline/depth.h"
-#include "libavd/pipeline/pipeline.h"
 #include "libavd/synth/audio.h"
 #include "libavd/synth/render.h"
+#include "libavd/synth/rng.h"
 #include "libavd/synth/session.h"
 
 namespace avd::pipeline {
 namespace {
 
 constexpr int kRate = 48000;
+// The buried hits' peak over the noise RMS (at 1.5 some onsets land 1 ms early or 8 ms late).
+constexpr double kWeakPeakRatio = 1.7;
 
+// Gaussian noise from the suite's own generator: std::normal_distribution differs across
+// standard libraries, and these tests compare numbers.
 std::vector<float> Noise(size_t n, double rms, uint32_t seed) {
-  std::mt19937 g(seed);
-  std::normal_distribution<float> d(0.0f, static_cast<float>(rms));
+  synth::Rng g(seed);
   std::vector<float> x(n);
-  for (float& v : x) v = d(g);
+  for (float& v : x) v = static_cast<float>(g.Normal(0.0, rms));
   return x;
 }
 
@@ -157,7 +161,8 @@ TEST(Onset, AnUnmistakableImpactBeforeALouderKnockIsTheSound) {
   EXPECT_LT(on.t_s, far.t_arrival_s + 0.15e-3);
   OnsetOptions margin_only;
   margin_only.sure_jump_db = 1e9;
-  EXPECT_NEAR(OnsetDetector(margin_only).Detect(x, kRate, 0.0, 0.2, 0.5).t_s, knock.t_arrival_s, 3.0 / kRate)
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(x, kRate, 0.0, 0.2, 0.5).t_s, knock.t_arrival_s,
+              3.0 / kRate)
       << "the test's knock must be loud enough to win on the margin alone";
 }
 
@@ -174,7 +179,8 @@ TEST(Onset, ASoundStillRingingAsTheWindowOpensIsNotItsOnset) {
   EXPECT_NEAR(OnsetDetector().Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.140, 0.2e-3);
   OnsetOptions o;
   o.skip_open_tail = false;
-  EXPECT_LT(OnsetDetector(o).Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.135) << "the tail's excursion, open at the window's start, taken";
+  EXPECT_LT(OnsetDetector(o).Detect(x, kRate, 0.0, 0.115, 0.2).t_s, 0.135)
+      << "the tail's excursion, open at the window's start, taken";
 }
 
 TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
@@ -186,7 +192,8 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
     std::vector<float> x = Noise(kRate, 1.0, 17);
     const double peak_10m = synth::ImpactPeak(Impact("wood", 0.0, 10.0));
     for (float& v : x) v = static_cast<float>(v * peak_10m * 0.05);
-    if (faint) synth::AddImpact(Impact("wood", 0.26, 10.0 / 0.1), kRate, 0.0, &x);  // 10 % of its peak
+    if (faint)
+      synth::AddImpact(Impact("wood", 0.26, 10.0 / 0.1), kRate, 0.0, &x);  // 10 % of its peak
     if (weak) {
       synth::ImpactParams b = Impact("wood", 0.30, 10.0 / 0.25);
       b.seed = 3;
@@ -206,33 +213,46 @@ TEST(Onset, ABareNoiseCrossingBeforeAWeakImpactIsNotTheSound) {
   EXPECT_NEAR(det.Detect(both, kRate, 0.0, 0.2, 0.4).t_s, weak.t_s, 2.0 / kRate);
   OnsetOptions margin_only;
   margin_only.strong_share = 0;
-  EXPECT_NEAR(OnsetDetector(margin_only).Detect(both, kRate, 0.0, 0.2, 0.4).t_s, faint.t_s, 2.0 / kRate)
+  EXPECT_NEAR(OnsetDetector(margin_only).Detect(both, kRate, 0.0, 0.2, 0.4).t_s, faint.t_s,
+              2.0 / kRate)
       << "on the margin alone the faint crossing is taken";
 }
 
-TEST(Onset, AWeakImpactHeardOnlyInItsOctave) {
-  // A wooden hit whose modes (600 Hz to 4 kHz) lie under white noise as loud as its peak,
-  // whole band: nothing jumps broadband, but its octaves do. Heard there, its onset is late by
-  // the band-pass's delay and the slow rise of a weak mode out of the noise (about 2 ms in
-  // this case), never early.
-  std::vector<float> x = Noise(kRate, 1.0, 21);
+TEST(Onset, WeakImpactsAreHeardInTheirOctaves) {
+  // Wooden hits whose modes (600 Hz to 4 kHz) lie under white noise as loud as their peak,
+  // whole band: broadband they barely jump, in their octaves they do. Over twelve noise
+  // realisations (one is luck either way), the octave bands hear more of them than broadband
+  // alone; a hit heard there is late by the band-pass's delay and the slow rise of a weak mode
+  // out of the noise (a few ms), never early, and the same noise without a hit stays silent.
   const synth::ImpactParams ref = Impact("wood", 0.0, 10.0);
-  for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
-  synth::ImpactParams hit = Impact("wood", 0.3 + 0.25 / kRate, 10.0 / 1.7);  // peak 1.7x the noise RMS
-  hit.seed = 6;
-  synth::AddImpact(hit, kRate, 0.0, &x);
+  const double peak_ratio = kWeakPeakRatio;
   OnsetOptions broadband_only;
   broadband_only.band_z = 0;
-  EXPECT_EQ(OnsetDetector(broadband_only).Detect(x, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
-  const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.45);
-  ASSERT_GT(on.confidence, 0.0);
-  EXPECT_LE(on.confidence, 0.2) << "heard in one octave only: little confidence";
-  EXPECT_GT(on.t_s, hit.t_arrival_s - 0.5e-3);
-  EXPECT_LT(on.t_s, hit.t_arrival_s + 3e-3);
-  // And nothing in the same noise without the hit.
-  std::vector<float> quiet = Noise(kRate, 1.0, 21);
-  for (float& v : quiet) v = static_cast<float>(v * synth::ImpactPeak(ref));
-  EXPECT_EQ(OnsetDetector().Detect(quiet, kRate, 0.0, 0.2, 0.45).confidence, 0.0);
+  int heard_broadband = 0, heard_banded = 0;
+  for (uint32_t seed = 100; seed < 112; ++seed) {
+    std::vector<float> x = Noise(kRate, 1.0, seed);
+    for (float& v : x) v = static_cast<float>(v * synth::ImpactPeak(ref));
+    const std::vector<float> quiet = x;
+    synth::ImpactParams hit = Impact("wood", 0.3 + 0.25 / kRate, 10.0 / peak_ratio);
+    hit.seed = seed;
+    synth::AddImpact(hit, kRate, 0.0, &x);
+    const Onset broadband = OnsetDetector(broadband_only).Detect(x, kRate, 0.0, 0.2, 0.45);
+    const Onset on = OnsetDetector().Detect(x, kRate, 0.0, 0.2, 0.45);
+    heard_broadband += broadband.confidence > 0;
+    heard_banded += on.confidence > 0;
+    if (on.confidence > 0) {
+      EXPECT_GT(on.t_s, hit.t_arrival_s - 0.5e-3) << "seed " << seed;
+      EXPECT_LT(on.t_s, hit.t_arrival_s + 3e-3) << "seed " << seed;
+    }
+    if (on.confidence > 0 && broadband.confidence <= 0) {
+      EXPECT_LE(on.confidence, 0.2) << "heard in one octave only: little confidence";
+    }
+    EXPECT_EQ(OnsetDetector().Detect(quiet, kRate, 0.0, 0.2, 0.45).confidence, 0.0)
+        << "seed " << seed;
+  }
+  RecordProperty("heard_broadband", heard_broadband);
+  RecordProperty("heard_banded", heard_banded);
+  EXPECT_GT(heard_banded, heard_broadband);
 }
 
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
@@ -251,18 +271,19 @@ TEST(Onset, BounceUnderTheRingOfAMetalHit) {
   OnsetOptions plain;
   plain.whiten_fallback_order = 0;
   plain.band_z = 0;
-  EXPECT_EQ(OnsetDetector(plain).Detect(x, kRate, 0.0, 0.35, 0.6).confidence, 0.0) << "the plain detection hears it";
+  EXPECT_EQ(OnsetDetector(plain).Detect(x, kRate, 0.0, 0.35, 0.6).confidence, 0.0)
+      << "the plain detection hears it";
   OnsetOptions always;
   always.whiten_order = 16;
-  EXPECT_NEAR(OnsetDetector(always).Detect(x, kRate, 0.0, 0.35, 0.6).t_s, bounce.t_arrival_s, 3.0 / kRate);
+  EXPECT_NEAR(OnsetDetector(always).Detect(x, kRate, 0.0, 0.35, 0.6).t_s, bounce.t_arrival_s,
+              3.0 / kRate);
 }
 
 TEST(Onset, PredictionErrorFilterRecoversAnAr2Process) {
   // x[n] = 1.6 x[n-1] - 0.8 x[n-2] + e[n]: the filter is [1, -1.6, 0.8].
-  std::mt19937 g(1);
-  std::normal_distribution<double> d(0.0, 1.0);
+  synth::Rng g(1);
   std::vector<double> x(20000, 0.0);
-  for (size_t n = 2; n < x.size(); ++n) x[n] = 1.6 * x[n - 1] - 0.8 * x[n - 2] + d(g);
+  for (size_t n = 2; n < x.size(); ++n) x[n] = 1.6 * x[n - 1] - 0.8 * x[n - 2] + g.Normal();
   const std::vector<double> a = PredictionErrorFilter(x.data(), x.size(), 2);
   ASSERT_EQ(a.size(), 3u);
   EXPECT_NEAR(a[1], -1.6, 0.03);
@@ -335,7 +356,8 @@ TEST(Pipeline, ContactBetweenFramesAndItsDepth) {
   EXPECT_GE(checked, 1);
   // Without interpolation the time is the middle of the bracket (frame level only).
   for (const Event& e : res.at(Interp::kNone).events) {
-    const double mid = 0.5 * (clip.seq.pts_s[static_cast<size_t>(e.frame_e)] + clip.seq.pts_s[static_cast<size_t>(e.frame_s)]);
+    const double mid = 0.5 * (clip.seq.pts_s[static_cast<size_t>(e.frame_e)] +
+                              clip.seq.pts_s[static_cast<size_t>(e.frame_s)]);
     EXPECT_DOUBLE_EQ(e.t_video_s, mid);
   }
 }
@@ -426,7 +448,8 @@ TEST(Pipeline, ABounceWhoseSoundAKnockTookGetsItsOwnBack) {
     ADD_FAILURE() << "no event at the first bounce";
     return Event{};
   };
-  EXPECT_NEAR(first_event(0.0).t_audio_s, knock.t_arrival_s, 0.5e-3) << "without the consistency the knock is the sound";
+  EXPECT_NEAR(first_event(0.0).t_audio_s, knock.t_arrival_s, 0.5e-3)
+      << "without the consistency the knock is the sound";
   // Within the consistency's own tolerance of the truth (the knock's tail still under it moves
   // the sample-level refinement by about 2 ms, 0.5 m).
   const double tolerance = PipelineOptions{}.bounce_range_tolerance;
