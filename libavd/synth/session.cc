@@ -520,55 +520,97 @@ json CameraJson(const Camera& c) {
 
 }  // namespace
 
-SynthSummary GenerateSession(const SynthOptions& o) {
-  const auto start = std::chrono::steady_clock::now();
-  o.Check();
-  std::error_code ec;
-  // A session is recognised by its truth.json (generator avd-synth): --force replaces only that,
-  // never a recorded session or a user's folder.
-  static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth",
-                                   "/generator/tool"};
-  const OutputTarget target(o.out_dir, kSession, o.also_read);
-  const fs::path& out = target.path();
-  if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
-    throw Error(kComponent,
-                StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
-                ErrorKind::kUsage);
+namespace {
+// The events of one clip in truth.json (docs/synth.md), with whether each can be heard.
+json TruthEventsJson(const SynthOptions& o, const ClipPlan& c, const ClipOutput& co) {
+  json events = json::array();
+  for (size_t k = 0; k < c.events.size(); ++k) {
+    const EventTruth& e = c.events[k];
+    json ev = {{"index", e.index},
+               {"t_contact_s", e.t_contact_s},
+               {"t_sound_s", e.t_sound_s},
+               {"range_m", e.range_m},
+               {"depth_m", e.depth_m},
+               {"contact_point_m", Vec(e.point_m)},
+               {"impact_speed_m_s", e.impact_speed_m_s},
+               {"comes_to_rest", e.comes_to_rest},
+               {"frame_e", e.frame_e},
+               {"frame_s", e.frame_s},
+               {"t_frame_e_s", c.FramePts(static_cast<size_t>(e.frame_e))},
+               {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
+               {"sound_peak", e.peak_level},
+               {"sound_seed", e.sound_seed}};
+    // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
+    // real contacts, but no method can time their sound; scores keep them apart.
+    // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
+    const double snr_db = c.noise_rms <= 0   ? 120.0
+                          : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms)
+                                             : -120.0;
+    ev["snr_db"] = snr_db;
+    ev["audible"] = snr_db >= o.audible_snr_db;
+    ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
+    events.push_back(ev);
   }
-  SessionPlan plan = PlanSession(o);
-  RemoveStaleStages(out);
-  const fs::path stage = StagingPath(out);
-  fs::remove_all(stage, ec);
-  for (const char* sub : {"clips", "lidar", "zed", "truth"}) fs::create_directories(stage / sub);
+  return events;
+}
 
-  // One encoder thread per clip: x264 output then depends on nothing but the inputs, and the
-  // clips are parallel anyway.
-  const int encoder_threads = 1;
-  std::vector<ClipOutput> outputs(plan.clips.size());
-  Progress progress("avd-synth: clips", o.clips, o.progress && StderrIsTerminal());
-  // One clip that cannot be written fails the session (a session is generated whole).
-  try {
-    ParallelFor(
-        plan.clips.size(), {.jobs = o.jobs},
-        [&](size_t i) { outputs[i] = WriteClip(&plan.clips[i], plan, o, stage, encoder_threads); },
-        [&](size_t) { progress.Advance(); });
-  } catch (...) {
-    fs::remove_all(stage, ec);
-    throw;
+// A clip in session.json: what the recording person notes (file, object, anchor, camera).
+json ManifestClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPlan& c,
+                      const ClipOutput& co) {
+  json clip = {{"id", c.id},
+               {"path", "clips/" + c.id + ".mov"},
+               {"object", c.object->id},
+               {"material", c.material->name},
+               {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
+               {"temperature_c", c.temperature_c},
+               {"camera", CameraJson(c.camera)},
+               {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)}};
+  if (co.anchor_pixel.x >= 0) clip["anchor_pixel"] = {co.anchor_pixel.x, co.anchor_pixel.y};
+  if (o.zed) {
+    clip["zed"] = {{"depth", "zed/" + c.id + "_depth.png"}};
+    if (co.zed_pixel.x >= 0) clip["zed"]["pixel"] = {co.zed_pixel.x, co.zed_pixel.y};
   }
-  progress.Finish();
+  return clip;
+}
 
-  // The lidar scan of the whole scene: every anchor's marker.
-  LidarScanOptions lo;
-  lo.duration_s = o.lidar_scan_s;
-  lo.range_noise_m = o.lidar_range_noise_m;
-  lidar::LvxDevice dev;
-  dev.lidar_sn = "3GGDJ6K00100101";
-  dev.type = 6;  // Mid-70
-  lidar::WriteLvx(stage / "lidar" / "scan_000.lvx", {dev},
-                  ScanLidar(plan.anchors, plan.rig, lo, o.seed ^ 0x11DA5ULL));
+// A clip in truth.json: everything the generator knows of it.
+json TruthClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPlan& c,
+                   const ClipOutput& co) {
+  json sounds = json::array();
+  for (const SoundDistractor& d : c.sounds)
+    sounds.push_back({{"kind", d.kind}, {"t_s", d.t_s}, {"peak", d.level}});
+  const char* visual = c.visual == VisualDistractor::kWalker   ? "walker"
+                       : c.visual == VisualDistractor::kBranch ? "branch"
+                                                               : "none";
+  return {{"id", c.id},
+          {"file", "clips/" + c.id + ".mov"},
+          {"object", c.object->id},
+          {"shape", ShapeName(*c.object)},
+          {"object_size_m", Vec(c.object->parts[0].size_m)},
+          {"parts", PartsJson(*c.object)},
+          {"material", c.material->name},
+          {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
+          {"temperature_c", c.temperature_c},
+          {"speed_of_sound_m_s", c.speed_of_sound_m_s},
+          {"t_hw_s", c.t_hw_s},
+          {"fps", o.fps},
+          {"time_base", StrCat("1/", c.time_base_den)},
+          {"frames", c.frame_ticks.size()},
+          {"exposure_s", c.exposure_s},
+          {"rolling_shutter_readout_s", c.readout_s},
+          {"zoom", c.zoom},
+          {"camera", CameraJson(c.camera)},
+          {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)},
+          {"noise_rms", c.noise_rms},
+          {"reverb", c.reverb},
+          {"distractors", {{"visual", visual}, {"sounds", sounds}}},
+          {"masks_file", "truth/" + c.id + "_masks.json"},
+          {"events", TruthEventsJson(o, c, co)}};
+}
 
-  // session.json: what a person writes after a day of recording (design §4).
+// session.json: what a person writes after a day of recording (design §4).
+json SessionJson(const SynthOptions& o, const SessionPlan& plan,
+                 const std::vector<ClipOutput>& outputs) {
   const Rig& rig = plan.rig;
   json anchors = json::array();
   for (const Anchor& a : plan.anchors) {
@@ -582,107 +624,38 @@ SynthSummary GenerateSession(const SynthOptions& o) {
                          {"min_reflectivity", 150}}}});
   }
   json clips = json::array();
-  json truth_clips = json::array();
-  int n_events = 0;
-  for (size_t i = 0; i < plan.clips.size(); ++i) {
-    const ClipPlan& c = plan.clips[i];
-    const ClipOutput& co = outputs[i];
-    json clip = {{"id", c.id},
-                 {"path", "clips/" + c.id + ".mov"},
-                 {"object", c.object->id},
-                 {"material", c.material->name},
-                 {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
-                 {"temperature_c", c.temperature_c},
-                 {"camera", CameraJson(c.camera)},
-                 {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)}};
-    if (co.anchor_pixel.x >= 0) clip["anchor_pixel"] = {co.anchor_pixel.x, co.anchor_pixel.y};
-    if (o.zed) {
-      clip["zed"] = {{"depth", "zed/" + c.id + "_depth.png"}};
-      if (co.zed_pixel.x >= 0) clip["zed"]["pixel"] = {co.zed_pixel.x, co.zed_pixel.y};
-    }
-    clips.push_back(clip);
+  for (size_t i = 0; i < plan.clips.size(); ++i)
+    clips.push_back(ManifestClipJson(o, plan, plan.clips[i], outputs[i]));
+  return {{"format", "avd-session"},
+          {"version", 1},
+          {"name", StrCat("synth-seed", o.seed)},
+          {"device",
+           {{"make", "avd-synth"},
+            {"model", "synthetic 240 fps camera"},
+            {"rolling_shutter_readout_s", o.readout_s}}},
+          {"temperature_c", 20.0},
+          {"materials", o.materials},
+          {"rig",
+           {{"lidar", {{"model", "Livox Mid-70"}, {"height_m", rig.lidar_height_m}}},
+            {"lidar_to_camera", Extrinsic(PhoneBaseRotation(), rig.phone_m)},
+            {"lidar_to_zed", Extrinsic(rig.zed.r_cw, rig.zed.center_w)},
+            {"zed",
+             {{"model", "ZED 2"},
+              {"baseline_m", rig.zed_baseline_m},
+              {"camera", CameraJson(rig.zed)}}}}},
+          {"anchors", anchors},
+          {"clips", clips},
+          {"truth", "truth.json"}};
+}
 
-    json events = json::array();
-    for (size_t k = 0; k < c.events.size(); ++k) {
-      const EventTruth& e = c.events[k];
-      json ev = {{"index", e.index},
-                 {"t_contact_s", e.t_contact_s},
-                 {"t_sound_s", e.t_sound_s},
-                 {"range_m", e.range_m},
-                 {"depth_m", e.depth_m},
-                 {"contact_point_m", Vec(e.point_m)},
-                 {"impact_speed_m_s", e.impact_speed_m_s},
-                 {"comes_to_rest", e.comes_to_rest},
-                 {"frame_e", e.frame_e},
-                 {"frame_s", e.frame_s},
-                 {"t_frame_e_s", c.FramePts(static_cast<size_t>(e.frame_e))},
-                 {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
-                 {"sound_peak", e.peak_level},
-                 {"sound_seed", e.sound_seed}};
-      // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
-      // real contacts, but no method can time their sound; scores keep them apart.
-      // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
-      const double snr_db = c.noise_rms <= 0   ? 120.0
-                            : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms)
-                                               : -120.0;
-      ev["snr_db"] = snr_db;
-      ev["audible"] = snr_db >= o.audible_snr_db;
-      ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
-      events.push_back(ev);
-      ++n_events;
-    }
-    json sounds = json::array();
-    for (const SoundDistractor& d : c.sounds)
-      sounds.push_back({{"kind", d.kind}, {"t_s", d.t_s}, {"peak", d.level}});
-    const char* visual = c.visual == VisualDistractor::kWalker   ? "walker"
-                         : c.visual == VisualDistractor::kBranch ? "branch"
-                                                                 : "none";
-    truth_clips.push_back({{"id", c.id},
-                           {"file", "clips/" + c.id + ".mov"},
-                           {"object", c.object->id},
-                           {"shape", ShapeName(*c.object)},
-                           {"object_size_m", Vec(c.object->parts[0].size_m)},
-                           {"parts", PartsJson(*c.object)},
-                           {"material", c.material->name},
-                           {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
-                           {"temperature_c", c.temperature_c},
-                           {"speed_of_sound_m_s", c.speed_of_sound_m_s},
-                           {"t_hw_s", c.t_hw_s},
-                           {"fps", o.fps},
-                           {"time_base", StrCat("1/", c.time_base_den)},
-                           {"frames", c.frame_ticks.size()},
-                           {"exposure_s", c.exposure_s},
-                           {"rolling_shutter_readout_s", c.readout_s},
-                           {"zoom", c.zoom},
-                           {"camera", CameraJson(c.camera)},
-                           {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)},
-                           {"noise_rms", c.noise_rms},
-                           {"reverb", c.reverb},
-                           {"distractors", {{"visual", visual}, {"sounds", sounds}}},
-                           {"masks_file", "truth/" + c.id + "_masks.json"},
-                           {"events", events}});
-  }
-  const json session = {{"format", "avd-session"},
-                        {"version", 1},
-                        {"name", StrCat("synth-seed", o.seed)},
-                        {"device",
-                         {{"make", "avd-synth"},
-                          {"model", "synthetic 240 fps camera"},
-                          {"rolling_shutter_readout_s", o.readout_s}}},
-                        {"temperature_c", 20.0},
-                        {"materials", o.materials},
-                        {"rig",
-                         {{"lidar", {{"model", "Livox Mid-70"}, {"height_m", rig.lidar_height_m}}},
-                          {"lidar_to_camera", Extrinsic(PhoneBaseRotation(), rig.phone_m)},
-                          {"lidar_to_zed", Extrinsic(rig.zed.r_cw, rig.zed.center_w)},
-                          {"zed",
-                           {{"model", "ZED 2"},
-                            {"baseline_m", rig.zed_baseline_m},
-                            {"camera", CameraJson(rig.zed)}}}}},
-                        {"anchors", anchors},
-                        {"clips", clips},
-                        {"truth", "truth.json"}};
-  const json truth = {
+// truth.json: the generator, its conventions, the session's t_hw, the anchors, every clip.
+json TruthJson(const SynthOptions& o, const SessionPlan& plan,
+               const std::vector<ClipOutput>& outputs) {
+  const Rig& rig = plan.rig;
+  json truth_clips = json::array();
+  for (size_t i = 0; i < plan.clips.size(); ++i)
+    truth_clips.push_back(TruthClipJson(o, plan, plan.clips[i], outputs[i]));
+  return {
       {"format", "avd-truth"},
       {"version", 1},
       {"generator",
@@ -709,22 +682,84 @@ SynthSummary GenerateSession(const SynthOptions& o) {
          return a;
        }()},
       {"clips", truth_clips}};
-  // What is written is checked, not what is in memory: a NaN or an infinity is a number here but
-  // null in the file.
-  const std::string session_text = session.dump(2) + "\n", truth_text = truth.dump(2) + "\n";
-  avd::json::Validate(json::parse(session_text), avd::json::Schema("session"),
-                      "session.json (generated)");
-  avd::json::Validate(json::parse(truth_text), avd::json::Schema("truth"),
-                      "truth.json (generated)");
-  WriteFileAtomic(stage / "session.json", session_text);
-  WriteFileAtomic(stage / "truth.json", truth_text);
+}
 
+// The clips, on the pool; one clip that cannot be written fails the session (a session is
+// generated whole).
+std::vector<ClipOutput> WriteClips(SessionPlan& plan, const SynthOptions& o,
+                                   const fs::path& stage) {
+  // One encoder thread per clip: x264 output then depends on nothing but the inputs, and the
+  // clips are parallel anyway.
+  const int encoder_threads = 1;
+  std::vector<ClipOutput> outputs(plan.clips.size());
+  Progress progress("avd-synth: clips", o.clips, o.progress && StderrIsTerminal());
+  ParallelFor(
+      plan.clips.size(), {.jobs = o.jobs},
+      [&](size_t i) { outputs[i] = WriteClip(&plan.clips[i], plan, o, stage, encoder_threads); },
+      [&](size_t) { progress.Advance(); });
+  progress.Finish();
+  return outputs;
+}
+
+// The lidar scan of the whole scene: every anchor's marker.
+void WriteLidar(const SessionPlan& plan, const SynthOptions& o, const fs::path& stage) {
+  LidarScanOptions lo;
+  lo.duration_s = o.lidar_scan_s;
+  lo.range_noise_m = o.lidar_range_noise_m;
+  lidar::LvxDevice dev;
+  dev.lidar_sn = "3GGDJ6K00100101";
+  dev.type = 6;  // Mid-70
+  lidar::WriteLvx(stage / "lidar" / "scan_000.lvx", {dev},
+                  ScanLidar(plan.anchors, plan.rig, lo, o.seed ^ 0x11DA5ULL));
+}
+
+// What is written is checked, not what is in memory: a NaN or an infinity is a number here but
+// null in the file.
+void WriteChecked(const fs::path& path, const json& doc, const char* schema, const char* what) {
+  const std::string text = doc.dump(2) + "\n";
+  avd::json::Validate(json::parse(text), avd::json::Schema(schema), what);
+  WriteFileAtomic(path, text);
+}
+}  // namespace
+
+SynthSummary GenerateSession(const SynthOptions& o) {
+  const auto start = std::chrono::steady_clock::now();
+  o.Check();
+  std::error_code ec;
+  // A session is recognised by its truth.json (generator avd-synth): --force replaces only that,
+  // never a recorded session or a user's folder.
+  static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth",
+                                   "/generator/tool"};
+  const OutputTarget target(o.out_dir, kSession, o.also_read);
+  const fs::path& out = target.path();
+  if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
+    throw Error(kComponent,
+                StrCat(o.out_dir.string(), ": exists and is not empty (use --force to replace it)"),
+                ErrorKind::kUsage);
+  }
+  SessionPlan plan = PlanSession(o);
+  RemoveStaleStages(out);
+  const fs::path stage = StagingPath(out);
+  fs::remove_all(stage, ec);
+  for (const char* sub : {"clips", "lidar", "zed", "truth"}) fs::create_directories(stage / sub);
+  std::vector<ClipOutput> outputs;
+  try {
+    outputs = WriteClips(plan, o, stage);
+  } catch (...) {
+    fs::remove_all(stage, ec);
+    throw;
+  }
+  WriteLidar(plan, o, stage);
+  WriteChecked(stage / "session.json", SessionJson(o, plan, outputs), "session",
+               "session.json (generated)");
+  WriteChecked(stage / "truth.json", TruthJson(o, plan, outputs), "truth",
+               "truth.json (generated)");
   // Into place: an interrupted run leaves any previous session as it was.
   SwapDirectoryInto(stage, out);
   SynthSummary s;
   s.out_dir = out;
   s.clips = o.clips;
-  s.events = n_events;
+  for (const ClipPlan& c : plan.clips) s.events += static_cast<int>(c.events.size());
   s.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   return s;
 }

@@ -1,0 +1,341 @@
+// A clip's entry (docs/dataset.md, "cache"): its frames cropped and scaled, PTS, audio and masks
+// decoded once into an HDF5 file keyed by the clip's content and the options, hashed beside it
+// so a damaged entry is rebuilt rather than reused.
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/json.h"
+#include "libavd/core/log.h"
+#include "libavd/core/paths.h"
+#include "libavd/core/stats.h"
+#include "libavd/core/rle.h"
+#include "libavd/dataset/build_internal.h"
+#include "libavd/dataset/event_record.h"
+#include "libavd/dataset/h5.h"
+#include "libavd/media/audio_reader.h"
+#include "libavd/media/video_reader.h"
+
+namespace fs = std::filesystem;
+
+namespace avd::dataset::build_detail {
+namespace {
+constexpr int kEntryFormat =
+    2;  // bump when the cached entry layout or its pixels change (2: RGB from swscale)
+}  // namespace
+
+namespace {
+cv::Rect CropFor(const ClipSpec& c, int w, int h, const FrameOptions& f) {
+  if (f.crop_width <= 0 || f.crop_height <= 0 || f.crop_width >= w || f.crop_height >= h) {
+    return cv::Rect(0, 0, w, h);
+  }
+  double cx = 0.5 * w, ay = 0.5 * h + (f.anchor_y_frac - 0.5) * f.crop_height;
+  if (c.anchor_pixel) {
+    cx = c.anchor_pixel->x();
+    ay = c.anchor_pixel->y();
+  }
+  int x = static_cast<int>(std::lround(cx - 0.5 * f.crop_width));
+  int y = static_cast<int>(std::lround(ay - f.anchor_y_frac * f.crop_height));
+  x = std::clamp(x, 0, w - f.crop_width) & ~1;  // even: 4:2:0 chroma stays aligned
+  y = std::clamp(y, 0, h - f.crop_height) & ~1;
+  return cv::Rect(x, y, f.crop_width, f.crop_height);
+}
+}  // namespace
+
+json FrameOptionsJson(const FrameOptions& f) {
+  return {{"crop", {f.crop_width, f.crop_height}},
+          {"anchor_y_frac", f.anchor_y_frac},
+          {"scale", f.scale}};
+}
+
+namespace {
+// Decodes the part inside `crop` of a full-frame COCO RLE mask (column-major runs starting
+// with background) into a 0/1 image of the crop's size.
+cv::Mat DecodeRleCrop(const json& rle, const cv::Rect& crop) {
+  cv::Mat m = cv::Mat::zeros(crop.height, crop.width, CV_8U);
+  RleForEachSet(rle["counts"].get<std::vector<int64_t>>(), rle["size"][0].get<int64_t>(),
+                rle["size"][1].get<int64_t>(), [&](int y, int x) {
+                  const int cx = x - crop.x, cy = y - crop.y;
+                  if (cx >= 0 && cy >= 0 && cx < crop.width && cy < crop.height)
+                    m.at<uint8_t>(cy, cx) = 1;
+                });
+  return m;
+}
+
+struct EntryInfo {
+  cv::Rect crop;
+  int out_w = 0, out_h = 0;
+  int source_w = 0, source_h = 0;
+};
+
+// Writes the entry file: video [T,H,W,3] RGB, video_pts [T], audio [N], masks [T,H,W] when the
+// truth has them; attributes with the media facts.
+// Rejects a clip whose decoder reported more damage than the build allows (flipped bits, a cut
+// in the data): its frames hold invented pixels and its ranges would be silently wrong.
+void CheckDecodeDamage(const std::string& clip, const media::DecodeDamage& d, int max_errors) {
+  if (d.total() <= max_errors) return;
+  throw Error(kComponent,
+              StrCat(clip, ": damaged data: the decoder concealed errors in ", d.damaged_frames,
+                     " frame(s) and refused ", d.refused_packets, " packet(s) (first: ", d.first,
+                     "); the build allows ", max_errors, " (decode.max_errors in build.json)"));
+}
+
+void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
+  const ClipSpec& c = *q.clip;
+  media::VideoReaderOptions open_options;
+  open_options.threads = decoder_threads;
+  media::VideoReader reader(c.path.string(), open_options);
+  const media::VideoStreamInfo& vi = reader.info();
+  const auto& table = reader.Timestamps();
+  if (table.size() < 2)
+    throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
+  const cv::Rect crop = CropFor(c, vi.width, vi.height, o.frames);
+  const int out_w = std::max(2, static_cast<int>(std::lround(crop.width * o.frames.scale)));
+  const int out_h = std::max(2, static_cast<int>(std::lround(crop.height * o.frames.scale)));
+  media::VideoReaderOptions vo;
+  vo.pixel_format = media::PixelFormat::kRgb;  // the layout's order, straight from swscale
+  if (crop != cv::Rect(0, 0, vi.width, vi.height)) vo.crop = crop;
+  if (out_w != crop.width || out_h != crop.height) {
+    vo.width = out_w;
+    vo.height = out_h;
+  }
+  reader.SetOutput(vo);
+  media::AudioReaderOptions ao;
+  ao.mono = true;
+  ao.sample_rate_hz = o.audio_rate_hz;
+  media::AudioStreamInfo audio_info;
+  const media::AudioBuffer audio = media::ReadAudio(c.path.string(), ao, &audio_info);
+
+  AtomicFile file(path);
+  {
+    h5::Handle f = h5::CreateFile(file.temp_path());
+    const hsize_t t = table.size();
+    const int level = o.compression_level;
+    h5::Handle video = h5::CreateChunked(
+        f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
+        {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
+    std::vector<double> pts;
+    pts.reserve(table.size());
+    media::VideoFrame fr;
+    while (reader.Read(&fr)) {
+      if (pts.size() >= table.size()) {
+        throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ",
+                                       table.size(), " packets"));
+      }
+      if (!fr.image.isContinuous()) fr.image = fr.image.clone();
+      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data,
+                     fr.image.total() * 3, level);
+      pts.push_back(fr.pts_s);
+    }
+    media::DecodeDamage damage = reader.damage();
+    damage.Add(audio_info.damage);
+    CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
+    if (pts.size() != table.size()) {
+      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(),
+                                     " frames decode but the container lists ", table.size()));
+    }
+    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {t}, pts.data());
+    const hsize_t n = static_cast<hsize_t>(audio.samples.size());
+    const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
+    h5::Handle ad =
+        h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
+    for (hsize_t off = 0; off < n; off += achunk) {
+      const float* from = audio.samples.data() + off;
+      std::vector<float> last;  // only the last chunk is short: zero-padded to the chunk size
+      if (off + achunk > n) {
+        last.assign(achunk, 0.0f);
+        std::copy(from, from + (n - off), last.begin());
+        from = last.data();
+      }
+      h5::WriteChunk(ad.get(), {off}, from, achunk * sizeof(float), level);
+    }
+    int64_t has_masks = 0;
+    if (q.truth_clip && q.truth_clip->contains("masks_file")) {
+      const fs::path mf = ResolveInside(
+          q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
+      const json masks = LoadMasks(mf);
+      const auto& frames = masks["frames"];
+      // Each mask belongs to the frame with its PTS, never to a position in a list.
+      if (frames.size() != pts.size()) {
+        throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ",
+                                       c.path.string(), " decodes to ", pts.size()));
+      }
+      for (size_t i = 0; i < frames.size(); ++i) {
+        const double mp = frames[i].value("pts_s", std::numeric_limits<double>::quiet_NaN());
+        if (!(std::abs(mp - pts[i]) < 0.25 / 1000.0)) {
+          throw Error(kComponent,
+                      StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ", i,
+                             " of ", c.path.string(), " has PTS ", pts[i], " s"));
+        }
+      }
+      {
+        has_masks = 1;
+        h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8,
+                                          {t, hsize_t(out_h), hsize_t(out_w)},
+                                          {1, hsize_t(out_h), hsize_t(out_w)}, o.compression_level);
+        for (size_t i = 0; i < frames.size(); ++i) {
+          cv::Mat m = cv::Mat::zeros(out_h, out_w, CV_8U);
+          if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height &&
+              frames[i]["rle"]["size"][1] == vi.width) {
+            const cv::Mat part = DecodeRleCrop(frames[i]["rle"], crop);
+            if (part.size() != m.size())
+              cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
+            else
+              part.copyTo(m);
+          }
+          h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
+        }
+      }
+    }
+    h5::SetAttr(f.get(), "frames", static_cast<int64_t>(t));
+    h5::SetAttr(f.get(), "width", static_cast<int64_t>(out_w));
+    h5::SetAttr(f.get(), "height", static_cast<int64_t>(out_h));
+    h5::SetAttr(f.get(), "channel_order", std::string("RGB"));
+    h5::SetAttr(f.get(), "source_width", static_cast<int64_t>(vi.width));
+    h5::SetAttr(f.get(), "source_height", static_cast<int64_t>(vi.height));
+    h5::SetAttr(f.get(), "crop_x", static_cast<int64_t>(crop.x));
+    h5::SetAttr(f.get(), "crop_y", static_cast<int64_t>(crop.y));
+    h5::SetAttr(f.get(), "crop_width", static_cast<int64_t>(crop.width));
+    h5::SetAttr(f.get(), "crop_height", static_cast<int64_t>(crop.height));
+    h5::SetAttr(f.get(), "scale", o.frames.scale);
+    h5::SetAttr(f.get(), "video_codec", vi.codec);
+    h5::SetAttr(f.get(), "video_time_base", vi.time_base.str());
+    h5::SetAttr(f.get(), "rotation_deg", static_cast<int64_t>(vi.rotation_deg));
+    h5::SetAttr(f.get(), "audio_t0_s", audio.t0_s);
+    h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
+    h5::SetAttr(f.get(), "audio_samples", static_cast<int64_t>(audio.frames()));
+    h5::SetAttr(f.get(), "has_masks", has_masks);
+    h5::SetAttr(f.get(), "decode_damaged_frames", damage.damaged_frames);
+    if (!damage.first.empty()) h5::SetAttr(f.get(), "decode_damage_first", damage.first);
+    h5::FlushFile(f.get(), file.temp_path());
+  }
+  file.Commit();
+}
+
+// Each entry's SHA-256 is recorded beside it (<key>.h5.sha256) once the entry is complete. An
+// entry is reused only while its bytes still hash to that: one damaged on disk, half copied or
+// edited is decoded again, never copied into a dataset (where avd-eval would fail much later).
+fs::path EntryHashPath(const fs::path& entry) { return fs::path(entry.string() + ".sha256"); }
+
+std::string RecordEntryHash(const fs::path& entry) {
+  std::string sha = Sha256File(entry);
+  WriteFileAtomic(EntryHashPath(entry), sha + "\n");
+  return sha;
+}
+
+// The recorded hash of a cached entry that is intact; empty when there is none to reuse.
+std::string IntactEntry(const fs::path& entry) {
+  std::error_code ec;
+  if (!fs::exists(entry, ec)) return "";
+  std::string recorded;
+  if (fs::exists(EntryHashPath(entry), ec)) recorded = ReadFile(EntryHashPath(entry));
+  while (!recorded.empty() && std::isspace(static_cast<unsigned char>(recorded.back())))
+    recorded.pop_back();
+  if (recorded.empty()) {
+    LogInfo(kComponent, StrCat(entry.string(),
+                               ": cached entry without a recorded hash: decoding the clip again"));
+    return "";
+  }
+  if (Sha256File(entry) != recorded) {
+    LogWarning(kComponent,
+               StrCat(entry.string(),
+                      ": cached entry is damaged (its bytes no longer hash to the SHA-256 recorded "
+                      "when it was written): decoding the clip again"));
+    return "";
+  }
+  return recorded;
+}
+
+std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptions& o) {
+  json k = {{"format", kEntryFormat},
+            {"clip_sha256", clip_sha},
+            {"frames", FrameOptionsJson(o.frames)},
+            {"audio_rate_hz", o.audio_rate_hz},
+            {"compression_level", o.compression_level}};
+  if (q.clip->anchor_pixel)
+    k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
+  if (q.truth_clip && q.truth_clip->contains("masks_file")) {
+    k["masks_sha256"] = Sha256File(ResolveInside(
+        q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
+  }
+  return Sha256Hex(k.dump());
+}
+
+// Truth events of a synthetic clip, in the sequence's (cropped, scaled) pixels.
+json TruthEvents(const Seq& q, const h5::Handle& entry) {
+  json rows = json::array();
+  if (!q.truth_clip) return rows;
+  const PixelMap map{.crop_x = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_x")),
+                     .crop_y = static_cast<double>(h5::GetAttrInt(entry.get(), "crop_y")),
+                     .scale = h5::GetAttrDouble(entry.get(), "scale")};
+  const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")),
+                       static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
+  for (const json& t : (*q.truth_clip)["events"]) {
+    EventRecord e = EventFromTruth(t, *q.truth_clip, map);
+    e.sequence = q.id;
+    e.material = q.clip->material;
+    e.object = q.clip->object;
+    // Whether the object is in the (cropped) frames at I_e: half its box or more inside. A throw
+    // may land outside the crop; such an event can be heard but not seen.
+    e.visible = !e.bbox.empty() && 2 * (e.bbox & frame).area() >= e.bbox.area();
+    rows.push_back(ToJson(e));
+  }
+  return rows;
+}
+}  // namespace
+
+// The decoded entry of one clip and what the dataset records of it, or why it is rejected.
+json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decoder_threads,
+                 fs::path* entry_out, bool* reused) {
+  std::error_code ec;
+  if (!q.geometry_error.empty()) throw Error(kComponent, q.geometry_error);
+  if (!fs::exists(q.clip->path, ec))
+    throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
+  ZedBaseline(*q.session, *q.clip, o, &q);
+  const std::string sha = Sha256File(q.clip->path);
+  json sources = json::array({{{"path", q.session->name + "/" + q.clip->path_rel},
+                               {"sha256", sha},
+                               {"bytes", fs::file_size(q.clip->path)}}});
+  if (q.clip->zed_depth && fs::is_regular_file(*q.clip->zed_depth, ec)) {
+    sources.push_back({{"path", q.session->name + "/" + q.clip->zed_depth_rel},
+                       {"sha256", Sha256File(*q.clip->zed_depth)},
+                       {"bytes", fs::file_size(*q.clip->zed_depth)}});
+  }
+  const fs::path entry = cache / (EntryKey(q, sha, o) + ".h5");
+  std::string entry_sha = o.use_cache ? IntactEntry(entry) : "";
+  *reused = !entry_sha.empty();
+  if (!*reused) {
+    WriteEntry(q, o, entry, decoder_threads);
+    entry_sha = RecordEntryHash(entry);
+  }
+  h5::Handle f = h5::OpenFile(entry);
+  // A reused entry passed the damage check of the build that wrote it, perhaps with a looser limit.
+  if (h5::HasAttr(f.get(), "decode_damaged_frames")) {
+    media::DecodeDamage d;
+    d.damaged_frames = h5::GetAttrInt(f.get(), "decode_damaged_frames");
+    if (h5::HasAttr(f.get(), "decode_damage_first"))
+      d.first = h5::GetAttrString(f.get(), "decode_damage_first");
+    CheckDecodeDamage(q.clip->path.string(), d, o.max_decode_errors);
+  }
+  json m = {{"attrs", q.attrs},          {"split", SplitName(q.split)},
+            {"order", q.order},          {"entry", entry.filename().string()},
+            {"entry_sha256", entry_sha}, {"sources", sources}};
+  m["attrs"]["source_sha256"] = sha;
+  m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
+  m["events"] = TruthEvents(q, f);
+  if (!q.zed_missing.empty()) {
+    m["zed_missing"] = {{"sequence", q.id},
+                        {"path", q.session->name + "/" + q.clip->zed_depth_rel},
+                        {"reason", q.zed_missing}};
+  }
+  *entry_out = entry;
+  return m;
+}
+
+}  // namespace avd::dataset::build_detail

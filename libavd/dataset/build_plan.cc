@@ -1,0 +1,229 @@
+// The build's plan (docs/dataset.md): every clip of every session, its anchor and geometry from
+// the lidar, its split, and the ZED baseline.
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <set>
+
+#include "libavd/core/air.h"
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/json.h"
+#include "libavd/core/log.h"
+#include "libavd/core/paths.h"
+#include "libavd/core/stats.h"
+#include "libavd/dataset/build_internal.h"
+#include "libavd/lidar/cloud.h"
+#include "libavd/stereo/depth_map.h"
+
+namespace fs = std::filesystem;
+
+namespace avd::dataset::build_detail {
+namespace {
+const double kNaN = std::numeric_limits<double>::quiet_NaN();
+}  // namespace
+
+namespace {
+struct AnchorResult {
+  bool ok = false;
+  std::string error;
+  Eigen::Vector3d contact = Eigen::Vector3d::Zero();
+  double sigma_m = 0;
+  int points = 0;
+  std::string method;
+};
+
+std::string SeqId(const Session& s, const ClipSpec& c) { return s.name + "." + c.id; }
+
+std::map<std::string, AnchorResult> ResolveAnchors(
+    const Session& s, const BuildOptions& o, std::map<std::string, lidar::Cloud::Ptr>* clouds) {
+  std::map<std::string, AnchorResult> out;
+  for (const AnchorSpec& a : s.anchors) {
+    AnchorResult r;
+    try {
+      if (a.position_m) {
+        r.contact = *a.position_m;
+        r.method = "given";
+        r.ok = true;
+      } else {
+        const std::string key = a.lidar->string();
+        if (!clouds->count(key)) (*clouds)[key] = lidar::ReadPointCloud(*a.lidar);
+        lidar::MarkerOptions mo = o.marker;
+        if (a.min_reflectivity >= 0) mo.min_reflectivity = a.min_reflectivity;
+        const lidar::MarkerFit fit = lidar::FindMarker(*(*clouds)[key], *a.hint_m, mo);
+        r.contact = fit.centroid + a.contact_offset_m;
+        r.sigma_m = fit.centroid_sigma_m;
+        r.points = fit.points;
+        r.method = "marker";
+        r.ok = true;
+      }
+    } catch (const Error& e) {
+      r.error = StrCat("anchor ", a.id, ": ", e.what());
+    }
+    out[a.id] = r;
+  }
+  return out;
+}
+
+// Range, depth and the ZED baseline of one clip; an error string when they cannot be had.
+void Geometry(const Session& s, const ClipSpec& c, const AnchorResult& a, const BuildOptions& o,
+              Seq* q) {
+  if (!a.ok) {
+    q->geometry_error = a.error;
+    return;
+  }
+  const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
+  if (!ext) {
+    q->geometry_error =
+        "no lidar_to_camera extrinsics (rig or clip): the phone's position is unknown";
+    return;
+  }
+  const Eigen::Vector3d cam = ext->Center();
+  const double range = (a.contact - cam).norm();
+  double depth = kNaN;
+  if (c.lidar_to_camera) {
+    depth = c.lidar_to_camera->Apply(a.contact).z();
+  } else if (c.anchor_pixel && c.camera) {
+    const double x = (c.anchor_pixel->x() - c.camera->cx) / c.camera->fx;
+    const double y = (c.anchor_pixel->y() - c.camera->cy) / c.camera->fy;
+    depth = range / std::sqrt(1 + x * x + y * y);
+  } else {
+    depth = ext->Apply(a.contact).z();
+  }
+  json& at = q->attrs;
+  at["range_m"] = range;
+  at["range_sigma_m"] = a.sigma_m;
+  at["depth_m"] = depth;
+  at["anchor_method"] = a.method;
+  at["anchor_points"] = a.points;
+  at["contact_point_m"] = json::array({a.contact.x(), a.contact.y(), a.contact.z()});
+  q->bin = RangeBins(o.bins_m, kComponent).NameOf(range);
+  at["distance_bin"] = q->bin;
+}
+}  // namespace
+
+// The stereo baseline (paper Table III): the ZED's depth at the anchor's ZED pixel, and the
+// range from the phone that it implies. Decoding the PNG is per clip, so workers do it. A baseline
+// the manifest asks for but that cannot be had is never dropped silently: its reason goes into
+// q->zed_missing (the card's zed_missing list, and a warning).
+void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq* q) {
+  json& at = q->attrs;
+  double zed_depth = kNaN, zed_range = kNaN, zed_spread = kNaN;
+  int zed_valid = 0;
+  const std::optional<Extrinsic> ext = c.lidar_to_camera ? c.lidar_to_camera : s.lidar_to_camera;
+  if (c.zed_depth) {
+    try {
+      if (!c.zed_pixel) throw Error(kComponent, "the manifest gives no zed/pixel for the anchor");
+      const cv::Mat d = stereo::ReadDepthMap(*c.zed_depth, c.zed_pfm_unit_m);
+      const double u = c.zed_pixel->x(), v = c.zed_pixel->y();
+      if (!(u >= -0.5 && v >= -0.5 && u < d.cols - 0.5 && v < d.rows - 0.5)) {
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": zed/pixel (", u, ", ", v,
+                                       ") lies outside its ", d.cols, "x", d.rows, " depth map"));
+      }
+      const stereo::DepthSample smp = stereo::SampleDepth(d, u, v, o.zed_window_px);
+      if (smp.valid == 0) {
+        throw Error(kComponent, StrCat(c.zed_depth->string(), ": no valid depth within ",
+                                       o.zed_window_px, " px of zed/pixel (", u, ", ", v, ")"));
+      }
+      zed_depth = smp.depth_m;
+      zed_spread = smp.spread_m;
+      zed_valid = smp.valid;
+      const json& rig = s.manifest.value("rig", json::object());
+      if (!ext || !s.lidar_to_zed || !rig.contains("zed") || !rig["zed"].contains("camera")) {
+        throw Error(kComponent,
+                    "the rig gives no lidar_to_zed extrinsics or no zed/camera intrinsics: the ZED "
+                    "depth cannot be "
+                    "turned into a range from the phone");
+      }
+      const json& k = rig["zed"]["camera"];
+      const Eigen::Vector3d p_zed(
+          zed_depth * (u - k["cx_px"].get<double>()) / k["fx_px"].get<double>(),
+          zed_depth * (v - k["cy_px"].get<double>()) / k["fy_px"].get<double>(), zed_depth);
+      const Eigen::Vector3d p_lidar =
+          s.lidar_to_zed->rotation.transpose() * (p_zed - s.lidar_to_zed->translation_m);
+      zed_range = (p_lidar - ext->Center()).norm();
+    } catch (const Error& e) {
+      at["zed_error"] = e.what();
+      q->zed_missing = e.what();
+    }
+  }
+  at["zed_depth_m"] = avd::json::NumberOrNull(zed_depth);
+  at["zed_range_m"] = avd::json::NumberOrNull(zed_range);
+  at["zed_spread_m"] = avd::json::NumberOrNull(zed_spread);
+  at["zed_valid_px"] = zed_valid;
+}
+
+Plan MakePlan(const BuildOptions& o) {
+  Plan p;
+  std::set<std::string> names;
+  std::map<fs::path, fs::path> given;  // real folder -> as given
+  for (const fs::path& dir : o.sessions) {
+    std::error_code ec;
+    const fs::path real = fs::weakly_canonical(fs::absolute(dir), ec);
+    if (const auto [it, fresh] = given.emplace(real, dir); !fresh) {
+      throw Error(
+          kComponent,
+          StrCat("--session ", dir.string(), " is given twice",
+                 it->second == dir ? std::string() : StrCat(" (also as ", it->second.string(), ")"),
+                 ": its clips would be in the dataset twice, perhaps in train and in test"),
+          ErrorKind::kUsage);
+    }
+    Session s = LoadSession(dir);
+    std::string name = s.name;
+    for (int k = 2; names.count(name); ++k) name = StrCat(s.name, "-", k);
+    s.name = name;
+    names.insert(name);
+    p.sessions.push_back(std::move(s));
+  }
+  std::string key_text = BuildConfigJson(o).dump();
+  std::map<std::string, lidar::Cloud::Ptr> clouds;
+  for (const Session& s : p.sessions) {
+    key_text += s.name + s.manifest_sha256 + s.truth_sha256;
+    const auto anchors = ResolveAnchors(s, o, &clouds);
+    std::map<std::string, const json*> truth_by_clip;
+    if (s.truth) {
+      for (const json& tc : (*s.truth)["clips"]) truth_by_clip[tc["id"].get<std::string>()] = &tc;
+    }
+    for (const ClipSpec& c : s.clips) {
+      Seq q;
+      q.order = p.seqs.size();
+      q.id = SeqId(s, c);
+      q.session = &s;
+      q.clip = &c;
+      json& at = q.attrs;
+      at["id"] = q.id;
+      at["session"] = s.name;
+      at["clip"] = c.id;
+      at["source"] = s.name + "/" + c.path_rel;
+      at["material"] = c.material;
+      at["object"] = c.object;
+      at["anchor"] = c.anchor;
+      at["temperature_c"] = c.temperature_c;
+      at["speed_of_sound_m_s"] = SpeedOfSound(c.temperature_c);
+      at["device_make"] = c.device_make;
+      at["device_model"] = c.device_model;
+      q.bin = "unknown";
+      const auto it = anchors.find(c.anchor);
+      Geometry(s, c, it->second, o, &q);
+      if (auto t = truth_by_clip.find(c.id); t != truth_by_clip.end()) q.truth_clip = t->second;
+      p.seqs.push_back(std::move(q));
+    }
+  }
+  std::vector<SplitUnit> units;
+  for (const Seq& q : p.seqs) {
+    const std::string group = o.split.by == SplitBy::kObject ? q.clip->object : q.session->name;
+    units.push_back({q.id, group, q.clip->material + "/" + q.bin});
+  }
+  const auto splits = AssignSplits(units, o.split);
+  for (size_t i = 0; i < p.seqs.size(); ++i) {
+    p.seqs[i].split = splits[i];
+    p.seqs[i].attrs["split"] = SplitName(splits[i]);
+  }
+  p.key = Sha256Hex(key_text);
+  return p;
+}
+
+}  // namespace avd::dataset::build_detail

@@ -1,0 +1,72 @@
+// Kinematic fits shared by the frame level (§IV-B: which frames bracket the contact) and the ms
+// level (§IV-C: when, between them, the pre- and post-collision motions meet): lines and
+// parabolas through a coordinate's samples over time. Internal to the pipeline.
+#pragma once
+
+#include <cmath>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <vector>
+
+namespace avd::pipeline::fit {
+
+struct Line {
+  double a = 0, b = 0;  // value = a + b (t - t_ref)
+};
+
+// Least squares line through (t - ref, y).
+inline Line FitLine(const std::vector<double>& t, const std::vector<double>& y, double ref) {
+  const size_t n = t.size();
+  double st = 0, sy = 0, stt = 0, sty = 0;
+  for (size_t i = 0; i < n; ++i) {
+    const double x = t[i] - ref;
+    st += x;
+    sy += y[i];
+    stt += x * x;
+    sty += x * y[i];
+  }
+  Line l;
+  const double den = n * stt - st * st;
+  l.b = std::abs(den) > 1e-18 ? (n * sty - st * sy) / den : 0.0;
+  l.a = (sy - l.b * st) / n;
+  return l;
+}
+
+// Where a set of per-dimension pre/post lines meet best: least squares over the dimensions,
+// each weighted by `weight` (empty: all alike).
+inline double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref,
+            const std::vector<double>& weight = {}) {
+  double num = 0, den = 0;
+  for (size_t d = 0; d < pre.size(); ++d) {
+    const double da = pre[d].a - post[d].a, db = pre[d].b - post[d].b;
+    const double w = weight.empty() ? 1.0 : weight[d];
+    num += w * da * db;
+    den += w * db * db;
+  }
+  return den > 1e-18 ? ref - num / den : std::numeric_limits<double>::quiet_NaN();
+}
+
+inline double SquaredResidual(const Line& l, const std::vector<double>& t, const std::vector<double>& y,
+                       double ref) {
+  double sum = 0;
+  for (size_t i = 0; i < t.size(); ++i) sum += std::pow(y[i] - (l.a + l.b * (t[i] - ref)), 2);
+  return sum;
+}
+
+// Sum of squared residuals of the least-squares parabola through (t - ref, y).
+inline double ParabolaResidual(const std::vector<double>& t, const std::vector<double>& y, double ref) {
+  cv::Mat a(static_cast<int>(t.size()), 3, CV_64F), b(static_cast<int>(t.size()), 1, CV_64F);
+  for (size_t i = 0; i < t.size(); ++i) {
+    const double x = (t[i] - ref) * 100.0;  // scaled to keep the system well conditioned
+    a.at<double>(static_cast<int>(i), 0) = 1;
+    a.at<double>(static_cast<int>(i), 1) = x;
+    a.at<double>(static_cast<int>(i), 2) = x * x;
+    b.at<double>(static_cast<int>(i), 0) = y[i];
+  }
+  cv::Mat coef;
+  cv::solve(a, b, coef, cv::DECOMP_SVD);
+  const cv::Mat r = a * coef - b;
+  return r.dot(r);
+}
+
+}  // namespace avd::pipeline::fit
