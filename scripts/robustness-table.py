@@ -22,10 +22,10 @@ def cell(text):
 
 
 def expected(row):
-    if "kill_ms" in row:
-        ms = row["kill_ms"]
-        return "killed at %s ms: %s hash as before every time" % (
-            ", ".join(str(m) for m in ms), ", ".join("`%s`" % p for p in row.get("intact", [])))
+    if "kill_at" in row:
+        at = row["kill_at"]
+        return "killed at %s %% of a whole run's time: %s hash as before every time" % (
+            ", ".join("%g" % (100 * f) for f in at), ", ".join("`%s`" % p for p in row.get("intact", [])))
     parts = []
     for key in ("stderr", "stdout"):
         want = row.get(key, [])
@@ -43,7 +43,7 @@ def expected(row):
 def table(cases):
     lines = ["| # | tool | bad input or fault | exit | what the test checks | row id |", "|---|---|---|---|---|---|"]
     for i, row in enumerate(cases, 1):
-        code = "killed" if "kill_ms" in row else str(row["exit"])
+        code = "killed" if "kill_at" in row else str(row["exit"])
         lines.append("| %d | `%s` | %s | %s | %s | `%s` |" % (
             i, cell(row["tool"]), cell(row["what"]), code, cell(expected(row)), row["id"]))
     return "\n".join(lines)

@@ -2,7 +2,8 @@
 // one CTest per row. A row prepares its input from the small fixture session and dataset, the
 // committed files in tests/data/bad/ and the setup steps below, runs one real tool under a
 // timeout, and checks the exit code, the message, and that nothing was lost (`intact` paths hash
-// the same before and after; `kill_ms` kills the run at those moments and checks them each time).
+// the same before and after; `kill_at` kills the run at those fractions of a whole run's time and
+// checks them each time).
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -104,6 +105,7 @@ class BadInput : public ::testing::TestWithParam<Case> {
   void SetPts(const fs::path& file, const json& value) const;
   void CorruptChunk(const fs::path& file) const;
   void Kill(const json& row, const std::string& cwd);
+  pid_t Spawn(const json& row, const std::string& cwd) const;
 
   test::TempDir dir;
   int lock_fd_ = -1;
@@ -245,32 +247,51 @@ void BadInput::Setup(const json& s) {
   }
 }
 
-// Kills the command at each of the row's moments; the `intact` paths must hash as before each time.
+// Runs the row's command, with the tools first on PATH, in `cwd`; returns its pid.
+pid_t BadInput::Spawn(const json& row, const std::string& cwd) const {
+  const std::string line = "cd " + test::Quote(cwd) + " && exec " + Expand(row["run"]);
+  const char* argv[] = {"/bin/sh", "-c", line.c_str(), nullptr};
+  const std::string path_env = "PATH=" + test::ToolPath("").string() + ":" + std::getenv("PATH");
+  std::vector<char*> env;
+  for (char** e = environ; *e; ++e) {
+    if (std::string(*e).rfind("PATH=", 0) != 0) env.push_back(*e);
+  }
+  env.push_back(const_cast<char*>(path_env.c_str()));
+  env.push_back(nullptr);
+  pid_t pid = 0;
+  EXPECT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), env.data()),
+            0);
+  return pid;
+}
+
+// Kills the command at each of the row's moments, given as fractions of the time a whole run
+// takes on this machine (measured first, so the moments fall mid-run on a fast machine, a slow
+// one and under the sanitizers alike); the `intact` paths must hash as before each time.
 void BadInput::Kill(const json& row, const std::string& cwd) {
+  const auto t0 = std::chrono::steady_clock::now();
+  int status = 0;
+  const pid_t whole = Spawn(row, cwd);
+  ASSERT_GT(whole, 0);
+  waitpid(whole, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0)
+      << "the whole run failed: " << row["run"];
+  const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  RecordProperty("whole_run_ms", static_cast<int>(run_s * 1e3));
+  // The whole run's output is now the previous result every killed run must leave alone.
   std::vector<std::pair<fs::path, std::map<std::string, std::string>>> before;
   for (const json& p : row["intact"]) before.emplace_back(P(p), Tree(P(p)));
   int killed = 0;
-  for (const json& ms : row["kill_ms"]) {
-    const std::string line = "cd " + test::Quote(cwd) + " && exec " + Expand(row["run"]);
-    const char* argv[] = {"/bin/sh", "-c", line.c_str(), nullptr};
-    const std::string path_env = "PATH=" + test::ToolPath("").string() + ":" + std::getenv("PATH");
-    std::vector<char*> env;
-    for (char** e = environ; *e; ++e) {
-      if (std::string(*e).rfind("PATH=", 0) != 0) env.push_back(*e);
-    }
-    env.push_back(const_cast<char*>(path_env.c_str()));
-    env.push_back(nullptr);
-    pid_t pid = 0;
-    ASSERT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), env.data()),
-              0);
-    std::this_thread::sleep_for(std::chrono::milliseconds(ms.get<int>()));
-    int status = 0;
+  for (const json& at : row["kill_at"]) {
+    const pid_t pid = Spawn(row, cwd);
+    ASSERT_GT(pid, 0);
+    std::this_thread::sleep_for(std::chrono::duration<double>(at.get<double>() * run_s));
     if (waitpid(pid, &status, WNOHANG) == pid) break;  // it finished first: later moments would too
     ::kill(pid, SIGKILL);
     waitpid(pid, &status, 0);
     ++killed;
     for (const auto& [path, tree] : before)
-      EXPECT_EQ(Tree(path), tree) << path << " changed: killed after " << ms << " ms";
+      EXPECT_EQ(Tree(path), tree) << path << " changed: killed at " << at << " of " << run_s
+                                  << " s";
   }
   EXPECT_GE(killed, 2) << "the run ended before it could be killed twice: make the input bigger";
 }
@@ -281,7 +302,7 @@ TEST_P(BadInput, Holds) {
     ASSERT_NO_FATAL_FAILURE(Setup(step)) << step.dump();
   }
   const std::string cwd = row.contains("cwd") ? P(row["cwd"]).string() : dir.path().string();
-  if (row.contains("kill_ms")) {
+  if (row.contains("kill_at")) {
     Kill(row, cwd);
     // The next run completes the work and clears what the killed ones left.
     if (row.contains("then")) {
