@@ -1,12 +1,11 @@
 // A clip's entry (docs/dataset.md, "cache"): its frames cropped and scaled, PTS, audio and masks
 // decoded once into an HDF5 file keyed by the clip's content and the options, hashed beside it
 // so a damaged entry is rebuilt rather than reused.
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "libavd/core/error.h"
@@ -14,8 +13,8 @@
 #include "libavd/core/json.h"
 #include "libavd/core/log.h"
 #include "libavd/core/paths.h"
-#include "libavd/core/stats.h"
 #include "libavd/core/rle.h"
+#include "libavd/core/stats.h"
 #include "libavd/dataset/build_internal.h"
 #include "libavd/dataset/event_record.h"
 #include "libavd/dataset/h5.h"

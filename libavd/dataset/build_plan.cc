@@ -1,11 +1,10 @@
 // The build's plan (docs/dataset.md): every clip of every session, its anchor and geometry from
 // the lidar, its split, and the ZED baseline.
-#include <opencv2/imgproc.hpp>
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
 #include <map>
+#include <opencv2/imgproc.hpp>
 #include <set>
 
 #include "libavd/core/air.h"

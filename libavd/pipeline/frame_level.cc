@@ -1,7 +1,5 @@
 // Frame level (paper §IV-B): the object tracked at full fps around a visual candidate, and the
 // frames I_e / I_s that bracket its contact.
-#include "libavd/pipeline/contact.h"
-
 #include <algorithm>
 #include <cmath>
 #include <limits>
@@ -11,6 +9,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/core/stats.h"
+#include "libavd/pipeline/contact.h"
 #include "libavd/pipeline/motion_fit.h"
 
 namespace avd::pipeline {

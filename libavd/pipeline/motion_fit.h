@@ -35,7 +35,7 @@ inline Line FitLine(const std::vector<double>& t, const std::vector<double>& y, 
 // Where a set of per-dimension pre/post lines meet best: least squares over the dimensions,
 // each weighted by `weight` (empty: all alike).
 inline double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, double ref,
-            const std::vector<double>& weight = {}) {
+                   const std::vector<double>& weight = {}) {
   double num = 0, den = 0;
   for (size_t d = 0; d < pre.size(); ++d) {
     const double da = pre[d].a - post[d].a, db = pre[d].b - post[d].b;
@@ -46,15 +46,16 @@ inline double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, 
   return den > 1e-18 ? ref - num / den : std::numeric_limits<double>::quiet_NaN();
 }
 
-inline double SquaredResidual(const Line& l, const std::vector<double>& t, const std::vector<double>& y,
-                       double ref) {
+inline double SquaredResidual(const Line& l, const std::vector<double>& t,
+                              const std::vector<double>& y, double ref) {
   double sum = 0;
   for (size_t i = 0; i < t.size(); ++i) sum += std::pow(y[i] - (l.a + l.b * (t[i] - ref)), 2);
   return sum;
 }
 
 // Sum of squared residuals of the least-squares parabola through (t - ref, y).
-inline double ParabolaResidual(const std::vector<double>& t, const std::vector<double>& y, double ref) {
+inline double ParabolaResidual(const std::vector<double>& t, const std::vector<double>& y,
+                               double ref) {
   cv::Mat a(static_cast<int>(t.size()), 3, CV_64F), b(static_cast<int>(t.size()), 1, CV_64F);
   for (size_t i = 0; i < t.size(); ++i) {
     const double x = (t[i] - ref) * 100.0;  // scaled to keep the system well conditioned
