@@ -291,45 +291,45 @@ const OutputKind& ShardOutputKind() {
   return k;
 }
 
-BuildReport Build(const BuildOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
-  o.Check();
-  const bool sharded = o.shard_count > 0;
-  std::vector<fs::path> inputs = o.sessions;
-  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
-  // Before any work: the output is normalised, never over an input, locked, and only ever a
-  // previous output of this tool.
-  const OutputTarget target(o.out, sharded ? ShardOutputKind() : DatasetOutputKind(), inputs);
-  const fs::path& out = target.path();
-  fs::path cache = sharded ? out / "entries" : fs::path(out.string() + ".cache");
-  if (!sharded && !o.cache_dir.empty()) {
-    cache = NormalizeOutputPath(o.cache_dir, "--cache");
-    inputs.push_back(out);
-    CheckNoOverlap(cache, inputs, "--cache");
-  }
-  Plan plan = MakePlan(o);
-  fs::create_directories(cache);
-  RemoveStaleTemps(cache);  // entries half-written by killed runs
-
-  // This run's sequences: all, or every N-th of a shard.
+namespace {
+// This run's sequences: all, or every N-th of a shard.
+std::vector<Seq*> ShardSeqs(Plan& plan, const BuildOptions& o) {
   std::vector<Seq*> todo;
   for (Seq& q : plan.seqs) {
-    if (!sharded ||
+    if (o.shard_count == 0 ||
         static_cast<int>(q.order % static_cast<size_t>(o.shard_count)) == o.shard_index - 1)
       todo.push_back(&q);
   }
-  Assembly a;
-  a.config = BuildConfigJson(o);
-  a.plan_key = plan.key;
-  for (const Session& s : plan.sessions) {
-    a.sessions.push_back(
-        {{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
-  }
-  std::map<std::string, json> sources;
-  SessionSources(plan, &sources);
+  return todo;
+}
 
-  // Clips decode on the pool; this thread copies finished sequences into the split files in the
-  // global order (ParallelOrdered), so the bytes do not depend on timing.
+// Where entries are cached: a shard's own entries/ folder, --cache, or <out>.cache; never over an
+// input or the output (checked before any work; the folder is made once the plan holds).
+fs::path CacheFolder(const BuildOptions& o, const fs::path& out, std::vector<fs::path> inputs) {
+  if (o.shard_count > 0) return out / "entries";
+  if (o.cache_dir.empty()) return fs::path(out.string() + ".cache");
+  const fs::path cache = NormalizeOutputPath(o.cache_dir, "--cache");
+  inputs.push_back(out);
+  CheckNoOverlap(cache, inputs, "--cache");
+  return cache;
+}
+
+// What a build knows before any clip is decoded, and what its clips add.
+struct BuildRun {
+  const BuildOptions& o;
+  fs::path out, cache;
+  Assembly a;
+  std::map<std::string, json> sources;
+  std::unique_ptr<Assembler> assembler;  // unsharded: the split files, filled in order
+  int reused = 0;
+};
+
+// Decodes the clips on the pool; this thread takes each result in the global order (so the
+// bytes do not depend on timing): a rejection is recorded (or, with --strict, stops the build),
+// an accepted sequence goes into the split files.
+void RunClips(BuildRun& run, const std::vector<Seq*>& todo) {
+  const BuildOptions& o = run.o;
+  const bool sharded = o.shard_count > 0;
   const ParallelOptions pool{.jobs = o.jobs};
   const int decoder_threads =
       std::max(1, static_cast<int>(std::max(1u, std::thread::hardware_concurrency())) /
@@ -341,13 +341,7 @@ BuildReport Build(const BuildOptions& o) {
   };
   Progress progress(sharded ? "avd-build: shard clips" : "avd-build: clips",
                     static_cast<int64_t>(todo.size()), o.progress && StderrIsTerminal());
-  std::unique_ptr<Assembler> assembler;
-  if (!sharded) {
-    assembler =
-        std::make_unique<Assembler>(out, a.config, static_cast<int64_t>(todo.size()), false);
-  }
   DuplicateFilter duplicates;
-  int n_reused = 0;
   std::exception_ptr strict_failure;
   ParallelOrdered<ClipDone>(
       todo.size(), pool,
@@ -355,7 +349,7 @@ BuildReport Build(const BuildOptions& o) {
         Seq& q = *todo[i];
         ClipDone d;
         try {
-          d.meta = ProcessClip(q, cache, o, decoder_threads, &d.entry, &d.reused);
+          d.meta = ProcessClip(q, run.cache, o, decoder_threads, &d.entry, &d.reused);
         } catch (const Error&) {
           throw;
         } catch (const std::exception& e) {
@@ -377,46 +371,83 @@ BuildReport Build(const BuildOptions& o) {
         // Duplicates are found by the merge of shards, over all of them.
         if (reason.empty() && !sharded) reason = duplicates.Check(r.value().meta);
         if (!reason.empty()) {
-          a.rejected.push_back(RejectedRow(q.attrs, q.order, reason));
+          run.a.rejected.push_back(RejectedRow(q.attrs, q.order, reason));
           LogWarning("avd-build", StrCat("rejected ", q.id, ": ", reason));
           return true;
         }
         ClipDone& d = r.value();
-        n_reused += d.reused ? 1 : 0;
-        if (assembler) {
-          for (const json& src : d.meta["sources"]) sources[src["path"].get<std::string>()] = src;
-          assembler->Add(d.meta, d.entry);
+        run.reused += d.reused ? 1 : 0;
+        if (run.assembler) {
+          for (const json& src : d.meta["sources"])
+            run.sources[src["path"].get<std::string>()] = src;
+          run.assembler->Add(d.meta, d.entry);
         }
-        a.seqs.push_back(std::move(d.meta));
+        run.a.seqs.push_back(std::move(d.meta));
         return true;
       });
   progress.Finish();
   if (strict_failure) std::rethrow_exception(strict_failure);
+}
 
+// A shard's result: shard.json, from which the merge reads each sequence's own sources, entry
+// hash and ZED notes.
+BuildReport WriteShard(const BuildRun& run) {
+  const BuildOptions& o = run.o;
+  const json shard = {{"format", "avd-build-shard"},
+                      {"version", 2},
+                      {"plan_key", run.a.plan_key},
+                      {"shard", {o.shard_index, o.shard_count}},
+                      {"config", run.a.config},
+                      {"sessions", run.a.sessions},
+                      {"sources", SourceList(run.sources)},
+                      {"sequences", run.a.seqs},
+                      {"rejected", run.a.rejected}};
+  WriteFileAtomic(run.out / "shard.json", shard.dump(2) + "\n");
+  BuildReport rep;
+  rep.out = run.out;
+  rep.shard = true;
+  rep.sequences = static_cast<int>(run.a.seqs.size());
+  for (const json& r : run.a.rejected)
+    rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+  return rep;
+}
+}  // namespace
+
+BuildReport Build(const BuildOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.Check();
+  const bool sharded = o.shard_count > 0;
+  std::vector<fs::path> inputs = o.sessions;
+  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
+  // Before any work: the output is normalised, never over an input, locked, and only ever a
+  // previous output of this tool.
+  const OutputTarget target(o.out, sharded ? ShardOutputKind() : DatasetOutputKind(), inputs);
+  BuildRun run{o, target.path(), CacheFolder(o, target.path(), inputs), {}, {}, nullptr, 0};
+  Plan plan = MakePlan(o);
+  fs::create_directories(run.cache);
+  RemoveStaleTemps(run.cache);  // entries half-written by killed runs
+  const std::vector<Seq*> todo = ShardSeqs(plan, o);
+  run.a.config = BuildConfigJson(o);
+  run.a.plan_key = plan.key;
+  for (const Session& s : plan.sessions) {
+    run.a.sessions.push_back(
+        {{"name", s.name}, {"manifest_sha256", s.manifest_sha256}, {"clips", s.clips.size()}});
+  }
+  SessionSources(plan, &run.sources);
+  if (!sharded) {
+    run.assembler = std::make_unique<Assembler>(run.out, run.a.config,
+                                                static_cast<int64_t>(todo.size()), false);
+  }
+  RunClips(run, todo);
   BuildReport rep;
   if (sharded) {
-    // The merge reads each sequence's own sources, entry hash and ZED notes from its meta.
-    const json shard = {{"format", "avd-build-shard"},
-                        {"version", 2},
-                        {"plan_key", a.plan_key},
-                        {"shard", {o.shard_index, o.shard_count}},
-                        {"config", a.config},
-                        {"sessions", a.sessions},
-                        {"sources", SourceList(sources)},
-                        {"sequences", a.seqs},
-                        {"rejected", a.rejected}};
-    WriteFileAtomic(out / "shard.json", shard.dump(2) + "\n");
-    rep.out = out;
-    rep.shard = true;
-    rep.sequences = static_cast<int>(a.seqs.size());
-    for (const json& r : a.rejected)
-      rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
+    rep = WriteShard(run);
   } else {
-    CheckSomeAccepted(a.seqs.size(), a.rejected);
-    for (json& r : a.rejected) r.erase("order");
-    rep = assembler->Finish(a.sessions, SourceList(sources), a.rejected);
+    CheckSomeAccepted(run.a.seqs.size(), run.a.rejected);
+    for (json& r : run.a.rejected) r.erase("order");
+    rep = run.assembler->Finish(run.a.sessions, SourceList(run.sources), run.a.rejected);
   }
-  rep.reused = n_reused;
+  rep.reused = run.reused;
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }
