@@ -308,7 +308,7 @@ std::vector<Seq*> ShardSeqs(Plan& plan, const BuildOptions& o) {
 fs::path CacheFolder(const BuildOptions& o, const fs::path& out, std::vector<fs::path> inputs) {
   if (o.shard_count > 0) return out / "entries";
   if (o.cache_dir.empty()) return fs::path(out.string() + ".cache");
-  const fs::path cache = NormalizeOutputPath(o.cache_dir, "--cache");
+  fs::path cache = NormalizeOutputPath(o.cache_dir, "--cache");
   inputs.push_back(out);
   CheckNoOverlap(cache, inputs, "--cache");
   return cache;
