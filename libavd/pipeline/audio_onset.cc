@@ -160,9 +160,31 @@ int64_t SampleIndex(double t, double t0, int rate) {
 }  // namespace
 
 void OnsetOptions::Check() const {
-  CheckOption(highpass_hz > 0 && hop_ms > 0 && window_ms >= hop_ms, kComponent,
-              "bad onset filter or frame sizes");
-  CheckOption(refine_before_ms > 0 && refine_after_ms > 0, kComponent, "refine window must be > 0");
+  // Every field: finite and in the range where it means what its comment says (a NaN would
+  // silently turn every comparison false).
+  auto in = [](double v, double lo, double hi) { return std::isfinite(v) && v >= lo && v <= hi; };
+  CheckOption(in(highpass_hz, 1, 20000) && in(aic_highpass_hz, 1, 20000), kComponent,
+              "highpass_hz and aic_highpass_hz must lie in [1, 20000] Hz");
+  CheckOption(in(hop_ms, 0.01, 100) && in(window_ms, hop_ms, 1000) &&
+                  in(detect_window_ms, 0.01, 1000) && in(band_window_ms, 0.01, 1000),
+              kComponent, "bad onset frame sizes (hop_ms <= window_ms, every window in (0, 1 s])");
+  CheckOption(in(background_ms, 1, 10000) && in(refractory_ms, 0, 10000) && in(ring_ms, 0, 1000),
+              kComponent, "background_ms, refractory_ms and ring_ms must lie in their ranges");
+  CheckOption(in(refine_before_ms, 0.01, 1000) && in(refine_after_ms, 0.01, 1000), kComponent,
+              "refine window must be > 0");
+  // A threshold too high to reach (1e9 dB) turns its test off: no upper bound.
+  constexpr double kNoBound = std::numeric_limits<double>::max();
+  CheckOption(in(min_jump_db, 0, kNoBound) && in(window_jump_db, 0, kNoBound) &&
+                  in(strong_margin_db, 0, kNoBound) && in(sure_jump_db, 0, kNoBound) &&
+                  in(ring_test_min_db, 0, kNoBound) && in(pre_echo_db, 0, kNoBound) &&
+                  in(ring_min_db, -kNoBound, 0),
+              kComponent, "dB thresholds must be finite and >= 0 (ring_min_db <= 0)");
+  CheckOption(in(strong_share, 0, 1), kComponent, "strong_share must lie in [0, 1]");
+  CheckOption(whiten_order >= 0 && whiten_order <= 256 && whiten_fallback_order >= 0 &&
+                  whiten_fallback_order <= 256 && in(whiten_fit_ms, 1, 10000),
+              kComponent, "whitening orders must lie in [0, 256] and whiten_fit_ms in [1, 10000]");
+  CheckOption(in(band_z, 0, kNoBound) && in(band_lowest_hz, 20, 20000), kComponent,
+              "band_z must be finite and >= 0 and band_lowest_hz lie in [20, 20000]");
 }
 
 std::vector<double> PredictionErrorFilter(const double* x, size_t n, int order) {

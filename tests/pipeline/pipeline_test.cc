@@ -7,6 +7,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 
 #include "libavd/core/error.h"
 #include "libavd/pipeline/audio_onset.h"
@@ -253,6 +254,38 @@ TEST(Onset, WeakImpactsAreHeardInTheirOctaves) {
   RecordProperty("heard_broadband", heard_broadband);
   RecordProperty("heard_banded", heard_banded);
   EXPECT_GT(heard_banded, heard_broadband);
+}
+
+// Every field of OnsetOptions is checked: a NaN anywhere is a usage error naming the detector.
+TEST(Onset, EveryOptionIsChecked) {
+  EXPECT_NO_THROW(OnsetOptions().Check());
+  const double nan = std::nan("");
+  std::vector<std::function<void(OnsetOptions&)>> breakers = {
+      [&](OnsetOptions& o) { o.highpass_hz = nan; },
+      [&](OnsetOptions& o) { o.hop_ms = nan; },
+      [&](OnsetOptions& o) { o.background_ms = nan; },
+      [&](OnsetOptions& o) { o.min_jump_db = nan; },
+      [&](OnsetOptions& o) { o.strong_share = 1.5; },
+      [&](OnsetOptions& o) { o.ring_min_db = 3; },
+      [&](OnsetOptions& o) { o.whiten_order = -1; },
+      [&](OnsetOptions& o) { o.whiten_fit_ms = nan; },
+      [&](OnsetOptions& o) { o.band_z = nan; },
+      [&](OnsetOptions& o) { o.band_window_ms = 0; },
+      [&](OnsetOptions& o) { o.aic_highpass_hz = nan; },
+      [&](OnsetOptions& o) { o.pre_echo_db = nan; },
+      [&](OnsetOptions& o) { o.ring_ms = nan; },
+      [&](OnsetOptions& o) { o.detect_window_ms = nan; }};
+  for (size_t k = 0; k < breakers.size(); ++k) {
+    OnsetOptions o;
+    breakers[k](o);
+    try {
+      o.Check();
+      ADD_FAILURE() << "breaker " << k << " accepted";
+    } catch (const Error& e) {
+      EXPECT_EQ(e.kind(), ErrorKind::kUsage) << k;
+      EXPECT_NE(std::string(e.what()).find("pipeline.onset"), std::string::npos) << e.what();
+    }
+  }
 }
 
 TEST(Onset, BounceUnderTheRingOfAMetalHit) {
