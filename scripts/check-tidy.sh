@@ -18,6 +18,11 @@ if [ "${1:-}" = "--all" ]; then
   files=("${all[@]}")
 else
   base=$(cat .ci/tidy-base)
+  if ! git cat-file -e "$base^{commit}" 2>/dev/null; then
+    # A shallow clone lacks the base: check everything rather than nothing.
+    echo "check-tidy: $base is not in this clone; checking every file"
+    exec "$0" --all
+  fi
   mapfile -t changed < <(git diff --name-only "$base" -- 'libavd/*' 'tools/*' .clang-tidy)
   files=()
   if printf '%s\n' "${changed[@]}" | grep -qx '.clang-tidy'; then
