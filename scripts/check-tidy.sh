@@ -21,7 +21,7 @@ else
   if ! git cat-file -e "$base^{commit}" 2>/dev/null; then
     # A shallow clone lacks the base: check everything rather than nothing.
     echo "check-tidy: $base is not in this clone; checking every file"
-    exec "$0" --all
+    exec "$PWD/scripts/check-tidy.sh" --all
   fi
   mapfile -t changed < <(git diff --name-only "$base" -- 'libavd/*' 'tools/*' .clang-tidy)
   files=()
