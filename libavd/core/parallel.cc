@@ -1,17 +1,11 @@
 #include "libavd/core/parallel.h"
 
-#include "libavd/core/error.h"
-
 namespace avd {
 
 int ParallelOptions::Workers(size_t items) const {
   const int hw = static_cast<int>(std::max(1u, std::thread::hardware_concurrency()));
   const int want = jobs > 0 ? jobs : hw;
   return static_cast<int>(std::max<size_t>(1, std::min<size_t>(static_cast<size_t>(want), items)));
-}
-
-void ParallelOptions::Check() const {
-  CheckOption(jobs >= 0, "core.parallel", "jobs must be >= 0");
 }
 
 std::string ExceptionMessage(const std::exception_ptr& error) {

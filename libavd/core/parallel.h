@@ -25,7 +25,6 @@ struct ParallelOptions {
   int jobs = 0;      // worker threads; 0: one per hardware thread; never more than the items
   size_t ahead = 0;  // items started beyond the oldest not yet consumed; 0: 2 × workers
   int Workers(size_t items) const;
-  void Check() const;  // jobs >= 0
 };
 
 // The message of an exception: what() for std::exception (avd::Error included), else a note
