@@ -20,6 +20,7 @@
 #include <nlohmann/json.hpp>
 #include <random>
 #include <regex>
+#include <set>
 #include <thread>
 
 #include "libavd/core/hash.h"
@@ -258,15 +259,37 @@ pid_t BadInput::Spawn(const json& row, const std::string& cwd) const {
   }
   env.push_back(const_cast<char*>(path_env.c_str()));
   env.push_back(nullptr);
+  // Its stdout (a report) would bury the test's own failure messages in a CI log.
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
   pid_t pid = 0;
-  EXPECT_EQ(posix_spawn(&pid, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), env.data()),
+  EXPECT_EQ(posix_spawn(&pid, "/bin/sh", &actions, nullptr, const_cast<char**>(argv), env.data()),
             0);
+  posix_spawn_file_actions_destroy(&actions);
   return pid;
+}
+
+// The inode at `p` (0 when nothing is there): a tool's commit (a rename or a folder swap) puts a
+// new inode there, so a changed inode says the killed run had already committed its result.
+ino_t InodeAt(const fs::path& p) {
+  struct stat st {};
+  return ::stat(p.c_str(), &st) == 0 ? st.st_ino : 0;
+}
+
+// File names of a tree, without their hashes.
+std::set<std::string> Names(const std::map<std::string, std::string>& tree) {
+  std::set<std::string> names;
+  for (const auto& [name, hash] : tree) names.insert(name);
+  return names;
 }
 
 // Kills the command at each of the row's moments, given as fractions of the time a whole run
 // takes on this machine (measured first, so the moments fall mid-run on a fast machine, a slow
-// one and under the sanitizers alike); the `intact` paths must hash as before each time.
+// one and under the sanitizers alike); the `intact` paths must hash as before each time. A run
+// killed after its commit (while it tears down: under the sanitizers the leak check at exit takes
+// a while) has replaced the output with a complete new one, which is allowed: then the path holds
+// a new inode with the same files, and that tree is what later kills must leave alone.
 void BadInput::Kill(const json& row, const std::string& cwd) {
   const auto t0 = std::chrono::steady_clock::now();
   int status = 0;
@@ -278,8 +301,13 @@ void BadInput::Kill(const json& row, const std::string& cwd) {
   const double run_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   RecordProperty("whole_run_ms", static_cast<int>(run_s * 1e3));
   // The whole run's output is now the previous result every killed run must leave alone.
-  std::vector<std::pair<fs::path, std::map<std::string, std::string>>> before;
-  for (const json& p : row["intact"]) before.emplace_back(P(p), Tree(P(p)));
+  struct Intact {
+    fs::path path;
+    ino_t inode;
+    std::map<std::string, std::string> tree;
+  };
+  std::vector<Intact> before;
+  for (const json& p : row["intact"]) before.push_back({P(p), InodeAt(P(p)), Tree(P(p))});
   int killed = 0;
   for (const json& at : row["kill_at"]) {
     const pid_t pid = Spawn(row, cwd);
@@ -288,10 +316,20 @@ void BadInput::Kill(const json& row, const std::string& cwd) {
     if (waitpid(pid, &status, WNOHANG) == pid) break;  // it finished first: later moments would too
     ::kill(pid, SIGKILL);
     waitpid(pid, &status, 0);
-    ++killed;
-    for (const auto& [path, tree] : before)
-      EXPECT_EQ(Tree(path), tree) << path << " changed: killed at " << at << " of " << run_s
-                                  << " s";
+    bool committed = false;
+    for (Intact& b : before) {
+      auto now = Tree(b.path);
+      if (InodeAt(b.path) != b.inode) {
+        committed = true;
+        EXPECT_EQ(Names(now), Names(b.tree))
+            << b.path << " was replaced by an incomplete output: killed at " << at << " of "
+            << run_s << " s";
+        b = {b.path, InodeAt(b.path), std::move(now)};
+      } else {
+        EXPECT_EQ(now, b.tree) << b.path << " changed: killed at " << at << " of " << run_s << " s";
+      }
+    }
+    if (!committed) ++killed;
   }
   EXPECT_GE(killed, 2) << "the run ended before it could be killed twice: make the input bigger";
 }
