@@ -1,5 +1,7 @@
 #include "libavd/cli/build_command.h"
 
+#include <iostream>
+
 #include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
@@ -43,6 +45,13 @@ void AddBuildOptions(CLI::App& app, BuildCommandOptions* o) {
   app.add_option("--cache", o->cache, "Cache of decoded clips (default: <out>.cache)");
   app.add_flag("--no-cache", o->no_cache, "Decode every clip again");
   app.add_flag("--json", o->json, "Print a JSON report");
+  app.add_flag_callback(
+      "--config-schema",
+      [] {
+        std::cout << dataset::BuildOptionTable().Schema().dump(2) << "\n";
+        throw CLI::Success();
+      },
+      "Print the build.json schema (every knob, its range, doc and default) and exit");
   app.footer(
       "Writes DATASET/{train,val,test}.h5 and DATASET/dataset.json (docs/dataset.md). Exit codes: "
       "0 ok,\n"

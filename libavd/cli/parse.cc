@@ -68,6 +68,55 @@ CLI::Validator WholeIn(int64_t lo, int64_t hi) {
       StrCat("INT in [", lo, ", ", hi, "]"));
 }
 
+void TableFlags::Add(CLI::App& app, const std::vector<options::FieldInfo>& fields,
+                     const nlohmann::json& defaults) {
+  app_ = &app;
+  for (const options::FieldInfo& f : fields) {
+    if (f.flag.empty()) continue;
+    fields_.push_back(f);
+    const nlohmann::json& s = f.schema;
+    const nlohmann::json& d = defaults.at(nlohmann::json::json_pointer("/" + f.key));
+    CLI::Option* opt = app.add_option(f.flag, text_[f.flag],
+                                      StrCat(f.doc, " (config: ", options::Dotted(f.key), ")"));
+    opt->default_str(d.is_string() ? d.get<std::string>() : d.dump());
+    // The range is the type's name in --help ("INT in [1, 100000]"), said once.
+    auto check = [opt](CLI::Validator v) {
+      opt->type_name(v.get_description());
+      opt->check(v.description(""));
+    };
+    if (s.contains("enum")) {
+      check(CLI::IsMember(s["enum"].get<std::vector<std::string>>()));
+    } else if (s.value("type", "") == "integer") {
+      check(WholeIn(s["minimum"].get<int64_t>(), s["maximum"].get<int64_t>()));
+    } else if (s.value("type", "") == "number") {
+      // An open lower bound is refused by the table's Check; the flag's check is the closed one.
+      const nlohmann::json& lo = s.contains("minimum") ? s["minimum"] : s["exclusiveMinimum"];
+      check(RealIn(lo.get<double>(), s["maximum"].get<double>()));
+    }
+  }
+}
+
+nlohmann::json TableFlags::Overrides() const {
+  nlohmann::json doc = nlohmann::json::object();
+  for (const options::FieldInfo& f : fields_) {
+    if (!app_ || app_->count(f.flag) == 0) continue;
+    const std::string& text = text_.at(f.flag);
+    const std::string type = f.schema.value("type", "");
+    nlohmann::json value = text;
+    if (type == "integer") {
+      int64_t v = 0;
+      WholeText(text, &v);  // the flag's check passed: it is a whole number in range
+      value = v;
+    } else if (type == "number") {
+      double v = 0;
+      WholeText(text, &v);
+      value = v;
+    }
+    doc[nlohmann::json::json_pointer("/" + f.key)] = value;
+  }
+  return doc;
+}
+
 std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep,
                                            const std::string& component, const std::string& flag,
                                            const std::string& form) {

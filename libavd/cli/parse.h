@@ -5,9 +5,13 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdint>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <utility>
+#include <vector>
+
+#include "libavd/core/options.h"
 
 namespace avd::cli {
 
@@ -17,6 +21,22 @@ namespace avd::cli {
 // a list option ("--fps 30,60").
 CLI::Validator RealIn(double lo, double hi);
 CLI::Validator WholeIn(int64_t lo, int64_t hi);
+
+// The flags an options table declares (options::Table::Flag): each added to `app` with the
+// field's doc, default and range (checked as it is parsed: a usage error naming the flag), its
+// text kept until Overrides() turns the flags the user gave into a config document, applied
+// after the --config file so that a flag given wins over the file, the file over the default.
+class TableFlags {
+ public:
+  void Add(CLI::App& app, const std::vector<options::FieldInfo>& fields,
+           const nlohmann::json& defaults);
+  nlohmann::json Overrides() const;
+
+ private:
+  CLI::App* app_ = nullptr;
+  std::vector<options::FieldInfo> fields_;
+  std::map<std::string, std::string> text_;  // by flag; map nodes stay put for CLI11
+};
 
 // A --config file: read and parsed, its problems usage errors (it stands for options).
 nlohmann::json ReadConfigFile(const std::string& path);

@@ -1,5 +1,6 @@
 #include "libavd/cli/synth_command.h"
 
+#include <iostream>
 #include <limits>
 #include <sstream>
 #include <tuple>
@@ -25,32 +26,27 @@ std::vector<std::string> Split(const std::string& s, char sep) {
 }  // namespace
 
 void AddSynthOptions(CLI::App& app, SynthCommandOptions* o) {
-  o->app = &app;
   synth::SynthOptions& s = o->synth;
   app.add_option("--out", s.out_dir, "Session folder to write (replaced only with --force)")
       ->required();
-  app.add_option("--clips", s.clips, "Number of clips")
-      ->capture_default_str()
-      ->check(WholeIn(1, 100000));
-  app.add_option("--seed", s.seed, "Random seed: the same seed gives the same session")
-      ->capture_default_str()
-      ->check(WholeIn(0, std::numeric_limits<int64_t>::max()));
-  app.add_option("--fps", s.fps, "Frame rate")->capture_default_str()->check(RealIn(1, 1000));
-  app.add_option("--duration-s", s.duration_s, "Clip length in seconds")
-      ->capture_default_str()
-      ->check(RealIn(0.5, 60));
+  o->knobs.Add(app, synth::SynthOptionTable().Fields(), synth::SynthConfigJson(s));
   app.add_option("--size", o->size, "Frame size WxH (default 1280x720)");
   app.add_option("--range-m", o->range, "Anchor range MIN:MAX in metres (default 2:65)");
   app.add_option("--materials", o->materials,
                  "Comma-separated materials (default wood,metal,foam,rubber,plastic,paper)");
   app.add_option("--config", o->config,
                  "synth.json with any other knob (schemas/synth-config.schema.json)");
-  app.add_option("--audio", o->audio, "Audio codec in the clips: aac (default), pcm, float")
-      ->check(CLI::IsMember({"aac", "pcm", "float"}));
   app.add_option("--jobs", s.jobs, "Clips rendered at once (default: one per core)")
       ->check(WholeIn(0, 1024));
   app.add_flag("--force", s.force, "Replace an existing --out folder");
   app.add_flag("--json", o->json, "Print a JSON summary");
+  app.add_flag_callback(
+      "--config-schema",
+      [] {
+        std::cout << synth::SynthOptionTable().Schema().dump(2) << "\n";
+        throw CLI::Success();
+      },
+      "Print the synth.json schema (every knob, its range, doc and default) and exit");
   app.footer(
       "Writes DIR/session.json, DIR/clips/*.mov, DIR/lidar/scan_000.lvx, DIR/zed/*_depth.png,\n"
       "DIR/truth.json and DIR/truth/*_masks.json. Knobs and their defaults: docs/synth.md.\n\n"
@@ -64,24 +60,10 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
   synth::SynthOptions s = o.synth;
   // Precedence: defaults, then the config file, then the flags given on the command line.
   if (!o.config.empty()) {
-    synth::SynthOptions from_file = s;
-    synth::ApplySynthConfig(ReadConfigFile(o.config), &from_file);
-    auto given = [&](const char* flag) { return o.app && o.app->count(flag) > 0; };
-    if (!given("--clips")) s.clips = from_file.clips;
-    if (!given("--seed")) s.seed = from_file.seed;
-    if (!given("--fps")) s.fps = from_file.fps;
-    if (!given("--duration-s")) s.duration_s = from_file.duration_s;
-    const synth::SynthOptions keep = s;
-    s = from_file;
-    s.out_dir = keep.out_dir;
-    s.force = keep.force;
-    s.jobs = keep.jobs;
-    s.clips = keep.clips;
-    s.seed = keep.seed;
-    s.fps = keep.fps;
-    s.duration_s = keep.duration_s;
+    synth::ApplySynthConfig(ReadConfigFile(o.config), &s);
     s.also_read.push_back(o.config);
   }
+  synth::SynthOptionTable().Apply(o.knobs.Overrides(), &s, "command line");
   if (!o.size.empty()) {
     const char* form = "WIDTHxHEIGHT in whole pixels, e.g. 1280x720";
     const auto [w, h] = ParseWholePair(o.size, 'x', kComponent, "--size", form);
@@ -95,7 +77,6 @@ int RunSynth(SynthCommandOptions& o, std::ostream& out) {
     std::tie(s.range_min_m, s.range_max_m) =
         ParseRealPair(o.range, ':', kComponent, "--range-m", "MIN:MAX, e.g. 2:65");
   if (!o.materials.empty()) s.materials = Split(o.materials, ',');
-  if (!o.audio.empty()) s.audio_codec = o.audio;
   const synth::SynthSummary sum = synth::GenerateSession(s);
   if (o.json) {
     out << nlohmann::json{{"out", sum.out_dir.string()},

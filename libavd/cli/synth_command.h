@@ -5,6 +5,7 @@
 #include <ostream>
 #include <string>
 
+#include "libavd/cli/parse.h"
 #include "libavd/synth/session.h"
 
 namespace avd::cli {
@@ -15,9 +16,8 @@ struct SynthCommandOptions {
   std::string size;       // "1280x720"
   std::string range;      // "2:65"
   std::string materials;  // "wood,metal"
-  std::string audio;
+  TableFlags knobs;  // --clips, --seed, --fps, --duration-s, --audio: the options table's flags
   bool json = false;
-  CLI::App* app = nullptr;  // to tell which flags were given
 };
 
 void AddSynthOptions(CLI::App& app, SynthCommandOptions* options);

@@ -8,6 +8,7 @@
 #include <string>
 #include <vector>
 
+#include "libavd/core/options.h"
 #include "libavd/core/output.h"
 #include "libavd/dataset/split.h"
 #include "libavd/lidar/marker.h"
@@ -51,6 +52,8 @@ struct BuildOptions {
   void Check() const;
 };
 
+// The one declaration of the build.json knobs (core/options.h): key, range, doc, default.
+const options::Table<BuildOptions>& BuildOptionTable();
 // Sets the options a build.json names (schemas/build-config.schema.json).
 void ApplyBuildConfig(const nlohmann::json& config, BuildOptions* options);
 // The effective configuration, as dataset.json records it.

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "libavd/core/options.h"
 #include "libavd/synth/scene.h"
 
 namespace avd::synth {
@@ -78,6 +79,8 @@ struct SynthOptions {
   void Check() const;
 };
 
+// The one declaration of the synth.json knobs (core/options.h): key, range, doc, default, flag.
+const options::Table<SynthOptions>& SynthOptionTable();
 // Sets the options a synth.json config names (validated against schemas/synth-config.schema.json).
 void ApplySynthConfig(const nlohmann::json& config, SynthOptions* options);
 // The options as a config document (what truth.json records).

@@ -3,7 +3,13 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
+
 #include "libavd/core/error.h"
+#include "libavd/core/json.h"
+#include "libavd/dataset/build.h"
+#include "libavd/synth/session.h"
+#include "support/test_support.h"
 
 namespace avd::cli {
 namespace {
@@ -34,6 +40,43 @@ TEST(ParsePairs, RealNumbers) {
             (std::pair<double, double>{0.5, 100.0}));
   EXPECT_THROW(ParseRealPair("2::65", ':', "t", "--range-m", "MIN:MAX"), Error);
   EXPECT_THROW(ParseRealPair("2:65m", ':', "t", "--range-m", "MIN:MAX"), Error);
+}
+
+// The flags of an options table: a flag given wins, one not given leaves the value alone, and a
+// value outside the declared range is a parse error naming the flag.
+TEST(TableFlags, GivenFlagsOverrideAndRangesHold) {
+  auto parse = [](std::vector<std::string> args, synth::SynthOptions* s) {
+    CLI::App app;
+    TableFlags flags;
+    flags.Add(app, synth::SynthOptionTable().Fields(), synth::SynthConfigJson(*s));
+    std::reverse(args.begin(), args.end());
+    app.parse(args);
+    synth::SynthOptionTable().Apply(flags.Overrides(), s, "command line");
+  };
+  synth::SynthOptions s;
+  s.clips = 9;  // as a config file would have set it
+  parse({"--seed", "42", "--fps", "60", "--audio", "pcm"}, &s);
+  EXPECT_EQ(s.seed, 42u);
+  EXPECT_EQ(s.fps, 60);
+  EXPECT_EQ(s.audio_codec, "pcm");
+  EXPECT_EQ(s.clips, 9) << "a flag not given leaves the value alone";
+  for (const auto& bad : std::vector<std::vector<std::string>>{
+           {"--clips", "0"}, {"--clips", "2.5"}, {"--fps", "nan"}, {"--audio", "mp3"}}) {
+    synth::SynthOptions t;
+    EXPECT_THROW(parse(bad, &t), CLI::ValidationError) << bad[0] << " " << bad[1];
+  }
+}
+
+// schemas/*-config.schema.json are what the tables declare (regenerate them with
+// `avd-synth --config-schema` and `avd-build --config-schema`).
+TEST(ConfigSchemas, FilesAreTheTables) {
+  const auto schemas = test::DataPath("..") / ".." / "schemas";
+  EXPECT_EQ(avd::json::ParseFile(schemas / "synth-config.schema.json"),
+            synth::SynthOptionTable().Schema())
+      << "run: avd-synth --config-schema > schemas/synth-config.schema.json";
+  EXPECT_EQ(avd::json::ParseFile(schemas / "build-config.schema.json"),
+            dataset::BuildOptionTable().Schema())
+      << "run: avd-build --config-schema > schemas/build-config.schema.json";
 }
 
 }  // namespace
