@@ -75,7 +75,8 @@ void CheckValue(const json& v, const json& s, const std::string& key, const std:
       if (name == v) return;
     std::ostringstream names;
     for (const json& name : s["enum"])
-      names << (names.tellp() > 0 ? ", " : "") << (name.is_string() ? name.get<std::string>() : name.dump());
+      names << (names.tellp() > 0 ? ", " : "")
+            << (name.is_string() ? name.get<std::string>() : name.dump());
     Fail(comp, key, StrCat("must be one of ", names.str(), ", not ", Show(v)));
   }
   const std::string type = s.value("type", "");
@@ -102,7 +103,8 @@ void ValidateConfig(const json& config, const json& schema, const std::string& w
 json ConfigSchema(const std::string& title, const std::string& id,
                   const std::vector<std::pair<FieldInfo, json>>& leaves) {
   auto object = [] { return json{{"type", "object"}, {"additionalProperties", false}}; };
-  json doc = {{"$schema", "http://json-schema.org/draft-07/schema#"}, {"$id", id}, {"title", title}};
+  json doc = {
+      {"$schema", "http://json-schema.org/draft-07/schema#"}, {"$id", id}, {"title", title}};
   doc.update(object());
   for (const auto& [info, dflt] : leaves) {
     json* at = &doc;

@@ -87,13 +87,14 @@ class Table {
   }
   // A string field holding one of `names`.
   template <class Ref>
-  Table& OneOf(const std::string& key, Ref ref, const std::vector<std::string>& names, const std::string& doc = "") {
+  Table& OneOf(const std::string& key, Ref ref, const std::vector<std::string>& names,
+               const std::string& doc = "") {
     return Add<Ref>(key, ref, {{"enum", names}}, doc);
   }
   // An enum field written by name: `parse` and `name` convert.
   template <class Ref, class Parse, class Name>
-  Table& Enum(const std::string& key, Ref ref, const std::vector<std::string>& names, Parse parse, Name name,
-              const std::string& doc = "") {
+  Table& Enum(const std::string& key, Ref ref, const std::vector<std::string>& names, Parse parse,
+              Name name, const std::string& doc = "") {
     Field f = Info(key, {{"enum", names}}, doc);
     f.set = [ref, parse](const nlohmann::json& j, T& o) { ref(o) = parse(j.get<std::string>()); };
     f.get = [ref, name](const T& o) { return nlohmann::json(name(ref(const_cast<T&>(o)))); };
@@ -101,7 +102,8 @@ class Table {
   }
   // A [lo, hi] pair held in two fields.
   template <class RefLo, class RefHi>
-  Table& Pair(const std::string& key, RefLo lo, RefHi hi, const Range& item, const std::string& doc = "") {
+  Table& Pair(const std::string& key, RefLo lo, RefHi hi, const Range& item,
+              const std::string& doc = "") {
     Field f = Info(key, ArraySchema(NumberSchema(item, false), 2, 2), doc);
     f.set = [lo, hi](const nlohmann::json& j, T& o) {
       lo(o) = j.at(0).get<double>();
@@ -114,10 +116,9 @@ class Table {
   }
   // A vector field, each item of `item` schema, [min_items, max_items] long (max 0: unbounded).
   template <class Ref>
-  Table& List(const std::string& key, Ref ref, const nlohmann::json& item, int min_items, int max_items,
-              const std::string& doc = "") {
-    return Add<Ref>(key, ref, ArraySchema(item, min_items, max_items),
-                    doc);
+  Table& List(const std::string& key, Ref ref, const nlohmann::json& item, int min_items,
+              int max_items, const std::string& doc = "") {
+    return Add<Ref>(key, ref, ArraySchema(item, min_items, max_items), doc);
   }
   // Any other shape: the leaf schema and both conversions given.
   Table& Custom(const std::string& key, const nlohmann::json& schema,
@@ -179,7 +180,8 @@ class Table {
     return f;
   }
   template <class Ref>
-  Table& Add(const std::string& key, Ref ref, const nlohmann::json& schema, const std::string& doc) {
+  Table& Add(const std::string& key, Ref ref, const nlohmann::json& schema,
+             const std::string& doc) {
     Field f = Info(key, schema, doc);
     f.set = [ref](const nlohmann::json& j, T& o) {
       auto& v = ref(o);

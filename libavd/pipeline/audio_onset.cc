@@ -6,6 +6,7 @@
 #include <cstdlib>
 #include <limits>
 #include <numbers>
+#include <optional>
 
 #include "libavd/core/error.h"
 #include "libavd/core/stats.h"
@@ -360,24 +361,31 @@ Onset OnsetDetector::DetectInBands(const std::vector<float>& audio, int rate, do
   return best;
 }
 
-Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb,
-                                double we, int whiten_order) const {
-  Onset best;
-  const int64_t n = static_cast<int64_t>(audio.size());
-  auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
-  const int64_t pre = static_cast<int64_t>(o_.background_ms * 1e-3 * rate);
-  const int64_t b =
-      std::clamp<int64_t>(idx(wb) - pre - static_cast<int64_t>(kContextPadS * rate), 0, n);
-  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(kContextPadS * rate), 0, n);
-  const int64_t wb_i = std::clamp<int64_t>(idx(wb), 0, n) - b;
-  const int64_t we_i = std::clamp<int64_t>(idx(we), 0, n) - b;
-  if (we_i - wb_i < kMinSpanSamples || wb_i < kMinSpanSamples) return best;
-  const std::vector<float> part(audio.begin() + b, audio.begin() + e);
-  const int64_t gap = static_cast<int64_t>(kBackgroundGapS * rate);
+namespace {
+// One detection's view of the audio: the window [wb_i, we_i] with its background and context
+// before it (`part` starts at sample b of the track), high-passed and, with whiten_order > 0,
+// AR-whitened; its cumulative energy for frames of any length.
+struct OnsetSignal {
+  OnsetSignal(const OnsetOptions& options, int rate_hz, int order)
+      : o(options), rate(rate_hz), whiten_order(order) {}
+  const OnsetOptions& o;
+  int rate = 0;
+  int whiten_order = 0;
+  int64_t b = 0, wb_i = 0, we_i = 0;
+  int64_t pre = 0;  // background span before a level
+  int64_t gap = 0;  // skipped before a level, so an onset's own rise is not its background
+  std::vector<float> part;
+  std::vector<double> y, cum;
+  int short_win = 0, hop = 1;
+
+  int64_t size() const { return static_cast<int64_t>(y.size()); }
+  double Energy(int64_t a, int w) const {
+    return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20;
+  }
   // Whitening fitted on the background that ends `gap` before the window opens.
-  auto whiten = [&](std::vector<double> x) {
+  std::vector<double> Whiten(std::vector<double> x) const {
     if (whiten_order <= 0) return x;
-    const int64_t fit = static_cast<int64_t>(o_.whiten_fit_ms * 1e-3 * rate);
+    const int64_t fit = static_cast<int64_t>(o.whiten_fit_ms * 1e-3 * rate);
     const int64_t f1 = std::max<int64_t>(0, wb_i - gap);
     const int64_t f0 = std::max<int64_t>(0, f1 - fit);
     const std::vector<double> a =
@@ -389,49 +397,65 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
       out[i] = v;
     }
     return out;
-  };
-  const std::vector<double> y = whiten(HighPass(part, rate, o_.highpass_hz));
-  // Energy frames at two scales, each against its own recent past (the median over the
-  // preceding background span, skipping the last 3 ms): an impact is a sudden jump; wind gusts
-  // and the tail of an earlier impact change slowly. The short scale localises, the long scale
-  // hears weak impacts (more of their energy, steadier noise).
+  }
+};
+
+// The window [wb, we] of `audio` (starting at t0) cut with its background and context and
+// filtered; false when the window or its background is too short to judge.
+bool CutWindow(const std::vector<float>& audio, double t0, double wb, double we, OnsetSignal* s) {
+  const int rate = s->rate;
+  const int64_t n = static_cast<int64_t>(audio.size());
+  auto idx = [&](double t) { return SampleIndex(t, t0, rate); };
+  s->pre = static_cast<int64_t>(s->o.background_ms * 1e-3 * rate);
+  s->b = std::clamp<int64_t>(idx(wb) - s->pre - static_cast<int64_t>(kContextPadS * rate), 0, n);
+  const int64_t e = std::clamp<int64_t>(idx(we) + static_cast<int64_t>(kContextPadS * rate), 0, n);
+  s->wb_i = std::clamp<int64_t>(idx(wb), 0, n) - s->b;
+  s->we_i = std::clamp<int64_t>(idx(we), 0, n) - s->b;
+  if (s->we_i - s->wb_i < kMinSpanSamples || s->wb_i < kMinSpanSamples) return false;
+  s->part.assign(audio.begin() + s->b, audio.begin() + e);
+  s->gap = static_cast<int64_t>(kBackgroundGapS * rate);
+  s->y = s->Whiten(HighPass(s->part, rate, s->o.highpass_hz));
+  s->short_win = std::max(8, static_cast<int>(std::lround(s->o.detect_window_ms * 1e-3 * rate)));
+  s->hop = std::max(1, s->short_win / 4);
+  s->cum.assign(s->y.size() + 1, 0.0);
+  for (size_t i = 0; i < s->y.size(); ++i) s->cum[i + 1] = s->cum[i] + s->y[i] * s->y[i];
+  return true;
+}
+
+// An excursion over the bar: where it starts and how far it rises. Two measures, not to be mixed
+// (the bars differ per scale): how far over its scale's bar (for "near the strongest") and how
+// far over its background (for "sure" and the strength).
+struct Excursion {
+  int64_t start;
+  double peak_db;     // over the bar, best scale
+  double over_bg_db;  // over the background, best scale
+};
+
+// Every excursion over the bar in the window. Energy frames at two scales, each against its own
+// recent past (the median over the preceding background span, skipping the last 3 ms): an
+// impact is a sudden jump; wind gusts and the tail of an earlier impact change slowly. The short
+// scale localises, the long scale hears weak impacts (more of their energy, steadier noise).
+std::vector<Excursion> FindExcursions(const OnsetSignal& s) {
   struct Scale {
     int win;
     double bar_db;
   };
-  const int short_win =
-      std::max(8, static_cast<int>(std::lround(o_.detect_window_ms * 1e-3 * rate)));
   const Scale scales[2] = {
-      {short_win, o_.window_jump_db},
-      {kLongScaleWindows * short_win, o_.window_jump_db - kLongScaleBarDropDb}};
-  const int hop = std::max(1, short_win / 4);
-  std::vector<double> cum(y.size() + 1, 0.0);
-  for (size_t i = 0; i < y.size(); ++i) cum[i + 1] = cum[i] + y[i] * y[i];
-  auto energy = [&](int64_t a, int w) {
-    return (cum[static_cast<size_t>(a + w)] - cum[static_cast<size_t>(a)]) / w + 1e-20;
-  };
-  // Every excursion over the bar in the window: where it starts and how far it rises. The
-  // sound is the earliest of the strong ones (noise crosses the bar too, but barely).
-  // Two measures, not to be mixed (the bars differ per scale): how far over its scale's bar
-  // (for "near the strongest") and how far over its background (for "sure" and the strength).
-  struct Excursion {
-    int64_t start;
-    double peak_db;     // over the bar, best scale
-    double over_bg_db;  // over the background, best scale
-  };
+      {s.short_win, s.o.window_jump_db},
+      {kLongScaleWindows * s.short_win, s.o.window_jump_db - kLongScaleBarDropDb}};
   std::vector<Excursion> excursions;
-  const int64_t last = std::min<int64_t>(
-      we_i, static_cast<int64_t>(y.size()) - int64_t{kLongScaleWindows} * short_win);
+  const int64_t last =
+      std::min<int64_t>(s.we_i, s.size() - int64_t{kLongScaleWindows} * s.short_win);
   std::vector<double> past;
   bool inside = false, tail = false;
   double tail_floor_db = 0;
-  for (int64_t i = wb_i; i <= last; i += hop) {
+  for (int64_t i = s.wb_i; i <= last; i += s.hop) {
     double db_best = -1e9, bg_best = -1e9;
     bool over = false;
     for (const Scale& sc : scales) {
-      PastLevels([&](int64_t k) { return energy(k, sc.win); }, i, gap, pre, sc.win, &past);
+      PastLevels([&](int64_t k) { return s.Energy(k, sc.win); }, i, s.gap, s.pre, sc.win, &past);
       if (past.size() < 4) continue;
-      const double db = 10 * std::log10(energy(i, sc.win) / UpperMedian(past));
+      const double db = 10 * std::log10(s.Energy(i, sc.win) / UpperMedian(past));
       db_best = std::max(db_best, db - sc.bar_db);
       bg_best = std::max(bg_best, db);
       over |= db >= sc.bar_db;
@@ -439,13 +463,13 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     // Over the bar as the window opens: an earlier sound still ringing (it began before the
     // window), not an onset in it. What rises after it has fallen back is, and so is a sound
     // that rises out of it by the bar again (an impact arriving while the tail still rings).
-    if (i == wb_i && over && o_.skip_open_tail) {
+    if (i == s.wb_i && over && s.o.skip_open_tail) {
       tail = true;
       tail_floor_db = db_best;
     }
     if (tail) {
       tail_floor_db = std::min(tail_floor_db, db_best);
-      if (over && db_best < tail_floor_db + o_.window_jump_db) continue;
+      if (over && db_best < tail_floor_db + s.o.window_jump_db) continue;
       tail = false;
       inside = false;
     }
@@ -456,84 +480,75 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
     }
     inside = over;
   }
-  // A collision rings (its modes decay over 10 ms and more); a clap or a click is gone in a few
-  // ms. Where the jump is loud enough to tell, drop what does not ring.
-  const int64_t ring = static_cast<int64_t>(o_.ring_ms * 1e-3 * rate);
-  auto rings = [&](const Excursion& x) {
-    if (x.over_bg_db < o_.ring_test_min_db) return true;
-    int64_t pk = x.start;
-    double pe = 0;
-    for (int64_t i = x.start; i <= x.start + static_cast<int64_t>(kRingPeakSearchS * rate) &&
-                              i + short_win < static_cast<int64_t>(y.size());
-         i += hop) {
-      if (energy(i, short_win) > pe) {
-        pe = energy(i, short_win);
-        pk = i;
-      }
+  return excursions;
+}
+
+// A collision rings (its modes decay over 10 ms and more); a clap or a click is gone in a few
+// ms. Where the jump is loud enough to tell, what does not ring is dropped.
+bool Rings(const OnsetSignal& s, const Excursion& x) {
+  if (x.over_bg_db < s.o.ring_test_min_db) return true;
+  const int64_t ring = static_cast<int64_t>(s.o.ring_ms * 1e-3 * s.rate);
+  int64_t pk = x.start;
+  double pe = 0;
+  for (int64_t i = x.start;
+       i <= x.start + static_cast<int64_t>(kRingPeakSearchS * s.rate) && i + s.short_win < s.size();
+       i += s.hop) {
+    if (s.Energy(i, s.short_win) > pe) {
+      pe = s.Energy(i, s.short_win);
+      pk = i;
     }
-    if (pk + ring + short_win >= static_cast<int64_t>(y.size())) return true;
-    PastLevels([&](int64_t k) { return energy(k, short_win); }, x.start, gap, pre, short_win,
-               &past);
-    if (past.empty()) return true;
-    const double bgl = UpperMedian(past);
-    const double later = std::max(energy(pk + ring, short_win) - bgl, 1e-30);
-    return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > o_.ring_min_db;
-  };
+  }
+  if (pk + ring + s.short_win >= s.size()) return true;
+  std::vector<double> past;
+  PastLevels([&](int64_t k) { return s.Energy(k, s.short_win); }, x.start, s.gap, s.pre,
+             s.short_win, &past);
+  if (past.empty()) return true;
+  const double bgl = UpperMedian(past);
+  const double later = std::max(s.Energy(pk + ring, s.short_win) - bgl, 1e-30);
+  return 10 * std::log10(later / std::max(pe - bgl, 1e-30)) > s.o.ring_min_db;
+}
+
+// The earliest strong one of the excursions that ring: near the strongest, or an unmistakable
+// impact in its own right (what follows may be louder: a knock near the phone drowns a far
+// impact by 10 dB and more). Noise crosses the bar too, but barely: near the strongest is also
+// at least half as far over the bar as the strongest (a weak impact's margin would let any noise
+// crossing in). Null when none is.
+std::optional<Excursion> EarliestStrong(const OnsetSignal& s,
+                                        const std::vector<Excursion>& excursions) {
   std::vector<Excursion> kept;
   for (const Excursion& x : excursions) {
-    if (rings(x)) kept.push_back(x);
+    if (Rings(s, x)) kept.push_back(x);
   }
-  int64_t first = -1;
-  double db_first = -1e9, margin_first = 0;
   double strongest = -1e9;
   for (const Excursion& x : kept) strongest = std::max(strongest, x.peak_db);
-  // The earliest strong one: near the strongest, or an unmistakable impact in its own right
-  // (what follows may be louder: a knock near the phone drowns a far impact by 10 dB and more).
-  // Noise crosses the bar too, but barely: near the strongest is also at least half as far over
-  // the bar as the strongest (a weak impact's margin would let any noise crossing in).
-  const double strong = std::max(strongest - o_.strong_margin_db, o_.strong_share * strongest);
+  const double strong = std::max(strongest - s.o.strong_margin_db, s.o.strong_share * strongest);
   for (const Excursion& x : kept) {
-    if (x.peak_db >= strong || x.over_bg_db >= o_.sure_jump_db) {
-      first = x.start;
-      db_first = x.over_bg_db;
-      margin_first = x.peak_db;
-      break;
-    }
+    if (x.peak_db >= strong || x.over_bg_db >= s.o.sure_jump_db) return x;
   }
-  if (first < 0) return best;
-  // The transient itself: the loudest short frame in the few ms after the first jump (what
-  // jumped first may be AAC's pre-echo of it).
+  return std::nullopt;
+}
+
+// The transient itself: the loudest short frame in the few ms after the first jump (what jumped
+// first may be AAC's pre-echo of it).
+int64_t TransientPeak(const OnsetSignal& s, int64_t first) {
   int64_t peak = first;
   double loudest = 0;
-  for (int64_t i = first; i + short_win < static_cast<int64_t>(y.size()) &&
-                          i <= first + static_cast<int64_t>(kTransientSearchS * rate);
-       i += hop) {
-    const double e2 = energy(i, short_win);
+  for (int64_t i = first;
+       i + s.short_win < s.size() && i <= first + static_cast<int64_t>(kTransientSearchS * s.rate);
+       i += s.hop) {
+    const double e2 = s.Energy(i, s.short_win);
     if (e2 > loudest) {
       loudest = e2;
       peak = i;
     }
   }
-  // AIC picker (Maeda 1985): the split into two stationary parts with the least total
-  // log-variance, on the high-passed signal where the contact click dominates.
-  // (By default the same filter as the detection's: then it is y itself.)
-  const bool same_filter = o_.aic_highpass_hz == o_.highpass_hz;
-  const std::vector<double> z_own =
-      same_filter ? std::vector<double>{} : whiten(HighPass(part, rate, o_.aic_highpass_hz));
-  const std::vector<double>& z = same_filter ? y : z_own;
-  const int64_t lo =
-      std::max<int64_t>(1, first - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
-  const int64_t hi =
-      std::min<int64_t>(static_cast<int64_t>(z.size()) - 1,
-                        peak + short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
-  const int64_t m = hi - lo;
-  if (m < kMinAicSpan) return best;
-  const Aic aic(z, lo, m);
-  int64_t pick = aic.Split(0, m);
-  if (pick < 0) return best;
-  // AAC spreads a transient's quantisation noise a few ms ahead of it (pre-echo), 20-30 dB
-  // down: when what follows the pick is far weaker than the transient itself, the pick found
-  // the pre-echo; split again between it and the transient.
+  return peak;
+}
+
+// AAC spreads a transient's quantisation noise a few ms ahead of it (pre-echo), 20-30 dB down:
+// when what follows the AIC pick is far weaker than the transient itself, the pick found the
+// pre-echo; split again between it and the transient.
+int64_t PastPreEcho(const Aic& aic, int64_t pick, int64_t m, int rate, double pre_echo_db) {
   const int64_t ms1 = std::max<int64_t>(8, rate / 1000);
   for (int pass = 0; pass < kPreEchoPasses; ++pass) {
     int64_t peak_at = pick;
@@ -546,16 +561,49 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
       }
     }
     const double head = aic.Var(pick, std::min(m, pick + ms1));
-    if (peak_at <= pick + ms1 || peak_e < head * std::pow(10.0, o_.pre_echo_db / 10.0)) break;
+    if (peak_at <= pick + ms1 || peak_e < head * std::pow(10.0, pre_echo_db / 10.0)) break;
     const int64_t again = aic.Split(pick, std::min(m, peak_at + ms1));
     if (again <= pick) break;
     pick = again;
   }
-  best.t_s = t0 + static_cast<double>(b + lo + pick) / rate;
-  best.strength_db = db_first;
+  return pick;
+}
+}  // namespace
+
+// Paper §IV-B: the audio time of the impact, in four steps: excursions over the background
+// (FindExcursions), the earliest strong one that rings (EarliestStrong), its transient
+// (TransientPeak), and the sample of its first arrival by AIC (past AAC's pre-echo).
+Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, double t0, double wb,
+                                double we, int whiten_order) const {
+  Onset best;
+  OnsetSignal s(o_, rate, whiten_order);
+  if (!CutWindow(audio, t0, wb, we, &s)) return best;
+  const std::optional<Excursion> first = EarliestStrong(s, FindExcursions(s));
+  if (!first) return best;
+  const int64_t peak = TransientPeak(s, first->start);
+  // AIC picker (Maeda 1985): the split into two stationary parts with the least total
+  // log-variance, on the high-passed signal where the contact click dominates.
+  // (By default the same filter as the detection's: then it is y itself.)
+  const bool same_filter = o_.aic_highpass_hz == o_.highpass_hz;
+  const std::vector<double> z_own =
+      same_filter ? std::vector<double>{} : s.Whiten(HighPass(s.part, rate, o_.aic_highpass_hz));
+  const std::vector<double>& z = same_filter ? s.y : z_own;
+  const int64_t lo =
+      std::max<int64_t>(1, first->start - static_cast<int64_t>(o_.refine_before_ms * 1e-3 * rate));
+  const int64_t hi = std::min<int64_t>(
+      static_cast<int64_t>(z.size()) - 1,
+      peak + s.short_win + static_cast<int64_t>(o_.refine_after_ms * 1e-3 * rate));
+  const int64_t m = hi - lo;
+  if (m < kMinAicSpan) return best;
+  const Aic aic(z, lo, m);
+  int64_t pick = aic.Split(0, m);
+  if (pick < 0) return best;
+  pick = PastPreEcho(aic, pick, m, rate, o_.pre_echo_db);
+  best.t_s = t0 + static_cast<double>(s.b + lo + pick) / rate;
+  best.strength_db = first->over_bg_db;
   // From the margin over the bar: every excursion that crossed it is heard (confidence > 0).
   best.confidence = std::clamp(
-      (margin_first + o_.window_jump_db - kConfidenceFloorDb) / kConfidenceSpanDb, 0.0, 1.0);
+      (first->peak_db + o_.window_jump_db - kConfidenceFloorDb) / kConfidenceSpanDb, 0.0, 1.0);
   return best;
 }
 

@@ -19,99 +19,132 @@ using options::In;
 void SceneKnobs(options::Table<O>& t) {
   const options::Range prob = In(0, 1);
   const options::Range span = In(-1000, 1000);
-  t.Number("scene/visual_distractor_prob", [](O& o) -> auto& { return o.visual_distractor_prob; },
-           prob, "chance of a moving distractor in a clip");
-  t.Whole("scene/clips_per_anchor", [](O& o) -> auto& { return o.clips_per_anchor; },
-          In(1, 100000), "clips filmed at one anchor (one range and azimuth)");
+  t.Number(
+      "scene/visual_distractor_prob", [](O & o) -> auto& { return o.visual_distractor_prob; }, prob,
+      "chance of a moving distractor in a clip");
+  t.Whole(
+      "scene/clips_per_anchor", [](O & o) -> auto& { return o.clips_per_anchor; }, In(1, 100000),
+      "clips filmed at one anchor (one range and azimuth)");
   t.Pair(
-      "scene/temperature_c", [](O& o) -> auto& { return o.temperature_min_c; },
-      [](O& o) -> auto& { return o.temperature_max_c; }, span,
+      "scene/temperature_c", [](O & o) -> auto& { return o.temperature_min_c; },
+      [](O & o) -> auto& { return o.temperature_max_c; }, span,
       "air temperature range in C, drawn per session (the speed of sound follows it)");
-  t.Number("scene/throw_prob", [](O& o) -> auto& { return o.throw_prob; }, prob,
-           "chance an event is a throw onto the ground rather than a hit");
+  t.Number(
+      "scene/throw_prob", [](O & o) -> auto& { return o.throw_prob; }, prob,
+      "chance an event is a throw onto the ground rather than a hit");
   t.Pair(
-      "scene/contact_frac", [](O& o) -> auto& { return o.contact_min_frac; },
-      [](O& o) -> auto& { return o.contact_max_frac; }, span,
+      "scene/contact_frac", [](O & o) -> auto& { return o.contact_min_frac; },
+      [](O & o) -> auto& { return o.contact_max_frac; }, span,
       "first contact within this share of the clip");
-  t.Number("lidar/scan_s", [](O& o) -> auto& { return o.lidar_scan_s; }, Above(0, 60),
-           "length of the LVX scan");
-  t.Number("lidar/range_noise_m", [](O& o) -> auto& { return o.lidar_range_noise_m; },
-           In(0, 10), "range noise of a lidar point (sigma)");
-  t.Bool("zed/enabled", [](O& o) -> auto& { return o.zed; }, "write ZED depth maps");
-  t.Number("zed/disparity_noise_px", [](O& o) -> auto& { return o.zed_disparity_noise_px; },
-           In(0, 100), "ZED disparity noise (sigma, pixels)");
+  t.Number(
+      "lidar/scan_s", [](O & o) -> auto& { return o.lidar_scan_s; }, Above(0, 60),
+      "length of the LVX scan");
+  t.Number(
+      "lidar/range_noise_m", [](O & o) -> auto& { return o.lidar_range_noise_m; }, In(0, 10),
+      "range noise of a lidar point (sigma)");
+  t.Bool(
+      "zed/enabled", [](O & o) -> auto& { return o.zed; }, "write ZED depth maps");
+  t.Number(
+      "zed/disparity_noise_px", [](O & o) -> auto& { return o.zed_disparity_noise_px; }, In(0, 100),
+      "ZED disparity noise (sigma, pixels)");
 }
 
 void AudioKnobs(options::Table<O>& t) {
   const options::Range prob = In(0, 1);
-  t.OneOf("audio/codec", [](O& o) -> auto& { return o.audio_codec; }, {"aac", "pcm", "float"},
-          "audio codec in the clips (pcm: 16-bit)")
+  t.OneOf(
+       "audio/codec", [](O & o) -> auto& { return o.audio_codec; }, {"aac", "pcm", "float"},
+       "audio codec in the clips (pcm: 16-bit)")
       .Flag("--audio");
-  t.Whole("audio/sample_rate_hz", [](O& o) -> auto& { return o.sample_rate_hz; },
-          In(8000, 192000), "audio sample rate");
-  t.Number("audio/snr_2m_db", [](O& o) -> auto& { return o.snr_2m_db; }, In(-60, 120),
-           "impact peak of a 3 m/s wood hit at 2 m over the noise RMS (10 dB at 65 m)");
-  t.Number("audio/audible_snr_db", [](O& o) -> auto& { return o.audible_snr_db; }, In(-60, 120),
-           "events whose sound peaks less over the noise are marked inaudible");
-  t.Number("audio/wind_share", [](O& o) -> auto& { return o.wind_share; }, prob,
-           "share of the noise that is wind (low-frequency gusts)");
-  t.Bool("audio/noise", [](O& o) -> auto& { return o.audio_noise; }, "add background noise");
-  t.Number("audio/distractor_prob", [](O& o) -> auto& { return o.sound_distractor_prob; }, prob,
-           "chance of an off-screen impact sound in a clip");
-  t.Number("audio/reverb_prob", [](O& o) -> auto& { return o.reverb_prob; }, prob,
-           "chance a clip is reverberant");
-  t.Number("audio/reverb_rt60_s", [](O& o) -> auto& { return o.reverb_rt60_s; }, Above(0, 10),
-           "reverberation time of a reverberant clip");
+  t.Whole(
+      "audio/sample_rate_hz", [](O & o) -> auto& { return o.sample_rate_hz; }, In(8000, 192000),
+      "audio sample rate");
+  t.Number(
+      "audio/snr_2m_db", [](O & o) -> auto& { return o.snr_2m_db; }, In(-60, 120),
+      "impact peak of a 3 m/s wood hit at 2 m over the noise RMS (10 dB at 65 m)");
+  t.Number(
+      "audio/audible_snr_db", [](O & o) -> auto& { return o.audible_snr_db; }, In(-60, 120),
+      "events whose sound peaks less over the noise are marked inaudible");
+  t.Number(
+      "audio/wind_share", [](O & o) -> auto& { return o.wind_share; }, prob,
+      "share of the noise that is wind (low-frequency gusts)");
+  t.Bool(
+      "audio/noise", [](O & o) -> auto& { return o.audio_noise; }, "add background noise");
+  t.Number(
+      "audio/distractor_prob", [](O & o) -> auto& { return o.sound_distractor_prob; }, prob,
+      "chance of an off-screen impact sound in a clip");
+  t.Number(
+      "audio/reverb_prob", [](O & o) -> auto& { return o.reverb_prob; }, prob,
+      "chance a clip is reverberant");
+  t.Number(
+      "audio/reverb_rt60_s", [](O & o) -> auto& { return o.reverb_rt60_s; }, Above(0, 10),
+      "reverberation time of a reverberant clip");
   t.Pair(
-      "audio/t_hw_s", [](O& o) -> auto& { return o.t_hw_min_s; },
-      [](O& o) -> auto& { return o.t_hw_max_s; }, In(-1000, 1000),
+      "audio/t_hw_s", [](O & o) -> auto& { return o.t_hw_min_s; },
+      [](O & o) -> auto& { return o.t_hw_max_s; }, In(-1000, 1000),
       "range of the session's audio-video hardware offset (the tools' t_hw_s sign)");
-  t.Number("audio/t_hw_jitter_s", [](O& o) -> auto& { return o.t_hw_jitter_s; }, In(0, 1),
-           "per-clip jitter of the hardware offset (sigma)");
+  t.Number(
+      "audio/t_hw_jitter_s", [](O & o) -> auto& { return o.t_hw_jitter_s; }, In(0, 1),
+      "per-clip jitter of the hardware offset (sigma)");
 }
 
 options::Table<O> MakeTable() {
   options::Table<O> t(kOptions,
                       "avd-synth --config file; every key optional, command-line flags win",
                       "https://fbdepth.example/schemas/synth-config.schema.json");
-  t.Whole("clips", [](O& o) -> auto& { return o.clips; }, In(1, 100000), "number of clips")
+  t.Whole(
+       "clips", [](O & o) -> auto& { return o.clips; }, In(1, 100000), "number of clips")
       .Flag("--clips");
-  t.Whole("seed", [](O& o) -> auto& { return o.seed; },
-          In(0, std::numeric_limits<int64_t>::max()),
-          "random seed: the same seed gives the same session")
+  t.Whole(
+       "seed", [](O & o) -> auto& { return o.seed; }, In(0, std::numeric_limits<int64_t>::max()),
+       "random seed: the same seed gives the same session")
       .Flag("--seed");
-  t.Number("fps", [](O& o) -> auto& { return o.fps; }, In(1, 1000), "frame rate").Flag("--fps");
-  t.Whole("time_base_den", [](O& o) -> auto& { return o.time_base_den; }, In(1, 1000000),
-          "video time base 1/den (iPhone: 1/600, so 240 fps frames alternate 2 and 3 ticks)");
-  t.Number("duration_s", [](O& o) -> auto& { return o.duration_s; }, In(0.5, 60),
-           "clip length in seconds")
+  t.Number(
+       "fps", [](O & o) -> auto& { return o.fps; }, In(1, 1000), "frame rate")
+      .Flag("--fps");
+  t.Whole(
+      "time_base_den", [](O & o) -> auto& { return o.time_base_den; }, In(1, 1000000),
+      "video time base 1/den (iPhone: 1/600, so 240 fps frames alternate 2 and 3 ticks)");
+  t.Number(
+       "duration_s", [](O & o) -> auto& { return o.duration_s; }, In(0.5, 60),
+       "clip length in seconds")
       .Flag("--duration-s");
-  t.Whole("width", [](O& o) -> auto& { return o.width; }, In(64, 8192), "frame width (even)");
-  t.Whole("height", [](O& o) -> auto& { return o.height; }, In(64, 8192), "frame height (even)");
+  t.Whole(
+      "width", [](O & o) -> auto& { return o.width; }, In(64, 8192), "frame width (even)");
+  t.Whole(
+      "height", [](O & o) -> auto& { return o.height; }, In(64, 8192), "frame height (even)");
   t.Pair(
-      "range_m", [](O& o) -> auto& { return o.range_min_m; },
-      [](O& o) -> auto& { return o.range_max_m; }, In(-1000, 1000),
+      "range_m", [](O & o) -> auto& { return o.range_min_m; },
+      [](O & o) -> auto& { return o.range_max_m; }, In(-1000, 1000),
       "anchor range [min, max] in metres (1.5 <= min < max <= 200)");
-  t.List("materials", [](O& o) -> auto& { return o.materials; },
-         {{"enum", {"wood", "metal", "foam", "rubber", "plastic", "paper"}}}, 1, 0,
-         "materials the objects are drawn from");
-  t.Number("camera/focal_px", [](O& o) -> auto& { return o.focal_px; }, In(0, 100000),
-           "the phone's focal length (0: 0.8 x width, a 26 mm-equivalent lens)");
-  t.Number("camera/max_zoom", [](O& o) -> auto& { return o.max_zoom; }, In(1, 100),
-           "the telescope's zoom limit");
-  t.Number("camera/target_object_px", [](O& o) -> auto& { return o.target_object_px; },
-           Above(0, 4096), "the zoom keeps the object near this many pixels across");
-  t.Number("exposure/exposure_s", [](O& o) -> auto& { return o.exposure_s; }, In(0, 1),
-           "exposure time (at most 1/fps)");
-  t.Number("exposure/rolling_shutter_readout_s", [](O& o) -> auto& { return o.readout_s; },
-           In(0, 1), "rolling shutter top-to-bottom delay; 0 = global shutter");
-  t.Number("exposure/noise_sigma", [](O& o) -> auto& { return o.noise_sigma; }, In(0, 50),
-           "sensor noise (sigma, 8-bit levels)");
-  t.Whole("encoder/crf", [](O& o) -> auto& { return o.crf; }, In(0, 51), "x264 quality");
-  t.OneOf("encoder/preset", [](O& o) -> auto& { return o.preset; },
-          {"ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
-           "veryslow"},
-          "x264 preset");
+  t.List(
+      "materials", [](O & o) -> auto& { return o.materials; },
+      {{"enum", {"wood", "metal", "foam", "rubber", "plastic", "paper"}}}, 1, 0,
+      "materials the objects are drawn from");
+  t.Number(
+      "camera/focal_px", [](O & o) -> auto& { return o.focal_px; }, In(0, 100000),
+      "the phone's focal length (0: 0.8 x width, a 26 mm-equivalent lens)");
+  t.Number(
+      "camera/max_zoom", [](O & o) -> auto& { return o.max_zoom; }, In(1, 100),
+      "the telescope's zoom limit");
+  t.Number(
+      "camera/target_object_px", [](O & o) -> auto& { return o.target_object_px; }, Above(0, 4096),
+      "the zoom keeps the object near this many pixels across");
+  t.Number(
+      "exposure/exposure_s", [](O & o) -> auto& { return o.exposure_s; }, In(0, 1),
+      "exposure time (at most 1/fps)");
+  t.Number(
+      "exposure/rolling_shutter_readout_s", [](O & o) -> auto& { return o.readout_s; }, In(0, 1),
+      "rolling shutter top-to-bottom delay; 0 = global shutter");
+  t.Number(
+      "exposure/noise_sigma", [](O & o) -> auto& { return o.noise_sigma; }, In(0, 50),
+      "sensor noise (sigma, 8-bit levels)");
+  t.Whole(
+      "encoder/crf", [](O & o) -> auto& { return o.crf; }, In(0, 51), "x264 quality");
+  t.OneOf(
+      "encoder/preset", [](O & o) -> auto& { return o.preset; },
+      {"ultrafast", "superfast", "veryfast", "faster", "fast", "medium", "slow", "slower",
+       "veryslow"},
+      "x264 preset");
   AudioKnobs(t);
   SceneKnobs(t);
   return t;

@@ -31,19 +31,25 @@ struct Knobs {
 const Table<Knobs>& Knob() {
   static const Table<Knobs> table = [] {
     Table<Knobs> t("test.knobs", "knobs", "https://example/knobs.json");
-    t.Whole("count", [](Knobs& k) -> auto& { return k.count; }, In(1, 100), "how many")
+    t.Whole(
+         "count", [](Knobs & k) -> auto& { return k.count; }, In(1, 100), "how many")
         .Flag("--count");
-    t.Number("audio/gain", [](Knobs& k) -> auto& { return k.gain; }, Above(0, 1), "gain");
-    t.Whole("seed", [](Knobs& k) -> auto& { return k.seed; },
-            In(0, std::numeric_limits<int64_t>::max()));
-    t.OneOf("audio/codec", [](Knobs& k) -> auto& { return k.codec; }, {"aac", "pcm"});
-    t.Enum("mode", [](Knobs& k) -> auto& { return k.mode; }, {"fast", "slow"}, ParseMode,
-           ModeName);
-    t.List("edges_m", [](Knobs& k) -> auto& { return k.edges; },
-           NumberSchema(Above(0, 1000), false), 1, 3);
-    t.Pair("scene/range_m", [](Knobs& k) -> auto& { return k.lo_m; },
-           [](Knobs& k) -> auto& { return k.hi_m; }, In(0, 200));
-    t.Bool("audio/noise", [](Knobs& k) -> auto& { return k.noise; });
+    t.Number(
+        "audio/gain", [](Knobs & k) -> auto& { return k.gain; }, Above(0, 1), "gain");
+    t.Whole(
+        "seed", [](Knobs & k) -> auto& { return k.seed; },
+        In(0, std::numeric_limits<int64_t>::max()));
+    t.OneOf("audio/codec", [](Knobs & k) -> auto& { return k.codec; }, {"aac", "pcm"});
+    t.Enum(
+        "mode", [](Knobs & k) -> auto& { return k.mode; }, {"fast", "slow"}, ParseMode, ModeName);
+    t.List(
+        "edges_m", [](Knobs & k) -> auto& { return k.edges; }, NumberSchema(Above(0, 1000), false),
+        1, 3);
+    t.Pair(
+        "scene/range_m", [](Knobs & k) -> auto& { return k.lo_m; },
+        [](Knobs & k) -> auto& { return k.hi_m; }, In(0, 200));
+    t.Bool(
+        "audio/noise", [](Knobs & k) -> auto& { return k.noise; });
     return t;
   }();
   return table;
@@ -115,8 +121,14 @@ TEST(Options, CheckCoversEveryFieldAndNamesTheKey) {
       {[](Knobs& k) { k.gain = std::nan(""); }, "audio.gain must lie in (0, 1]"},
       {[](Knobs& k) { k.seed = std::numeric_limits<uint64_t>::max(); }, "seed must lie in"},
       {[](Knobs& k) { k.codec = "mp3"; }, "audio.codec must be one of aac, pcm, not 'mp3'"},
-      {[](Knobs& k) { k.edges = {1, 2, 3, 4}; }, "edges_m must hold 1 to 3 items, not 4"},
-      {[](Knobs& k) { k.edges = {1, -2}; }, "edges_m.1 must lie in (0, 1000]"},
+      {[](Knobs& k) {
+         k.edges = {1, 2, 3, 4};
+       },
+       "edges_m must hold 1 to 3 items, not 4"},
+      {[](Knobs& k) {
+         k.edges = {1, -2};
+       },
+       "edges_m.1 must lie in (0, 1000]"},
       {[](Knobs& k) { k.hi_m = 500; }, "scene.range_m.1 must lie in [0, 200]"},
   };
   for (const Case& c : cases) {
@@ -139,8 +151,7 @@ TEST(Options, SchemaIsTheDeclaration) {
   EXPECT_EQ(gain["maximum"], 1);
   EXPECT_EQ(gain["default"], 0.5) << "the default is the struct's initialiser";
   EXPECT_EQ(gain["description"], "gain");
-  EXPECT_EQ(s["properties"]["seed"]["maximum"].get<int64_t>(),
-            std::numeric_limits<int64_t>::max());
+  EXPECT_EQ(s["properties"]["seed"]["maximum"].get<int64_t>(), std::numeric_limits<int64_t>::max());
   EXPECT_EQ(s["properties"]["mode"]["enum"], json::array({"fast", "slow"}));
   EXPECT_EQ(Knob().Default("scene/range_m"), json::array({2.0, 65.0}));
   ASSERT_EQ(Knob().Fields().size(), 8u);
