@@ -91,34 +91,28 @@ std::string ClipId(int i) {
 }
 }  // namespace
 
-SessionPlan PlanSession(const SynthOptions& o) {
-  o.Check();
-  SessionPlan plan;
-  Rng rng(o.seed);
-  plan.rig = MakeRig(o);
-  const Rig& rig = plan.rig;
-  plan.t_hw_session_s = rng.Uniform(o.t_hw_min_s, o.t_hw_max_s);
-  const double f_base = o.focal_px > 0 ? o.focal_px : 0.8 * o.width;
-
-  // Anchors: ranges stratified (uniform in sqrt(range), which gives the close, mid and far
-  // bins of 2-65 m about 27/35/38 % of the anchors) so that even a small session covers every
-  // distance bin; azimuths within the lidar's and the ZED's view.
+namespace {
+// Anchors: ranges stratified (uniform in sqrt(range), which gives the close, mid and far bins of
+// 2-65 m about 27/35/38 % of the anchors) so that even a small session covers every distance
+// bin; azimuths within the lidar's and the ZED's view.
+std::vector<Anchor> PlanAnchors(const SynthOptions& o, const Rig& rig, Rng* rng) {
   const int n_anchors = (o.clips + o.clips_per_anchor - 1) / o.clips_per_anchor;
   std::vector<int> order(static_cast<size_t>(n_anchors));
   std::iota(order.begin(), order.end(), 0);
   for (int i = n_anchors - 1; i > 0; --i)
-    std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng.Int(0, i))]);
+    std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(rng->Int(0, i))]);
   const double cam_height = rig.phone_m.z() - rig.ground_z();
+  std::vector<Anchor> anchors;
   for (int j = 0; j < n_anchors; ++j) {
     Anchor a;
     char id[16];
     std::snprintf(id, sizeof(id), "A%02d", j);
     a.id = id;
-    const double frac = (order[static_cast<size_t>(j)] + rng.Uniform(0.1, 0.9)) / n_anchors;
+    const double frac = (order[static_cast<size_t>(j)] + rng->Uniform(0.1, 0.9)) / n_anchors;
     const double sq =
         std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
     const double range = sq * sq;
-    const double az = rng.Uniform(-22.0, 22.0) * kPi / 180.0;
+    const double az = rng->Uniform(-22.0, 22.0) * kPi / 180.0;
     const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
     const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
     a.contact_point_m =
@@ -127,139 +121,179 @@ SessionPlan PlanSession(const SynthOptions& o) {
     a.marker.center_m =
         a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
     a.hint_m = a.marker.center_m +
-               Eigen::Vector3d(rng.Normal(0, 0.25), rng.Normal(0, 0.25), rng.Normal(0, 0.1));
-    plan.anchors.push_back(a);
+               Eigen::Vector3d(rng->Normal(0, 0.25), rng->Normal(0, 0.25), rng->Normal(0, 0.1));
+    anchors.push_back(a);
   }
+  return anchors;
+}
 
-  // Materials balanced over the clips, in a shuffled order; anchors likewise.
-  std::vector<std::string> materials;
-  materials.reserve(static_cast<size_t>(o.clips));
-  for (int i = 0; i < o.clips; ++i)
-    materials.push_back(o.materials[static_cast<size_t>(i) % o.materials.size()]);
-  for (int i = o.clips - 1; i > 0; --i)
-    std::swap(materials[static_cast<size_t>(i)], materials[static_cast<size_t>(rng.Int(0, i))]);
-  std::vector<int> anchor_of(static_cast<size_t>(o.clips));
-  for (int i = 0; i < o.clips; ++i) anchor_of[static_cast<size_t>(i)] = i % n_anchors;
-  for (int i = o.clips - 1; i > 0; --i)
-    std::swap(anchor_of[static_cast<size_t>(i)], anchor_of[static_cast<size_t>(rng.Int(0, i))]);
+// `n` items cycling through `pool`, in a shuffled order: materials and anchors balanced over
+// the clips.
+template <class T>
+std::vector<T> Balanced(int n, const std::vector<T>& pool, Rng* rng) {
+  std::vector<T> out;
+  out.reserve(static_cast<size_t>(n));
+  for (int i = 0; i < n; ++i) out.push_back(pool[static_cast<size_t>(i) % pool.size()]);
+  for (int i = n - 1; i > 0; --i)
+    std::swap(out[static_cast<size_t>(i)], out[static_cast<size_t>(rng->Int(0, i))]);
+  return out;
+}
 
-  const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
+// Camera: zoom so that the object stays tens of pixels wide, aimed at the anchor.
+void PlanCamera(const SynthOptions& o, const Rig& rig, const Anchor& anchor, double f_base, Rng* r,
+                ClipPlan* c) {
+  const double range = (anchor.contact_point_m - rig.phone_m).norm();
+  const double size = CharacteristicSize(*c->object);
+  c->zoom = std::clamp(std::round(2.0 * o.target_object_px * range / (size * f_base)) / 2.0, 1.0,
+                       o.max_zoom);
+  c->camera.width = o.width;
+  c->camera.height = o.height;
+  c->camera.fx = c->camera.fy = f_base * c->zoom;
+  c->camera.cx = 0.5 * o.width - 0.5 + r->Uniform(-3, 3);
+  c->camera.cy = 0.5 * o.height - 0.5 + r->Uniform(-3, 3);
+  c->camera.center_w = rig.phone_m;
+  AimAt(&c->camera, anchor.contact_point_m, o.width * (0.5 + r->Uniform(-0.08, 0.08)),
+        o.height * r->Uniform(0.58, 0.68));
+}
+
+// The throw: a drop or a toss, landing on the anchor off the frame grid.
+void PlanThrow(const SynthOptions& o, const Rig& rig, const Anchor& anchor, size_t n_frames, Rng* r,
+               ClipPlan* c) {
+  double t_contact = r->Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
+  for (size_t k = 0; k < n_frames; ++k) {
+    const double pts = c->FramePts(k);
+    if (std::abs(pts - t_contact) < 1e-4) t_contact = pts + 3e-4;
+  }
+  const bool toss = r->Bernoulli(o.throw_prob);
+  const double vh = toss ? r->Uniform(0.6, 2.0) : r->Uniform(0.0, 0.25);
+  const double dir = r->Uniform(0, 2 * kPi);
+  TrajectoryParams tp;
+  tp.object = c->object;
+  tp.restitution = c->material->restitution * r->Uniform(0.9, 1.1);
+  tp.ground_z_m = rig.ground_z();
+  tp.first_contact_point = anchor.contact_point_m;
+  tp.t_first_contact_s = t_contact;
+  tp.velocity_in = Eigen::Vector3d(vh * std::cos(dir), vh * std::sin(dir), -r->Uniform(2.2, 4.5));
+  tp.rotation_at_contact = RandomRotation(r);
+  tp.spin_in = RandomUnit(r) * r->Uniform(2.0, 14.0);
+  tp.t_end_s = o.duration_s;
+  c->trajectory = Trajectory::Plan(tp);
+}
+
+// The truth of each contact the clip shows and hears (paper §III: seen after range/c, heard
+// after range/v, so T = range·(1/v − 1/c)); contacts outside the frames or heard too late to
+// judge are left out.
+void PlanEvents(const SynthOptions& o, const Rig& rig, size_t n_frames, ClipPlan* c) {
+  for (const Contact& k : c->trajectory.contacts()) {
+    EventTruth e;
+    e.index = static_cast<int>(c->events.size());
+    e.t_contact_s = k.t_s;
+    e.point_m = k.point_m;
+    e.range_m = (k.point_m - rig.phone_m).norm();
+    e.depth_m = c->camera.ToCamera(k.point_m).z();
+    e.t_sound_s =
+        k.t_s + e.range_m / c->speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c->t_hw_s;
+    e.impact_speed_m_s = k.impact_speed_m_s;
+    e.comes_to_rest = k.out_speed_m_s == 0;
+    for (size_t f = 0; f < n_frames; ++f) {
+      if (c->FramePts(f) <= k.t_s) e.frame_e = static_cast<int>(f);
+    }
+    e.frame_s = e.frame_e + 1;
+    if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) ||
+        e.t_sound_s > o.duration_s - 0.05)
+      continue;
+    c->events.push_back(e);
+  }
+}
+
+// A moving distractor in view, and an off-screen impact sound 30 ms clear of every event.
+void PlanDistractors(const SynthOptions& o, Rng* r, ClipPlan* c) {
+  if (r->Bernoulli(o.visual_distractor_prob)) {
+    c->visual = r->Bernoulli(0.5) ? VisualDistractor::kWalker : VisualDistractor::kBranch;
+  }
+  c->visual_side = r->Bernoulli(0.5) ? 1.0 : -1.0;
+  c->visual_phase = r->Uniform();
+  c->visual_scale = r->Uniform(0.25, 0.5);
+  if (!r->Bernoulli(o.sound_distractor_prob) || c->events.empty()) return;
+  SoundDistractor d;
+  d.kind = r->Bernoulli(0.5) ? "clap" : "knock";
+  d.material =
+      o.materials[static_cast<size_t>(r->Int(0, static_cast<int>(o.materials.size()) - 1))];
+  bool clear = false;
+  for (int tries = 0; tries < 50 && !clear; ++tries) {
+    d.t_s = r->Uniform(0.05, o.duration_s - 0.1);
+    clear = true;
+    for (const EventTruth& e : c->events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
+  }
+  ImpactParams ip;
+  ip.material = c->material;
+  ip.size_m = CharacteristicSize(*c->object);
+  ip.impact_speed_m_s = c->events.front().impact_speed_m_s;
+  ip.range_m = c->events.front().range_m;
+  d.level = ImpactPeak(ip) * r->Uniform(0.3, 1.5);
+  if (clear) c->sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
+}
+
+// One clip of the session: its object, clocks, camera, throw, events, distractors and noise,
+// drawn from its own stream `r` (so a clip's plan does not depend on the clips before it).
+ClipPlan PlanClip(int i, const std::string& material, int anchor_index, const SynthOptions& o,
+                  const SessionPlan& plan, Rng r) {
+  const Rig& rig = plan.rig;
+  const double f_base = o.focal_px > 0 ? o.focal_px : 0.8 * o.width;
   const auto n_frames = static_cast<size_t>(std::floor(o.duration_s * o.fps + 1e-9));
+  ClipPlan c;
+  c.index = i;
+  c.id = ClipId(i);
+  c.material = &MaterialByName(material);
+  const auto objects = ObjectsOf(c.material->name);
+  c.object = objects[static_cast<size_t>(r.Int(0, static_cast<int>(objects.size()) - 1))];
+  c.anchor = anchor_index;
+  const Anchor& anchor = plan.anchors[static_cast<size_t>(c.anchor)];
+  c.temperature_c = r.Uniform(o.temperature_min_c, o.temperature_max_c);
+  c.speed_of_sound_m_s = SpeedOfSound(c.temperature_c);
+  c.t_hw_s = plan.t_hw_session_s + r.Uniform(-o.t_hw_jitter_s, o.t_hw_jitter_s);
+  c.duration_s = o.duration_s;
+  c.time_base_den = o.time_base_den;
+  for (size_t k = 0; k < n_frames; ++k) {
+    c.frame_ticks.push_back(
+        static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
+  }
+  c.exposure_s = o.exposure_s;
+  c.readout_s = o.readout_s;
+  c.noise_sigma = o.noise_sigma;
+  PlanCamera(o, rig, anchor, f_base, &r, &c);
+  PlanThrow(o, rig, anchor, n_frames, &r, &c);
+  PlanEvents(o, rig, n_frames, &c);
+  PlanDistractors(o, &r, &c);
+  const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
+  c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) *
+                                    std::pow(10.0, r.Uniform(-2, 2) / 20.0)
+                              : 0.0;
+  c.wind_share = o.wind_share;
+  c.reverb = r.Bernoulli(o.reverb_prob);
+  c.reverb_rt60_s = o.reverb_rt60_s;
+  c.texture_seed = r.Next();
+  c.noise_seed = r.Next();
+  c.audio_seed = r.Next();
+  return c;
+}
+}  // namespace
+
+SessionPlan PlanSession(const SynthOptions& o) {
+  o.Check();
+  SessionPlan plan;
+  Rng rng(o.seed);
+  plan.rig = MakeRig(o);
+  plan.t_hw_session_s = rng.Uniform(o.t_hw_min_s, o.t_hw_max_s);
+  plan.anchors = PlanAnchors(o, plan.rig, &rng);
+  const std::vector<std::string> materials = Balanced(o.clips, o.materials, &rng);
+  std::vector<int> anchors(plan.anchors.size());
+  std::iota(anchors.begin(), anchors.end(), 0);
+  const std::vector<int> anchor_of = Balanced(o.clips, anchors, &rng);
   for (int i = 0; i < o.clips; ++i) {
-    Rng r = rng.Fork(1000 + static_cast<uint64_t>(i));
-    ClipPlan c;
-    c.index = i;
-    c.id = ClipId(i);
-    c.material = &MaterialByName(materials[static_cast<size_t>(i)]);
-    const auto objects = ObjectsOf(c.material->name);
-    c.object = objects[static_cast<size_t>(r.Int(0, static_cast<int>(objects.size()) - 1))];
-    c.anchor = anchor_of[static_cast<size_t>(i)];
-    const Anchor& anchor = plan.anchors[static_cast<size_t>(c.anchor)];
-    c.temperature_c = r.Uniform(o.temperature_min_c, o.temperature_max_c);
-    c.speed_of_sound_m_s = SpeedOfSound(c.temperature_c);
-    c.t_hw_s = plan.t_hw_session_s + r.Uniform(-o.t_hw_jitter_s, o.t_hw_jitter_s);
-    c.duration_s = o.duration_s;
-    c.time_base_den = o.time_base_den;
-    for (size_t k = 0; k < n_frames; ++k) {
-      c.frame_ticks.push_back(
-          static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
-    }
-    c.exposure_s = o.exposure_s;
-    c.readout_s = o.readout_s;
-    c.noise_sigma = o.noise_sigma;
-
-    // Camera: zoom so that the object stays tens of pixels wide, aimed at the anchor.
-    const double range = (anchor.contact_point_m - rig.phone_m).norm();
-    const double size = CharacteristicSize(*c.object);
-    c.zoom = std::clamp(std::round(2.0 * o.target_object_px * range / (size * f_base)) / 2.0, 1.0,
-                        o.max_zoom);
-    c.camera.width = o.width;
-    c.camera.height = o.height;
-    c.camera.fx = c.camera.fy = f_base * c.zoom;
-    c.camera.cx = 0.5 * o.width - 0.5 + r.Uniform(-3, 3);
-    c.camera.cy = 0.5 * o.height - 0.5 + r.Uniform(-3, 3);
-    c.camera.center_w = rig.phone_m;
-    AimAt(&c.camera, anchor.contact_point_m, o.width * (0.5 + r.Uniform(-0.08, 0.08)),
-          o.height * r.Uniform(0.58, 0.68));
-
-    // The throw: a drop or a toss, landing on the anchor off the frame grid.
-    double t_contact = r.Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
-    for (size_t k = 0; k < n_frames; ++k) {
-      const double pts = c.FramePts(k);
-      if (std::abs(pts - t_contact) < 1e-4) t_contact = pts + 3e-4;
-    }
-    const bool toss = r.Bernoulli(o.throw_prob);
-    const double vh = toss ? r.Uniform(0.6, 2.0) : r.Uniform(0.0, 0.25);
-    const double dir = r.Uniform(0, 2 * kPi);
-    TrajectoryParams tp;
-    tp.object = c.object;
-    tp.restitution = c.material->restitution * r.Uniform(0.9, 1.1);
-    tp.ground_z_m = rig.ground_z();
-    tp.first_contact_point = anchor.contact_point_m;
-    tp.t_first_contact_s = t_contact;
-    tp.velocity_in = Eigen::Vector3d(vh * std::cos(dir), vh * std::sin(dir), -r.Uniform(2.2, 4.5));
-    tp.rotation_at_contact = RandomRotation(&r);
-    tp.spin_in = RandomUnit(&r) * r.Uniform(2.0, 14.0);
-    tp.t_end_s = o.duration_s;
-    c.trajectory = Trajectory::Plan(tp);
-
-    for (const Contact& k : c.trajectory.contacts()) {
-      EventTruth e;
-      e.index = static_cast<int>(c.events.size());
-      e.t_contact_s = k.t_s;
-      e.point_m = k.point_m;
-      e.range_m = (k.point_m - rig.phone_m).norm();
-      e.depth_m = c.camera.ToCamera(k.point_m).z();
-      // Seen after range/c, heard after range/v: T = range·(1/v − 1/c), the paper's §III.
-      e.t_sound_s =
-          k.t_s + e.range_m / c.speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c.t_hw_s;
-      e.impact_speed_m_s = k.impact_speed_m_s;
-      e.comes_to_rest = k.out_speed_m_s == 0;
-      for (size_t f = 0; f < n_frames; ++f) {
-        if (c.FramePts(f) <= k.t_s) e.frame_e = static_cast<int>(f);
-      }
-      e.frame_s = e.frame_e + 1;
-      if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) ||
-          e.t_sound_s > o.duration_s - 0.05)
-        continue;
-      c.events.push_back(e);
-    }
-
-    if (r.Bernoulli(o.visual_distractor_prob)) {
-      c.visual = r.Bernoulli(0.5) ? VisualDistractor::kWalker : VisualDistractor::kBranch;
-    }
-    c.visual_side = r.Bernoulli(0.5) ? 1.0 : -1.0;
-    c.visual_phase = r.Uniform();
-    c.visual_scale = r.Uniform(0.25, 0.5);
-    if (r.Bernoulli(o.sound_distractor_prob) && !c.events.empty()) {
-      SoundDistractor d;
-      d.kind = r.Bernoulli(0.5) ? "clap" : "knock";
-      d.material =
-          o.materials[static_cast<size_t>(r.Int(0, static_cast<int>(o.materials.size()) - 1))];
-      bool clear = false;
-      for (int tries = 0; tries < 50 && !clear; ++tries) {
-        d.t_s = r.Uniform(0.05, o.duration_s - 0.1);
-        clear = true;
-        for (const EventTruth& e : c.events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
-      }
-      ImpactParams ip;
-      ip.material = c.material;
-      ip.size_m = size;
-      ip.impact_speed_m_s = c.events.front().impact_speed_m_s;
-      ip.range_m = c.events.front().range_m;
-      d.level = ImpactPeak(ip) * r.Uniform(0.3, 1.5);
-      if (clear) c.sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
-    }
-    c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) *
-                                      std::pow(10.0, r.Uniform(-2, 2) / 20.0)
-                                : 0.0;
-    c.wind_share = o.wind_share;
-    c.reverb = r.Bernoulli(o.reverb_prob);
-    c.reverb_rt60_s = o.reverb_rt60_s;
-    c.texture_seed = r.Next();
-    c.noise_seed = r.Next();
-    c.audio_seed = r.Next();
-    plan.clips.push_back(std::move(c));
+    plan.clips.push_back(PlanClip(i, materials[static_cast<size_t>(i)],
+                                  anchor_of[static_cast<size_t>(i)], o, plan,
+                                  rng.Fork(1000 + static_cast<uint64_t>(i))));
   }
   return plan;
 }
