@@ -392,20 +392,18 @@ LvxFile ReadLvx(const std::filesystem::path& path, const LvxReadOptions& options
   return out;
 }
 
-void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& devices,
-              const std::vector<LidarPoint>& points, const LvxWriteOptions& options) {
-  options.Check();
-  if (devices.empty()) throw Error(kComponent, "WriteLvx: no device", ErrorKind::kUsage);
-  Writer w;
+namespace {
+// The public header and the device blocks (formats.md, "Livox LVX").
+void WriteHeaders(Writer& w, const std::vector<LvxDevice>& devices, const LvxWriteOptions& o) {
+  const bool v2 = o.version == LvxVersion::kV2;
+  const bool v10 = o.version == LvxVersion::kV1_0;
   w.Str("livox_tech", 16);
-  const bool v2 = options.version == LvxVersion::kV2;
-  const bool v10 = options.version == LvxVersion::kV1_0;
   w.Put<uint8_t>(v2 ? 2 : 1);
-  w.Put<uint8_t>(options.version == LvxVersion::kV1_1 ? 1 : 0);
+  w.Put<uint8_t>(o.version == LvxVersion::kV1_1 ? 1 : 0);
   w.Put<uint8_t>(0);
   w.Put<uint8_t>(0);
   w.Put<uint32_t>(kMagic);
-  if (!v10) w.Put<uint32_t>(options.frame_duration_ms);
+  if (!v10) w.Put<uint32_t>(o.frame_duration_ms);
   w.Put<uint8_t>(static_cast<uint8_t>(devices.size()));
   for (const LvxDevice& d : devices) {
     w.Str(d.lidar_sn, 16);
@@ -421,7 +419,120 @@ void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& d
     if (!v10) w.Put<uint8_t>(d.extrinsic_enable ? 1 : 0);
     for (float f : {d.roll_deg, d.pitch_deg, d.yaw_deg, d.x_m, d.y_m, d.z_m}) w.Put<float>(f);
   }
+}
 
+// A package's header: LVX2's 27 bytes or LVX v1's 19.
+void WritePackageHeader(Writer& w, const LvxDevice& device, const LvxWriteOptions& o, int data_type,
+                        uint64_t ts, uint64_t package, size_t n, uint64_t frame_index) {
+  if (o.version == LvxVersion::kV2) {
+    const size_t pb = data_type == 1 ? 14 : 8;
+    w.Put<uint8_t>(0);                 // version
+    w.Put<uint32_t>(device.lidar_id);  // lidar_id
+    w.Put<uint8_t>(8);                 // lidar_type
+    w.Put<uint8_t>(o.timestamp_type);
+    w.Put<uint64_t>(ts);
+    w.Put<uint16_t>(static_cast<uint16_t>(package));
+    w.Put<uint8_t>(static_cast<uint8_t>(data_type));
+    w.Put<uint32_t>(static_cast<uint32_t>(n * pb));
+    w.Put<uint8_t>(static_cast<uint8_t>(frame_index));
+    w.Put<uint32_t>(0);  // reserved[4]
+    return;
+  }
+  w.Put<uint8_t>(device.index);
+  w.Put<uint8_t>(5);  // package version
+  w.Put<uint8_t>(1);  // slot
+  w.Put<uint8_t>(1);  // lidar id
+  w.Put<uint8_t>(0);
+  w.Put<uint32_t>(0);  // status
+  w.Put<uint8_t>(o.timestamp_type);
+  w.Put<uint8_t>(static_cast<uint8_t>(data_type));
+  w.Put<uint64_t>(ts);
+}
+
+// One record of `data_type`: the firing's `returns` points, from `first` (all zero: "no
+// return", the padding of a short package).
+void WriteRecord(Writer& w, const LidarPoint* first, int returns, int data_type,
+                 LvxVersion version) {
+  const LidarPoint zero{};
+  const LidarPoint& p = first ? *first : zero;
+  auto ret = [&](int k) -> const LidarPoint& { return first ? first[k] : zero; };
+  auto cartesian_mm = [&](const LidarPoint& q) {
+    w.Put<int32_t>(Mm(q.x));
+    w.Put<int32_t>(Mm(q.y));
+    w.Put<int32_t>(Mm(q.z));
+  };
+  if (version == LvxVersion::kV2) {
+    if (data_type == 1) {
+      cartesian_mm(p);
+    } else {
+      w.Put<int16_t>(Cm(p.x));
+      w.Put<int16_t>(Cm(p.y));
+      w.Put<int16_t>(Cm(p.z));
+    }
+    w.Put<uint8_t>(p.reflectivity);
+    w.Put<uint8_t>(p.tag);
+    return;
+  }
+  if (version == LvxVersion::kV1_0) {
+    w.Put<float>(p.x);
+    w.Put<float>(p.y);
+    w.Put<float>(p.z);
+    w.Put<uint8_t>(p.reflectivity);
+    return;
+  }
+  uint32_t depth;
+  uint16_t th, ph;
+  switch (data_type) {
+    case 0:
+    case 2:
+      cartesian_mm(p);
+      w.Put<uint8_t>(p.reflectivity);
+      if (data_type == 2) w.Put<uint8_t>(p.tag);
+      break;
+    case 1:
+    case 3:
+      ToSpherical(p, &depth, &th, &ph);
+      w.Put<uint32_t>(depth);
+      w.Put<uint16_t>(th);
+      w.Put<uint16_t>(ph);
+      w.Put<uint8_t>(p.reflectivity);
+      if (data_type == 3) w.Put<uint8_t>(p.tag);
+      break;
+    case 4:
+    case 7:
+      for (int k = 0; k < returns; ++k) {
+        cartesian_mm(ret(k));
+        w.Put<uint8_t>(ret(k).reflectivity);
+        w.Put<uint8_t>(ret(k).tag);
+      }
+      break;
+    case 5:
+    case 8:
+      // One direction for all returns: that of the first.
+      ToSpherical(p, &depth, &th, &ph);
+      w.Put<uint16_t>(th);
+      w.Put<uint16_t>(ph);
+      for (int k = 0; k < returns; ++k) {
+        ToSpherical(ret(k), &depth, &th, &ph);
+        w.Put<uint32_t>(depth);
+        w.Put<uint8_t>(ret(k).reflectivity);
+        w.Put<uint8_t>(ret(k).tag);
+      }
+      break;
+    default:
+      throw Error(kComponent, StrCat("WriteLvx: data type ", data_type, " cannot be written"));
+  }
+}
+}  // namespace
+
+void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& devices,
+              const std::vector<LidarPoint>& points, const LvxWriteOptions& options) {
+  options.Check();
+  if (devices.empty()) throw Error(kComponent, "WriteLvx: no device", ErrorKind::kUsage);
+  Writer w;
+  WriteHeaders(w, devices, options);
+  const bool v2 = options.version == LvxVersion::kV2;
+  const bool v10 = options.version == LvxVersion::kV1_0;
   const int data_type = v10 ? 0 : options.data_type;
   const int returns = v2 ? 1 : ReturnsOf(data_type);
   const size_t per_package = v2 ? 96 : static_cast<size_t>(LvxPointsPerPackage(data_type));
@@ -442,114 +553,14 @@ void WriteLvx(const std::filesystem::path& path, const std::vector<LvxDevice>& d
     while (firing < firings &&
            (points[firing * returns].timestamp_ns < frame_end_ns || packages == 0)) {
       const size_t n = std::min(per_package, firings - firing);
-      const uint64_t ts = points[firing * returns].timestamp_ns;
-      if (v2) {
-        const size_t pb = data_type == 1 ? 14 : 8;
-        w.Put<uint8_t>(0);                     // version
-        w.Put<uint32_t>(devices[0].lidar_id);  // lidar_id
-        w.Put<uint8_t>(8);                     // lidar_type
-        w.Put<uint8_t>(options.timestamp_type);
-        w.Put<uint64_t>(ts);
-        w.Put<uint16_t>(static_cast<uint16_t>(packages));
-        w.Put<uint8_t>(static_cast<uint8_t>(data_type));
-        w.Put<uint32_t>(static_cast<uint32_t>(n * pb));
-        w.Put<uint8_t>(static_cast<uint8_t>(frame_index));
-        w.Put<uint32_t>(0);  // reserved[4]
-      } else {
-        w.Put<uint8_t>(devices[0].index);
-        w.Put<uint8_t>(5);  // package version
-        w.Put<uint8_t>(1);  // slot
-        w.Put<uint8_t>(1);  // lidar id
-        w.Put<uint8_t>(0);
-        w.Put<uint32_t>(0);  // status
-        w.Put<uint8_t>(options.timestamp_type);
-        w.Put<uint8_t>(static_cast<uint8_t>(data_type));
-        w.Put<uint64_t>(ts);
-      }
+      WritePackageHeader(w, devices[0], options, data_type, points[firing * returns].timestamp_ns,
+                         packages, n, frame_index);
       // A package always holds its full count of points; short ones are padded with zeros
       // ("no return"), as the sensor does.
       const size_t slots = v2 ? n : per_package;
-      for (size_t k = 0; k < slots; ++k) {
-        const bool real = k < n;
-        const LidarPoint zero{};
-        const LidarPoint& p = real ? points[(firing + k) * returns] : zero;
-        if (v2) {
-          if (data_type == 1) {
-            w.Put<int32_t>(Mm(p.x));
-            w.Put<int32_t>(Mm(p.y));
-            w.Put<int32_t>(Mm(p.z));
-          } else {
-            w.Put<int16_t>(Cm(p.x));
-            w.Put<int16_t>(Cm(p.y));
-            w.Put<int16_t>(Cm(p.z));
-          }
-          w.Put<uint8_t>(p.reflectivity);
-          w.Put<uint8_t>(p.tag);
-          continue;
-        }
-        if (v10) {
-          w.Put<float>(p.x);
-          w.Put<float>(p.y);
-          w.Put<float>(p.z);
-          w.Put<uint8_t>(p.reflectivity);
-          continue;
-        }
-        switch (data_type) {
-          case 0:
-          case 2:
-            w.Put<int32_t>(Mm(p.x));
-            w.Put<int32_t>(Mm(p.y));
-            w.Put<int32_t>(Mm(p.z));
-            w.Put<uint8_t>(p.reflectivity);
-            if (data_type == 2) w.Put<uint8_t>(p.tag);
-            break;
-          case 1:
-          case 3: {
-            uint32_t depth;
-            uint16_t th, ph;
-            ToSpherical(p, &depth, &th, &ph);
-            w.Put<uint32_t>(depth);
-            w.Put<uint16_t>(th);
-            w.Put<uint16_t>(ph);
-            w.Put<uint8_t>(p.reflectivity);
-            if (data_type == 3) w.Put<uint8_t>(p.tag);
-            break;
-          }
-          case 4:
-          case 7:
-            for (int k2 = 0; k2 < returns; ++k2) {
-              const LidarPoint& q = real ? points[(firing + k) * returns + k2] : zero;
-              w.Put<int32_t>(Mm(q.x));
-              w.Put<int32_t>(Mm(q.y));
-              w.Put<int32_t>(Mm(q.z));
-              w.Put<uint8_t>(q.reflectivity);
-              w.Put<uint8_t>(q.tag);
-            }
-            break;
-          case 5:
-          case 8: {
-            // One direction for all returns: that of the first.
-            uint32_t depth;
-            uint16_t th, ph;
-            ToSpherical(p, &depth, &th, &ph);
-            w.Put<uint16_t>(th);
-            w.Put<uint16_t>(ph);
-            for (int k2 = 0; k2 < returns; ++k2) {
-              const LidarPoint& q = real ? points[(firing + k) * returns + k2] : zero;
-              uint32_t d2;
-              uint16_t t2, p2;
-              ToSpherical(q, &d2, &t2, &p2);
-              w.Put<uint32_t>(d2);
-              w.Put<uint8_t>(q.reflectivity);
-              w.Put<uint8_t>(q.tag);
-            }
-            break;
-          }
-          default:
-            throw Error(kComponent,
-                        StrCat("WriteLvx: data type ", data_type, " cannot be written"));
-        }
-      }
+      for (size_t k = 0; k < slots; ++k)
+        WriteRecord(w, k < n ? &points[(firing + k) * returns] : nullptr, returns, data_type,
+                    options.version);
       firing += n;
       ++packages;
     }
