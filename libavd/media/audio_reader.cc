@@ -8,6 +8,8 @@ extern "C" {
 
 #include <cmath>
 #include <cstring>
+#include <string>
+#include <utility>
 
 #include "libavd/core/error.h"
 #include "libavd/media/ffmpeg_util.h"
@@ -77,15 +79,10 @@ void AudioReaderOptions::Check() const {
               "sample_rate_hz must be 0 (native) or a rate up to 768000");
 }
 
-AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options,
-                      AudioStreamInfo* info_out) {
-  options.Check();
-  FormatPtr fmt = OpenInput(path, kComponent);
-  OpenedStream as = OpenDecoder(fmt.get(), AVMEDIA_TYPE_AUDIO, path, kComponent, 1);
-  for (unsigned i = 0; i < fmt->nb_streams; ++i) {
-    if (static_cast<int>(i) != as.index) fmt->streams[i]->discard = AVDISCARD_ALL;
-  }
-  AVCodecContext* dec = as.codec.get();
+namespace {
+// What the stream says of itself before any packet is decoded.
+AudioStreamInfo DescribeStream(const OpenedStream& as, const std::string& path) {
+  const AVCodecContext* dec = as.codec.get();
   AudioStreamInfo info;
   info.stream_index = as.index;
   info.codec = avcodec_get_name(as.stream->codecpar->codec_id);
@@ -104,52 +101,121 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
     throw Error(kComponent,
                 StrCat(path, ": audio stream #", as.index, " has no sample rate or channels"));
   }
+  return info;
+}
 
+// Decoded frames laid on the sample clock. The first frame's timestamp is the buffer's start;
+// after it, timestamps rule: a jump forward is silence, a step back overlaps.
+class SampleClock {
+ public:
+  SampleClock(const AVRational& tb, AudioStreamInfo* info, AudioBuffer* buf, std::string path)
+      : tb_(tb),
+        sample_tb_{1, info->sample_rate_hz},
+        info_(info),
+        buf_(buf),
+        path_(std::move(path)) {}
+
+  void Take(const AVFrame* frame) {
+    const int64_t ts =
+        frame->best_effort_timestamp != AV_NOPTS_VALUE ? frame->best_effort_timestamp : frame->pts;
+    if (frame->ch_layout.nb_channels != info_->channels ||
+        frame->sample_rate != info_->sample_rate_hz) {
+      throw Error(kComponent, StrCat(path_,
+                                     ": audio changes its channels or rate mid-stream, which "
+                                     "the suite does not support"));
+    }
+    if (!have_t0_) {
+      have_t0_ = true;
+      t0_samples_ = ts != AV_NOPTS_VALUE ? av_rescale_q(ts, tb_, sample_tb_) : 0;
+      buf_->t0_s = ts != AV_NOPTS_VALUE ? TicksToSeconds(ts, tb_) : 0.0;
+    } else if (ts != AV_NOPTS_VALUE) {
+      const int64_t expected = t0_samples_ + buf_->frames();
+      const int64_t at = av_rescale_q(ts, tb_, sample_tb_);
+      if (at > expected + 1) {
+        const int64_t gap = at - expected;
+        info_->gap_samples += gap;
+        buf_->samples.resize(buf_->samples.size() + static_cast<size_t>(gap) * info_->channels,
+                             0.0f);
+      } else if (at < expected - 1) {
+        const int64_t overlap = std::min<int64_t>(expected - at, frame->nb_samples);
+        info_->overlap_samples += overlap;
+        std::vector<float> tmp;
+        AppendFloat(frame, info_->channels, &tmp);
+        buf_->samples.insert(buf_->samples.end(), tmp.begin() + overlap * info_->channels,
+                             tmp.end());
+        return;
+      }
+    }
+    AppendFloat(frame, info_->channels, &buf_->samples);
+  }
+
+  // MOV/MP4: the edit list says where the track ends (encoder padding lies beyond it), which
+  // FFmpeg's demuxer applies only to whole packets; QuickTime plays exactly the edit.
+  void TrimToEdit(const AVFormatContext* fmt, const AVStream* stream) {
+    const std::string fmt_name = fmt->iformat->name;
+    if (fmt_name.find("mov") == std::string::npos || stream->duration == AV_NOPTS_VALUE ||
+        stream->duration <= 0 || !have_t0_)
+      return;
+    const int64_t start = stream->start_time != AV_NOPTS_VALUE ? stream->start_time : 0;
+    const int64_t end_samples = av_rescale_q(start + stream->duration, tb_, sample_tb_);
+    const int64_t keep = end_samples - t0_samples_;
+    if (keep > 0 && keep < buf_->frames()) {
+      info_->edit_trim_end_samples = buf_->frames() - keep;
+      buf_->samples.resize(static_cast<size_t>(keep) * info_->channels);
+    }
+  }
+
+ private:
+  AVRational tb_, sample_tb_;
+  AudioStreamInfo* info_;
+  AudioBuffer* buf_;
+  std::string path_;
+  bool have_t0_ = false;
+  int64_t t0_samples_ = 0;  // first sample, in samples at the native rate
+};
+
+// Per packet: the priming and padding samples it asks the decoder to skip
+// (AV_PKT_DATA_SKIP_SAMPLES), counted in `info`.
+void NoteSkipSamples(const AVPacket* pkt, AudioStreamInfo* info) {
+  size_t sd_size = 0;
+  if (const uint8_t* sd = av_packet_get_side_data(pkt, AV_PKT_DATA_SKIP_SAMPLES, &sd_size);
+      sd && sd_size >= 8) {
+    info->skip_start_samples += AV_RL32(sd);
+    info->skip_end_samples += AV_RL32(sd + 4);
+  }
+}
+
+// A packet the decoder refused (`ret`): skipped and counted; the next frame's timestamp keeps
+// the clock.
+void NoteRefusedPacket(int ret, int64_t pos, const std::string& path, AudioStreamInfo* info) {
+  if (ret == AVERROR(ENOMEM))
+    throw Error(kComponent, StrCat(path, ": out of memory while decoding audio"));
+  ++info->damage.refused_packets;
+  if (info->damage.first.empty()) {
+    info->damage.first =
+        StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
+  }
+}
+}  // namespace
+
+AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options,
+                      AudioStreamInfo* info_out) {
+  options.Check();
+  FormatPtr fmt = OpenInput(path, kComponent);
+  OpenedStream as = OpenDecoder(fmt.get(), AVMEDIA_TYPE_AUDIO, path, kComponent, 1);
+  for (unsigned i = 0; i < fmt->nb_streams; ++i) {
+    if (static_cast<int>(i) != as.index) fmt->streams[i]->discard = AVDISCARD_ALL;
+  }
+  AVCodecContext* dec = as.codec.get();
+  AudioStreamInfo info = DescribeStream(as, path);
   AudioBuffer buf;
   buf.sample_rate_hz = info.sample_rate_hz;
   buf.channels = info.channels;
-  const AVRational tb = as.stream->time_base;
-  const AVRational sample_tb{1, info.sample_rate_hz};
-  bool have_t0 = false;
-  int64_t t0_samples = 0;  // first sample, in samples at the native rate
+  SampleClock clock(as.stream->time_base, &info, &buf, path);
   bool first_packet = true;
   PacketPtr pkt = MakePacket();
   FramePtr frame = MakeFrame();
   bool flushing = false;
-
-  auto take_frame = [&]() {
-    int64_t ts =
-        frame->best_effort_timestamp != AV_NOPTS_VALUE ? frame->best_effort_timestamp : frame->pts;
-    if (frame->ch_layout.nb_channels != info.channels ||
-        frame->sample_rate != info.sample_rate_hz) {
-      throw Error(kComponent, StrCat(path,
-                                     ": audio changes its channels or rate mid-stream, which "
-                                     "the suite does not support"));
-    }
-    if (!have_t0) {
-      have_t0 = true;
-      t0_samples = ts != AV_NOPTS_VALUE ? av_rescale_q(ts, tb, sample_tb) : 0;
-      buf.t0_s = ts != AV_NOPTS_VALUE ? TicksToSeconds(ts, tb) : 0.0;
-    } else if (ts != AV_NOPTS_VALUE) {
-      // Timestamps rule: a jump forward is silence, a step back overlaps.
-      const int64_t expected = t0_samples + buf.frames();
-      const int64_t at = av_rescale_q(ts, tb, sample_tb);
-      if (at > expected + 1) {
-        const int64_t gap = at - expected;
-        info.gap_samples += gap;
-        buf.samples.resize(buf.samples.size() + static_cast<size_t>(gap) * info.channels, 0.0f);
-      } else if (at < expected - 1) {
-        const int64_t overlap = std::min<int64_t>(expected - at, frame->nb_samples);
-        info.overlap_samples += overlap;
-        std::vector<float> tmp;
-        AppendFloat(frame.get(), info.channels, &tmp);
-        buf.samples.insert(buf.samples.end(), tmp.begin() + overlap * info.channels, tmp.end());
-        return;
-      }
-    }
-    AppendFloat(frame.get(), info.channels, &buf.samples);
-  };
-
   while (true) {
     int ret = avcodec_receive_frame(dec, frame.get());
     if (ret == 0) {
@@ -158,7 +224,7 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
         if (info.damage.first.empty())
           info.damage.first = "audio frame decoded with errors concealed";
       }
-      take_frame();
+      clock.Take(frame.get());
       av_frame_unref(frame.get());
       continue;
     }
@@ -181,39 +247,13 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
       first_packet = false;
       info.first_packet_pts = pkt->pts != AV_NOPTS_VALUE ? pkt->pts : pkt->dts;
     }
-    size_t sd_size = 0;
-    if (const uint8_t* sd = av_packet_get_side_data(pkt.get(), AV_PKT_DATA_SKIP_SAMPLES, &sd_size);
-        sd && sd_size >= 8) {
-      info.skip_start_samples += AV_RL32(sd);
-      info.skip_end_samples += AV_RL32(sd + 4);
-    }
+    NoteSkipSamples(pkt.get(), &info);
     ret = avcodec_send_packet(dec, pkt.get());
     const int64_t pos = pkt->pos;
     av_packet_unref(pkt.get());
-    if (ret < 0 && ret != AVERROR(EAGAIN)) {
-      // A damaged packet: skipped and counted; the next frame's timestamp keeps the clock.
-      if (ret == AVERROR(ENOMEM))
-        throw Error(kComponent, StrCat(path, ": out of memory while decoding audio"));
-      ++info.damage.refused_packets;
-      if (info.damage.first.empty()) {
-        info.damage.first =
-            StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
-      }
-    }
+    if (ret < 0 && ret != AVERROR(EAGAIN)) NoteRefusedPacket(ret, pos, path, &info);
   }
-  // MOV/MP4: the edit list says where the track ends (encoder padding lies beyond it), which
-  // FFmpeg's demuxer applies only to whole packets; QuickTime plays exactly the edit.
-  const std::string fmt_name = fmt->iformat->name;
-  if (fmt_name.find("mov") != std::string::npos && as.stream->duration != AV_NOPTS_VALUE &&
-      as.stream->duration > 0 && have_t0) {
-    const int64_t start = as.stream->start_time != AV_NOPTS_VALUE ? as.stream->start_time : 0;
-    const int64_t end_samples = av_rescale_q(start + as.stream->duration, tb, sample_tb);
-    const int64_t keep = end_samples - t0_samples;
-    if (keep > 0 && keep < buf.frames()) {
-      info.edit_trim_end_samples = buf.frames() - keep;
-      buf.samples.resize(static_cast<size_t>(keep) * info.channels);
-    }
-  }
+  clock.TrimToEdit(fmt.get(), as.stream);
   if (info_out) *info_out = info;
   if (options.mono && buf.channels > 1) buf = DownmixMono(buf);
   if (options.sample_rate_hz > 0 && options.sample_rate_hz != buf.sample_rate_hz) {
