@@ -46,10 +46,121 @@ VisualEventDetector::VisualEventDetector(const VisualEventOptions& options) : o_
   o_.Check();
 }
 
+namespace {
+// A blob of the small view as a full-resolution track sample at time t, frame i.
+Sample ToSample(const Blob& bl, double t, size_t i, double sx, double sy) {
+  return {t,
+          static_cast<int>(i),
+          {bl.centroid.x * sx, bl.centroid.y * sy},
+          cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
+                   static_cast<int>(std::ceil(bl.box.width * sx)),
+                   static_cast<int>(std::ceil(bl.box.height * sy))),
+          (bl.bottom_y + 0.5) * sy};
+}
+
+// The frame's blobs onto the tracks: greedy nearest association within `gate`, predicted by
+// each track's velocity (the flow inside the blob where there is flow: steadier than centroid
+// steps); a blob no track takes starts one.
+void Associate(const std::vector<Blob>& blobs, const cv::Mat& flow, double t, size_t i, double sx,
+               double sy, double gate, std::vector<Track>* tracks, int* next_id) {
+  std::vector<bool> used(blobs.size(), false);
+  for (Track& tr : *tracks) {
+    if (tr.misses > 2) continue;
+    const Sample& last = tr.s.back();
+    const cv::Point2d pred = last.centroid + tr.vel * (t - last.t);
+    int best = -1;
+    double best_d = gate;
+    for (size_t b = 0; b < blobs.size(); ++b) {
+      if (used[b]) continue;
+      const cv::Point2d c(blobs[b].centroid.x * sx, blobs[b].centroid.y * sy);
+      const double d = cv::norm(c - pred);
+      if (d < best_d) {
+        best_d = d;
+        best = static_cast<int>(b);
+      }
+    }
+    if (best < 0) {
+      ++tr.misses;
+      continue;
+    }
+    used[static_cast<size_t>(best)] = true;
+    const Blob& bl = blobs[static_cast<size_t>(best)];
+    const Sample smp = ToSample(bl, t, i, sx, sy);
+    if (!flow.empty()) {
+      const cv::Rect r = bl.box & cv::Rect(0, 0, flow.cols, flow.rows);
+      const cv::Scalar m = cv::mean(flow(r));
+      tr.vel = cv::Point2d(m[0] * sx, m[1] * sy) / (t - last.t);
+    } else {
+      tr.vel = (smp.centroid - last.centroid) / std::max(1e-6, t - last.t);
+    }
+    tr.s.push_back(smp);
+    tr.misses = 0;
+  }
+  for (size_t b = 0; b < blobs.size(); ++b) {
+    if (used[b]) continue;
+    Track tr;
+    tr.id = (*next_id)++;
+    tr.s.push_back(ToSample(blobs[b], t, i, sx, sy));
+    tracks->push_back(tr);
+  }
+}
+
+// Turns: a local lowest point (in the image) reached moving down fast (min_speed px/s), left
+// slower or upwards (losing turn_frac of the speed); in time order.
+std::vector<VisualCandidate> Turns(const std::vector<Track>& tracks, double min_speed,
+                                   double turn_frac) {
+  std::vector<VisualCandidate> out;
+  for (const Track& tr : tracks) {
+    const auto& s = tr.s;
+    if (s.size() < 4) continue;
+    for (size_t m = 2; m + 1 < s.size(); ++m) {
+      const double y = s[m].bottom;
+      if (y + 0.5 < s[m - 1].bottom || y + 0.5 < s[m + 1].bottom) continue;
+      const size_t a = m + 2 < s.size() ? m + 2 : m + 1;
+      const double v_before = (y - s[m - 2].bottom) / (s[m].t - s[m - 2].t);
+      const double v_after = (s[a].bottom - y) / (s[a].t - s[m].t);
+      if (v_before < min_speed) continue;
+      const double lost = v_before - v_after;
+      if (lost < turn_frac * v_before) continue;
+      VisualCandidate c;
+      c.t_s = s[m].t;
+      c.frame = s[m].frame;
+      c.centroid = s[m].centroid;
+      c.box = s[m].box;
+      c.speed_px_s = v_before;
+      c.track = tr.id;
+      c.score = std::clamp(lost / (2.0 * v_before), 0.0, 1.0);
+      out.push_back(c);
+    }
+  }
+  std::sort(out.begin(), out.end(),
+            [](const VisualCandidate& x, const VisualCandidate& y) { return x.t_s < y.t_s; });
+  return out;
+}
+
+// One candidate per turn: the strongest within min_separation_s on the same track.
+std::vector<VisualCandidate> OnePerTurn(const std::vector<VisualCandidate>& out,
+                                        double min_separation_s) {
+  std::vector<VisualCandidate> kept;
+  for (const VisualCandidate& c : out) {
+    bool merged = false;
+    for (VisualCandidate& k : kept) {
+      if (k.track == c.track && std::abs(k.t_s - c.t_s) < min_separation_s) {
+        if (c.score > k.score) k = c;
+        merged = true;
+      }
+    }
+    if (!merged) kept.push_back(c);
+  }
+  return kept;
+}
+}  // namespace
+
+// Paper §IV-A's event candidates without the learned model: blobs of the foreground tracked at
+// low fps on a small view, and the turns of their tracks.
 std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
                                                          const Foreground& fg) const {
-  std::vector<VisualCandidate> out;
-  if (seq.frames.size() < 6) return out;
+  if (seq.frames.size() < 6) return {};
   const double dt = seq.FrameInterval();
   const int step = std::max(1, static_cast<int>(std::lround(1.0 / (dt * o_.low_fps))));
   const cv::Size full = seq.frames[0].size();
@@ -66,7 +177,6 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
   cv::Mat prev_gray;
   std::vector<Track> tracks;
   int next_id = 0;
-  const double gate = o_.gate_frac * full.height;
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
   for (size_t i = 0; i < seq.frames.size(); i += static_cast<size_t>(step)) {
     cv::Mat img;
@@ -80,104 +190,11 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
     cv::Mat flow;
     if (!prev_gray.empty()) dis->calc(prev_gray, gray, flow);
     prev_gray = gray;
-    std::vector<Blob> blobs = Blobs(mask, o_.min_area_px);
-    const double t = seq.pts_s[i];
-    // Greedy nearest association, predicted by each track's velocity.
-    std::vector<bool> used(blobs.size(), false);
-    for (Track& tr : tracks) {
-      if (tr.misses > 2) continue;
-      const Sample& last = tr.s.back();
-      const cv::Point2d pred = last.centroid + tr.vel * (t - last.t);
-      int best = -1;
-      double best_d = gate;
-      for (size_t b = 0; b < blobs.size(); ++b) {
-        if (used[b]) continue;
-        const cv::Point2d c(blobs[b].centroid.x * sx, blobs[b].centroid.y * sy);
-        const double d = cv::norm(c - pred);
-        if (d < best_d) {
-          best_d = d;
-          best = static_cast<int>(b);
-        }
-      }
-      if (best < 0) {
-        ++tr.misses;
-        continue;
-      }
-      used[static_cast<size_t>(best)] = true;
-      const Blob& bl = blobs[static_cast<size_t>(best)];
-      Sample smp{t,
-                 static_cast<int>(i),
-                 {bl.centroid.x * sx, bl.centroid.y * sy},
-                 cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
-                          static_cast<int>(std::ceil(bl.box.width * sx)),
-                          static_cast<int>(std::ceil(bl.box.height * sy))),
-                 (bl.bottom_y + 0.5) * sy};
-      if (!flow.empty()) {
-        // The flow inside the blob is the track's velocity: steadier than centroid steps.
-        const cv::Rect r = bl.box & cv::Rect(0, 0, flow.cols, flow.rows);
-        const cv::Scalar m = cv::mean(flow(r));
-        tr.vel = cv::Point2d(m[0] * sx, m[1] * sy) / (t - last.t);
-      } else {
-        tr.vel = (smp.centroid - last.centroid) / std::max(1e-6, t - last.t);
-      }
-      tr.s.push_back(smp);
-      tr.misses = 0;
-    }
-    for (size_t b = 0; b < blobs.size(); ++b) {
-      if (used[b]) continue;
-      Track tr;
-      tr.id = next_id++;
-      const Blob& bl = blobs[b];
-      tr.s.push_back({t,
-                      static_cast<int>(i),
-                      {bl.centroid.x * sx, bl.centroid.y * sy},
-                      cv::Rect(static_cast<int>(bl.box.x * sx), static_cast<int>(bl.box.y * sy),
-                               static_cast<int>(std::ceil(bl.box.width * sx)),
-                               static_cast<int>(std::ceil(bl.box.height * sy))),
-                      (bl.bottom_y + 0.5) * sy});
-      tracks.push_back(tr);
-    }
+    Associate(Blobs(mask, o_.min_area_px), flow, seq.pts_s[i], i, sx, sy,
+              o_.gate_frac * full.height, &tracks, &next_id);
   }
-  // Turns: a local lowest point (in the image) reached moving down fast, left slower or upwards.
-  const double min_speed = o_.min_speed_frac * full.height;
-  for (const Track& tr : tracks) {
-    const auto& s = tr.s;
-    if (s.size() < 4) continue;
-    for (size_t m = 2; m + 1 < s.size(); ++m) {
-      const double y = s[m].bottom;
-      if (y + 0.5 < s[m - 1].bottom || y + 0.5 < s[m + 1].bottom) continue;
-      const size_t a = m + 2 < s.size() ? m + 2 : m + 1;
-      const double v_before = (y - s[m - 2].bottom) / (s[m].t - s[m - 2].t);
-      const double v_after = (s[a].bottom - y) / (s[a].t - s[m].t);
-      if (v_before < min_speed) continue;
-      const double lost = v_before - v_after;
-      if (lost < o_.turn_frac * v_before) continue;
-      VisualCandidate c;
-      c.t_s = s[m].t;
-      c.frame = s[m].frame;
-      c.centroid = s[m].centroid;
-      c.box = s[m].box;
-      c.speed_px_s = v_before;
-      c.track = tr.id;
-      c.score = std::clamp(lost / (2.0 * v_before), 0.0, 1.0);
-      out.push_back(c);
-    }
-  }
-  std::sort(out.begin(), out.end(),
-            [](const VisualCandidate& x, const VisualCandidate& y) { return x.t_s < y.t_s; });
-  // One candidate per turn: the strongest within min_separation on the same track.
-  std::vector<VisualCandidate> kept;
-  for (const VisualCandidate& c : out) {
-    bool merged = false;
-    for (VisualCandidate& k : kept) {
-      if (k.track == c.track && std::abs(k.t_s - c.t_s) < o_.min_separation_s) {
-        if (c.score > k.score) k = c;
-        merged = true;
-      }
-    }
-    if (!merged) kept.push_back(c);
-  }
-  return kept;
+  return OnePerTurn(Turns(tracks, o_.min_speed_frac * full.height, o_.turn_frac),
+                    o_.min_separation_s);
 }
 
 }  // namespace avd::pipeline
