@@ -85,6 +85,138 @@ void CheckDecodeDamage(const std::string& clip, const media::DecodeDamage& d, in
                      "); the build allows ", max_errors, " (decode.max_errors in build.json)"));
 }
 
+namespace {
+// Where the entry's frames come from in the source and their size in the entry.
+struct EntryGeometry {
+  cv::Rect crop;
+  int out_w = 0, out_h = 0;
+};
+
+// The crop and scale of build.json's frames section, set on the reader (RGB, the layout's order,
+// straight from swscale).
+EntryGeometry SetFrameOutput(const ClipSpec& c, const BuildOptions& o, media::VideoReader* reader) {
+  const media::VideoStreamInfo& vi = reader->info();
+  EntryGeometry g;
+  g.crop = CropFor(c, vi.width, vi.height, o.frames);
+  g.out_w = std::max(2, static_cast<int>(std::lround(g.crop.width * o.frames.scale)));
+  g.out_h = std::max(2, static_cast<int>(std::lround(g.crop.height * o.frames.scale)));
+  media::VideoReaderOptions vo;
+  vo.pixel_format = media::PixelFormat::kRgb;
+  if (g.crop != cv::Rect(0, 0, vi.width, vi.height)) vo.crop = g.crop;
+  if (g.out_w != g.crop.width || g.out_h != g.crop.height) {
+    vo.width = g.out_w;
+    vo.height = g.out_h;
+  }
+  reader->SetOutput(vo);
+  return g;
+}
+
+// /video, a chunk per frame; returns each frame's PTS (from the container).
+std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryGeometry& g,
+                               size_t listed, int level, const std::string& clip) {
+  h5::Handle video = h5::CreateChunked(f, "video", H5T_NATIVE_UINT8,
+                                       {listed, hsize_t(g.out_h), hsize_t(g.out_w), 3},
+                                       {1, hsize_t(g.out_h), hsize_t(g.out_w), 3}, level);
+  std::vector<double> pts;
+  pts.reserve(listed);
+  media::VideoFrame fr;
+  while (reader->Read(&fr)) {
+    if (pts.size() >= listed) {
+      throw Error(kComponent,
+                  StrCat(clip, ": decodes to more frames than its ", listed, " packets"));
+    }
+    if (!fr.image.isContinuous()) fr.image = fr.image.clone();
+    h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data, fr.image.total() * 3,
+                   level);
+    pts.push_back(fr.pts_s);
+  }
+  return pts;
+}
+
+// /audio in 64K-sample chunks; only the last is short, zero-padded to the chunk size.
+void WriteAudio(hid_t f, const media::AudioBuffer& audio, int level) {
+  const hsize_t n = static_cast<hsize_t>(audio.samples.size());
+  const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
+  h5::Handle ad = h5::CreateChunked(f, "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, level);
+  for (hsize_t off = 0; off < n; off += achunk) {
+    const float* from = audio.samples.data() + off;
+    std::vector<float> last;
+    if (off + achunk > n) {
+      last.assign(achunk, 0.0f);
+      std::copy(from, from + (n - off), last.begin());
+      from = last.data();
+    }
+    h5::WriteChunk(ad.get(), {off}, from, achunk * sizeof(float), level);
+  }
+}
+
+// /masks from the truth's masks file, cropped and scaled as the frames; each mask belongs to the
+// frame with its PTS, never to a position in a list. False when the clip has no masks.
+bool WriteMasks(hid_t f, const Seq& q, const std::vector<double>& pts,
+                const media::VideoStreamInfo& vi, const EntryGeometry& g, int level) {
+  if (!q.truth_clip || !q.truth_clip->contains("masks_file")) return false;
+  const std::string clip = q.clip->path.string();
+  const fs::path mf = ResolveInside(
+      q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
+  const json masks = LoadMasks(mf);
+  const auto& frames = masks["frames"];
+  if (frames.size() != pts.size()) {
+    throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ", clip,
+                                   " decodes to ", pts.size()));
+  }
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const double mp = frames[i].value("pts_s", std::numeric_limits<double>::quiet_NaN());
+    if (!(std::abs(mp - pts[i]) < 0.25 / 1000.0)) {
+      throw Error(kComponent, StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ",
+                                     i, " of ", clip, " has PTS ", pts[i], " s"));
+    }
+  }
+  const hsize_t t = pts.size();
+  h5::Handle md =
+      h5::CreateChunked(f, "masks", H5T_NATIVE_UINT8, {t, hsize_t(g.out_h), hsize_t(g.out_w)},
+                        {1, hsize_t(g.out_h), hsize_t(g.out_w)}, level);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    cv::Mat m = cv::Mat::zeros(g.out_h, g.out_w, CV_8U);
+    if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height &&
+        frames[i]["rle"]["size"][1] == vi.width) {
+      const cv::Mat part = DecodeRleCrop(frames[i]["rle"], g.crop);
+      if (part.size() != m.size())
+        cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
+      else
+        part.copyTo(m);
+    }
+    h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
+  }
+  return true;
+}
+
+// The entry's attributes (docs/dataset.md, "entry").
+void WriteEntryAttrs(hid_t f, size_t frames, const EntryGeometry& g, const BuildOptions& o,
+                     const media::VideoStreamInfo& vi, const media::AudioBuffer& audio,
+                     bool has_masks, const media::DecodeDamage& damage) {
+  h5::SetAttr(f, "frames", static_cast<int64_t>(frames));
+  h5::SetAttr(f, "width", static_cast<int64_t>(g.out_w));
+  h5::SetAttr(f, "height", static_cast<int64_t>(g.out_h));
+  h5::SetAttr(f, "channel_order", std::string("RGB"));
+  h5::SetAttr(f, "source_width", static_cast<int64_t>(vi.width));
+  h5::SetAttr(f, "source_height", static_cast<int64_t>(vi.height));
+  h5::SetAttr(f, "crop_x", static_cast<int64_t>(g.crop.x));
+  h5::SetAttr(f, "crop_y", static_cast<int64_t>(g.crop.y));
+  h5::SetAttr(f, "crop_width", static_cast<int64_t>(g.crop.width));
+  h5::SetAttr(f, "crop_height", static_cast<int64_t>(g.crop.height));
+  h5::SetAttr(f, "scale", o.frames.scale);
+  h5::SetAttr(f, "video_codec", vi.codec);
+  h5::SetAttr(f, "video_time_base", vi.time_base.str());
+  h5::SetAttr(f, "rotation_deg", static_cast<int64_t>(vi.rotation_deg));
+  h5::SetAttr(f, "audio_t0_s", audio.t0_s);
+  h5::SetAttr(f, "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
+  h5::SetAttr(f, "audio_samples", static_cast<int64_t>(audio.frames()));
+  h5::SetAttr(f, "has_masks", int64_t{has_masks ? 1 : 0});
+  h5::SetAttr(f, "decode_damaged_frames", damage.damaged_frames);
+  if (!damage.first.empty()) h5::SetAttr(f, "decode_damage_first", damage.first);
+}
+}  // namespace
+
 void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
   const ClipSpec& c = *q.clip;
   media::VideoReaderOptions open_options;
@@ -94,17 +226,7 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   const auto& table = reader.Timestamps();
   if (table.size() < 2)
     throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
-  const cv::Rect crop = CropFor(c, vi.width, vi.height, o.frames);
-  const int out_w = std::max(2, static_cast<int>(std::lround(crop.width * o.frames.scale)));
-  const int out_h = std::max(2, static_cast<int>(std::lround(crop.height * o.frames.scale)));
-  media::VideoReaderOptions vo;
-  vo.pixel_format = media::PixelFormat::kRgb;  // the layout's order, straight from swscale
-  if (crop != cv::Rect(0, 0, vi.width, vi.height)) vo.crop = crop;
-  if (out_w != crop.width || out_h != crop.height) {
-    vo.width = out_w;
-    vo.height = out_h;
-  }
-  reader.SetOutput(vo);
+  const EntryGeometry g = SetFrameOutput(c, o, &reader);
   media::AudioReaderOptions ao;
   ao.mono = true;
   ao.sample_rate_hz = o.audio_rate_hz;
@@ -114,24 +236,8 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   AtomicFile file(path);
   {
     h5::Handle f = h5::CreateFile(file.temp_path());
-    const hsize_t t = table.size();
-    const int level = o.compression_level;
-    h5::Handle video = h5::CreateChunked(
-        f.get(), "video", H5T_NATIVE_UINT8, {t, hsize_t(out_h), hsize_t(out_w), 3},
-        {1, hsize_t(out_h), hsize_t(out_w), 3}, o.compression_level);
-    std::vector<double> pts;
-    pts.reserve(table.size());
-    media::VideoFrame fr;
-    while (reader.Read(&fr)) {
-      if (pts.size() >= table.size()) {
-        throw Error(kComponent, StrCat(c.path.string(), ": decodes to more frames than its ",
-                                       table.size(), " packets"));
-      }
-      if (!fr.image.isContinuous()) fr.image = fr.image.clone();
-      h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data,
-                     fr.image.total() * 3, level);
-      pts.push_back(fr.pts_s);
-    }
+    const std::vector<double> pts =
+        WriteVideo(f.get(), &reader, g, table.size(), o.compression_level, c.path.string());
     media::DecodeDamage damage = reader.damage();
     damage.Add(audio_info.damage);
     CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
@@ -139,79 +245,10 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
       throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(),
                                      " frames decode but the container lists ", table.size()));
     }
-    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {t}, pts.data());
-    const hsize_t n = static_cast<hsize_t>(audio.samples.size());
-    const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
-    h5::Handle ad =
-        h5::CreateChunked(f.get(), "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, o.compression_level);
-    for (hsize_t off = 0; off < n; off += achunk) {
-      const float* from = audio.samples.data() + off;
-      std::vector<float> last;  // only the last chunk is short: zero-padded to the chunk size
-      if (off + achunk > n) {
-        last.assign(achunk, 0.0f);
-        std::copy(from, from + (n - off), last.begin());
-        from = last.data();
-      }
-      h5::WriteChunk(ad.get(), {off}, from, achunk * sizeof(float), level);
-    }
-    int64_t has_masks = 0;
-    if (q.truth_clip && q.truth_clip->contains("masks_file")) {
-      const fs::path mf = ResolveInside(
-          q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
-      const json masks = LoadMasks(mf);
-      const auto& frames = masks["frames"];
-      // Each mask belongs to the frame with its PTS, never to a position in a list.
-      if (frames.size() != pts.size()) {
-        throw Error(kComponent, StrCat(mf.string(), ": ", frames.size(), " mask frames but ",
-                                       c.path.string(), " decodes to ", pts.size()));
-      }
-      for (size_t i = 0; i < frames.size(); ++i) {
-        const double mp = frames[i].value("pts_s", std::numeric_limits<double>::quiet_NaN());
-        if (!(std::abs(mp - pts[i]) < 0.25 / 1000.0)) {
-          throw Error(kComponent,
-                      StrCat(mf.string(), ": frames/", i, "/pts_s is ", mp, " s but frame ", i,
-                             " of ", c.path.string(), " has PTS ", pts[i], " s"));
-        }
-      }
-      {
-        has_masks = 1;
-        h5::Handle md = h5::CreateChunked(f.get(), "masks", H5T_NATIVE_UINT8,
-                                          {t, hsize_t(out_h), hsize_t(out_w)},
-                                          {1, hsize_t(out_h), hsize_t(out_w)}, o.compression_level);
-        for (size_t i = 0; i < frames.size(); ++i) {
-          cv::Mat m = cv::Mat::zeros(out_h, out_w, CV_8U);
-          if (frames[i].contains("rle") && frames[i]["rle"]["size"][0] == vi.height &&
-              frames[i]["rle"]["size"][1] == vi.width) {
-            const cv::Mat part = DecodeRleCrop(frames[i]["rle"], crop);
-            if (part.size() != m.size())
-              cv::resize(part, m, m.size(), 0, 0, cv::INTER_NEAREST);
-            else
-              part.copyTo(m);
-          }
-          h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
-        }
-      }
-    }
-    h5::SetAttr(f.get(), "frames", static_cast<int64_t>(t));
-    h5::SetAttr(f.get(), "width", static_cast<int64_t>(out_w));
-    h5::SetAttr(f.get(), "height", static_cast<int64_t>(out_h));
-    h5::SetAttr(f.get(), "channel_order", std::string("RGB"));
-    h5::SetAttr(f.get(), "source_width", static_cast<int64_t>(vi.width));
-    h5::SetAttr(f.get(), "source_height", static_cast<int64_t>(vi.height));
-    h5::SetAttr(f.get(), "crop_x", static_cast<int64_t>(crop.x));
-    h5::SetAttr(f.get(), "crop_y", static_cast<int64_t>(crop.y));
-    h5::SetAttr(f.get(), "crop_width", static_cast<int64_t>(crop.width));
-    h5::SetAttr(f.get(), "crop_height", static_cast<int64_t>(crop.height));
-    h5::SetAttr(f.get(), "scale", o.frames.scale);
-    h5::SetAttr(f.get(), "video_codec", vi.codec);
-    h5::SetAttr(f.get(), "video_time_base", vi.time_base.str());
-    h5::SetAttr(f.get(), "rotation_deg", static_cast<int64_t>(vi.rotation_deg));
-    h5::SetAttr(f.get(), "audio_t0_s", audio.t0_s);
-    h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(audio.sample_rate_hz));
-    h5::SetAttr(f.get(), "audio_samples", static_cast<int64_t>(audio.frames()));
-    h5::SetAttr(f.get(), "has_masks", has_masks);
-    h5::SetAttr(f.get(), "decode_damaged_frames", damage.damaged_frames);
-    if (!damage.first.empty()) h5::SetAttr(f.get(), "decode_damage_first", damage.first);
+    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {hsize_t(table.size())}, pts.data());
+    WriteAudio(f.get(), audio, o.compression_level);
+    const bool has_masks = WriteMasks(f.get(), q, pts, vi, g, o.compression_level);
+    WriteEntryAttrs(f.get(), table.size(), g, o, vi, audio, has_masks, damage);
     h5::FlushFile(f.get(), file.temp_path());
   }
   file.Commit();
