@@ -36,9 +36,9 @@ std::string Csv(const std::string& s) {
 
 }  // namespace
 
-std::string ReportMarkdown(const json& r) {
-  std::ostringstream s;
-  const auto bins = r["bin_names"].get<std::vector<std::string>>();
+namespace {
+// The title, the calibration and what the bins and the scores mean.
+void Header(const json& r, const std::vector<std::string>& bins, std::ostringstream& s) {
   const auto edges = r["bins_m"].get<std::vector<double>>();
   s << "# FBDepth evaluation: " << r["dataset"].get<std::string>() << " ("
     << r["split"].get<std::string>() << ", " << r["sequences"] << " sequences)\n\n";
@@ -67,7 +67,10 @@ std::string ReportMarkdown(const json& r) {
        "it; the strict counts are in the last column); recall = found / scored events (audible and "
        "inside the frames), precision = found / predicted (an event "
        "too faint to hear that is still found is not a false positive).\n\n";
-  // Table III: method × fps (flow interpolation), AbsErr / AbsRel / RMSE per bin.
+}
+
+// Paper Table III: method x fps (flow interpolation), AbsErr / AbsRel / RMSE per bin.
+void DepthTable(const json& r, const std::vector<std::string>& bins, std::ostringstream& s) {
   s << "## Depth by distance (paper Table III)\n\n| Method | FPS | ";
   for (const char* m : {"AbsErr (m)", "AbsRel (%)", "RMSE (m)"}) {
     for (const std::string& b : bins) s << m << " " << b << " | ";
@@ -86,11 +89,10 @@ std::string ReportMarkdown(const json& r) {
     }
     s << F(g["depth"]["all"]["abs_rel"], 2, 100.0) << " | " << g["depth"]["all"]["n"] << " |\n";
   }
-  // Table IV: the interpolation ablation at the highest fps, with event recall / precision.
-  double top = 0;
-  for (const json& g : r["groups"]) {
-    if (g["method"] != "zed") top = std::max(top, g["fps"].get<double>());
-  }
+}
+
+// Paper Table IV: the interpolation ablation at the highest fps, with event recall / precision.
+void AblationTable(const json& r, double top, std::ostringstream& s) {
   s << "\n## Ablation at " << F(json(top), 0) << " fps (paper Table IV)\n\n"
     << "| Method | AbsErr (m) | AbsRel (%) | RMSE (m) | median err (m) | within 1% / 5% / 10% | "
        "Recall (%) | Precision (%) |\n"
@@ -109,7 +111,10 @@ std::string ReportMarkdown(const json& r) {
         << F(g["events"]["precision"], 1, 100) << " |\n";
     }
   }
-  // Per material (Fig. 5).
+}
+
+// Paper Fig. 5: depth per material at the highest fps, flow.
+void MaterialTable(const json& r, double top, std::ostringstream& s) {
   s << "\n## Depth per material at " << F(json(top), 0) << " fps, flow (paper Fig. 5)\n\n"
     << "| Material | n | median AbsErr (m) | AbsErr (m) | AbsRel (%) | RMSE (m) "
        "|\n|---|---|---|---|---|---|\n";
@@ -121,7 +126,10 @@ std::string ReportMarkdown(const json& r) {
         << " |\n";
     }
   }
-  // Temporal errors per fps (Fig. 4), where truth has exact times.
+}
+
+// Paper Fig. 4: timing errors per fps, where truth has exact times.
+void TimingTable(const json& r, std::ostringstream& s) {
   s << "\n## Timing errors against exact truth (paper Fig. 4)\n\n"
     << "| FPS | interp | n | video median abs (ms) | video p90 (ms) | video bias (ms) | audio "
        "median abs (ms) | audio p90 (ms) |\n"
@@ -135,7 +143,10 @@ std::string ReportMarkdown(const json& r) {
       << F(v["median_abs_ms"], 3) << " | " << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3)
       << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
   }
-  // Events.
+}
+
+// Event counts, recall and precision per fps and interp.
+void EventsTable(const json& r, std::ostringstream& s) {
   s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | "
        "found scored | recall (%) | precision (%) | strict recall / precision (%) "
        "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
@@ -148,6 +159,10 @@ std::string ReportMarkdown(const json& r) {
       << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " | "
       << F(e["recall_strict"], 1, 100) << " / " << F(e["precision_strict"], 1, 100) << " |\n";
   }
+}
+
+// The events missed at the highest fps (flow), with the reason.
+void MissedTable(const json& r, double top, std::ostringstream& s) {
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top ||
         g["missed"].empty())
@@ -163,6 +178,24 @@ std::string ReportMarkdown(const json& r) {
         << " |\n";
     }
   }
+}
+
+}  // namespace
+
+std::string ReportMarkdown(const json& r) {
+  std::ostringstream s;
+  const auto bins = r["bin_names"].get<std::vector<std::string>>();
+  double top = 0;  // the highest fps of the run
+  for (const json& g : r["groups"]) {
+    if (g["method"] != "zed") top = std::max(top, g["fps"].get<double>());
+  }
+  Header(r, bins, s);
+  DepthTable(r, bins, s);
+  AblationTable(r, top, s);
+  MaterialTable(r, top, s);
+  TimingTable(r, s);
+  EventsTable(r, s);
+  MissedTable(r, top, s);
   for (const json& n : r["notes"]) s << "\nNote: " << n.get<std::string>() << "\n";
   return s.str();
 }
