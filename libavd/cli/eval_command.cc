@@ -114,73 +114,62 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->clip->add_flag("--json", o->json, "Print one JSON object");
 }
 
-int RunEval(EvalCommandOptions& o, std::ostream& out) {
-  eval::RunOptions ro;
-  ro.dataset = o.dataset;
-  ro.split = o.split;
-  ro.jobs = o.jobs;
-  if (o.calibrate->parsed()) {
-    static const OutputKind kCalibration{"avd-eval", "calibration", "", "avd-calibration", ""};
-    const OutputTarget target(o.out, kCalibration, {o.dataset});
-    const eval::CalibrationResult r = eval::CalibrateOnSplit(ro, !o.no_per_material);
-    json j = r.ToJson();
-    j["dataset"] = o.dataset;
-    j["split"] = o.split;
-    avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
-    WriteFileAtomic(target.path(), j.dump(2) + "\n");
-    char buf[160];
-    std::snprintf(buf, sizeof(buf),
-                  "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
-                  r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
-    out << buf << o.out << "\n";
-    return 0;
-  }
-  if (o.run->parsed()) {
-    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration},
-                              "--report");
-    ro.fps = o.fps;
-    ro.interps.clear();
-    for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
-    pipeline::Calibration cal;
-    if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
-    eval::RunTiming timing;
-    const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
-    eval::ScoreResult res =
-        eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
-    res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
-    res.report["timing"] = {
-        {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
-    if (o.calibration.empty())
-      res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
-    // Everything is computed before anything is written, and written as one folder: a run that
-    // fails or is killed leaves the previous predictions and report together.
-    eval::WriteReport(target.path(), res, &preds);
-    out << eval::ReportMarkdown(res.report);
-    return 0;
-  }
-  if (o.score->parsed()) {
-    const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.predictions},
-                              "--report");
-    const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
-    eval::ScoreResult res =
-        eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
-    eval::WriteReport(target.path(), res);
-    out << eval::ReportMarkdown(res.report);
-    return 0;
-  }
-  // clip
+namespace {
+// avd-eval calibrate: t_hw_s (and per-material offsets) from a split's events at known ranges.
+void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro, std::ostream& out) {
+  static const OutputKind kCalibration{"avd-eval", "calibration", "", "avd-calibration", ""};
+  const OutputTarget target(o.out, kCalibration, {o.dataset});
+  const eval::CalibrationResult r = eval::CalibrateOnSplit(ro, !o.no_per_material);
+  json j = r.ToJson();
+  j["dataset"] = o.dataset;
+  j["split"] = o.split;
+  avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
+  WriteFileAtomic(target.path(), j.dump(2) + "\n");
+  char buf[160];
+  std::snprintf(buf, sizeof(buf),
+                "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
+                r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
+  out << buf << o.out << "\n";
+}
+
+// avd-eval run: the pipeline over a split, scored, the report written whole.
+void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
+  const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration},
+                            "--report");
+  ro.fps = o.fps;
+  ro.interps.clear();
+  for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
   pipeline::Calibration cal;
-  if (!o.calibration.empty()) {
-    cal = LoadCalibration(o.calibration);
-  } else if (o.clip->count("--t-hw-s")) {
-    cal.calibrated = true;
-    cal.t_hw_s = o.t_hw_s;
-  }
-  pipeline::ClipLoadOptions lo;
-  pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);
-  seq.temperature_c = o.temperature_c;
-  const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
-  const pipeline::PipelineResult r = pipe.Run(seq, cal);
+  if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
+  eval::RunTiming timing;
+  const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
+  eval::ScoreResult res =
+      eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
+  res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
+  res.report["timing"] = {
+      {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
+  if (o.calibration.empty())
+    res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+  // Everything is computed before anything is written, and written as one folder: a run that
+  // fails or is killed leaves the previous predictions and report together.
+  eval::WriteReport(target.path(), res, &preds);
+  out << eval::ReportMarkdown(res.report);
+}
+
+// avd-eval score: another method's predictions scored like the pipeline's.
+void ScorePredictions(const EvalCommandOptions& o, std::ostream& out) {
+  const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.predictions},
+                            "--report");
+  const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
+  eval::ScoreResult res =
+      eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
+  eval::WriteReport(target.path(), res);
+  out << eval::ReportMarkdown(res.report);
+}
+
+// avd-eval clip's JSON: the events with boxes in the clip's own pixels, and what they rest on.
+json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
+              const pipeline::PipelineResult& r, const pipeline::Calibration& cal) {
   // Boxes in the clip's own pixels.
   const double sx =
       seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.width) / seq.frames[0].cols;
@@ -198,18 +187,35 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                         std::lround(e.bbox.width * sx), std::lround(e.bbox.height * sy)}},
                       {"confidence", e.confidence}});
   }
-  const json j = {{"file", o.file},
-                  {"events", events},
-                  {"t_hw_s", cal.For(seq.device, seq.material)},
-                  {"calibrated", cal.calibrated},
-                  {"temperature_c", o.temperature_c},
-                  {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
-                  {"frames", seq.frames.size()},
-                  {"decode_errors",
-                   {{"damaged_frames", seq.damage.damaged_frames},
-                    {"refused_packets", seq.damage.refused_packets},
-                    {"first", seq.damage.first}}},
-                  {"notes", r.notes}};
+  return {{"file", o.file},
+          {"events", events},
+          {"t_hw_s", cal.For(seq.device, seq.material)},
+          {"calibrated", cal.calibrated},
+          {"temperature_c", o.temperature_c},
+          {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
+          {"frames", seq.frames.size()},
+          {"decode_errors",
+           {{"damaged_frames", seq.damage.damaged_frames},
+            {"refused_packets", seq.damage.refused_packets},
+            {"first", seq.damage.first}}},
+          {"notes", r.notes}};
+}
+
+// avd-eval clip: one MOV/MP4 through the pipeline, its events printed (text or --json).
+void Clip(const EvalCommandOptions& o, std::ostream& out) {
+  pipeline::Calibration cal;
+  if (!o.calibration.empty()) {
+    cal = LoadCalibration(o.calibration);
+  } else if (o.clip->count("--t-hw-s")) {
+    cal.calibrated = true;
+    cal.t_hw_s = o.t_hw_s;
+  }
+  pipeline::ClipLoadOptions lo;
+  pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);
+  seq.temperature_c = o.temperature_c;
+  const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
+  const pipeline::PipelineResult r = pipe.Run(seq, cal);
+  const json j = ClipJson(o, seq, r, cal);
   if (!seq.damage.clean()) {
     LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ",
                                   seq.damage.damaged_frames, " frame(s) and refused ",
@@ -231,6 +237,23 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
                     e.t_video_s, e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
       out << buf;
     }
+  }
+}
+}  // namespace
+
+int RunEval(EvalCommandOptions& o, std::ostream& out) {
+  eval::RunOptions ro;
+  ro.dataset = o.dataset;
+  ro.split = o.split;
+  ro.jobs = o.jobs;
+  if (o.calibrate->parsed()) {
+    Calibrate(o, ro, out);
+  } else if (o.run->parsed()) {
+    Run(o, ro, out);
+  } else if (o.score->parsed()) {
+    ScorePredictions(o, out);
+  } else {
+    Clip(o, out);
   }
   return 0;
 }
