@@ -1,6 +1,7 @@
 #include "libavd/dataset/manifest.h"
 
 #include <algorithm>
+#include <optional>
 #include <set>
 
 #include "libavd/core/error.h"
@@ -53,22 +54,116 @@ const std::vector<std::string>& DefaultMaterials() {
   return k;
 }
 
-Session LoadSession(const fs::path& dir_in) {
-  Session s;
+namespace {
+// Every problem of a manifest, gathered so that one error lists them all (a user fixes them in
+// one pass), with the JSON path of each.
+struct Problems {
+  fs::path dir;
+  std::vector<std::string> list;
+  void Add(const std::string& path, const std::string& why) { list.push_back(path + ": " + why); }
+  // `rel` inside the session folder, or a problem.
+  std::optional<fs::path> Resolve(const std::string& rel, const std::string& what) {
+    try {
+      return ResolveInside(dir, rel, what);
+    } catch (const Error& e) {
+      list.push_back(e.message());
+      return std::nullopt;
+    }
+  }
+};
+
+std::vector<AnchorSpec> ParseAnchors(const json& m, Problems* pr, std::set<std::string>* ids) {
+  std::vector<AnchorSpec> anchors;
+  if (!m.contains("anchors")) return anchors;
+  for (size_t i = 0; i < m["anchors"].size(); ++i) {
+    const json& a = m["anchors"][i];
+    const std::string where = StrCat("anchors/", i);
+    AnchorSpec spec;
+    spec.id = a["id"];
+    if (!ids->insert(spec.id).second)
+      pr->Add(where + "/id", StrCat("'", spec.id, "' is used twice"));
+    if (a.contains("lidar")) spec.lidar = pr->Resolve(a["lidar"], where + "/lidar");
+    if (a.contains("marker_hint_m")) spec.hint_m = Vec3(a["marker_hint_m"]);
+    if (a.contains("position_m")) spec.position_m = Vec3(a["position_m"]);
+    if (a.contains("contact_offset_m")) spec.contact_offset_m = Vec3(a["contact_offset_m"]);
+    if (a.contains("marker") && a["marker"].contains("min_reflectivity"))
+      spec.min_reflectivity = a["marker"]["min_reflectivity"];
+    if (!spec.position_m && !(spec.lidar && spec.hint_m)) {
+      pr->Add(where, "needs position_m, or lidar and marker_hint_m to find its marker");
+    }
+    anchors.push_back(spec);
+  }
+  return anchors;
+}
+
+// Clip i of the manifest `m`: its file, object, material and anchor (checked against the
+// session's), device, camera and ZED baseline.
+ClipSpec ParseClip(const json& m, size_t i, const Session& s,
+                   const std::set<std::string>& anchor_ids, std::set<std::string>* clip_ids,
+                   Problems* pr) {
+  const json& c = m["clips"][i];
+  const std::string where = StrCat("clips/", i);
+  ClipSpec spec;
+  spec.index = static_cast<int>(i);
+  spec.id = c["id"];
+  if (!clip_ids->insert(spec.id).second)
+    pr->Add(where + "/id", StrCat("'", spec.id, "' is used twice"));
+  spec.path_rel = c["path"];
+  if (auto p = pr->Resolve(spec.path_rel, where + "/path")) spec.path = *p;
+  spec.object = c["object"];
+  spec.material = c["material"];
+  if (std::find(s.materials.begin(), s.materials.end(), spec.material) == s.materials.end()) {
+    pr->Add(where + "/material", StrCat("'", spec.material, "' is not one of ", Join(s.materials)));
+  }
+  spec.anchor = c["anchor"];
+  if (!anchor_ids.count(spec.anchor)) {
+    pr->Add(
+        where + "/anchor",
+        StrCat("'", spec.anchor, "' is not an anchor of this session (",
+               anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}),
+               ")"));
+  }
+  spec.temperature_c = c.value("temperature_c", m.value("temperature_c", 20.0));
+  const json dev = c.value("device", m.value("device", json::object()));
+  spec.device_make = dev.value("make", "");
+  spec.device_model = dev.value("model", "");
+  if (c.contains("camera")) spec.camera = ParseCamera(c["camera"]);
+  if (c.contains("anchor_pixel"))
+    spec.anchor_pixel = Eigen::Vector2d(c["anchor_pixel"][0], c["anchor_pixel"][1]);
+  if (c.contains("lidar_to_camera")) spec.lidar_to_camera = ParseExtrinsic(c["lidar_to_camera"]);
+  if (c.contains("zed")) {
+    spec.zed_depth_rel = c["zed"]["depth"];
+    spec.zed_depth = pr->Resolve(spec.zed_depth_rel, where + "/zed/depth");
+    if (c["zed"].contains("pixel"))
+      spec.zed_pixel = Eigen::Vector2d(c["zed"]["pixel"][0], c["zed"]["pixel"][1]);
+    spec.zed_pfm_unit_m = c["zed"].value("pfm_unit_m", 1.0);
+  }
+  return spec;
+}
+
+// session.json read, hashed and validated against its schema.
+void ReadManifest(const fs::path& dir_in, Session* s) {
+  const fs::path manifest_path = s->dir / "session.json";
   std::error_code ec;
-  if (!fs::is_directory(dir_in, ec))
-    throw Error(kComponent, StrCat(dir_in.string(), ": not a session folder"));
-  s.dir = fs::weakly_canonical(fs::absolute(dir_in));
-  const fs::path manifest_path = s.dir / "session.json";
   if (!fs::exists(manifest_path, ec)) {
     throw Error(kComponent,
                 StrCat(dir_in.string(),
                        ": no session.json (the manifest, see schemas/session.schema.json)"));
   }
   const std::string text = ReadFile(manifest_path);
-  s.manifest_sha256 = Sha256Hex(text);
-  s.manifest = avd::json::Parse(text, manifest_path.string());
-  avd::json::Validate(s.manifest, avd::json::Schema("session"), manifest_path.string());
+  s->manifest_sha256 = Sha256Hex(text);
+  s->manifest = avd::json::Parse(text, manifest_path.string());
+  avd::json::Validate(s->manifest, avd::json::Schema("session"), manifest_path.string());
+}
+}  // namespace
+
+Session LoadSession(const fs::path& dir_in) {
+  Session s;
+  std::error_code ec;
+  if (!fs::is_directory(dir_in, ec))
+    throw Error(kComponent, StrCat(dir_in.string(), ": not a session folder"));
+  s.dir = fs::weakly_canonical(fs::absolute(dir_in));
+  ReadManifest(dir_in, &s);
   const json& m = s.manifest;
   s.name = m.value("name", s.dir.filename().string());
   s.materials =
@@ -79,85 +174,15 @@ Session LoadSession(const fs::path& dir_in) {
     if (m["rig"].contains("lidar_to_zed"))
       s.lidar_to_zed = ParseExtrinsic(m["rig"]["lidar_to_zed"]);
   }
-  std::vector<std::string> problems;
-  auto problem = [&](const std::string& path, const std::string& why) {
-    problems.push_back(path + ": " + why);
-  };
-  auto resolve = [&](const std::string& rel, const std::string& what) -> std::optional<fs::path> {
-    try {
-      return ResolveInside(s.dir, rel, what);
-    } catch (const Error& e) {
-      problems.push_back(e.message());
-      return std::nullopt;
-    }
-  };
-
+  Problems pr{s.dir, {}};
   std::set<std::string> anchor_ids;
-  if (m.contains("anchors")) {
-    for (size_t i = 0; i < m["anchors"].size(); ++i) {
-      const json& a = m["anchors"][i];
-      const std::string where = StrCat("anchors/", i);
-      AnchorSpec spec;
-      spec.id = a["id"];
-      if (!anchor_ids.insert(spec.id).second)
-        problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
-      if (a.contains("lidar")) spec.lidar = resolve(a["lidar"], where + "/lidar");
-      if (a.contains("marker_hint_m")) spec.hint_m = Vec3(a["marker_hint_m"]);
-      if (a.contains("position_m")) spec.position_m = Vec3(a["position_m"]);
-      if (a.contains("contact_offset_m")) spec.contact_offset_m = Vec3(a["contact_offset_m"]);
-      if (a.contains("marker") && a["marker"].contains("min_reflectivity"))
-        spec.min_reflectivity = a["marker"]["min_reflectivity"];
-      if (!spec.position_m && !(spec.lidar && spec.hint_m)) {
-        problem(where, "needs position_m, or lidar and marker_hint_m to find its marker");
-      }
-      s.anchors.push_back(spec);
-    }
-  }
+  s.anchors = ParseAnchors(m, &pr, &anchor_ids);
   std::set<std::string> clip_ids;
-  const json device = m.value("device", json::object());
   for (size_t i = 0; i < m["clips"].size(); ++i) {
-    const json& c = m["clips"][i];
-    const std::string where = StrCat("clips/", i);
-    ClipSpec spec;
-    spec.index = static_cast<int>(i);
-    spec.id = c["id"];
-    if (!clip_ids.insert(spec.id).second)
-      problem(where + "/id", StrCat("'", spec.id, "' is used twice"));
-    spec.path_rel = c["path"];
-    if (auto p = resolve(spec.path_rel, where + "/path")) spec.path = *p;
-    spec.object = c["object"];
-    spec.material = c["material"];
-    if (std::find(s.materials.begin(), s.materials.end(), spec.material) == s.materials.end()) {
-      problem(where + "/material",
-              StrCat("'", spec.material, "' is not one of ", Join(s.materials)));
-    }
-    spec.anchor = c["anchor"];
-    if (!anchor_ids.count(spec.anchor)) {
-      problem(
-          where + "/anchor",
-          StrCat("'", spec.anchor, "' is not an anchor of this session (",
-                 anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}),
-                 ")"));
-    }
-    spec.temperature_c = c.value("temperature_c", m.value("temperature_c", 20.0));
-    const json dev = c.value("device", device);
-    spec.device_make = dev.value("make", "");
-    spec.device_model = dev.value("model", "");
-    if (c.contains("camera")) spec.camera = ParseCamera(c["camera"]);
-    if (c.contains("anchor_pixel"))
-      spec.anchor_pixel = Eigen::Vector2d(c["anchor_pixel"][0], c["anchor_pixel"][1]);
-    if (c.contains("lidar_to_camera")) spec.lidar_to_camera = ParseExtrinsic(c["lidar_to_camera"]);
-    if (c.contains("zed")) {
-      spec.zed_depth_rel = c["zed"]["depth"];
-      spec.zed_depth = resolve(spec.zed_depth_rel, where + "/zed/depth");
-      if (c["zed"].contains("pixel"))
-        spec.zed_pixel = Eigen::Vector2d(c["zed"]["pixel"][0], c["zed"]["pixel"][1]);
-      spec.zed_pfm_unit_m = c["zed"].value("pfm_unit_m", 1.0);
-    }
-    s.clips.push_back(spec);
+    s.clips.push_back(ParseClip(m, i, s, anchor_ids, &clip_ids, &pr));
   }
   if (m.contains("truth")) {
-    if (auto p = resolve(m["truth"], "truth")) {
+    if (auto p = pr.Resolve(m["truth"], "truth")) {
       const std::string t = ReadFile(*p);
       s.truth_sha256 = Sha256Hex(t);
       s.truth = avd::json::Parse(t, p->string());
@@ -165,9 +190,10 @@ Session LoadSession(const fs::path& dir_in) {
       s.truth_path = *p;
     }
   }
-  if (!problems.empty()) {
-    std::string msg = StrCat(manifest_path.string(), ": ", problems.size(), " problem(s):");
-    for (const std::string& p : problems) msg += "\n  " + p;
+  if (!pr.list.empty()) {
+    std::string msg =
+        StrCat((s.dir / "session.json").string(), ": ", pr.list.size(), " problem(s):");
+    for (const std::string& p : pr.list) msg += "\n  " + p;
     throw Error(kComponent, msg);
   }
   return s;
