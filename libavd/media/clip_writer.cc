@@ -97,6 +97,11 @@ struct ClipWriter::Impl {
     }
   }
 
+  // The constructor's steps, from `options`.
+  void OpenVideo();
+  void OpenAudio();
+  void WriteHeader(int track_timescale_lcm);
+
   [[noreturn]] void Fail(const std::string& what, int ret) const {
     throw Error(kComponent, StrCat(final_path.string(), ": ", what, ": ", AvErrorText(ret),
                                    LastLog().empty() ? "" : " (" + LastLog() + ")"));
@@ -158,6 +163,112 @@ struct ClipWriter::Impl {
   }
 };
 
+// libx264 at the options' time base, preset and CRF, and its stream (the BGR input is converted
+// with BT.601 limited range, and the stream says so, so readers convert back).
+void ClipWriter::Impl::OpenVideo() {
+  const AVCodec* codec = avcodec_find_encoder_by_name("libx264");
+  if (!codec) throw Error(kComponent, "FFmpeg was built without libx264");
+  venc.reset(avcodec_alloc_context3(codec));
+  AVCodecContext* c = venc.get();
+  c->width = options.width;
+  c->height = options.height;
+  c->pix_fmt = AV_PIX_FMT_YUV420P;
+  c->time_base = AVRational{options.video_time_base.num, options.video_time_base.den};
+  c->framerate = av_d2q(options.nominal_fps, 1 << 20);
+  c->max_b_frames = options.max_b_frames;
+  if (options.gop_size > 0) c->gop_size = options.gop_size;
+  c->thread_count = options.threads;
+  c->colorspace = AVCOL_SPC_SMPTE170M;
+  c->color_primaries = AVCOL_PRI_SMPTE170M;
+  c->color_trc = AVCOL_TRC_SMPTE170M;
+  c->color_range = AVCOL_RANGE_MPEG;
+  if (fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
+  AVDictionary* opts = nullptr;
+  av_dict_set(&opts, "preset", options.preset.c_str(), 0);
+  av_dict_set_int(&opts, "crf", options.crf, 0);
+  ClearLastLog();
+  const int ret = avcodec_open2(c, codec, &opts);
+  av_dict_free(&opts);
+  if (ret < 0) Fail("cannot open libx264", ret);
+  vst = avformat_new_stream(fmt, nullptr);
+  avcodec_parameters_from_context(vst->codecpar, c);
+  vst->time_base = c->time_base;
+  vst->avg_frame_rate = c->framerate;
+}
+
+// The audio encoder (AAC or PCM) and its stream; the first sample at audio_t0_s.
+void ClipWriter::Impl::OpenAudio() {
+  const AVCodec* codec = avcodec_find_encoder_by_name(EncoderName(options.audio_codec));
+  if (!codec)
+    throw Error(kComponent, StrCat("FFmpeg has no encoder ", EncoderName(options.audio_codec)));
+  aenc.reset(avcodec_alloc_context3(codec));
+  AVCodecContext* c = aenc.get();
+  c->sample_rate = options.sample_rate_hz;
+  av_channel_layout_default(&c->ch_layout, options.channels);
+  switch (options.audio_codec) {
+    case AudioCodec::kAac:
+      c->sample_fmt = AV_SAMPLE_FMT_FLTP;
+      c->bit_rate = options.audio_bitrate;
+      break;
+    case AudioCodec::kPcm16:
+      c->sample_fmt = AV_SAMPLE_FMT_S16;
+      break;
+    case AudioCodec::kPcm24:
+      c->sample_fmt = AV_SAMPLE_FMT_S32;
+      c->bits_per_raw_sample = 24;
+      break;
+    case AudioCodec::kPcmFloat:
+      c->sample_fmt = AV_SAMPLE_FMT_FLT;
+      break;
+    case AudioCodec::kNone:
+      break;
+  }
+  c->time_base = AVRational{1, options.sample_rate_hz};
+  if (fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
+  ClearLastLog();
+  const int ret = avcodec_open2(c, codec, nullptr);
+  if (ret < 0) Fail(StrCat("cannot open the ", codec->name, " encoder"), ret);
+  audio_frame_size = c->frame_size > 0 ? c->frame_size : 1024;
+  ast = avformat_new_stream(fmt, nullptr);
+  avcodec_parameters_from_context(ast->codecpar, c);
+  ast->time_base = c->time_base;
+  audio_next_pts = std::llround(options.audio_t0_s * options.sample_rate_hz);
+}
+
+// Metadata, the file opened (the temporary path) and the container header, with timescales that
+// keep every PTS and the edit lists exact.
+void ClipWriter::Impl::WriteHeader(int track_timescale_lcm) {
+  int ret = 0;
+  for (const auto& [key, value] : options.metadata)
+    av_dict_set(&fmt->metadata, key.c_str(), value.c_str(), 0);
+
+  AVDictionary* io_opts = nullptr;
+  av_dict_set(&io_opts, "protocol_whitelist", "file", 0);
+  ret = avio_open2(&fmt->pb, file->temp_path().c_str(), AVIO_FLAG_WRITE, nullptr, &io_opts);
+  av_dict_free(&io_opts);
+  if (ret < 0) Fail(StrCat("cannot create ", file->temp_path().string()), ret);
+
+  AVDictionary* mux_opts = nullptr;
+  const std::string fmt_name = fmt->oformat->name;
+  if (fmt_name == "mov" || fmt_name == "mp4" || fmt_name == "ipod") {
+    if (options.width > 0)
+      av_dict_set_int(&mux_opts, "video_track_timescale", options.video_time_base.den, 0);
+    // Edit lists are counted in the movie timescale (default 1000: whole milliseconds); one that
+    // every track's timescale divides keeps track starts exact.
+    if (track_timescale_lcm > 0 && track_timescale_lcm < (1 << 30)) {
+      av_dict_set_int(&mux_opts, "movie_timescale", track_timescale_lcm, 0);
+    }
+    std::string movflags;
+    if (!options.metadata.empty()) movflags += "+use_metadata_tags";
+    if (options.faststart) movflags += "+faststart";
+    if (!movflags.empty()) av_dict_set(&mux_opts, "movflags", movflags.c_str(), 0);
+  }
+  ClearLastLog();
+  ret = avformat_write_header(fmt, &mux_opts);
+  av_dict_free(&mux_opts);
+  if (ret < 0) Fail("cannot write the container header", ret);
+}
+
 ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOptions& options)
     : impl_(std::make_unique<Impl>()) {
   options.Check();
@@ -173,108 +284,19 @@ ClipWriter::ClipWriter(const std::filesystem::path& path, const ClipWriterOption
                 ErrorKind::kUsage);
   }
   d.file = std::make_unique<AtomicFile>(path);
-  int ret = avformat_alloc_output_context2(&d.fmt, ofmt, nullptr, d.file->temp_path().c_str());
+  const int ret =
+      avformat_alloc_output_context2(&d.fmt, ofmt, nullptr, d.file->temp_path().c_str());
   if (ret < 0 || !d.fmt) d.Fail("cannot create the container", ret);
-
   int track_timescale_lcm = 1;
   if (options.width > 0) {
-    const AVCodec* codec = avcodec_find_encoder_by_name("libx264");
-    if (!codec) throw Error(kComponent, "FFmpeg was built without libx264");
-    d.venc.reset(avcodec_alloc_context3(codec));
-    AVCodecContext* c = d.venc.get();
-    c->width = options.width;
-    c->height = options.height;
-    c->pix_fmt = AV_PIX_FMT_YUV420P;
-    c->time_base = AVRational{options.video_time_base.num, options.video_time_base.den};
-    c->framerate = av_d2q(options.nominal_fps, 1 << 20);
-    c->max_b_frames = options.max_b_frames;
-    if (options.gop_size > 0) c->gop_size = options.gop_size;
-    c->thread_count = options.threads;
-    // The BGR input is converted with BT.601 limited range; say so, so readers convert back.
-    c->colorspace = AVCOL_SPC_SMPTE170M;
-    c->color_primaries = AVCOL_PRI_SMPTE170M;
-    c->color_trc = AVCOL_TRC_SMPTE170M;
-    c->color_range = AVCOL_RANGE_MPEG;
-    if (d.fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
-    AVDictionary* opts = nullptr;
-    av_dict_set(&opts, "preset", options.preset.c_str(), 0);
-    av_dict_set_int(&opts, "crf", options.crf, 0);
-    ClearLastLog();
-    ret = avcodec_open2(c, codec, &opts);
-    av_dict_free(&opts);
-    if (ret < 0) d.Fail("cannot open libx264", ret);
-    d.vst = avformat_new_stream(d.fmt, nullptr);
-    avcodec_parameters_from_context(d.vst->codecpar, c);
-    d.vst->time_base = c->time_base;
-    d.vst->avg_frame_rate = c->framerate;
+    d.OpenVideo();
     track_timescale_lcm = options.video_time_base.den;
   }
   if (options.audio_codec != AudioCodec::kNone) {
-    const AVCodec* codec = avcodec_find_encoder_by_name(EncoderName(options.audio_codec));
-    if (!codec)
-      throw Error(kComponent, StrCat("FFmpeg has no encoder ", EncoderName(options.audio_codec)));
-    d.aenc.reset(avcodec_alloc_context3(codec));
-    AVCodecContext* c = d.aenc.get();
-    c->sample_rate = options.sample_rate_hz;
-    av_channel_layout_default(&c->ch_layout, options.channels);
-    switch (options.audio_codec) {
-      case AudioCodec::kAac:
-        c->sample_fmt = AV_SAMPLE_FMT_FLTP;
-        c->bit_rate = options.audio_bitrate;
-        break;
-      case AudioCodec::kPcm16:
-        c->sample_fmt = AV_SAMPLE_FMT_S16;
-        break;
-      case AudioCodec::kPcm24:
-        c->sample_fmt = AV_SAMPLE_FMT_S32;
-        c->bits_per_raw_sample = 24;
-        break;
-      case AudioCodec::kPcmFloat:
-        c->sample_fmt = AV_SAMPLE_FMT_FLT;
-        break;
-      case AudioCodec::kNone:
-        break;
-    }
-    c->time_base = AVRational{1, options.sample_rate_hz};
-    if (d.fmt->oformat->flags & AVFMT_GLOBALHEADER) c->flags |= AV_CODEC_FLAG_GLOBAL_HEADER;
-    ClearLastLog();
-    ret = avcodec_open2(c, codec, nullptr);
-    if (ret < 0) d.Fail(StrCat("cannot open the ", codec->name, " encoder"), ret);
-    d.audio_frame_size = c->frame_size > 0 ? c->frame_size : 1024;
-    d.ast = avformat_new_stream(d.fmt, nullptr);
-    avcodec_parameters_from_context(d.ast->codecpar, c);
-    d.ast->time_base = c->time_base;
-    d.audio_next_pts = std::llround(options.audio_t0_s * options.sample_rate_hz);
+    d.OpenAudio();
     track_timescale_lcm = std::lcm(track_timescale_lcm, options.sample_rate_hz);
   }
-  for (const auto& [key, value] : options.metadata)
-    av_dict_set(&d.fmt->metadata, key.c_str(), value.c_str(), 0);
-
-  AVDictionary* io_opts = nullptr;
-  av_dict_set(&io_opts, "protocol_whitelist", "file", 0);
-  ret = avio_open2(&d.fmt->pb, d.file->temp_path().c_str(), AVIO_FLAG_WRITE, nullptr, &io_opts);
-  av_dict_free(&io_opts);
-  if (ret < 0) d.Fail(StrCat("cannot create ", d.file->temp_path().string()), ret);
-
-  AVDictionary* mux_opts = nullptr;
-  const std::string fmt_name = d.fmt->oformat->name;
-  if (fmt_name == "mov" || fmt_name == "mp4" || fmt_name == "ipod") {
-    if (options.width > 0)
-      av_dict_set_int(&mux_opts, "video_track_timescale", options.video_time_base.den, 0);
-    // Edit lists are counted in the movie timescale (default 1000: whole milliseconds); one that
-    // every track's timescale divides keeps track starts exact.
-    if (track_timescale_lcm > 0 && track_timescale_lcm < (1 << 30)) {
-      av_dict_set_int(&mux_opts, "movie_timescale", track_timescale_lcm, 0);
-    }
-    std::string movflags;
-    if (!options.metadata.empty()) movflags += "+use_metadata_tags";
-    if (options.faststart) movflags += "+faststart";
-    if (!movflags.empty()) av_dict_set(&mux_opts, "movflags", movflags.c_str(), 0);
-  }
-  ClearLastLog();
-  ret = avformat_write_header(d.fmt, &mux_opts);
-  av_dict_free(&mux_opts);
-  if (ret < 0) d.Fail("cannot write the container header", ret);
+  d.WriteHeader(track_timescale_lcm);
 }
 
 ClipWriter::~ClipWriter() = default;
