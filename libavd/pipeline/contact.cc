@@ -122,30 +122,80 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
   return r;
 }
 
+namespace {
+// The object's neighbourhood over the frames used (at low fps it moves far between them): its
+// boxes there, grown by roi_margin; `shift` gets the track's displacement from I_e per frame, the
+// flow's first guess. Empty when too small to hold a flow.
+cv::Rect ObjectRoi(const Sequence& seq, const FrameLevelResult& f, int k, double roi_margin,
+                   std::map<int, cv::Point2d>* shift) {
+  const TrackedObject& tr = f.track;
+  cv::Rect b = f.box_e;
+  for (size_t i = 0; i < tr.frames.size(); ++i) {
+    if (tr.frames[i] > f.frame_e - k && tr.frames[i] < f.frame_s + k) {
+      b |= tr.box[i];
+      (*shift)[tr.frames[i]] = tr.centroid[i] - tr.centroid[f.split];
+    }
+  }
+  const int mx = static_cast<int>(std::ceil(f.box_e.width * roi_margin)) + 8,
+            my = static_cast<int>(std::ceil(f.box_e.height * roi_margin)) + 8;
+  const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
+  const cv::Rect roi = cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole;
+  return roi.width < 16 || roi.height < 16 ? cv::Rect() : roi;
+}
+
+// Per pixel of the mask at I_e: the time its pre- and post-contact motion lines meet, weighted by
+// how much its motion changes there (pixels whose motion does not change at the contact say
+// nothing about when it was). `tp` ends with t_e, whose displacement is zero.
+std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
+                                                  const std::vector<cv::Mat>& pre_flow,
+                                                  const std::vector<cv::Mat>& post_flow,
+                                                  const std::vector<double>& tp,
+                                                  const std::vector<double>& tq, double t_e,
+                                                  double min_change_px) {
+  std::vector<std::pair<double, double>> votes;
+  std::vector<double> xs(tp.size()), ys(tp.size()), xq(tq.size()), yq(tq.size());
+  for (int y = 0; y < mask.rows; ++y) {
+    const uint8_t* mrow = mask.ptr<uint8_t>(y);
+    for (int x = 0; x < mask.cols; ++x) {
+      if (!mrow[x]) continue;
+      for (size_t q = 0; q < pre_flow.size(); ++q) {
+        const cv::Vec2f d = pre_flow[q].at<cv::Vec2f>(y, x);
+        xs[q] = d[0];
+        ys[q] = d[1];
+      }
+      xs.back() = 0;  // I_e itself: no displacement
+      ys.back() = 0;
+      for (size_t q = 0; q < post_flow.size(); ++q) {
+        const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
+        xq[q] = d[0];
+        yq[q] = d[1];
+      }
+      const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
+      const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
+      const double change =
+          std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
+      if (change < min_change_px) continue;
+      const double tau = Meet(pre, post, t_e);
+      if (!std::isfinite(tau)) continue;
+      votes.emplace_back(tau, change);
+    }
+  }
+  return votes;
+}
+}  // namespace
+
 MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult& f) const {
   MsLevelResult r;
   r.t_s = std::numeric_limits<double>::quiet_NaN();
   const int n = static_cast<int>(seq.frames.size());
-  const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
   // Flow on the object's neighbourhood only: from I_e to each of k frames before and k after,
   // each from the anchor frame, never chained (§IV-C).
   // The clip's mean frame step, not this bracket's: at 240 fps in 1/600 ticks brackets alternate
   // 3.33 and 5.00 ms, which would make k 5 or 3.
   const int k = KFor(o_, seq.FrameInterval());
-  // The object's boxes over the frames used (at low fps it moves far between them), grown.
-  const TrackedObject& tr = f.track;
-  cv::Rect b = f.box_e;
-  std::map<int, cv::Point2d> shift;  // track displacement from I_e, the flow's first guess
-  for (size_t i = 0; i < tr.frames.size(); ++i) {
-    if (tr.frames[i] > f.frame_e - k && tr.frames[i] < f.frame_s + k) {
-      b |= tr.box[i];
-      shift[tr.frames[i]] = tr.centroid[i] - tr.centroid[f.split];
-    }
-  }
-  const int mx = static_cast<int>(std::ceil(f.box_e.width * o_.roi_margin)) + 8,
-            my = static_cast<int>(std::ceil(f.box_e.height * o_.roi_margin)) + 8;
-  const cv::Rect roi = cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole;
-  if (roi.width < 16 || roi.height < 16) return r;
+  std::map<int, cv::Point2d> shift;
+  const cv::Rect roi = ObjectRoi(seq, f, k, o_.roi_margin, &shift);
+  if (roi.empty()) return r;
   auto gray = [&](int i) {
     cv::Mat g;
     cv::cvtColor(seq.frames[static_cast<size_t>(i)](roi), g, cv::COLOR_RGB2GRAY);
@@ -177,41 +227,12 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   std::vector<cv::Mat> pre_flow, post_flow;
   for (int i : pre_frames) pre_flow.push_back(flow_to(i));
   for (int i : post_frames) post_flow.push_back(flow_to(i));
-  const cv::Mat mask = f.mask_e(roi);
-  const double t_e = f.t_e_s;
   std::vector<double> tp, tq;
   for (int i : pre_frames) tp.push_back(seq.pts_s[static_cast<size_t>(i)]);
-  tp.push_back(t_e);
+  tp.push_back(f.t_e_s);
   for (int i : post_frames) tq.push_back(seq.pts_s[static_cast<size_t>(i)]);
-  std::vector<std::pair<double, double>> votes;  // per-pixel meeting time, weight
-  std::vector<double> xs(tp.size()), ys(tp.size()), xq(tq.size()), yq(tq.size());
-  for (int y = 0; y < mask.rows; ++y) {
-    const uint8_t* mrow = mask.ptr<uint8_t>(y);
-    for (int x = 0; x < mask.cols; ++x) {
-      if (!mrow[x]) continue;
-      for (size_t q = 0; q < pre_flow.size(); ++q) {
-        const cv::Vec2f d = pre_flow[q].at<cv::Vec2f>(y, x);
-        xs[q] = d[0];
-        ys[q] = d[1];
-      }
-      xs.back() = 0;  // I_e itself: no displacement
-      ys.back() = 0;
-      for (size_t q = 0; q < post_flow.size(); ++q) {
-        const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
-        xq[q] = d[0];
-        yq[q] = d[1];
-      }
-      const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
-      const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
-      // Pixels whose motion does not change at the contact say nothing about when it was.
-      const double change =
-          std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
-      if (change < o_.min_flow_change_px) continue;
-      const double tau = Meet(pre, post, t_e);
-      if (!std::isfinite(tau)) continue;
-      votes.emplace_back(tau, change);
-    }
-  }
+  const std::vector<std::pair<double, double>> votes =
+      PixelVotes(f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px);
   if (votes.size() < 4) return r;
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;
