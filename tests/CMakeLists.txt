@@ -79,7 +79,17 @@ add_test(NAME robustness_doc COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scri
 # The layer rule of design §2, checked on the sources: a module includes only lower modules.
 add_test(NAME layers COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/scripts/check-layers.py
                              ${PROJECT_SOURCE_DIR})
-avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc)
+# Two clean 4-clip sessions (AAC and float audio: the impact alone) for synth_tests' SynthSession
+# cases, made once per test run by the real avd-synth (each case is its own process).
+foreach(codec aac float)
+  add_test(NAME fixture_synth_clean_${codec}
+           COMMAND avd-synth -q --out ${AVD_FIXTURES}/synth-clean-${codec} --clips 4 --seed 7 --size 320x180
+                   --duration-s 1.2 --audio ${codec} --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-clean.json --force)
+  set_tests_properties(fixture_synth_clean_${codec} PROPERTIES FIXTURES_SETUP synthclean TIMEOUT 120)
+endforeach()
+avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc
+             PROPERTIES FIXTURES_REQUIRED synthclean ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
+add_dependencies(synth_tests avd-synth)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
 avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth

@@ -172,9 +172,19 @@ TEST(Masks, CocoRleCountsRunsColumnMajorFromBackground) {
   EXPECT_EQ(CocoRle(m, cv::Rect(2, 4, 2, 3), frame.size()), CocoRle(frame));
 }
 
+// Two clean sessions (no noise, no distractor sound; AAC and float audio). Under ctest they come
+// from the fixtures fixture_synth_clean_{aac,float} (made once per run by the real avd-synth, with
+// tests/data/synth-clean.json: the same options as below); run alone, the binary makes its own.
 class SynthSession : public ::testing::Test {
  protected:
   static void SetUpTestSuite() {
+    const fs::path aac = test::FixturePath("synth-clean-aac");
+    const fs::path flt = test::FixturePath("synth-clean-float");
+    if (!aac.empty() && fs::exists(aac / "truth.json") && fs::exists(flt / "truth.json")) {
+      s_ = aac;
+      f_ = flt;
+      return;
+    }
     dir_ = new test::TempDir;
     SynthOptions o = Small(dir_->path() / "s", 4, 7);
     o.audio_noise = false;  // clean: the impact alone
@@ -185,14 +195,18 @@ class SynthSession : public ::testing::Test {
     f.out_dir = dir_->path() / "f";
     f.audio_codec = "float";
     GenerateSession(f);
+    s_ = o.out_dir;
+    f_ = f.out_dir;
   }
   static void TearDownTestSuite() { delete dir_; }
   static test::TempDir* dir_;
+  static fs::path s_, f_;  // the AAC and the float session
 };
 test::TempDir* SynthSession::dir_ = nullptr;
+fs::path SynthSession::s_, SynthSession::f_;
 
 TEST_F(SynthSession, LayoutAndSchemas) {
-  const fs::path s = dir_->path() / "s";
+  const fs::path s = s_;
   const json session = Load(s / "session.json");
   const json truth = Load(s / "truth.json");
   EXPECT_TRUE(avd::json::Check(session, avd::json::Schema("session")).empty());
@@ -216,8 +230,7 @@ TEST_F(SynthSession, LayoutAndSchemas) {
 }
 
 TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
-  for (const char* name : {"s", "f"}) {
-    const fs::path s = dir_->path() / name;
+  for (const auto& [name, s] : {std::pair<const char*, fs::path>{"s", s_}, {"f", f_}}) {
     const json truth = Load(s / "truth.json");
     for (const json& c : truth["clips"]) {
       const media::AudioBuffer a = media::ReadAudio((s / c["file"].get<std::string>()).string());
@@ -274,7 +287,7 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
 }
 
 TEST_F(SynthSession, ContactBracketAndMasksFollowTheMotion) {
-  const fs::path s = dir_->path() / "s";
+  const fs::path s = s_;
   const json truth = Load(s / "truth.json");
   for (const json& c : truth["clips"]) {
     const json masks = Load(s / c["masks_file"].get<std::string>());
@@ -383,7 +396,7 @@ TEST(Lidar, ScanRoundTripsThroughLvx) {
 }
 
 TEST_F(SynthSession, ZedDepthAtTheAnchorPixelIsTheAnchorDepth) {
-  const fs::path s = dir_->path() / "s";
+  const fs::path s = s_;
   const json session = Load(s / "session.json");
   const json truth = Load(s / "truth.json");
   SynthOptions o = Small("unused", 4, 7);
