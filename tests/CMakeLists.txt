@@ -87,7 +87,9 @@ foreach(codec aac float)
                    --duration-s 1.2 --audio ${codec} --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-clean.json --force)
   set_tests_properties(fixture_synth_clean_${codec} PROPERTIES FIXTURES_SETUP synthclean TIMEOUT 120)
 endforeach()
-avd_add_test(synth_tests SOURCES synth/synth_test.cc DEPS avd_synth opencv_imgproc
+avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth/render_test.cc
+                          synth/sensors_test.cc synth/session_test.cc
+             DEPS avd_synth opencv_imgproc
              PROPERTIES FIXTURES_REQUIRED synthclean ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(synth_tests avd-synth)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
@@ -95,7 +97,8 @@ avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
 avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
-avd_add_test(pipeline_tests SOURCES pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
+avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
+                             pipeline/contact_test.cc pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
 avd_add_test(eval_tests SOURCES eval/eval_test.cc DEPS avd_eval)
 
 add_subdirectory(fuzz)

@@ -67,7 +67,7 @@ std::string UsageError(F f) {
   return "";
 }
 
-TEST(Options, ToJsonNestsByKeyAndApplyReadsItBack) {
+TEST(OptionTable, ToJsonNestsByKeyAndApplyReadsItBack) {
   Knobs k;
   k.count = 7;
   k.gain = 0.25;
@@ -90,7 +90,7 @@ TEST(Options, ToJsonNestsByKeyAndApplyReadsItBack) {
   EXPECT_EQ(back.mode, Mode::kSlow);
 }
 
-TEST(Options, ApplySetsOnlyTheKeysGiven) {
+TEST(OptionTable, ApplySetsOnlyTheKeysGiven) {
   Knobs k;
   Knob().Apply(json{{"audio", {{"noise", false}}}}, &k, "knobs file");
   EXPECT_FALSE(k.noise);
@@ -98,7 +98,7 @@ TEST(Options, ApplySetsOnlyTheKeysGiven) {
   EXPECT_EQ(k.codec, "aac");
 }
 
-TEST(Options, ApplyRefusesWhatTheSchemaRefuses) {
+TEST(OptionTable, ApplyRefusesWhatTheSchemaRefuses) {
   Knobs k;
   for (const json& bad : {json{{"cuont", 3}}, json{{"count", 0}}, json{{"count", 2.5}},
                           json{{"audio", {{"gain", 0}}}}, json{{"audio", {{"codec", "mp3"}}}},
@@ -109,7 +109,7 @@ TEST(Options, ApplyRefusesWhatTheSchemaRefuses) {
   EXPECT_EQ(k.count, 3) << "a refused document sets nothing";
 }
 
-TEST(Options, CheckCoversEveryFieldAndNamesTheKey) {
+TEST(OptionTable, CheckCoversEveryFieldAndNamesTheKey) {
   EXPECT_EQ(UsageError([] { Knob().Check(Knobs{}); }), "") << "the defaults are valid";
   struct Case {
     void (*spoil)(Knobs&);
@@ -140,7 +140,7 @@ TEST(Options, CheckCoversEveryFieldAndNamesTheKey) {
   }
 }
 
-TEST(Options, SchemaIsTheDeclaration) {
+TEST(OptionTable, SchemaIsTheDeclaration) {
   const json s = Knob().Schema();
   EXPECT_EQ(s["$id"], "https://example/knobs.json");
   EXPECT_EQ(s["additionalProperties"], false);

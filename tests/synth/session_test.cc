@@ -1,4 +1,4 @@
-// The physics of avd-synth, not just its files (acceptance 2 of the avd-synth issue).
+// Whole synthetic sessions (synth/session.cc): layout and schemas, sound and contact truth in the decoded clips, ZED depth, masks, determinism and safe overwrite.
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -21,141 +21,15 @@
 #include "libavd/synth/sensors.h"
 #include "libavd/synth/session.h"
 #include "support/test_support.h"
+#include "synth/synth_support.h"
 
 namespace avd::synth {
 namespace {
 
 using nlohmann::json;
 namespace fs = std::filesystem;
-
-// A small, fast session: 320x180, 1.2 s clips, a short lidar scan.
-SynthOptions Small(const fs::path& out, int clips, uint64_t seed) {
-  SynthOptions o;
-  o.out_dir = out;
-  o.clips = clips;
-  o.seed = seed;
-  o.width = 320;
-  o.height = 180;
-  o.duration_s = 1.2;
-  o.preset = "ultrafast";
-  o.lidar_scan_s = 0.3;
-  o.progress = false;
-  return o;
-}
-
-json Load(const fs::path& p) { return json::parse(ReadFile(p)); }
-
-TEST(Physics, TrajectoryLandsOnTheAnchorAndBouncesWithItsRestitution) {
-  for (const ObjectSpec& obj : Objects()) {
-    TrajectoryParams p;
-    p.object = &obj;
-    p.restitution = 0.6;
-    p.ground_z_m = -1.35;
-    p.first_contact_point = Eigen::Vector3d(20, 3, -1.35);
-    p.t_first_contact_s = 0.8123;
-    p.velocity_in = Eigen::Vector3d(0.5, -0.3, -3.5);
-    p.rotation_at_contact =
-        Eigen::AngleAxisd(0.7, Eigen::Vector3d(1, 2, 3).normalized()).toRotationMatrix();
-    p.spin_in = Eigen::Vector3d(3, -5, 2);
-    p.t_end_s = 2.0;
-    const Trajectory t = Trajectory::Plan(p);
-    ASSERT_GE(t.contacts().size(), 2u) << obj.id;
-    const Contact& c0 = t.contacts()[0];
-    EXPECT_NEAR(c0.t_s, 0.8123, 1e-12);
-    EXPECT_LT((c0.point_m - p.first_contact_point).norm(), 1e-9) << obj.id;
-    EXPECT_NEAR(c0.impact_speed_m_s, 3.5, 1e-9);
-    EXPECT_NEAR(c0.out_speed_m_s, 2.1, 1e-9);
-    // Continuous through the contact, and never below the ground.
-    EXPECT_LT((t.At(c0.t_s - 1e-7).center - t.At(c0.t_s + 1e-7).center).norm(), 1e-5);
-    EXPECT_NEAR(t.release_s(), 0.8123 - 3.5 / kGravity_m_s2, 1e-12);
-    EXPECT_NEAR(t.Velocity(t.release_s()).z(), 0.0, 1e-9) << "let go at the top of the flight";
-    for (double tt = t.release_s(); tt < 2.0; tt += 0.001) {
-      const Pose pose = t.At(tt);
-      EXPECT_GT(pose.center.z() + LowestPointOffset(obj, pose.rotation).z(), p.ground_z_m - 2e-3)
-          << obj.id << " t=" << tt;
-    }
-    // The second contact touches the ground, at the impact speed the first one sent it off with.
-    const Contact& c1 = t.contacts()[1];
-    EXPECT_NEAR(c1.point_m.z(), p.ground_z_m, 1e-6) << obj.id;
-    // Ballistic in between: what it gains or loses in speed is the height its centre fell (the
-    // lowest point shifts as it spins, most for the long lopsided objects).
-    EXPECT_NEAR(c1.impact_speed_m_s * c1.impact_speed_m_s,
-                2.1 * 2.1 + 2 * kGravity_m_s2 * (c0.center_m.z() - c1.center_m.z()), 1e-6)
-        << obj.id;
-    // Independently of how Plan solved it: scanning the planned flight (0.1 ms steps), the
-    // lowest point meets the ground again at c1's time and not before, and the centre then falls
-    // at c1's impact speed.
-    auto gap_m = [&](double tt) {
-      const Pose pose = t.At(tt);
-      return pose.center.z() + LowestPointOffset(obj, pose.rotation).z() - p.ground_z_m;
-    };
-    double first_touch_s = -1;
-    for (double tt = c0.t_s + 1e-3; tt < c1.t_s - 1e-4 && first_touch_s < 0; tt += 1e-4) {
-      if (gap_m(tt) <= 0) first_touch_s = tt;
-    }
-    EXPECT_LT(first_touch_s, 0) << obj.id << ": touches the ground at " << first_touch_s
-                                << " s, before the planned " << c1.t_s;
-    EXPECT_NEAR(gap_m(c1.t_s), 0.0, 1e-9) << obj.id;
-    const double h = 1e-6;
-    EXPECT_NEAR((t.At(c1.t_s - 2 * h).center.z() - t.At(c1.t_s - h).center.z()) / h,
-                c1.impact_speed_m_s, 1e-4)
-        << obj.id;
-    // Its centre's height at rest on the ground lies in (0, BoundingRadius]: so much can it differ.
-    EXPECT_NEAR(c1.impact_speed_m_s, 2.1, 2 * kGravity_m_s2 * BoundingRadius(obj) / 2.1) << obj.id;
-  }
-}
-
-TEST(Physics, LowestPointIsWhereTheRenderedSolidEndsForEveryPart) {
-  // The ground contact (physics) and the silhouette (renderer) must agree on the object's
-  // geometry, compounds included: rays cast upwards from under the object in a 1 mm grid first
-  // hit it no lower than LowestPointOffset, and some hit within a few millimetres of it.
-  Rng rng(5);
-  for (const ObjectSpec& obj : Objects()) {
-    for (int trial = 0; trial < 3; ++trial) {
-      const Eigen::Matrix3d r =
-          Eigen::AngleAxisd(
-              rng.Uniform(0, 6.28),
-              Eigen::Vector3d(rng.Normal(0, 1), rng.Normal(0, 1), rng.Normal(0, 1)).normalized())
-              .toRotationMatrix();
-      const Eigen::Vector3d low = LowestPointOffset(obj, r);
-      const double br = BoundingRadius(obj);
-      double lowest_hit = std::numeric_limits<double>::infinity();
-      for (double x = low.x() - 0.02; x <= low.x() + 0.02; x += 0.001) {
-        for (double y = low.y() - 0.02; y <= low.y() + 0.02; y += 0.001) {
-          const Eigen::Vector3d o_w(x, y, -2 * br), d_w(0, 0, 1);
-          double s;
-          Eigen::Vector3d p, n;
-          if (IntersectObject(obj, r.transpose() * o_w, r.transpose() * d_w, &s, &p, &n)) {
-            lowest_hit = std::min(lowest_hit, o_w.z() + s);
-          }
-        }
-      }
-      EXPECT_GE(lowest_hit, low.z() - 1e-9) << obj.id;
-      EXPECT_LT(lowest_hit, low.z() + 3e-3) << obj.id;
-      EXPECT_LE(low.norm(), br + 1e-9) << obj.id;
-    }
-  }
-}
-
-TEST(Audio, ImpactStartsExactlyAtItsArrival) {
-  for (const MaterialSpec& m : Materials()) {
-    for (double t_arrival : {0.1000001, 0.1234567, 0.25001}) {
-      std::vector<float> out(48000, 0.0f);
-      ImpactParams p;
-      p.material = &m;
-      p.range_m = 10;
-      p.t_arrival_s = t_arrival;
-      AddImpact(p, 48000, 0.0, &out);
-      size_t first = 0;
-      while (first < out.size() && out[first] == 0.0f) ++first;
-      EXPECT_EQ(first, static_cast<size_t>(std::ceil(t_arrival * 48000)))
-          << m.name << " " << t_arrival;
-      float peak = 0;
-      for (float v : out) peak = std::max(peak, std::abs(v));
-      EXPECT_NEAR(peak, ImpactPeak(p), 1e-6);
-    }
-  }
-}
+using test_helpers::Load;
+using test_helpers::Small;
 
 TEST(Masks, CocoRleCountsRunsColumnMajorFromBackground) {
   cv::Mat m = cv::Mat::zeros(3, 2, CV_8U);
@@ -171,6 +45,7 @@ TEST(Masks, CocoRleCountsRunsColumnMajorFromBackground) {
   m.copyTo(frame(cv::Rect(2, 4, 2, 3)));
   EXPECT_EQ(CocoRle(m, cv::Rect(2, 4, 2, 3), frame.size()), CocoRle(frame));
 }
+
 
 // Two clean sessions (no noise, no distractor sound; AAC and float audio). Under ctest they come
 // from the fixtures fixture_synth_clean_{aac,float} (made once per run by the real avd-synth, with
@@ -313,85 +188,6 @@ TEST_F(SynthSession, ContactBracketAndMasksFollowTheMotion) {
         EXPECT_LE(cy(fs_ + 3), cy(fs_) + 0.5) << c["id"] << " rises or rests after it";
       }
     }
-  }
-}
-
-TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
-  SynthOptions o = Small("unused", 6, 11);
-  o.noise_sigma = 0;
-  o.exposure_s = 1.0 / 480;
-  const SessionPlan plan = PlanSession(o);
-  int checked = 0;
-  double worst = 0;
-  for (const ClipPlan& c : plan.clips) {
-    // A lopsided compound's silhouette centroid is not its centre of mass's image.
-    if (c.object->parts.size() > 1) continue;
-    const FrameRenderer r(c, plan.anchors, plan.rig, /*sensor_noise=*/false);
-    for (size_t i = 0; i < c.frame_ticks.size(); i += 7) {
-      const double t = c.FramePts(i);
-      bool near_contact = false;
-      for (const Contact& k : c.trajectory.contacts())
-        near_contact |= std::abs(k.t_s - t) < 0.6 * c.exposure_s;
-      near_contact |= std::abs(c.trajectory.release_s() - t) < 0.6 * c.exposure_s;
-      if (near_contact) continue;
-      const RenderedFrame f = r.Render(i);
-      if (f.coverage.empty()) continue;
-      const cv::Moments m = cv::moments(f.coverage);
-      if (m.m00 < 30) continue;  // mostly out of view
-      const cv::Rect& roi = f.roi;
-      if (roi.x == 0 || roi.y == 0 || roi.x + roi.width == o.width ||
-          roi.y + roi.height == o.height)
-        continue;
-      // The blurred image's centroid is the mean position over the exposure.
-      Eigen::Vector2d mean(0, 0);
-      for (int k = 0; k < 16; ++k) {
-        Eigen::Vector2d uv;
-        c.camera.Project(c.trajectory.At(t + c.exposure_s * ((k + 0.5) / 16 - 0.5)).center, &uv);
-        mean += uv / 16;
-      }
-      const Eigen::Vector2d got(roi.x + m.m10 / m.m00, roi.y + m.m01 / m.m00);
-      EXPECT_LT((got - mean).norm(), 0.5) << c.id << " (" << c.object->id << ") frame " << i;
-      worst = std::max(worst, (got - mean).norm());
-      ++checked;
-    }
-  }
-  EXPECT_GT(checked, 50);
-  RecordProperty("frames_checked", checked);
-  RecordProperty("worst_centroid_error_px", std::to_string(worst));
-}
-
-TEST(Lidar, ScanRoundTripsThroughLvx) {
-  SynthOptions o = Small("unused", 4, 3);
-  const SessionPlan plan = PlanSession(o);
-  LidarScanOptions lo;
-  lo.duration_s = 0.05;
-  const auto pts = ScanLidar(plan.anchors, plan.rig, lo, 99);
-  test::TempDir dir;
-  lidar::LvxDevice dev;
-  dev.type = 6;
-  lidar::WriteLvx(dir / "scan.lvx", {dev}, pts);
-  lidar::LvxReadOptions ro;
-  ro.keep_zero_points = true;
-  const lidar::LvxFile f = lidar::ReadLvx(dir / "scan.lvx", ro);
-  ASSERT_GE(f.points.size(), pts.size());  // the last package is padded with zero points
-  for (size_t i = 0; i < pts.size(); ++i) {
-    // Stored in whole millimetres.
-    EXPECT_NEAR(f.points[i].x, pts[i].x, 0.00051);
-    EXPECT_NEAR(f.points[i].y, pts[i].y, 0.00051);
-    EXPECT_NEAR(f.points[i].z, pts[i].z, 0.00051);
-    EXPECT_EQ(f.points[i].reflectivity, pts[i].reflectivity);
-  }
-  EXPECT_EQ(f.devices.at(0).type, 6);
-  EXPECT_EQ(f.data_types, std::vector<int>{2});
-  // The markers stand out: every anchor has bright returns near its board.
-  for (const Anchor& a : plan.anchors) {
-    int bright = 0;
-    for (const auto& p : pts) {
-      if (p.reflectivity >= 150 &&
-          (Eigen::Vector3d(p.x, p.y, p.z) - a.marker.center_m).norm() < 1.0)
-        ++bright;
-    }
-    EXPECT_GT(bright, 0) << a.id;
   }
 }
 
