@@ -1,4 +1,5 @@
-// The ms level (pipeline/contact.cc): a box track whose one shaking edge is outweighed by the steady ones.
+// The ms level (pipeline/contact.cc): a box track whose one shaking edge is outweighed by the
+// steady ones.
 #include "libavd/pipeline/contact.h"
 
 #include <gtest/gtest.h>

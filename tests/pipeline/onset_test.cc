@@ -1,6 +1,5 @@
-// The audio onset (pipeline/audio_onset.cc) on impacts with known arrival: fractional samples, windows, knocks, tails, buried hits, bounces, options.
-#include "libavd/pipeline/audio_onset.h"
-
+// The audio onset (pipeline/audio_onset.cc) on impacts with known arrival: fractional samples,
+// windows, knocks, tails, buried hits, bounces, options.
 #include <gtest/gtest.h>
 
 #include <algorithm>

@@ -1,4 +1,5 @@
-// Sequences (pipeline/sequence.cc): subsampling keeps the PTS; frame interval and step on iPhone ticks.
+// Sequences (pipeline/sequence.cc): subsampling keeps the PTS; frame interval and step on iPhone
+// ticks.
 #include "libavd/pipeline/sequence.h"
 
 #include <gtest/gtest.h>

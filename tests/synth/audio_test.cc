@@ -1,4 +1,6 @@
 // The synth's impact sounds (synth/audio.cc): an impact starts at its arrival time.
+#include "libavd/synth/audio.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -14,7 +16,6 @@
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/video_reader.h"
 #include "libavd/stereo/depth_map.h"
-#include "libavd/synth/audio.h"
 #include "libavd/synth/physics.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"

@@ -1,4 +1,6 @@
 // The synth's physics (synth/physics.cc): trajectories, bounces, the rendered solid's lowest point.
+#include "libavd/synth/physics.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -15,7 +17,6 @@
 #include "libavd/media/video_reader.h"
 #include "libavd/stereo/depth_map.h"
 #include "libavd/synth/audio.h"
-#include "libavd/synth/physics.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
 #include "libavd/synth/sensors.h"

@@ -1,4 +1,6 @@
 // The synth's renderer (synth/render.cc): the object's centroid follows its trajectory.
+#include "libavd/synth/render.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -16,7 +18,6 @@
 #include "libavd/stereo/depth_map.h"
 #include "libavd/synth/audio.h"
 #include "libavd/synth/physics.h"
-#include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
 #include "libavd/synth/sensors.h"
 #include "libavd/synth/session.h"

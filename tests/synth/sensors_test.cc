@@ -1,4 +1,6 @@
 // The synth's ground-truth sensors (synth/sensors.cc): the lidar scan round-trips through LVX.
+#include "libavd/synth/sensors.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -18,7 +20,6 @@
 #include "libavd/synth/physics.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
-#include "libavd/synth/sensors.h"
 #include "libavd/synth/session.h"
 #include "support/test_support.h"
 #include "synth/synth_support.h"

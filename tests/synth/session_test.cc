@@ -1,4 +1,7 @@
-// Whole synthetic sessions (synth/session.cc): layout and schemas, sound and contact truth in the decoded clips, ZED depth, masks, determinism and safe overwrite.
+// Whole synthetic sessions (synth/session.cc): layout and schemas, sound and contact truth in the
+// decoded clips, ZED depth, masks, determinism and safe overwrite.
+#include "libavd/synth/session.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -19,7 +22,6 @@
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
 #include "libavd/synth/sensors.h"
-#include "libavd/synth/session.h"
 #include "support/test_support.h"
 #include "synth/synth_support.h"
 
@@ -45,7 +47,6 @@ TEST(Masks, CocoRleCountsRunsColumnMajorFromBackground) {
   m.copyTo(frame(cv::Rect(2, 4, 2, 3)));
   EXPECT_EQ(CocoRle(m, cv::Rect(2, 4, 2, 3), frame.size()), CocoRle(frame));
 }
-
 
 // Two clean sessions (no noise, no distractor sound; AAC and float audio). Under ctest they come
 // from the fixtures fixture_synth_clean_{aac,float} (made once per run by the real avd-synth, with

@@ -1,5 +1,7 @@
-// Scoring against hand-computed values: the monodepth2/KITTI depth metrics, predictions.jsonl
-// validation with line numbers, and event matching (found / missed / false positives).
+// Event matching and scoring (eval/score.cc, eval/report.cc): found / missed / false positives, the
+// bracket per fps and its slack, the report.
+#include "libavd/eval/score.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -10,106 +12,11 @@
 #include "libavd/eval/metrics.h"
 #include "libavd/eval/predictions.h"
 #include "libavd/eval/report.h"
-#include "libavd/eval/score.h"
 #include "support/test_support.h"
 
 namespace avd::eval {
 namespace {
 using nlohmann::json;
-
-TEST(Metrics, KittiFormulasOnHandValues) {
-  // pred {10, 20, 5, 2.6}, truth {11, 18, 5, 2}: the monodepth2 compute_errors by hand.
-  const std::vector<double> pred = {10, 20, 5, 2.6}, truth = {11, 18, 5, 2};
-  const DepthMetrics m = ComputeDepthMetrics(pred, truth);
-  EXPECT_EQ(m.n, 4);
-  EXPECT_NEAR(m.abs_err_m, (1 + 2 + 0 + 0.6) / 4, 1e-12);
-  EXPECT_NEAR(m.abs_rel, (1.0 / 11 + 2.0 / 18 + 0 + 0.6 / 2) / 4, 1e-12);
-  EXPECT_NEAR(m.sq_rel, (1.0 / 11 + 4.0 / 18 + 0 + 0.36 / 2) / 4, 1e-12);
-  EXPECT_NEAR(m.rmse_m, std::sqrt((1 + 4 + 0 + 0.36) / 4), 1e-12);
-  const double l1 = std::log(10.0 / 11), l2 = std::log(20.0 / 18), l4 = std::log(2.6 / 2);
-  EXPECT_NEAR(m.rmse_log, std::sqrt((l1 * l1 + l2 * l2 + l4 * l4) / 4), 1e-12);
-  // max(d/d*, d*/d): 1.1, 1.111, 1, 1.3 -> three of four under 1.25, all under 1.5625.
-  EXPECT_DOUBLE_EQ(m.delta1, 0.75);
-  EXPECT_DOUBLE_EQ(m.delta2, 1.0);
-  EXPECT_DOUBLE_EQ(m.delta3, 1.0);
-  // Relative errors 9.1%, 11.1%, 0, 30%.
-  EXPECT_DOUBLE_EQ(m.within_1pct, 0.25);
-  EXPECT_DOUBLE_EQ(m.within_5pct, 0.25);
-  EXPECT_DOUBLE_EQ(m.within_10pct, 0.5);
-  EXPECT_NEAR(m.median_abs_err_m, 0.8, 1e-12);  // of {0, 0.6, 1, 2}
-}
-
-TEST(Metrics, EmptyAndNonPositive) {
-  const DepthMetrics e = ComputeDepthMetrics({}, {});
-  EXPECT_EQ(e.n, 0);
-  EXPECT_TRUE(std::isnan(e.abs_rel));
-  const DepthMetrics z = ComputeDepthMetrics({-1.0}, {10.0});
-  EXPECT_DOUBLE_EQ(z.delta3, 0.0);  // a negative range is never within any ratio
-  EXPECT_NEAR(z.abs_rel, 1.1, 1e-12);
-}
-
-TEST(Predictions, RoundTripWithMask) {
-  test::TempDir dir;
-  Prediction p;
-  p.sequence = "s.clip_001";
-  p.range_m = 12.5;
-  p.t_video_s = 0.8125;
-  p.t_audio_s = 0.85;
-  p.frame_e = 195;
-  p.frame_s = 196;
-  p.bbox = cv::Rect(3, 4, 5, 6);
-  p.mask = cv::Mat::zeros(10, 12, CV_8U);
-  p.mask(cv::Rect(3, 4, 5, 6)).setTo(255);
-  p.fps = 60;
-  p.interp = "center";
-  WritePredictions(dir / "p.jsonl", {p, p});
-  const std::vector<Prediction> back = ReadPredictions(dir / "p.jsonl");
-  ASSERT_EQ(back.size(), 2u);
-  EXPECT_EQ(back[1].line, 2);
-  EXPECT_EQ(back[0].sequence, p.sequence);
-  EXPECT_DOUBLE_EQ(back[0].t_video_s, p.t_video_s);
-  EXPECT_EQ(back[0].bbox, p.bbox);
-  EXPECT_EQ(cv::countNonZero(back[0].mask != p.mask), 0);
-  EXPECT_EQ(back[0].interp, "center");
-  // COCO's column-major runs: the first run is background.
-  const json rle = MaskToRle(p.mask);
-  EXPECT_EQ(rle["size"], json::array({10, 12}));
-  EXPECT_EQ(rle["counts"][0], 3 * 10 + 4);
-}
-
-std::string ErrorOf(const std::filesystem::path& p) {
-  try {
-    ReadPredictions(p);
-  } catch (const Error& e) {
-    return e.what();
-  }
-  return "";
-}
-
-TEST(Predictions, BadLinesAreNamed) {
-  test::TempDir dir;
-  const std::string good = R"({"sequence": "a", "range_m": 3.5})";
-  WriteFileAtomic(dir / "type.jsonl",
-                  good + "\n\n" + R"({"sequence": "a", "range_m": "far"})" + "\n");
-  const std::string e1 = ErrorOf(dir / "type.jsonl");
-  EXPECT_NE(e1.find("type.jsonl: line 3"), std::string::npos) << e1;
-  EXPECT_NE(e1.find("range_m"), std::string::npos) << e1;
-  WriteFileAtomic(dir / "missing.jsonl", good + "\n" + R"({"range_m": 2})" + "\n");
-  const std::string e2 = ErrorOf(dir / "missing.jsonl");
-  EXPECT_NE(e2.find("line 2"), std::string::npos) << e2;
-  EXPECT_NE(e2.find("sequence"), std::string::npos) << e2;
-  WriteFileAtomic(dir / "json.jsonl", good + "\n" + "{\"sequence\": \"a\",\n");
-  EXPECT_NE(ErrorOf(dir / "json.jsonl").find("line 2: invalid JSON"), std::string::npos);
-  WriteFileAtomic(dir / "rle.jsonl",
-                  R"({"sequence": "a", "range_m": 1, "mask": {"size": [4, 4], "counts": [3, 2]}})"
-                  "\n");
-  EXPECT_NE(ErrorOf(dir / "rle.jsonl").find("line 1: mask/counts"), std::string::npos)
-      << ErrorOf(dir / "rle.jsonl");
-  WriteFileAtomic(dir / "conf.jsonl", R"({"sequence": "a", "range_m": 1, "confidence": 1.5})"
-                                      "\n");
-  EXPECT_NE(ErrorOf(dir / "conf.jsonl").find("line 1: confidence"), std::string::npos)
-      << ErrorOf(dir / "conf.jsonl");
-}
 
 // Two sequences with exact truth: s1 has events at 0.5 s and 1.0 s (the second inaudible),
 // s2 one at 0.7 s. Frames every 1/240 s from 0.
