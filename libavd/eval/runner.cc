@@ -122,6 +122,85 @@ json CalibrationResult::ToJson() const {
   return j;
 }
 
+namespace {
+// Where the split has exact truth (a synthetic session), the onset picker's delay per material,
+// from the predictions matched to truth events (shrunk towards 0 when a material has few); the
+// lidar ranges then give t_hw from the corrected onsets.
+std::map<std::string, double> OnsetDelays(const std::vector<Prediction>& preds,
+                                          const std::vector<dataset::EventRecord>& truth) {
+  std::map<std::string, std::vector<double>> delays;
+  for (const Prediction& p : preds) {
+    const dataset::EventRecord* best = nullptr;
+    double bd = 0.02;
+    for (const dataset::EventRecord& e : truth) {
+      if (e.truth && e.audible && e.visible && e.sequence == p.sequence &&
+          std::abs(e.t_video_s - p.t_video_s) < bd) {
+        bd = std::abs(e.t_video_s - p.t_video_s);
+        best = &e;
+      }
+    }
+    if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005)
+      delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
+  }
+  std::map<std::string, double> out;
+  for (const auto& [m, v] : delays) {
+    const double n = static_cast<double>(v.size());
+    out[m] = Median(v) * n / (n + 2.0);
+  }
+  return out;
+}
+
+struct OffsetSample {
+  std::string device, material;
+  double offset;
+};
+
+// Robust consensus on the offsets: the median, then the pairs within 10 ms of it (a farther one
+// is a mismatched sound) and the median again; per device too. Sets t_hw_s, events, rejected and
+// spread_s; returns the pairs kept.
+std::vector<OffsetSample> Consensus(const std::vector<OffsetSample>& samples,
+                                    CalibrationResult* r) {
+  std::vector<double> all;
+  all.reserve(samples.size());
+  for (const OffsetSample& s : samples) all.push_back(s.offset);
+  const double first = Median(all);
+  std::vector<OffsetSample> kept;
+  for (const OffsetSample& s : samples) {
+    if (std::abs(s.offset - first) <= 0.010) kept.push_back(s);
+  }
+  r->rejected = static_cast<int>(samples.size() - kept.size());
+  r->events = static_cast<int>(kept.size());
+  std::vector<double> ko;
+  ko.reserve(kept.size());
+  for (const OffsetSample& s : kept) ko.push_back(s.offset);
+  r->calibration.calibrated = true;
+  r->calibration.t_hw_s = Median(ko);
+  std::vector<double> dev;
+  dev.reserve(ko.size());
+  for (double x : ko) dev.push_back(std::abs(x - r->calibration.t_hw_s));
+  r->spread_s = Median(dev);
+  std::map<std::string, std::vector<double>> by_device;
+  for (const OffsetSample& s : kept) by_device[s.device].push_back(s.offset);
+  for (const auto& [d, v] : by_device) {
+    if (!d.empty()) r->calibration.device_t_hw_s[d] = Median(v);
+  }
+  return kept;
+}
+
+// The onset of a soft impact is picked later than a hard one's: each material's share of the
+// offset, shrunk towards 0 when it has few events.
+void MaterialOffsets(const std::vector<OffsetSample>& kept, pipeline::Calibration* cal) {
+  std::map<std::string, std::vector<double>> by_mat;
+  for (const OffsetSample& s : kept)
+    by_mat[s.material].push_back(s.offset - cal->For(s.device, ""));
+  for (const auto& [m, v] : by_mat) {
+    if (m.empty()) continue;
+    const double n = static_cast<double>(v.size());
+    cal->material_offset_s[m] = Median(v) * n / (n + 3.0);
+  }
+}
+}  // namespace
+
 CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   RunOptions o = o_in;
   o.fps = {o.fps.empty() ? 240.0 : *std::max_element(o.fps.begin(), o.fps.end())};
@@ -132,36 +211,10 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   CalibrationResult r;
   std::map<std::string, json> attrs;
   for (const std::string& id : rd.ids()) attrs[id] = rd.Attrs(id);
-  // Where the split has exact truth (a synthetic session), learn the onset picker's delay per
-  // material first; lidar ranges then give t_hw from the corrected onsets.
-  {
-    const std::vector<dataset::EventRecord> truth = rd.Events();
-    std::map<std::string, std::vector<double>> delays;
-    for (const Prediction& p : preds) {
-      const dataset::EventRecord* best = nullptr;
-      double bd = 0.02;
-      for (const dataset::EventRecord& e : truth) {
-        if (e.truth && e.audible && e.visible && e.sequence == p.sequence &&
-            std::abs(e.t_video_s - p.t_video_s) < bd) {
-          bd = std::abs(e.t_video_s - p.t_video_s);
-          best = &e;
-        }
-      }
-      if (best && std::abs(p.t_audio_s - best->t_audio_s) < 0.005)
-        delays[best->material].push_back(p.t_audio_s - best->t_audio_s);
-    }
-    for (const auto& [m, v] : delays) {
-      const double n = static_cast<double>(v.size());
-      r.calibration.onset_delay_s[m] = Median(v) * n / (n + 2.0);
-    }
-    for (Prediction& p : preds)
-      p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
-  }
-  struct Sample {
-    std::string device, material;
-    double offset;
-  };
-  std::vector<Sample> samples;
+  r.calibration.onset_delay_s = OnsetDelays(preds, rd.Events());
+  for (Prediction& p : preds)
+    p.t_audio_s -= r.calibration.OnsetDelay(attrs.at(p.sequence).value("material", ""));
+  std::vector<OffsetSample> samples;
   for (const Prediction& p : preds) {
     const json& at = attrs.at(p.sequence);
     if (!at["range_m"].is_number()) continue;
@@ -173,44 +226,8 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
     throw Error(
         "eval.calibrate",
         StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
-  // Robust consensus: median, then drop pairs more than 10 ms off it (a mismatched sound) and
-  // take the median again.
-  std::vector<double> all;
-  all.reserve(samples.size());
-  for (const Sample& s : samples) all.push_back(s.offset);
-  const double first = Median(all);
-  std::vector<Sample> kept;
-  for (const Sample& s : samples) {
-    if (std::abs(s.offset - first) <= 0.010) kept.push_back(s);
-  }
-  r.rejected = static_cast<int>(samples.size() - kept.size());
-  r.events = static_cast<int>(kept.size());
-  std::vector<double> ko;
-  ko.reserve(kept.size());
-  for (const Sample& s : kept) ko.push_back(s.offset);
-  r.calibration.calibrated = true;
-  r.calibration.t_hw_s = Median(ko);
-  std::vector<double> dev;
-  dev.reserve(ko.size());
-  for (double x : ko) dev.push_back(std::abs(x - r.calibration.t_hw_s));
-  r.spread_s = Median(dev);
-  std::map<std::string, std::vector<double>> by_device;
-  for (const Sample& s : kept) by_device[s.device].push_back(s.offset);
-  for (const auto& [d, v] : by_device) {
-    if (!d.empty()) r.calibration.device_t_hw_s[d] = Median(v);
-  }
-  if (per_material) {
-    // The onset of a soft impact is picked later than a hard one's: learn each material's share,
-    // shrunk towards 0 when it has few events.
-    std::map<std::string, std::vector<double>> by_mat;
-    for (const Sample& s : kept)
-      by_mat[s.material].push_back(s.offset - r.calibration.For(s.device, ""));
-    for (const auto& [m, v] : by_mat) {
-      if (m.empty()) continue;
-      const double n = static_cast<double>(v.size());
-      r.calibration.material_offset_s[m] = Median(v) * n / (n + 3.0);
-    }
-  }
+  const std::vector<OffsetSample> kept = Consensus(samples, &r);
+  if (per_material) MaterialOffsets(kept, &r.calibration);
   return r;
 }
 
