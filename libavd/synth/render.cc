@@ -259,18 +259,17 @@ int FrameRenderer::BlurSamples(double t_mid_s) const {
   return std::clamp(static_cast<int>(std::ceil((a - b).norm() + spin_px)) + 2, 3, 24);
 }
 
-void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples, double exposure_s,
-                                 double readout_s) const {
-  const Camera& cam = clip_.camera;
-  const ObjectSpec& obj = *clip_.object;
-  const double radius = BoundingRadius(obj);
-  const double half_span = 0.5 * exposure_s + 0.5 * readout_s;
-  // Region of interest: the bounding sphere over the whole exposure (and readout).
+namespace {
+// The pixels the object's bounding sphere covers over [t_mid - half_span, t_mid + half_span]
+// (the exposure and the rolling readout), in the frame; empty when it is not in view.
+cv::Rect ExposureRoi(const ClipPlan& clip, double t_mid_s, double half_span) {
+  const Camera& cam = clip.camera;
+  const double radius = BoundingRadius(*clip.object);
   double u0 = 1e30, v0 = 1e30, u1 = -1e30, v1 = -1e30;
   for (int k = 0; k <= 8; ++k) {
     const double t = t_mid_s - half_span + 2 * half_span * k / 8.0;
-    if (!clip_.trajectory.Present(t)) continue;
-    const Pose p = clip_.trajectory.At(t);
+    if (!clip.trajectory.Present(t)) continue;
+    const Pose p = clip.trajectory.At(t);
     const Eigen::Vector3d pc = cam.ToCamera(p.center);
     if (pc.z() <= radius) continue;
     Eigen::Vector2d uv;
@@ -281,17 +280,60 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
     v0 = std::min(v0, uv.y() - r_px);
     v1 = std::max(v1, uv.y() + r_px);
   }
+  if (u0 > u1) return {};
   const cv::Rect frame(0, 0, cam.width, cam.height);
-  if (u0 > u1) {
-    out->roi = cv::Rect();
-    out->coverage.release();
-    return;
+  return cv::Rect(
+             cv::Point(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0))),
+             cv::Point(static_cast<int>(std::ceil(u1)) + 1, static_cast<int>(std::ceil(v1)) + 1)) &
+         frame;
+}
+
+// The ray through pixel (x, y) against the object at each sub-exposure pose: the summed shaded
+// colour of the hits (checker texture, Lambert light), their count in `hits`.
+cv::Vec3d ShadeRay(const ObjectSpec& obj, const Camera& cam, const std::vector<Pose>& poses,
+                   const std::vector<bool>& present, int x, int y, int* hits) {
+  const Eigen::Vector3d d = cam.Ray(x, y).normalized();
+  cv::Vec3d sum(0, 0, 0);
+  for (size_t si = 0; si < poses.size(); ++si) {
+    if (!present[si]) continue;
+    const Pose& p = poses[si];
+    const Eigen::Vector3d o_l = p.rotation.transpose() * (cam.center_w - p.center);
+    const Eigen::Vector3d d_l = p.rotation.transpose() * d;
+    double s_hit;
+    Eigen::Vector3d ph, nh;
+    int part = 0;
+    if (!IntersectObject(obj, o_l, d_l, &s_hit, &ph, &nh, &part)) continue;
+    ++*hits;
+    const double shade = 0.4 + 0.6 * std::max(0.0, (p.rotation * nh).dot(kLight));
+    // The checker runs on across the parts (each is drawn in the object's frame).
+    const Part& pt = obj.parts[static_cast<size_t>(part)];
+    const double pattern = pt.shape == Shape::kSphere
+                               ? Pattern(pt, obj.texture_scale_m, ph)
+                               : Pattern(pt, obj.texture_scale_m, ph + pt.offset_m);
+    sum += Mix(obj.color_a, obj.color_b, pattern) * shade;
   }
-  const cv::Rect roi =
-      cv::Rect(
-          cv::Point(static_cast<int>(std::floor(u0)), static_cast<int>(std::floor(v0))),
-          cv::Point(static_cast<int>(std::ceil(u1)) + 1, static_cast<int>(std::ceil(v1)) + 1)) &
-      frame;
+  return sum;
+}
+
+// What the sensor integrates: the object where it was and the background where it was not.
+void Composite(const cv::Rect& roi, const cv::Mat& coverage, const cv::Mat& color, cv::Mat* img) {
+  for (int y = 0; y < roi.height; ++y) {
+    auto* px = img->ptr<cv::Vec3b>(roi.y + y) + roi.x;
+    const auto* cov = coverage.ptr<float>(y);
+    const auto* col = color.ptr<cv::Vec3d>(y);
+    for (int x = 0; x < roi.width; ++x) {
+      if (cov[x] <= 0) continue;
+      for (int c = 0; c < 3; ++c)
+        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1.0 - cov[x]) + col[x][c]);
+    }
+  }
+}
+}  // namespace
+
+void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples, double exposure_s,
+                                 double readout_s) const {
+  const Camera& cam = clip_.camera;
+  const cv::Rect roi = ExposureRoi(clip_, t_mid_s, 0.5 * exposure_s + 0.5 * readout_s);
   out->roi = roi;
   if (roi.empty()) {
     out->coverage.release();
@@ -313,44 +355,13 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
     auto* cov = out->coverage.ptr<float>(y - roi.y);
     auto* col = color.ptr<cv::Vec3d>(y - roi.y);
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
-      const Eigen::Vector3d d = cam.Ray(x, y).normalized();
       int hits = 0;
-      cv::Vec3d sum(0, 0, 0);
-      for (size_t si = 0; si < poses.size(); ++si) {
-        if (!present[si]) continue;
-        const Pose& p = poses[si];
-        const Eigen::Vector3d o_l = p.rotation.transpose() * (cam.center_w - p.center);
-        const Eigen::Vector3d d_l = p.rotation.transpose() * d;
-        double s_hit;
-        Eigen::Vector3d ph, nh;
-        int part = 0;
-        if (!IntersectObject(obj, o_l, d_l, &s_hit, &ph, &nh, &part)) continue;
-        ++hits;
-        const double shade = 0.4 + 0.6 * std::max(0.0, (p.rotation * nh).dot(kLight));
-        // The checker runs on across the parts (each is drawn in the object's frame).
-        const Part& pt = obj.parts[static_cast<size_t>(part)];
-        const double pattern = pt.shape == Shape::kSphere
-                                   ? Pattern(pt, obj.texture_scale_m, ph)
-                                   : Pattern(pt, obj.texture_scale_m, ph + pt.offset_m);
-        sum += Mix(obj.color_a, obj.color_b, pattern) * shade;
-      }
+      const cv::Vec3d sum = ShadeRay(*clip_.object, cam, poses, present, x, y, &hits);
       cov[x - roi.x] = static_cast<float>(hits) / samples;
       col[x - roi.x] = sum / samples;
     }
   }
-  // Composite: what the sensor integrates is the object where it was and the background where
-  // it was not.
-  cv::Mat& img = out->bgr;
-  for (int y = 0; y < roi.height; ++y) {
-    auto* px = img.ptr<cv::Vec3b>(roi.y + y) + roi.x;
-    const auto* cov = out->coverage.ptr<float>(y);
-    const auto* col = color.ptr<cv::Vec3d>(y);
-    for (int x = 0; x < roi.width; ++x) {
-      if (cov[x] <= 0) continue;
-      for (int c = 0; c < 3; ++c)
-        px[x][c] = cv::saturate_cast<uchar>(px[x][c] * (1.0 - cov[x]) + col[x][c]);
-    }
-  }
+  Composite(roi, out->coverage, color, &out->bgr);
 }
 
 void FrameRenderer::DrawDistractor(double t, cv::Mat* img) const {
