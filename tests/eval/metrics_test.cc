@@ -4,18 +4,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
-
-#include "libavd/core/error.h"
-#include "libavd/core/paths.h"
-#include "libavd/eval/predictions.h"
-#include "libavd/eval/report.h"
-#include "libavd/eval/score.h"
-#include "support/test_support.h"
 
 namespace avd::eval {
 namespace {
-using nlohmann::json;
 
 TEST(Metrics, KittiFormulasOnHandValues) {
   // pred {10, 20, 5, 2.6}, truth {11, 18, 5, 2}: the monodepth2 compute_errors by hand.

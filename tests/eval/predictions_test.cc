@@ -4,14 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include <cmath>
-#include <fstream>
-
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
-#include "libavd/eval/metrics.h"
-#include "libavd/eval/report.h"
-#include "libavd/eval/score.h"
 #include "support/test_support.h"
 
 namespace avd::eval {

@@ -5,11 +5,9 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
-#include "libavd/eval/metrics.h"
 #include "libavd/eval/predictions.h"
 #include "libavd/eval/report.h"
 #include "support/test_support.h"

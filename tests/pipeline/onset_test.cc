@@ -2,18 +2,13 @@
 // windows, knocks, tails, buried hits, bounces, options.
 #include <gtest/gtest.h>
 
-#include <algorithm>
 #include <cmath>
 #include <functional>
 
 #include "libavd/core/error.h"
 #include "libavd/pipeline/audio_onset.h"
-#include "libavd/pipeline/contact.h"
-#include "libavd/pipeline/depth.h"
 #include "libavd/synth/audio.h"
-#include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
-#include "libavd/synth/session.h"
 #include "pipeline/pipeline_support.h"
 
 namespace avd::pipeline {

@@ -4,26 +4,8 @@
 
 #include <gtest/gtest.h>
 
-#include <algorithm>
-#include <cmath>
-#include <functional>
-
-#include "libavd/core/error.h"
-#include "libavd/pipeline/audio_onset.h"
-#include "libavd/pipeline/contact.h"
-#include "libavd/pipeline/depth.h"
-#include "libavd/synth/audio.h"
-#include "libavd/synth/render.h"
-#include "libavd/synth/rng.h"
-#include "libavd/synth/session.h"
-#include "pipeline/pipeline_support.h"
-
 namespace avd::pipeline {
 namespace {
-using test_helpers::Impact;
-using test_helpers::kRate;
-using test_helpers::kWeakPeakRatio;
-using test_helpers::Noise;
 
 TEST(Sequence, SubsampledKeepsThePts) {
   Sequence s;

@@ -4,32 +4,15 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
-#include <fstream>
-#include <limits>
-#include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
-#include "libavd/core/error.h"
-#include "libavd/core/json.h"
-#include "libavd/core/paths.h"
-#include "libavd/lidar/lvx.h"
-#include "libavd/media/audio_reader.h"
-#include "libavd/media/video_reader.h"
-#include "libavd/stereo/depth_map.h"
-#include "libavd/synth/audio.h"
 #include "libavd/synth/physics.h"
-#include "libavd/synth/rng.h"
-#include "libavd/synth/sensors.h"
 #include "libavd/synth/session.h"
-#include "support/test_support.h"
 #include "synth/synth_support.h"
 
 namespace avd::synth {
 namespace {
 
-using nlohmann::json;
-namespace fs = std::filesystem;
-using test_helpers::Load;
 using test_helpers::Small;
 
 TEST(Render, CentroidFollowsTheAnalyticTrajectory) {
