@@ -1,7 +1,6 @@
 #include "libavd/cli/synth_command.h"
 
 #include <iostream>
-#include <limits>
 #include <sstream>
 #include <tuple>
 #include <utility>

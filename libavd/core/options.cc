@@ -69,6 +69,12 @@ json NumberSchema(const Range& r, bool whole) {
   return s;
 }
 
+json ArraySchema(const json& item, int min_items, int max_items) {
+  json s = {{"type", "array"}, {"items", item}, {"minItems", min_items}};
+  if (max_items > 0) s["maxItems"] = max_items;
+  return s;
+}
+
 void CheckValue(const json& v, const json& s, const std::string& key, const std::string& comp) {
   if (s.contains("enum")) {
     for (const json& name : s["enum"])

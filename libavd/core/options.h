@@ -7,7 +7,7 @@
 //   - Check(o): every field inside its declared range, with a message naming the key;
 //   - Schema(): the JSON schema of the config file (schemas/*-config.schema.json is this, printed
 //     by `avd-synth --config-schema` / `avd-build --config-schema`; a test keeps them equal);
-//   - cli::AddTableFlags: the flags, with their ranges and defaults (libavd/cli/parse.h).
+//   - cli::TableFlags: the flags, with their ranges and defaults (libavd/cli/parse.h).
 // The default of each field is the struct's own initialiser: the table reads it from T{}.
 // Rules across fields (min < max, crop even) stay in the struct's Check(), after the table's.
 #pragma once
@@ -38,6 +38,8 @@ Range Above(A lo, B hi) {
 
 // The leaf schema of a number or whole number in `r`.
 nlohmann::json NumberSchema(const Range& r, bool whole);
+// The leaf schema of a list of `item`s, [min_items, max_items] long (max 0: unbounded).
+nlohmann::json ArraySchema(const nlohmann::json& item, int min_items, int max_items);
 // Whether `value` satisfies the leaf `schema` (type, bounds, enum, items); else throws a
 // usage-kind avd::Error from `component` naming `key` (dotted) and the rule.
 void CheckValue(const nlohmann::json& value, const nlohmann::json& schema, const std::string& key,
@@ -129,10 +131,6 @@ class Table {
     f.get = std::move(get);
     return Push(std::move(f));
   }
-  // The schema of a [a, b] pair of whole numbers in `r` (a frame size, a crop).
-  static nlohmann::json WholePairSchema(const Range& r) {
-    return ArraySchema(NumberSchema(r, true), 2, 2);
-  }
   // Gives the last field declared a command-line flag.
   Table& Flag(const std::string& flag) {
     fields_.back().flag = flag;
@@ -163,13 +161,6 @@ class Table {
     return ConfigSchema(title_, id_, leaves);
   }
   std::vector<FieldInfo> Fields() const { return {fields_.begin(), fields_.end()}; }
-  // The default of `key`, as the config document writes it.
-  nlohmann::json Default(const std::string& key) const {
-    for (const Field& f : fields_)
-      if (f.key == key) return f.get(T{});
-    return nullptr;
-  }
-  const std::string& component() const { return component_; }
 
  private:
   Field Info(const std::string& key, const nlohmann::json& schema, const std::string& doc) const {
@@ -193,11 +184,6 @@ class Table {
   Table& Push(Field f) {
     fields_.push_back(std::move(f));
     return *this;
-  }
-  static nlohmann::json ArraySchema(const nlohmann::json& item, int min_items, int max_items) {
-    nlohmann::json s = {{"type", "array"}, {"items", item}, {"minItems", min_items}};
-    if (max_items > 0) s["maxItems"] = max_items;
-    return s;
   }
   std::string component_, title_, id_;
   std::vector<Field> fields_;

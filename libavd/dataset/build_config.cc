@@ -43,7 +43,7 @@ const options::Table<BuildOptions>& BuildOptionTable() {
         options::NumberSchema(Above(0, 10000), false), 1, 100,
         "distance bin edges in metres, ascending: the split is stratified by them");
     t.Custom(
-        "frames/crop", options::Table<O>::WholePairSchema(In(0, 16384)),
+        "frames/crop", options::ArraySchema(options::NumberSchema(In(0, 16384), true), 2, 2),
         [](const json& j, O& o) {
           o.frames.crop_width = j[0];
           o.frames.crop_height = j[1];

@@ -47,12 +47,6 @@ cv::Rect CropFor(const ClipSpec& c, int w, int h, const FrameOptions& f) {
 }
 }  // namespace
 
-json FrameOptionsJson(const FrameOptions& f) {
-  return {{"crop", {f.crop_width, f.crop_height}},
-          {"anchor_y_frac", f.anchor_y_frac},
-          {"scale", f.scale}};
-}
-
 namespace {
 // Decodes the part inside `crop` of a full-frame COCO RLE mask (column-major runs starting
 // with background) into a 0/1 image of the crop's size.
@@ -291,7 +285,7 @@ std::string IntactEntry(const fs::path& entry) {
 std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptions& o) {
   json k = {{"format", kEntryFormat},
             {"clip_sha256", clip_sha},
-            {"frames", FrameOptionsJson(o.frames)},
+            {"frames", BuildConfigJson(o)["frames"]},
             {"audio_rate_hz", o.audio_rate_hz},
             {"compression_level", o.compression_level}};
   if (q.clip->anchor_pixel)

@@ -51,8 +51,6 @@ void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq
 // ----------------------------------------------------------------------------------------
 // Entries: the decoded media of one clip, cached by content.
 
-json FrameOptionsJson(const FrameOptions& f);
-
 // The decoded entry of one clip (reused from `cache` when intact) and what the dataset records
 // of it; throws avd::Error with the reason the clip is rejected.
 json ProcessClip(Seq& q, const std::filesystem::path& cache, const BuildOptions& o,

@@ -153,7 +153,7 @@ TEST(OptionTable, SchemaIsTheDeclaration) {
   EXPECT_EQ(gain["description"], "gain");
   EXPECT_EQ(s["properties"]["seed"]["maximum"].get<int64_t>(), std::numeric_limits<int64_t>::max());
   EXPECT_EQ(s["properties"]["mode"]["enum"], json::array({"fast", "slow"}));
-  EXPECT_EQ(Knob().Default("scene/range_m"), json::array({2.0, 65.0}));
+  EXPECT_EQ(s["properties"]["scene"]["properties"]["range_m"]["default"], json::array({2.0, 65.0}));
   ASSERT_EQ(Knob().Fields().size(), 8u);
   EXPECT_EQ(Knob().Fields()[0].flag, "--count");
   EXPECT_EQ(Knob().Fields()[1].flag, "");
