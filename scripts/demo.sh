@@ -1,8 +1,8 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: installs, builds, and shows the suite at work on a small
-# synthetic session with exact truth: avd-synth -> avd-build -> avd-eval calibrate (train) ->
-# avd-eval run (test) -> report.md; then one clip measured on its own and the timing facts of the
-# bundled real iPhone clip.
+# synthetic session with exact truth: avd-synth -> avd-build -> avd-augment -> avd-eval calibrate
+# (train) -> avd-eval run (test) -> report.md; then one clip measured on its own and the timing
+# facts of the bundled real iPhone clip.
 #   scripts/demo.sh [OUT_DIR]          (default: out/demo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -10,7 +10,7 @@ BUILD=${BUILD:-build}
 OUT=${1:-out/demo}
 scripts/install-deps.sh
 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
-ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe avd-synth avd-build avd-eval
+ninja -C "$BUILD" -j"${JOBS:-2}" avd-probe avd-synth avd-build avd-augment avd-eval
 mkdir -p "$OUT"
 echo "== avd-synth: a synthetic session with exact truth ($OUT/session)"
 "$BUILD/bin/avd-synth" --out "$OUT/session" --clips 12 --seed 1 --force
@@ -34,6 +34,21 @@ for split in ("train", "test"):
         for sid, g in f["sequences"].items():
             print(f"{split:5} {sid:22} video {g['video'].shape} audio {g['audio'].shape[0]} samples "
                   f"range {g.attrs['range_m']:.3f} m (lidar) zed {g.attrs['zed_range_m']:.2f} m")
+PY
+echo
+echo "== avd-augment: multi-collision sequences cut and pasted within each split ($OUT/avd-aug)"
+"$BUILD/bin/avd-augment" --dataset "$OUT/avd" --out "$OUT/avd-aug" --count 12 --seed 1
+/usr/bin/python3 - "$OUT/avd-aug" <<'PY'
+import h5py, json, sys
+for split in ("train", "test"):
+    with h5py.File(f"{sys.argv[1]}/{split}.h5", "r") as f:
+        ev = f["events"][:]
+        for sid, g in list(f["sequences"].items())[:3]:
+            mine = ev[ev["sequence"] == sid.encode()]
+            delays = ", ".join(f"{(e['t_audio_s'] - e['t_video_s']) * 1e3:.2f} ms ({e['material'].decode()}, "
+                               f"{e['range_m']:.1f} m)" for e in mine)
+            print(f"{split:5} {sid:20} base {g.attrs['base_sequence']:22} + "
+                  f"{len(json.loads(g.attrs['paste_sources']))} pasted: {delays}")
 PY
 echo
 echo "== avd-eval calibrate: the device offset t_hw on the train split"

@@ -62,9 +62,10 @@ add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-eval)
 set_property(SOURCE cli/bad_inputs_test.cc APPEND PROPERTY OBJECT_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/bad/cases.json)
 
 avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
+             cli/augment_cli_test.cc
              DEPS avd_cli
              PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
-add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval)
+add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval avd-augment)
 
 avd_add_test(core_tests SOURCES core/air_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc
              DEPS avd_core)
@@ -94,7 +95,7 @@ avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth
 add_dependencies(synth_tests avd-synth)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
-avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
+avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
@@ -112,3 +113,15 @@ if(NOT AVD_SANITIZE)
                    -DWORK=${CMAKE_CURRENT_BINARY_DIR}/install-check -P ${CMAKE_CURRENT_SOURCE_DIR}/install/check.cmake)
   set_tests_properties(install_find_package PROPERTIES TIMEOUT ${AVD_TEST_TIMEOUT})
 endif()
+# avd-augment's delta and full runs of dataset20, made once per run for augment_tests.
+foreach(store delta full)
+  add_test(NAME fixture_augment20_${store}
+           COMMAND avd-augment -q --dataset ${AVD_FIXTURE_DATASET} --out ${AVD_FIXTURES}/augment20-${store}
+                   --count 8 --seed 3 --jobs 2 --store ${store})
+  set_tests_properties(fixture_augment20_${store} PROPERTIES FIXTURES_SETUP augment20
+                       FIXTURES_REQUIRED dataset20 TIMEOUT ${AVD_TEST_TIMEOUT})
+endforeach()
+avd_add_test(augment_tests SOURCES augment/paste_test.cc augment/augment_test.cc
+             DEPS avd_augment opencv_imgproc
+             PROPERTIES FIXTURES_REQUIRED augment20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
+add_dependencies(augment_tests avd-augment)

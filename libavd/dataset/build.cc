@@ -21,6 +21,7 @@
 #include "libavd/core/rle.h"
 #include "libavd/core/stats.h"
 #include "libavd/core/version.h"
+#include "libavd/dataset/assembler.h"
 #include "libavd/dataset/build_internal.h"
 #include "libavd/dataset/event_record.h"
 #include "libavd/dataset/h5.h"
@@ -40,24 +41,10 @@ using build_detail::ProcessClip;
 using build_detail::Seq;
 using nlohmann::json;
 namespace {
-const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // ----------------------------------------------------------------------------------------
 // Assembly: the same code joins an unsharded build and merged shards, so both give the same
 // bytes.
-
-void SetJsonAttr(hid_t obj, const std::string& key, const json& v) {
-  if (v.is_string())
-    h5::SetAttr(obj, key, v.get<std::string>());
-  else if (v.is_number_integer() || v.is_boolean())
-    h5::SetAttr(obj, key, v.get<int64_t>());
-  else if (v.is_number())
-    h5::SetAttr(obj, key, v.get<double>());
-  else if (v.is_null())
-    h5::SetAttr(obj, key, kNaN);
-  else if (v.is_array())
-    h5::SetAttr(obj, key, v.get<std::vector<double>>());
-}
 
 struct Assembly {
   json config;
@@ -68,150 +55,34 @@ struct Assembly {
   std::string plan_key;
 };
 
-// Writes the three split files sequence by sequence (in global order, so the bytes do not depend
-// on which worker finished first), then the events tables and the card, and swaps the folder in.
-class Assembler {
- public:
-  Assembler(const fs::path& out_in, const json& config, int64_t total, bool progress_on)
-      : out_(fs::absolute(out_in).lexically_normal()),
-        config_(config),
-        progress_("avd-build: writing", total, progress_on && StderrIsTerminal()) {
-    RemoveStaleStages(out_);
-    stage_ = StagingPath(out_);
-    std::error_code ec;
-    fs::remove_all(stage_, ec);
-    fs::create_directories(stage_);
-    for (Split sp : {Split::kTrain, Split::kVal, Split::kTest}) {
-      Part& part = parts_[static_cast<int>(sp)];
-      part.name = SplitName(sp);
-      part.file = h5::CreateFile(stage_ / (part.name + ".h5"));
-      h5::SetAttr(part.file.get(), "format", std::string("avd-dataset"));
-      h5::SetAttr(part.file.get(), "version", static_cast<int64_t>(1));
-      h5::SetAttr(part.file.get(), "split", part.name);
-      h5::SetAttr(part.file.get(), "generator", StrCat("avd-build ", VersionString()));
-      part.group = h5::CreateGroup(part.file.get(), "sequences");
-    }
-  }
+// The build's card around what the assembler counts (dataset.json, docs/dataset.md).
+json BuildCard(const json& config, const json& sessions, const json& sources,
+               const json& rejected) {
+  return {{"format", "avd-dataset"},
+          {"version", 1},
+          {"tool", {{"name", "avd-build"}, {"version", VersionString()}}},
+          {"config", config},
+          {"bins_m", config["bins_m"]},
+          {"bin_names", RangeBins(config["bins_m"].get<std::vector<double>>()).names()},
+          {"sessions", sessions},
+          {"sources", sources},
+          {"rejected", rejected}};
+}
 
-  ~Assembler() {
-    if (!finished_) {
-      for (Part& p : parts_) {
-        p.group.Reset();
-        p.file.Reset();
-      }
-      std::error_code ec;
-      fs::remove_all(stage_, ec);
-    }
-  }
-
-  void Add(const json& meta, const fs::path& entry) {
-    const std::string split = meta["split"];
-    Part* part = nullptr;
-    for (Part& p : parts_) {
-      if (p.name == split) part = &p;
-    }
-    const std::string id = meta["attrs"]["id"];
-    {
-      // HDF5 1.10 crashes inside H5Ocopy when the disk fills during the copy: look first. The
-      // copy takes about the entry's size (its chunks are copied as they are compressed).
-      std::error_code ec;
-      const uintmax_t need = fs::file_size(entry, ec) + (uintmax_t{16} << 20);
-      const fs::space_info room = fs::space(stage_, ec);
-      if (!ec && room.available < need) {
-        throw Error(kComponent, StrCat(out_.string(), ": no room on its disk for ", id, " (",
-                                       need >> 20, " MiB needed, ", room.available >> 20,
-                                       " MiB free); nothing was replaced"));
-      }
-      h5::Handle src = h5::OpenFile(entry);
-      h5::Copy(src.get(), ".", part->group.get(), id);
-    }
-    h5::Handle g = h5::OpenGroup(part->group.get(), id);
-    for (const auto& [k, v] : meta["attrs"].items()) SetJsonAttr(g.get(), k, v);
-    for (const json& e : meta["events"]) part->rows.push_back(ToRow(EventFromJson(e)));
-    if (meta.contains("zed_missing")) {
-      zed_missing_.push_back(meta["zed_missing"]);
-      LogWarning(
-          "avd-build",
-          StrCat(id, ": no ZED baseline: ", meta["zed_missing"]["reason"].get<std::string>()));
-    }
-    const std::string mat = meta["attrs"]["material"];
-    const std::string bin = meta["attrs"].value("distance_bin", "unknown");
-    json& cell = part->counts[mat][bin];
-    cell = cell.is_null() ? 1 : cell.get<int>() + 1;
-    ++part->sequences;
-    index_.push_back({{"id", id},
-                      {"split", split},
-                      {"session", meta["attrs"]["session"]},
-                      {"clip", meta["attrs"]["clip"]},
-                      {"material", mat},
-                      {"object", meta["attrs"]["object"]},
-                      {"range_m", meta["attrs"].value("range_m", json(nullptr))},
-                      {"distance_bin", bin},
-                      {"events", meta["events"].size()}});
-    progress_.Advance();
-  }
-
-  BuildReport Finish(const json& sessions, const json& sources, const json& rejected) {
-    progress_.Finish();
-    BuildReport rep;
-    const h5::Handle etype = EventRowType();
-    json counts = json::object(), split_info = json::object();
-    for (Part& p : parts_) {
-      h5::WriteSmall(p.file.get(), "events", etype.get(), {p.rows.size()}, p.rows.data());
-      h5::FlushFile(p.file.get(), stage_ / (p.name + ".h5"));
-      counts[p.name] = p.counts;
-      split_info[p.name] = {
-          {"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
-      rep.events += static_cast<int>(p.rows.size());
-      rep.sequences += p.sequences;
-      p.group.Reset();
-      p.file.Reset();
-    }
-    rep.train = parts_[0].sequences;
-    rep.val = parts_[1].sequences;
-    rep.test = parts_[2].sequences;
-    const json card = {
-        {"format", "avd-dataset"},
-        {"version", 1},
-        {"tool", {{"name", "avd-build"}, {"version", VersionString()}}},
-        {"config", config_},
-        {"bins_m", config_["bins_m"]},
-        {"bin_names", RangeBins(config_["bins_m"].get<std::vector<double>>()).names()},
-        {"sessions", sessions},
-        {"splits", split_info},
-        {"counts", counts},
-        {"sequences", index_},
-        {"sources", sources},
-        {"rejected", rejected},
-        {"zed_missing", zed_missing_}};
-    avd::json::Validate(card, avd::json::Schema("dataset"), "dataset.json (generated)");
-    WriteFileAtomic(stage_ / "dataset.json", card.dump(2) + "\n");
-    SwapDirectoryInto(stage_, out_);
-    finished_ = true;
-    rep.out = out_;
-    for (const json& r : rejected)
-      rep.rejected.push_back({r["session"], r["clip"], r["path"], r["reason"]});
-    for (const json& z : zed_missing_)
-      rep.zed_missing.push_back({z["sequence"], z["path"], z["reason"]});
-    return rep;
-  }
-
- private:
-  struct Part {
-    std::string name;
-    h5::Handle file, group;
-    std::vector<EventRow> rows;
-    json counts = json::object();
-    int sequences = 0;
-  };
-  fs::path out_, stage_;
-  json config_;
-  Part parts_[3];
-  json index_ = json::array();
-  json zed_missing_ = json::array();
-  Progress progress_;
-  bool finished_ = false;
-};
+BuildReport ReportOf(const SplitAssembler::Result& r, const json& rejected) {
+  BuildReport rep;
+  rep.out = r.out;
+  rep.sequences = r.sequences;
+  rep.train = r.train;
+  rep.val = r.val;
+  rep.test = r.test;
+  rep.events = r.events;
+  for (const json& x : rejected)
+    rep.rejected.push_back({x["session"], x["clip"], x["path"], x["reason"]});
+  for (const json& z : r.zed_missing)
+    rep.zed_missing.push_back({z["sequence"], z["path"], z["reason"]});
+  return rep;
+}
 
 }  // namespace
 
@@ -320,7 +191,7 @@ struct BuildRun {
   fs::path out, cache;
   Assembly a;
   std::map<std::string, json> sources;
-  std::unique_ptr<Assembler> assembler;  // unsharded: the split files, filled in order
+  std::unique_ptr<SplitAssembler> assembler;  // unsharded: the split files, filled in order
   int reused = 0;
 };
 
@@ -435,8 +306,8 @@ BuildReport Build(const BuildOptions& o) {
   }
   SessionSources(plan, &run.sources);
   if (!sharded) {
-    run.assembler = std::make_unique<Assembler>(run.out, run.a.config,
-                                                static_cast<int64_t>(todo.size()), false);
+    run.assembler = std::make_unique<SplitAssembler>(run.out, StrCat("avd-build ", VersionString()),
+                                                     static_cast<int64_t>(todo.size()), false);
   }
   RunClips(run, todo);
   BuildReport rep;
@@ -445,7 +316,9 @@ BuildReport Build(const BuildOptions& o) {
   } else {
     CheckSomeAccepted(run.a.seqs.size(), run.a.rejected);
     for (json& r : run.a.rejected) r.erase("order");
-    rep = run.assembler->Finish(run.a.sessions, SourceList(run.sources), run.a.rejected);
+    rep = ReportOf(run.assembler->Finish(BuildCard(run.a.config, run.a.sessions,
+                                                   SourceList(run.sources), run.a.rejected)),
+                   run.a.rejected);
   }
   rep.reused = run.reused;
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -543,14 +416,16 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
   for (const auto& [m, shard] : kept) {
     for (const json& src : m["sources"]) sources[src["path"].get<std::string>()] = src;
   }
-  Assembler assembler(target.path(), a.config, static_cast<int64_t>(kept.size()), progress);
+  SplitAssembler assembler(target.path(), StrCat("avd-build ", VersionString()),
+                           static_cast<int64_t>(kept.size()), progress);
   for (const auto& [m, shard] : kept) {
     const fs::path entry =
         shard_dirs.at((*shard)["shard"].dump()) / "entries" / m["entry"].get<std::string>();
     CheckShardEntry(entry, m, *shard);
     assembler.Add(m, entry);
   }
-  BuildReport rep = assembler.Finish(a.sessions, SourceList(sources), rejected);
+  BuildReport rep = ReportOf(
+      assembler.Finish(BuildCard(a.config, a.sessions, SourceList(sources), rejected)), rejected);
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }

@@ -129,19 +129,7 @@ std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryG
 
 // /audio in 64K-sample chunks; only the last is short, zero-padded to the chunk size.
 void WriteAudio(hid_t f, const media::AudioBuffer& audio, int level) {
-  const hsize_t n = static_cast<hsize_t>(audio.samples.size());
-  const hsize_t achunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
-  h5::Handle ad = h5::CreateChunked(f, "audio", H5T_NATIVE_FLOAT, {n}, {achunk}, level);
-  for (hsize_t off = 0; off < n; off += achunk) {
-    const float* from = audio.samples.data() + off;
-    std::vector<float> last;
-    if (off + achunk > n) {
-      last.assign(achunk, 0.0f);
-      std::copy(from, from + (n - off), last.begin());
-      from = last.data();
-    }
-    h5::WriteChunk(ad.get(), {off}, from, achunk * sizeof(float), level);
-  }
+  h5::WriteFloats(f, "audio", audio.samples, level);
 }
 
 // /masks from the truth's masks file, cropped and scaled as the frames; each mask belongs to the

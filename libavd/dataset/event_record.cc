@@ -36,6 +36,7 @@ h5::Handle EventRowType() {
   H5Tinsert(t.get(), "audible", HOFFSET(EventRow, audible), H5T_NATIVE_UINT8);
   H5Tinsert(t.get(), "visible", HOFFSET(EventRow, visible), H5T_NATIVE_UINT8);
   H5Tinsert(t.get(), "snr_db", HOFFSET(EventRow, snr_db), H5T_NATIVE_DOUBLE);
+  H5Tinsert(t.get(), "mask_label", HOFFSET(EventRow, mask_label), H5T_NATIVE_UINT8);
   return t;
 }
 
@@ -74,6 +75,7 @@ EventRow ToRow(const EventRecord& e) {
   r.audible = e.audible ? 1 : 0;
   r.snr_db = e.snr_db;
   r.visible = e.visible ? 1 : 0;
+  r.mask_label = static_cast<uint8_t>(std::clamp(e.mask_label, 0, 255));
   return r;
 }
 
@@ -97,6 +99,7 @@ EventRecord FromRow(const EventRow& r) {
   e.audible = r.audible != 0;
   e.snr_db = r.snr_db;
   e.visible = r.visible != 0;
+  e.mask_label = r.mask_label;
   return e;
 }
 
@@ -120,7 +123,8 @@ json ToJson(const EventRecord& e) {
           {"impact_speed_m_s", e.impact_speed_m_s},
           {"audible", e.audible ? 1 : 0},
           {"snr_db", e.snr_db},
-          {"visible", e.visible ? 1 : 0}};
+          {"visible", e.visible ? 1 : 0},
+          {"mask_label", e.mask_label}};
 }
 
 EventRecord EventFromJson(const json& j) {
@@ -146,6 +150,7 @@ EventRecord EventFromJson(const json& j) {
   e.audible = j.value("audible", 1) != 0;
   e.snr_db = j.value("snr_db", 0.0);
   e.visible = j.value("visible", 1) != 0;
+  e.mask_label = j.value("mask_label", 1);
   return e;
 }
 

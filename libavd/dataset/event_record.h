@@ -30,6 +30,9 @@ struct EventRecord {
   bool audible = true;  // its sound peaks over the noise; inaudible ones are not scored
   double snr_db = 0;    // peak over noise RMS
   bool visible = true;  // the object is inside the (cropped) frames at I_e
+  // The value of this event's object in the sequence's masks: 1 in a raw sequence (one object);
+  // an augmented sequence labels its base object 1 and each pasted object 2, 3, ...
+  int mask_label = 1;
 
   bool operator==(const EventRecord&) const = default;
 };
@@ -49,6 +52,7 @@ struct EventRow {
   uint8_t audible;
   double snr_db;
   uint8_t visible;
+  uint8_t mask_label;
 };
 
 // The HDF5 compound type of EventRow (members by name, strings null-terminated).
@@ -58,8 +62,8 @@ EventRow ToRow(const EventRecord& e);
 EventRecord FromRow(const EventRow& r);
 
 // JSON with the column names of the table; flags are 0/1 and a missing box is [-1, -1, -1, -1],
-// as in shard manifests. FromJson takes `audible`, `visible` (default 1) and `snr_db` (default 0)
-// as optional, for manifests written before them.
+// as in shard manifests. FromJson takes `audible`, `visible` (default 1), `snr_db` (default 0)
+// and `mask_label` (default 1) as optional, for manifests written before them.
 nlohmann::json ToJson(const EventRecord& e);
 EventRecord EventFromJson(const nlohmann::json& j);
 

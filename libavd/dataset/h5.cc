@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <limits>
 #include <memory>
 #include <mutex>
 
@@ -278,6 +279,35 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
   thread_local std::vector<uint8_t> z;  // one buffer per writer thread, grown to the largest chunk
   const size_t n = Deflate(data, bytes, level, &z);
   Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), n, z.data()), "H5Dwrite_chunk");
+}
+
+void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v, int level) {
+  const hsize_t n = static_cast<hsize_t>(v.size());
+  const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
+  Handle d = CreateChunked(loc, name, H5T_NATIVE_FLOAT, {n}, {chunk}, level);
+  std::vector<float> last;
+  for (hsize_t off = 0; off < n; off += chunk) {
+    const float* from = v.data() + off;
+    if (off + chunk > n) {
+      last.assign(chunk, 0.0f);
+      std::copy(from, from + (n - off), last.begin());
+      from = last.data();
+    }
+    WriteChunk(d.get(), {off}, from, chunk * sizeof(float), level);
+  }
+}
+
+void SetJsonAttr(hid_t obj, const std::string& name, const nlohmann::json& v) {
+  if (v.is_string())
+    SetAttr(obj, name, v.get<std::string>());
+  else if (v.is_number_integer() || v.is_boolean())
+    SetAttr(obj, name, v.get<int64_t>());
+  else if (v.is_number())
+    SetAttr(obj, name, v.get<double>());
+  else if (v.is_null())
+    SetAttr(obj, name, std::numeric_limits<double>::quiet_NaN());
+  else if (v.is_array())
+    SetAttr(obj, name, v.get<std::vector<double>>());
 }
 
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,

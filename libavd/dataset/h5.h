@@ -8,6 +8,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
@@ -53,6 +54,9 @@ void SetAttr(hid_t obj, const std::string& name, double v);
 void SetAttr(hid_t obj, const std::string& name, int64_t v);
 void SetAttr(hid_t obj, const std::string& name, const std::string& v);
 void SetAttr(hid_t obj, const std::string& name, const std::vector<double>& v);
+// A JSON value as the attribute that holds it: string, integer (booleans 0/1), double, a double
+// array; null as NaN. Objects and other arrays are not attributes and are skipped.
+void SetJsonAttr(hid_t obj, const std::string& name, const nlohmann::json& v);
 double GetAttrDouble(hid_t obj, const std::string& name);
 int64_t GetAttrInt(hid_t obj, const std::string& name);
 std::string GetAttrString(hid_t obj, const std::string& name);
@@ -67,6 +71,9 @@ Handle CreateChunked(hid_t loc, const std::string& name, hid_t type,
 // `level` (the dataset's filter level; 0: stored raw).
 void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes,
                 int level);
+// A float32 [n] dataset in chunks of up to 64K samples (the last zero-padded to the chunk size),
+// deflated at `level`: the shape of every audio track of the dataset.
+void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v, int level);
 // A small contiguous dataset written in one go.
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
                 const void* data);

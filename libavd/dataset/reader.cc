@@ -8,6 +8,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
+#include "libavd/dataset/delta.h"
 #include "libavd/dataset/event_record.h"
 
 namespace avd::dataset {
@@ -189,6 +190,14 @@ std::vector<double> SplitReader::Pts(const std::string& id) const {
 std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int last) const {
   std::map<int, cv::Mat> out;
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  if (IsDelta(id)) {
+    const std::string where = StrCat(path_.string(), ": sequence ", id);
+    const Base b = BaseOf(id, ReadAttrs(g.get(), where));
+    out = b.reader->Masks(b.id, first, last);
+    const Delta d = ReadDelta(g.get(), where);
+    for (auto& [k, m] : out) ComposeMask(d, k, &m);
+    return out;
+  }
   if (!h5::Exists(g.get(), "masks")) return out;
   h5::Handle m = h5::OpenDataset(g.get(), "masks");
   const auto d = h5::Dims(m.get());
@@ -205,6 +214,91 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
   return out;
 }
 
+std::map<int, cv::Mat> SplitReader::Frames(const std::string& id, int first, int last) const {
+  std::map<int, cv::Mat> out;
+  const std::string where = StrCat(path_.string(), ": sequence ", id);
+  if (IsDelta(id)) throw Error(kComponent, StrCat(where, ": Frames() of a delta sequence"));
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  h5::Handle v = h5::OpenDataset(g.get(), "video");
+  const auto d = FrameDims(v.get(), "video", 3, ReadPts(g.get(), where).size(), where);
+  for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
+    cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
+    ReadFrame(v.get(), static_cast<hsize_t>(i), f.total() * 3, f.data, where + ": video");
+    out.emplace(i, f);
+  }
+  return out;
+}
+
+namespace {
+// The composite rule of dataset/delta.h over the base sequence `base` (read whole as asked).
+void ComposeSequence(SequenceData base, const Delta& d, const std::string& where, SequenceData* s) {
+  if (base.pts_s.size() != s->pts_s.size()) {
+    throw Error(kComponent, StrCat(where, ": ", s->pts_s.size(), " frames but its base ", base.id,
+                                   " has ", base.pts_s.size()));
+  }
+  s->audio = std::move(base.audio);
+  ComposeAudio(d, &s->audio);
+  s->audio_t0_s = base.audio_t0_s;
+  s->audio_rate = base.audio_rate;
+  s->frames_rgb = std::move(base.frames_rgb);
+  for (size_t i = 0; i < s->frames_rgb.size(); ++i)
+    ComposeFrame(d, static_cast<int>(i), &s->frames_rgb[i]);
+  s->masks = std::move(base.masks);
+  for (size_t i = 0; i < s->masks.size(); ++i) ComposeMask(d, static_cast<int>(i), &s->masks[i]);
+}
+}  // namespace
+
+void SplitReader::ComposeDelta(const Base& b, hid_t group, const std::string& where, bool frames,
+                               bool masks, SequenceData* s) const {
+  ComposeSequence(b.reader->Read(b.id, frames, masks), ReadDelta(group, where), where, s);
+}
+
+bool SplitReader::IsDelta(const std::string& id) const {
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  return h5::HasAttr(g.get(), "store") && h5::GetAttrString(g.get(), "store") == "delta";
+}
+
+std::string SplitReader::ContentSha256(const std::string& id) const {
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  return SequenceContentSha256(g.get(), StrCat(path_.string(), ": sequence ", id));
+}
+
+SplitReader::Base SplitReader::BaseOf(const std::string& id, const json& attrs) const {
+  const std::string where = StrCat(path_.string(), ": sequence ", id);
+  for (const char* key : {"base_file", "base_sequence", "base_sha256"}) {
+    if (!attrs.contains(key) || !attrs[key].is_string())
+      throw Error(kComponent, StrCat(where, ": a delta sequence without its ", key, " attribute"));
+  }
+  const std::filesystem::path file =
+      (path_.parent_path() / attrs["base_file"].get<std::string>()).lexically_normal();
+  const std::string base_id = attrs["base_sequence"];
+  std::lock_guard<std::mutex> lock(bases_mu_);
+  auto it = bases_.find(file);
+  if (it == bases_.end()) {
+    if (file.extension() != ".h5")
+      throw Error(kComponent, StrCat(where, ": base_file ", file.string(), " is not a split file"));
+    auto rd = std::make_unique<SplitReader>(file.parent_path(), file.stem().string());
+    it = bases_.emplace(file, std::move(rd)).first;
+  }
+  const SplitReader* base = it->second.get();
+  const std::string key = file.string() + "\n" + base_id;
+  if (!verified_.count(key)) {
+    if (base->IsDelta(base_id))
+      throw Error(kComponent, StrCat(where, ": its base ", base_id, " is itself a delta"));
+    h5::Handle g = h5::OpenGroup(base->file_.get(), "sequences/" + base_id);
+    const std::string got = SequenceContentSha256(g.get(), StrCat(file.string(), ": ", base_id));
+    if (got != attrs["base_sha256"].get<std::string>()) {
+      throw Error(kComponent,
+                  StrCat(where, ": its base ", base_id, " in ", file.string(),
+                         " has changed since it was augmented (content SHA-256 ", got.substr(0, 16),
+                         "..., recorded ", attrs["base_sha256"].get<std::string>().substr(0, 16),
+                         "...): augment again from the dataset as it is now"));
+    }
+    verified_.insert(key);
+  }
+  return {base, base_id};
+}
+
 SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) const {
   SequenceData s;
   s.id = id;
@@ -212,6 +306,10 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
   s.attrs = ReadAttrs(g.get(), where);
   s.pts_s = ReadPts(g.get(), where);
+  if (s.attrs.value("store", "") == "delta") {
+    ComposeDelta(BaseOf(id, s.attrs), g.get(), where, frames, masks, &s);
+    return s;
+  }
   {
     h5::Handle a = h5::OpenDataset(g.get(), "audio");
     const auto d = h5::Dims(a.get());
@@ -271,6 +369,10 @@ std::vector<EventRecord> SplitReader::Events() const {
   const h5::Handle file_type(H5Dget_type(ds.get()));
   if (H5Tget_member_index(file_type.get(), "visible") < 0) {
     for (EventRow& r : rows) r.visible = 1;
+  }
+  // ... and before `mask_label`: one object per sequence, labelled 1.
+  if (H5Tget_member_index(file_type.get(), "mask_label") < 0) {
+    for (EventRow& r : rows) r.mask_label = 1;
   }
   for (const EventRow& r : rows) out.push_back(FromRow(r));
   return out;

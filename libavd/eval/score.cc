@@ -113,7 +113,8 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
         t.t_frame_s_s = s.pts_s.at(static_cast<size_t>(e->frame_s));
         // Frames a lower-fps run may name as I_e (30 fps: up to 8 source frames earlier).
         for (auto& [k, m] : rd.Masks(id, e->frame_e - 10, e->frame_s + 2)) {
-          cv::Mat m255 = m * 255;
+          // Only this event's object (augmented sequences hold several, by label).
+          cv::Mat m255 = m == e->mask_label;  // 255 where it is, 0 elsewhere
           if (k == e->frame_e) t.mask = m255;
           t.masks_near.emplace(k, std::move(m255));
         }

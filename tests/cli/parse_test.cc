@@ -5,6 +5,7 @@
 
 #include <fstream>
 
+#include "libavd/augment/augment.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
 #include "libavd/dataset/build.h"
@@ -77,6 +78,9 @@ TEST(ConfigSchemas, FilesAreTheTables) {
   EXPECT_EQ(avd::json::ParseFile(schemas / "build-config.schema.json"),
             dataset::BuildOptionTable().Schema())
       << "run: avd-build --config-schema > schemas/build-config.schema.json";
+  EXPECT_EQ(avd::json::ParseFile(schemas / "augment-config.schema.json"),
+            augment::AugmentOptionTable().Schema())
+      << "run: avd-augment --config-schema > schemas/augment-config.schema.json";
 }
 
 }  // namespace

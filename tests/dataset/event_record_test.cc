@@ -31,6 +31,7 @@ EventRecord Sample() {
   e.audible = false;
   e.snr_db = -3.5;
   e.visible = true;
+  e.mask_label = 3;  // a pasted object of an augmented sequence
   return e;
 }
 
@@ -68,7 +69,9 @@ TEST(EventRecord, JsonBeforeTheVisibleColumnCountsAsVisible) {
   j.erase("visible");
   j.erase("audible");
   j.erase("snr_db");
+  j.erase("mask_label");
   const EventRecord e = EventFromJson(j);
+  EXPECT_EQ(e.mask_label, 1);
   EXPECT_TRUE(e.visible);
   EXPECT_TRUE(e.audible);
   EXPECT_EQ(e.snr_db, 0.0);

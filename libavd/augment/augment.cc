@@ -1,0 +1,376 @@
+#include "libavd/augment/augment.h"
+
+#include <chrono>
+#include <cmath>
+#include <mutex>
+#include <opencv2/imgproc.hpp>
+
+#include "libavd/augment/paste.h"
+#include "libavd/augment/plan.h"
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/json.h"
+#include "libavd/core/log.h"
+#include "libavd/core/parallel.h"
+#include "libavd/core/paths.h"
+#include "libavd/core/progress.h"
+#include "libavd/core/version.h"
+#include "libavd/dataset/assembler.h"
+#include "libavd/dataset/delta.h"
+#include "libavd/dataset/h5.h"
+#include "libavd/dataset/sequence_writer.h"
+
+namespace fs = std::filesystem;
+
+namespace avd::augment {
+using dataset::Delta;
+using dataset::EventRecord;
+using nlohmann::json;
+namespace {
+constexpr const char* kComponent = "augment";
+
+// One augmented sequence in memory: its delta over the base and its labels.
+struct Made {
+  Delta delta;
+  std::vector<EventRecord> events;
+  int dropped = 0;
+};
+
+// The pasted object of plan `p` (label `label`), its sounds and its events.
+void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& p, int label,
+              const AugmentOptions& o, Made* m) {
+  const SourceSeq& b = sp.seqs[plan.base];
+  const SourceSeq& s = sp.seqs[p.source];
+  const int last = static_cast<int>(s.pts_s.size()) - 1;
+  const auto masks = sp.reader->Masks(s.id, 0, last);
+  int first_px = last + 1, last_px = -1;
+  for (const auto& [i, mk] : masks) {
+    if (cv::countNonZero(mk) == 0) continue;
+    first_px = std::min(first_px, i);
+    last_px = std::max(last_px, i);
+  }
+  const auto frames = sp.reader->Frames(s.id, first_px, last_px);
+  dataset::PastedObject obj =
+      CutObject(frames, masks, p.where, static_cast<int>(b.pts_s.size()), o.feather_px, label);
+  obj.attrs = {{"source", s.id},
+               {"shift_frames", p.where.shift_frames},
+               {"dx_px", p.where.offset_px.x},
+               {"dy_px", p.where.offset_px.y},
+               {"scale", p.where.scale}};
+  m->delta.objects.push_back(std::move(obj));
+  const std::vector<float> audio = sp.reader->Read(s.id, false, false).audio;
+  for (size_t i = 0; i < s.events.size(); ++i) {
+    const EventRecord& e = s.events[i];
+    auto onset_of = [&](const EventRecord& x) {
+      return std::llround((x.t_audio_s - s.audio_t0_s) * s.audio_rate);
+    };
+    const int64_t fade = std::llround(o.fade_in_s * s.audio_rate);
+    const int64_t limit = i + 1 < s.events.size() ? onset_of(s.events[i + 1]) - fade
+                                                  : static_cast<int64_t>(audio.size());
+    const SoundCut cut = CutImpactSound(audio, onset_of(e), limit, s.audio_rate, o.fade_in_s,
+                                        o.fade_out_s, o.min_sound_s, o.max_sound_s, o.decay_ratio);
+    // Where the cut's first sample lands on the sequence's audio clock, in samples.
+    const double t_first = s.audio_t0_s + static_cast<double>(cut.first) / s.audio_rate;
+    const double position = (t_first + p.shift_s[i] - b.audio_t0_s) * b.audio_rate;
+    dataset::PastedSound snd = PlaceSound(cut, position, b.audio_samples);
+    snd.attrs = {{"source", s.id}, {"event", e.event}, {"shift_s", p.shift_s[i]}};
+    m->delta.sounds.push_back(std::move(snd));
+    EventRecord x = e;
+    x.t_video_s += p.shift_s[i];
+    x.t_audio_s += p.shift_s[i];
+    x.frame_e += p.where.shift_frames;
+    x.frame_s += p.where.shift_frames;
+    x.mask_label = label;
+    m->events.push_back(x);
+  }
+}
+
+// Labels after occlusion: each event's box from the composed mask at its contact frame; an
+// object covered down to too little is dropped (docs/augment.md, "Occlusion").
+void Occlude(const std::vector<cv::Mat>& base_masks, const AugmentOptions& o, Made* m) {
+  std::vector<EventRecord> kept;
+  for (EventRecord& e : m->events) {
+    if (e.frame_e < 0 || static_cast<size_t>(e.frame_e) >= base_masks.size()) {
+      kept.push_back(e);
+      continue;
+    }
+    const cv::Mat& bm = base_masks[static_cast<size_t>(e.frame_e)];
+    cv::Mat own;
+    if (e.mask_label == 1) {
+      own = bm == 1;
+    } else {
+      Delta alone;
+      alone.objects.push_back(m->delta.objects[static_cast<size_t>(e.mask_label - 2)]);
+      cv::Mat z = cv::Mat::zeros(bm.size(), CV_8U);
+      dataset::ComposeMask(alone, e.frame_e, &z);
+      own = z == e.mask_label;
+    }
+    cv::Mat composed = bm.clone();
+    dataset::ComposeMask(m->delta, e.frame_e, &composed);
+    const cv::Mat left = composed == e.mask_label;
+    const int had = cv::countNonZero(own), has = cv::countNonZero(left);
+    if (has < had && (has < o.min_visible_px || has < o.min_visible_share * had)) {
+      ++m->dropped;
+      continue;
+    }
+    if (has > 0) e.bbox = cv::boundingRect(left);
+    kept.push_back(e);
+  }
+  m->events = std::move(kept);
+}
+
+// The audio mix kept under full scale: scaled down (the scale recorded), never clipped.
+void KeepUnderFullScale(const std::vector<float>& base_audio, Delta* d) {
+  std::vector<float> mix = base_audio;
+  d->audio_scale = 1;
+  dataset::ComposeAudio(*d, &mix);
+  float peak = 0;
+  for (float v : mix) peak = std::max(peak, std::abs(v));
+  if (peak > 1.0f) d->audio_scale = 0.999 / peak;
+}
+
+// The attributes of the new sequence: the base's, with what makes it augmented.
+json SequenceAttrs(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
+                   const AugmentOptions& o, const std::string& base_file,
+                   const std::string& base_sha) {
+  json a = sp.seqs[plan.base].attrs;
+  json sources = json::array();
+  for (const PastePlan& p : plan.pastes) sources.push_back(sp.seqs[p.source].id);
+  a["id"] = plan.id;
+  a["augmented"] = 1;
+  a["store"] = StoreName(o.store);
+  a["base_sequence"] = sp.seqs[plan.base].id;
+  a["base_file"] = base_file;
+  a["base_sha256"] = base_sha;
+  a["paste_sources"] = sources.dump();
+  a["paste_draws"] = plan.Draws(sp).dump();
+  a["augment_seed"] = static_cast<int64_t>(o.seed);
+  a["has_masks"] = 1;
+  a["audio_scale"] = m.delta.audio_scale;
+  a["truth"] = 1;
+  return a;
+}
+
+// Writes the entry file of one augmented sequence: its delta, or the composed sequence whole.
+void WriteEntry(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
+                const AugmentOptions& o, const fs::path& path) {
+  dataset::h5::Handle f = dataset::h5::CreateFile(path);
+  const SourceSeq& b = sp.seqs[plan.base];
+  if (o.store == Store::kDelta) {
+    dataset::h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {b.pts_s.size()},
+                            b.pts_s.data());
+    dataset::WriteDelta(f.get(), m.delta, o.compression_level);
+  } else {
+    dataset::SequenceData s = sp.reader->Read(b.id, true, true);
+    dataset::ComposeAudio(m.delta, &s.audio);
+    for (size_t i = 0; i < s.frames_rgb.size(); ++i)
+      dataset::ComposeFrame(m.delta, static_cast<int>(i), &s.frames_rgb[i]);
+    for (size_t i = 0; i < s.masks.size(); ++i)
+      dataset::ComposeMask(m.delta, static_cast<int>(i), &s.masks[i]);
+    dataset::WriteSequenceMedia(f.get(), s, o.compression_level);
+  }
+  dataset::h5::FlushFile(f.get(), path);
+}
+
+// The source dataset as the card and the deltas name it.
+struct Source {
+  fs::path dir;
+  json card;
+  std::string card_sha256;
+  std::vector<std::unique_ptr<SourceSplit>> splits;
+  std::mutex mu;
+  std::map<std::string, std::string> base_sha;  // split/id -> content hash
+  std::string BaseSha(const SourceSplit& sp, const std::string& id) {
+    {
+      std::lock_guard<std::mutex> lock(mu);
+      auto it = base_sha.find(sp.name + "/" + id);
+      if (it != base_sha.end()) return it->second;
+    }
+    std::string h = sp.reader->ContentSha256(id);
+    std::lock_guard<std::mutex> lock(mu);
+    base_sha[sp.name + "/" + id] = h;
+    return h;
+  }
+};
+
+json SourcesOf(const Source& src, const fs::path& out) {
+  json list = json::array();
+  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"}) {
+    const fs::path p = src.dir / f;
+    list.push_back({{"path", p.lexically_relative(out).string()},
+                    {"sha256", std::string(f) == "dataset.json" ? src.card_sha256 : Sha256File(p)},
+                    {"bytes", fs::file_size(p)}});
+  }
+  return list;
+}
+}  // namespace
+
+const OutputKind& AugmentOutputKind() {
+  static const OutputKind k{"avd-augment", "dataset", "dataset.json", "avd-dataset", "/tool/name"};
+  return k;
+}
+
+json AugmentReport::ToJson() const {
+  json hist = json::object();
+  for (const auto& [k, n] : events_histogram) hist[std::to_string(k)] = n;
+  return {{"out", out.string()},
+          {"sequences", sequences},
+          {"events", events},
+          {"dropped_occluded", dropped_occluded},
+          {"events_histogram", hist},
+          {"seconds", seconds},
+          {"bytes", bytes}};
+}
+
+namespace {
+Made MakeOne(const SourceSplit& sp, const SequencePlan& plan, const AugmentOptions& o) {
+  Made m;
+  const SourceSeq& b = sp.seqs[plan.base];
+  for (EventRecord e : b.events) {
+    e.mask_label = 1;
+    m.events.push_back(e);
+  }
+  for (size_t k = 0; k < plan.pastes.size(); ++k)
+    PasteOne(sp, plan, plan.pastes[k], static_cast<int>(k) + 2, o, &m);
+  const dataset::SequenceData base = sp.reader->Read(b.id, false, true);
+  Occlude(base.masks, o, &m);
+  KeepUnderFullScale(base.audio, &m.delta);
+  int index = 0;
+  std::sort(m.events.begin(), m.events.end(),
+            [](const auto& x, const auto& y) { return x.t_audio_s < y.t_audio_s; });
+  for (EventRecord& e : m.events) {
+    e.sequence = plan.id;
+    e.event = index++;
+  }
+  return m;
+}
+
+struct Job {
+  const SourceSplit* split;
+  SequencePlan plan;
+};
+
+struct Done {
+  json meta;
+  fs::path entry;
+  int dropped = 0;
+};
+}  // namespace
+
+AugmentReport Augment(const AugmentOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.Check();
+  std::vector<fs::path> inputs = {o.dataset};
+  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
+  const OutputTarget target(o.out, AugmentOutputKind(), inputs);
+  const fs::path& out = target.path();
+  Source src;
+  src.dir = fs::absolute(o.dataset).lexically_normal();
+  const fs::path card_path = src.dir / "dataset.json";
+  CheckRegularFile(card_path, kComponent);
+  src.card = avd::json::ParseFile(card_path);
+  src.card_sha256 = Sha256File(card_path);
+  for (const char* name : {"train", "val", "test"})
+    src.splits.push_back(std::make_unique<SourceSplit>(LoadSourceSplit(src.dir, name)));
+  std::vector<const SourceSplit*> usable;
+  int without_masks = 0;
+  for (const auto& sp : src.splits) {
+    without_masks += sp->without_masks;
+    if (sp->seqs.size() >= 2) usable.push_back(sp.get());
+  }
+  if (usable.empty()) {
+    throw Error(kComponent, StrCat(o.dataset.string(),
+                                   ": no split has two sequences with masks and truth "
+                                   "events (",
+                                   without_masks,
+                                   " sequence(s) without masks): cut-and-paste "
+                                   "needs the objects' masks (synthetic sessions have them)"));
+  }
+  const std::vector<int> counts = SplitCounts(usable, o.count);
+  std::vector<Job> jobs;
+  for (size_t i = 0; i < usable.size(); ++i) {
+    for (int j = 0; j < counts[i]; ++j) {
+      Job job{usable[i], PlanSequence(*usable[i], j, o)};
+      job.plan.order = jobs.size();
+      jobs.push_back(std::move(job));
+    }
+  }
+  // Entries are staged beside the output and joined in order.
+  const fs::path entries_base = fs::path(out.string() + ".entries");
+  RemoveStaleStages(entries_base);
+  const fs::path entries = StagingPath(entries_base);
+  fs::create_directories(entries);
+  struct Cleanup {
+    fs::path p;
+    ~Cleanup() {
+      std::error_code ec;
+      fs::remove_all(p, ec);
+    }
+  } cleanup{entries};
+  dataset::SplitAssembler assembler(out, StrCat("avd-augment ", VersionString()),
+                                    static_cast<int64_t>(jobs.size()), false);
+  AugmentReport rep;
+  Progress progress("avd-augment: sequences", static_cast<int64_t>(jobs.size()),
+                    o.progress && StderrIsTerminal());
+  ParallelOrdered<Done>(
+      jobs.size(), ParallelOptions{.jobs = o.jobs},
+      [&](size_t i) {
+        const Job& job = jobs[i];
+        const SourceSplit& sp = *job.split;
+        const Made m = MakeOne(sp, job.plan, o);
+        const std::string base_file =
+            (src.dir / (sp.name + ".h5")).lexically_relative(out).string();
+        Done d;
+        d.entry = entries / (job.plan.id + ".h5");
+        WriteEntry(sp, job.plan, m, o, d.entry);
+        json events = json::array();
+        for (const EventRecord& e : m.events) events.push_back(ToJson(e));
+        d.meta = {{"split", sp.name},
+                  {"attrs", SequenceAttrs(sp, job.plan, m, o, base_file,
+                                          src.BaseSha(sp, sp.seqs[job.plan.base].id))},
+                  {"events", events}};
+        d.dropped = m.dropped;
+        return d;
+      },
+      [&](size_t i, Outcome<Done>& r) {
+        Done& d = r.value();  // any failure stops the run: a partial dataset is no result
+        assembler.Add(d.meta, d.entry);
+        std::error_code ec;
+        fs::remove(d.entry, ec);
+        rep.sequences[jobs[i].split->name] += 1;
+        rep.events += static_cast<int>(d.meta["events"].size());
+        rep.events_histogram[static_cast<int>(d.meta["events"].size())] += 1;
+        rep.dropped_occluded += d.dropped;
+        progress.Advance();
+        return true;
+      });
+  progress.Finish();
+  json per_split = json::object(), hist = json::object();
+  for (const char* name : {"train", "val", "test"}) per_split[name] = rep.sequences[name];
+  for (const auto& [k, n] : rep.events_histogram) hist[std::to_string(k)] = n;
+  json card = src.card;
+  card["tool"] = {{"name", "avd-augment"}, {"version", VersionString()}};
+  card["config"] = AugmentConfigJson(o);
+  card["sources"] = SourcesOf(src, out);
+  card["rejected"] = json::array();
+  card["augment"] = {{"source_dataset", src.dir.lexically_relative(out).string()},
+                     {"source_dataset_sha256", src.card_sha256},
+                     {"store", StoreName(o.store)},
+                     {"seed", o.seed},
+                     {"count", o.count},
+                     {"config", AugmentConfigJson(o)},
+                     {"sequences", per_split},
+                     {"events_histogram", hist},
+                     {"dropped_occluded", rep.dropped_occluded},
+                     {"source_without_masks", without_masks}};
+  const dataset::SplitAssembler::Result res = assembler.Finish(card);
+  rep.out = res.out;
+  for (const char* f : {"train.h5", "val.h5", "test.h5"}) {
+    std::error_code ec;
+    rep.bytes += fs::file_size(res.out / f, ec);
+  }
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+}  // namespace avd::augment

@@ -1,0 +1,76 @@
+// avd-augment: multi-collision sequences cut and pasted from an AVD dataset (paper §V, "AVD
+// Dataset"; docs/augment.md). Each augmented sequence takes a base sequence and pastes into it the
+// moving object of one or more source sequences of the same split (its pixels under its mask over
+// its whole window) together with each of its impact sounds, shifted by exactly the frames the
+// object was shifted, so every pasted event keeps its own light-to-sound delay.
+#pragma once
+
+#include <cstdint>
+#include <filesystem>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "libavd/core/options.h"
+#include "libavd/core/output.h"
+
+namespace avd::augment {
+
+enum class Store { kDelta, kFull };
+
+struct AugmentOptions {
+  std::filesystem::path dataset;  // the source dataset (avd-build's)
+  std::filesystem::path out;
+  int count = 0;  // augmented sequences, over the splits in proportion to their sequences
+  uint64_t seed = 0;
+  int events_min = 2, events_max = 4;  // events per augmented sequence (base and pasted)
+  Store store = Store::kDelta;
+  std::string store_name = "delta";  // the table's view of `store` (augment_options.cc)
+  // Placement, drawn once per pasted object and applied to every frame and to its audio.
+  double dx_min_px = -60, dx_max_px = 60;  // shift of the object in the frame
+  double dy_min_px = -16, dy_max_px = 16;
+  double scale_min = 1, scale_max = 1;  // [0.8, 1.25] jitters the size
+  int margin_frames = 24;               // contacts stay this many frames inside the sequence
+  double min_gap_s = 0.030;             // between any two impacts (sound and contact) of a sequence
+  int feather_px = 0;  // 0: hard mask; else alpha ramps over this many pixels inside it
+  // The source's impact audio: from fade_in_s before its onset to its decay (the envelope back
+  // under decay_ratio × the background RMS before the onset), within [min_sound_s, max_sound_s]
+  // and never into the source's next impact; faded in and out.
+  double fade_in_s = 0.002, fade_out_s = 0.005;
+  double min_sound_s = 0.03, max_sound_s = 0.4;
+  double decay_ratio = 2.0;
+  // An object left with fewer pixels (or a smaller share of its own) at its contact frame once
+  // later objects cover it is dropped from the labels.
+  int min_visible_px = 300;
+  double min_visible_share = 0.2;
+  int compression_level = 1;
+  std::vector<std::filesystem::path> also_read;  // the --config file
+  int jobs = 0;
+  bool progress = true;
+  void Check() const;
+};
+
+// The one declaration of augment.json's knobs (schemas/augment-config.schema.json).
+const options::Table<AugmentOptions>& AugmentOptionTable();
+void ApplyAugmentConfig(const nlohmann::json& config, AugmentOptions* options);
+nlohmann::json AugmentConfigJson(const AugmentOptions& options);
+const char* StoreName(Store s);
+
+struct AugmentReport {
+  std::filesystem::path out;
+  std::map<std::string, int> sequences;  // per split
+  int events = 0;
+  int dropped_occluded = 0;
+  std::map<int, int> events_histogram;  // events per sequence -> sequences
+  double seconds = 0;
+  uint64_t bytes = 0;  // of the split files written
+  nlohmann::json ToJson() const;
+};
+
+// What an augmented dataset folder is recognised by: only such a folder is replaced.
+const OutputKind& AugmentOutputKind();
+
+AugmentReport Augment(const AugmentOptions& options);
+
+}  // namespace avd::augment

@@ -1,0 +1,132 @@
+// AugmentOptions: its one table of config knobs (augment.json,
+// schemas/augment-config.schema.json), and the rules across fields.
+#include <cstdint>
+#include <limits>
+
+#include "libavd/augment/augment.h"
+#include "libavd/core/error.h"
+
+namespace avd::augment {
+using nlohmann::json;
+
+namespace {
+constexpr const char* kOptions = "augment.options";
+using O = AugmentOptions;
+using options::Above;
+using options::In;
+
+void PlacementKnobs(options::Table<O>& t) {
+  const options::Range px = In(-4096, 4096);
+  t.Whole(
+       "seed", [](O & o) -> auto& { return o.seed; }, In(0, std::numeric_limits<int64_t>::max()),
+       "the seed of every draw (bases, sources, placements)")
+      .Flag("--seed");
+  t.Custom(
+      "events", options::ArraySchema(options::NumberSchema(In(1, 64), true), 2, 2),
+      [](const json& j, O& o) {
+        o.events_min = j.at(0).get<int>();
+        o.events_max = j.at(1).get<int>();
+      },
+      [](const O& o) {
+        return json::array({o.events_min, o.events_max});
+      },
+      "events per augmented sequence, [min, max] (the base's and the pasted objects')");
+  t.OneOf(
+       "store", [](O & o) -> auto& { return o.store_name; }, {"delta", "full"},
+       "delta: patches and sounds over a reference to the base; full: whole frames and audio")
+      .Flag("--store");
+  t.Pair(
+      "placement/dx_px", [](O & o) -> auto& { return o.dx_min_px; },
+      [](O & o) -> auto& { return o.dx_max_px; }, px,
+      "horizontal shift of a pasted object, drawn in [min, max] pixels");
+  t.Pair(
+      "placement/dy_px", [](O & o) -> auto& { return o.dy_min_px; },
+      [](O & o) -> auto& { return o.dy_max_px; }, px, "vertical shift of a pasted object");
+  t.Pair(
+      "placement/scale", [](O & o) -> auto& { return o.scale_min; },
+      [](O & o) -> auto& { return o.scale_max; }, In(0.25, 4),
+      "size jitter of a pasted object ([0.8, 1.25] for the paper's; [1, 1]: none)");
+  t.Whole(
+      "placement/margin_frames", [](O & o) -> auto& { return o.margin_frames; }, In(0, 10000),
+      "a pasted contact stays this many frames inside the sequence");
+  t.Number(
+      "placement/min_gap_s", [](O & o) -> auto& { return o.min_gap_s; }, In(0, 10),
+      "least time between two impacts of a sequence (sound and contact)");
+  t.Whole(
+       "placement/feather_px", [](O & o) -> auto& { return o.feather_px; }, In(0, 64),
+       "0: hard mask; else alpha ramps over this many pixels inside the mask")
+      .Flag("--feather-px");
+}
+
+void SoundKnobs(options::Table<O>& t) {
+  const options::Range s = Above(0, 10);
+  t.Number(
+      "sound/fade_in_s", [](O & o) -> auto& { return o.fade_in_s; }, s,
+      "the cut starts this long before the onset, faded in");
+  t.Number(
+      "sound/fade_out_s", [](O & o) -> auto& { return o.fade_out_s; }, s,
+      "fade-out at the cut's end");
+  t.Number(
+      "sound/min_s", [](O & o) -> auto& { return o.min_sound_s; }, s,
+      "the cut lasts at least this long after the onset");
+  t.Number(
+      "sound/max_s", [](O & o) -> auto& { return o.max_sound_s; }, s, "and at most this long");
+  t.Number(
+      "sound/decay_ratio", [](O & o) -> auto& { return o.decay_ratio; }, Above(0, 1000),
+      "the sound has decayed when its 5 ms RMS is under this times the background's");
+  t.Whole(
+      "occlusion/min_visible_px", [](O & o) -> auto& { return o.min_visible_px; }, In(0, 1 << 24),
+      "a covered object with fewer pixels left at its contact frame is dropped from the labels");
+  t.Number(
+      "occlusion/min_visible_share", [](O & o) -> auto& { return o.min_visible_share; }, In(0, 1),
+      "... or with less than this share of its own mask left");
+  t.Whole(
+      "compression/level", [](O & o) -> auto& { return o.compression_level; }, In(0, 12),
+      "deflate level of the written datasets (0 stores raw)");
+}
+
+options::Table<O> MakeTable() {
+  options::Table<O> t(kOptions, "avd-augment config (augment.json)",
+                      "https://fbdepth.example/schemas/augment-config.schema.json");
+  PlacementKnobs(t);
+  SoundKnobs(t);
+  return t;
+}
+}  // namespace
+
+const options::Table<AugmentOptions>& AugmentOptionTable() {
+  static const options::Table<AugmentOptions> t = MakeTable();
+  return t;
+}
+
+const char* StoreName(Store s) { return s == Store::kFull ? "full" : "delta"; }
+
+void ApplyAugmentConfig(const json& config, AugmentOptions* o) {
+  AugmentOptionTable().Apply(config, o, "augment config");
+  o->store = o->store_name == "full" ? Store::kFull : Store::kDelta;
+}
+
+json AugmentConfigJson(const AugmentOptions& o) {
+  AugmentOptions copy = o;
+  copy.store_name = StoreName(o.store);
+  return AugmentOptionTable().ToJson(copy);
+}
+
+void AugmentOptions::Check() const {
+  AugmentOptions copy = *this;
+  copy.store_name = StoreName(store);
+  AugmentOptionTable().Check(copy);
+  auto usage = [](const std::string& m) { throw Error(kOptions, m, ErrorKind::kUsage); };
+  if (dataset.empty()) usage("--dataset is required");
+  if (out.empty()) usage("--out is required");
+  if (count < 1) usage(StrCat("--count must be at least 1, not ", count));
+  if (events_min > events_max)
+    usage(StrCat("events: min ", events_min, " is more than max ", events_max));
+  if (events_min < 2)
+    usage(StrCat("events: min ", events_min, ": a multi-collision sequence has at least 2"));
+  if (dx_min_px > dx_max_px || dy_min_px > dy_max_px || scale_min > scale_max)
+    usage("placement: each [min, max] must have min <= max");
+  if (jobs < 0) usage(StrCat("--jobs must be 0 (one per core) or more, not ", jobs));
+}
+
+}  // namespace avd::augment

@@ -1,0 +1,220 @@
+#include "libavd/augment/plan.h"
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+
+#include "libavd/core/error.h"
+#include "libavd/core/splitmix.h"
+
+namespace avd::augment {
+using nlohmann::json;
+namespace {
+constexpr const char* kComponent = "augment.plan";
+
+// The draw stream of one augmented sequence.
+class Draws {
+ public:
+  explicit Draws(uint64_t seed) : state_(seed) {}
+  uint64_t Next() { return SplitMix64(&state_); }
+  double Uniform() { return static_cast<double>(Next() >> 11) * 0x1.0p-53; }  // [0, 1)
+  int Int(int lo, int hi) {                                                   // [lo, hi]
+    return lo + static_cast<int>(Next() % static_cast<uint64_t>(hi - lo + 1));
+  }
+  double In(double lo, double hi) { return lo == hi ? lo : lo + (hi - lo) * Uniform(); }
+
+ private:
+  uint64_t state_;
+};
+
+int64_t AttrInt(const json& a, const char* key, int64_t fallback) {
+  return a.contains(key) && a[key].is_number() ? a[key].get<int64_t>() : fallback;
+}
+
+// The times of the sequence's impacts so far (contact, sound).
+struct Impact {
+  double t_video_s, t_audio_s;
+};
+
+bool FarFromAll(const std::vector<Impact>& have, const Impact& x, double gap_s) {
+  for (const Impact& h : have) {
+    if (std::abs(h.t_video_s - x.t_video_s) < gap_s || std::abs(h.t_audio_s - x.t_audio_s) < gap_s)
+      return false;
+  }
+  return true;
+}
+
+// A placement of source `s` into base `b`, or false when the draw does not fit: the contacts
+// inside the margins, each contact's box inside the frame, each sound inside the audio and every
+// impact min_gap_s from the others.
+bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, Draws& d,
+              std::vector<Impact>* impacts, PastePlan* p) {
+  int lo_fe = 1 << 30, hi_fs = -1;
+  for (const auto& e : s.events) {
+    lo_fe = std::min(lo_fe, e.frame_e);
+    hi_fs = std::max(hi_fs, e.frame_s);
+  }
+  const int tb = static_cast<int>(b.pts_s.size());
+  const int lo = o.margin_frames - lo_fe, hi = tb - 1 - o.margin_frames - hi_fs;
+  if (lo > hi) return false;
+  p->where.shift_frames = d.Int(lo, hi);
+  p->where.offset_px = cv::Point2d(std::round(d.In(o.dx_min_px, o.dx_max_px)),
+                                   std::round(d.In(o.dy_min_px, o.dy_max_px)));
+  p->where.scale = d.In(o.scale_min, o.scale_max);
+  const cv::Rect first = s.events.front().bbox;
+  p->where.center_px = cv::Point2d(first.x + first.width / 2.0, first.y + first.height / 2.0);
+  p->shift_s.clear();
+  std::vector<Impact> mine;
+  for (const auto& e : s.events) {
+    if (e.bbox.empty()) return false;
+    const cv::Point2d tl = p->where.Map(cv::Point2d(e.bbox.x, e.bbox.y));
+    const cv::Point2d br = p->where.Map(cv::Point2d(e.bbox.br().x, e.bbox.br().y));
+    if (tl.x < 1 || tl.y < 1 || br.x > b.width - 1 || br.y > b.height - 1) return false;
+    const int to = e.frame_e + p->where.shift_frames;  // inside [margin, T - 1 - margin]
+    const double shift = b.pts_s[static_cast<size_t>(to)] - s.pts_s[static_cast<size_t>(e.frame_e)];
+    const Impact x{e.t_video_s + shift, e.t_audio_s + shift};
+    const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
+    if (at < o.fade_in_s * b.audio_rate + 1 ||
+        at > static_cast<double>(b.audio_samples) - o.min_sound_s * b.audio_rate)
+      return false;
+    if (!FarFromAll(*impacts, x, o.min_gap_s) || !FarFromAll(mine, x, o.min_gap_s)) return false;
+    mine.push_back(x);
+    p->shift_s.push_back(shift);
+  }
+  impacts->insert(impacts->end(), mine.begin(), mine.end());
+  return true;
+}
+
+uint64_t SeedOf(uint64_t seed, const std::string& split, int index) {
+  const uint64_t code = split == "train" ? 1 : split == "val" ? 2 : 3;
+  uint64_t s = SplitMix64Of(seed);
+  s = SplitMix64Of(s ^ code);
+  return SplitMix64Of(s ^ static_cast<uint64_t>(index));
+}
+
+// Tries to fill one base with sources up to `want` events.
+bool FillBase(const SourceSplit& sp, const AugmentOptions& o, int want, Draws& d,
+              SequencePlan* plan) {
+  const SourceSeq& b = sp.seqs[plan->base];
+  std::vector<Impact> impacts;
+  for (const auto& e : b.events) impacts.push_back({e.t_video_s, e.t_audio_s});
+  plan->events = static_cast<int>(b.events.size());
+  plan->pastes.clear();
+  std::vector<size_t> used = {plan->base};
+  for (int attempt = 0; attempt < 64 && plan->events < want; ++attempt) {
+    const size_t si = static_cast<size_t>(d.Int(0, static_cast<int>(sp.seqs.size()) - 1));
+    const SourceSeq& s = sp.seqs[si];
+    if (std::find(used.begin(), used.end(), si) != used.end()) continue;
+    if (plan->events + static_cast<int>(s.events.size()) > o.events_max) continue;
+    if (s.width != b.width || s.height != b.height || s.audio_rate != b.audio_rate) continue;
+    PastePlan p;
+    p.source = si;
+    if (!TryPlace(b, s, o, d, &impacts, &p)) continue;
+    used.push_back(si);
+    plan->pastes.push_back(p);
+    plan->events += static_cast<int>(s.events.size());
+  }
+  return plan->events >= o.events_min && plan->events <= o.events_max;
+}
+}  // namespace
+
+SourceSplit LoadSourceSplit(const std::filesystem::path& dataset, const std::string& split) {
+  SourceSplit sp;
+  sp.name = split;
+  sp.reader = std::make_unique<dataset::SplitReader>(dataset, split);
+  std::map<std::string, std::vector<dataset::EventRecord>> by_seq;
+  for (auto& e : sp.reader->Events()) {
+    if (e.truth) by_seq[e.sequence].push_back(e);
+  }
+  for (const std::string& id : sp.reader->ids()) {
+    SourceSeq q;
+    q.id = id;
+    q.attrs = sp.reader->Attrs(id);
+    if (q.attrs.value("store", "") == "delta") {
+      throw Error(kComponent, StrCat(sp.reader->path().string(), ": sequence ", id,
+                                     " is itself augmented: augment from a dataset of "
+                                     "avd-build (raw sequences)"));
+    }
+    if (AttrInt(q.attrs, "has_masks", 0) != 1) {
+      ++sp.without_masks;
+      continue;
+    }
+    auto it = by_seq.find(id);
+    if (it == by_seq.end()) {
+      ++sp.without_events;
+      continue;
+    }
+    q.events = it->second;
+    std::sort(q.events.begin(), q.events.end(),
+              [](const auto& x, const auto& y) { return x.t_audio_s < y.t_audio_s; });
+    q.pts_s = sp.reader->Pts(id);
+    q.width = static_cast<int>(AttrInt(q.attrs, "width", 0));
+    q.height = static_cast<int>(AttrInt(q.attrs, "height", 0));
+    q.audio_rate = static_cast<int>(AttrInt(q.attrs, "audio_rate", 0));
+    q.audio_samples = AttrInt(q.attrs, "audio_samples", 0);
+    q.audio_t0_s = q.attrs.value("audio_t0_s", 0.0);
+    sp.seqs.push_back(std::move(q));
+  }
+  return sp;
+}
+
+SequencePlan PlanSequence(const SourceSplit& sp, int index, const AugmentOptions& o) {
+  SequencePlan plan;
+  plan.split = sp.name;
+  plan.index = index;
+  char id[64];
+  std::snprintf(id, sizeof(id), "aug.%s.%06d", sp.name.c_str(), index);
+  plan.id = id;
+  plan.seed = SeedOf(o.seed, sp.name, index);
+  Draws d(plan.seed);
+  if (sp.seqs.size() < 2) {
+    throw Error(kComponent, StrCat("split ", sp.name, ": ", sp.seqs.size(),
+                                   " usable sequence(s) (with masks and truth events); a paste "
+                                   "needs a base and a source from the same split"));
+  }
+  for (int tries = 0; tries < 200; ++tries) {
+    const int want = d.Int(o.events_min, o.events_max);
+    plan.base = static_cast<size_t>(d.Int(0, static_cast<int>(sp.seqs.size()) - 1));
+    if (static_cast<int>(sp.seqs[plan.base].events.size()) >= want) continue;
+    if (FillBase(sp, o, want, d, &plan)) return plan;
+  }
+  throw Error(kComponent,
+              StrCat("split ", sp.name, ": could not make ", plan.id, " with ", o.events_min, "-",
+                     o.events_max,
+                     " events in 200 tries (sources do not fit the bases' frames "
+                     "and margins, or their impacts crowd each other: try fewer events, a "
+                     "smaller margin_frames or min_gap_s)"));
+}
+
+json SequencePlan::Draws(const SourceSplit& sp) const {
+  json list = json::array();
+  for (const PastePlan& p : pastes) {
+    list.push_back({{"source", sp.seqs[p.source].id},
+                    {"shift_frames", p.where.shift_frames},
+                    {"dx_px", p.where.offset_px.x},
+                    {"dy_px", p.where.offset_px.y},
+                    {"scale", p.where.scale},
+                    {"shift_s", p.shift_s}});
+  }
+  return {{"seed", seed}, {"base", sp.seqs[base].id}, {"pastes", list}};
+}
+
+std::vector<int> SplitCounts(const std::vector<const SourceSplit*>& splits, int count) {
+  size_t total = 0;
+  for (const SourceSplit* s : splits) total += s->seqs.size();
+  std::vector<int> out(splits.size(), 0);
+  if (total == 0) return out;
+  std::vector<std::pair<double, size_t>> rest;
+  int given = 0;
+  for (size_t i = 0; i < splits.size(); ++i) {
+    const double share = static_cast<double>(count) * splits[i]->seqs.size() / total;
+    out[i] = static_cast<int>(std::floor(share));
+    given += out[i];
+    rest.emplace_back(share - out[i], i);
+  }
+  std::stable_sort(rest.begin(), rest.end(), [](auto& x, auto& y) { return x.first > y.first; });
+  for (size_t k = 0; given < count; ++k, ++given) ++out[rest[k % rest.size()].second];
+  return out;
+}
+
+}  // namespace avd::augment

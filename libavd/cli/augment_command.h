@@ -1,0 +1,23 @@
+// avd-augment: multi-collision sequences cut and pasted from an AVD dataset (docs/augment.md).
+#pragma once
+
+#include <CLI/CLI.hpp>
+#include <ostream>
+#include <string>
+
+#include "libavd/augment/augment.h"
+#include "libavd/cli/parse.h"
+
+namespace avd::cli {
+
+struct AugmentCommandOptions {
+  augment::AugmentOptions augment;
+  std::string dataset, out, config, events;
+  bool json = false;
+  TableFlags knobs;  // --seed, --store, --feather-px from the table
+};
+
+void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* options);
+int RunAugment(AugmentCommandOptions& options, std::ostream& out);
+
+}  // namespace avd::cli

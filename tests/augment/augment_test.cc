@@ -1,0 +1,247 @@
+// avd-augment on the 20-clip synthetic dataset (CTest fixture dataset20), checked against the
+// source's exact truth.
+#include "libavd/augment/augment.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <cmath>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
+#include <set>
+
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/paths.h"
+#include "libavd/dataset/reader.h"
+#include "support/test_support.h"
+
+namespace avd::augment {
+namespace {
+using nlohmann::json;
+namespace fs = std::filesystem;
+
+class AugmentTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    // The CTest fixtures: dataset20 (avd-build), and avd-augment's delta and full runs of it
+    // with Options()'s settings (fixture_augment20_delta, fixture_augment20_full).
+    source_ = test::FixturePath("dataset20");
+    delta_ = test::FixturePath("augment20-delta");
+    full_ = test::FixturePath("augment20-full");
+    for (const fs::path& p : {source_, delta_, full_}) {
+      ASSERT_TRUE(!p.empty() && fs::exists(p / "dataset.json"))
+          << "needs the CTest fixtures dataset20 and augment20 (run through ctest)";
+    }
+    dir_ = new test::TempDir;
+  }
+  static void TearDownTestSuite() { delete dir_; }
+
+  static AugmentOptions Options(const fs::path& out, Store store) {
+    AugmentOptions o;
+    o.dataset = source_;
+    o.out = out;
+    o.count = 8;  // as the fixtures' command lines (tests/CMakeLists.txt)
+    o.seed = 3;
+    o.store = store;
+    o.jobs = 2;
+    o.progress = false;
+    return o;
+  }
+  static fs::path Run(const std::string& name, Store store) {
+    return Augment(Options(*dir_ / name, store)).out;
+  }
+  static std::vector<std::string> Splits() { return {"train", "val", "test"}; }
+
+  static inline test::TempDir* dir_ = nullptr;
+  static inline fs::path source_, delta_, full_;
+};
+
+TEST_F(AugmentTest, DeltaComposesToTheBytesOfTheFullCopy) {
+  int seen = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader d(delta_, split), f(full_, split);
+    ASSERT_EQ(d.ids(), f.ids());
+    for (const std::string& id : d.ids()) {
+      ASSERT_TRUE(d.IsDelta(id));
+      ASSERT_FALSE(f.IsDelta(id));
+      const dataset::SequenceData a = d.Read(id), b = f.Read(id);
+      ASSERT_EQ(a.frames_rgb.size(), b.frames_rgb.size());
+      for (size_t i = 0; i < a.frames_rgb.size(); ++i) {
+        ASSERT_EQ(cv::norm(a.frames_rgb[i], b.frames_rgb[i], cv::NORM_INF), 0) << id << " " << i;
+        ASSERT_EQ(cv::norm(a.masks[i], b.masks[i], cv::NORM_INF), 0) << id << " " << i;
+      }
+      EXPECT_EQ(a.audio, b.audio) << id;  // float for float
+      EXPECT_EQ(a.pts_s, b.pts_s);
+      const auto ma = d.Masks(id, 100, 120), mb = f.Masks(id, 100, 120);
+      ASSERT_EQ(ma.size(), mb.size());
+      for (const auto& [k, m] : ma) EXPECT_EQ(cv::norm(m, mb.at(k), cv::NORM_INF), 0);
+      ++seen;
+    }
+    EXPECT_EQ(d.Events(), f.Events());
+  }
+  EXPECT_EQ(seen, 8);  // --count is reached exactly
+}
+
+TEST_F(AugmentTest, BasesAndSourcesComeFromTheSequenceSplit) {
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader src(source_, split), d(delta_, split);
+    const std::set<std::string> here(src.ids().begin(), src.ids().end());
+    for (const std::string& id : d.ids()) {
+      const json a = d.Attrs(id);
+      EXPECT_TRUE(here.count(a["base_sequence"].get<std::string>())) << id;
+      const json sources = json::parse(a["paste_sources"].get<std::string>());
+      EXPECT_FALSE(sources.empty()) << id;
+      for (const json& s : sources) EXPECT_TRUE(here.count(s.get<std::string>())) << id << " " << s;
+      EXPECT_EQ(a["split"], split);
+    }
+  }
+}
+
+// The pasted event of label `label` in sequence `a`: its source's events and the draw.
+struct Draw {
+  std::string source;
+  int shift_frames = 0;
+  double dx = 0, dy = 0;
+  std::vector<double> shift_s;
+};
+Draw DrawOf(const json& attrs, int label) {
+  const json p = json::parse(attrs["paste_draws"].get<std::string>())["pastes"][label - 2];
+  return {p["source"], p["shift_frames"], p["dx_px"], p["dy_px"],
+          p["shift_s"].get<std::vector<double>>()};
+}
+
+TEST_F(AugmentTest, PastedEventsKeepTheirLightToSoundDelayAndTheirSoundIsTheSources) {
+  int pasted = 0, heard = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader src(source_, split), d(delta_, split);
+    std::map<std::string, std::vector<dataset::EventRecord>> src_events;
+    for (const auto& e : src.Events()) src_events[e.sequence].push_back(e);
+    const std::vector<dataset::EventRecord> all = d.Events();
+    for (const dataset::EventRecord& e : all) {
+      if (e.mask_label < 2) continue;
+      const json a = d.Attrs(e.sequence);
+      const Draw w = DrawOf(a, e.mask_label);
+      // The source event it came from: shifted exactly by its draw, in video and audio alike.
+      const dataset::EventRecord* from = nullptr;
+      size_t j = 0;
+      auto evs = src_events.at(w.source);
+      std::sort(evs.begin(), evs.end(),
+                [](const auto& x, const auto& y) { return x.t_audio_s < y.t_audio_s; });
+      for (size_t k = 0; k < evs.size(); ++k) {
+        if (evs[k].frame_e + w.shift_frames == e.frame_e) {
+          from = &evs[k];
+          j = k;
+        }
+      }
+      ASSERT_NE(from, nullptr) << e.sequence << " label " << e.mask_label;
+      EXPECT_DOUBLE_EQ(e.t_video_s - from->t_video_s, w.shift_s[j]);
+      EXPECT_NEAR((e.t_audio_s - e.t_video_s) - (from->t_audio_s - from->t_video_s), 0, 1e-12);
+      EXPECT_EQ(e.range_m, from->range_m);
+      ++pasted;
+      // The sound: composed minus base equals the source's samples from the onset on (whole
+      // sample shifts here: 240 fps frames are 200 samples), where no other pasted object's
+      // sound (up to max_s = 0.4 s long) is still ringing.
+      bool alone = true;
+      for (const dataset::EventRecord& o : all) {
+        if (o.sequence == e.sequence && o.mask_label >= 2 && o.mask_label != e.mask_label &&
+            o.t_audio_s > e.t_audio_s - 0.4 && o.t_audio_s < e.t_audio_s + 0.011)
+          alone = false;
+      }
+      if (!alone) continue;
+      const dataset::SequenceData mix = d.Read(e.sequence, false, false);
+      const dataset::SequenceData base = src.Read(a["base_sequence"], false, false);
+      const dataset::SequenceData orig = src.Read(w.source, false, false);
+      const auto on_new = std::llround((e.t_audio_s - mix.audio_t0_s) * mix.audio_rate);
+      const auto on_src = std::llround((from->t_audio_s - orig.audio_t0_s) * orig.audio_rate);
+      const float scale = static_cast<float>(a["audio_scale"].get<double>());
+      double worst = 0, peak = 0;
+      for (int k = 0; k < 480; ++k) {
+        const double got = mix.audio[size_t(on_new + k)] / scale - base.audio[size_t(on_new + k)];
+        worst = std::max(worst, std::abs(got - orig.audio[size_t(on_src + k)]));
+        peak = std::max(peak, double(std::abs(orig.audio[size_t(on_src + k)])));
+      }
+      EXPECT_LT(worst, 1e-5 + 1e-5 * peak) << e.sequence << " label " << e.mask_label;
+      ++heard;
+    }
+  }
+  EXPECT_GT(pasted, 4);
+  EXPECT_GT(heard, 2);
+}
+
+TEST_F(AugmentTest, PastedMasksAreTheShiftedSourceMasks) {
+  int checked = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader src(source_, split), d(delta_, split);
+    for (const dataset::EventRecord& e : d.Events()) {
+      if (e.mask_label < 2) continue;
+      const Draw w = DrawOf(d.Attrs(e.sequence), e.mask_label);
+      const cv::Mat got = d.Masks(e.sequence, e.frame_e, e.frame_e).at(e.frame_e) == e.mask_label;
+      const cv::Mat from =
+          src.Masks(w.source, e.frame_e - w.shift_frames, e.frame_e - w.shift_frames)
+              .begin()
+              ->second > 0;
+      cv::Mat want = cv::Mat::zeros(from.size(), CV_8U);
+      const cv::Mat shift = (cv::Mat_<double>(2, 3) << 1, 0, w.dx, 0, 1, w.dy);
+      cv::warpAffine(from, want, shift, from.size(), cv::INTER_NEAREST);
+      // Never outside the moved source mask; all of it unless a later object covers a part.
+      EXPECT_EQ(cv::countNonZero(got & ~want), 0) << e.sequence;
+      const cv::Mat later = d.Masks(e.sequence, e.frame_e, e.frame_e).at(e.frame_e) > e.mask_label;
+      if (cv::countNonZero(later & want) == 0) {
+        EXPECT_EQ(cv::countNonZero(want & ~got), 0) << e.sequence << " label " << e.mask_label;
+        ++checked;
+      }
+    }
+  }
+  EXPECT_GT(checked, 2);
+}
+
+TEST_F(AugmentTest, TheSameSeedGivesTheSameBytesAndTheCardSaysWhatWasDone) {
+  // Twice to one folder (the second run replaces the first: a previous avd-augment output).
+  const fs::path once = Run("again", Store::kDelta);
+  std::map<std::string, std::string> first;
+  for (const char* f : {"train.h5", "val.h5", "test.h5"}) first[f] = Sha256File(once / f);
+  const fs::path again = Run("again", Store::kDelta);
+  for (const char* f : {"train.h5", "val.h5", "test.h5"})
+    EXPECT_EQ(Sha256File(again / f), first[f]) << f;
+  const json card = json::parse(ReadFile(delta_ / "dataset.json"));
+  EXPECT_EQ(card["tool"]["name"], "avd-augment");
+  const json& aug = card["augment"];
+  EXPECT_EQ(aug["seed"], 3);
+  EXPECT_EQ(aug["store"], "delta");
+  EXPECT_EQ(aug["source_dataset_sha256"], Sha256File(source_ / "dataset.json"));
+  int total = 0, in_hist = 0;
+  for (const auto& [split, n] : aug["sequences"].items()) total += n.get<int>();
+  for (const auto& [k, n] : aug["events_histogram"].items()) in_hist += n.get<int>();
+  EXPECT_EQ(total, 8);
+  EXPECT_EQ(in_hist, 8);
+  // A delta is a few percent of the frames it stands for.
+  uintmax_t delta_bytes = 0, full_bytes = 0;
+  for (const char* f : {"train.h5", "val.h5", "test.h5"}) {
+    delta_bytes += fs::file_size(delta_ / f);
+    full_bytes += fs::file_size(full_ / f);
+  }
+  EXPECT_LT(delta_bytes * 10, full_bytes);
+}
+
+TEST_F(AugmentTest, AChangedBaseIsRefusedOnRead) {
+  const fs::path copy = *dir_ / "copy";
+  fs::create_directories(copy);
+  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
+    fs::copy_file(source_ / f, copy / f);
+  AugmentOptions o = Options(*dir_ / "of-copy", Store::kDelta);
+  o.dataset = copy;
+  o.count = 2;
+  const fs::path out = Augment(o).out;
+  const dataset::SplitReader before(out, "train");
+  ASSERT_FALSE(before.ids().empty());
+  EXPECT_NO_THROW(before.Read(before.ids()[0], false, false));
+  // The base file is no longer what was augmented: every read of a delta over it is refused.
+  fs::copy_file(source_ / "val.h5", copy / "train.h5", fs::copy_options::overwrite_existing);
+  const dataset::SplitReader after(out, "train");
+  EXPECT_THROW(after.Read(after.ids()[0]), Error);
+}
+
+}  // namespace
+}  // namespace avd::augment
