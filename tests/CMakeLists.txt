@@ -121,7 +121,7 @@ foreach(store delta full)
   set_tests_properties(fixture_augment20_${store} PROPERTIES FIXTURES_SETUP augment20
                        FIXTURES_REQUIRED dataset20 TIMEOUT ${AVD_TEST_TIMEOUT})
 endforeach()
-avd_add_test(augment_tests SOURCES augment/paste_test.cc augment/augment_test.cc
+avd_add_test(augment_tests SOURCES augment/paste_test.cc augment/augment_test.cc augment/pairs_test.cc
              DEPS avd_augment opencv_imgproc
              PROPERTIES FIXTURES_REQUIRED augment20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(augment_tests avd-augment)

@@ -31,11 +31,9 @@ void PrintReport(const augment::AugmentReport& r, bool as_json, std::ostream& ou
 
 void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
   augment::AugmentOptions& a = o->augment;
-  app.add_option("--dataset", o->dataset, "Source AVD dataset (avd-build's)")->required();
-  app.add_option("--out", o->out, "Augmented dataset folder to write (replaced whole at the end)")
-      ->required();
+  app.add_option("--dataset", o->dataset, "Source AVD dataset (avd-build's)");
+  app.add_option("--out", o->out, "Augmented dataset folder to write (replaced whole at the end)");
   app.add_option("--count", a.count, "Augmented sequences to make, over the splits")
-      ->required()
       ->check(WholeIn(1, 100000000));
   o->knobs.Add(app, augment::AugmentOptionTable().Fields(), augment::AugmentConfigJson(a));
   app.add_option("--events", o->events, "Events per sequence MIN:MAX (default 2:4)");
@@ -56,10 +54,64 @@ void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
       "always come from the same split. Exit codes: 0 ok, 1 failure, 2 usage.\n\n"
       "Examples:\n"
       "  avd-augment --dataset avd --out avd-aug --count 1000 --seed 1\n"
-      "  avd-augment --dataset avd --out avd-aug --count 200 --events 2:3 --store full\n");
+      "  avd-augment --dataset avd --out avd-aug --count 200 --events 2:3 --store full\n"
+      "  avd-augment pairs --dataset avd-aug --out pairs --per-sequence 40\n");
+  augment::PairsOptions& p = o->pairs;
+  o->pairs_cmd = app.add_subcommand(
+      "pairs", "Cut the 66.7 ms audio + 20-frame positive/negative event pairs (an index table)");
+  o->pairs_cmd
+      ->add_option("--dataset", o->pairs_dataset,
+                   "AVD dataset (avd-build's or "
+                   "avd-augment's)")
+      ->required();
+  o->pairs_cmd->add_option("--out", o->pairs_out, "Pairs folder to write (pairs.h5, pairs.json)")
+      ->required();
+  o->pairs_cmd->add_option("--per-sequence", p.per_sequence, "Pairs per sequence (default 40)")
+      ->check(WholeIn(1, 100000));
+  o->pairs_cmd->add_option("--neg-ratio", p.neg_ratio, "Negatives per positive (default 1.0)")
+      ->check(RealIn(0, 1000));
+  o->pairs_cmd
+      ->add_option("--hard-share", p.hard_share,
+                   "Share of the negatives that are hard (default 0.5)")
+      ->check(RealIn(0, 1));
+  o->pairs_cmd->add_option("--frames", p.frames, "Frames per pair (default 20)")
+      ->check(WholeIn(1, 1000));
+  o->pairs_cmd
+      ->add_option("--frame-step", p.frame_step,
+                   "Spacing of a pair's frames (default 1: consecutive)")
+      ->check(WholeIn(1, 1000));
+  o->pairs_cmd->add_option("--seed", p.seed, "Seed of the draws (default 0)");
+  o->pairs_cmd->add_flag("--materialize", p.materialize,
+                         "Also write the cut frames, masks and audio, one pair per chunk");
+  o->pairs_cmd->add_flag("--json", o->json, "Print a JSON report");
 }
 
 int RunAugment(AugmentCommandOptions& o, std::ostream& out) {
+  if (o.pairs_cmd && o.pairs_cmd->parsed()) {
+    augment::PairsOptions p = o.pairs;
+    p.dataset = o.pairs_dataset;
+    p.out = o.pairs_out;
+    const augment::PairsReport r = augment::MakePairs(p);
+    if (o.json) {
+      out << r.ToJson().dump() << "\n";
+    } else {
+      char secs[48];
+      std::snprintf(secs, sizeof(secs), "%.1f s", r.seconds);
+      out << "avd-augment pairs: " << r.pairs << " pairs";
+      for (const auto& [split, kinds] : r.counts) {
+        out << "; " << split;
+        for (const auto& [kind, n] : kinds) out << " " << kind << " " << n;
+      }
+      out << ", in " << secs << " -> " << r.out.string() << "\n";
+    }
+    return 0;
+  }
+  if (o.dataset.empty())
+    throw Error(kComponent, "--dataset DATASET is required", ErrorKind::kUsage);
+  if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
+  if (o.augment.count < 1)
+    throw Error(kComponent, "--count N (augmented sequences to make) is required",
+                ErrorKind::kUsage);
   augment::AugmentOptions a = o.augment;
   if (!o.config.empty()) {
     augment::ApplyAugmentConfig(ReadConfigFile(o.config), &a);

@@ -6,6 +6,7 @@
 #include <string>
 
 #include "libavd/augment/augment.h"
+#include "libavd/augment/pairs.h"
 #include "libavd/cli/parse.h"
 
 namespace avd::cli {
@@ -15,6 +16,9 @@ struct AugmentCommandOptions {
   std::string dataset, out, config, events;
   bool json = false;
   TableFlags knobs;  // --seed, --store, --feather-px from the table
+  CLI::App* pairs_cmd = nullptr;
+  augment::PairsOptions pairs;
+  std::string pairs_dataset, pairs_out;
 };
 
 void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* options);

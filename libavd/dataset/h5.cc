@@ -297,6 +297,20 @@ void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v
   }
 }
 
+void WriteTable(hid_t loc, const std::string& name, hid_t type, hsize_t n, const void* data,
+                int level) {
+  const hsize_t dims[1] = {n};
+  Handle space(Check(H5Screate_simple(1, dims, nullptr), "dataspace"));
+  Handle dcpl = Ocpl(H5P_DATASET_CREATE);
+  const hsize_t chunk[1] = {std::max<hsize_t>(1, std::min<hsize_t>(n, 16384))};
+  Check(H5Pset_chunk(dcpl.get(), 1, chunk), "H5Pset_chunk");
+  if (level > 0) Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(level)), "H5Pset_deflate");
+  Handle d(
+      Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
+            "dataset " + name));
+  if (n > 0) Check(H5Dwrite(d.get(), type, H5S_ALL, H5S_ALL, H5P_DEFAULT, data), "writing " + name);
+}
+
 void SetJsonAttr(hid_t obj, const std::string& name, const nlohmann::json& v) {
   if (v.is_string())
     SetAttr(obj, name, v.get<std::string>());

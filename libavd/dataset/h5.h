@@ -74,6 +74,11 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
 // A float32 [n] dataset in chunks of up to 64K samples (the last zero-padded to the chunk size),
 // deflated at `level`: the shape of every audio track of the dataset.
 void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v, int level);
+// A one-dimensional table of `n` records of `type` written in one go, chunked (up to 16K records a
+// chunk) and deflated at `level` through HDF5's own filter: large index tables (pairs) whose
+// fixed-size string columns are mostly padding.
+void WriteTable(hid_t loc, const std::string& name, hid_t type, hsize_t n, const void* data,
+                int level);
 // A small contiguous dataset written in one go.
 void WriteSmall(hid_t loc, const std::string& name, hid_t type, const std::vector<hsize_t>& dims,
                 const void* data);

@@ -217,8 +217,14 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
 std::map<int, cv::Mat> SplitReader::Frames(const std::string& id, int first, int last) const {
   std::map<int, cv::Mat> out;
   const std::string where = StrCat(path_.string(), ": sequence ", id);
-  if (IsDelta(id)) throw Error(kComponent, StrCat(where, ": Frames() of a delta sequence"));
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  if (IsDelta(id)) {
+    const Base b = BaseOf(id, ReadAttrs(g.get(), where));
+    out = b.reader->Frames(b.id, first, last);
+    const Delta d = ReadDelta(g.get(), where);
+    for (auto& [k, f] : out) ComposeFrame(d, k, &f);
+    return out;
+  }
   h5::Handle v = h5::OpenDataset(g.get(), "video");
   const auto d = FrameDims(v.get(), "video", 3, ReadPts(g.get(), where).size(), where);
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {

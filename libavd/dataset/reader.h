@@ -46,8 +46,8 @@ class SplitReader {
   // The masks of frames [first, last] that the sequence has (CV_8U 0/1), by frame index; none
   // when the dataset has no masks. Reads only those frames.
   std::map<int, cv::Mat> Masks(const std::string& id, int first, int last) const;
-  // The RGB frames [first, last] (CV_8UC3), by frame index; reads only those frames. Not for a
-  // delta sequence (Read composes those).
+  // The RGB frames [first, last] (CV_8UC3), by frame index; reads only those frames (of a delta
+  // sequence: those of its base, composed).
   std::map<int, cv::Mat> Frames(const std::string& id, int first, int last) const;
   std::vector<EventRecord> Events() const;
   // The file attributes' "format" and "split" were checked on open; this is "delta" or "full".
