@@ -2,8 +2,10 @@
 
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
+#include <set>
 
 #include "libavd/augment/paste.h"
 #include "libavd/augment/plan.h"
@@ -131,8 +133,7 @@ void KeepUnderFullScale(const std::vector<float>& base_audio, Delta* d) {
 
 // The attributes of the new sequence: the base's, with what makes it augmented.
 json SequenceAttrs(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
-                   const AugmentOptions& o, const std::string& base_file,
-                   const std::string& base_sha) {
+                   const AugmentOptions& o, const std::string& base_sha) {
   json a = sp.seqs[plan.base].attrs;
   json sources = json::array();
   for (const PastePlan& p : plan.pastes) sources.push_back(sp.seqs[p.source].id);
@@ -140,7 +141,6 @@ json SequenceAttrs(const SourceSplit& sp, const SequencePlan& plan, const Made& 
   a["augmented"] = 1;
   a["store"] = StoreName(o.store);
   a["base_sequence"] = sp.seqs[plan.base].id;
-  a["base_file"] = base_file;
   a["base_sha256"] = base_sha;
   a["paste_sources"] = sources.dump();
   a["paste_draws"] = plan.Draws(sp).dump();
@@ -172,11 +172,12 @@ void WriteEntry(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
   dataset::h5::FlushFile(f.get(), path);
 }
 
-// The source dataset as the card and the deltas name it.
+// The source dataset: its card, its files' hashes, its usable sequences.
 struct Source {
   fs::path dir;
   json card;
   std::string card_sha256;
+  json files = json::array();  // dataset.json and the split files: name, sha256, bytes
   std::vector<std::unique_ptr<SourceSplit>> splits;
   std::mutex mu;
   std::map<std::string, std::string> base_sha;  // split/id -> content hash
@@ -193,15 +194,98 @@ struct Source {
   }
 };
 
-json SourcesOf(const Source& src, const fs::path& out) {
-  json list = json::array();
+void LoadSource(const fs::path& dataset, Source* src) {
+  src->dir = fs::absolute(dataset).lexically_normal();
+  const fs::path card_path = src->dir / "dataset.json";
+  CheckRegularFile(card_path, kComponent);
+  src->card = avd::json::ParseFile(card_path);
+  src->card_sha256 = Sha256File(card_path);
   for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"}) {
-    const fs::path p = src.dir / f;
-    list.push_back({{"path", p.lexically_relative(out).string()},
-                    {"sha256", std::string(f) == "dataset.json" ? src.card_sha256 : Sha256File(p)},
-                    {"bytes", fs::file_size(p)}});
+    const fs::path p = src->dir / f;
+    src->files.push_back(
+        {{"name", f},
+         {"sha256", std::string(f) == "dataset.json" ? src->card_sha256 : Sha256File(p)},
+         {"bytes", fs::file_size(p)}});
   }
-  return list;
+  for (const char* name : {"train", "val", "test"})
+    src->splits.push_back(std::make_unique<SourceSplit>(LoadSourceSplit(src->dir, name)));
+}
+
+// What the card and a merge need beyond the sequences: what the run was made from and with.
+json RunInfo(const Source& src, const AugmentOptions& o, int without_masks) {
+  return {{"source_dir", src.dir.string()},
+          {"source_card", src.card},
+          {"source_card_sha256", src.card_sha256},
+          {"source_files", src.files},
+          {"source_without_masks", without_masks},
+          {"config", AugmentConfigJson(o)},
+          {"seed", o.seed},
+          {"count", o.count},
+          {"store", StoreName(o.store)}};
+}
+
+struct Tally {
+  std::map<std::string, int> sequences;
+  int events = 0, dropped = 0;
+  std::map<int, int> histogram;
+};
+
+// One sequence into the split files; its base_file is relative to the output folder.
+void AddSequence(dataset::SplitAssembler& assembler, json meta, const fs::path& entry,
+                 const json& run, const fs::path& out, Tally* tally) {
+  const std::string split = meta["split"];
+  meta["attrs"]["base_file"] = (fs::path(run["source_dir"].get<std::string>()) / (split + ".h5"))
+                                   .lexically_relative(out)
+                                   .string();
+  assembler.Add(meta, entry);
+  const int n = static_cast<int>(meta["events"].size());
+  tally->sequences[split] += 1;
+  tally->events += n;
+  tally->histogram[n] += 1;
+  tally->dropped += meta.value("dropped", 0);
+}
+
+// The card (the source's, with what this run made), and the folder swapped in.
+AugmentReport FinishOutput(dataset::SplitAssembler& assembler, const json& run, const Tally& t,
+                           const fs::path& out) {
+  const fs::path dir = run["source_dir"].get<std::string>();
+  json sources = json::array(), per_split = json::object(), hist = json::object();
+  for (const json& f : run["source_files"]) {
+    sources.push_back(
+        {{"path", (dir / f["name"].get<std::string>()).lexically_relative(out).string()},
+         {"sha256", f["sha256"]},
+         {"bytes", f["bytes"]}});
+  }
+  for (const char* name : {"train", "val", "test"})
+    per_split[name] = t.sequences.count(name) ? t.sequences.at(name) : 0;
+  for (const auto& [k, n] : t.histogram) hist[std::to_string(k)] = n;
+  json card = run["source_card"];
+  card["tool"] = {{"name", "avd-augment"}, {"version", VersionString()}};
+  card["config"] = run["config"];
+  card["sources"] = sources;
+  card["rejected"] = json::array();
+  card["augment"] = {{"source_dataset", dir.lexically_relative(out).string()},
+                     {"source_dataset_sha256", run["source_card_sha256"]},
+                     {"store", run["store"]},
+                     {"seed", run["seed"]},
+                     {"count", run["count"]},
+                     {"config", run["config"]},
+                     {"sequences", per_split},
+                     {"events_histogram", hist},
+                     {"dropped_occluded", t.dropped},
+                     {"source_without_masks", run["source_without_masks"]}};
+  const dataset::SplitAssembler::Result res = assembler.Finish(card);
+  AugmentReport rep;
+  rep.out = res.out;
+  rep.sequences = t.sequences;
+  rep.events = t.events;
+  rep.dropped_occluded = t.dropped;
+  rep.events_histogram = t.histogram;
+  for (const char* f : {"train.h5", "val.h5", "test.h5"}) {
+    std::error_code ec;
+    rep.bytes += fs::file_size(res.out / f, ec);
+  }
+  return rep;
 }
 }  // namespace
 
@@ -210,16 +294,18 @@ const OutputKind& AugmentOutputKind() {
   return k;
 }
 
+const OutputKind& AugmentShardOutputKind() {
+  static const OutputKind k{"avd-augment", "shard", "shard.json", "avd-augment-shard", ""};
+  return k;
+}
+
 json AugmentReport::ToJson() const {
   json hist = json::object();
   for (const auto& [k, n] : events_histogram) hist[std::to_string(k)] = n;
-  return {{"out", out.string()},
-          {"sequences", sequences},
-          {"events", events},
-          {"dropped_occluded", dropped_occluded},
-          {"events_histogram", hist},
-          {"seconds", seconds},
-          {"bytes", bytes}};
+  return {{"out", out.string()},      {"sequences", sequences},
+          {"events", events},         {"dropped_occluded", dropped_occluded},
+          {"events_histogram", hist}, {"seconds", seconds},
+          {"bytes", bytes},           {"shard", shard}};
 }
 
 namespace {
@@ -251,38 +337,23 @@ struct Job {
 };
 
 struct Done {
-  json meta;
+  json meta;  // split, attrs, events, dropped, order
   fs::path entry;
-  int dropped = 0;
 };
-}  // namespace
 
-AugmentReport Augment(const AugmentOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
-  o.Check();
-  std::vector<fs::path> inputs = {o.dataset};
-  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
-  const OutputTarget target(o.out, AugmentOutputKind(), inputs);
-  const fs::path& out = target.path();
-  Source src;
-  src.dir = fs::absolute(o.dataset).lexically_normal();
-  const fs::path card_path = src.dir / "dataset.json";
-  CheckRegularFile(card_path, kComponent);
-  src.card = avd::json::ParseFile(card_path);
-  src.card_sha256 = Sha256File(card_path);
-  for (const char* name : {"train", "val", "test"})
-    src.splits.push_back(std::make_unique<SourceSplit>(LoadSourceSplit(src.dir, name)));
+// Every augmented sequence of the run, planned (cheap: no pixel is read), in the output order.
+std::vector<Job> PlanAll(const Source& src, const AugmentOptions& o, int* without_masks) {
   std::vector<const SourceSplit*> usable;
-  int without_masks = 0;
+  *without_masks = 0;
   for (const auto& sp : src.splits) {
-    without_masks += sp->without_masks;
+    *without_masks += sp->without_masks;
     if (sp->seqs.size() >= 2) usable.push_back(sp.get());
   }
   if (usable.empty()) {
-    throw Error(kComponent, StrCat(o.dataset.string(),
+    throw Error(kComponent, StrCat(src.dir.string(),
                                    ": no split has two sequences with masks and truth "
                                    "events (",
-                                   without_masks,
+                                   *without_masks,
                                    " sequence(s) without masks): cut-and-paste "
                                    "needs the objects' masks (synthetic sessions have them)"));
   }
@@ -295,80 +366,184 @@ AugmentReport Augment(const AugmentOptions& o) {
       jobs.push_back(std::move(job));
     }
   }
-  // Entries are staged beside the output and joined in order.
-  const fs::path entries_base = fs::path(out.string() + ".entries");
-  RemoveStaleStages(entries_base);
-  const fs::path entries = StagingPath(entries_base);
-  fs::create_directories(entries);
-  struct Cleanup {
-    fs::path p;
-    ~Cleanup() {
-      std::error_code ec;
-      fs::remove_all(p, ec);
-    }
-  } cleanup{entries};
-  dataset::SplitAssembler assembler(out, StrCat("avd-augment ", VersionString()),
-                                    static_cast<int64_t>(jobs.size()), false);
-  AugmentReport rep;
-  Progress progress("avd-augment: sequences", static_cast<int64_t>(jobs.size()),
-                    o.progress && StderrIsTerminal());
+  return jobs;
+}
+
+// Makes the sequences of `todo` on the pool; `take` gets each in order.
+void MakeAll(Source& src, const std::vector<const Job*>& todo, const AugmentOptions& o,
+             const fs::path& entries, const std::function<void(Done&)>& take) {
+  Progress progress(o.shard_count > 0 ? "avd-augment: shard sequences" : "avd-augment: sequences",
+                    static_cast<int64_t>(todo.size()), o.progress && StderrIsTerminal());
   ParallelOrdered<Done>(
-      jobs.size(), ParallelOptions{.jobs = o.jobs},
+      todo.size(), ParallelOptions{.jobs = o.jobs},
       [&](size_t i) {
-        const Job& job = jobs[i];
+        const Job& job = *todo[i];
         const SourceSplit& sp = *job.split;
         const Made m = MakeOne(sp, job.plan, o);
-        const std::string base_file =
-            (src.dir / (sp.name + ".h5")).lexically_relative(out).string();
         Done d;
         d.entry = entries / (job.plan.id + ".h5");
-        WriteEntry(sp, job.plan, m, o, d.entry);
+        const fs::path tmp = entries / (job.plan.id + ".h5.partial");
+        WriteEntry(sp, job.plan, m, o, tmp);
+        fs::rename(tmp, d.entry);
         json events = json::array();
         for (const EventRecord& e : m.events) events.push_back(ToJson(e));
         d.meta = {{"split", sp.name},
-                  {"attrs", SequenceAttrs(sp, job.plan, m, o, base_file,
-                                          src.BaseSha(sp, sp.seqs[job.plan.base].id))},
-                  {"events", events}};
-        d.dropped = m.dropped;
+                  {"attrs",
+                   SequenceAttrs(sp, job.plan, m, o, src.BaseSha(sp, sp.seqs[job.plan.base].id))},
+                  {"events", events},
+                  {"dropped", m.dropped},
+                  {"order", job.plan.order}};
         return d;
       },
-      [&](size_t i, Outcome<Done>& r) {
-        Done& d = r.value();  // any failure stops the run: a partial dataset is no result
-        assembler.Add(d.meta, d.entry);
-        std::error_code ec;
-        fs::remove(d.entry, ec);
-        rep.sequences[jobs[i].split->name] += 1;
-        rep.events += static_cast<int>(d.meta["events"].size());
-        rep.events_histogram[static_cast<int>(d.meta["events"].size())] += 1;
-        rep.dropped_occluded += d.dropped;
+      [&](size_t, Outcome<Done>& r) {
+        take(r.value());  // any failure stops the run: a partial dataset is no result
         progress.Advance();
         return true;
       });
   progress.Finish();
-  json per_split = json::object(), hist = json::object();
-  for (const char* name : {"train", "val", "test"}) per_split[name] = rep.sequences[name];
-  for (const auto& [k, n] : rep.events_histogram) hist[std::to_string(k)] = n;
-  json card = src.card;
-  card["tool"] = {{"name", "avd-augment"}, {"version", VersionString()}};
-  card["config"] = AugmentConfigJson(o);
-  card["sources"] = SourcesOf(src, out);
-  card["rejected"] = json::array();
-  card["augment"] = {{"source_dataset", src.dir.lexically_relative(out).string()},
-                     {"source_dataset_sha256", src.card_sha256},
-                     {"store", StoreName(o.store)},
-                     {"seed", o.seed},
-                     {"count", o.count},
-                     {"config", AugmentConfigJson(o)},
-                     {"sequences", per_split},
-                     {"events_histogram", hist},
-                     {"dropped_occluded", rep.dropped_occluded},
-                     {"source_without_masks", without_masks}};
-  const dataset::SplitAssembler::Result res = assembler.Finish(card);
-  rep.out = res.out;
-  for (const char* f : {"train.h5", "val.h5", "test.h5"}) {
-    std::error_code ec;
-    rep.bytes += fs::file_size(res.out / f, ec);
+}
+}  // namespace
+
+AugmentReport Augment(const AugmentOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.Check();
+  const bool sharded = o.shard_count > 0;
+  std::vector<fs::path> inputs = {o.dataset};
+  inputs.insert(inputs.end(), o.also_read.begin(), o.also_read.end());
+  const OutputTarget target(o.out, sharded ? AugmentShardOutputKind() : AugmentOutputKind(),
+                            inputs);
+  const fs::path& out = target.path();
+  Source src;
+  LoadSource(o.dataset, &src);
+  int without_masks = 0;
+  const std::vector<Job> jobs = PlanAll(src, o, &without_masks);
+  const json run = RunInfo(src, o, without_masks);
+  std::vector<const Job*> todo;
+  for (const Job& j : jobs) {
+    if (!sharded ||
+        static_cast<int>(j.plan.order % static_cast<size_t>(o.shard_count)) == o.shard_index - 1)
+      todo.push_back(&j);
   }
+  AugmentReport rep;
+  if (sharded) {
+    // A shard folder: its entries and shard.json, joined by MergeAugmentShards.
+    std::error_code ec;
+    fs::remove_all(out / "entries", ec);
+    fs::create_directories(out / "entries");
+    json metas = json::array();
+    MakeAll(src, todo, o, out / "entries", [&](Done& d) {
+      d.meta["entry"] = d.entry.filename().string();
+      d.meta["entry_sha256"] = Sha256File(d.entry);
+      metas.push_back(std::move(d.meta));
+    });
+    const json shard = {
+        {"format", "avd-augment-shard"},           {"version", 1}, {"key", Sha256Hex(run.dump())},
+        {"shard", {o.shard_index, o.shard_count}}, {"run", run},   {"sequences", metas}};
+    WriteFileAtomic(out / "shard.json", shard.dump(2) + "\n");
+    rep.out = out;
+    rep.shard = true;
+    for (const json& m : metas) rep.sequences[m["split"].get<std::string>()] += 1;
+  } else {
+    // Entries are staged beside the output and joined in order.
+    const fs::path entries_base = fs::path(out.string() + ".entries");
+    RemoveStaleStages(entries_base);
+    const fs::path entries = StagingPath(entries_base);
+    fs::create_directories(entries);
+    struct Cleanup {
+      fs::path p;
+      ~Cleanup() {
+        std::error_code ec;
+        fs::remove_all(p, ec);
+      }
+    } cleanup{entries};
+    dataset::SplitAssembler assembler(out, StrCat("avd-augment ", VersionString()),
+                                      static_cast<int64_t>(todo.size()), false);
+    Tally tally;
+    MakeAll(src, todo, o, entries, [&](Done& d) {
+      AddSequence(assembler, d.meta, d.entry, run, out, &tally);
+      std::error_code ec;
+      fs::remove(d.entry, ec);
+    });
+    rep = FinishOutput(assembler, run, tally, out);
+  }
+  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return rep;
+}
+
+namespace {
+// The shard.json files of a merge, checked to be one whole run; the missing ones named.
+std::vector<json> ReadShards(const std::vector<fs::path>& shards) {
+  std::vector<json> docs;
+  std::set<int> seen;
+  int count = 0;
+  std::string key;
+  for (const fs::path& dir : shards) {
+    const fs::path sj = dir / "shard.json";
+    std::error_code ec;
+    if (!fs::exists(sj, ec))
+      throw Error(kComponent, StrCat(dir.string(), ": not an avd-augment shard (no shard.json)"));
+    json s = avd::json::ParseFile(sj);
+    if (s.value("format", "") != "avd-augment-shard" || s.value("version", 0) != 1)
+      throw Error(kComponent, StrCat(sj.string(),
+                                     ": not a shard of this avd-augment "
+                                     "(format avd-augment-shard version 1)"));
+    const int k = s["shard"][0], n = s["shard"][1];
+    if (key.empty()) {
+      key = s["key"];
+      count = n;
+    } else if (s["key"] != key || n != count) {
+      throw Error(kComponent, StrCat(sj.string(),
+                                     ": belongs to another run (other source, "
+                                     "config, seed, count or shard count)"));
+    }
+    if (!seen.insert(k).second)
+      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
+    s["dir"] = dir.string();
+    docs.push_back(std::move(s));
+  }
+  std::string missing;
+  for (int k = 1; k <= count; ++k) {
+    if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
+  }
+  if (!missing.empty()) throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
+  return docs;
+}
+}  // namespace
+
+AugmentReport MergeAugmentShards(const std::vector<fs::path>& shards, const fs::path& out_in,
+                                 bool progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
+  const std::vector<json> docs = ReadShards(shards);
+  const json& run = docs.front()["run"];
+  std::vector<fs::path> inputs = shards;
+  inputs.emplace_back(run["source_dir"].get<std::string>());
+  const OutputTarget target(out_in, AugmentOutputKind(), inputs);
+  std::vector<std::pair<const json*, fs::path>> seqs;
+  for (const json& s : docs) {
+    for (const json& m : s["sequences"])
+      seqs.emplace_back(
+          &m, fs::path(s["dir"].get<std::string>()) / "entries" / m["entry"].get<std::string>());
+  }
+  using Seq = std::pair<const json*, fs::path>;
+  std::sort(seqs.begin(), seqs.end(), [](const Seq& x, const Seq& y) {
+    return (*x.first)["order"].get<size_t>() < (*y.first)["order"].get<size_t>();
+  });
+  dataset::SplitAssembler assembler(target.path(), StrCat("avd-augment ", VersionString()),
+                                    static_cast<int64_t>(seqs.size()), progress);
+  Tally tally;
+  for (const auto& [m, entry] : seqs) {
+    if (Sha256File(entry) != (*m)["entry_sha256"].get<std::string>()) {
+      throw Error(kComponent, StrCat(entry.string(),
+                                     ": damaged shard entry (its SHA-256 differs "
+                                     "from shard.json's); run that shard again"));
+    }
+    json meta = *m;
+    meta.erase("entry");
+    meta.erase("entry_sha256");
+    AddSequence(assembler, meta, entry, run, target.path(), &tally);
+  }
+  AugmentReport rep = FinishOutput(assembler, run, tally, target.path());
   rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return rep;
 }

@@ -47,6 +47,8 @@ struct AugmentOptions {
   int compression_level = 1;
   std::vector<std::filesystem::path> also_read;  // the --config file
   int jobs = 0;
+  int shard_index = 0;  // 1-based K of --shard K/N; 0 = no sharding
+  int shard_count = 0;
   bool progress = true;
   void Check() const;
 };
@@ -65,12 +67,20 @@ struct AugmentReport {
   std::map<int, int> events_histogram;  // events per sequence -> sequences
   double seconds = 0;
   uint64_t bytes = 0;  // of the split files written
+  bool shard = false;  // a shard folder was written (entries and shard.json)
   nlohmann::json ToJson() const;
 };
 
-// What an augmented dataset folder is recognised by: only such a folder is replaced.
+// What an augmented dataset folder and a shard folder are recognised by: only such folders are
+// ever replaced.
 const OutputKind& AugmentOutputKind();
+const OutputKind& AugmentShardOutputKind();
 
+// The augmented dataset, or with a shard (options.shard_count > 0) one slice of its sequences
+// (every N-th in the output order) into a shard folder.
 AugmentReport Augment(const AugmentOptions& options);
+// Joins the shard folders of one run into the dataset the unsharded run gives, byte for byte.
+AugmentReport MergeAugmentShards(const std::vector<std::filesystem::path>& shards,
+                                 const std::filesystem::path& out, bool progress = true);
 
 }  // namespace avd::augment

@@ -127,6 +127,9 @@ void AugmentOptions::Check() const {
   if (dx_min_px > dx_max_px || dy_min_px > dy_max_px || scale_min > scale_max)
     usage("placement: each [min, max] must have min <= max");
   if (jobs < 0) usage(StrCat("--jobs must be 0 (one per core) or more, not ", jobs));
+  if (shard_count < 0 || shard_index < 0 || (shard_count > 0 && shard_index > shard_count) ||
+      (shard_count > 0) != (shard_index > 0))
+    usage(StrCat("--shard ", shard_index, "/", shard_count, ": needs 1 <= K <= N"));
 }
 
 }  // namespace avd::augment

@@ -167,7 +167,8 @@ void SequencePairs(const Ctx& c, const std::string& split, const std::vector<Seq
       const int64_t off = d.Int(c.guard, c.w - 1 - c.guard), a = Onset(q, e) - off;
       const int f0 = a >= 0 && a + c.w <= q.samples ? Frame0(c, q, a) : -1;
       if (f0 < 0) continue;
-      out->push_back(Row(split, q, e, f0, q, a, "positive", static_cast<int32_t>(off), o.frame_step));
+      out->push_back(
+          Row(split, q, e, f0, q, a, "positive", static_cast<int32_t>(off), o.frame_step));
       break;
     }
   }
@@ -193,7 +194,8 @@ void SequencePairs(const Ctx& c, const std::string& split, const std::vector<Seq
   // for each silent window this sequence could not give, too).
   for (int j = 0; j < easy + (silent - silent_made) && seqs.size() > 1; ++j) {
     const EventRecord& e = event(j);
-    const size_t k = (i + 1 + static_cast<size_t>(d.Int(0, int64_t(seqs.size()) - 2))) % seqs.size();
+    const size_t k =
+        (i + 1 + static_cast<size_t>(d.Int(0, int64_t(seqs.size()) - 2))) % seqs.size();
     const SeqInfo& other = seqs[k];
     if (other.samples < c.w) continue;
     const int64_t a = SilentWindow(c, other, d);
@@ -281,12 +283,12 @@ void Materialize(const fs::path& dataset_dir, const std::vector<PairRow>& rows, 
   const json a0 = reader(Str(rows[0].split, 8)).Attrs(Str(rows[0].sequence, 96));
   const hsize_t n = rows.size(), f = static_cast<hsize_t>(o.frames);
   const hsize_t h = a0.value("height", 0), wd = a0.value("width", 0);
-  h5::Handle frames = h5::CreateChunked(file, "frames", H5T_NATIVE_UINT8, {n, f, h, wd, 3},
-                                        {1, f, h, wd, 3}, 1);
+  h5::Handle frames =
+      h5::CreateChunked(file, "frames", H5T_NATIVE_UINT8, {n, f, h, wd, 3}, {1, f, h, wd, 3}, 1);
   h5::Handle masks =
       h5::CreateChunked(file, "masks", H5T_NATIVE_UINT8, {n, f, h, wd}, {1, f, h, wd}, 1);
-  h5::Handle audio = h5::CreateChunked(file, "audio", H5T_NATIVE_FLOAT, {n, hsize_t(w)},
-                                       {1, hsize_t(w)}, 1);
+  h5::Handle audio =
+      h5::CreateChunked(file, "audio", H5T_NATIVE_FLOAT, {n, hsize_t(w)}, {1, hsize_t(w)}, 1);
   Progress progress("avd-augment pairs: materialize", static_cast<int64_t>(n),
                     o.progress && StderrIsTerminal());
   std::vector<uint8_t> fbuf(f * h * wd * 3), mbuf(f * h * wd);
@@ -372,8 +374,9 @@ PairsReport MakePairs(const PairsOptions& o) {
     m = m.is_null() ? 1 : m.get<int64_t>() + 1;
   }
   if (rows.empty())
-    throw Error(kComponent, StrCat(dir.string(), ": no pair could be cut (no sequence has a "
-                                                 "visible, audible truth event)"));
+    throw Error(kComponent, StrCat(dir.string(),
+                                   ": no pair could be cut (no sequence has a "
+                                   "visible, audible truth event)"));
   RemoveStaleStages(out);
   const fs::path stage = StagingPath(out);
   std::error_code ec;
@@ -398,22 +401,28 @@ PairsReport MakePairs(const PairsOptions& o) {
     if (o.materialize) Materialize(dir, rows, window, o, f.get());
     h5::FlushFile(f.get(), stage / "pairs.h5");
   }
-  const json card = {
-      {"format", "avd-pairs"},
-      {"version", 1},
-      {"tool", {{"name", "avd-augment"}, {"version", VersionString()}}},
-      {"dataset", dir.lexically_relative(out).string()},
-      {"dataset_sha256", Sha256File(dir / "dataset.json")},
-      {"options",
-       {{"per_sequence", o.per_sequence}, {"neg_ratio", o.neg_ratio},
-        {"hard_share", o.hard_share}, {"frames", o.frames}, {"frame_step", o.frame_step},
-        {"window_samples", window}, {"impact_s", o.impact_s}, {"guard_s", o.guard_s},
-        {"ring_s", o.ring_s}, {"near_s", o.near_s}, {"seed", o.seed},
-        {"materialize", o.materialize}}},
-      {"pairs", rows.size()},
-      {"counts", rep.counts},
-      {"materials", materials},
-      {"sequences_without_pairs", skipped}};
+  const json card = {{"format", "avd-pairs"},
+                     {"version", 1},
+                     {"tool", {{"name", "avd-augment"}, {"version", VersionString()}}},
+                     {"dataset", dir.lexically_relative(out).string()},
+                     {"dataset_sha256", Sha256File(dir / "dataset.json")},
+                     {"options",
+                      {{"per_sequence", o.per_sequence},
+                       {"neg_ratio", o.neg_ratio},
+                       {"hard_share", o.hard_share},
+                       {"frames", o.frames},
+                       {"frame_step", o.frame_step},
+                       {"window_samples", window},
+                       {"impact_s", o.impact_s},
+                       {"guard_s", o.guard_s},
+                       {"ring_s", o.ring_s},
+                       {"near_s", o.near_s},
+                       {"seed", o.seed},
+                       {"materialize", o.materialize}}},
+                     {"pairs", rows.size()},
+                     {"counts", rep.counts},
+                     {"materials", materials},
+                     {"sequences_without_pairs", skipped}};
   WriteFileAtomic(stage / "pairs.json", card.dump(2) + "\n");
   SwapDirectoryInto(stage, out);
   unstage.done = true;

@@ -15,6 +15,11 @@ void PrintReport(const augment::AugmentReport& r, bool as_json, std::ostream& ou
     return;
   }
   int total = 0;
+  if (r.shard) {
+    for (const auto& [split, n] : r.sequences) total += n;
+    out << "avd-augment: shard of " << total << " sequences -> " << r.out.string() << "\n";
+    return;
+  }
   for (const auto& [split, n] : r.sequences) total += n;
   char line[160];
   std::snprintf(line, sizeof(line), "%d sequences (train %d, val %d, test %d), %d events", total,
@@ -41,6 +46,8 @@ void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
                  "augment.json with any other knob (schemas/augment-config.schema.json)");
   app.add_option("--jobs", a.jobs, "Sequences made at once (default: one per core)")
       ->check(WholeIn(0, 1024));
+  app.add_option("--shard", o->shard,
+                 "Make slice K of N (1-based) into --out; join with `avd-augment merge`");
   app.add_flag("--json", o->json, "Print a JSON report");
   app.add_flag_callback(
       "--config-schema",
@@ -55,7 +62,13 @@ void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
       "Examples:\n"
       "  avd-augment --dataset avd --out avd-aug --count 1000 --seed 1\n"
       "  avd-augment --dataset avd --out avd-aug --count 200 --events 2:3 --store full\n"
+      "  avd-augment --dataset avd --out part1 --count 1000 --shard 1/2 (and 2/2 into part2)\n"
+      "  avd-augment merge part1 part2 --out avd-aug    # the bytes of the unsharded run\n"
       "  avd-augment pairs --dataset avd-aug --out pairs --per-sequence 40\n");
+  o->merge = app.add_subcommand("merge", "Join shard folders into one augmented dataset");
+  o->merge->add_option("shards", o->merge_shards, "Shard folders")->required();
+  o->merge->add_option("--out", o->merge_out, "Dataset folder to write")->required();
+  o->merge->add_flag("--json", o->json, "Print a JSON report");
   augment::PairsOptions& p = o->pairs;
   o->pairs_cmd = app.add_subcommand(
       "pairs", "Cut the 66.7 ms audio + 20-frame positive/negative event pairs (an index table)");
@@ -106,6 +119,11 @@ int RunAugment(AugmentCommandOptions& o, std::ostream& out) {
     }
     return 0;
   }
+  if (o.merge && o.merge->parsed()) {
+    const std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
+    PrintReport(augment::MergeAugmentShards(shards, o.merge_out), o.json, out);
+    return 0;
+  }
   if (o.dataset.empty())
     throw Error(kComponent, "--dataset DATASET is required", ErrorKind::kUsage);
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
@@ -130,6 +148,16 @@ int RunAugment(AugmentCommandOptions& o, std::ostream& out) {
   }
   a.dataset = o.dataset;
   a.out = o.out;
+  if (!o.shard.empty()) {
+    const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
+    if (n < 1 || k < 1 || k > n || n > 1000000) {
+      throw Error(kComponent,
+                  StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"),
+                  ErrorKind::kUsage);
+    }
+    a.shard_index = static_cast<int>(k);
+    a.shard_count = static_cast<int>(n);
+  }
   const augment::AugmentReport r = augment::Augment(a);
   PrintReport(r, o.json, out);
   return 0;

@@ -4,6 +4,7 @@
 #include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
+#include <vector>
 
 #include "libavd/augment/augment.h"
 #include "libavd/augment/pairs.h"
@@ -13,10 +14,13 @@ namespace avd::cli {
 
 struct AugmentCommandOptions {
   augment::AugmentOptions augment;
-  std::string dataset, out, config, events;
+  std::string dataset, out, config, events, shard;
   bool json = false;
   TableFlags knobs;  // --seed, --store, --feather-px from the table
   CLI::App* pairs_cmd = nullptr;
+  CLI::App* merge = nullptr;
+  std::vector<std::string> merge_shards;
+  std::string merge_out;
   augment::PairsOptions pairs;
   std::string pairs_dataset, pairs_out;
 };

@@ -225,6 +225,26 @@ TEST_F(AugmentTest, TheSameSeedGivesTheSameBytesAndTheCardSaysWhatWasDone) {
   EXPECT_LT(delta_bytes * 10, full_bytes);
 }
 
+TEST_F(AugmentTest, ShardsMergeToTheBytesOfOneRun) {
+  auto options = [](const fs::path& out) {
+    AugmentOptions o = Options(out, Store::kDelta);
+    o.count = 5;
+    return o;
+  };
+  const fs::path whole = Augment(options(*dir_ / "whole")).out;
+  std::vector<fs::path> shards;
+  for (int k = 1; k <= 2; ++k) {
+    AugmentOptions o = options(*dir_ / ("shard" + std::to_string(k)));
+    o.shard_index = k;
+    o.shard_count = 2;
+    shards.push_back(Augment(o).out);
+  }
+  EXPECT_THROW(MergeAugmentShards({shards[0]}, *dir_ / "merged", false), Error);  // 2/2 missing
+  const fs::path merged = MergeAugmentShards({shards[1], shards[0]}, *dir_ / "merged", false).out;
+  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
+    EXPECT_EQ(Sha256File(merged / f), Sha256File(whole / f)) << f;
+}
+
 TEST_F(AugmentTest, AChangedBaseIsRefusedOnRead) {
   const fs::path copy = *dir_ / "copy";
   fs::create_directories(copy);

@@ -162,8 +162,7 @@ TEST_F(PairsTest, MaterializedArraysAreTheDatasetsOwnPixelsAndSamples) {
     h5::ReadRows(audio.get(), H5T_NATIVE_FLOAT, i, 1, ab.data());
     for (int k = 0; k < 20; k += 19) {
       const cv::Mat want = s.frames_rgb.at(size_t(p.frame0 + k * p.frame_step));
-      EXPECT_EQ(std::memcmp(fb.data() + size_t(k) * want.total() * 3, want.data,
-                            want.total() * 3),
+      EXPECT_EQ(std::memcmp(fb.data() + size_t(k) * want.total() * 3, want.data, want.total() * 3),
                 0)
           << i;
       const cv::Mat m = s.masks.at(size_t(p.frame0 + k * p.frame_step)) == p.mask_label;
