@@ -58,7 +58,8 @@ void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& 
                {"shift_frames", p.where.shift_frames},
                {"dx_px", p.where.offset_px.x},
                {"dy_px", p.where.offset_px.y},
-               {"scale", p.where.scale}};
+               {"scale", p.where.scale},
+               {"range_ratio", p.range_ratio}};
   m->delta.objects.push_back(std::move(obj));
   const std::vector<float> audio = sp.reader->Read(s.id, false, false).audio;
   for (size_t i = 0; i < s.events.size(); ++i) {
@@ -73,13 +74,18 @@ void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& 
                                         o.fade_out_s, o.min_sound_s, o.max_sound_s, o.decay_ratio);
     // Where the cut's first sample lands on the sequence's audio clock, in samples.
     const double t_first = s.audio_t0_s + static_cast<double>(cut.first) / s.audio_rate;
-    const double position = (t_first + p.shift_s[i] - b.audio_t0_s) * b.audio_rate;
+    const double position = (t_first + p.shift_s[i] + p.delay_s[i] - b.audio_t0_s) * b.audio_rate;
     dataset::PastedSound snd = PlaceSound(cut, position, b.audio_samples);
-    snd.attrs = {{"source", s.id}, {"event", e.event}, {"shift_s", p.shift_s[i]}};
+    snd.gain = 1.0 / p.range_ratio;  // 1/r (air absorption over the change is left out)
+    snd.attrs = {
+        {"source", s.id}, {"event", e.event}, {"shift_s", p.shift_s[i]}, {"delay_s", p.delay_s[i]}};
     m->delta.sounds.push_back(std::move(snd));
     EventRecord x = e;
     x.t_video_s += p.shift_s[i];
-    x.t_audio_s += p.shift_s[i];
+    x.t_audio_s += p.shift_s[i] + p.delay_s[i];
+    x.range_m *= p.range_ratio;
+    x.depth_m *= p.range_ratio;
+    x.snr_db -= 20 * std::log10(p.range_ratio);
     x.frame_e += p.where.shift_frames;
     x.frame_s += p.where.shift_frames;
     x.mask_label = label;

@@ -34,6 +34,11 @@ struct AugmentOptions {
   int margin_frames = 24;               // contacts stay this many frames inside the sequence
   double min_gap_s = 0.030;             // between any two impacts (sound and contact) of a sequence
   int feather_px = 0;  // 0: hard mask; else alpha ramps over this many pixels inside it
+  // --rerange: each pasted object moved to k × its range, k drawn log-uniformly in
+  // [rerange_min, rerange_max]: its sounds come (k − 1)·range/v later and 1/k as loud, its image
+  // is scaled by 1/k (on top of the size jitter), its range and depth are k times.
+  bool rerange = false;
+  double rerange_min = 0.67, rerange_max = 1.5;
   // The source's impact audio: from fade_in_s before its onset to its decay (the envelope back
   // under decay_ratio × the background RMS before the onset), within [min_sound_s, max_sound_s]
   // and never into the source's next impact; faded in and out.

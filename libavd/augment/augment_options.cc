@@ -46,6 +46,14 @@ void PlacementKnobs(options::Table<O>& t) {
       "placement/scale", [](O & o) -> auto& { return o.scale_min; },
       [](O & o) -> auto& { return o.scale_max; }, In(0.25, 4),
       "size jitter of a pasted object ([0.8, 1.25] for the paper's; [1, 1]: none)");
+  t.Bool(
+       "placement/rerange", [](O & o) -> auto& { return o.rerange; },
+       "move each pasted object to a new range: later, fainter sound (1/r) and a smaller image")
+      .Flag("--rerange");
+  t.Pair(
+      "placement/rerange_factor", [](O & o) -> auto& { return o.rerange_min; },
+      [](O & o) -> auto& { return o.rerange_max; }, In(0.1, 10),
+      "with rerange: the new range is k times the old, k log-uniform in [min, max]");
   t.Whole(
       "placement/margin_frames", [](O & o) -> auto& { return o.margin_frames; }, In(0, 10000),
       "a pasted contact stays this many frames inside the sequence");
@@ -124,7 +132,8 @@ void AugmentOptions::Check() const {
     usage(StrCat("events: min ", events_min, " is more than max ", events_max));
   if (events_min < 2)
     usage(StrCat("events: min ", events_min, ": a multi-collision sequence has at least 2"));
-  if (dx_min_px > dx_max_px || dy_min_px > dy_max_px || scale_min > scale_max)
+  if (dx_min_px > dx_max_px || dy_min_px > dy_max_px || scale_min > scale_max ||
+      rerange_min > rerange_max)
     usage("placement: each [min, max] must have min <= max");
   if (jobs < 0) usage(StrCat("--jobs must be 0 (one per core) or more, not ", jobs));
   if (shard_count < 0 || shard_index < 0 || (shard_count > 0 && shard_index > shard_count) ||

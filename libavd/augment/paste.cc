@@ -37,16 +37,23 @@ cv::Mat RgbaCrop(const cv::Mat& rgb, const cv::Mat& mask, cv::Rect box, int feat
   return out;
 }
 
-// Resized by `scale`; a hard alpha stays hard (>= 128 kept) and nothing shows where alpha is 0.
-cv::Mat ScalePatch(const cv::Mat& rgba, double scale, bool hard) {
+// The patch under the placement's exact map (bilinear) on a `size` patch whose top-left is the
+// whole pixel at or above-left of `tl`: *at. The pixels outside the mask are zero, so the warped
+// colours are premultiplied by the warped alpha: divided back. A hard alpha stays hard (>= 128).
+cv::Mat WarpPatch(const cv::Mat& rgba, double scale, cv::Point2d tl, cv::Size size, bool hard,
+                  cv::Point* at) {
+  *at = cv::Point(static_cast<int>(std::floor(tl.x)), static_cast<int>(std::floor(tl.y)));
+  const cv::Mat m = (cv::Mat_<double>(2, 3) << scale, 0, tl.x - at->x, 0, scale, tl.y - at->y);
   cv::Mat out;
-  const cv::Size size(std::max(1, static_cast<int>(std::lround(rgba.cols * scale))),
-                      std::max(1, static_cast<int>(std::lround(rgba.rows * scale))));
-  cv::resize(rgba, out, size, 0, 0, cv::INTER_LINEAR);
+  cv::warpAffine(rgba, out, m, size, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
   for (int y = 0; y < out.rows; ++y) {
     uint8_t* o = out.ptr<uint8_t>(y);
     for (int x = 0; x < out.cols; ++x, o += 4) {
-      if (hard) o[3] = o[3] >= 128 ? 255 : 0;
+      const unsigned a = o[3];
+      if (a == 0) continue;
+      for (int c = 0; c < 3; ++c)
+        o[c] = static_cast<uint8_t>(std::min(255u, (o[c] * 255u + a / 2) / a));
+      if (hard) o[3] = a >= 128 ? 255 : 0;
       if (o[3] == 0) o[0] = o[1] = o[2] = 0;
     }
   }
@@ -79,8 +86,12 @@ dataset::PastedObject CutObject(const std::map<int, cv::Mat>& frames_rgb,
   const int first = boxes.begin()->first, last = boxes.rbegin()->first;
   o.frame0 = first + where.shift_frames;
   const bool hard = feather_px <= 0;
-  const int scaled_w = std::max(1, static_cast<int>(std::lround(common.width * where.scale)));
-  const int scaled_h = std::max(1, static_cast<int>(std::lround(common.height * where.scale)));
+  // Scaled patches get a pixel more each way: their top-left falls between pixels.
+  const bool scaled = where.scale != 1.0;
+  const int scaled_w =
+      scaled ? static_cast<int>(std::ceil(common.width * where.scale)) + 1 : common.width;
+  const int scaled_h =
+      scaled ? static_cast<int>(std::ceil(common.height * where.scale)) + 1 : common.height;
   for (int i = first; i <= last; ++i) {
     const auto it = boxes.find(i);
     if (it == boxes.end()) {  // the object is hidden in this frame: an empty patch
@@ -99,9 +110,10 @@ dataset::PastedObject CutObject(const std::map<int, cv::Mat>& frames_rgb,
       patch.copyTo(padded(cv::Rect(cv::Point(0, 0), patch.size())));
       patch = padded;
     }
-    if (where.scale != 1.0) patch = ScalePatch(patch, where.scale, hard);
     const cv::Point2d tl = where.Map(cv::Point2d(box.x, box.y));
-    o.xy.emplace_back(static_cast<int>(std::lround(tl.x)), static_cast<int>(std::lround(tl.y)));
+    cv::Point at(static_cast<int>(std::lround(tl.x)), static_cast<int>(std::lround(tl.y)));
+    if (scaled) patch = WarpPatch(patch, where.scale, tl, {scaled_w, scaled_h}, hard, &at);
+    o.xy.push_back(at);
     o.rgba.push_back(patch);
   }
   return o;

@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/splitmix.h"
 
@@ -61,9 +62,15 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
   p->where.offset_px = cv::Point2d(std::round(d.In(o.dx_min_px, o.dx_max_px)),
                                    std::round(d.In(o.dy_min_px, o.dy_max_px)));
   p->where.scale = d.In(o.scale_min, o.scale_max);
+  p->range_ratio = 1;
+  if (o.rerange) {
+    p->range_ratio = std::exp(d.In(std::log(o.rerange_min), std::log(o.rerange_max)));
+    p->where.scale /= p->range_ratio;  // farther: smaller, in proportion (pinhole)
+  }
   const cv::Rect first = s.events.front().bbox;
   p->where.center_px = cv::Point2d(first.x + first.width / 2.0, first.y + first.height / 2.0);
   p->shift_s.clear();
+  p->delay_s.clear();
   std::vector<Impact> mine;
   for (const auto& e : s.events) {
     if (e.bbox.empty()) return false;
@@ -72,7 +79,8 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     if (tl.x < 1 || tl.y < 1 || br.x > b.width - 1 || br.y > b.height - 1) return false;
     const int to = e.frame_e + p->where.shift_frames;  // inside [margin, T - 1 - margin]
     const double shift = b.pts_s[static_cast<size_t>(to)] - s.pts_s[static_cast<size_t>(e.frame_e)];
-    const Impact x{e.t_video_s + shift, e.t_audio_s + shift};
+    const double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
+    const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay};
     const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
     if (at < o.fade_in_s * b.audio_rate + 1 ||
         at > static_cast<double>(b.audio_samples) - o.min_sound_s * b.audio_rate)
@@ -80,6 +88,7 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     if (!FarFromAll(*impacts, x, o.min_gap_s) || !FarFromAll(mine, x, o.min_gap_s)) return false;
     mine.push_back(x);
     p->shift_s.push_back(shift);
+    p->delay_s.push_back(delay);
   }
   impacts->insert(impacts->end(), mine.begin(), mine.end());
   return true;
@@ -194,7 +203,10 @@ json SequencePlan::Draws(const SourceSplit& sp) const {
                     {"dx_px", p.where.offset_px.x},
                     {"dy_px", p.where.offset_px.y},
                     {"scale", p.where.scale},
-                    {"shift_s", p.shift_s}});
+                    {"center_px", {p.where.center_px.x, p.where.center_px.y}},
+                    {"shift_s", p.shift_s},
+                    {"range_ratio", p.range_ratio},
+                    {"delay_s", p.delay_s}});
   }
   return {{"seed", seed}, {"base", sp.seqs[base].id}, {"pastes", list}};
 }

@@ -41,6 +41,8 @@ struct PastePlan {
   size_t source = 0;  // index into SourceSplit::seqs
   Placement where;
   std::vector<double> shift_s;  // per source event: the time shift (sequence PTS − source PTS)
+  double range_ratio = 1;       // --rerange: new range / source range (1: as recorded)
+  std::vector<double> delay_s;  // per source event: the sound's extra delay, (k − 1)·range/v
 };
 
 struct SequencePlan {

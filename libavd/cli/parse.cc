@@ -76,6 +76,11 @@ void TableFlags::Add(CLI::App& app, const std::vector<options::FieldInfo>& field
     fields_.push_back(f);
     const nlohmann::json& s = f.schema;
     const nlohmann::json& d = defaults.at(nlohmann::json::json_pointer("/" + f.key));
+    if (s.value("type", "") == "boolean") {  // a switch: given, it sets the knob to true
+      const std::string doc = StrCat(f.doc, " (config: ", options::Dotted(f.key), " = true)");
+      app.add_flag(f.flag, doc);
+      continue;
+    }
     CLI::Option* opt = app.add_option(f.flag, text_[f.flag],
                                       StrCat(f.doc, " (config: ", options::Dotted(f.key), ")"));
     opt->default_str(d.is_string() ? d.get<std::string>() : d.dump());
@@ -100,8 +105,12 @@ nlohmann::json TableFlags::Overrides() const {
   nlohmann::json doc = nlohmann::json::object();
   for (const options::FieldInfo& f : fields_) {
     if (!app_ || app_->count(f.flag) == 0) continue;
-    const std::string& text = text_.at(f.flag);
     const std::string type = f.schema.value("type", "");
+    if (type == "boolean") {
+      doc[nlohmann::json::json_pointer("/" + f.key)] = true;
+      continue;
+    }
+    const std::string& text = text_.at(f.flag);
     nlohmann::json value = text;
     if (type == "integer") {
       int64_t v = 0;
