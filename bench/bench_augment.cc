@@ -67,9 +67,8 @@ struct Checks {
 
 // One pasted event of sequence `id` against its source event.
 void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::string& id,
-                const json& attrs, const EventRecord& e, const EventRecord& from,
-                const json& draw, size_t j, const avd::pipeline::OnsetDetector& det, bool alone,
-                Checks* c) {
+                const json& attrs, const EventRecord& e, const EventRecord& from, const json& draw,
+                size_t j, const avd::pipeline::OnsetDetector& det, bool alone, Checks* c) {
   const avd::dataset::SequenceData mix = aug.Read(id, false, false);
   const avd::dataset::SequenceData base = src.Read(attrs["base_sequence"], false, false);
   const avd::dataset::SequenceData orig = src.Read(draw["source"], false, false);
@@ -83,9 +82,9 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
   const avd::pipeline::Onset b = det.Detect(orig.audio, orig.audio_rate, orig.audio_t0_s,
                                             from.t_audio_s - 0.004, from.t_audio_s + 0.004);
   if (a.confidence > 0 && b.confidence > 0) {
-    c->onset_err.push_back(((a.t_s - e.t_video_s) - (b.t_s - from.t_video_s) -
-                            draw["delay_s"][j].get<double>()) *
-                           rate);
+    c->onset_err.push_back(
+        ((a.t_s - e.t_video_s) - (b.t_s - from.t_video_s) - draw["delay_s"][j].get<double>()) *
+        rate);
   }
   // The pasted sound alone (mix / scale − base) against the source's, aligned by truth.
   if (!alone) return;  // another pasted sound rings there: mix − base is not this one alone
@@ -283,7 +282,8 @@ int main(int argc, char** argv) {
             ->required();
         app.add_option("b", b, "check: augmented dataset; read: full dataset; pairs: dataset")
             ->required();
-        app.add_option("--n", n, "read: sequences; pairs: sample per kind")->check(CLI::Range(1, 1000000));
+        app.add_option("--n", n, "read: sequences; pairs: sample per kind")
+            ->check(CLI::Range(1, 1000000));
       },
       [&] {
         json out;

@@ -95,14 +95,16 @@ void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& 
 
 // Labels after occlusion: each event's box from the composed mask at its contact frame; an
 // object covered down to too little is dropped (docs/augment.md, "Occlusion").
-void Occlude(const std::vector<cv::Mat>& base_masks, const AugmentOptions& o, Made* m) {
+void Occlude(const dataset::SplitReader& rd, const std::string& base, const AugmentOptions& o,
+             Made* m) {
   std::vector<EventRecord> kept;
   for (EventRecord& e : m->events) {
-    if (e.frame_e < 0 || static_cast<size_t>(e.frame_e) >= base_masks.size()) {
+    const auto masks = rd.Masks(base, e.frame_e, e.frame_e);  // only the contact frame's
+    if (masks.empty()) {
       kept.push_back(e);
       continue;
     }
-    const cv::Mat& bm = base_masks[static_cast<size_t>(e.frame_e)];
+    const cv::Mat& bm = masks.begin()->second;
     cv::Mat own;
     if (e.mask_label == 1) {
       own = bm == 1;
@@ -165,7 +167,7 @@ void WriteEntry(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
   if (o.store == Store::kDelta) {
     dataset::h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {b.pts_s.size()},
                             b.pts_s.data());
-    dataset::WriteDelta(f.get(), m.delta, o.compression_level);
+    dataset::WriteDelta(f.get(), m.delta, o.delta_level);
   } else {
     dataset::SequenceData s = sp.reader->Read(b.id, true, true);
     dataset::ComposeAudio(m.delta, &s.audio);
@@ -324,9 +326,8 @@ Made MakeOne(const SourceSplit& sp, const SequencePlan& plan, const AugmentOptio
   }
   for (size_t k = 0; k < plan.pastes.size(); ++k)
     PasteOne(sp, plan, plan.pastes[k], static_cast<int>(k) + 2, o, &m);
-  const dataset::SequenceData base = sp.reader->Read(b.id, false, true);
-  Occlude(base.masks, o, &m);
-  KeepUnderFullScale(base.audio, &m.delta);
+  Occlude(*sp.reader, b.id, o, &m);
+  KeepUnderFullScale(sp.reader->Read(b.id, false, false).audio, &m.delta);
   int index = 0;
   std::sort(m.events.begin(), m.events.end(),
             [](const auto& x, const auto& y) { return x.t_audio_s < y.t_audio_s; });

@@ -49,7 +49,8 @@ struct AugmentOptions {
   // later objects cover it is dropped from the labels.
   int min_visible_px = 300;
   double min_visible_share = 0.2;
-  int compression_level = 1;
+  int compression_level = 1;  // --store full: as avd-build's frames
+  int delta_level = 6;        // --store delta: patches and sounds are small; deflate them harder
   std::vector<std::filesystem::path> also_read;  // the --config file
   int jobs = 0;
   int shard_index = 0;  // 1-based K of --shard K/N; 0 = no sharding

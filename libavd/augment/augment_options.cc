@@ -90,7 +90,10 @@ void SoundKnobs(options::Table<O>& t) {
       "... or with less than this share of its own mask left");
   t.Whole(
       "compression/level", [](O & o) -> auto& { return o.compression_level; }, In(0, 12),
-      "deflate level of the written datasets (0 stores raw)");
+      "deflate level of the frames, masks and audio --store full writes (0 stores raw)");
+  t.Whole(
+      "compression/delta_level", [](O & o) -> auto& { return o.delta_level; }, In(0, 12),
+      "deflate level of the patches and sounds --store delta writes");
 }
 
 options::Table<O> MakeTable() {

@@ -91,17 +91,26 @@ void WriteDelta(hid_t group, const Delta& d, int level) {
     const hsize_t f = o.rgba.size();
     const hsize_t h = f ? static_cast<hsize_t>(o.rgba[0].rows) : 1;
     const hsize_t w = f ? static_cast<hsize_t>(o.rgba[0].cols) : 1;
-    h5::Handle rgba =
-        h5::CreateChunked(g.get(), "rgba", H5T_NATIVE_UINT8, {f, h, w, 4}, {1, h, w, 4}, level);
+    // Colour and alpha apart: a hard alpha is 0/255 runs and deflates to almost nothing, and
+    // the colour's zeros outside the mask run longer without the alpha between them.
+    h5::Handle rgb =
+        h5::CreateChunked(g.get(), "rgb", H5T_NATIVE_UINT8, {f, h, w, 3}, {1, h, w, 3}, level);
+    h5::Handle alpha =
+        h5::CreateChunked(g.get(), "alpha", H5T_NATIVE_UINT8, {f, h, w}, {1, h, w}, level);
     std::vector<int32_t> xy;
+    cv::Mat c3(static_cast<int>(h), static_cast<int>(w), CV_8UC3);
+    cv::Mat c1(static_cast<int>(h), static_cast<int>(w), CV_8UC1);
     for (hsize_t i = 0; i < f; ++i) {
       const cv::Mat& p = o.rgba[i];
-      if (p.type() != CV_8UC4 || p.rows != static_cast<int>(h) || p.cols != static_cast<int>(w) ||
-          !p.isContinuous()) {
-        throw Error(kComponent, StrCat("object ", k, ": patch ", i, " is not a continuous ", w, "x",
-                                       h, " RGBA image like the first"));
+      if (p.type() != CV_8UC4 || p.rows != static_cast<int>(h) || p.cols != static_cast<int>(w)) {
+        throw Error(kComponent, StrCat("object ", k, ": patch ", i, " is not a ", w, "x", h,
+                                       " RGBA image like the first"));
       }
-      h5::WriteChunk(rgba.get(), {i, 0, 0, 0}, p.data, p.total() * 4, level);
+      cv::Mat out[] = {c3, c1};
+      const int from_to[] = {0, 0, 1, 1, 2, 2, 3, 3};
+      cv::mixChannels(&p, 1, out, 2, from_to, 4);
+      h5::WriteChunk(rgb.get(), {i, 0, 0, 0}, c3.data, c3.total() * 3, level);
+      h5::WriteChunk(alpha.get(), {i, 0, 0}, c1.data, c1.total(), level);
       xy.push_back(o.xy[i].x);
       xy.push_back(o.xy[i].y);
     }
@@ -125,19 +134,27 @@ PastedObject ReadObject(hid_t g, const std::string& where) {
   o.frame0 = static_cast<int>(h5::GetAttrInt(g, "frame0"));
   if (o.label < 2 || o.label > 255)
     throw Error(kComponent, StrCat(where, ": label ", o.label, " is not in 2..255"));
-  h5::Handle rgba = h5::OpenDataset(g, "rgba");
-  const auto d = h5::Dims(rgba.get());
-  if (d.size() != 4 || d[3] != 4 || d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384)
-    throw Error(kComponent, StrCat(where, ": rgba is not [F, h, w, 4] of 1 to 16384 a side"));
+  h5::Handle rgb = h5::OpenDataset(g, "rgb"), alpha = h5::OpenDataset(g, "alpha");
+  const auto d = h5::Dims(rgb.get()), da = h5::Dims(alpha.get());
+  if (d.size() != 4 || d[3] != 3 || d[1] == 0 || d[2] == 0 || d[1] > 16384 || d[2] > 16384)
+    throw Error(kComponent, StrCat(where, ": rgb is not [F, h, w, 3] of 1 to 16384 a side"));
+  if (da.size() != 3 || da[0] != d[0] || da[1] != d[1] || da[2] != d[2])
+    throw Error(kComponent, StrCat(where, ": alpha is not [F, h, w] like rgb"));
   h5::Handle xyd = h5::OpenDataset(g, "xy");
   const auto dx = h5::Dims(xyd.get());
   if (dx.size() != 2 || dx[0] != d[0] || dx[1] != 2)
-    throw Error(kComponent, StrCat(where, ": xy is not [", d[0], ", 2] like rgba"));
+    throw Error(kComponent, StrCat(where, ": xy is not [", d[0], ", 2] like rgb"));
   std::vector<int32_t> xy(d[0] * 2);
   if (!xy.empty()) h5::ReadAll(xyd.get(), H5T_NATIVE_INT32, xy.data());
+  const int h = static_cast<int>(d[1]), w = static_cast<int>(d[2]);
+  cv::Mat c3(h, w, CV_8UC3), c1(h, w, CV_8UC1);
   for (hsize_t i = 0; i < d[0]; ++i) {
-    cv::Mat p(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC4);
-    h5::ReadRows(rgba.get(), H5T_NATIVE_UINT8, i, 1, p.data);
+    h5::ReadFrame(rgb.get(), i, c3.total() * 3, c3.data, where + ": rgb");
+    h5::ReadFrame(alpha.get(), i, c1.total(), c1.data, where + ": alpha");
+    cv::Mat p(h, w, CV_8UC4);
+    const cv::Mat in[] = {c3, c1};
+    const int from_to[] = {0, 0, 1, 1, 2, 2, 3, 3};
+    cv::mixChannels(in, 2, &p, 1, from_to, 4);
     o.rgba.push_back(p);
     o.xy.emplace_back(xy[2 * i], xy[2 * i + 1]);
   }

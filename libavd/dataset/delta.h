@@ -53,7 +53,8 @@ void ComposeMask(const Delta& d, int frame, cv::Mat* mask);
 void ComposeAudio(const Delta& d, std::vector<float>* audio);
 
 // Writes / reads the delta's datasets in a sequence group:
-//   objects/<k>/rgba  uint8 [F, h, w, 4] (a chunk per patch, deflate `level`)
+//   objects/<k>/rgb   uint8 [F, h, w, 3] and objects/<k>/alpha uint8 [F, h, w] (a chunk per
+//                     patch, deflate `level`); in memory one CV_8UC4 RGBA patch per frame
 //   objects/<k>/xy    int32 [F, 2]       (x, y); attrs label, frame0 and the object's attrs
 //   sounds/<k>/samples float32 [L];      attrs offset, gain and the sound's attrs
 // <k> is a 3-digit index ("000"): the names sort in the composite order.

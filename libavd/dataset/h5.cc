@@ -260,7 +260,10 @@ Handle CreateChunked(hid_t loc, const std::string& name, hid_t type,
   Handle dcpl = Ocpl(H5P_DATASET_CREATE);
   Check(H5Pset_chunk(dcpl.get(), static_cast<int>(chunk.size()), chunk.data()), "H5Pset_chunk");
   if (deflate_level > 0)
-    Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(deflate_level)), "H5Pset_deflate");
+    // HDF5 takes levels 1-9; libdeflate, which deflates our chunks (WriteChunk), goes to 12.
+    // The recorded level is only a note: inflating is the same at any level.
+    Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(deflate_level, 9))),
+          "H5Pset_deflate");
   // Chunks are written whole; never pre-fill them.
   Check(H5Pset_fill_time(dcpl.get(), H5D_FILL_TIME_NEVER), "H5Pset_fill_time");
   Check(H5Pset_alloc_time(dcpl.get(), H5D_ALLOC_TIME_INCR), "H5Pset_alloc_time");
@@ -304,7 +307,8 @@ void WriteTable(hid_t loc, const std::string& name, hid_t type, hsize_t n, const
   Handle dcpl = Ocpl(H5P_DATASET_CREATE);
   const hsize_t chunk[1] = {std::max<hsize_t>(1, std::min<hsize_t>(n, 16384))};
   Check(H5Pset_chunk(dcpl.get(), 1, chunk), "H5Pset_chunk");
-  if (level > 0) Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(level)), "H5Pset_deflate");
+  if (level > 0)
+    Check(H5Pset_deflate(dcpl.get(), static_cast<unsigned>(std::min(level, 9))), "H5Pset_deflate");
   Handle d(
       Check(H5Dcreate2(loc, name.c_str(), type, space.get(), H5P_DEFAULT, dcpl.get(), H5P_DEFAULT),
             "dataset " + name));
@@ -341,6 +345,51 @@ void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::stri
   Handle lcpl(Check(H5Pcreate(H5P_LINK_CREATE), "H5Pcreate"));
   Check(H5Ocopy(src_loc, name.c_str(), dst_loc, dst_name.c_str(), H5P_DEFAULT, lcpl.get()),
         "copying " + name);
+}
+
+namespace {
+bool HasFilter(hid_t ds) {
+  const Handle dcpl(H5Dget_create_plist(ds));
+  return dcpl && H5Pget_nfilters(dcpl.get()) > 0;
+}
+
+}  // namespace
+
+// Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
+// with libdeflate, or a plain hyperslab read when the layout is different.
+void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
+  h5::SilenceErrors();
+  hsize_t offset[4] = {i, 0, 0, 0};
+  uint32_t filters = 0;
+  hsize_t stored = 0;
+  if (H5Dget_chunk_storage_size(ds, offset, &stored) >= 0 && stored > 0) {
+    thread_local std::vector<uint8_t> raw;
+    raw.resize(stored);
+    if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
+      // Raw when the dataset has no filter, or when this chunk skipped it (filter mask bit 0):
+      // never guessed from the size, which a deflated chunk can happen to have.
+      if (filters & 1u || !HasFilter(ds)) {
+        if (stored != bytes) {
+          throw Error("dataset.reader", StrCat(where, ": frame ", i, " is a raw chunk of ", stored,
+                                               " bytes where a frame takes ", bytes));
+        }
+        std::memcpy(out, raw.data(), bytes);
+        return;
+      }
+      struct Freer {
+        void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+      };
+      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(
+          libdeflate_alloc_decompressor());
+      size_t got = 0;
+      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) ==
+              LIBDEFLATE_SUCCESS &&
+          got == bytes) {
+        return;
+      }
+    }
+  }
+  ReadRows(ds, H5T_NATIVE_UINT8, i, 1, out);
 }
 
 std::vector<hsize_t> Dims(hid_t dataset) {

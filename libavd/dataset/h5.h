@@ -89,6 +89,10 @@ void Copy(hid_t src_loc, const std::string& name, hid_t dst_loc, const std::stri
 std::vector<hsize_t> Dims(hid_t dataset);
 // Reads a whole dataset as `type` into `out` (sized by the caller from Dims()).
 void ReadAll(hid_t dataset, hid_t type, void* out);
+// Row i of a [T, ...] uint8 dataset stored a chunk per row (a frame, a mask, a patch), `bytes`
+// long: a direct chunk read inflated with libdeflate (several times faster than HDF5's zlib
+// path), or a plain hyperslab read when the layout is different. `where` names it in errors.
+void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where);
 // Reads rows [first, first + count) along dimension 0.
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out);
 

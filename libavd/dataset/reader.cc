@@ -1,7 +1,5 @@
 #include "libavd/dataset/reader.h"
 
-#include <libdeflate.h>
-
 #include <cmath>
 #include <cstring>
 #include <memory>
@@ -65,47 +63,6 @@ json ReadAttrs(hid_t obj, const std::string& where) {
   return out;
 }
 
-bool HasFilter(hid_t ds) {
-  const h5::Handle dcpl(H5Dget_create_plist(ds));
-  return dcpl && H5Pget_nfilters(dcpl.get()) > 0;
-}
-
-// Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
-// with libdeflate, or a plain hyperslab read when the layout is different.
-void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
-  h5::SilenceErrors();
-  hsize_t offset[4] = {i, 0, 0, 0};
-  uint32_t filters = 0;
-  hsize_t stored = 0;
-  if (H5Dget_chunk_storage_size(ds, offset, &stored) >= 0 && stored > 0) {
-    thread_local std::vector<uint8_t> raw;
-    raw.resize(stored);
-    if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
-      // Raw when the dataset has no filter, or when this chunk skipped it (filter mask bit 0):
-      // never guessed from the size, which a deflated chunk can happen to have.
-      if (filters & 1u || !HasFilter(ds)) {
-        if (stored != bytes) {
-          throw Error(kComponent, StrCat(where, ": frame ", i, " is a raw chunk of ", stored,
-                                         " bytes where a frame takes ", bytes));
-        }
-        std::memcpy(out, raw.data(), bytes);
-        return;
-      }
-      struct Freer {
-        void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
-      };
-      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(
-          libdeflate_alloc_decompressor());
-      size_t got = 0;
-      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) ==
-              LIBDEFLATE_SUCCESS &&
-          got == bytes) {
-        return;
-      }
-    }
-  }
-  h5::ReadRows(ds, H5T_NATIVE_UINT8, i, 1, out);
-}
 }  // namespace
 
 SplitReader::SplitReader(const std::filesystem::path& dir, const std::string& split)
@@ -207,8 +164,8 @@ std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int 
   }
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
     cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
-    ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data,
-              StrCat(path_.string(), ": sequence ", id, ": masks"));
+    h5::ReadFrame(m.get(), static_cast<hsize_t>(i), f.total(), f.data,
+                  StrCat(path_.string(), ": sequence ", id, ": masks"));
     out.emplace(i, f);
   }
   return out;
@@ -229,7 +186,7 @@ std::map<int, cv::Mat> SplitReader::Frames(const std::string& id, int first, int
   const auto d = FrameDims(v.get(), "video", 3, ReadPts(g.get(), where).size(), where);
   for (int i = std::max(0, first); i <= last && static_cast<hsize_t>(i) < d[0]; ++i) {
     cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
-    ReadFrame(v.get(), static_cast<hsize_t>(i), f.total() * 3, f.data, where + ": video");
+    h5::ReadFrame(v.get(), static_cast<hsize_t>(i), f.total() * 3, f.data, where + ": video");
     out.emplace(i, f);
   }
   return out;
@@ -339,7 +296,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
     s.frames_rgb.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8UC3);
-      ReadFrame(v.get(), i, f.total() * 3, f.data, where + ": video");
+      h5::ReadFrame(v.get(), i, f.total() * 3, f.data, where + ": video");
       s.frames_rgb.push_back(f);
     }
   }
@@ -349,7 +306,7 @@ SequenceData SplitReader::Read(const std::string& id, bool frames, bool masks) c
     s.masks.reserve(d[0]);
     for (hsize_t i = 0; i < d[0]; ++i) {
       cv::Mat f(static_cast<int>(d[1]), static_cast<int>(d[2]), CV_8U);
-      ReadFrame(m.get(), i, f.total(), f.data, where + ": masks");
+      h5::ReadFrame(m.get(), i, f.total(), f.data, where + ": masks");
       s.masks.push_back(f);
     }
   }
