@@ -57,7 +57,7 @@ add_test(NAME fixture_dataset2_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_
 set_tests_properties(fixture_dataset2_cleanup PROPERTIES FIXTURES_CLEANUP dataset2)
 avd_add_test(bad_input_tests SOURCES cli/bad_inputs_test.cc DEPS avd_dataset
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES} TIMEOUT 180)
-add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-eval)
+add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-augment avd-eval)
 # A row added to the corpus is a new CTest: rebuilding the binary re-runs the test discovery.
 set_property(SOURCE cli/bad_inputs_test.cc APPEND PROPERTY OBJECT_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/bad/cases.json)
 

@@ -33,7 +33,8 @@ struct AugmentOptions {
   double scale_min = 1, scale_max = 1;  // [0.8, 1.25] jitters the size
   int margin_frames = 24;               // contacts stay this many frames inside the sequence
   double min_gap_s = 0.030;             // between any two impacts (sound and contact) of a sequence
-  int feather_px = 0;  // 0: hard mask; else alpha ramps over this many pixels inside it
+  double min_separation_px = 0;  // a pasted contact this far across from every other object's
+  int feather_px = 0;            // 0: hard mask; else alpha ramps over this many pixels inside it
   // --rerange: each pasted object moved to k × its range, k drawn log-uniformly in
   // [rerange_min, rerange_max]: its sounds come (k − 1)·range/v later and 1/k as loud, its image
   // is scaled by 1/k (on top of the size jitter), its range and depth are k times.

@@ -60,6 +60,9 @@ void PlacementKnobs(options::Table<O>& t) {
   t.Number(
       "placement/min_gap_s", [](O & o) -> auto& { return o.min_gap_s; }, In(0, 10),
       "least time between two impacts of a sequence (sound and contact)");
+  t.Number(
+      "placement/min_separation_px", [](O & o) -> auto& { return o.min_separation_px; },
+      In(0, 4096), "a pasted contact lies this far across the frame from every other object's");
   t.Whole(
        "placement/feather_px", [](O & o) -> auto& { return o.feather_px; }, In(0, 64),
        "0: hard mask; else alpha ramps over this many pixels inside the mask")

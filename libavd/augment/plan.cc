@@ -35,15 +35,19 @@ int64_t AttrInt(const json& a, const char* key, int64_t fallback) {
 // The times of the sequence's impacts so far (contact, sound).
 struct Impact {
   double t_video_s, t_audio_s;
+  double x_px;  // the contact's box centre, across the frame
 };
 
-bool FarFromAll(const std::vector<Impact>& have, const Impact& x, double gap_s) {
+bool FarFromAll(const std::vector<Impact>& have, const Impact& x, double gap_s, double apart_px) {
   for (const Impact& h : have) {
     if (std::abs(h.t_video_s - x.t_video_s) < gap_s || std::abs(h.t_audio_s - x.t_audio_s) < gap_s)
       return false;
+    if (std::abs(h.x_px - x.x_px) < apart_px) return false;
   }
   return true;
 }
+
+double CentreX(const cv::Rect& b) { return b.x + b.width / 2.0; }
 
 // A placement of source `s` into base `b`, or false when the draw does not fit: the contacts
 // inside the margins, each contact's box inside the frame, each sound inside the audio and every
@@ -80,12 +84,14 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     const int to = e.frame_e + p->where.shift_frames;  // inside [margin, T - 1 - margin]
     const double shift = b.pts_s[static_cast<size_t>(to)] - s.pts_s[static_cast<size_t>(e.frame_e)];
     const double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
-    const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay};
+    const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay, (tl.x + br.x) / 2};
     const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
     if (at < o.fade_in_s * b.audio_rate + 1 ||
         at > static_cast<double>(b.audio_samples) - o.min_sound_s * b.audio_rate)
       return false;
-    if (!FarFromAll(*impacts, x, o.min_gap_s) || !FarFromAll(mine, x, o.min_gap_s)) return false;
+    if (!FarFromAll(*impacts, x, o.min_gap_s, o.min_separation_px) ||
+        !FarFromAll(mine, x, o.min_gap_s, 0))
+      return false;
     mine.push_back(x);
     p->shift_s.push_back(shift);
     p->delay_s.push_back(delay);
@@ -106,7 +112,7 @@ bool FillBase(const SourceSplit& sp, const AugmentOptions& o, int want, Draws& d
               SequencePlan* plan) {
   const SourceSeq& b = sp.seqs[plan->base];
   std::vector<Impact> impacts;
-  for (const auto& e : b.events) impacts.push_back({e.t_video_s, e.t_audio_s});
+  for (const auto& e : b.events) impacts.push_back({e.t_video_s, e.t_audio_s, CentreX(e.bbox)});
   plan->events = static_cast<int>(b.events.size());
   plan->pastes.clear();
   std::vector<size_t> used = {plan->base};

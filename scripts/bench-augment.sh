@@ -1,0 +1,131 @@
+#!/usr/bin/env bash
+# The numbers of avd-augment (docs/augment.md, README) on a synthetic dataset with exact truth:
+#   1. pasted events keep their light-to-sound delay (truth, the onset detector, cross-correlation)
+#      and their masks (IoU), whole-sample and sub-sample (--rerange) placements;
+#   2. avd-eval run on an augmented test split against the same pipeline on the source test split;
+#   3. speed and size: --count COUNT --store delta (sequences/s, peak RSS against --count 1000),
+#      bytes against the same sequences whole, --store full against an h5py copy, reading a delta
+#      against reading a full sequence, pairs per second;
+#   4. a sample of positives and hard negatives checked against truth and the onset detector;
+#      determinism (the same seed twice, the same bytes).
+#   scripts/bench-augment.sh [OUT]   (CLIPS=200 SEED=41 COUNT=10000; OUT default build/bench/augment)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+BUILD=${BUILD:-build}
+OUT=${1:-$BUILD/bench/augment}
+CLIPS=${CLIPS:-200}
+SEED=${SEED:-41}
+COUNT=${COUNT:-10000}
+B="$BUILD/bin"
+cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo >/dev/null
+ninja -C "$BUILD" -j2 avd-synth avd-build avd-augment avd-eval avd-bench-augment >/dev/null
+mkdir -p "$OUT"
+SESSION="$OUT/session-$CLIPS-$SEED"
+DATASET="$OUT/avd-$CLIPS-$SEED"
+if [ ! -f "$SESSION/session.json" ]; then
+  echo "== avd-synth: $CLIPS clips, seed $SEED"
+  "$B/avd-synth" -q --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force
+fi
+# Half train (calibration), half test (the augmented test split is scored).
+echo '{"split": {"train": 0.5, "val": 0, "test": 0.5}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
+if [ ! -f "$DATASET/dataset.json" ]; then
+  echo "== avd-build"
+  "$B/avd-build" -q --session "$SESSION" --out "$DATASET" --config "$OUT/build.json" || [ $? -eq 3 ]
+fi
+timed() {  # timed NAME CMD...: wall seconds and peak RSS (KiB) into $OUT/NAME.time
+  /usr/bin/time -f "%e %M" -o "$OUT/$1.time" "${@:2}"
+}
+echo "== avd-augment --count $COUNT --store delta"
+timed delta "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-$COUNT" --count "$COUNT" --seed 1 --json > "$OUT/delta.json"
+echo "== avd-augment --count 1000 --store delta (peak RSS against N)"
+timed delta1000 "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-1000" --count 1000 --seed 1 --json > "$OUT/delta1000.json"
+echo "== avd-augment --count 200, delta and full (and delta again: determinism)"
+"$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200" --count 200 --seed 1 --json > "$OUT/delta200.json"
+sha256sum "$OUT"/aug-200/*.h5 > "$OUT/aug-200.sha"
+"$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200" --count 200 --seed 1 --json > /dev/null
+sha256sum "$OUT"/aug-200/*.h5 | diff -q - "$OUT/aug-200.sha" >/dev/null && echo same > "$OUT/determinism" || echo differ > "$OUT/determinism"
+timed full "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200-full" --count 200 --seed 1 --store full --json > "$OUT/full.json"
+echo "== h5py: the same 200 base sequences copied unchanged (read, written deflated like avd-build)"
+timed h5copy /usr/bin/python3 - "$OUT/aug-200-full" "$DATASET" "$OUT/h5copy.h5" <<'PY'
+import h5py, sys
+aug, src, dst = sys.argv[1:4]
+with h5py.File(dst, "w") as out:
+    for split in ("train", "val", "test"):
+        with h5py.File(f"{aug}/{split}.h5", "r") as a, h5py.File(f"{src}/{split}.h5", "r") as s:
+            for sid, g in a["sequences"].items():
+                b = s["sequences"][g.attrs["base_sequence"]]
+                o = out.create_group(f"{split}/{sid}")
+                for name in ("video", "video_pts", "audio", "masks"):
+                    d = b[name]
+                    o.create_dataset(name, data=d[...], chunks=d.chunks, compression="gzip" if d.chunks else None,
+                                     compression_opts=1 if d.chunks else None)
+PY
+rm -f "$OUT/h5copy.h5"
+echo "== avd-augment --count 200 --rerange (sub-sample placements)"
+"$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200-rerange" --count 200 --seed 2 --rerange
+echo "== checks: delays, masks"
+"$B/avd-bench-augment" check "$DATASET" "$OUT/aug-200" > "$OUT/check.json"
+"$B/avd-bench-augment" check "$DATASET" "$OUT/aug-200-rerange" > "$OUT/check-rerange.json"
+echo "== reading 50 sequences: delta against full"
+"$B/avd-bench-augment" read "$OUT/aug-200" "$OUT/aug-200-full" --n 50 > "$OUT/read.json"
+echo "== avd-augment pairs over the $COUNT sequences"
+timed pairs "$B/avd-augment" -q pairs --dataset "$OUT/aug-$COUNT" --out "$OUT/pairs-$COUNT" --json > "$OUT/pairs.json"
+"$B/avd-bench-augment" pairs "$OUT/pairs-$COUNT" "$OUT/aug-$COUNT" --n 1000 > "$OUT/pairs-check.json"
+echo "== avd-eval: the augmented test split and the source test split (240 fps, flow)"
+"$B/avd-eval" -q calibrate --dataset "$DATASET" --split train --out "$OUT/calib.json"
+"$B/avd-eval" -q run --dataset "$OUT/aug-200" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-aug" >/dev/null
+"$B/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-src" >/dev/null
+/usr/bin/python3 - "$OUT" "$COUNT" <<'PY'
+import json, os, sys
+out, count = sys.argv[1], int(sys.argv[2])
+J = lambda n: json.load(open(os.path.join(out, n)))
+T = lambda n: [float(x) for x in open(os.path.join(out, n + ".time")).read().split()]
+rows = []
+def row(what, value, target, ok):
+    rows.append((what, value, target, "PASS" if ok else "FAIL"))
+ck, cr = J("check.json"), J("check-rerange.json")
+w, s = ck["whole_sample"], cr["sub_sample"]
+row("delay by truth, whole-sample (max |err|, samples)", f"{w['truth_delay_err_samples']['max_abs']:.2e}", "<= 1", w["truth_delay_err_samples"]["max_abs"] <= 1)
+row("delay by cross-correlation, whole-sample (max |err|)", f"{w['xcorr_err_samples']['max_abs']:.3f} (n {w['xcorr_err_samples']['n']})", "<= 1", w["xcorr_err_samples"]["max_abs"] <= 1)
+row("delay by cross-correlation, sub-sample (max |err|)", f"{s['xcorr_err_samples']['max_abs']:.3f} (n {s['xcorr_err_samples']['n']})", "<= 2", s["xcorr_err_samples"]["max_abs"] <= 2)
+for name, part, lim in (("whole", w, 1), ("sub", s, 2)):
+    o = part["onset_detector_err_samples"]
+    row(f"delay by the onset detector, {name}-sample (median / p90 / max)", f"{o['median_abs']:.1f} / {o['p90_abs']:.1f} / {o['max_abs']:.1f} (n {o['n']})", f"<= {lim}", o["max_abs"] <= lim)
+row("mask IoU, no scale (min)", f"{ck['mask_iou_unscaled'].get('min', 1):.3f} (n {ck['mask_iou_unscaled']['n']})", ">= 0.99", ck["mask_iou_unscaled"].get("min", 1) >= 0.99)
+row("mask IoU, rerange scale (min)", f"{cr['mask_iou_scaled'].get('min', 1):.3f} (n {cr['mask_iou_scaled']['n']})", ">= 0.95", cr["mask_iou_scaled"].get("min", 1) >= 0.95)
+def fb(rep):
+    r = json.load(open(os.path.join(out, rep, "report.json")))
+    for g in r["groups"]:
+        if g["method"] == "fbdepth" and g["fps"] == 240 and g["interp"] == "flow":
+            return g
+ga, gs = fb("report-aug"), fb("report-src")
+rec, prec = ga["events"]["recall"] * 100, ga["events"]["precision"] * 100
+row("augmented test split: recall at 240 fps (%)", f"{rec:.1f}", ">= 93", rec >= 93)
+row("augmented test split: precision at 240 fps (%)", f"{prec:.1f}", ">= 97", prec >= 97)
+ra, rs = ga["depth"]["all"]["abs_rel"] * 100, gs["depth"]["all"]["abs_rel"] * 100
+row("AbsRel augmented vs source test split (points)", f"{ra:.2f} vs {rs:.2f}", "within 0.5", abs(ra - rs) <= 0.5)
+d, tdelta = J("delta.json"), T("delta")
+n = sum(d["sequences"].values())
+row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)
+full = J("full.json")
+per_full = full["bytes"] / sum(full["sequences"].values())
+share = d["bytes"] / (per_full * n) * 100
+row("delta bytes vs the same sequences whole (%)", f"{share:.2f} ({d['bytes']/1e9:.2f} GB vs {per_full*n/1e9:.1f} GB)", "<= 5", share <= 5)
+tf, th = T("full"), T("h5copy")
+row("--store full --count 200 vs h5py copy (x)", f"{tf[0]/th[0]:.2f} ({tf[0]:.0f} s vs {th[0]:.0f} s)", "<= 2", tf[0] / th[0] <= 2)
+rd = J("read.json")
+row("reading a delta vs a full sequence (x)", f"{rd['ratio']:.2f} ({rd['sequences']} sequences)", "<= 1.5", rd["ratio"] <= 1.5)
+p, tp = J("pairs.json"), T("pairs")
+row("pairs: index pairs and seconds", f"{p['pairs']} in {tp[0]:.1f} s", "400K <= 60 s", tp[0] <= 60 * p["pairs"] / 400000)
+t1000 = T("delta1000")
+row(f"peak RSS: --count 1000 vs --count {count} (MiB)", f"{t1000[1]/1024:.0f} vs {tdelta[1]/1024:.0f}", "independent of N", tdelta[1] <= 1.25 * t1000[1])
+pc = J("pairs-check.json")
+for kind in ("positive", "hard"):
+    k = pc[kind]
+    row(f"pairs sample, {kind}: truth / detector agree", f"{k['truth_agrees']} / {k['detector_agrees']} of {k['sampled']}", "all / all", k["truth_agrees"] == k["sampled"])
+det = open(os.path.join(out, "determinism")).read().strip()
+row("same seed twice: the same bytes", det, "same", det == "same")
+wd = max(len(r[0]) for r in rows)
+for r in rows:
+    print(f"{r[0]:<{wd}}  {r[1]:>40}  {r[2]:>16}  {r[3]}")
+PY
