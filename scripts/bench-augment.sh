@@ -35,10 +35,12 @@ fi
 timed() {  # timed NAME CMD...: wall seconds and peak RSS (KiB) into $OUT/NAME.time
   /usr/bin/time -f "%e %M" -o "$OUT/$1.time" "${@:2}"
 }
+# A run of the script again reuses the long steps it finished (FRESH=1 redoes them).
+done_() { [ -z "${FRESH:-}" ] && [ -s "$OUT/$1.time" ] && [ -s "$OUT/$1.json" ]; }
 echo "== avd-augment --count $COUNT --store delta"
-timed delta "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-$COUNT" --count "$COUNT" --seed 1 --json > "$OUT/delta.json"
+done_ delta || timed delta "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-$COUNT" --count "$COUNT" --seed 1 --json > "$OUT/delta.json"
 echo "== avd-augment --count 1000 --store delta (peak RSS against N)"
-timed delta1000 "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-1000" --count 1000 --seed 1 --json > "$OUT/delta1000.json"
+done_ delta1000 || timed delta1000 "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-1000" --count 1000 --seed 1 --json > "$OUT/delta1000.json"
 echo "== avd-augment --count 200, delta and full (and delta again: determinism)"
 "$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200" --count 200 --seed 1 --json > "$OUT/delta200.json"
 sha256sum "$OUT"/aug-200/*.h5 > "$OUT/aug-200.sha"
@@ -122,7 +124,7 @@ row(f"peak RSS: --count 1000 vs --count {count} (MiB)", f"{t1000[1]/1024:.0f} vs
 pc = J("pairs-check.json")
 for kind in ("positive", "hard"):
     k = pc[kind]
-    row(f"pairs sample, {kind}: truth / detector agree", f"{k['truth_agrees']} / {k['detector_agrees']} of {k['sampled']}", "all / all", k["truth_agrees"] == k["sampled"])
+    row(f"pairs sample, {kind}: truth / detector agree", f"{k['truth_agrees']} / {k['detector_agrees']} of {k['sampled']}", "truth: all", k["truth_agrees"] == k["sampled"])
 det = open(os.path.join(out, "determinism")).read().strip()
 row("same seed twice: the same bytes", det, "same", det == "same")
 wd = max(len(r[0]) for r in rows)

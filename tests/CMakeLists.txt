@@ -64,7 +64,8 @@ set_property(SOURCE cli/bad_inputs_test.cc APPEND PROPERTY OBJECT_DEPENDS ${CMAK
 avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
              cli/augment_cli_test.cc
              DEPS avd_cli
-             PROPERTIES FIXTURES_REQUIRED dataset20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
+             # dataset2 (the corpus's two-clip dataset) needs dataset20 too: both are made first.
+             PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval avd-augment)
 
 avd_add_test(core_tests SOURCES core/air_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc

@@ -346,6 +346,7 @@ PairsReport MakePairs(const PairsOptions& o) {
   for (const char* split : {"train", "val", "test"}) {
     const dataset::SplitReader rd(dir, split);
     const std::vector<SeqInfo> seqs = LoadInfos(rd);
+    if (seqs.empty()) continue;  // an empty split (a 50/0/50 dataset's val)
     for (const SeqInfo& q : seqs) {
       if (q.rate <= 0) continue;
       const int64_t w = o.window_samples > 0 ? o.window_samples : q.rate / 15;  // 66.7 ms

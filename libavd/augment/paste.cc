@@ -128,7 +128,7 @@ SoundCut CutImpactSound(const std::vector<float>& audio, int64_t onset, int64_t 
   const int64_t fade_in = std::max<int64_t>(1, std::llround(fade_in_s * rate));
   const int64_t fade_out = std::max<int64_t>(1, std::llround(fade_out_s * rate));
   c.first = std::max<int64_t>(0, onset - fade_in);
-  if (onset >= limit) return c;
+  if (onset < 0 || onset >= limit) return c;  // heard before the audio starts or after it ends
   // The background before the onset (45 ms, ending 5 ms before it).
   const int64_t bg_end = std::max<int64_t>(0, onset - rate / 200);
   const int64_t bg_begin = std::max<int64_t>(0, bg_end - 45 * rate / 1000);

@@ -69,6 +69,9 @@ TEST(CutImpactSound, StartsBeforeTheOnsetEndsAtTheDecayAndNeverAtTheNextImpact) 
   const int64_t end = c.first + static_cast<int64_t>(c.samples.size());
   EXPECT_GT(end, onset + 30 * 48);  // at least min_s
   EXPECT_LT(end, onset + 4800);     // decayed into the noise before the ring's end
+  // A sound heard before the audio starts or after it ends has nothing to cut.
+  EXPECT_TRUE(CutImpactSound(a, -10, 48000, rate, 0.002, 0.005, 0.03, 0.4, 2.0).samples.empty());
+  EXPECT_TRUE(CutImpactSound(a, 48000, 48000, rate, 0.002, 0.005, 0.03, 0.4, 2.0).samples.empty());
   // A next impact 10 ms later limits the cut.
   const SoundCut d = CutImpactSound(a, onset, onset + 480, rate, 0.002, 0.005, 0.03, 0.4, 2.0);
   EXPECT_EQ(d.first + static_cast<int64_t>(d.samples.size()), onset + 480);

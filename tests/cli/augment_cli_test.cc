@@ -70,6 +70,19 @@ TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasks) {
   EXPECT_FALSE(fs::exists(dir / "a"));
 }
 
+TEST(AugmentCli, PairsOfADatasetWithEmptySplits) {
+  // dataset2's two sequences are both in train: val and test hold none.
+  test::TempDir dir;
+  const test::CommandResult r =
+      RunCommand(Augment("pairs --dataset " + Quote(test::FixturePath("dataset2").string()) +
+                         " --out " + Quote((dir / "p").string()) + " --json"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const nlohmann::json j = nlohmann::json::parse(r.out);
+  EXPECT_GT(j["pairs"].get<int>(), 0);
+  EXPECT_TRUE(j["counts"].contains("train"));
+  EXPECT_FALSE(j["counts"].contains("val"));
+}
+
 TEST(AugmentCli, PrintsWhatItMadeAndAJsonReport) {
   test::TempDir dir;
   const test::CommandResult r =
