@@ -126,3 +126,8 @@ avd_add_test(augment_tests SOURCES augment/paste_test.cc augment/augment_test.cc
              DEPS avd_augment opencv_imgproc
              PROPERTIES FIXTURES_REQUIRED augment20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(augment_tests avd-augment)
+# docs/augment.md's h5py composite, run as written, gives the bytes of --store full.
+add_test(NAME augment_h5py_composite
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/augment/check_composite.py
+                 ${PROJECT_SOURCE_DIR}/docs/augment.md ${AVD_FIXTURES}/augment20-delta ${AVD_FIXTURES}/augment20-full)
+set_tests_properties(augment_h5py_composite PROPERTIES FIXTURES_REQUIRED augment20 TIMEOUT ${AVD_TEST_TIMEOUT})
