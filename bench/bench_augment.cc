@@ -212,12 +212,7 @@ json Pairs(const fs::path& pairs, const fs::path& dataset, int sample) {
     uint8_t label;
   };
   h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(Raw)));
-  auto str = [](size_t n) {
-    hid_t s = H5Tcopy(H5T_C_S1);
-    H5Tset_size(s, n);
-    return h5::Handle(s);
-  };
-  const h5::Handle s8 = str(8), s96 = str(96), s10 = str(10);
+  const h5::Handle s8 = h5::FixedString(8), s96 = h5::FixedString(96), s10 = h5::FixedString(10);
   H5Tinsert(t.get(), "split", HOFFSET(Raw, split), s8.get());
   H5Tinsert(t.get(), "sequence", HOFFSET(Raw, sequence), s96.get());
   H5Tinsert(t.get(), "audio_sequence", HOFFSET(Raw, audio_sequence), s96.get());

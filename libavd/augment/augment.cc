@@ -170,11 +170,7 @@ void WriteEntry(const SourceSplit& sp, const SequencePlan& plan, const Made& m,
     dataset::WriteDelta(f.get(), m.delta, o.delta_level);
   } else {
     dataset::SequenceData s = sp.reader->Read(b.id, true, true);
-    dataset::ComposeAudio(m.delta, &s.audio);
-    for (size_t i = 0; i < s.frames_rgb.size(); ++i)
-      dataset::ComposeFrame(m.delta, static_cast<int>(i), &s.frames_rgb[i]);
-    for (size_t i = 0; i < s.masks.size(); ++i)
-      dataset::ComposeMask(m.delta, static_cast<int>(i), &s.masks[i]);
+    dataset::ComposeAll(m.delta, &s.frames_rgb, &s.masks, &s.audio);
     dataset::WriteSequenceMedia(f.get(), s, o.compression_level);
   }
   dataset::h5::FlushFile(f.get(), path);

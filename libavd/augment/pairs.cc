@@ -43,13 +43,8 @@ struct PairRow {
 
 h5::Handle PairRowType() {
   h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(PairRow)));
-  auto str = [](size_t n) {
-    hid_t s = H5Tcopy(H5T_C_S1);
-    H5Tset_size(s, n);
-    H5Tset_strpad(s, H5T_STR_NULLTERM);
-    return h5::Handle(s);
-  };
-  const h5::Handle s8 = str(8), s96 = str(96), s10 = str(10), s24 = str(24);
+  const h5::Handle s8 = h5::FixedString(8), s96 = h5::FixedString(96), s10 = h5::FixedString(10),
+                   s24 = h5::FixedString(24);
   H5Tinsert(t.get(), "split", HOFFSET(PairRow, split), s8.get());
   H5Tinsert(t.get(), "sequence", HOFFSET(PairRow, sequence), s96.get());
   H5Tinsert(t.get(), "frame0", HOFFSET(PairRow, frame0), H5T_NATIVE_INT32);

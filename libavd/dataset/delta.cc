@@ -79,6 +79,14 @@ void ComposeAudio(const Delta& d, std::vector<float>* audio) {
   }
 }
 
+void ComposeAll(const Delta& d, std::vector<cv::Mat>* frames_rgb, std::vector<cv::Mat>* masks,
+                std::vector<float>* audio) {
+  for (size_t i = 0; i < frames_rgb->size(); ++i)
+    ComposeFrame(d, static_cast<int>(i), &(*frames_rgb)[i]);
+  for (size_t i = 0; i < masks->size(); ++i) ComposeMask(d, static_cast<int>(i), &(*masks)[i]);
+  ComposeAudio(d, audio);
+}
+
 void WriteDelta(hid_t group, const Delta& d, int level) {
   h5::SetAttr(group, "audio_scale", d.audio_scale);
   h5::Handle objects = h5::CreateGroup(group, "objects");

@@ -51,6 +51,10 @@ void ComposeFrame(const Delta& d, int frame, cv::Mat* rgb);
 void ComposeMask(const Delta& d, int frame, cv::Mat* mask);
 // The rule above on the whole audio; a sound that reaches past its end is cut there.
 void ComposeAudio(const Delta& d, std::vector<float>* audio);
+// All three on a whole sequence (frames and masks by index; either may be empty): what the
+// reader gives for a delta sequence and what --store full writes, so both are one code path.
+void ComposeAll(const Delta& d, std::vector<cv::Mat>* frames_rgb, std::vector<cv::Mat>* masks,
+                std::vector<float>* audio);
 
 // Writes / reads the delta's datasets in a sequence group:
 //   objects/<k>/rgb   uint8 [F, h, w, 3] and objects/<k>/alpha uint8 [F, h, w] (a chunk per

@@ -8,13 +8,7 @@ namespace avd::dataset {
 
 h5::Handle EventRowType() {
   h5::Handle t(H5Tcreate(H5T_COMPOUND, sizeof(EventRow)));
-  auto str = [](size_t n) {
-    hid_t s = H5Tcopy(H5T_C_S1);
-    H5Tset_size(s, n);
-    H5Tset_strpad(s, H5T_STR_NULLTERM);
-    return h5::Handle(s);
-  };
-  const h5::Handle s96 = str(96), s24 = str(24), s32 = str(32);
+  const h5::Handle s96 = h5::FixedString(96), s24 = h5::FixedString(24), s32 = h5::FixedString(32);
   H5Tinsert(t.get(), "sequence", HOFFSET(EventRow, sequence), s96.get());
   H5Tinsert(t.get(), "event", HOFFSET(EventRow, event), H5T_NATIVE_INT32);
   H5Tinsert(t.get(), "truth", HOFFSET(EventRow, truth), H5T_NATIVE_UINT8);

@@ -284,6 +284,13 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
   Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), n, z.data()), "H5Dwrite_chunk");
 }
 
+Handle FixedString(size_t bytes) {
+  Handle s(H5Tcopy(H5T_C_S1));
+  H5Tset_size(s.get(), bytes);
+  H5Tset_strpad(s.get(), H5T_STR_NULLTERM);
+  return s;
+}
+
 void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v, int level) {
   const hsize_t n = static_cast<hsize_t>(v.size());
   const hsize_t chunk = std::max<hsize_t>(1, std::min<hsize_t>(n, 1 << 16));
@@ -352,13 +359,12 @@ bool HasFilter(hid_t ds) {
   const Handle dcpl(H5Dget_create_plist(ds));
   return dcpl && H5Pget_nfilters(dcpl.get()) > 0;
 }
-
 }  // namespace
 
 // Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
 // with libdeflate, or a plain hyperslab read when the layout is different.
 void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
-  h5::SilenceErrors();
+  SilenceErrors();
   hsize_t offset[4] = {i, 0, 0, 0};
   uint32_t filters = 0;
   hsize_t stored = 0;

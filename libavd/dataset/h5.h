@@ -49,6 +49,10 @@ Handle OpenGroup(hid_t loc, const std::string& name);
 Handle OpenDataset(hid_t loc, const std::string& name);
 bool Exists(hid_t loc, const std::string& name);
 
+// A fixed-size string type of `bytes` bytes, null-terminated (table columns such as /events'
+// `sequence`: h5py reads them as bytes).
+Handle FixedString(size_t bytes);
+
 // Attributes (scalars, strings as variable-length UTF-8, double arrays).
 void SetAttr(hid_t obj, const std::string& name, double v);
 void SetAttr(hid_t obj, const std::string& name, int64_t v);

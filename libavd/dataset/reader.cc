@@ -200,14 +200,11 @@ void ComposeSequence(SequenceData base, const Delta& d, const std::string& where
                                    " has ", base.pts_s.size()));
   }
   s->audio = std::move(base.audio);
-  ComposeAudio(d, &s->audio);
   s->audio_t0_s = base.audio_t0_s;
   s->audio_rate = base.audio_rate;
   s->frames_rgb = std::move(base.frames_rgb);
-  for (size_t i = 0; i < s->frames_rgb.size(); ++i)
-    ComposeFrame(d, static_cast<int>(i), &s->frames_rgb[i]);
   s->masks = std::move(base.masks);
-  for (size_t i = 0; i < s->masks.size(); ++i) ComposeMask(d, static_cast<int>(i), &s->masks[i]);
+  ComposeAll(d, &s->frames_rgb, &s->masks, &s->audio);
 }
 }  // namespace
 
