@@ -68,7 +68,7 @@ avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval avd-augment)
 
-avd_add_test(core_tests SOURCES core/air_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc
+avd_add_test(core_tests SOURCES core/air_test.cc core/assignment_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc
              DEPS avd_core)
 avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc media/probe_test.cc
              media/sound_file_test.cc
@@ -99,7 +99,7 @@ avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
 avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
-avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
+avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/foreground_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
                              pipeline/contact_test.cc pipeline/pipeline_test.cc DEPS avd_pipeline avd_synth)
 avd_add_test(eval_tests SOURCES eval/metrics_test.cc eval/predictions_test.cc eval/score_test.cc
              DEPS avd_eval)

@@ -71,6 +71,7 @@ class OnsetDetector {
   // own right, refined to the sample with an AIC picker (and an AAC pre-echo re-split). When
   // nothing is heard: again on the AR-whitened signal, then in octave bands (DetectInBands,
   // confidence <= 0.2). confidence 0 when nothing is there.
+  const OnsetOptions& options() const { return o_; }
   Onset Detect(const std::vector<float>& audio, int rate_hz, double t0_s, double window_begin_s,
                double window_end_s) const;
 

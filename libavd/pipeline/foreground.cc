@@ -1,10 +1,12 @@
 #include "libavd/pipeline/foreground.h"
 
 #include <algorithm>
+#include <cmath>
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/core/error.h"
 #include "libavd/core/stats.h"
+#include "libavd/pipeline/sequence.h"
 
 namespace avd::pipeline {
 
@@ -15,9 +17,12 @@ void ForegroundOptions::Check() const {
   CheckOption(min_background_frames >= 1 && max_background_frames >= min_background_frames,
               kOptions, "bad background frame counts");
   CheckOption(threshold > 0 && threshold < 255, kOptions, "threshold must lie in (0, 255)");
+  CheckOption(absorb_still_s >= 0 && absorb_step_s > 0 && min_absorb_px >= 1, kOptions,
+              "bad absorb options (absorb_still_s >= 0, absorb_step_s > 0, min_absorb_px >= 1)");
 }
 
-Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options)
+Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options,
+                       const std::vector<double>& pts_s)
     : o_(options) {
   o_.Check();
   if (frames.empty()) throw Error("pipeline.foreground", "no frames");
@@ -31,29 +36,98 @@ Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptio
     ptrs.push_back(frames[static_cast<size_t>(idx)].ptr<uint8_t>());
   }
   const cv::Mat& f0 = frames[0];
-  background_.create(f0.size(), f0.type());
+  cv::Mat background(f0.size(), f0.type());
   const size_t total = f0.total() * f0.elemSize();
   std::vector<uint8_t> vals(static_cast<size_t>(n));
-  uint8_t* out = background_.ptr<uint8_t>();
+  uint8_t* out = background.ptr<uint8_t>();
   for (size_t i = 0; i < total; ++i) {
     for (int k = 0; k < n; ++k) vals[static_cast<size_t>(k)] = ptrs[static_cast<size_t>(k)][i];
     out[i] = UpperMedian(vals);
   }
+  snapshots_.emplace_back(0, background);
+  Absorb(frames, pts_s);
 }
 
-cv::Mat Foreground::Mask(const cv::Mat& frame) const {
+cv::Mat MaxChannelDiff(const cv::Mat& a, const cv::Mat& b) {
   cv::Mat diff;
-  cv::absdiff(frame, background_, diff);
-  cv::Mat gray;
-  if (diff.channels() == 3) {
-    std::vector<cv::Mat> ch;
-    cv::split(diff, ch);
-    gray = cv::max(cv::max(ch[0], ch[1]), ch[2]);
-  } else {
-    gray = diff;
+  cv::absdiff(a, b, diff);
+  if (diff.channels() == 1) return diff;
+  std::vector<cv::Mat> ch;
+  cv::split(diff, ch);
+  cv::Mat out = ch[0];
+  for (size_t c = 1; c < ch.size(); ++c) out = cv::max(out, ch[c]);
+  return out;
+}
+
+namespace {
+// A blob seen at one look and for how many looks in a row it has kept its box.
+struct StillBlob {
+  cv::Rect box;
+  int looks = 1;
+};
+
+bool SameBox(const cv::Rect& a, const cv::Rect& b, int tol) {
+  return std::abs(a.x - b.x) <= tol && std::abs(a.y - b.y) <= tol &&
+         std::abs(a.br().x - b.br().x) <= tol && std::abs(a.br().y - b.br().y) <= tol;
+}
+}  // namespace
+
+// Looks every absorb_step_s at the foreground against the background so far. A blob that keeps
+// its box (within 1 % of the frame height) for absorb_still_s has come to rest — an object that
+// settles may still spin in place — and joins the background whole, with the frame's pixels. A
+// falling object's box moves at every look; a uniform object's unchanging interior is never
+// taken for rest (its blob's box moves).
+void Foreground::Absorb(const std::vector<cv::Mat>& frames, const std::vector<double>& pts_s) {
+  if (o_.absorb_still_s <= 0 || pts_s.size() != frames.size() || frames.size() < 2) return;
+  const double dt = MeanFrameInterval(pts_s);
+  if (!(dt > 0)) return;
+  const int step = std::max(1, static_cast<int>(std::lround(o_.absorb_step_s / dt)));
+  const int need =
+      std::max(2, 1 + static_cast<int>(std::ceil(o_.absorb_still_s / (step * dt) - 1e-9)));
+  const int tol = std::max(2, static_cast<int>(std::lround(0.01 * frames[0].rows)));
+  const cv::Mat halo = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(3, 3));
+  cv::Mat bg = snapshots_.front().second;
+  std::vector<StillBlob> before;
+  for (size_t i = 0; i < frames.size(); i += static_cast<size_t>(step)) {
+    const cv::Mat& f = frames[i];
+    cv::Mat labels;
+    const std::vector<Blob> blobs = Blobs(Clean(MaxChannelDiff(f, bg)), o_.min_absorb_px, &labels);
+    std::vector<StillBlob> now;
+    cv::Mat rest;
+    for (const Blob& bl : blobs) {
+      StillBlob sb{bl.box, 1};
+      for (const StillBlob& p : before) {
+        if (SameBox(p.box, bl.box, tol)) sb.looks = std::max(sb.looks, p.looks + 1);
+      }
+      if (sb.looks < need) {
+        now.push_back(sb);
+        continue;
+      }
+      if (rest.empty()) rest = cv::Mat::zeros(f.size(), CV_8U);
+      rest.setTo(255, labels == bl.label);
+    }
+    before = std::move(now);
+    if (rest.empty()) continue;
+    cv::dilate(rest, rest, halo);  // the object's soft edge with it
+    bg = bg.clone();               // the snapshots before keep theirs
+    f.copyTo(bg, rest);
+    snapshots_.emplace_back(static_cast<int>(i), bg);
   }
+}
+
+const cv::Mat& Foreground::BackgroundAt(int index) const {
+  auto it = std::upper_bound(snapshots_.begin(), snapshots_.end(), index,
+                             [](int i, const auto& snap) { return i < snap.first; });
+  return it == snapshots_.begin() ? snapshots_.front().second : std::prev(it)->second;
+}
+
+cv::Mat Foreground::Mask(const cv::Mat& frame, int index) const {
+  return Clean(MaxChannelDiff(frame, BackgroundAt(index)));
+}
+
+cv::Mat Foreground::Clean(const cv::Mat& diff) const {
   cv::Mat mask;
-  cv::threshold(gray, mask, o_.threshold, 255, cv::THRESH_BINARY);
+  cv::threshold(diff, mask, o_.threshold, 255, cv::THRESH_BINARY);
   if (o_.open_px > 1) {
     cv::morphologyEx(
         mask, mask, cv::MORPH_OPEN,

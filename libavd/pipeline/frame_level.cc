@@ -38,7 +38,7 @@ struct Obs {
 bool Observe(const Sequence& seq, const Foreground& fg, int min_area_px, double gate, int i,
              const cv::Point2d& near, int near_area, Obs* o) {
   cv::Mat labels;
-  const cv::Mat m = fg.Mask(seq.frames[static_cast<size_t>(i)]);
+  const cv::Mat m = fg.Mask(seq.frames[static_cast<size_t>(i)], i);
   const std::vector<Blob> blobs = Blobs(m, min_area_px, &labels);
   int best = -1;
   for (int pass = 0; pass < 2 && best < 0; ++pass) {

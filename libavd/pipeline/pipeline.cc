@@ -4,6 +4,7 @@
 #include <cmath>
 #include <map>
 
+#include "libavd/core/assignment.h"
 #include "libavd/core/error.h"
 #include "libavd/pipeline/depth.h"
 
@@ -63,8 +64,9 @@ constexpr double kSameSoundS = 0.004;
 // Slack on each side of a turn's sound window [t_e + range_min / v, t_s + range_max / v]
 // (+ t_hw, §IV-A), for the onset's own jitter at the window's edges.
 constexpr double kWindowMarginS = 0.003;
-// Picks per turn before it gives up: each later pick starts after a sound another turn took.
-constexpr int kSoundAttempts = 4;
+// Sounds a turn may hear in its window, and how deep the search before and after picks goes.
+constexpr int kSoundsPerTurn = 8;
+constexpr int kHearDepth = 4;
 
 // What comes from files (a dataset's attributes, calib.json, a command line) is checked once
 // here: a NaN would flow silently into every time and range.
@@ -89,6 +91,7 @@ struct Turn {
   FrameLevelResult f;
   double wb, we;
   Onset on;
+  bool on_track = false;  // the window is its track's expected arrival (BounceCheck)
 };
 
 // What the stages of one sequence share.
@@ -104,6 +107,12 @@ struct SequenceRun {
   bool Taken(double t) const {
     return std::any_of(taken.begin(), taken.end(),
                        [&](double x) { return std::abs(x - t) < kSameSoundS; });
+  }
+  // Within the detector's refractory span after a sound a turn took: that sound's ringing.
+  bool InTail(double t) const {
+    const double tail_s = 1e-3 * onset.options().refractory_ms;
+    return std::any_of(taken.begin(), taken.end(),
+                       [&](double x) { return t > x && t - x <= tail_s; });
   }
   void Note(const std::string& note) const {
     for (auto& [interp, res] : *out) res.notes.push_back(note);
@@ -134,83 +143,148 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
   return turns;
 }
 
-// Each turn, strongest first, takes the first sound in its window that no other turn took.
+// The sounds a turn may have: every onset the detector picks in [from, to], and again before and
+// after each pick (a pick over a whole window goes to the strongest sound's neighbourhood and
+// would hide a weaker, earlier one).
+void Hear(const SequenceRun& run, double from_s, double to_s, int depth, std::vector<Onset>* out) {
+  if (to_s - from_s < kSameSoundS || depth >= kHearDepth ||
+      out->size() >= static_cast<size_t>(kSoundsPerTurn)) {
+    return;
+  }
+  const Onset on = run.Listen(from_s, to_s);
+  if (on.confidence <= 0) return;
+  // The detector reads on past the window's edges (its refinement looks back, its excursions
+  // may end beyond): a pick outside is a sound before or after the window, not in it.
+  if (on.t_s > to_s) {
+    Hear(run, from_s, to_s - kSameSoundS, depth + 1, out);
+    return;
+  }
+  if (on.t_s < from_s) {
+    Hear(run, from_s + kSameSoundS, to_s, depth + 1, out);
+    return;
+  }
+  out->push_back(on);
+  Hear(run, from_s, on.t_s - kSameSoundS, depth + 1, out);
+  Hear(run, on.t_s + kSameSoundS, to_s, depth + 1, out);
+}
+
+// Every turn gets its own sound, all at once (several objects falling, paper §V): as many turns
+// as can be given a distinct sound in their windows get one, and among such choices the one with
+// the least total light-to-sound delay (what cannot be told apart is taken in time order: a turn
+// does not take a later sound while an earlier one waits for a later turn). One turn's own
+// reading of a sound is kept (the first: over the widest window); sounds within kSameSoundS are
+// one.
 void AssignSounds(SequenceRun& run, std::vector<Turn>& turns) {
-  std::vector<size_t> order(turns.size());
-  for (size_t i = 0; i < order.size(); ++i) order[i] = i;
-  std::stable_sort(order.begin(), order.end(),
-                   [&](size_t a, size_t b) { return turns[a].c->score > turns[b].c->score; });
-  for (size_t i : order) {
-    Turn& t = turns[i];
-    double from = t.wb;
-    for (int attempt = 0; attempt < kSoundAttempts; ++attempt) {
-      const Onset on = run.Listen(from, t.we);
-      if (on.confidence <= 0) break;
-      if (!run.Taken(on.t_s)) {
-        t.on = on;
-        run.taken.push_back(on.t_s);
-        break;
+  std::vector<double> sounds, strength_db;
+  std::vector<std::vector<std::pair<size_t, Onset>>> heard(turns.size());
+  for (size_t i = 0; i < turns.size(); ++i) {
+    std::vector<Onset> ons;
+    Hear(run, turns[i].wb, turns[i].we, 0, &ons);
+    for (const Onset& on : ons) {
+      size_t k = 0;
+      while (k < sounds.size() && std::abs(sounds[k] - on.t_s) >= kSameSoundS) ++k;
+      if (k == sounds.size()) {
+        sounds.push_back(on.t_s);
+        strength_db.push_back(on.strength_db);
       }
-      from = on.t_s + kSameSoundS;
+      strength_db[k] = std::max(strength_db[k], on.strength_db);
+      heard[i].emplace_back(k, on);
     }
-    if (t.on.confidence <= 0)
-      run.Note(StrCat("visual turn at ", t.f.t_e_s, " s has no sound in its window"));
+  }
+  // A jump in the ringing of a sound at least as strong, within the detector's refractory span
+  // after it, is that sound's tail, not an impact of its own (the detector's own rule over the
+  // whole track; picks in narrow windows can start inside a tail).
+  const double tail_s = 1e-3 * run.onset.options().refractory_ms;
+  std::vector<bool> tail(sounds.size(), false);
+  for (size_t k = 0; k < sounds.size(); ++k) {
+    for (size_t j = 0; j < sounds.size(); ++j) {
+      const double after = sounds[k] - sounds[j];
+      tail[k] = tail[k] || (after > 0 && after <= tail_s && strength_db[j] >= strength_db[k]);
+    }
+  }
+  // Columns: the sounds, then one "no sound" per turn. A sound outweighs any delay, and a sound
+  // where a turn's track expects it outweighs two elsewhere (the track's other bounces vouch for
+  // it); squared delays (ms²) prefer, of the choices that give as many turns a sound, the one in
+  // time order (for turns t1 < t2 and sounds s1 < s2, the crossed choice costs
+  // 2 (s2 − s1)(t2 − t1) more; plain delays would cost the same either way).
+  constexpr double kHeard = -1e9, kOnTrack = -3e9, kBarred = 1e12;
+  const size_t n = turns.size(), m = sounds.size();
+  std::vector<std::vector<double>> cost(n, std::vector<double>(m + n, kBarred));
+  for (size_t i = 0; i < n; ++i) {
+    cost[i][m + i] = 0;
+    for (const auto& [k, on] : heard[i]) {
+      if (tail[k]) continue;
+      const double delay_ms = 1e3 * (on.t_s - turns[i].f.t_e_s);
+      cost[i][k] = (turns[i].on_track ? kOnTrack : kHeard) + delay_ms * delay_ms;
+    }
+  }
+  const std::vector<int> pick = MinCostAssignment(cost);
+  for (size_t i = 0; i < n; ++i) {
+    const size_t k = static_cast<size_t>(pick[i]);
+    for (const auto& [s, on] : heard[i]) {  // the first reading: of the widest window
+      if (s == k && turns[i].on.confidence <= 0) turns[i].on = on;
+    }
+    if (turns[i].on.confidence > 0) {
+      run.taken.push_back(turns[i].on.t_s);
+    } else {
+      run.Note(StrCat("visual turn at ", turns[i].f.t_e_s, " s has no sound in its window",
+                      heard[i].empty() ? "" : " that another turn did not take"));
+    }
   }
 }
 
 // Bounce consistency for one track's turns (one object landing at nearly one place): the range
-// that explains most of them stands; a turn whose sound disagrees gets the sound near its
-// expected arrival, or is dropped.
+// that explains most of them stands, and every turn of the track must then hear its sound near
+// the arrival that range gives.
 class BounceCheck {
  public:
   explicit BounceCheck(SequenceRun& run)
       : run_(run), delay_(run.cal.OnsetDelay(run.seq.material)) {}
 
-  void Reconcile(const std::vector<Turn*>& ts) {
-    // Each turn's sound, taken as right, says where the others' should be. The reference is the
-    // turn that explains most of them, as picked or heard again near their expected arrival (a
-    // wrong pick among several bounces is outvoted; a knock that drowned one impact explains no
-    // other bounce); the strongest sound among equals.
+  // `heard`: the track's turns that have a sound; `all`: every turn of the track. Narrows each
+  // one's window to its expected arrival; true when a sound it had lies outside, or it had none.
+  bool Reconcile(const std::vector<Turn*>& heard, const std::vector<Turn*>& all) {
+    const double ref_m = Reference(heard);
+    bool changed = false;
+    for (Turn* t : all) {
+      const double tol_s = ToleranceM(ref_m, *t) / run_.v;
+      const double expect = Expected(*t, ref_m);
+      t->wb = std::max(t->wb, expect - tol_s);
+      t->we = std::min(t->we, expect + tol_s);
+      t->on_track = true;
+      changed = changed || t->on.confidence <= 0;
+      if (t->on.confidence > 0 && (t->on.t_s < t->wb || t->on.t_s > t->we)) {
+        run_.Note(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ",
+                         RangeOf(*t, t->on.t_s), " m but its track's other bounces ", ref_m,
+                         " m; listened again near the expected arrival"));
+        changed = true;
+      }
+    }
+    return changed;
+  }
+
+ private:
+  // Each turn's sound, taken as right, says where the others' should be. The reference is the
+  // turn that explains most of them, as picked or heard again near their expected arrival (a
+  // wrong pick among several bounces is outvoted; a knock that drowned one impact explains no
+  // other bounce); the strongest sound among equals. Its range.
+  double Reference(const std::vector<Turn*>& ts) const {
     size_t ref = 0;
     int ref_explained = -1;
-    std::vector<Reading> ref_readings;
     for (size_t c = 0; c < ts.size(); ++c) {
       const double cand_m = RangeOf(*ts[c], ts[c]->on.t_s);
-      std::vector<Reading> readings(ts.size());
       int explained = 0;
       for (size_t k = 0; k < ts.size(); ++k) {
-        if (k == c) continue;
-        readings[k].on = SoundFor(*ts[k], cand_m, &readings[k].as_picked);
-        explained += readings[k].on.confidence > 0;
+        if (k != c) explained += Explains(*ts[k], cand_m);
       }
       if (explained > ref_explained ||
           (explained == ref_explained && ts[c]->on.strength_db > ts[ref]->on.strength_db)) {
         ref = c;
         ref_explained = explained;
-        ref_readings = std::move(readings);
       }
     }
-    // The chosen reference's readings as they were taken (no second look at the audio).
-    const double ref_m = RangeOf(*ts[ref], ts[ref]->on.t_s);
-    for (size_t k = 0; k < ts.size(); ++k) {
-      Turn* t = ts[k];
-      if (k == ref || ref_readings[k].as_picked) continue;
-      Onset on = ref_readings[k].on;
-      // Two turns of the track may have heard the same sound again: it goes to the first.
-      if (run_.Taken(on.t_s)) on.confidence = 0;
-      run_.Note(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ", RangeOf(*t, t->on.t_s),
-                       " m but its track's other bounces ", ref_m, " m; ",
-                       on.confidence > 0 ? "took the sound near the expected arrival" : "dropped"));
-      t->on = on;
-      if (on.confidence > 0) run_.taken.push_back(on.t_s);
-    }
+    return RangeOf(*ts[ref], ts[ref]->on.t_s);
   }
-
- private:
-  struct Reading {
-    Onset on;
-    bool as_picked = false;
-  };
   // Coarse ranges from the middle of each bracket: within half a frame of sound travel.
   double RangeOf(const Turn& t, double t_audio) const {
     return RangeFromTimes(0.5 * (t.f.t_e_s + t.f.t_s_s), t_audio - delay_, run_.t_hw,
@@ -219,33 +293,42 @@ class BounceCheck {
   double ToleranceM(double ref_m, const Turn& t) const {
     return run_.o.bounce_range_tolerance * ref_m + 1.0 + run_.v * (t.f.t_s_s - t.f.t_e_s);
   }
-  // The sound `t` should have if its track lies ref_m away: its own pick when that agrees
-  // (*as_picked), else one heard near the expected arrival that no other turn took
-  // (confidence 0: none).
-  Onset SoundFor(const Turn& t, double ref_m, bool* as_picked) const {
+  double Expected(const Turn& t, double ref_m) const {
+    return 0.5 * (t.f.t_e_s + t.f.t_s_s) + run_.t_hw + delay_ + ref_m / run_.v;
+  }
+  // Whether `t` has the sound it should if its track lies ref_m away: its own pick agrees, or a
+  // sound that no other turn took is heard near the expected arrival.
+  bool Explains(const Turn& t, double ref_m) const {
     const double tol_m = ToleranceM(ref_m, t);
-    *as_picked = std::abs(RangeOf(t, t.on.t_s) - ref_m) <= tol_m;
-    if (*as_picked) return t.on;
+    if (std::abs(RangeOf(t, t.on.t_s) - ref_m) <= tol_m) return true;
     const double tol_s = tol_m / run_.v;
-    const double expect = 0.5 * (t.f.t_e_s + t.f.t_s_s) + run_.t_hw + delay_ + ref_m / run_.v;
-    Onset again = run_.Listen(expect - tol_s, expect + tol_s);
-    if (run_.Taken(again.t_s)) again.confidence = 0;
-    return again;
+    const double expect = Expected(t, ref_m);
+    const Onset again = run_.Listen(expect - tol_s, expect + tol_s);
+    return again.confidence > 0 && !run_.Taken(again.t_s) && !run_.InTail(again.t_s);
   }
 
   SequenceRun& run_;
   double delay_;
 };
 
+// Tracks with two or more heard turns fix the windows of all their turns; where that moved a
+// sound out of its window, every turn is given its sound again (a sound one turn gives up may be
+// another object's).
 void ReconcileBounces(SequenceRun& run, std::vector<Turn>& turns) {
-  std::map<int, std::vector<Turn*>> by_track;
+  std::map<int, std::vector<Turn*>> heard, all;
   for (Turn& t : turns) {
-    if (t.on.confidence > 0) by_track[t.c->track].push_back(&t);
+    all[t.c->track].push_back(&t);
+    if (t.on.confidence > 0) heard[t.c->track].push_back(&t);
   }
   BounceCheck check(run);
-  for (auto& [track, ts] : by_track) {
-    if (ts.size() >= 2) check.Reconcile(ts);
+  bool changed = false;
+  for (auto& [track, ts] : heard) {
+    if (ts.size() >= 2) changed = check.Reconcile(ts, all[track]) || changed;
   }
+  if (!changed) return;
+  run.taken.clear();
+  for (Turn& t : turns) t.on = Onset{};
+  AssignSounds(run, turns);
 }
 
 // The ms level for every requested interpolation, and the events, by contact time.
@@ -292,7 +375,7 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
   for (Interp i : interps) out[i] = PipelineResult{};
   if (seq.frames.size() < 6 || seq.audio.empty()) return out;
   CheckInputs(seq);
-  const Foreground fg(seq.frames, o_.foreground);
+  const Foreground fg(seq.frames, o_.foreground, seq.pts_s);
   const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
   const OnsetDetector onset(o_.onset);
   const std::vector<AudioCandidate> audio =

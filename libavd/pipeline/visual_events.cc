@@ -23,17 +23,10 @@ struct Sample {
 struct Track {
   int id = 0;
   std::vector<Sample> s;
-  cv::Point2d vel;  // px/s, full resolution
+  cv::Point2d vel;        // px/s, full resolution
+  double step_speed = 0;  // px/s, the fastest of its last three centroid steps
   int misses = 0;
 };
-
-cv::Mat MaxChannelDiff(const cv::Mat& a, const cv::Mat& b) {
-  cv::Mat d;
-  cv::absdiff(a, b, d);
-  std::vector<cv::Mat> ch;
-  cv::split(d, ch);
-  return cv::max(cv::max(ch[0], ch[1]), ch[2]);
-}
 }  // namespace
 
 void VisualEventOptions::Check() const {
@@ -58,33 +51,46 @@ Sample ToSample(const Blob& bl, double t, size_t i, double sx, double sy) {
           (bl.bottom_y + 0.5) * sy};
 }
 
-// The frame's blobs onto the tracks: greedy nearest association within `gate`, predicted by
-// each track's velocity (the flow inside the blob where there is flow: steadier than centroid
-// steps); a blob no track takes starts one.
+// The frame's blobs onto the tracks: the closest (track, blob) pairs first, each blob to the
+// track whose prediction (its velocity: the flow inside the blob where there is flow, steadier
+// than centroid steps) it lies nearest, within the track's gate; a blob no track takes starts
+// one. A track that has stopped (an object at rest) keeps to a small gate, still_gate px: with
+// the full one it would take the next object falling past it.
 void Associate(const std::vector<Blob>& blobs, const cv::Mat& flow, double t, size_t i, double sx,
-               double sy, double gate, std::vector<Track>* tracks, int* next_id) {
-  std::vector<bool> used(blobs.size(), false);
-  for (Track& tr : *tracks) {
+               double sy, double gate, double still_gate, std::vector<Track>* tracks,
+               int* next_id) {
+  struct Pair {
+    double d;
+    size_t tr, b;
+  };
+  std::vector<Pair> pairs;
+  for (size_t k = 0; k < tracks->size(); ++k) {
+    Track& tr = (*tracks)[k];
     if (tr.misses > 2) continue;
     const Sample& last = tr.s.back();
-    const cv::Point2d pred = last.centroid + tr.vel * (t - last.t);
-    int best = -1;
-    double best_d = gate;
+    const double dt = t - last.t;
+    const cv::Point2d pred = last.centroid + tr.vel * dt;
+    // Two steps of its own motion (a bounce reverses it), by its flow or its recent steps,
+    // whichever is faster (the coarse flow misses a small, fast object; the step into a contact
+    // is a short one).
+    const double speed = std::max(cv::norm(tr.vel), tr.step_speed);
+    const double g = tr.s.size() < 2 ? gate : std::clamp(2 * speed * dt, still_gate, gate);
     for (size_t b = 0; b < blobs.size(); ++b) {
-      if (used[b]) continue;
       const cv::Point2d c(blobs[b].centroid.x * sx, blobs[b].centroid.y * sy);
       const double d = cv::norm(c - pred);
-      if (d < best_d) {
-        best_d = d;
-        best = static_cast<int>(b);
-      }
+      if (d < g) pairs.push_back({d, k, b});
     }
-    if (best < 0) {
-      ++tr.misses;
-      continue;
-    }
-    used[static_cast<size_t>(best)] = true;
-    const Blob& bl = blobs[static_cast<size_t>(best)];
+  }
+  std::sort(pairs.begin(), pairs.end(), [](const Pair& x, const Pair& y) {
+    return x.d < y.d || (x.d == y.d && (x.tr < y.tr || (x.tr == y.tr && x.b < y.b)));
+  });
+  std::vector<bool> used(blobs.size(), false), fed(tracks->size(), false);
+  for (const Pair& pr : pairs) {
+    if (used[pr.b] || fed[pr.tr]) continue;
+    used[pr.b] = fed[pr.tr] = true;
+    Track& tr = (*tracks)[pr.tr];
+    const Sample& last = tr.s.back();
+    const Blob& bl = blobs[pr.b];
     const Sample smp = ToSample(bl, t, i, sx, sy);
     if (!flow.empty()) {
       const cv::Rect r = bl.box & cv::Rect(0, 0, flow.cols, flow.rows);
@@ -94,7 +100,16 @@ void Associate(const std::vector<Blob>& blobs, const cv::Mat& flow, double t, si
       tr.vel = (smp.centroid - last.centroid) / std::max(1e-6, t - last.t);
     }
     tr.s.push_back(smp);
+    tr.step_speed = 0;
+    for (size_t k = tr.s.size() - 1; k > 0 && k + 3 >= tr.s.size(); --k) {
+      const double step = cv::norm(tr.s[k].centroid - tr.s[k - 1].centroid) /
+                          std::max(1e-6, tr.s[k].t - tr.s[k - 1].t);
+      tr.step_speed = std::max(tr.step_speed, step);
+    }
     tr.misses = 0;
+  }
+  for (size_t k = 0; k < tracks->size(); ++k) {
+    if (!fed[k] && (*tracks)[k].misses <= 2) ++(*tracks)[k].misses;
   }
   for (size_t b = 0; b < blobs.size(); ++b) {
     if (used[b]) continue;
@@ -171,7 +186,7 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
   const double sx = static_cast<double>(full.width) / small.width,
                sy = static_cast<double>(full.height) / small.height;
   cv::Mat bg_small;
-  cv::resize(fg.background(), bg_small, small, 0, 0, cv::INTER_AREA);
+  const uint8_t* bg_now = nullptr;  // the background bg_small was made from
   cv::Ptr<cv::DISOpticalFlow> dis =
       cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
   cv::Mat prev_gray;
@@ -179,6 +194,11 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
   int next_id = 0;
   const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
   for (size_t i = 0; i < seq.frames.size(); i += static_cast<size_t>(step)) {
+    const cv::Mat& bg = fg.BackgroundAt(static_cast<int>(i));
+    if (bg.data != bg_now) {
+      cv::resize(bg, bg_small, small, 0, 0, cv::INTER_AREA);
+      bg_now = bg.data;
+    }
     cv::Mat img;
     cv::resize(seq.frames[i], img, small, 0, 0, cv::INTER_AREA);
     cv::Mat gray;
@@ -191,7 +211,7 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
     if (!prev_gray.empty()) dis->calc(prev_gray, gray, flow);
     prev_gray = gray;
     Associate(Blobs(mask, o_.min_area_px), flow, seq.pts_s[i], i, sx, sy,
-              o_.gate_frac * full.height, &tracks, &next_id);
+              o_.gate_frac * full.height, o_.still_gate_frac * full.height, &tracks, &next_id);
   }
   return OnePerTurn(Turns(tracks, o_.min_speed_frac * full.height, o_.turn_frac),
                     o_.min_separation_s);

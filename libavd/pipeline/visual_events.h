@@ -12,12 +12,13 @@
 namespace avd::pipeline {
 
 struct VisualEventOptions {
-  double low_fps = 60;          // frames looked at
-  int max_size_px = 112;        // their size
-  int min_area_px = 10;         // at that size
-  double min_speed_frac = 0.5;  // incoming speed, in frame heights per second
-  double turn_frac = 0.6;       // the downward speed lost at the turn, as a share of the incoming
-  double gate_frac = 0.25;      // a track continues within this share of the frame height
+  double low_fps = 60;            // frames looked at
+  int max_size_px = 112;          // their size
+  int min_area_px = 10;           // at that size
+  double min_speed_frac = 0.5;    // incoming speed, in frame heights per second
+  double turn_frac = 0.6;         // the downward speed lost at the turn, as a share of the incoming
+  double gate_frac = 0.25;        // a track continues within this share of the frame height
+  double still_gate_frac = 0.08;  // or, once it has stopped, this share
   double min_separation_s = 0.06;
   void Check() const;
 };

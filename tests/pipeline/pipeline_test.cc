@@ -24,6 +24,8 @@ using test_helpers::Noise;
 struct RenderedClip {
   synth::ClipPlan plan;
   Sequence seq;
+  std::vector<cv::Mat> coverage;  // per frame, the object's coverage over `roi`
+  std::vector<cv::Rect> roi;
 };
 
 RenderedClip Render(uint64_t seed, const char* material) {
@@ -42,11 +44,14 @@ RenderedClip Render(uint64_t seed, const char* material) {
   o.throw_prob = 0;
   o.progress = false;
   synth::SessionPlan plan = synth::PlanSession(o);
-  RenderedClip r{plan.clips.at(0), {}};
+  RenderedClip r{plan.clips.at(0), {}, {}, {}};
   const synth::FrameRenderer renderer(r.plan, plan.anchors, plan.rig, /*sensor_noise=*/true);
   for (size_t i = 0; i < r.plan.frame_ticks.size(); ++i) {
-    r.seq.frames.push_back(renderer.Render(i).bgr);
+    synth::RenderedFrame f = renderer.Render(i);
+    r.seq.frames.push_back(f.bgr);
     r.seq.pts_s.push_back(r.plan.FramePts(i));
+    r.coverage.push_back(f.coverage);
+    r.roi.push_back(f.roi);
   }
   r.seq.audio = synth::RenderClipAudio(&r.plan, {});
   r.seq.audio_rate = kRate;
@@ -127,6 +132,105 @@ TEST(Pipeline, ABounceWhoseSoundAKnockTookGetsItsOwnBack) {
   // the sample-level refinement by about 2 ms, 0.5 m).
   const double tolerance = PipelineOptions{}.bounce_range_tolerance;
   EXPECT_NEAR(first_event(tolerance).range_m, first.range_m, tolerance * first.range_m + 1.0);
+}
+
+// Clip b's object laid over clip a (by its coverage, dx pixels across and `shift` frames
+// later) and its audio mixed in, moved by the same time to the sample: b's contacts and sounds
+// in a's clocks come back in *truth.
+Sequence TwoObjects(const RenderedClip& a, const RenderedClip& b, int dx, int shift,
+                    std::vector<synth::EventTruth>* truth) {
+  Sequence s = a.seq;
+  for (size_t i = 0; i < s.frames.size(); ++i) {
+    const int64_t jj = static_cast<int64_t>(i) - shift;
+    if (jj < 0 || jj >= static_cast<int64_t>(b.seq.frames.size())) continue;
+    const size_t j = static_cast<size_t>(jj);
+    if (b.coverage[j].empty()) continue;
+    const cv::Rect to = (b.roi[j] + cv::Point(dx, 0)) & cv::Rect(cv::Point(), s.frames[i].size());
+    const cv::Rect from = to - cv::Point(dx, 0);
+    cv::Mat out = s.frames[i].clone();
+    for (int y = 0; y < to.height; ++y) {
+      for (int x = 0; x < to.width; ++x) {
+        const float al = b.coverage[j].at<float>(from.y - b.roi[j].y + y, from.x - b.roi[j].x + x);
+        const cv::Vec3b p = b.seq.frames[j].at<cv::Vec3b>(from.y + y, from.x + x);
+        cv::Vec3b& q = out.at<cv::Vec3b>(to.y + y, to.x + x);
+        for (int c = 0; c < 3; ++c) q[c] = cv::saturate_cast<uint8_t>(q[c] * (1 - al) + p[c] * al);
+      }
+    }
+    s.frames[i] = out;
+  }
+  // The shift in time, by the PTS at b's first contact, to the whole sample.
+  const int fe = b.plan.events.front().frame_e;
+  const double shift_s =
+      a.seq.pts_s[static_cast<size_t>(fe + shift)] - b.seq.pts_s[static_cast<size_t>(fe)];
+  const int64_t n = std::llround(shift_s * kRate);
+  for (size_t k = 0; k < b.seq.audio.size(); ++k) {
+    const int64_t to = static_cast<int64_t>(k) + n;
+    if (to >= 0 && to < static_cast<int64_t>(s.audio.size()))
+      s.audio[static_cast<size_t>(to)] += b.seq.audio[k];
+  }
+  for (synth::EventTruth t : b.plan.events) {
+    t.t_contact_s += shift_s;
+    t.t_sound_s += static_cast<double>(n) / kRate;
+    truth->push_back(t);
+  }
+  return s;
+}
+
+const Event* Near(const PipelineResult& r, double t_contact_s) {
+  for (const Event& e : r.events) {
+    if (std::abs(e.t_video_s - t_contact_s) < 0.01) return &e;
+  }
+  return nullptr;
+}
+
+TEST(Pipeline, TwoObjectsEachGetTheirOwnSound) {
+  // Two objects in one clip (multi-collision sequences, paper §V): b lands beside a, 30 ms or
+  // more after it, and is heard 30 ms or more after it. Each contact gets its own sound.
+  const RenderedClip a = Render(3, "wood"), b = Render(8, "metal");
+  ASSERT_FALSE(a.plan.events.empty());
+  ASSERT_FALSE(b.plan.events.empty());
+  // Across: b's object 12 px right of everything a's object covers.
+  int a_right = 0, b_left = 1 << 20;
+  for (size_t i = 0; i < a.roi.size(); ++i) {
+    if (!a.coverage[i].empty()) a_right = std::max(a_right, a.roi[i].br().x);
+    if (!b.coverage[i].empty()) b_left = std::min(b_left, b.roi[i].x);
+  }
+  const int dx = a_right + 12 - b_left;
+  // In time: the least whole-frame shift that puts b's first contact and its sound 30 ms or
+  // more after a's.
+  const synth::EventTruth& a0 = a.plan.events.front();
+  const synth::EventTruth& b0 = b.plan.events.front();
+  int shift = -b0.frame_e + 30;  // b's contact at frame 30 or later
+  while (b0.t_contact_s + shift / 240.0 < a0.t_contact_s + 0.03 ||
+         b0.t_sound_s + shift / 240.0 < a0.t_sound_s + 0.03) {
+    ++shift;
+  }
+  std::vector<synth::EventTruth> b_truth;
+  Sequence two = TwoObjects(a, b, dx, shift, &b_truth);
+  // Close together: contacts and sounds 30 to 45 ms apart.
+  ASSERT_LT(b_truth.front().t_contact_s - a0.t_contact_s, 0.045);
+  ASSERT_LT(b_truth.front().t_sound_s - a0.t_sound_s, 0.045);
+  Calibration cal;
+  cal.calibrated = true;
+  cal.t_hw_s = a.plan.t_hw_s;
+  const PipelineResult r = Pipeline().Run(two, cal);
+  int checked = 0;
+  auto check = [&](const synth::EventTruth& t, double t_hw_s, const char* who) {
+    if (t.impact_speed_m_s < 1.0 || t.t_contact_s > two.pts_s.back() - 0.1) return;
+    const Event* e = Near(r, t.t_contact_s);
+    ASSERT_NE(e, nullptr) << who << " event " << t.index << " at " << t.t_contact_s << " s";
+    EXPECT_NEAR(e->t_video_s, t.t_contact_s, 0.5e-3) << who << " event " << t.index;
+    // b's sound carries b's own device offset: against a's calibration, its time is what counts.
+    // (Two clips' noise floors under each sound: the pick moves by up to ~20 samples.)
+    EXPECT_NEAR(e->t_audio_s, t.t_sound_s, 0.5e-3) << who << " event " << t.index;
+    if (t_hw_s == cal.t_hw_s) {
+      EXPECT_NEAR(e->range_m, t.range_m, 0.3) << who << " event " << t.index;
+    }
+    ++checked;
+  };
+  for (const synth::EventTruth& t : a.plan.events) check(t, a.plan.t_hw_s, "a's");
+  for (const synth::EventTruth& t : b_truth) check(t, b.plan.t_hw_s, "b's");
+  EXPECT_GE(checked, 3);
 }
 
 TEST(Pipeline, QuietClipGivesNoEvents) {
