@@ -32,9 +32,20 @@ struct AugmentOptions {
   double dy_min_px = -16, dy_max_px = 16;
   double scale_min = 1, scale_max = 1;  // [0.8, 1.25] jitters the size
   int margin_frames = 24;               // contacts stay this many frames inside the sequence
-  double min_gap_s = 0.030;             // between any two impacts (sound and contact) of a sequence
-  double min_separation_px = 0;  // a pasted contact this far across from every other object's
-  int feather_px = 0;            // 0: hard mask; else alpha ramps over this many pixels inside it
+  // and come at least this long after its first frame: recordings start before the throw, and
+  // the pipeline takes its background from the first frames (paper §IV-A).
+  double lead_in_s = 0.3;
+  double min_gap_s = 0.030;  // between any two impacts (sound and contact) of a sequence
+  // Between a pasted object's box and every other object's, in every frame both are in (the
+  // larger of the gaps across and up and down; negative: they may overlap by that much). Objects
+  // that touch in the image are one blob to a segmentation by background (the classical
+  // pipeline's, paper §IV-A); -4096 lets them overlap anywhere (occlusions).
+  double min_gap_px = 4;
+  // A pasted impact's sound keeps the place among the sequence's sounds that its contact has
+  // among the contacts: which light goes with which sound is then told by time (a nearer object
+  // that lands later but is heard first needs a model that knows what it sees, paper §IV-A).
+  bool keep_order = true;
+  int feather_px = 0;  // 0: hard mask; else alpha ramps over this many pixels inside it
   // --rerange: each pasted object moved to k × its range, k drawn log-uniformly in
   // [rerange_min, rerange_max]: its sounds come (k − 1)·range/v later and 1/k as loud, its image
   // is scaled by 1/k (on top of the size jitter), its range and depth are k times.

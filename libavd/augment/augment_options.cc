@@ -58,11 +58,18 @@ void PlacementKnobs(options::Table<O>& t) {
       "placement/margin_frames", [](O & o) -> auto& { return o.margin_frames; }, In(0, 10000),
       "a pasted contact stays this many frames inside the sequence");
   t.Number(
+      "placement/lead_in_s", [](O & o) -> auto& { return o.lead_in_s; }, In(0, 3600),
+      "a pasted contact comes at least this long after the sequence's first frame");
+  t.Number(
       "placement/min_gap_s", [](O & o) -> auto& { return o.min_gap_s; }, In(0, 10),
       "least time between two impacts of a sequence (sound and contact)");
   t.Number(
-      "placement/min_separation_px", [](O & o) -> auto& { return o.min_separation_px; },
-      In(0, 4096), "a pasted contact lies this far across the frame from every other object's");
+      "placement/min_gap_px", [](O & o) -> auto& { return o.min_gap_px; }, In(-4096, 4096),
+      "least gap between a pasted object's box and every other object's, in every frame "
+      "(negative: overlap by that much; -4096: any)");
+  t.Bool(
+      "placement/keep_order", [](O & o) -> auto& { return o.keep_order; },
+      "pasted sounds come in the order of their contacts among the sequence's impacts");
   t.Whole(
        "placement/feather_px", [](O & o) -> auto& { return o.feather_px; }, In(0, 64),
        "0: hard mask; else alpha ramps over this many pixels inside the mask")

@@ -2,7 +2,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <map>
+#include <opencv2/imgproc.hpp>
 
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
@@ -35,32 +37,70 @@ int64_t AttrInt(const json& a, const char* key, int64_t fallback) {
 // The times of the sequence's impacts so far (contact, sound).
 struct Impact {
   double t_video_s, t_audio_s;
-  double x_px;  // the contact's box centre, across the frame
 };
 
-bool FarFromAll(const std::vector<Impact>& have, const Impact& x, double gap_s, double apart_px) {
+// What the sequence holds so far: its impacts, and per frame the boxes of its objects.
+struct Scene {
+  std::vector<Impact> impacts;
+  std::vector<std::vector<cv::Rect2d>> boxes;
+};
+
+// Whether `x` keeps gap_s from every impact in `have`; with keep_order, the two sounds also come
+// in the order of their contacts.
+bool FarFromAll(const std::vector<Impact>& have, const Impact& x, double gap_s, bool keep_order) {
   for (const Impact& h : have) {
     if (std::abs(h.t_video_s - x.t_video_s) < gap_s || std::abs(h.t_audio_s - x.t_audio_s) < gap_s)
       return false;
-    if (std::abs(h.x_px - x.x_px) < apart_px) return false;
+    if (keep_order && (h.t_video_s < x.t_video_s) != (h.t_audio_s < x.t_audio_s)) return false;
   }
   return true;
 }
 
-double CentreX(const cv::Rect& b) { return b.x + b.width / 2.0; }
+cv::Rect2d Mapped(const Placement& w, const cv::Rect& r) {
+  return {w.Map(cv::Point2d(r.x, r.y)), w.Map(cv::Point2d(r.br().x, r.br().y))};
+}
+
+// Whether the object of `s`, placed by `w`, keeps gap_px from every object of the scene in
+// every frame both are in (apart across the frame or up and down: the larger of the two gaps
+// between their boxes). At -4096 or less, objects may overlap anywhere.
+bool ApartInEveryFrame(const SourceSeq& s, const Placement& w, const Scene& sc, double gap_px) {
+  if (gap_px <= -4096) return true;
+  for (size_t k = 0; k < s.boxes.size(); ++k) {
+    const int64_t to = static_cast<int64_t>(k) + w.shift_frames;
+    if (s.boxes[k].empty() || to < 0 || to >= static_cast<int64_t>(sc.boxes.size())) continue;
+    const cv::Rect2d a = Mapped(w, s.boxes[k]);
+    for (const cv::Rect2d& h : sc.boxes[static_cast<size_t>(to)]) {
+      const double gx = std::max(a.x, h.x) - std::min(a.br().x, h.br().x);
+      const double gy = std::max(a.y, h.y) - std::min(a.br().y, h.br().y);
+      if (std::max(gx, gy) < gap_px) return false;
+    }
+  }
+  return true;
+}
+
+void Occupy(const SourceSeq& s, const Placement& w, Scene* sc) {
+  for (size_t k = 0; k < s.boxes.size(); ++k) {
+    const int64_t to = static_cast<int64_t>(k) + w.shift_frames;
+    if (s.boxes[k].empty() || to < 0 || to >= static_cast<int64_t>(sc->boxes.size())) continue;
+    sc->boxes[static_cast<size_t>(to)].push_back(Mapped(w, s.boxes[k]));
+  }
+}
 
 // A placement of source `s` into base `b`, or false when the draw does not fit: the contacts
-// inside the margins, each contact's box inside the frame, each sound inside the audio and every
-// impact min_gap_s from the others.
+// inside the margins, each contact's box inside the frame, each sound inside the audio, every
+// impact min_gap_s from the others and the object min_gap_px from the others in every frame.
 bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, Draws& d,
-              std::vector<Impact>* impacts, PastePlan* p) {
+              Scene* scene, PastePlan* p) {
   int lo_fe = 1 << 30, hi_fs = -1;
   for (const auto& e : s.events) {
     lo_fe = std::min(lo_fe, e.frame_e);
     hi_fs = std::max(hi_fs, e.frame_s);
   }
   const int tb = static_cast<int>(b.pts_s.size());
-  const int lo = o.margin_frames - lo_fe, hi = tb - 1 - o.margin_frames - hi_fs;
+  // The first contact no earlier than lead_in_s into the base (by its PTS) either.
+  int lead = 0;
+  while (lead < tb && b.pts_s[static_cast<size_t>(lead)] - b.pts_s.front() < o.lead_in_s) ++lead;
+  const int lo = std::max(o.margin_frames, lead) - lo_fe, hi = tb - 1 - o.margin_frames - hi_fs;
   if (lo > hi) return false;
   p->where.shift_frames = d.Int(lo, hi);
   p->where.offset_px = cv::Point2d(std::round(d.In(o.dx_min_px, o.dx_max_px)),
@@ -84,19 +124,21 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     const int to = e.frame_e + p->where.shift_frames;  // inside [margin, T - 1 - margin]
     const double shift = b.pts_s[static_cast<size_t>(to)] - s.pts_s[static_cast<size_t>(e.frame_e)];
     const double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
-    const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay, (tl.x + br.x) / 2};
+    const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay};
     const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
     if (at < o.fade_in_s * b.audio_rate + 1 ||
         at > static_cast<double>(b.audio_samples) - o.min_sound_s * b.audio_rate)
       return false;
-    if (!FarFromAll(*impacts, x, o.min_gap_s, o.min_separation_px) ||
-        !FarFromAll(mine, x, o.min_gap_s, 0))
+    if (!FarFromAll(scene->impacts, x, o.min_gap_s, o.keep_order) ||
+        !FarFromAll(mine, x, o.min_gap_s, false))
       return false;
     mine.push_back(x);
     p->shift_s.push_back(shift);
     p->delay_s.push_back(delay);
   }
-  impacts->insert(impacts->end(), mine.begin(), mine.end());
+  if (!ApartInEveryFrame(s, p->where, *scene, o.min_gap_px)) return false;
+  scene->impacts.insert(scene->impacts.end(), mine.begin(), mine.end());
+  Occupy(s, p->where, scene);
   return true;
 }
 
@@ -111,8 +153,10 @@ uint64_t SeedOf(uint64_t seed, const std::string& split, int index) {
 bool FillBase(const SourceSplit& sp, const AugmentOptions& o, int want, Draws& d,
               SequencePlan* plan) {
   const SourceSeq& b = sp.seqs[plan->base];
-  std::vector<Impact> impacts;
-  for (const auto& e : b.events) impacts.push_back({e.t_video_s, e.t_audio_s, CentreX(e.bbox)});
+  Scene scene;
+  for (const auto& e : b.events) scene.impacts.push_back({e.t_video_s, e.t_audio_s});
+  scene.boxes.resize(b.pts_s.size());
+  Occupy(b, Placement{}, &scene);
   plan->events = static_cast<int>(b.events.size());
   plan->pastes.clear();
   std::vector<size_t> used = {plan->base};
@@ -124,7 +168,7 @@ bool FillBase(const SourceSplit& sp, const AugmentOptions& o, int want, Draws& d
     if (s.width != b.width || s.height != b.height || s.audio_rate != b.audio_rate) continue;
     PastePlan p;
     p.source = si;
-    if (!TryPlace(b, s, o, d, &impacts, &p)) continue;
+    if (!TryPlace(b, s, o, d, &scene, &p)) continue;
     used.push_back(si);
     plan->pastes.push_back(p);
     plan->events += static_cast<int>(s.events.size());
@@ -163,6 +207,11 @@ SourceSplit LoadSourceSplit(const std::filesystem::path& dataset, const std::str
     std::sort(q.events.begin(), q.events.end(),
               [](const auto& x, const auto& y) { return x.t_audio_s < y.t_audio_s; });
     q.pts_s = sp.reader->Pts(id);
+    q.boxes.assign(q.pts_s.size(), cv::Rect());
+    for (const auto& [k, m] : sp.reader->Masks(id, 0, static_cast<int>(q.pts_s.size()) - 1)) {
+      if (k >= 0 && static_cast<size_t>(k) < q.boxes.size())
+        q.boxes[static_cast<size_t>(k)] = cv::boundingRect(m);
+    }
     q.width = static_cast<int>(AttrInt(q.attrs, "width", 0));
     q.height = static_cast<int>(AttrInt(q.attrs, "height", 0));
     q.audio_rate = static_cast<int>(AttrInt(q.attrs, "audio_rate", 0));
@@ -198,7 +247,7 @@ SequencePlan PlanSequence(const SourceSplit& sp, int index, const AugmentOptions
                      o.events_max,
                      " events in 200 tries (sources do not fit the bases' frames "
                      "and margins, or their impacts crowd each other: try fewer events, a "
-                     "smaller margin_frames or min_gap_s)"));
+                     "smaller margin_frames, lead_in_s or min_gap_s)"));
 }
 
 json SequencePlan::Draws(const SourceSplit& sp) const {

@@ -22,6 +22,7 @@ struct SourceSeq {
   nlohmann::json attrs;
   std::vector<double> pts_s;
   std::vector<dataset::EventRecord> events;  // truth events, by time
+  std::vector<cv::Rect> boxes;               // per frame, the object's mask box (empty: none)
   int width = 0, height = 0, audio_rate = 0;
   int64_t audio_samples = 0;
   double audio_t0_s = 0;

@@ -197,6 +197,48 @@ TEST_F(AugmentTest, PastedMasksAreTheShiftedSourceMasks) {
   EXPECT_GT(checked, 2);
 }
 
+TEST_F(AugmentTest, ObjectsStayApartAndSoundsKeepTheOrderOfTheirContacts) {
+  // The default placement (placement.min_gap_px 4, placement.keep_order): in every frame, the
+  // boxes of two objects are at least 4 px apart (across or up and down), and the sequence's
+  // sounds come in the order of their contacts.
+  int frames_with_two = 0, pairs_of_events = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader d(delta_, split);
+    const std::vector<dataset::EventRecord> events = d.Events();
+    for (const std::string& id : d.ids()) {
+      const int n = static_cast<int>(d.Pts(id).size());
+      for (const auto& [k, m] : d.Masks(id, 0, n - 1)) {
+        std::vector<cv::Rect> boxes;
+        for (int label = 1; label < 8; ++label) {
+          const cv::Rect b = cv::boundingRect(m == label);
+          if (!b.empty()) boxes.push_back(b);
+        }
+        frames_with_two += boxes.size() >= 2;
+        for (size_t i = 0; i < boxes.size(); ++i) {
+          for (size_t j = i + 1; j < boxes.size(); ++j) {
+            const cv::Rect &a = boxes[i], &b = boxes[j];
+            // Pixel spans [x, br): the gap is the count of free columns (rows) between them;
+            // the boxes were placed with a sub-pixel margin, so one less may show.
+            const int gx = std::max(a.x, b.x) - std::min(a.br().x, b.br().x);
+            const int gy = std::max(a.y, b.y) - std::min(a.br().y, b.br().y);
+            EXPECT_GE(std::max(gx, gy), 3) << id << " frame " << k;
+          }
+        }
+      }
+      for (const auto& x : events) {
+        for (const auto& y : events) {
+          if (x.sequence != id || y.sequence != id || x.mask_label >= y.mask_label) continue;
+          ++pairs_of_events;
+          EXPECT_EQ(x.t_video_s < y.t_video_s, x.t_audio_s < y.t_audio_s)
+              << id << " events " << x.event << " and " << y.event;
+        }
+      }
+    }
+  }
+  EXPECT_GT(frames_with_two, 100);
+  EXPECT_GT(pairs_of_events, 4);
+}
+
 TEST_F(AugmentTest, TheSameSeedGivesTheSameBytesAndTheCardSaysWhatWasDone) {
   // Twice to one folder (the second run replaces the first: a previous avd-augment output).
   const fs::path once = Run("again", Store::kDelta);
