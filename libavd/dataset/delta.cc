@@ -87,6 +87,21 @@ void ComposeAll(const Delta& d, std::vector<cv::Mat>* frames_rgb, std::vector<cv
   ComposeAudio(d, audio);
 }
 
+namespace {
+// A patch at the same place as the one before it is stored as its difference from that one
+// (per byte, modulo 256): an object at rest changes little from frame to frame, and its
+// differences deflate to about half of its pixels (docs/augment.md, "Layout").
+constexpr const char* kPreviousFrame = "previous-frame";
+
+// out[i] += sign · prev[i], modulo 256, over prev's bytes.
+void WrapAdd(const cv::Mat& prev, uint8_t* out, int sign) {
+  const size_t n = prev.total() * prev.elemSize();
+  const uint8_t* p = prev.data;
+  for (size_t i = 0; i < n; ++i)
+    out[i] = static_cast<uint8_t>(out[i] + (sign > 0 ? p[i] : 256 - p[i]));
+}
+}  // namespace
+
 void WriteDelta(hid_t group, const Delta& d, int level) {
   h5::SetAttr(group, "audio_scale", d.audio_scale);
   h5::Handle objects = h5::CreateGroup(group, "objects");
@@ -105,9 +120,11 @@ void WriteDelta(hid_t group, const Delta& d, int level) {
         h5::CreateChunked(g.get(), "rgb", H5T_NATIVE_UINT8, {f, h, w, 3}, {1, h, w, 3}, level);
     h5::Handle alpha =
         h5::CreateChunked(g.get(), "alpha", H5T_NATIVE_UINT8, {f, h, w}, {1, h, w}, level);
+    h5::SetAttr(g.get(), "rgb_coding", std::string(kPreviousFrame));
     std::vector<int32_t> xy;
     cv::Mat c3(static_cast<int>(h), static_cast<int>(w), CV_8UC3);
     cv::Mat c1(static_cast<int>(h), static_cast<int>(w), CV_8UC1);
+    cv::Mat prev3;
     for (hsize_t i = 0; i < f; ++i) {
       const cv::Mat& p = o.rgba[i];
       if (p.type() != CV_8UC4 || p.rows != static_cast<int>(h) || p.cols != static_cast<int>(w)) {
@@ -117,7 +134,15 @@ void WriteDelta(hid_t group, const Delta& d, int level) {
       cv::Mat out[] = {c3, c1};
       const int from_to[] = {0, 0, 1, 1, 2, 2, 3, 3};
       cv::mixChannels(&p, 1, out, 2, from_to, 4);
-      h5::WriteChunk(rgb.get(), {i, 0, 0, 0}, c3.data, c3.total() * 3, level);
+      const bool same_place = i > 0 && o.xy[i] == o.xy[i - 1];
+      if (same_place) {
+        cv::Mat d3 = c3.clone();
+        WrapAdd(prev3, d3.data, -1);  // stored: this frame less the one before (mod 256)
+        h5::WriteChunk(rgb.get(), {i, 0, 0, 0}, d3.data, d3.total() * 3, level);
+      } else {
+        h5::WriteChunk(rgb.get(), {i, 0, 0, 0}, c3.data, c3.total() * 3, level);
+      }
+      c3.copyTo(prev3);
       h5::WriteChunk(alpha.get(), {i, 0, 0}, c1.data, c1.total(), level);
       xy.push_back(o.xy[i].x);
       xy.push_back(o.xy[i].y);
@@ -155,9 +180,17 @@ PastedObject ReadObject(hid_t g, const std::string& where) {
   std::vector<int32_t> xy(d[0] * 2);
   if (!xy.empty()) h5::ReadAll(xyd.get(), H5T_NATIVE_INT32, xy.data());
   const int h = static_cast<int>(d[1]), w = static_cast<int>(d[2]);
-  cv::Mat c3(h, w, CV_8UC3), c1(h, w, CV_8UC1);
+  const bool coded = h5::HasAttr(g, "rgb_coding");
+  if (coded && h5::GetAttrString(g, "rgb_coding") != kPreviousFrame) {
+    throw Error(kComponent, StrCat(where, ": rgb_coding '", h5::GetAttrString(g, "rgb_coding"),
+                                   "' is not one this reader knows (", kPreviousFrame, ")"));
+  }
+  cv::Mat c3(h, w, CV_8UC3), c1(h, w, CV_8UC1), prev3;
   for (hsize_t i = 0; i < d[0]; ++i) {
     h5::ReadFrame(rgb.get(), i, c3.total() * 3, c3.data, where + ": rgb");
+    if (coded && i > 0 && xy[2 * i] == xy[2 * i - 2] && xy[2 * i + 1] == xy[2 * i - 1])
+      WrapAdd(prev3, c3.data, 1);
+    c3.copyTo(prev3);
     h5::ReadFrame(alpha.get(), i, c1.total(), c1.data, where + ": alpha");
     cv::Mat p(h, w, CV_8UC4);
     const cv::Mat in[] = {c3, c1};
