@@ -64,6 +64,9 @@ constexpr double kSameSoundS = 0.004;
 // Slack on each side of a turn's sound window [t_e + range_min / v, t_s + range_max / v]
 // (+ t_hw, §IV-A), for the onset's own jitter at the window's edges.
 constexpr double kWindowMarginS = 0.003;
+// Boxes at I_e overlapping this much are one object (the frame level's boxes of one object
+// from two tracks' starts differ by the frames between their I_e).
+constexpr double kSameObjectIoU = 0.25;
 // Sounds a turn may hear in its window, and how deep the search before and after picks goes.
 constexpr int kSoundsPerTurn = 8;
 constexpr int kHearDepth = 4;
@@ -122,6 +125,34 @@ struct SequenceRun {
   }
 };
 
+double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
+  const double inter = (a & b).area(), uni = a.area() + b.area() - inter;
+  return uni > 0 ? inter / uni : 0.0;
+}
+
+// Two turns of two tracks (a fragment beside the object makes a track of its own) that the frame
+// level put on one object within the visual level's min_separation_s are one contact: the one
+// the visual level scored higher stands.
+std::vector<Turn> OnePerContact(const SequenceRun& run, std::vector<Turn> turns) {
+  std::stable_sort(turns.begin(), turns.end(),
+                   [](const Turn& a, const Turn& b) { return a.c->score > b.c->score; });
+  std::vector<Turn> kept;
+  for (Turn& t : turns) {
+    const bool same = std::any_of(kept.begin(), kept.end(), [&](const Turn& k) {
+      return std::abs(k.f.t_e_s - t.f.t_e_s) < run.o.visual.min_separation_s &&
+             BoxIoU(k.f.box_e, t.f.box_e) >= kSameObjectIoU;
+    });
+    if (same) {
+      run.Note(StrCat("visual turn at ", t.f.t_e_s, " s dropped: the object of a stronger turn"));
+      continue;
+    }
+    kept.push_back(std::move(t));
+  }
+  std::sort(kept.begin(), kept.end(),
+            [](const Turn& a, const Turn& b) { return a.f.t_e_s < b.f.t_e_s; });
+  return kept;
+}
+
 // Frame level for every visual turn, with the window its sound must arrive in.
 std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<VisualCandidate>& visual,
                                 const Foreground& fg) {
@@ -140,7 +171,7 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
     t.we = t.f.t_s_s + hi_hw + run.o.max_range_m / run.v + kWindowMarginS;
     turns.push_back(std::move(t));
   }
-  return turns;
+  return OnePerContact(run, std::move(turns));
 }
 
 // The sounds a turn may have: every onset the detector picks in [from, to], and again before and
@@ -204,18 +235,26 @@ void AssignSounds(SequenceRun& run, std::vector<Turn>& turns) {
   }
   // Columns: the sounds, then one "no sound" per turn. A sound outweighs any delay, and a sound
   // where a turn's track expects it outweighs two elsewhere (the track's other bounces vouch for
-  // it); squared delays (ms²) prefer, of the choices that give as many turns a sound, the one in
-  // time order (for turns t1 < t2 and sounds s1 < s2, the crossed choice costs
-  // 2 (s2 − s1)(t2 − t1) more; plain delays would cost the same either way).
-  constexpr double kHeard = -1e9, kOnTrack = -3e9, kBarred = 1e12;
+  // it). Among the choices that give as many turns a sound: each turn's own pick over its whole
+  // window first (the detector's rule: the earliest sound near the strongest, past weaker
+  // knocks), then the least squared delays (ms²), i.e. time order (for turns t1 < t2 and sounds
+  // s1 < s2, the crossed choice costs 2 (s2 − s1)(t2 − t1) more; plain delays would cost the
+  // same either way).
+  // Which turns get the sounds, where not all can: the higher visual scores (kScore × score;
+  // it does not change which sound a turn gets).
+  constexpr double kHeard = -1e9, kOnTrack = -3e9, kOwnPick = -1e6, kScore = -2e5;
+  constexpr double kBarred = 1e12;
   const size_t n = turns.size(), m = sounds.size();
   std::vector<std::vector<double>> cost(n, std::vector<double>(m + n, kBarred));
   for (size_t i = 0; i < n; ++i) {
     cost[i][m + i] = 0;
-    for (const auto& [k, on] : heard[i]) {
+    for (size_t r = 0; r < heard[i].size(); ++r) {
+      const auto& [k, on] = heard[i][r];
       if (tail[k]) continue;
       const double delay_ms = 1e3 * (on.t_s - turns[i].f.t_e_s);
-      cost[i][k] = (turns[i].on_track ? kOnTrack : kHeard) + delay_ms * delay_ms;
+      cost[i][k] = std::min(cost[i][k], (turns[i].on_track ? kOnTrack : kHeard) +
+                                            kScore * turns[i].c->score + (r == 0 ? kOwnPick : 0.0) +
+                                            delay_ms * delay_ms);
     }
   }
   const std::vector<int> pick = MinCostAssignment(cost);
