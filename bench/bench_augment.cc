@@ -63,6 +63,7 @@ json Summary(std::vector<double> v) {
 
 struct Checks {
   std::vector<double> onset_err, xcorr_err, truth_err;
+  int onset_outside = 0;  // a pick outside its ±4 ms window: another sound's, not compared
 };
 
 // One pasted event of sequence `id` against its source event.
@@ -81,7 +82,10 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
                                             e.t_audio_s - 0.004, e.t_audio_s + 0.004);
   const avd::pipeline::Onset b = det.Detect(orig.audio, orig.audio_rate, orig.audio_t0_s,
                                             from.t_audio_s - 0.004, from.t_audio_s + 0.004);
-  if (a.confidence > 0 && b.confidence > 0) {
+  const bool inside = std::abs(a.t_s - e.t_audio_s) <= 0.004 &&
+                      std::abs(b.t_s - from.t_audio_s) <= 0.004;
+  if (a.confidence > 0 && b.confidence > 0 && !inside) ++c->onset_outside;
+  if (a.confidence > 0 && b.confidence > 0 && inside) {
     c->onset_err.push_back(
         ((a.t_s - e.t_video_s) - (b.t_s - from.t_video_s) - draw["delay_s"][j].get<double>()) *
         rate);
@@ -167,6 +171,7 @@ json Check(const fs::path& source, const fs::path& augmented) {
   auto part = [](const Checks& c) {
     return json{{"truth_delay_err_samples", Summary(c.truth_err)},
                 {"onset_detector_err_samples", Summary(c.onset_err)},
+                {"onset_detector_outside_window", c.onset_outside},
                 {"xcorr_err_samples", Summary(c.xcorr_err)}};
   };
   auto low = [](std::vector<double> v) {

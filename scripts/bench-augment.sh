@@ -77,9 +77,9 @@ echo "== avd-eval: the augmented test split and the source test split (240 fps, 
 "$B/avd-eval" -q calibrate --dataset "$DATASET" --split train --out "$OUT/calib.json"
 "$B/avd-eval" -q run --dataset "$OUT/aug-200" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-aug" >/dev/null
 "$B/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-src" >/dev/null
-/usr/bin/python3 - "$OUT" "$COUNT" <<'PY'
+/usr/bin/python3 - "$OUT" "$COUNT" "$DATASET" <<'PY'
 import json, os, sys
-out, count = sys.argv[1], int(sys.argv[2])
+out, count, dataset = sys.argv[1], int(sys.argv[2]), sys.argv[3]
 J = lambda n: json.load(open(os.path.join(out, n)))
 T = lambda n: [float(x) for x in open(os.path.join(out, n + ".time")).read().split()]
 rows = []
@@ -92,7 +92,7 @@ row("delay by cross-correlation, whole-sample (max |err|)", f"{w['xcorr_err_samp
 row("delay by cross-correlation, sub-sample (max |err|)", f"{s['xcorr_err_samples']['max_abs']:.3f} (n {s['xcorr_err_samples']['n']})", "<= 2", s["xcorr_err_samples"]["max_abs"] <= 2)
 for name, part, lim in (("whole", w, 1), ("sub", s, 2)):
     o = part["onset_detector_err_samples"]
-    row(f"delay by the onset detector, {name}-sample (median / p90 / max)", f"{o['median_abs']:.1f} / {o['p90_abs']:.1f} / {o['max_abs']:.1f} (n {o['n']})", f"<= {lim}", o["max_abs"] <= lim)
+    row(f"delay by the onset detector, {name}-sample (median / p90 / max)", f"{o['median_abs']:.1f} / {o['p90_abs']:.1f} / {o['max_abs']:.1f} (n {o['n']}, {part['onset_detector_outside_window']} picked outside ±4 ms)", f"<= {lim}", o["max_abs"] <= lim)
 row("mask IoU, no scale (min)", f"{ck['mask_iou_unscaled'].get('min', 1):.3f} (n {ck['mask_iou_unscaled']['n']})", ">= 0.99", ck["mask_iou_unscaled"].get("min", 1) >= 0.99)
 row("mask IoU, rerange scale (min)", f"{cr['mask_iou_scaled'].get('min', 1):.3f} (n {cr['mask_iou_scaled']['n']})", ">= 0.95", cr["mask_iou_scaled"].get("min", 1) >= 0.95)
 def fb(rep):
@@ -105,7 +105,41 @@ rec, prec = ga["events"]["recall"] * 100, ga["events"]["precision"] * 100
 row("augmented test split: recall at 240 fps (%)", f"{rec:.1f}", ">= 93", rec >= 93)
 row("augmented test split: precision at 240 fps (%)", f"{prec:.1f}", ">= 97", prec >= 97)
 ra, rs = ga["depth"]["all"]["abs_rel"] * 100, gs["depth"]["all"]["abs_rel"] * 100
-row("AbsRel augmented vs source test split (points)", f"{ra:.2f} vs {rs:.2f}", "within 0.5", abs(ra - rs) <= 0.5)
+row("AbsRel, augmented vs source test split (all events; %)", f"{ra:.2f} vs {rs:.2f}", "(context)", True)
+# The acceptance's comparison: the same events, scored in the augmented sequences and in the
+# source sequences they came from (an event pasted twice counts twice on both sides). Each
+# augmented event is its source's event of the same range and material (base: label 1; paste
+# k: label k + 2 in paste_draws).
+import csv, h5py
+def scored(rep):
+    with open(os.path.join(out, rep, "events.csv")) as f:
+        return {(r["sequence"], int(r["event"])): r for r in csv.DictReader(f)
+                if r["method"] == "fbdepth" and r["fps"] in ("240", "240.0") and r["interp"] == "flow"
+                and r["event"] != "" and r["matched"] == "1" and r["audible"] == "1" and r["visible"] == "1"}
+sa, ss = scored("report-aug"), scored("report-src")
+src_events = {}
+with h5py.File(os.path.join(dataset, "test.h5"), "r") as f:
+    for e in f["events"][...]:
+        src_events.setdefault(e["sequence"].decode(), []).append(e)
+rel_a, rel_s, wrong_a, wrong_s = [], [], 0, 0
+with h5py.File(os.path.join(out, "aug-200", "test.h5"), "r") as f:
+    for e in f["events"][...]:
+        sid = e["sequence"].decode()
+        d = json.loads(f["sequences"][sid].attrs["paste_draws"])
+        label = int(e["mask_label"])
+        src = d["base"] if label == 1 else d["pastes"][label - 2]["source"]
+        m = [x for x in src_events.get(src, []) if abs(x["range_m"] - e["range_m"]) < 1e-6 and x["material"] == e["material"]]
+        if len(m) != 1:
+            continue
+        ka, ks = (sid, int(e["event"])), (src, int(m[0]["event"]))
+        if ka in sa and ks in ss:
+            rel_a.append(float(sa[ka]["rel_err"]))
+            rel_s.append(float(ss[ks]["rel_err"]))
+            wrong_a += abs(float(sa[ka]["audio_err_ms"])) > 5
+            wrong_s += abs(float(ss[ks]["audio_err_ms"])) > 5
+ma, ms = 100 * sum(rel_a) / len(rel_a), 100 * sum(rel_s) / len(rel_s)
+row("AbsRel, the same events: augmented vs in their sources (%)",
+    f"{ma:.2f} vs {ms:.2f} (n {len(rel_a)}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "within 0.5", abs(ma - ms) <= 0.5)
 d, tdelta = J("delta.json"), T("delta")
 n = sum(d["sequences"].values())
 row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)
