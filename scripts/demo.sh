@@ -59,6 +59,12 @@ echo "== avd-eval run: the pipeline on the test split ($OUT/report)"
   --fps 60,240 --interp flow,center,bbox,none --report "$OUT/report" >/dev/null
 cat "$OUT/report/report.md"
 echo
+echo "== avd-eval run: the same pipeline on the augmented test split, 2-4 collisions a sequence ($OUT/report-aug)"
+"$BUILD/bin/avd-eval" -q run --dataset "$OUT/avd-aug" --split test --calibration "$OUT/calib.json" \
+  --fps 240 --interp flow --report "$OUT/report-aug" >/dev/null
+sed -n '/^## Events/,/^Missed/p' "$OUT/report-aug/report.md" | grep '^|'
+sed -n '/^## Depth by distance/,/^## Ablation/p' "$OUT/report-aug/report.md" | grep '^|' | head -3
+echo
 echo "== avd-eval clip: one clip on its own (how far away was that bang?)"
 "$BUILD/bin/avd-eval" clip "$OUT/session/clips/clip_000.mov" --calibration "$OUT/calib.json"
 echo
