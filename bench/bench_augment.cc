@@ -82,8 +82,8 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
                                             e.t_audio_s - 0.004, e.t_audio_s + 0.004);
   const avd::pipeline::Onset b = det.Detect(orig.audio, orig.audio_rate, orig.audio_t0_s,
                                             from.t_audio_s - 0.004, from.t_audio_s + 0.004);
-  const bool inside = std::abs(a.t_s - e.t_audio_s) <= 0.004 &&
-                      std::abs(b.t_s - from.t_audio_s) <= 0.004;
+  const bool inside =
+      std::abs(a.t_s - e.t_audio_s) <= 0.004 && std::abs(b.t_s - from.t_audio_s) <= 0.004;
   if (a.confidence > 0 && b.confidence > 0 && !inside) ++c->onset_outside;
   if (a.confidence > 0 && b.confidence > 0 && inside) {
     c->onset_err.push_back(
