@@ -348,17 +348,19 @@ struct Done {
 std::vector<Job> PlanAll(const Source& src, const AugmentOptions& o, int* without_masks) {
   std::vector<const SourceSplit*> usable;
   *without_masks = 0;
+  int without_events = 0;
   for (const auto& sp : src.splits) {
     *without_masks += sp->without_masks;
+    without_events += sp->without_events;
     if (sp->seqs.size() >= 2) usable.push_back(sp.get());
   }
   if (usable.empty()) {
-    throw Error(kComponent, StrCat(src.dir.string(),
-                                   ": no split has two sequences with masks and truth "
-                                   "events (",
-                                   *without_masks,
-                                   " sequence(s) without masks): cut-and-paste "
-                                   "needs the objects' masks (synthetic sessions have them)"));
+    throw Error(
+        kComponent,
+        StrCat(src.dir.string(), ": no split has two sequences with masks and truth events (",
+               *without_masks, " sequence(s) without masks, ", without_events,
+               " with masks but no impact of known time): cut-and-paste needs the "
+               "objects' masks and their impacts' times (synthetic sessions have both)"));
   }
   const std::vector<int> counts = SplitCounts(usable, o.count);
   std::vector<Job> jobs;

@@ -35,7 +35,7 @@ TEST(AugmentCli, UsageErrorsExitTwo) {
   }
 }
 
-TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasks) {
+TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasksOrImpacts) {
   test::TempDir dir;
   // --out the source dataset itself: refused before any work, nothing touched.
   const test::CommandResult over =
@@ -68,6 +68,25 @@ TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasks) {
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("masks"), std::string::npos) << r.err;
   EXPECT_FALSE(fs::exists(dir / "a"));
+  // Sequences with masks but no impact with known times (every event's truth flag cleared):
+  // nothing to paste a sound from.
+  const fs::path nohit = dir / "nohit";
+  fs::create_directories(nohit);
+  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
+    fs::copy_file(Source() / f, nohit / f);
+  const std::string clear =
+      "import h5py,sys\n"
+      "for s in ('train','val','test'):\n"
+      "  with h5py.File(sys.argv[1]+'/'+s+'.h5','r+') as f:\n"
+      "    e=f['events'][...]; e['truth']=0; f['events'][...]=e\n";
+  ASSERT_EQ(
+      RunCommand("/usr/bin/python3 -c " + Quote(clear) + " " + Quote(nohit.string())).exit_code, 0);
+  const test::CommandResult h =
+      RunCommand(Augment("--dataset " + Quote(nohit.string()) + " --out " +
+                         Quote((dir / "b").string()) + " --count 2"));
+  EXPECT_EQ(h.exit_code, 1);
+  EXPECT_NE(h.err.find("truth events"), std::string::npos) << h.err;
+  EXPECT_FALSE(fs::exists(dir / "b"));
 }
 
 TEST(AugmentCli, PairsOfADatasetWithEmptySplits) {
