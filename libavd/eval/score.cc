@@ -18,12 +18,6 @@ namespace {
 constexpr const char* kComponent = "eval.score";
 const double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
-  const int inter = (a & b).area();
-  const int uni = a.area() + b.area() - inter;
-  return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
-}
-
 json Stats(const std::vector<double>& errs_ms) {
   std::vector<double> a;
   a.reserve(errs_ms.size());
@@ -168,7 +162,7 @@ void Classify(const SequenceTruth& s, const ScoreOptions& o, Pair* pr) {
   if (!tmask.empty() && !pr->p->mask.empty())
     pr->iou = pipeline::MaskIoU(pr->p->mask, tmask);  // a mask of the wrong size overlaps nothing
   else if (pr->t->bbox.area() > 0 && pr->p->bbox.area() > 0)
-    pr->iou = BoxIoU(pr->p->bbox, pr->t->bbox);
+    pr->iou = pipeline::BoxIoU(pr->p->bbox, pr->t->bbox);
   if (pr->t->truth) {
     // A prediction without a time cannot lie in the bracket.
     pr->in_bracket = pr->in_bracket_strict = false;

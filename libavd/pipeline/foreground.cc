@@ -161,6 +161,12 @@ std::vector<Blob> Blobs(const cv::Mat& mask, int min_area, cv::Mat* labels_out) 
   return out;
 }
 
+double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
+  const int inter = (a & b).area();
+  const int uni = a.area() + b.area() - inter;
+  return uni > 0 ? static_cast<double>(inter) / uni : 0.0;
+}
+
 double MaskIoU(const cv::Mat& a, const cv::Mat& b) {
   if (a.empty() || b.empty() || a.size() != b.size()) return 0.0;
   const int inter = cv::countNonZero(a & b);

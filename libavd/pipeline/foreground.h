@@ -64,5 +64,6 @@ cv::Mat MaxChannelDiff(const cv::Mat& a, const cv::Mat& b);
 std::vector<Blob> Blobs(const cv::Mat& mask, int min_area, cv::Mat* labels = nullptr);
 
 double MaskIoU(const cv::Mat& a, const cv::Mat& b);
+double BoxIoU(const cv::Rect& a, const cv::Rect& b);  // 0 when both are empty
 
 }  // namespace avd::pipeline

@@ -95,6 +95,10 @@ struct Turn {
   double wb, we;
   Onset on;
   bool on_track = false;  // the window is its track's expected arrival (BounceCheck)
+  // The onsets heard in [wb, we] (Hear), kept while the window stays: the second assignment
+  // after BounceCheck listens again only in the windows it narrowed.
+  std::vector<Onset> heard;
+  bool heard_ok = false;
 };
 
 // What the stages of one sequence share.
@@ -124,11 +128,6 @@ struct SequenceRun {
     return onset.Detect(seq.audio, seq.audio_rate, seq.audio_t0_s, from_s, to_s);
   }
 };
-
-double BoxIoU(const cv::Rect& a, const cv::Rect& b) {
-  const double inter = (a & b).area(), uni = a.area() + b.area() - inter;
-  return uni > 0 ? inter / uni : 0.0;
-}
 
 // Two turns of two tracks (a fragment beside the object makes a track of its own) that the frame
 // level put on one object within the visual level's min_separation_s are one contact: the one
@@ -166,7 +165,7 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
       run.Note(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
       continue;
     }
-    Turn t{&c, std::move(f), 0, 0, {}};
+    Turn t{&c, std::move(f), 0, 0, {}, false, {}, false};
     t.wb = t.f.t_e_s + lo_hw + run.o.min_range_m / run.v - kWindowMarginS;
     t.we = t.f.t_s_s + hi_hw + run.o.max_range_m / run.v + kWindowMarginS;
     turns.push_back(std::move(t));
@@ -200,18 +199,20 @@ void Hear(const SequenceRun& run, double from_s, double to_s, int depth, std::ve
 }
 
 // Every turn gets its own sound, all at once (several objects falling, paper §V): as many turns
-// as can be given a distinct sound in their windows get one, and among such choices the one with
-// the least total light-to-sound delay (what cannot be told apart is taken in time order: a turn
-// does not take a later sound while an earlier one waits for a later turn). One turn's own
-// reading of a sound is kept (the first: over the widest window); sounds within kSameSoundS are
-// one.
+// as can be given a distinct sound in their windows get one (the costs below say in what order
+// the rest is decided). One turn's own reading of a sound is kept (the first: over the widest
+// window); sounds within kSameSoundS are one.
 void AssignSounds(SequenceRun& run, std::vector<Turn>& turns) {
   std::vector<double> sounds, strength_db;
   std::vector<std::vector<std::pair<size_t, Onset>>> heard(turns.size());
   for (size_t i = 0; i < turns.size(); ++i) {
-    std::vector<Onset> ons;
-    Hear(run, turns[i].wb, turns[i].we, 0, &ons);
-    for (const Onset& on : ons) {
+    Turn& t = turns[i];
+    if (!t.heard_ok) {
+      t.heard.clear();
+      Hear(run, t.wb, t.we, 0, &t.heard);
+      t.heard_ok = true;
+    }
+    for (const Onset& on : t.heard) {
       size_t k = 0;
       while (k < sounds.size() && std::abs(sounds[k] - on.t_s) >= kSameSoundS) ++k;
       if (k == sounds.size()) {
@@ -291,6 +292,7 @@ class BounceCheck {
       t->wb = std::max(t->wb, expect - tol_s);
       t->we = std::min(t->we, expect + tol_s);
       t->on_track = true;
+      t->heard_ok = false;  // a new window: listen again
       changed = changed || t->on.confidence <= 0;
       if (t->on.confidence > 0 && (t->on.t_s < t->wb || t->on.t_s > t->we)) {
         run_.Note(StrCat("visual turn at ", t->f.t_e_s, " s: its sound gave ",
