@@ -35,6 +35,24 @@ TEST(AugmentCli, UsageErrorsExitTwo) {
   }
 }
 
+// A copy of the source dataset at `dst` whose split files h5py edits: `edit` runs once per split
+// file `f`, or (per = "sequences") once per sequence group `g` of it.
+fs::path EditedCopy(const fs::path& dst, const std::string& edit, const std::string& per) {
+  fs::create_directories(dst);
+  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
+    fs::copy_file(Source() / f, dst / f);
+  const std::string body =
+      per.empty() ? "    " + edit + "\n" : "    for g in f['" + per + "'].values(): " + edit + "\n";
+  const std::string py =
+      "import h5py,sys\n"
+      "for s in ('train','val','test'):\n"
+      "  with h5py.File(sys.argv[1]+'/'+s+'.h5','r+') as f:\n" +
+      body;
+  EXPECT_EQ(RunCommand("/usr/bin/python3 -c " + Quote(py) + " " + Quote(dst.string())).exit_code,
+            0);
+  return dst;
+}
+
 TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasksOrImpacts) {
   test::TempDir dir;
   // --out the source dataset itself: refused before any work, nothing touched.
@@ -51,17 +69,7 @@ TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasksOrImpacts) {
   EXPECT_EQ(none.exit_code, 1);
   EXPECT_NE(none.err.find("dataset.json"), std::string::npos) << none.err;
   // A dataset whose sequences have no masks (a real recording's): a clear error.
-  const fs::path nomask = dir / "nomask";
-  fs::create_directories(nomask);
-  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
-    fs::copy_file(Source() / f, nomask / f);
-  const std::string py =
-      "import h5py,sys\n"
-      "for s in ('train','val','test'):\n"
-      "  with h5py.File(sys.argv[1]+'/'+s+'.h5','r+') as f:\n"
-      "    for g in f['sequences'].values(): g.attrs['has_masks']=0\n";
-  ASSERT_EQ(RunCommand("/usr/bin/python3 -c " + Quote(py) + " " + Quote(nomask.string())).exit_code,
-            0);
+  const fs::path nomask = EditedCopy(dir / "nomask", "g.attrs['has_masks']=0", "sequences");
   const test::CommandResult r =
       RunCommand(Augment("--dataset " + Quote(nomask.string()) + " --out " +
                          Quote((dir / "a").string()) + " --count 2"));
@@ -70,17 +78,10 @@ TEST(AugmentCli, RefusesAnOutputOverItsInputAndADatasetWithoutMasksOrImpacts) {
   EXPECT_FALSE(fs::exists(dir / "a"));
   // Sequences with masks but no impact with known times (every event's truth flag cleared):
   // nothing to paste a sound from.
-  const fs::path nohit = dir / "nohit";
-  fs::create_directories(nohit);
-  for (const char* f : {"dataset.json", "train.h5", "val.h5", "test.h5"})
-    fs::copy_file(Source() / f, nohit / f);
-  const std::string clear =
-      "import h5py,sys\n"
-      "for s in ('train','val','test'):\n"
-      "  with h5py.File(sys.argv[1]+'/'+s+'.h5','r+') as f:\n"
-      "    e=f['events'][...]; e['truth']=0; f['events'][...]=e\n";
-  ASSERT_EQ(
-      RunCommand("/usr/bin/python3 -c " + Quote(clear) + " " + Quote(nohit.string())).exit_code, 0);
+  const fs::path nohit = EditedCopy(dir / "nohit",
+                                    "e=f['events'][...]; e['truth']=0; "
+                                    "f['events'][...]=e",
+                                    "");
   const test::CommandResult h =
       RunCommand(Augment("--dataset " + Quote(nohit.string()) + " --out " +
                          Quote((dir / "b").string()) + " --count 2"));

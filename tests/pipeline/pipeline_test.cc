@@ -200,16 +200,26 @@ TEST(Pipeline, TwoObjectsEachGetTheirOwnSound) {
   // more after a's.
   const synth::EventTruth& a0 = a.plan.events.front();
   const synth::EventTruth& b0 = b.plan.events.front();
+  // The time a shift moves b by, from the two clips' PTS at b's first contact frame (as
+  // TwoObjects applies it).
+  auto moved_s = [&](int shift) {
+    return a.seq.pts_s[static_cast<size_t>(b0.frame_e + shift)] -
+           b.seq.pts_s[static_cast<size_t>(b0.frame_e)];
+  };
   int shift = -b0.frame_e + 30;  // b's contact at frame 30 or later
-  while (b0.t_contact_s + shift / 240.0 < a0.t_contact_s + 0.03 ||
-         b0.t_sound_s + shift / 240.0 < a0.t_sound_s + 0.03) {
+  while (b0.t_contact_s + moved_s(shift) < a0.t_contact_s + 0.03 ||
+         b0.t_sound_s + moved_s(shift) < a0.t_sound_s + 0.03) {
     ++shift;
   }
   std::vector<synth::EventTruth> b_truth;
   Sequence two = TwoObjects(a, b, dx, shift, &b_truth);
-  // Close together: contacts and sounds 30 to 45 ms apart.
-  ASSERT_LT(b_truth.front().t_contact_s - a0.t_contact_s, 0.045);
-  ASSERT_LT(b_truth.front().t_sound_s - a0.t_sound_s, 0.045);
+  // Close together: contacts and sounds 30 to 45 ms apart (the audio moved to the whole sample).
+  const double contacts_s = b_truth.front().t_contact_s - a0.t_contact_s;
+  const double sounds_s = b_truth.front().t_sound_s - a0.t_sound_s;
+  ASSERT_GE(contacts_s, 0.03);
+  ASSERT_LT(contacts_s, 0.045);
+  ASSERT_GE(sounds_s, 0.03 - 0.5 / kRate);
+  ASSERT_LT(sounds_s, 0.045);
   Calibration cal;
   cal.calibrated = true;
   cal.t_hw_s = a.plan.t_hw_s;
