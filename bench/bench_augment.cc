@@ -15,6 +15,8 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "libavd/augment/augment.h"
+#include "libavd/augment/paste.h"
 #include "libavd/cli/tool.h"
 #include "libavd/core/error.h"
 #include "libavd/core/stats.h"
@@ -63,13 +65,19 @@ json Summary(std::vector<double> v) {
 
 struct Checks {
   std::vector<double> onset_err, xcorr_err, truth_err;
+  // The detector on the pasted sound alone (mix / scale − base) against the detector on the
+  // source's own impact sound as the augmenter cuts it (augment/paste.h), in the source's audio:
+  // the same sound on both sides, so what differs is the shift alone.
+  std::vector<double> onset_alone_err;
   int onset_outside = 0;  // a pick outside its ±4 ms window: another sound's, not compared
 };
 
 // One pasted event of sequence `id` against its source event.
 void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::string& id,
-                const json& attrs, const EventRecord& e, const EventRecord& from, const json& draw,
-                size_t j, const avd::pipeline::OnsetDetector& det, bool alone, Checks* c) {
+                const json& attrs, const EventRecord& e, const std::vector<EventRecord>& evs,
+                const json& draw, size_t j, const avd::pipeline::OnsetDetector& det, bool alone,
+                Checks* c) {
+  const EventRecord& from = evs[j];
   const avd::dataset::SequenceData mix = aug.Read(id, false, false);
   const avd::dataset::SequenceData base = src.Read(attrs["base_sequence"], false, false);
   const avd::dataset::SequenceData orig = src.Read(draw["source"], false, false);
@@ -106,6 +114,40 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
     ref.push_back(gain * orig.audio[size_t(q)]);
   }
   c->xcorr_err.push_back(BestLag(x, ref, 20) - frac);
+  // Whole-sample moves: the onset detector on the mix against the detector on the mix the bench
+  // expects, the base's audio plus the source object's sounds as docs/augment.md defines the cut
+  // (augment/paste.h CutImpactSound) moved by the samples truth says. The same noise under the
+  // same impact on both sides: what differs is the placement. (Sub-sample moves: the
+  // cross-correlation above; the bench does not rebuild the fractional delay.)
+  const avd::augment::AugmentOptions ao;  // the bench's runs use the default cut
+  auto onset_of = [&](const EventRecord& ev) {
+    return std::llround((ev.t_audio_s - orig.audio_t0_s) * rate);
+  };
+  const double move = ((e.t_audio_s - mix.audio_t0_s) - (from.t_audio_s - orig.audio_t0_s)) * rate;
+  if (std::abs(move - std::round(move)) > 1e-6) return;
+  const long n_move = std::lround(move);
+  std::vector<float> scaled(mix.audio.size()), expected(base.audio.begin(), base.audio.end());
+  for (size_t k = 0; k < scaled.size(); ++k) scaled[k] = static_cast<float>(mix.audio[k] / scale);
+  // Every impact of the source object is pasted (its bounces too): all their cuts.
+  for (size_t i = 0; i < evs.size(); ++i) {
+    const int64_t limit = i + 1 < evs.size()
+                              ? onset_of(evs[i + 1]) - std::llround(ao.fade_in_s * rate)
+                              : static_cast<int64_t>(orig.audio.size());
+    const avd::augment::SoundCut cut =
+        avd::augment::CutImpactSound(orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s,
+                                     ao.fade_out_s, ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
+    for (size_t k = 0; k < cut.samples.size(); ++k) {
+      const long to = long(cut.first) + n_move + long(k);
+      if (to >= 0 && to < long(expected.size()))
+        expected[size_t(to)] += static_cast<float>(gain * cut.samples[k]);
+    }
+  }
+  const avd::pipeline::Onset pa =
+      det.Detect(scaled, mix.audio_rate, mix.audio_t0_s, e.t_audio_s - 0.004, e.t_audio_s + 0.004);
+  const avd::pipeline::Onset pb = det.Detect(expected, mix.audio_rate, mix.audio_t0_s,
+                                             e.t_audio_s - 0.004, e.t_audio_s + 0.004);
+  if (pa.confidence > 0 && pb.confidence > 0)
+    c->onset_alone_err.push_back((pa.t_s - pb.t_s) * rate);
 }
 
 double MaskIou(const SplitReader& src, const SplitReader& aug, const EventRecord& e,
@@ -158,7 +200,7 @@ json Check(const fs::path& source, const fs::path& augmented) {
       ++pasted;
       const double ratio = draw.value("range_ratio", 1.0);
       Checks& c = ratio == 1.0 ? whole : sub;
-      CheckEvent(src, aug, e.sequence, attrs, e, evs[j], draw, j, det, alone, &c);
+      CheckEvent(src, aug, e.sequence, attrs, e, evs, draw, j, det, alone, &c);
       bool cov = false;
       const double iou = MaskIou(src, aug, e, draw, &cov);
       if (cov) {
@@ -172,6 +214,7 @@ json Check(const fs::path& source, const fs::path& augmented) {
     return json{{"truth_delay_err_samples", Summary(c.truth_err)},
                 {"onset_detector_err_samples", Summary(c.onset_err)},
                 {"onset_detector_outside_window", c.onset_outside},
+                {"onset_detector_vs_expected_mix_err_samples", Summary(c.onset_alone_err)},
                 {"xcorr_err_samples", Summary(c.xcorr_err)}};
   };
   auto low = [](std::vector<double> v) {

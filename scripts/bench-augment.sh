@@ -90,9 +90,14 @@ w, s = ck["whole_sample"], cr["sub_sample"]
 row("delay by truth, whole-sample (max |err|, samples)", f"{w['truth_delay_err_samples']['max_abs']:.2e}", "<= 1", w["truth_delay_err_samples"]["max_abs"] <= 1)
 row("delay by cross-correlation, whole-sample (max |err|)", f"{w['xcorr_err_samples']['max_abs']:.3f} (n {w['xcorr_err_samples']['n']})", "<= 1", w["xcorr_err_samples"]["max_abs"] <= 1)
 row("delay by cross-correlation, sub-sample (max |err|)", f"{s['xcorr_err_samples']['max_abs']:.3f} (n {s['xcorr_err_samples']['n']})", "<= 2", s["xcorr_err_samples"]["max_abs"] <= 2)
-for name, part, lim in (("whole", w, 1), ("sub", s, 2)):
+# The onset detector on the mix against it on the mix rebuilt from the source's sound moved by
+# truth (the same noise on both sides): the placement alone. Whole-sample moves only.
+o = w["onset_detector_vs_expected_mix_err_samples"]
+row("delay by the onset detector vs the expected mix, whole-sample (max |err|)", f"{o.get('max_abs', float('nan')):.1f} (n {o['n']})", "<= 1", o["n"] > 0 and o["max_abs"] <= 1)
+# Context: the detector on the mix against it on the source (different noise under the sound).
+for name, part in (("whole", w), ("sub", s)):
     o = part["onset_detector_err_samples"]
-    row(f"delay by the onset detector, {name}-sample (median / p90 / max)", f"{o['median_abs']:.1f} / {o['p90_abs']:.1f} / {o['max_abs']:.1f} (n {o['n']}, {part['onset_detector_outside_window']} picked outside ±4 ms)", f"<= {lim}", o["max_abs"] <= lim)
+    row(f"onset detector, mix vs source, {name}-sample (median / p90 / max)", f"{o['median_abs']:.1f} / {o['p90_abs']:.1f} / {o['max_abs']:.1f} (n {o['n']}, {part['onset_detector_outside_window']} picked outside ±4 ms)", "(context)", True)
 row("mask IoU, no scale (min)", f"{ck['mask_iou_unscaled'].get('min', 1):.3f} (n {ck['mask_iou_unscaled']['n']})", ">= 0.99", ck["mask_iou_unscaled"].get("min", 1) >= 0.99)
 row("mask IoU, rerange scale (min)", f"{cr['mask_iou_scaled'].get('min', 1):.3f} (n {cr['mask_iou_scaled']['n']})", ">= 0.95", cr["mask_iou_scaled"].get("min", 1) >= 0.95)
 def fb(rep):

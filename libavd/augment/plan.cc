@@ -181,14 +181,17 @@ SourceSplit LoadSourceSplit(const std::filesystem::path& dataset, const std::str
   SourceSplit sp;
   sp.name = split;
   sp.reader = std::make_unique<dataset::SplitReader>(dataset, split);
-  std::map<std::string, std::vector<dataset::EventRecord>> by_seq;
-  for (auto& e : sp.reader->Events()) {
-    if (e.truth) by_seq[e.sequence].push_back(e);
-  }
+  std::map<std::string, std::vector<dataset::EventRecord>> by_seq, estimated;
+  for (auto& e : sp.reader->Events()) (e.truth ? by_seq : estimated)[e.sequence].push_back(e);
   for (const std::string& id : sp.reader->ids()) {
     SourceSeq q;
     q.id = id;
     q.attrs = sp.reader->Attrs(id);
+    // A real recording's object and collisions as the build's labeller found them (its masks
+    // and estimated times, docs/dataset.md): cut and pasted as truth would be.
+    const std::string mask_source = q.attrs.value("mask_source", "");
+    if (!by_seq.count(id) && mask_source != "" && mask_source != "truth" && estimated.count(id))
+      by_seq[id] = estimated[id];
     if (q.attrs.value("store", "") == "delta") {
       throw Error(kComponent, StrCat(sp.reader->path().string(), ": sequence ", id,
                                      " is itself augmented: augment from a dataset of "

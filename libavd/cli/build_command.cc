@@ -5,6 +5,8 @@
 #include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
 #include "libavd/core/json.h"
+#include "libavd/core/version.h"
+#include "libavd/pipeline/segment.h"
 
 namespace avd::cli {
 namespace {
@@ -22,8 +24,9 @@ void PrintReport(const dataset::BuildReport& r, bool as_json, std::ostream& out)
         << r.out.string() << "\n";
   } else {
     out << "avd-build: " << r.sequences << " sequences (train " << r.train << ", val " << r.val
-        << ", test " << r.test << "), " << r.events << " truth events, " << r.reused
-        << " from the cache, in " << secs << " s -> " << r.out.string() << "\n";
+        << ", test " << r.test << "), " << r.events - r.estimated_events << " truth events, ";
+    if (r.estimated_events > 0) out << r.estimated_events << " estimated by the pipeline, ";
+    out << r.reused << " from the cache, in " << secs << " s -> " << r.out.string() << "\n";
   }
   for (const dataset::Rejected& x : r.rejected)
     out << "rejected: " << x.path << ": " << x.reason << "\n";
@@ -67,6 +70,44 @@ void AddBuildOptions(CLI::App& app, BuildCommandOptions* o) {
   o->merge->add_flag("--json", o->json, "Print a JSON report");
 }
 
+// The pipeline's segmentation of a recording's object (pipeline/segment.h) as the build's
+// labeller for clips without truth masks: uncalibrated (the build knows no t_hw), so each
+// sound is looked for over the whole window a range of 0.5-80 m allows.
+dataset::ObjectLabeller PipelineLabeller() {
+  dataset::ObjectLabeller l;
+  l.name = "pipeline";
+  l.version = "segment-1 " + VersionString();
+  l.label = [](const dataset::LabelInput& in) {
+    pipeline::Sequence seq;
+    seq.frames = in.frames;  // headers: the pixels are shared
+    seq.pts_s = in.pts_s;
+    seq.audio = in.audio;
+    seq.audio_rate = in.audio_rate;
+    seq.audio_t0_s = in.audio_t0_s;
+    seq.temperature_c = in.temperature_c;
+    seq.device = in.device;
+    seq.material = in.material;
+    const pipeline::Segmentation s =
+        pipeline::SegmentObject(seq, pipeline::Calibration{}, {}, in.range_m);
+    dataset::ObjectLabels out;
+    out.masks = s.masks;
+    out.dropped_events = s.dropped_events;
+    for (size_t k = 0; k < s.events.size(); ++k) {
+      const pipeline::Event& p = s.events[k];
+      dataset::EventRecord e;
+      e.event = static_cast<int>(k);
+      e.t_video_s = p.t_video_s;
+      e.t_audio_s = p.t_audio_s;
+      e.frame_e = p.frame_e;
+      e.frame_s = p.frame_s;
+      e.bbox = p.bbox;
+      out.events.push_back(e);
+    }
+    return out;
+  };
+  return l;
+}
+
 int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (o.merge && o.merge->parsed()) {
     std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
@@ -78,6 +119,7 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
     throw Error(kComponent, "at least one --session DIR is needed", ErrorKind::kUsage);
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
   dataset::BuildOptions b = o.build;
+  b.labeller = PipelineLabeller();
   if (!o.config.empty()) {
     dataset::ApplyBuildConfig(ReadConfigFile(o.config), &b);
     b.also_read.push_back(o.config);

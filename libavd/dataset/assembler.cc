@@ -109,6 +109,7 @@ SplitAssembler::Result SplitAssembler::Finish(json card) {
     split_info[p.name] = {
         {"file", p.name + ".h5"}, {"sequences", p.sequences}, {"events", p.rows.size()}};
     rep.events += static_cast<int>(p.rows.size());
+    for (const EventRow& r : p.rows) rep.estimated_events += r.truth == 0;
     rep.sequences += p.sequences;
     p.group.Reset();
     p.file.Reset();

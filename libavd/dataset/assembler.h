@@ -21,6 +21,7 @@ class SplitAssembler {
   struct Result {
     std::filesystem::path out;
     int sequences = 0, train = 0, val = 0, test = 0, events = 0;
+    int estimated_events = 0;  // not exact truth (a labeller's, docs/dataset.md)
     nlohmann::json zed_missing = nlohmann::json::array();
   };
 

@@ -77,6 +77,7 @@ BuildReport ReportOf(const SplitAssembler::Result& r, const json& rejected) {
   rep.val = r.val;
   rep.test = r.test;
   rep.events = r.events;
+  rep.estimated_events = r.estimated_events;
   for (const json& x : rejected)
     rep.rejected.push_back({x["session"], x["clip"], x["path"], x["reason"]});
   for (const json& z : r.zed_missing)

@@ -4,12 +4,15 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <functional>
 #include <nlohmann/json.hpp>
+#include <opencv2/core.hpp>
 #include <string>
 #include <vector>
 
 #include "libavd/core/options.h"
 #include "libavd/core/output.h"
+#include "libavd/dataset/event_record.h"
 #include "libavd/dataset/split.h"
 #include "libavd/lidar/marker.h"
 
@@ -24,6 +27,35 @@ struct FrameOptions {
   int crop_height = 224;
   double anchor_y_frac = 0.7;
   double scale = 1.0;  // after cropping
+};
+
+// A clip whose truth has no masks (a real recording) gets its object's mask in every frame and
+// its collisions from a labeller (docs/dataset.md, "Masks of real recordings"): cut-and-paste,
+// pairs and training need both (paper §V). It sees the frames as the dataset stores them (after
+// the crop and scale). The tools give the pipeline's segmentation (pipeline/segment.h): the
+// dataset knows no timing algorithm (design §2).
+struct LabelInput {
+  const std::vector<cv::Mat>& frames;  // RGB, the sequence's pixels
+  const std::vector<double>& pts_s;
+  const std::vector<float>& audio;  // mono
+  int audio_rate = 48000;
+  double audio_t0_s = 0;
+  double temperature_c = 20;
+  double range_m = 0;  // the lidar's (NaN when the anchor has none)
+  std::string device, material;
+};
+struct ObjectLabels {
+  std::vector<cv::Mat> masks;  // one per frame (CV_8U 0/1; empty where the object is not seen)
+  // Its collisions: times, frames and box (truth = false: estimates); the build adds the
+  // sequence's range, depth, material and object.
+  std::vector<EventRecord> events;
+  int dropped_events = 0;  // collisions found on other things
+};
+struct ObjectLabeller {
+  std::string name;  // recorded as the sequences' mask_source; with `version`, in the cache key
+  std::string version;
+  std::function<ObjectLabels(const LabelInput&)> label;
+  explicit operator bool() const { return static_cast<bool>(label); }
 };
 
 struct BuildOptions {
@@ -43,6 +75,10 @@ struct BuildOptions {
   // that a clip may have before it is rejected: such frames hold invented pixels, and a contact
   // timed on them is wrong. 0: any damage rejects the clip.
   int max_decode_errors = 0;
+  // Masks and events for clips without truth masks from `labeller` (build.json masks.segment);
+  // without a labeller such clips have neither.
+  bool segment = true;
+  ObjectLabeller labeller;
   bool use_cache = true;
   bool strict = false;
   int jobs = 0;         // clips at once; 0 = one per core
@@ -79,7 +115,8 @@ struct BuildReport {
   int sequences = 0;
   int train = 0, val = 0, test = 0;
   int events = 0;
-  int reused = 0;  // clips taken from the cache
+  int estimated_events = 0;  // of `events`: the labeller's (real recordings), not exact truth
+  int reused = 0;            // clips taken from the cache
   std::vector<Rejected> rejected;
   std::vector<ZedMissing> zed_missing;
   double seconds = 0;

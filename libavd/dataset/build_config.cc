@@ -87,6 +87,10 @@ const options::Table<BuildOptions>& BuildOptionTable() {
         "decode/max_errors", [](O & o) -> auto& { return o.max_decode_errors; }, In(0, 1000000),
         "decoder-damaged frames and refused packets a clip may have before it is rejected "
         "(default 0)");
+    t.Bool(
+        "masks/segment", [](O & o) -> auto& { return o.segment; },
+        "clips whose truth has no masks (real recordings) get the pipeline's segmentation of "
+        "their object: a mask per frame and its collisions' estimated times (default true)");
     return t;
   }();
   return table;
@@ -118,9 +122,17 @@ json BuildReport::ToJson() const {
   for (const Rejected& r : rejected)
     rej.push_back(
         {{"session", r.session}, {"clip", r.clip}, {"path", r.path}, {"reason", r.reason}});
-  return {{"out", out.string()}, {"shard", shard},    {"sequences", sequences}, {"train", train},
-          {"val", val},          {"test", test},      {"events", events},       {"reused", reused},
-          {"rejected", rej},     {"seconds", seconds}};
+  return {{"out", out.string()},
+          {"shard", shard},
+          {"sequences", sequences},
+          {"train", train},
+          {"val", val},
+          {"test", test},
+          {"events", events},
+          {"estimated_events", estimated_events},
+          {"reused", reused},
+          {"rejected", rej},
+          {"seconds", seconds}};
 }
 
 }  // namespace avd::dataset

@@ -105,9 +105,11 @@ EntryGeometry SetFrameOutput(const ClipSpec& c, const BuildOptions& o, media::Vi
   return g;
 }
 
-// /video, a chunk per frame; returns each frame's PTS (from the container).
+// /video, a chunk per frame; returns each frame's PTS (from the container). `keep`: the frames
+// too, for the labeller.
 std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryGeometry& g,
-                               size_t listed, int level, const std::string& clip) {
+                               size_t listed, int level, const std::string& clip,
+                               std::vector<cv::Mat>* keep) {
   h5::Handle video = h5::CreateChunked(f, "video", H5T_NATIVE_UINT8,
                                        {listed, hsize_t(g.out_h), hsize_t(g.out_w), 3},
                                        {1, hsize_t(g.out_h), hsize_t(g.out_w), 3}, level);
@@ -123,6 +125,7 @@ std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryG
     h5::WriteChunk(video.get(), {hsize_t(pts.size()), 0, 0, 0}, fr.image.data, fr.image.total() * 3,
                    level);
     pts.push_back(fr.pts_s);
+    if (keep) keep->push_back(fr.image.clone());
   }
   return pts;
 }
@@ -168,6 +171,53 @@ bool WriteMasks(hid_t f, const Seq& q, const std::vector<double>& pts,
         part.copyTo(m);
     }
     h5::WriteChunk(md.get(), {hsize_t(i), 0, 0, 0}, m.data, m.total(), level);
+  }
+  return true;
+}
+
+// Whether the clip's masks and events come from the labeller: its truth has no masks.
+bool FromLabeller(const Seq& q, const BuildOptions& o) {
+  return o.segment && o.labeller && !(q.truth_clip && q.truth_clip->contains("masks_file"));
+}
+
+// /masks and the `label_events` attribute from the labeller (docs/dataset.md, "Masks of real
+// recordings"); false when it found no collision (the clip then has neither).
+bool WriteLabels(hid_t f, const Seq& q, const BuildOptions& o, const std::vector<cv::Mat>& frames,
+                 const std::vector<double>& pts, const media::AudioBuffer& audio) {
+  const std::string make = q.attrs.value("device_make", ""),
+                    model = q.attrs.value("device_model", "");
+  const LabelInput in{.frames = frames,
+                      .pts_s = pts,
+                      .audio = audio.samples,
+                      .audio_rate = audio.sample_rate_hz,
+                      .audio_t0_s = audio.t0_s,
+                      .temperature_c = q.attrs.value("temperature_c", 20.0),
+                      .range_m = q.attrs.contains("range_m") && q.attrs["range_m"].is_number()
+                                     ? q.attrs["range_m"].get<double>()
+                                     : std::numeric_limits<double>::quiet_NaN(),
+                      .device = make.empty() && model.empty() ? "" : make + " " + model,
+                      .material = q.clip->material};
+  const ObjectLabels labels = o.labeller.label(in);
+  h5::SetAttr(f, "mask_source", labels.events.empty() ? std::string("none") : o.labeller.name);
+  h5::SetAttr(f, "label_dropped_events", static_cast<int64_t>(labels.dropped_events));
+  json events = json::array();
+  for (const EventRecord& e : labels.events) events.push_back(ToJson(e));
+  h5::SetAttr(f, "label_events", events.dump());
+  if (labels.events.empty()) return false;
+  if (labels.masks.size() != frames.size()) {
+    throw Error(kComponent, StrCat(q.clip->path.string(), ": the labeller gave ",
+                                   labels.masks.size(), " masks for ", frames.size(), " frames"));
+  }
+  const hsize_t t = frames.size(), h = hsize_t(frames[0].rows), w = hsize_t(frames[0].cols);
+  h5::Handle md =
+      h5::CreateChunked(f, "masks", H5T_NATIVE_UINT8, {t, h, w}, {1, h, w}, o.compression_level);
+  const cv::Mat none = cv::Mat::zeros(frames[0].size(), CV_8U);
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const cv::Mat& m = labels.masks[i].empty() ? none : labels.masks[i];
+    if (m.size() != none.size() || m.type() != CV_8U || !m.isContinuous())
+      throw Error(kComponent, StrCat(q.clip->path.string(), ": the labeller's mask of frame ", i,
+                                     " is not a ", none.cols, "x", none.rows, " 8-bit image"));
+    h5::WriteChunk(md.get(), {hsize_t(i), 0, 0}, m.data, m.total(), o.compression_level);
   }
   return true;
 }
@@ -218,8 +268,11 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
   AtomicFile file(path);
   {
     h5::Handle f = h5::CreateFile(file.temp_path());
+    const bool labelled = FromLabeller(q, o);
+    std::vector<cv::Mat> frames;
     const std::vector<double> pts =
-        WriteVideo(f.get(), &reader, g, table.size(), o.compression_level, c.path.string());
+        WriteVideo(f.get(), &reader, g, table.size(), o.compression_level, c.path.string(),
+                   labelled ? &frames : nullptr);
     media::DecodeDamage damage = reader.damage();
     damage.Add(audio_info.damage);
     CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
@@ -229,7 +282,8 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     }
     h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {hsize_t(table.size())}, pts.data());
     WriteAudio(f.get(), audio, o.compression_level);
-    const bool has_masks = WriteMasks(f.get(), q, pts, vi, g, o.compression_level);
+    const bool has_masks = labelled ? WriteLabels(f.get(), q, o, frames, pts, audio)
+                                    : WriteMasks(f.get(), q, pts, vi, g, o.compression_level);
     WriteEntryAttrs(f.get(), table.size(), g, o, vi, audio, has_masks, damage);
     h5::FlushFile(f.get(), file.temp_path());
   }
@@ -282,6 +336,16 @@ std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptio
     k["masks_sha256"] = Sha256File(ResolveInside(
         q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
   }
+  // The labeller sees the temperature, device and material too.
+  if (FromLabeller(q, o)) {
+    k["labeller"] = {
+        {"name", o.labeller.name},
+        {"version", o.labeller.version},
+        {"temperature_c", q.attrs.value("temperature_c", 20.0)},
+        {"range_m", q.attrs.value("range_m", json(nullptr))},
+        {"device", {q.attrs.value("device_make", ""), q.attrs.value("device_model", "")}},
+        {"material", q.clip->material}};
+  }
   return Sha256Hex(k.dump());
 }
 
@@ -307,6 +371,29 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
   return rows;
 }
 }  // namespace
+
+// The labeller's events of a clip without truth (estimated times, truth = 0) with the sequence's
+// range, depth, material and object: the lidar's for the anchor, which every bounce lands near.
+json LabelledEvents(const Seq& q, const h5::Handle& entry) {
+  json rows = json::array();
+  if (!h5::HasAttr(entry.get(), "label_events")) return rows;
+  const json events = json::parse(h5::GetAttrString(entry.get(), "label_events"));
+  const auto number = [&](const char* k) {
+    return q.attrs.contains(k) && q.attrs[k].is_number() ? q.attrs[k].get<double>() : 0.0;
+  };
+  for (const json& j : events) {
+    EventRecord e = EventFromJson(j);
+    e.sequence = q.id;
+    e.truth = false;
+    e.range_m = number("range_m");
+    e.depth_m = number("depth_m");
+    e.temperature_c = number("temperature_c");
+    e.material = q.clip->material;
+    e.object = q.clip->object;
+    rows.push_back(ToJson(e));
+  }
+  return rows;
+}
 
 // The decoded entry of one clip and what the dataset records of it, or why it is rejected.
 json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decoder_threads,
@@ -346,7 +433,11 @@ json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decod
             {"entry_sha256", entry_sha}, {"sources", sources}};
   m["attrs"]["source_sha256"] = sha;
   m["attrs"]["truth"] = q.truth_clip ? 1 : 0;
-  m["events"] = TruthEvents(q, f);
+  m["events"] = q.truth_clip ? TruthEvents(q, f) : LabelledEvents(q, f);
+  m["attrs"]["mask_source"] = h5::HasAttr(f.get(), "mask_source")
+                                  ? h5::GetAttrString(f.get(), "mask_source")
+                              : h5::GetAttrInt(f.get(), "has_masks") == 1 ? "truth"
+                                                                          : "none";
   if (!q.zed_missing.empty()) {
     m["zed_missing"] = {{"sequence", q.id},
                         {"path", q.session->name + "/" + q.clip->zed_depth_rel},

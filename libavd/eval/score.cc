@@ -92,10 +92,13 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
     s.zed_range_m = at.contains("zed_range_m") && at["zed_range_m"].is_number()
                         ? at["zed_range_m"].get<double>()
                         : kNaN;
-    std::vector<const dataset::EventRecord*> mine;
+    std::vector<const dataset::EventRecord*> mine, labelled;
     for (const auto& e : events) {
-      if (e.sequence == id && e.truth) mine.push_back(&e);
+      if (e.sequence == id) (e.truth ? mine : labelled).push_back(&e);
     }
+    // An augmented sequence of real recordings has no truth but several objects, each with the
+    // labeller's events (docs/dataset.md, "Masks of real recordings"): scored against those.
+    if (mine.empty() && at.contains("paste_sources")) mine = labelled;
     if (!mine.empty()) {
       // Only what scoring needs: the PTS and the masks around each event (not the audio, not
       // every frame's mask).
@@ -103,6 +106,7 @@ GroundTruth LoadGroundTruth(const std::filesystem::path& dir, const std::string&
       for (const dataset::EventRecord* e : mine) {
         TruthEvent t;
         static_cast<dataset::EventRecord&>(t) = *e;
+        t.timed = true;
         t.t_frame_e_s = s.pts_s.at(static_cast<size_t>(e->frame_e));
         t.t_frame_s_s = s.pts_s.at(static_cast<size_t>(e->frame_s));
         // Frames a lower-fps run may name as I_e (30 fps: up to 8 source frames earlier).
@@ -194,7 +198,7 @@ void MatchSequence(const SequenceTruth& s, const std::vector<const Prediction*>&
   for (size_t i = 0; i < ps.size(); ++i) {
     for (size_t k = 0; k < s.events.size(); ++k) {
       const TruthEvent& t = s.events[k];
-      if (t.truth && std::isfinite(ps[i]->t_video_s)) {
+      if (t.timed && std::isfinite(ps[i]->t_video_s)) {
         const double d = std::abs(ps[i]->t_video_s - t.t_video_s);
         if (d <= o.match_window_s) cands.push_back({d, i, k});
       } else {

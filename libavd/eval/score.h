@@ -38,6 +38,8 @@ struct TruthEvent : dataset::EventRecord {
   bool Scorable() const { return audible && visible; }  // findable from the sequence alone
   cv::Mat mask;                                         // 0/255 at frame_e, empty when none
   std::map<int, cv::Mat> masks_near;  // 0/255 masks of the frames around the contact
+  // Matched by time: truth, or a labeller's estimate (an augmented real recording's objects).
+  bool timed = false;
 };
 
 struct SequenceTruth {
@@ -45,8 +47,10 @@ struct SequenceTruth {
   std::string material;
   double range_m = 0;  // lidar range of the anchor
   double zed_range_m = std::numeric_limits<double>::quiet_NaN();
-  std::vector<double> pts_s;       // frame PTS (for the bracket at lower fps); empty without truth
-  std::vector<TruthEvent> events;  // synthetic truth, or one event at the anchor (no times)
+  std::vector<double> pts_s;  // frame PTS (for the bracket at lower fps); empty without truth
+  // Synthetic truth; an augmented real recording's labelled events (estimated times, each with
+  // its source's lidar range); else one event at the anchor (no times).
+  std::vector<TruthEvent> events;
 };
 
 struct GroundTruth {

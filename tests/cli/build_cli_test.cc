@@ -5,7 +5,10 @@
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
+#include "libavd/dataset/reader.h"
+#include "libavd/pipeline/foreground.h"
 #include "support/test_support.h"
 
 namespace avd {
@@ -74,6 +77,83 @@ TEST_F(AvdBuild, RejectedClipExitsWith3AndStrictWith1) {
                        Quote((dir / "small.json").string())));
   EXPECT_EQ(r.exit_code, 1);
   EXPECT_NE(r.err.find("--strict"), std::string::npos) << r.err;
+}
+
+// A copy of the fixture session as a real recording would come: no truth (no truth.json, no
+// masks files, no "truth" in the manifest).
+fs::path WithoutTruth(const fs::path& s) {
+  fs::copy(test::FixturePath("session20"), s, fs::copy_options::recursive);
+  fs::remove_all(s / "truth");
+  fs::remove(s / "truth.json");
+  json m = json::parse(std::ifstream(s / "session.json"));
+  m.erase("truth");
+  std::ofstream(s / "session.json") << m.dump();
+  return s;
+}
+
+TEST_F(AvdBuild, ARealRecordingGetsThePipelinesMasksAndEventsThatAugmentPastes) {
+  // Without truth masks the build stores the pipeline's segmentation of each clip's object and
+  // its collisions' estimated times (docs/dataset.md, "Masks of real recordings"); avd-augment
+  // cuts and pastes them as it does truth.
+  const fs::path s = WithoutTruth(dir / "real");
+  std::ofstream(dir / "one.json") << R"({"split": {"train": 1, "val": 0, "test": 0}})";
+  auto r = RunCommand(Build("--session " + Quote(s.string()) + " --out " +
+                            Quote((dir / "avd").string()) + " --json --config " +
+                            Quote((dir / "one.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json rep = json::parse(r.out);
+  EXPECT_GT(rep["estimated_events"].get<int>(), 10);
+  EXPECT_EQ(rep["estimated_events"], rep["events"]);
+  // Against the same clips built with their truth (the dataset20 fixture).
+  const dataset::SplitReader got(dir / "avd", "train");
+  std::vector<dataset::EventRecord> truth;
+  for (const char* split : {"train", "val", "test"}) {
+    for (auto& e : dataset::SplitReader(test::FixturePath("dataset20"), split).Events())
+      truth.push_back(e);
+  }
+  int masked = 0, near = 0, overlapping = 0;
+  std::vector<double> video_ms;
+  for (const dataset::EventRecord& e : got.Events()) {
+    EXPECT_FALSE(e.truth);
+    const json at = got.Attrs(e.sequence);
+    EXPECT_EQ(at["mask_source"], "pipeline");
+    EXPECT_DOUBLE_EQ(e.range_m, at["range_m"].get<double>());
+    const auto t = std::min_element(truth.begin(), truth.end(), [&](const auto& a, const auto& b) {
+      return (a.sequence != e.sequence) + std::abs(a.t_video_s - e.t_video_s) <
+             (b.sequence != e.sequence) + std::abs(b.t_video_s - e.t_video_s);
+    });
+    ASSERT_EQ(t->sequence, e.sequence);
+    // Estimates: the contact within a frame, the sound within a millisecond (uncalibrated: the
+    // onset picker's delay stays in).
+    video_ms.push_back(1e3 * std::abs(t->t_video_s - e.t_video_s));
+    near += video_ms.back() < 1e3 / 240 && std::abs(t->t_audio_s - e.t_audio_s) < 1e-3;
+    const auto m = got.Masks(e.sequence, e.frame_e, e.frame_e);
+    if (m.empty()) continue;
+    ++masked;
+    const cv::Rect box = cv::boundingRect(m.begin()->second);
+    overlapping += pipeline::BoxIoU(box, t->bbox) >= 0.5;
+  }
+  const int n = rep["events"].get<int>();
+  EXPECT_EQ(masked, n) << "every event's object has its mask at I_e";
+  EXPECT_GE(near, 0.9 * n) << near << " of " << n;
+  std::sort(video_ms.begin(), video_ms.end());
+  EXPECT_LT(video_ms[video_ms.size() / 2], 0.5);
+  EXPECT_GE(overlapping, 0.9 * n) << overlapping << " of " << n;
+  r = RunCommand(Quote(test::ToolPath("avd-augment").string()) + " --dataset " +
+                 Quote((dir / "avd").string()) + " --out " + Quote((dir / "aug").string()) +
+                 " --count 4 --json");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json aug = json::parse(r.out);
+  EXPECT_EQ(aug["sequences"]["train"], 4);
+  // Scored against the pasted objects' labels (several per sequence, matched by time), not one
+  // anchor event per sequence.
+  r = RunCommand(Quote(test::ToolPath("avd-eval").string()) + " run -q --dataset " +
+                 Quote((dir / "aug").string()) + " --split train --report " +
+                 Quote((dir / "rep").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json ev = json::parse(std::ifstream(dir / "rep" / "report.json"))["groups"][0]["events"];
+  EXPECT_EQ(ev["truth"], aug["events"]);
+  EXPECT_GE(ev["recall"].get<double>(), 0.8) << ev.dump();
 }
 
 }  // namespace
