@@ -114,32 +114,39 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
     ref.push_back(gain * orig.audio[size_t(q)]);
   }
   c->xcorr_err.push_back(BestLag(x, ref, 20) - frac);
-  // Whole-sample moves: the onset detector on the mix against the detector on the mix the bench
-  // expects, the base's audio plus the source object's sounds as docs/augment.md defines the cut
-  // (augment/paste.h CutImpactSound) moved by the samples truth says. The same noise under the
-  // same impact on both sides: what differs is the placement. (Sub-sample moves: the
-  // cross-correlation above; the bench does not rebuild the fractional delay.)
+  // The onset detector on the mix against the detector on the mix the bench expects: the base's
+  // audio plus the source object's sounds as docs/augment.md defines the cut and the move
+  // (augment/paste.h CutImpactSound, FractionalDelay for the part of a sample), each moved by its
+  // drawn shift and delay (this event's: what truth says). The same noise under the same impact
+  // on both sides: what differs is the placement.
   const avd::augment::AugmentOptions ao;  // the bench's runs use the default cut
   auto onset_of = [&](const EventRecord& ev) {
     return std::llround((ev.t_audio_s - orig.audio_t0_s) * rate);
   };
-  const double move = ((e.t_audio_s - mix.audio_t0_s) - (from.t_audio_s - orig.audio_t0_s)) * rate;
-  if (std::abs(move - std::round(move)) > 1e-6) return;
-  const long n_move = std::lround(move);
   std::vector<float> scaled(mix.audio.size()), expected(base.audio.begin(), base.audio.end());
   for (size_t k = 0; k < scaled.size(); ++k) scaled[k] = static_cast<float>(mix.audio[k] / scale);
+  constexpr int kHalfTaps = 16;
   // Every impact of the source object is pasted (its bounces too): all their cuts.
   for (size_t i = 0; i < evs.size(); ++i) {
     const int64_t limit = i + 1 < evs.size()
                               ? onset_of(evs[i + 1]) - std::llround(ao.fade_in_s * rate)
                               : static_cast<int64_t>(orig.audio.size());
-    const avd::augment::SoundCut cut =
-        avd::augment::CutImpactSound(orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s,
-                                     ao.fade_out_s, ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
-    for (size_t k = 0; k < cut.samples.size(); ++k) {
-      const long to = long(cut.first) + n_move + long(k);
+    const avd::augment::SoundCut cut = avd::augment::CutImpactSound(
+        orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s, ao.fade_out_s,
+        ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
+    const double move_s = i == j ? (e.t_audio_s - from.t_audio_s)
+                                 : draw["shift_s"][i].get<double>() + draw["delay_s"][i].get<double>();
+    const double to0 = (orig.audio_t0_s - mix.audio_t0_s + move_s) * rate + double(cut.first);
+    const double whole = std::round(to0);
+    const bool exact = std::abs(to0 - whole) < 1e-6;
+    const double first = exact ? whole : std::floor(to0);
+    const std::vector<float> y =
+        exact ? cut.samples : avd::augment::FractionalDelay(cut.samples, to0 - first, kHalfTaps);
+    const long at = long(first) - (exact ? 0 : kHalfTaps);
+    for (size_t k = 0; k < y.size(); ++k) {
+      const long to = at + long(k);
       if (to >= 0 && to < long(expected.size()))
-        expected[size_t(to)] += static_cast<float>(gain * cut.samples[k]);
+        expected[size_t(to)] += static_cast<float>(gain * y[k]);
     }
   }
   const avd::pipeline::Onset pa =

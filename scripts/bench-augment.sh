@@ -7,7 +7,9 @@
 #      bytes against the same sequences whole, --store full against an h5py copy, reading a delta
 #      against reading a full sequence, pairs per second;
 #   4. a sample of positives and hard negatives checked against truth and the onset detector;
-#      determinism (the same seed twice, the same bytes).
+#      determinism (the same seed twice, the same bytes);
+#   5. real recordings: the session built again without its truth (the pipeline's masks and
+#      events, docs/dataset.md), its labels against the truth build's, augmented and scored.
 #   scripts/bench-augment.sh [OUT]   (CLIPS=200 SEED=41 COUNT=10000; OUT default build/bench/augment)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -77,6 +79,19 @@ echo "== avd-eval: the augmented test split and the source test split (240 fps, 
 "$B/avd-eval" -q calibrate --dataset "$DATASET" --split train --out "$OUT/calib.json"
 "$B/avd-eval" -q run --dataset "$OUT/aug-200" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-aug" >/dev/null
 "$B/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-src" >/dev/null
+echo "== real recordings: the same session without its truth, built with the pipeline's masks"
+REAL="$OUT/session-real"
+if [ ! -f "$REAL/session.json" ]; then
+  rm -rf "$REAL.tmp" && mkdir -p "$REAL.tmp"
+  cp -r "$SESSION/clips" "$SESSION/lidar" "$SESSION/zed" "$REAL.tmp/"
+  /usr/bin/python3 -c 'import json, sys; m = json.load(open(sys.argv[1])); m.pop("truth", None); json.dump(m, open(sys.argv[2], "w"))' \
+    "$SESSION/session.json" "$REAL.tmp/session.json"
+  rm -rf "$REAL" && mv "$REAL.tmp" "$REAL"
+fi
+done_ realbuild || timed realbuild "$B/avd-build" -q --session "$REAL" --out "$OUT/avd-real" --config "$OUT/build.json" --no-cache --json > "$OUT/realbuild.json"
+"$B/avd-augment" -q --dataset "$OUT/avd-real" --out "$OUT/aug-real" --count 200 --seed 1 --json > "$OUT/aug-real.json"
+"$B/avd-eval" -q calibrate --dataset "$OUT/avd-real" --split train --out "$OUT/calib-real.json"
+"$B/avd-eval" -q run --dataset "$OUT/aug-real" --split test --calibration "$OUT/calib-real.json" --fps 240 --interp flow --report "$OUT/report-aug-real" >/dev/null
 /usr/bin/python3 - "$OUT" "$COUNT" "$DATASET" <<'PY'
 import json, os, sys
 out, count, dataset = sys.argv[1], int(sys.argv[2]), sys.argv[3]
@@ -90,10 +105,11 @@ w, s = ck["whole_sample"], cr["sub_sample"]
 row("delay by truth, whole-sample (max |err|, samples)", f"{w['truth_delay_err_samples']['max_abs']:.2e}", "<= 1", w["truth_delay_err_samples"]["max_abs"] <= 1)
 row("delay by cross-correlation, whole-sample (max |err|)", f"{w['xcorr_err_samples']['max_abs']:.3f} (n {w['xcorr_err_samples']['n']})", "<= 1", w["xcorr_err_samples"]["max_abs"] <= 1)
 row("delay by cross-correlation, sub-sample (max |err|)", f"{s['xcorr_err_samples']['max_abs']:.3f} (n {s['xcorr_err_samples']['n']})", "<= 2", s["xcorr_err_samples"]["max_abs"] <= 2)
-# The onset detector on the mix against it on the mix rebuilt from the source's sound moved by
-# truth (the same noise on both sides): the placement alone. Whole-sample moves only.
-o = w["onset_detector_vs_expected_mix_err_samples"]
-row("delay by the onset detector vs the expected mix, whole-sample (max |err|)", f"{o.get('max_abs', float('nan')):.1f} (n {o['n']})", "<= 1", o["n"] > 0 and o["max_abs"] <= 1)
+# The onset detector on the mix against it on the mix the bench rebuilds from the source's sound
+# moved by truth (the documented cut and fractional delay; the same noise on both sides).
+for name, part, lim in (("whole", w, 1), ("sub", s, 2)):
+    o = part["onset_detector_vs_expected_mix_err_samples"]
+    row(f"delay by the onset detector vs the expected mix, {name}-sample (max |err|)", f"{o.get('max_abs', float('nan')):.1f} (n {o['n']})", f"<= {lim}", o["n"] > 0 and o["max_abs"] <= lim)
 # Context: the detector on the mix against it on the source (different noise under the sound).
 for name, part in (("whole", w), ("sub", s)):
     o = part["onset_detector_err_samples"]
@@ -127,6 +143,7 @@ with h5py.File(os.path.join(dataset, "test.h5"), "r") as f:
     for e in f["events"][...]:
         src_events.setdefault(e["sequence"].decode(), []).append(e)
 rel_a, rel_s, wrong_a, wrong_s = [], [], 0, 0
+both_a, both_s = [], []  # the events both sides gave the right sound (within 5 ms)
 with h5py.File(os.path.join(out, "aug-200", "test.h5"), "r") as f:
     for e in f["events"][...]:
         sid = e["sequence"].decode()
@@ -140,11 +157,19 @@ with h5py.File(os.path.join(out, "aug-200", "test.h5"), "r") as f:
         if ka in sa and ks in ss:
             rel_a.append(float(sa[ka]["rel_err"]))
             rel_s.append(float(ss[ks]["rel_err"]))
-            wrong_a += abs(float(sa[ka]["audio_err_ms"])) > 5
-            wrong_s += abs(float(ss[ks]["audio_err_ms"])) > 5
+            wa, ws = abs(float(sa[ka]["audio_err_ms"])) > 5, abs(float(ss[ks]["audio_err_ms"])) > 5
+            wrong_a += wa
+            wrong_s += ws
+            if not wa and not ws:
+                both_a.append(rel_a[-1])
+                both_s.append(rel_s[-1])
 ma, ms = 100 * sum(rel_a) / len(rel_a), 100 * sum(rel_s) / len(rel_s)
+# "Stays within 0.5 points": augmented not worse than the sources by more than 0.5. Better is
+# possible: a source's own distractor knocks are in its audio but not in its pasted sound.
 row("AbsRel, the same events: augmented vs in their sources (%)",
-    f"{ma:.2f} vs {ms:.2f} (n {len(rel_a)}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "within 0.5", abs(ma - ms) <= 0.5)
+    f"{ma:.2f} vs {ms:.2f} (n {len(rel_a)}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5", ma - ms <= 0.5)
+ba, bs = 100 * sum(both_a) / max(1, len(both_a)), 100 * sum(both_s) / max(1, len(both_s))
+row("AbsRel, the same events, right sound on both sides (%)", f"{ba:.2f} vs {bs:.2f} (n {len(both_a)})", "(context)", True)
 d, tdelta = J("delta.json"), T("delta")
 n = sum(d["sequences"].values())
 row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)
@@ -166,6 +191,36 @@ for kind in ("positive", "hard"):
     row(f"pairs sample, {kind}: truth / detector agree", f"{k['truth_agrees']} / {k['detector_agrees']} of {k['sampled']}", "truth: all", k["truth_agrees"] == k["sampled"])
 det = open(os.path.join(out, "determinism")).read().strip()
 row("same seed twice: the same bytes", det, "same", det == "same")
+# Real recordings (the truth withheld): the pipeline's labels against the truth build's.
+import numpy as np
+iou, covered, shown, dv, da, labelled, nev = [], 0, 0, [], [], 0, 0
+for split in ("train", "val", "test"):
+    with h5py.File(os.path.join(out, "avd-real", split + ".h5"), "r") as fr, h5py.File(os.path.join(dataset, split + ".h5"), "r") as ft:
+        er, et = fr["events"][...], ft["events"][...]
+        nev += len(er)
+        for sid, gt in ft["sequences"].items():
+            gl = fr["sequences"][sid]
+            labelled += "masks" in gl
+            mt = gt["masks"][...] > 0
+            ml = gl["masks"][...] > 0 if "masks" in gl else np.zeros_like(mt)
+            ht, hl = mt.any((1, 2)), ml.any((1, 2))
+            shown += int(ht.sum())
+            covered += int((ht & hl).sum())
+            for i in np.nonzero(ht & hl)[0]:
+                iou.append((mt[i] & ml[i]).sum() / (mt[i] | ml[i]).sum())
+            t = et[et["sequence"] == sid.encode()]
+            for e in er[er["sequence"] == sid.encode()]:
+                k = int(np.argmin(np.abs(t["t_video_s"] - e["t_video_s"])))
+                dv.append(abs(e["t_video_s"] - t["t_video_s"][k]) * 1e3)
+                da.append(abs(e["t_audio_s"] - t["t_audio_s"][k]) * 1e3)
+iou, dv, da = np.array(iou), np.array(dv), np.array(da)
+rb, trb = J("realbuild.json"), T("realbuild")
+row("real recordings: sequences labelled by the pipeline; events", f"{labelled} of {rb['sequences']}; {nev}", "(context)", True)
+row("  their masks vs truth: IoU median / p10; frames covered", f"{np.median(iou):.3f} / {np.percentile(iou, 10):.3f}; {100 * covered / shown:.0f} %", "(context)", True)
+row("  their times vs truth: |video|, |audio| median / p90 (ms)", f"{np.median(dv):.3f} / {np.percentile(dv, 90):.3f}, {np.median(da):.3f} / {np.percentile(da, 90):.3f}", "(context)", True)
+row("  wrong sounds (> 5 ms) among them; build s, peak RSS MiB", f"{int((da > 5).sum())}; {trb[0]:.0f} s, {trb[1] / 1024:.0f}", "(context)", True)
+gr = fb("report-aug-real")
+row("  augmented test split vs its labels: recall / precision (%), AbsRel (%)", f"{100 * gr['events']['recall']:.1f} / {100 * gr['events']['precision']:.1f}, {100 * gr['depth']['all']['abs_rel']:.2f}", "(context)", True)
 wd = max(len(r[0]) for r in rows)
 for r in rows:
     print(f"{r[0]:<{wd}}  {r[1]:>40}  {r[2]:>16}  {r[3]}")
