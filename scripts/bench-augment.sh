@@ -89,6 +89,11 @@ if [ ! -f "$REAL/session.json" ]; then
   rm -rf "$REAL" && mv "$REAL.tmp" "$REAL"
 fi
 done_ realbuild || timed realbuild "$B/avd-build" -q --session "$REAL" --out "$OUT/avd-real" --config "$OUT/build.json" --no-cache --json > "$OUT/realbuild.json"
+# ... against the same clips built with their truth, timed the same way (then deleted).
+if ! done_ truthbuild; then
+  timed truthbuild "$B/avd-build" -q --session "$SESSION" --out "$OUT/avd-truth-timed" --config "$OUT/build.json" --no-cache --json > "$OUT/truthbuild.json"
+  rm -rf "$OUT/avd-truth-timed" "$OUT/avd-truth-timed.cache"
+fi
 "$B/avd-augment" -q --dataset "$OUT/avd-real" --out "$OUT/aug-real" --count 200 --seed 1 --json > "$OUT/aug-real.json"
 "$B/avd-eval" -q calibrate --dataset "$OUT/avd-real" --split train --out "$OUT/calib-real.json"
 "$B/avd-eval" -q run --dataset "$OUT/aug-real" --split test --calibration "$OUT/calib-real.json" --fps 240 --interp flow --report "$OUT/report-aug-real" >/dev/null
@@ -169,7 +174,8 @@ ma, ms = 100 * sum(rel_a) / len(rel_a), 100 * sum(rel_s) / len(rel_s)
 row("AbsRel, the same events: augmented vs in their sources (%)",
     f"{ma:.2f} vs {ms:.2f} (n {len(rel_a)}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5", ma - ms <= 0.5)
 ba, bs = 100 * sum(both_a) / max(1, len(both_a)), 100 * sum(both_s) / max(1, len(both_s))
-row("AbsRel, the same events, right sound on both sides (%)", f"{ba:.2f} vs {bs:.2f} (n {len(both_a)})", "(context)", True)
+# ... and where both sides gave it the right sound: the timing of the pasted events alone.
+row("AbsRel, the same events, right sound on both sides (%)", f"{ba:.2f} vs {bs:.2f} (n {len(both_a)})", "not > +0.5", ba - bs <= 0.5)
 d, tdelta = J("delta.json"), T("delta")
 n = sum(d["sequences"].values())
 row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)
@@ -214,11 +220,12 @@ for split in ("train", "val", "test"):
                 dv.append(abs(e["t_video_s"] - t["t_video_s"][k]) * 1e3)
                 da.append(abs(e["t_audio_s"] - t["t_audio_s"][k]) * 1e3)
 iou, dv, da = np.array(iou), np.array(dv), np.array(da)
-rb, trb = J("realbuild.json"), T("realbuild")
+rb, trb, ttb = J("realbuild.json"), T("realbuild"), T("truthbuild")
 row("real recordings: sequences labelled by the pipeline; events", f"{labelled} of {rb['sequences']}; {nev}", "(context)", True)
 row("  their masks vs truth: IoU median / p10; frames covered", f"{np.median(iou):.3f} / {np.percentile(iou, 10):.3f}; {100 * covered / shown:.0f} %", "(context)", True)
 row("  their times vs truth: |video|, |audio| median / p90 (ms)", f"{np.median(dv):.3f} / {np.percentile(dv, 90):.3f}, {np.median(da):.3f} / {np.percentile(da, 90):.3f}", "(context)", True)
-row("  wrong sounds (> 5 ms) among them; build s, peak RSS MiB", f"{int((da > 5).sum())}; {trb[0]:.0f} s, {trb[1] / 1024:.0f}", "(context)", True)
+row("  wrong sounds (> 5 ms) among them", f"{int((da > 5).sum())}", "(context)", True)
+row("  build without vs with truth: s, peak RSS MiB", f"{trb[0]:.0f} vs {ttb[0]:.0f} s, {trb[1] / 1024:.0f} vs {ttb[1] / 1024:.0f}", "(context)", True)
 gr = fb("report-aug-real")
 row("  augmented test split vs its labels: recall / precision (%), AbsRel (%)", f"{100 * gr['events']['recall']:.1f} / {100 * gr['events']['precision']:.1f}, {100 * gr['depth']['all']['abs_rel']:.2f}", "(context)", True)
 wd = max(len(r[0]) for r in rows)
