@@ -131,11 +131,12 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
     const int64_t limit = i + 1 < evs.size()
                               ? onset_of(evs[i + 1]) - std::llround(ao.fade_in_s * rate)
                               : static_cast<int64_t>(orig.audio.size());
-    const avd::augment::SoundCut cut = avd::augment::CutImpactSound(
-        orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s, ao.fade_out_s,
-        ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
-    const double move_s = i == j ? (e.t_audio_s - from.t_audio_s)
-                                 : draw["shift_s"][i].get<double>() + draw["delay_s"][i].get<double>();
+    const avd::augment::SoundCut cut =
+        avd::augment::CutImpactSound(orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s,
+                                     ao.fade_out_s, ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
+    const double move_s = i == j
+                              ? (e.t_audio_s - from.t_audio_s)
+                              : draw["shift_s"][i].get<double>() + draw["delay_s"][i].get<double>();
     const double to0 = (orig.audio_t0_s - mix.audio_t0_s + move_s) * rate + double(cut.first);
     const double whole = std::round(to0);
     const bool exact = std::abs(to0 - whole) < 1e-6;
