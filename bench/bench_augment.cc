@@ -128,12 +128,12 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
   constexpr int kHalfTaps = 16;
   // Every impact of the source object is pasted (its bounces too): all their cuts.
   for (size_t i = 0; i < evs.size(); ++i) {
-    const int64_t limit = i + 1 < evs.size()
-                              ? onset_of(evs[i + 1]) - std::llround(ao.fade_in_s * rate)
-                              : static_cast<int64_t>(orig.audio.size());
-    const avd::augment::SoundCut cut =
-        avd::augment::CutImpactSound(orig.audio, onset_of(evs[i]), limit, int(rate), ao.fade_in_s,
-                                     ao.fade_out_s, ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
+    const int64_t limit =
+        i + 1 < evs.size() ? onset_of(evs[i + 1]) - std::llround(ao.FadeIn(evs[i + 1].truth) * rate)
+                           : static_cast<int64_t>(orig.audio.size());
+    const avd::augment::SoundCut cut = avd::augment::CutImpactSound(
+        orig.audio, onset_of(evs[i]), limit, int(rate), ao.FadeIn(evs[i].truth), ao.fade_out_s,
+        ao.min_sound_s, ao.max_sound_s, ao.decay_ratio);
     const double move_s = i == j
                               ? (e.t_audio_s - from.t_audio_s)
                               : draw["shift_s"][i].get<double>() + draw["delay_s"][i].get<double>();

@@ -67,10 +67,11 @@ void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& 
     auto onset_of = [&](const EventRecord& x) {
       return std::llround((x.t_audio_s - s.audio_t0_s) * s.audio_rate);
     };
-    const int64_t fade = std::llround(o.fade_in_s * s.audio_rate);
+    const int64_t fade =
+        std::llround(o.FadeIn(s.events[i + 1 < s.events.size() ? i + 1 : i].truth) * s.audio_rate);
     const int64_t limit = i + 1 < s.events.size() ? onset_of(s.events[i + 1]) - fade
                                                   : static_cast<int64_t>(audio.size());
-    const SoundCut cut = CutImpactSound(audio, onset_of(e), limit, s.audio_rate, o.fade_in_s,
+    const SoundCut cut = CutImpactSound(audio, onset_of(e), limit, s.audio_rate, o.FadeIn(e.truth),
                                         o.fade_out_s, o.min_sound_s, o.max_sound_s, o.decay_ratio);
     // Where the cut's first sample lands on the sequence's audio clock, in samples.
     const double t_first = s.audio_t0_s + static_cast<double>(cut.first) / s.audio_rate;

@@ -35,6 +35,13 @@ struct AugmentOptions {
   // and come at least this long after its first frame: recordings start before the throw, and
   // the pipeline takes its background from the first frames (paper §IV-A).
   double lead_in_s = 0.3;
+  // Every frame of a pasted object keeps its source's time to this: the sequence's PTS minus the
+  // source's is the same, within it, in every frame the object is in. Frames whose steps
+  // alternate (240 fps in 1/600 s ticks: 5.00 and 3.33 ms) then take only the shifts that keep
+  // the pattern; an odd shift would move every other frame of the object 0.83 ms off its time
+  // and its contact with them (the pipeline's contact times of such pastes: +0.47 ms mean).
+  // 1: any whole-frame shift.
+  double max_pts_jitter_s = 5e-5;
   double min_gap_s = 0.030;  // between any two impacts (sound and contact) of a sequence
   // Between a pasted object's box and every other object's, in every frame both are in (the
   // larger of the gaps across and up and down; negative: they may overlap by that much). Objects
@@ -53,8 +60,13 @@ struct AugmentOptions {
   double rerange_min = 0.67, rerange_max = 1.5;
   // The source's impact audio: from fade_in_s before its onset to its decay (the envelope back
   // under decay_ratio × the background RMS before the onset), within [min_sound_s, max_sound_s]
-  // and never into the source's next impact; faded in and out.
-  double fade_in_s = 0.002, fade_out_s = 0.005;
+  // and never into the source's next impact; faded in and out. Short before an exact (truth)
+  // onset: the source's noise faded in ahead of it lies on the base's, and a 2 ms ramp of it made
+  // the onset detector pick pasted sounds about 1 ms early (+0.14 ms mean |error|; 0.5 ms:
+  // none). Longer before an estimated one (a real recording's, the pipeline's: it may be late),
+  // so that the cut does not lose the impact's first instants.
+  double fade_in_s = 0.0005, fade_in_estimated_s = 0.002, fade_out_s = 0.005;
+  double FadeIn(bool truth_onset) const { return truth_onset ? fade_in_s : fade_in_estimated_s; }
   double min_sound_s = 0.03, max_sound_s = 0.4;
   double decay_ratio = 2.0;
   // An object left with fewer pixels (or a smaller share of its own) at its contact frame once

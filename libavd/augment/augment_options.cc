@@ -61,6 +61,10 @@ void PlacementKnobs(options::Table<O>& t) {
       "placement/lead_in_s", [](O & o) -> auto& { return o.lead_in_s; }, In(0, 3600),
       "a pasted contact comes at least this long after the sequence's first frame");
   t.Number(
+      "placement/max_pts_jitter_s", [](O & o) -> auto& { return o.max_pts_jitter_s; }, In(0, 1),
+      "every frame of a pasted object keeps its source's time to this (the sequence's PTS minus "
+      "the source's the same in every frame it is in; 1: any whole-frame shift)");
+  t.Number(
       "placement/min_gap_s", [](O & o) -> auto& { return o.min_gap_s; }, In(0, 10),
       "least time between two impacts of a sequence (sound and contact)");
   t.Number(
@@ -80,7 +84,10 @@ void SoundKnobs(options::Table<O>& t) {
   const options::Range s = Above(0, 10);
   t.Number(
       "sound/fade_in_s", [](O & o) -> auto& { return o.fade_in_s; }, s,
-      "the cut starts this long before the onset, faded in");
+      "the cut starts this long before an exact (truth) onset, faded in");
+  t.Number(
+      "sound/fade_in_estimated_s", [](O & o) -> auto& { return o.fade_in_estimated_s; }, s,
+      "... and this long before an estimated one (a real recording's, from the pipeline)");
   t.Number(
       "sound/fade_out_s", [](O & o) -> auto& { return o.fade_out_s; }, s,
       "fade-out at the cut's end");

@@ -86,6 +86,30 @@ void Occupy(const SourceSeq& s, const Placement& w, Scene* sc) {
   }
 }
 
+// The whole-frame shift nearest `drawn` (within kShiftSearch frames, inside [lo, hi]) under which
+// every frame that shows the source's object lands at the source's time plus one constant, to
+// `tolerance_s` (frame steps need not be even: 240 fps in 1/600 s ticks alternates 5.00 and
+// 3.33 ms). INT_MIN when there is none.
+constexpr int kShiftSearch = 8;
+int SteadyShift(const SourceSeq& b, const SourceSeq& s, int drawn, int lo, int hi,
+                double tolerance_s) {
+  const int tb = static_cast<int>(b.pts_s.size());
+  for (int k = 0; k <= 2 * kShiftSearch; ++k) {
+    const int shift = drawn + (k % 2 == 0 ? k / 2 : -(k + 1) / 2);
+    if (shift < lo || shift > hi) continue;
+    double least = std::numeric_limits<double>::infinity(), most = -least;
+    for (size_t i = 0; i < s.pts_s.size(); ++i) {
+      const int to = static_cast<int>(i) + shift;
+      if (s.boxes[i].empty() || to < 0 || to >= tb) continue;
+      const double d = b.pts_s[static_cast<size_t>(to)] - s.pts_s[i];
+      least = std::min(least, d);
+      most = std::max(most, d);
+    }
+    if (most - least <= tolerance_s) return shift;
+  }
+  return std::numeric_limits<int>::min();
+}
+
 // A placement of source `s` into base `b`, or false when the draw does not fit: the contacts
 // inside the margins, each contact's box inside the frame, each sound inside the audio, every
 // impact min_gap_s from the others and the object min_gap_px from the others in every frame.
@@ -102,7 +126,8 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
   while (lead < tb && b.pts_s[static_cast<size_t>(lead)] - b.pts_s.front() < o.lead_in_s) ++lead;
   const int lo = std::max(o.margin_frames, lead) - lo_fe, hi = tb - 1 - o.margin_frames - hi_fs;
   if (lo > hi) return false;
-  p->where.shift_frames = d.Int(lo, hi);
+  p->where.shift_frames = SteadyShift(b, s, d.Int(lo, hi), lo, hi, o.max_pts_jitter_s);
+  if (p->where.shift_frames == std::numeric_limits<int>::min()) return false;
   p->where.offset_px = cv::Point2d(std::round(d.In(o.dx_min_px, o.dx_max_px)),
                                    std::round(d.In(o.dy_min_px, o.dy_max_px)));
   p->where.scale = d.In(o.scale_min, o.scale_max);
@@ -126,7 +151,7 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     const double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
     const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay};
     const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
-    if (at < o.fade_in_s * b.audio_rate + 1 ||
+    if (at < o.FadeIn(e.truth) * b.audio_rate + 1 ||
         at > static_cast<double>(b.audio_samples) - o.min_sound_s * b.audio_rate)
       return false;
     if (!FarFromAll(scene->impacts, x, o.min_gap_s, o.keep_order) ||

@@ -239,6 +239,39 @@ TEST_F(AugmentTest, ObjectsStayApartAndSoundsKeepTheOrderOfTheirContacts) {
   EXPECT_GT(pairs_of_events, 4);
 }
 
+TEST_F(AugmentTest, EveryPastedFrameKeepsItsSourcesTime) {
+  // The fixtures' clips are 240 fps in 1/600 s ticks: frame steps alternate 5.00 and 3.33 ms, so
+  // an odd whole-frame shift would show every other frame of a pasted object 0.83 ms off its
+  // time. In every frame that shows it, the sequence's PTS minus the source's is one constant.
+  int pastes = 0, odd_steps = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader d(delta_, split), src(source_, split);
+    for (const std::string& id : d.ids()) {
+      const std::vector<double> pts = d.Pts(id);
+      for (size_t i = 1; i + 1 < pts.size(); ++i)
+        odd_steps += std::abs((pts[i + 1] - pts[i]) - (pts[i] - pts[i - 1])) > 1e-4;
+      const json draws = json::parse(d.Attrs(id)["paste_draws"].get<std::string>());
+      for (const json& p : draws["pastes"]) {
+        ++pastes;
+        const std::string from = p["source"];
+        const std::vector<double> sp = src.Pts(from);
+        const int shift = p["shift_frames"];
+        double least = 1e9, most = -1e9;
+        for (const auto& [k, m] : src.Masks(from, 0, static_cast<int>(sp.size()) - 1)) {
+          const int to = k + shift;
+          if (cv::countNonZero(m) == 0 || to < 0 || to >= static_cast<int>(pts.size())) continue;
+          least = std::min(least, pts[static_cast<size_t>(to)] - sp[static_cast<size_t>(k)]);
+          most = std::max(most, pts[static_cast<size_t>(to)] - sp[static_cast<size_t>(k)]);
+        }
+        EXPECT_LE(most - least, 5e-5) << id << " from " << from << " shifted " << shift;
+        for (const json& s : p["shift_s"]) EXPECT_NEAR(s.get<double>(), least, 5e-5) << id;
+      }
+    }
+  }
+  EXPECT_GT(pastes, 8);
+  EXPECT_GT(odd_steps, 100) << "the fixtures' frame steps alternate";
+}
+
 TEST_F(AugmentTest, TheSameSeedGivesTheSameBytesAndTheCardSaysWhatWasDone) {
   // Twice to one folder (the second run replaces the first: a previous avd-augment output).
   const fs::path once = Run("again", Store::kDelta);
