@@ -79,6 +79,9 @@ echo "== avd-eval: the augmented test split and the source test split (240 fps, 
 "$B/avd-eval" -q calibrate --dataset "$DATASET" --split train --out "$OUT/calib.json"
 "$B/avd-eval" -q run --dataset "$OUT/aug-200" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-aug" >/dev/null
 "$B/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-src" >/dev/null
+echo "== the same through the base's air (--base-air): one speed of sound per sequence"
+"$B/avd-augment" -q --dataset "$DATASET" --out "$OUT/aug-200-air" --count 200 --seed 1 --base-air
+"$B/avd-eval" -q run --dataset "$OUT/aug-200-air" --split test --calibration "$OUT/calib.json" --fps 240 --interp flow --report "$OUT/report-aug-air" >/dev/null
 echo "== real recordings: the same session without its truth, built with the pipeline's masks"
 REAL="$OUT/session-real"
 if [ ! -f "$REAL/session.json" ]; then
@@ -142,40 +145,44 @@ def scored(rep):
         return {(r["sequence"], int(r["event"])): r for r in csv.DictReader(f)
                 if r["method"] == "fbdepth" and r["fps"] in ("240", "240.0") and r["interp"] == "flow"
                 and r["event"] != "" and r["matched"] == "1" and r["audible"] == "1" and r["visible"] == "1"}
-sa, ss = scored("report-aug"), scored("report-src")
 src_events = {}
 with h5py.File(os.path.join(dataset, "test.h5"), "r") as f:
     for e in f["events"][...]:
         src_events.setdefault(e["sequence"].decode(), []).append(e)
-rel_a, rel_s, wrong_a, wrong_s = [], [], 0, 0
-both_a, both_s = [], []  # the events both sides gave the right sound (within 5 ms)
-with h5py.File(os.path.join(out, "aug-200", "test.h5"), "r") as f:
-    for e in f["events"][...]:
-        sid = e["sequence"].decode()
-        d = json.loads(f["sequences"][sid].attrs["paste_draws"])
-        label = int(e["mask_label"])
-        src = d["base"] if label == 1 else d["pastes"][label - 2]["source"]
-        m = [x for x in src_events.get(src, []) if abs(x["range_m"] - e["range_m"]) < 1e-6 and x["material"] == e["material"]]
-        if len(m) != 1:
-            continue
-        ka, ks = (sid, int(e["event"])), (src, int(m[0]["event"]))
-        if ka in sa and ks in ss:
-            rel_a.append(float(sa[ka]["rel_err"]))
-            rel_s.append(float(ss[ks]["rel_err"]))
-            wa, ws = abs(float(sa[ka]["audio_err_ms"])) > 5, abs(float(ss[ks]["audio_err_ms"])) > 5
-            wrong_a += wa
-            wrong_s += ws
-            if not wa and not ws:
-                both_a.append(rel_a[-1])
-                both_s.append(rel_s[-1])
-ma, ms = 100 * sum(rel_a) / len(rel_a), 100 * sum(rel_s) / len(rel_s)
+def same_events(aug, rep):
+    """AbsRel (%) of the same events scored in `aug`'s test split (report `rep`) and in their
+    sources, over all of them and over those both sides gave the right sound (within 5 ms)."""
+    sa, ss = scored(rep), scored("report-src")
+    rel_a, rel_s, wrong_a, wrong_s, both_a, both_s = [], [], 0, 0, [], []
+    with h5py.File(os.path.join(out, aug, "test.h5"), "r") as f:
+        for e in f["events"][...]:
+            sid = e["sequence"].decode()
+            d = json.loads(f["sequences"][sid].attrs["paste_draws"])
+            label = int(e["mask_label"])
+            src = d["base"] if label == 1 else d["pastes"][label - 2]["source"]
+            m = [x for x in src_events.get(src, []) if abs(x["range_m"] - e["range_m"]) < 1e-6 and x["material"] == e["material"]]
+            if len(m) != 1:
+                continue
+            ka, ks = (sid, int(e["event"])), (src, int(m[0]["event"]))
+            if ka in sa and ks in ss:
+                rel_a.append(float(sa[ka]["rel_err"]))
+                rel_s.append(float(ss[ks]["rel_err"]))
+                wa, ws = abs(float(sa[ka]["audio_err_ms"])) > 5, abs(float(ss[ks]["audio_err_ms"])) > 5
+                wrong_a += wa
+                wrong_s += ws
+                if not wa and not ws:
+                    both_a.append(rel_a[-1])
+                    both_s.append(rel_s[-1])
+    mean = lambda v: 100 * sum(v) / max(1, len(v))
+    return mean(rel_a), mean(rel_s), len(rel_a), wrong_a, wrong_s, mean(both_a), mean(both_s), len(both_a)
 # "Stays within 0.5 points": augmented not worse than the sources by more than 0.5. Better is
 # possible: a source's own distractor knocks are in its audio but not in its pasted sound.
-row("AbsRel, the same events: augmented vs in their sources (%)",
-    f"{ma:.2f} vs {ms:.2f} (n {len(rel_a)}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5", ma - ms <= 0.5)
-ba, bs = 100 * sum(both_a) / max(1, len(both_a)), 100 * sum(both_s) / max(1, len(both_s))
-# ... and where both sides gave it the right sound: the timing of the pasted events alone.
-row("AbsRel, the same events, right sound on both sides (%)", f"{ba:.2f} vs {bs:.2f} (n {len(both_a)})", "not > +0.5", ba - bs <= 0.5)
+for aug, rep, what in (("aug-200", "report-aug", ""), ("aug-200-air", "report-aug-air", ", --base-air")):
+    ma, ms, n, wrong_a, wrong_s, ba, bs, nb = same_events(aug, rep)
+    row(f"AbsRel, the same events: augmented vs in their sources{what} (%)",
+        f"{ma:.2f} vs {ms:.2f} (n {n}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5", ma - ms <= 0.5)
+    # ... and where both sides gave it the right sound: the timing of the pasted events alone.
+    row(f"AbsRel, the same events, right sound on both sides{what} (%)", f"{ba:.2f} vs {bs:.2f} (n {nb})", "not > +0.5", ba - bs <= 0.5)
 d, tdelta = J("delta.json"), T("delta")
 n = sum(d["sequences"].values())
 row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)

@@ -86,6 +86,7 @@ void PasteOne(const SourceSplit& sp, const SequencePlan& plan, const PastePlan& 
     x.t_audio_s += p.shift_s[i] + p.delay_s[i];
     x.range_m *= p.range_ratio;
     x.depth_m *= p.range_ratio;
+    if (o.base_air) x.temperature_c = b.attrs.value("temperature_c", x.temperature_c);
     x.snr_db -= 20 * std::log10(p.range_ratio);
     x.frame_e += p.where.shift_frames;
     x.frame_s += p.where.shift_frames;

@@ -57,6 +57,12 @@ struct AugmentOptions {
   // [rerange_min, rerange_max]: its sounds come (k − 1)·range/v later and 1/k as loud, its image
   // is scaled by 1/k (on top of the size jitter), its range and depth are k times.
   bool rerange = false;
+  // --base-air: a pasted sound travels through the base's air: its delay becomes its range over
+  // the speed of sound at the base's temperature (it changes by range·(1/v_base − 1/v_source)),
+  // and its label takes the base's temperature. By default it keeps its source's delay, heard
+  // through the source's air: a pipeline that times a sequence with one air temperature (the
+  // base's) then puts it v_base/v_source − 1 off (0.18 % per °C).
+  bool base_air = false;
   double rerange_min = 0.67, rerange_max = 1.5;
   // The source's impact audio: from fade_in_s before its onset to its decay (the envelope back
   // under decay_ratio × the background RMS before the onset), within [min_sound_s, max_sound_s]

@@ -50,6 +50,10 @@ void PlacementKnobs(options::Table<O>& t) {
        "placement/rerange", [](O & o) -> auto& { return o.rerange; },
        "move each pasted object to a new range: later, fainter sound (1/r) and a smaller image")
       .Flag("--rerange");
+  t.Bool(
+       "sound/base_air", [](O & o) -> auto& { return o.base_air; },
+       "a pasted sound is heard through the base's air (its delay at the base's temperature)")
+      .Flag("--base-air");
   t.Pair(
       "placement/rerange_factor", [](O & o) -> auto& { return o.rerange_min; },
       [](O & o) -> auto& { return o.rerange_max; }, In(0.1, 10),

@@ -148,7 +148,14 @@ bool TryPlace(const SourceSeq& b, const SourceSeq& s, const AugmentOptions& o, D
     if (tl.x < 1 || tl.y < 1 || br.x > b.width - 1 || br.y > b.height - 1) return false;
     const int to = e.frame_e + p->where.shift_frames;  // inside [margin, T - 1 - margin]
     const double shift = b.pts_s[static_cast<size_t>(to)] - s.pts_s[static_cast<size_t>(e.frame_e)];
-    const double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
+    // Moved to k × its range: heard (k − 1)·r/v later; through the base's air (--base-air):
+    // k·r/v_base after its contact instead of r/v_source.
+    double delay = (p->range_ratio - 1) * e.range_m / SpeedOfSound(e.temperature_c);
+    if (o.base_air) {
+      const double t_base = b.attrs.value("temperature_c", e.temperature_c);
+      delay += p->range_ratio * e.range_m *
+               (1 / SpeedOfSound(t_base) - 1 / SpeedOfSound(e.temperature_c));
+    }
     const Impact x{e.t_video_s + shift, e.t_audio_s + shift + delay};
     const double at = (x.t_audio_s - b.audio_t0_s) * b.audio_rate;
     if (at < o.FadeIn(e.truth) * b.audio_rate + 1 ||

@@ -11,6 +11,7 @@
 #include <opencv2/imgproc.hpp>
 #include <set>
 
+#include "libavd/core/air.h"
 #include "libavd/core/error.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/paths.h"
@@ -237,6 +238,46 @@ TEST_F(AugmentTest, ObjectsStayApartAndSoundsKeepTheOrderOfTheirContacts) {
   }
   EXPECT_GT(frames_with_two, 100);
   EXPECT_GT(pairs_of_events, 4);
+}
+
+TEST_F(AugmentTest, BaseAirHearsPastedSoundsAtTheBasesSpeedOfSound) {
+  // --base-air: a pasted event's light-to-sound delay becomes its range over the speed of sound
+  // at the base's temperature (the fixtures' clips range from 2 to 34 °C), and its label takes
+  // that temperature; the base's own events are as they were.
+  AugmentOptions o = Options(*dir_ / "air", Store::kDelta);
+  o.base_air = true;
+  o.count = 4;
+  const fs::path out = Augment(o).out;
+  int pasted = 0, warmer = 0;
+  for (const std::string& split : Splits()) {
+    const dataset::SplitReader src(source_, split), d(out, split);
+    std::map<std::string, std::vector<dataset::EventRecord>> src_events;
+    for (const auto& e : src.Events()) src_events[e.sequence].push_back(e);
+    for (const dataset::EventRecord& e : d.Events()) {
+      const json a = d.Attrs(e.sequence);
+      const double t_base = a["temperature_c"].get<double>();
+      EXPECT_DOUBLE_EQ(e.temperature_c, t_base) << e.sequence;
+      if (e.mask_label < 2) continue;
+      const Draw w = DrawOf(a, e.mask_label);
+      for (const auto& from : src_events.at(w.source)) {
+        if (from.frame_e + w.shift_frames != e.frame_e) continue;
+        ++pasted;
+        warmer += std::abs(from.temperature_c - t_base) > 1;
+        // Light to sound: range·(1/v − 1/c) through the base's air, as the source's was through
+        // its own.
+        const auto delay = [](double r, double t_c) {
+          return r / SpeedOfSound(t_c) - r / kSpeedOfLight_m_s;
+        };
+        EXPECT_NEAR((from.t_audio_s - from.t_video_s) - delay(from.range_m, from.temperature_c),
+                    from.t_hw_s, 2e-6)
+            << "the source's own delay";
+        EXPECT_NEAR((e.t_audio_s - e.t_video_s) - delay(e.range_m, t_base), from.t_hw_s, 2e-6)
+            << e.sequence << " label " << e.mask_label;
+      }
+    }
+  }
+  EXPECT_GT(pasted, 2);
+  EXPECT_GT(warmer, 0) << "no pasted object from another temperature: nothing tested";
 }
 
 TEST_F(AugmentTest, EveryPastedFrameKeepsItsSourcesTime) {
