@@ -177,12 +177,17 @@ def same_events(aug, rep):
     return mean(rel_a), mean(rel_s), len(rel_a), wrong_a, wrong_s, mean(both_a), mean(both_s), len(both_a)
 # "Stays within 0.5 points": augmented not worse than the sources by more than 0.5. Better is
 # possible: a source's own distractor knocks are in its audio but not in its pasted sound.
-for aug, rep, what in (("aug-200", "report-aug", ""), ("aug-200-air", "report-aug-air", ", --base-air")):
+# By default a pasted sound keeps its source's delay (heard through the source's air) while the
+# pipeline times the sequence with the base's temperature: context. --base-air gives a sequence
+# one air: the check.
+ga_air = fb("report-aug-air")
+row("--base-air: recall / precision at 240 fps (%)", f"{100 * ga_air['events']['recall']:.1f} / {100 * ga_air['events']['precision']:.1f}", ">= 93 / 97", ga_air["events"]["recall"] >= 0.93 and ga_air["events"]["precision"] >= 0.97)
+for aug, rep, what, check in (("aug-200", "report-aug", " (source's air)", False), ("aug-200-air", "report-aug-air", ", --base-air", True)):
     ma, ms, n, wrong_a, wrong_s, ba, bs, nb = same_events(aug, rep)
     row(f"AbsRel, the same events: augmented vs in their sources{what} (%)",
-        f"{ma:.2f} vs {ms:.2f} (n {n}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5", ma - ms <= 0.5)
+        f"{ma:.2f} vs {ms:.2f} (n {n}; a wrong sound, > 5 ms: {wrong_a} vs {wrong_s})", "not > +0.5" if check else "(context)", ma - ms <= 0.5 or not check)
     # ... and where both sides gave it the right sound: the timing of the pasted events alone.
-    row(f"AbsRel, the same events, right sound on both sides{what} (%)", f"{ba:.2f} vs {bs:.2f} (n {nb})", "not > +0.5", ba - bs <= 0.5)
+    row(f"AbsRel, the same events, right sound on both sides{what} (%)", f"{ba:.2f} vs {bs:.2f} (n {nb})", "within 0.5" if check else "(context)", abs(ba - bs) <= 0.5 or not check)
 d, tdelta = J("delta.json"), T("delta")
 n = sum(d["sequences"].values())
 row(f"--count {count} --store delta: sequences/s", f"{n / tdelta[0]:.1f} ({tdelta[0]:.0f} s)", "finishes", n == count)
