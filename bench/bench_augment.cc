@@ -68,7 +68,7 @@ struct Checks {
   // The detector on the pasted sound alone (mix / scale − base) against the detector on the
   // source's own impact sound as the augmenter cuts it (augment/paste.h), in the source's audio:
   // the same sound on both sides, so what differs is the shift alone.
-  std::vector<double> onset_alone_err;
+  std::vector<double> onset_expected_err;
   int onset_outside = 0;  // a pick outside its ±4 ms window: another sound's, not compared
 };
 
@@ -155,7 +155,7 @@ void CheckEvent(const SplitReader& src, const SplitReader& aug, const std::strin
   const avd::pipeline::Onset pb = det.Detect(expected, mix.audio_rate, mix.audio_t0_s,
                                              e.t_audio_s - 0.004, e.t_audio_s + 0.004);
   if (pa.confidence > 0 && pb.confidence > 0)
-    c->onset_alone_err.push_back((pa.t_s - pb.t_s) * rate);
+    c->onset_expected_err.push_back((pa.t_s - pb.t_s) * rate);
 }
 
 double MaskIou(const SplitReader& src, const SplitReader& aug, const EventRecord& e,
@@ -222,7 +222,7 @@ json Check(const fs::path& source, const fs::path& augmented) {
     return json{{"truth_delay_err_samples", Summary(c.truth_err)},
                 {"onset_detector_err_samples", Summary(c.onset_err)},
                 {"onset_detector_outside_window", c.onset_outside},
-                {"onset_detector_vs_expected_mix_err_samples", Summary(c.onset_alone_err)},
+                {"onset_detector_vs_expected_mix_err_samples", Summary(c.onset_expected_err)},
                 {"xcorr_err_samples", Summary(c.xcorr_err)}};
   };
   auto low = [](std::vector<double> v) {

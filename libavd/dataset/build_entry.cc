@@ -184,8 +184,6 @@ bool FromLabeller(const Seq& q, const BuildOptions& o) {
 // recordings"); false when it found no collision (the clip then has neither).
 bool WriteLabels(hid_t f, const Seq& q, const BuildOptions& o, const std::vector<cv::Mat>& frames,
                  const std::vector<double>& pts, const media::AudioBuffer& audio) {
-  const std::string make = q.attrs.value("device_make", ""),
-                    model = q.attrs.value("device_model", "");
   const LabelInput in{.frames = frames,
                       .pts_s = pts,
                       .audio = audio.samples,
@@ -195,7 +193,7 @@ bool WriteLabels(hid_t f, const Seq& q, const BuildOptions& o, const std::vector
                       .range_m = q.attrs.contains("range_m") && q.attrs["range_m"].is_number()
                                      ? q.attrs["range_m"].get<double>()
                                      : std::numeric_limits<double>::quiet_NaN(),
-                      .device = make.empty() && model.empty() ? "" : make + " " + model,
+                      .device = DeviceOf(q.attrs),
                       .material = q.clip->material};
   const ObjectLabels labels = o.labeller.label(in);
   h5::SetAttr(f, "mask_source", labels.events.empty() ? std::string("none") : o.labeller.name);

@@ -221,4 +221,9 @@ nlohmann::json LoadMasks(const std::filesystem::path& path) {
   return m;
 }
 
+std::string DeviceOf(const nlohmann::json& at) {
+  const std::string make = at.value("device_make", ""), model = at.value("device_model", "");
+  return make.empty() && model.empty() ? std::string() : make + " " + model;
+}
+
 }  // namespace avd::dataset

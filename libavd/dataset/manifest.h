@@ -79,4 +79,8 @@ Session LoadSession(const std::filesystem::path& dir);
 // the file and the JSON path ("frames/12/rle/counts").
 nlohmann::json LoadMasks(const std::filesystem::path& path);
 
+// The calibration key of a sequence's device ("make model", from its attributes
+// device_make / device_model; empty when it has neither).
+std::string DeviceOf(const nlohmann::json& sequence_attrs);
+
 }  // namespace avd::dataset

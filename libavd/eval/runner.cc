@@ -9,6 +9,7 @@
 #include "libavd/core/error.h"
 #include "libavd/core/parallel.h"
 #include "libavd/core/progress.h"
+#include "libavd/dataset/manifest.h"
 #include "libavd/eval/metrics.h"
 #include "libavd/pipeline/depth.h"
 #include "libavd/pipeline/sequence.h"
@@ -17,11 +18,6 @@ namespace avd::eval {
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "eval.run";
-
-std::string DeviceOf(const json& at) {
-  const std::string make = at.value("device_make", ""), model = at.value("device_model", "");
-  return make.empty() && model.empty() ? std::string() : make + " " + model;
-}
 
 }  // namespace
 
@@ -43,7 +39,7 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
   q.audio_rate = s.audio_rate;
   q.audio_t0_s = s.audio_t0_s;
   q.temperature_c = s.attrs.value("temperature_c", 20.0);
-  q.device = DeviceOf(s.attrs);
+  q.device = dataset::DeviceOf(s.attrs);
   q.material = s.attrs.value("material", "");
   return q;
 }
@@ -218,7 +214,7 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   for (const Prediction& p : preds) {
     const json& at = attrs.at(p.sequence);
     if (!at["range_m"].is_number()) continue;
-    samples.push_back({DeviceOf(at), at.value("material", ""),
+    samples.push_back({dataset::DeviceOf(at), at.value("material", ""),
                        pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(),
                                            at.value("temperature_c", 20.0))});
   }

@@ -26,15 +26,19 @@ cv::Mat Follow(const Sequence& seq, const Foreground& fg, const SegmentOptions& 
   const std::vector<Blob> blobs =
       Blobs(fg.Mask(seq.frames[static_cast<size_t>(i)], i), o.min_area_px, &labels);
   if (blobs.empty()) return {};
-  std::vector<int> overlap(blobs.size() + 1, 0);
+  // Pixels of the last mask under each component label.
+  int top = 0;
+  for (const Blob& b : blobs) top = std::max(top, b.label);
+  std::vector<int> under(static_cast<size_t>(top) + 1, 0);
   for (int y = 0; y < labels.rows; ++y) {
     const int* l = labels.ptr<int>(y);
     const uint8_t* m = last.ptr<uint8_t>(y);
     for (int x = 0; x < labels.cols; ++x) {
-      if (m[x] == 0 || l[x] <= 0) continue;
-      for (size_t b = 0; b < blobs.size(); ++b) overlap[b] += blobs[b].label == l[x];
+      if (m[x] != 0 && l[x] > 0 && l[x] <= top) ++under[static_cast<size_t>(l[x])];
     }
   }
+  std::vector<int> overlap(blobs.size(), 0);
+  for (size_t b = 0; b < blobs.size(); ++b) overlap[b] = under[static_cast<size_t>(blobs[b].label)];
   const cv::Moments mo = cv::moments(last, true);
   const cv::Point2d c_last(mo.m10 / std::max(mo.m00, 1.0), mo.m01 / std::max(mo.m00, 1.0));
   const double gate = std::max(o.gate_frac * seq.frames[0].rows, 12.0);
