@@ -34,7 +34,7 @@ pkg_check_modules(FFMPEG REQUIRED IMPORTED_TARGET
 pkg_check_modules(SNDFILE REQUIRED IMPORTED_TARGET sndfile)
 pkg_check_modules(HDF5 REQUIRED IMPORTED_TARGET hdf5-serial)
 pkg_check_modules(DEFLATE REQUIRED IMPORTED_TARGET libdeflate)
-find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs video)
+find_package(OpenCV 4.6 REQUIRED COMPONENTS core imgproc imgcodecs video dnn)
 find_package(nlohmann_json 3.11 REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_path(VALIJSON_INCLUDE_DIR valijson/validator.hpp REQUIRED)

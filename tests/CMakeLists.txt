@@ -131,3 +131,18 @@ add_test(NAME augment_h5py_composite
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/augment/check_composite.py
                  ${PROJECT_SOURCE_DIR}/docs/augment.md ${AVD_FIXTURES}/augment20-delta ${AVD_FIXTURES}/augment20-full)
 set_tests_properties(augment_h5py_composite PROPERTIES FIXTURES_REQUIRED augment20 TIMEOUT ${AVD_TEST_TIMEOUT})
+
+# Learned models (docs/models.md): the pairs of augment20, networks trained a few steps on them and
+# on dataset20 by the real training scripts, exported, and run in C++ against PyTorch.
+add_test(NAME fixture_pairs20
+         COMMAND avd-augment pairs -q --dataset ${AVD_FIXTURES}/augment20-delta --out ${AVD_FIXTURES}/pairs20
+                 --per-sequence 8)
+set_tests_properties(fixture_pairs20 PROPERTIES FIXTURES_SETUP pairs20 FIXTURES_REQUIRED augment20
+                     TIMEOUT ${AVD_TEST_TIMEOUT})
+add_test(NAME fixture_models_tiny
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/models/make_parity.py ${AVD_FIXTURES}/pairs20
+                 ${AVD_FIXTURES}/augment20-delta ${AVD_FIXTURE_DATASET} ${AVD_FIXTURES}/models-tiny)
+set_tests_properties(fixture_models_tiny PROPERTIES FIXTURES_SETUP models_tiny
+                     FIXTURES_REQUIRED "pairs20;dataset20" TIMEOUT ${AVD_TEST_TIMEOUT})
+avd_add_test(models_tests SOURCES models/models_test.cc DEPS avd_pipeline avd_dataset
+             PROPERTIES FIXTURES_REQUIRED models_tiny ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})

@@ -1,0 +1,164 @@
+// The learned models through OpenCV DNN (pipeline/models.cc) against PyTorch: networks trained
+// for a few steps on the fixture datasets by the real training scripts (make_parity.py), their
+// ONNX files run in C++ on the inputs the Python loaders built, and those inputs built again in
+// C++ from the dataset (the tensor contract of docs/models.md, at both ends).
+#include "libavd/pipeline/models.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <fstream>
+#include <nlohmann/json.hpp>
+
+#include "libavd/core/error.h"
+#include "libavd/dataset/reader.h"
+
+namespace avd::pipeline {
+namespace {
+namespace fs = std::filesystem;
+using nlohmann::json;
+
+fs::path Dir() {
+  const char* d = std::getenv("AVD_FIXTURES");
+  return fs::path(d ? d : "") / "models-tiny";
+}
+
+json Index() {
+  std::ifstream in(Dir() / "parity.json");
+  EXPECT_TRUE(in) << "no " << (Dir() / "parity.json") << " (fixture models_tiny)";
+  return json::parse(in);
+}
+
+cv::Mat Load(const json& t) {
+  std::vector<int> dims;
+  for (const auto& d : t["shape"]) dims.push_back(d.get<int>());
+  cv::Mat m(static_cast<int>(dims.size()), dims.data(), CV_32F);
+  std::ifstream in(Dir() / t["file"].get<std::string>(), std::ios::binary);
+  in.read(reinterpret_cast<char*>(m.ptr<float>()),
+          static_cast<std::streamsize>(m.total() * sizeof(float)));
+  EXPECT_TRUE(in) << t["file"];
+  return m;
+}
+
+double MaxAbs(const cv::Mat& a, const cv::Mat& b) {
+  EXPECT_EQ(a.total(), b.total());
+  double worst = 0;
+  for (size_t i = 0; i < std::min(a.total(), b.total()); ++i)
+    worst = std::max(worst, static_cast<double>(std::abs(a.ptr<float>()[i] - b.ptr<float>()[i])));
+  return worst;
+}
+
+std::vector<std::string> OutputNames(const std::string& model) {
+  if (model == "mavnet") return {"mask", "relevance"};
+  return {"range_m", "delay_s"};
+}
+
+TEST(Models, OpenCvDnnGivesPyTorchsOutputsOnTheSameInputs) {
+  const json idx = Index();
+  ASSERT_EQ(idx["models"].size(), 3U);
+  for (const auto& [name, m] : idx["models"].items()) {
+    const fs::path onnx = Dir() / m["onnx"].get<std::string>();
+    std::unique_ptr<EventModel> event;
+    std::unique_ptr<DepthModel> depth;
+    if (name == "mavnet")
+      event = std::make_unique<EventModel>(onnx);
+    else
+      depth = std::make_unique<DepthModel>(onnx);
+    const OnnxModel& model = event ? event->model() : depth->model();
+    EXPECT_EQ(model.signature().opset, 11);
+    EXPECT_EQ(depth && depth->uses_rgbf(), name == "depth") << name;
+    ASSERT_FALSE(m["items"].empty());
+    for (const json& item : m["items"]) {
+      std::map<std::string, cv::Mat> inputs;
+      for (const auto& [k, t] : item["inputs"].items()) inputs[k] = Load(t);
+      const std::vector<cv::Mat> out = model.Run(inputs);
+      const std::vector<std::string> names = OutputNames(name);
+      ASSERT_EQ(out.size(), names.size());
+      for (size_t k = 0; k < names.size(); ++k) {
+        const cv::Mat want = Load(item["outputs"][names[k]]);
+        EXPECT_LE(MaxAbs(out[k], want), 1e-4) << name << " " << names[k] << " " << item["sequence"];
+      }
+    }
+  }
+}
+
+TEST(Models, CppBuildsTheInputsThePythonLoadersBuild) {
+  const json idx = Index();
+  const json& mav = idx["models"]["mavnet"];
+  for (const json& item : mav["items"]) {
+    const dataset::SplitReader rd(mav["dataset"].get<std::string>(), item["split"]);
+    const dataset::SequenceData s = rd.Read(item["sequence"], true, false);
+    const dataset::SequenceData a = rd.Read(item["audio_sequence"], false, false);
+    const auto in = EventModel::Inputs(s.frames_rgb.at(item["frame"].get<size_t>()),
+                                       s.frames_rgb.at(item["prev_frame"].get<size_t>()), a.audio,
+                                       item["audio_start"].get<int64_t>());
+    for (const char* k : {"rgb", "flow", "audio"})
+      EXPECT_LE(MaxAbs(in.at(k), Load(item["inputs"][k])), 1e-4) << "mavnet " << k;
+  }
+  for (const char* name : {"depth", "depth-no-rgbf"}) {
+    const json& m = idx["models"][name];
+    const DepthModel model(Dir() / m["onnx"].get<std::string>());
+    for (const json& item : m["items"]) {
+      const dataset::SplitReader rd(m["dataset"].get<std::string>(), item["split"]);
+      const dataset::SequenceData s = rd.Read(item["sequence"], true, false);
+      Sequence seq;
+      seq.id = s.id;
+      seq.frames = s.frames_rgb;
+      seq.pts_s = s.pts_s;
+      seq.audio = s.audio;
+      seq.audio_rate = s.audio_rate;
+      seq.audio_t0_s = s.audio_t0_s;
+      seq.temperature_c = s.attrs.value("temperature_c", 20.0);
+      DepthInput d;
+      d.t_video_s = item["t_video_s"];
+      d.t_hw_s = item["t_hw_s"];
+      d.frame_e = item["frame_e"];
+      const auto& b = item["box"];
+      d.box = cv::Rect(b[0], b[1], b[2], b[3]);
+      const auto in = model.Inputs(seq, d);
+      EXPECT_EQ(in.size(), item["inputs"].size()) << name;
+      for (const auto& [k, t] : item["inputs"].items())
+        EXPECT_LE(MaxAbs(in.at(k), Load(t)), 1e-4) << name << " " << k << " " << item["sequence"];
+    }
+  }
+}
+
+TEST(Models, AModelWithOtherInputsIsRefusedSayingWhatWasExpected) {
+  try {
+    const DepthModel wrong(Dir() / "mavnet.onnx");
+    FAIL() << "MAVNet loaded as a depth regressor";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("mavnet.onnx: not a depth regressor model"), std::string::npos) << what;
+    EXPECT_NE(what.find("expected inputs audio [1, 1, 12288], speed_of_sound_m_s [1, 1]"),
+              std::string::npos)
+        << what;
+    EXPECT_NE(
+        what.find("it has inputs rgb [1, 3, 64, 64], flow [1, 2, 64, 64], audio [1, 1, 3200]"),
+        std::string::npos)
+        << what;
+  }
+  EXPECT_THROW(EventModel(Dir() / "depth.onnx"), Error);
+}
+
+TEST(Models, AFileThatIsNotOnnxIsRefusedWithTheByteOffset) {
+  const fs::path bad = fs::temp_directory_path() / "avd-models-test-bad.onnx";
+  {
+    std::ofstream out(bad, std::ios::binary);
+    out << "\x3a\xff\xff\xff\x0f not a model";  // field 7, length-delimited, length past the end
+  }
+  try {
+    ReadOnnxSignature(bad);
+    FAIL() << "read a signature from garbage";
+  } catch (const Error& e) {
+    const std::string what = e.what();
+    EXPECT_NE(what.find("avd-models-test-bad.onnx: not an ONNX model: a field runs past its "
+                        "message at byte 5"),
+              std::string::npos)
+        << what;
+  }
+  fs::remove(bad);
+}
+
+}  // namespace
+}  // namespace avd::pipeline
