@@ -76,6 +76,8 @@ def main():
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (tests)")
+    ap.add_argument("--no-early-stop", action="store_true",
+                    help="train every epoch and keep the last one's weights")
     ap.add_argument("--version", action="version", version="train-depth 1")
     a = ap.parse_args()
     cfg = dict(PRESETS["small" if a.small else "full"])
@@ -84,7 +86,8 @@ def main():
             cfg[k] = getattr(a, k)
     cfg.update({"rgbf": not a.no_rgbf, "loss": a.loss, "anchor_jitter_s": a.anchor_jitter_s,
                 "t_hw_s": a.t_hw_s, "seed": a.seed, "preset": "small" if a.small else "full",
-                "max_steps": a.max_steps})
+                "max_steps": a.max_steps,
+                "early_stop": not a.no_early_stop})
     train.outputs_for(a.out)
     train.seed_everything(a.seed)
     tr = DepthDataset(a.dataset, "train", anchor_jitter_s=a.anchor_jitter_s, t_hw_s=a.t_hw_s)
@@ -99,7 +102,8 @@ def main():
     dl_va = train.loader(va, cfg["batch"], False, a.workers, a.seed)
     res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.loss),
                     lambda m, dl: evaluate(m, dl, a.loss), cfg["epochs"], cfg["lr"],
-                    cfg["patience"], max_steps=a.max_steps)
+                    cfg["patience"], max_steps=a.max_steps,
+                    early_stop=not a.no_early_stop)
     onnx_path, _, png = train.outputs_for(a.out)
     train.plot_curve(res["curve"], png, "depth regressor" + ("" if cfg["rgbf"] else " w/o RGB-F"),
                      metric="abs_rel")

@@ -29,30 +29,46 @@ PRESETS = {"small": {"epochs": 12, "batch": 32, "lr": 2e-3, "width": 16, "patien
 
 def to_inputs(item):
     """A pair -> MAVNet's tensors (contract.mavnet_inputs: the last frame, its flow from the
-    frame 1/60 s before, the compressed audio window) and its targets."""
+    frame 1/60 s before, the compressed audio window) and its targets. The pair's frames are
+    either all F or the two of last_two()."""
     frames = item["frames"].numpy()
-    gap = contract.flow_gap_frames(float(item["frame_interval_s"]))
-    x = contract.mavnet_inputs(frames[-1], frames[max(0, len(frames) - 1 - gap)],
-                               item["audio"].numpy())
+    if len(frames) == 2:  # read with frames_wanted=last_two
+        prev = frames[0]
+    else:
+        gap = contract.flow_gap_frames(float(item["frame_interval_s"]))
+        prev = frames[max(0, len(frames) - 1 - gap)]
+    x = contract.mavnet_inputs(frames[-1], prev, item["audio"].numpy())
     return {"rgb": torch.from_numpy(x["rgb"]), "flow": torch.from_numpy(x["flow"]),
             "audio": torch.from_numpy(x["audio"]),
             "mask": torch.from_numpy(contract.mavnet_mask_target(item["masks"].numpy()[-1])),
             "label": item["label"], "kind": item["kind"]}
 
 
-def loss_of(model, batch, lam):
+def last_two(frame_interval_s):
+    """The frames a pair's MAVNet inputs need: its last and the one 1/60 s before it."""
+    return [-1 - contract.flow_gap_frames(frame_interval_s), -1]
+
+
+def loss_of(model, batch, lam, mask_pos_weight=5.0):
+    """BCE(mask) + λ·BCE(label); the mask's object pixels weigh mask_pos_weight (an object is a
+    few % of the frame: unweighted, an empty mask is a cheap minimum)."""
     mask, rel = model(batch["rgb"], batch["flow"], batch["audio"])
     label = batch["label"].float().reshape(-1, 1)
     l_rel = F.binary_cross_entropy(rel, label)
     pos = label.reshape(-1) > 0.5
-    l_mask = F.binary_cross_entropy(mask[pos], batch["mask"][pos]) if pos.any() else 0 * l_rel
+    if pos.any():
+        target = batch["mask"][pos]
+        l_mask = F.binary_cross_entropy(mask[pos], target,
+                                        weight=1.0 + (mask_pos_weight - 1.0) * target)
+    else:
+        l_mask = 0 * l_rel
     return l_mask + lam * l_rel, l_mask, l_rel, mask, rel
 
 
-def evaluate(model, dl, lam):
+def evaluate(model, dl, lam, mask_pos_weight):
     tot, n, tp, fp, fn, tn, ious = 0.0, 0, 0, 0, 0, 0, []
     for b in dl:
-        loss, _, _, mask, rel = loss_of(model, b, lam)
+        loss, _, _, mask, rel = loss_of(model, b, lam, mask_pos_weight)
         k = len(b["label"])
         tot += float(loss) * k
         n += k
@@ -83,9 +99,13 @@ def main():
     ap.add_argument("--width", type=int)
     ap.add_argument("--patience", type=int)
     ap.add_argument("--lambda", dest="lam", type=float, default=1.0, help="weight of BCE(label)")
+    ap.add_argument("--mask-pos-weight", type=float, default=5.0,
+                    help="weight of the object's pixels in BCE(mask)")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--max-steps", type=int, default=0, help="stop after this many steps (tests)")
+    ap.add_argument("--no-early-stop", action="store_true",
+                    help="train every epoch and keep the last one's weights")
     ap.add_argument("--max-pairs", type=int, default=0, help="use at most this many train pairs")
     ap.add_argument("--version", action="version", version="train-mavnet 1")
     a = ap.parse_args()
@@ -93,14 +113,15 @@ def main():
     for k in ("epochs", "batch", "lr", "width", "patience"):
         if getattr(a, k) is not None:
             cfg[k] = getattr(a, k)
-    cfg.update({"lambda": a.lam, "seed": a.seed, "preset": "small" if a.small else "full",
-                "max_steps": a.max_steps, "max_pairs": a.max_pairs})
+    cfg.update({"lambda": a.lam, "mask_pos_weight": a.mask_pos_weight, "seed": a.seed, "preset": "small" if a.small else "full",
+                "max_steps": a.max_steps,
+                "early_stop": not a.no_early_stop, "max_pairs": a.max_pairs})
     train.outputs_for(a.out)
     train.seed_everything(a.seed)
-    tr = PairsDataset(a.pairs, a.dataset, "train", transform=to_inputs)
-    va = PairsDataset(a.pairs, a.dataset, "val", transform=to_inputs)
+    tr = PairsDataset(a.pairs, a.dataset, "train", transform=to_inputs, frames_wanted=last_two)
+    va = PairsDataset(a.pairs, a.dataset, "val", transform=to_inputs, frames_wanted=last_two)
     if len(va) == 0:
-        va = PairsDataset(a.pairs, a.dataset, "test", transform=to_inputs)
+        va = PairsDataset(a.pairs, a.dataset, "test", transform=to_inputs, frames_wanted=last_two)
         print("train-mavnet: the val split has no pairs; early stopping on test", file=sys.stderr)
     if len(tr) == 0:
         sys.exit(f"train-mavnet: {a.pairs}: no train pairs")
@@ -111,9 +132,10 @@ def main():
     model = MAVNet(width=cfg["width"])
     dl_tr = train.loader(train_set, cfg["batch"], True, a.workers, a.seed)
     dl_va = train.loader(va, cfg["batch"], False, a.workers, a.seed)
-    res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.lam)[0],
-                    lambda m, dl: evaluate(m, dl, a.lam), cfg["epochs"], cfg["lr"],
-                    cfg["patience"], max_steps=a.max_steps)
+    res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.lam, a.mask_pos_weight)[0],
+                    lambda m, dl: evaluate(m, dl, a.lam, a.mask_pos_weight), cfg["epochs"], cfg["lr"],
+                    cfg["patience"], max_steps=a.max_steps,
+                    early_stop=not a.no_early_stop)
     onnx_path, _, png = train.outputs_for(a.out)
     train.plot_curve(res["curve"], png, "MAVNet", metric="recall")
     best = res["curve"][res["best_epoch"] - 1]

@@ -144,5 +144,10 @@ add_test(NAME fixture_models_tiny
                  ${AVD_FIXTURES}/augment20-delta ${AVD_FIXTURE_DATASET} ${AVD_FIXTURES}/models-tiny)
 set_tests_properties(fixture_models_tiny PROPERTIES FIXTURES_SETUP models_tiny
                      FIXTURES_REQUIRED "pairs20;dataset20" TIMEOUT ${AVD_TEST_TIMEOUT})
-avd_add_test(models_tests SOURCES models/models_test.cc DEPS avd_pipeline avd_dataset
+avd_add_test(models_tests SOURCES models/models_test.cc DEPS avd_pipeline avd_dataset avd_core
              PROPERTIES FIXTURES_REQUIRED models_tiny ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
+add_dependencies(models_tests avd-eval)
+add_test(NAME models_python_loaders
+         COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/models/check_loaders.py ${AVD_FIXTURES})
+set_tests_properties(models_python_loaders PROPERTIES FIXTURES_REQUIRED "models_tiny;augment20;pairs20;dataset20"
+                     TIMEOUT ${AVD_TEST_TIMEOUT})

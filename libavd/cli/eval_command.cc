@@ -80,6 +80,21 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       ->required();
   o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
       ->check(WholeIn(0, 1024));
+  o->run
+      ->add_option("--event-model", o->event_models,
+                   "MAVNet ONNX (scripts/train-mavnet.py): its events scored beside the "
+                   "pipeline's, as method mavnet:<stem> (repeatable; docs/models.md)")
+      ->check(CLI::ExistingFile);
+  o->run
+      ->add_option("--depth-model", o->depth_models,
+                   "Depth regressor ONNX (scripts/train-depth.py): ranges for every method's "
+                   "events, as <method>+depth:<stem> (repeatable; docs/models.md)")
+      ->check(CLI::ExistingFile);
+  o->run
+      ->add_option("--event-threshold", o->event_threshold,
+                   "Relevance at which an event model's window holds an event")
+      ->default_str("0.5")
+      ->check(RealIn(0.01, 0.99));
 
   o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
@@ -137,6 +152,9 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
   const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration},
                             "--report");
   ro.fps = o.fps;
+  ro.event_models.assign(o.event_models.begin(), o.event_models.end());
+  ro.depth_models.assign(o.depth_models.begin(), o.depth_models.end());
+  ro.scan.threshold = o.event_threshold;
   ro.interps.clear();
   for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
   pipeline::Calibration cal;
@@ -148,6 +166,11 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
   res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
   res.report["timing"] = {
       {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
+  if (!timing.models.empty()) {
+    res.report["timing"]["models"] = json::array();
+    for (const eval::ModelTiming& m : timing.models)
+      res.report["timing"]["models"].push_back(m.ToJson());
+  }
   if (o.calibration.empty())
     res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
   // Everything is computed before anything is written, and written as one folder: a run that

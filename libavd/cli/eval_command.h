@@ -29,6 +29,9 @@ struct EvalCommandOptions {
   int jobs = 0;
   std::vector<double> bins_m = {10, 30};
   double bracket_slack_frac = 0.25;
+  std::vector<std::string> event_models;  // run: MAVNet ONNX files (docs/models.md)
+  std::vector<std::string> depth_models;  // run: depth regressor ONNX files
+  double event_threshold = 0.5;
 };
 
 void AddEvalOptions(CLI::App& app, EvalCommandOptions* options);

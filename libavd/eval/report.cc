@@ -21,11 +21,25 @@ std::string F(const json& v, int digits, double scale = 1.0) {
 
 std::string FpsName(const json& g) { return g["method"] == "zed" ? "–" : F(g["fps"], 0); }
 
-std::string MethodName(const json& g) {
-  if (g["method"] == "zed") return "ZED stereo (S)";
-  return g["method"].get<std::string>() == "fbdepth" ? "FBDepth (A+V)"
-                                                     : g["method"].get<std::string>();
+// Method ids (eval/runner.h): "fbdepth" or "mavnet:<model>" for who found the events, then
+// "+depth:<model>" / "+depth-no-rgbf:<model>" when a depth regressor gave the ranges.
+std::string MethodName(const std::string& method) {
+  if (method == "zed") return "ZED stereo (S)";
+  const size_t plus = method.find('+');
+  const std::string events = method.substr(0, plus);
+  std::string name = events == "fbdepth" ? "FBDepth (A+V)"
+                     : events.rfind("mavnet:", 0) == 0
+                         ? StrCat("MAVNet events (", events.substr(7), ")")
+                         : events;
+  if (plus == std::string::npos) return name;
+  const std::string depth = method.substr(plus + 1);
+  if (depth.rfind("depth:", 0) == 0)
+    return StrCat(name, ", depth regressor (", depth.substr(6), ")");
+  if (depth.rfind("depth-no-rgbf:", 0) == 0)
+    return StrCat(name, ", depth regressor w/o RGB-F (", depth.substr(14), ")");
+  return StrCat(name, " + ", depth);
 }
+std::string MethodName(const json& g) { return MethodName(g["method"].get<std::string>()); }
 
 std::string Csv(const std::string& s) {
   if (s.find_first_of(",\"\n") == std::string::npos) return s;
@@ -101,9 +115,11 @@ void AblationTable(const json& r, double top, std::ostringstream& s) {
     for (const json& g : r["groups"]) {
       if (g["method"] == "zed" || g["interp"] != interp || g["fps"].get<double>() != top) continue;
       const json& d = g["depth"]["all"];
-      const std::string name = std::string(interp) == "none"   ? "FBDepth w/o interp"
-                               : std::string(interp) == "flow" ? "FBDepth (flow)"
-                                                               : StrCat("FBDepth w/ ", interp);
+      std::string base = MethodName(g);
+      if (base.rfind("FBDepth (A+V)", 0) == 0) base = "FBDepth" + base.substr(13);
+      const std::string name = std::string(interp) == "none"   ? base + " w/o interp"
+                               : std::string(interp) == "flow" ? base + " (flow)"
+                                                               : StrCat(base, " w/ ", interp);
       s << "| " << name << " | " << F(d["abs_err_m"], 3) << " | " << F(d["abs_rel"], 2, 100)
         << " | " << F(d["rmse_m"], 3) << " | " << F(d["median_abs_err_m"], 3) << " | "
         << F(d["within_1pct"], 0, 100) << " / " << F(d["within_5pct"], 0, 100) << " / "
@@ -116,14 +132,14 @@ void AblationTable(const json& r, double top, std::ostringstream& s) {
 // Paper Fig. 5: depth per material at the highest fps, flow.
 void MaterialTable(const json& r, double top, std::ostringstream& s) {
   s << "\n## Depth per material at " << F(json(top), 0) << " fps, flow (paper Fig. 5)\n\n"
-    << "| Material | n | median AbsErr (m) | AbsErr (m) | AbsRel (%) | RMSE (m) "
-       "|\n|---|---|---|---|---|---|\n";
+    << "| Method | Material | n | median AbsErr (m) | AbsErr (m) | AbsRel (%) | RMSE (m) "
+       "|\n|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top) continue;
     for (const auto& [m, d] : g["materials"].items()) {
-      s << "| " << m << " | " << d["n"] << " | " << F(d["median_abs_err_m"], 3) << " | "
-        << F(d["abs_err_m"], 3) << " | " << F(d["abs_rel"], 2, 100) << " | " << F(d["rmse_m"], 3)
-        << " |\n";
+      s << "| " << MethodName(g) << " | " << m << " | " << d["n"] << " | "
+        << F(d["median_abs_err_m"], 3) << " | " << F(d["abs_err_m"], 3) << " | "
+        << F(d["abs_rel"], 2, 100) << " | " << F(d["rmse_m"], 3) << " |\n";
     }
   }
 }
@@ -131,33 +147,39 @@ void MaterialTable(const json& r, double top, std::ostringstream& s) {
 // Paper Fig. 4: timing errors per fps, where truth has exact times.
 void TimingTable(const json& r, std::ostringstream& s) {
   s << "\n## Timing errors against exact truth (paper Fig. 4)\n\n"
-    << "| FPS | interp | n | video median abs (ms) | video p90 (ms) | video bias (ms) | audio "
-       "median abs (ms) | audio p90 (ms) |\n"
-    << "|---|---|---|---|---|---|---|---|\n";
+    << "| Method | FPS | interp | n | video median abs (ms) | video p90 (ms) | video bias (ms) | "
+       "audio median abs (ms) | audio p90 (ms) |\n"
+    << "|---|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
     if (g["method"] == "zed" || !g.contains("temporal")) continue;
     const json& v = g["temporal"]["video_ms"];
     const json& a = g["temporal"]["audio_ms"];
-    if (v["n"].get<int>() == 0) continue;
-    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << v["n"] << " | "
-      << F(v["median_abs_ms"], 3) << " | " << F(v["p90_abs_ms"], 3) << " | " << F(v["median_ms"], 3)
-      << " | " << F(a["median_abs_ms"], 3) << " | " << F(a["p90_abs_ms"], 3) << " |\n";
+    // a depth model's rows have their events' times: the same as the events' own method's
+    if (v["n"].get<int>() == 0 || g["method"].get<std::string>().find('+') != std::string::npos)
+      continue;
+    s << "| " << MethodName(g) << " | " << FpsName(g) << " | " << g["interp"].get<std::string>()
+      << " | " << v["n"] << " | " << F(v["median_abs_ms"], 3) << " | " << F(v["p90_abs_ms"], 3)
+      << " | " << F(v["median_ms"], 3) << " | " << F(a["median_abs_ms"], 3) << " | "
+      << F(a["p90_abs_ms"], 3) << " |\n";
   }
 }
 
 // Event counts, recall and precision per fps and interp.
 void EventsTable(const json& r, std::ostringstream& s) {
-  s << "\n## Events\n\n| FPS | interp | truth | audible | visible | scored | predicted | found | "
-       "found scored | recall (%) | precision (%) | strict recall / precision (%) "
-       "|\n|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "\n## Events\n\n| Method | FPS | interp | truth | audible | visible | scored | predicted | "
+       "found | found scored | recall (%) | precision (%) | strict recall / precision (%) "
+       "|\n|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const json& g : r["groups"]) {
-    if (g["method"] == "zed") continue;
+    // a depth model's rows find the events their own method found
+    if (g["method"] == "zed" || g["method"].get<std::string>().find('+') != std::string::npos)
+      continue;
     const json& e = g["events"];
-    s << "| " << FpsName(g) << " | " << g["interp"].get<std::string>() << " | " << e["truth"]
-      << " | " << e["audible"] << " | " << e["visible"] << " | " << e["scorable"] << " | "
-      << e["predicted"] << " | " << e["found"] << " | " << e["found_scorable"] << " | "
-      << F(e["recall"], 1, 100) << " | " << F(e["precision"], 1, 100) << " | "
-      << F(e["recall_strict"], 1, 100) << " / " << F(e["precision_strict"], 1, 100) << " |\n";
+    s << "| " << MethodName(g) << " | " << FpsName(g) << " | " << g["interp"].get<std::string>()
+      << " | " << e["truth"] << " | " << e["audible"] << " | " << e["visible"] << " | "
+      << e["scorable"] << " | " << e["predicted"] << " | " << e["found"] << " | "
+      << e["found_scorable"] << " | " << F(e["recall"], 1, 100) << " | "
+      << F(e["precision"], 1, 100) << " | " << F(e["recall_strict"], 1, 100) << " / "
+      << F(e["precision_strict"], 1, 100) << " |\n";
   }
 }
 
@@ -167,7 +189,8 @@ void MissedTable(const json& r, double top, std::ostringstream& s) {
     if (g["method"] == "zed" || g["interp"] != "flow" || g["fps"].get<double>() != top ||
         g["missed"].empty())
       continue;
-    s << "\nMissed at " << F(json(top), 0)
+    if (g["method"].get<std::string>().find('+') != std::string::npos) continue;
+    s << "\nMissed by " << MethodName(g) << " at " << F(json(top), 0)
       << " fps (flow): \n\n| sequence | event | range (m) | material | audible | visible | why "
          "|\n|---|---|---|---|---|---|---|\n";
     for (const json& m : g["missed"]) {

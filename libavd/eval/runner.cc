@@ -1,6 +1,7 @@
 #include "libavd/eval/runner.h"
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -28,6 +29,7 @@ void RunOptions::Check() const {
     CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
   CheckOption(jobs >= 0 && jobs <= 1024, kComponent, "jobs must lie in [0, 1024]");
   pipeline.Check();
+  scan.Check();
 }
 
 pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
@@ -44,12 +46,124 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
   return q;
 }
 
+json ModelTiming::ToJson() const {
+  return {{"method", method},
+          {"kind", kind},
+          {"path", path},
+          {"seconds", seconds},
+          {"runs", runs},
+          {"events", events},
+          {"ms_per_run", runs ? 1e3 * seconds / static_cast<double>(runs) : 0.0},
+          {"ms_per_event", events ? 1e3 * seconds / static_cast<double>(events) : 0.0}};
+}
+
+namespace {
+Prediction ToPrediction(const pipeline::Event& e, const std::string& id, int n, double fps,
+                        const std::string& method) {
+  Prediction p;
+  p.sequence = id;
+  p.range_m = e.range_m;
+  p.t_video_s = e.t_video_s;
+  p.t_audio_s = e.t_audio_s;
+  p.frame_e = e.frame_e * n;  // in the sequence's own frames
+  p.frame_s = e.frame_s * n;
+  p.bbox = e.bbox;
+  p.mask = e.mask;
+  p.confidence = e.confidence;
+  p.method = method;
+  p.fps = fps;
+  p.interp = pipeline::InterpName(e.interp);
+  p.t_hw_s = e.t_hw_s;
+  return p;
+}
+
+// The models of a run, loaded once (each checked against the contract before any work), with
+// their running costs.
+struct Models {
+  std::vector<std::unique_ptr<pipeline::EventModel>> event;
+  std::vector<std::unique_ptr<pipeline::DepthModel>> depth;
+  std::vector<std::string> event_method, depth_suffix;
+  // per model: seconds (as integer microseconds), runs, events
+  std::vector<std::array<std::atomic<int64_t>, 3>> event_cost, depth_cost;
+
+  explicit Models(const RunOptions& o)
+      : event_cost(o.event_models.size()), depth_cost(o.depth_models.size()) {
+    for (const auto& p : o.event_models) {
+      event.push_back(std::make_unique<pipeline::EventModel>(p));
+      event_method.push_back("mavnet:" + p.stem().string());
+    }
+    for (const auto& p : o.depth_models) {
+      depth.push_back(std::make_unique<pipeline::DepthModel>(p));
+      depth_suffix.push_back(
+          StrCat(depth.back()->uses_rgbf() ? "+depth:" : "+depth-no-rgbf:", p.stem().string()));
+    }
+  }
+  std::vector<ModelTiming> Timings(const RunOptions& o) const {
+    std::vector<ModelTiming> out;
+    auto add = [&](const std::string& method, const char* kind, const std::filesystem::path& p,
+                   const std::array<std::atomic<int64_t>, 3>& c) {
+      out.push_back({method, kind, p.string(), 1e-6 * static_cast<double>(c[0].load()), c[1].load(),
+                     c[2].load()});
+    };
+    for (size_t k = 0; k < event.size(); ++k)
+      add(event_method[k], "event", o.event_models[k], event_cost[k]);
+    for (size_t k = 0; k < depth.size(); ++k)
+      add(depth_suffix[k].substr(1), "depth", o.depth_models[k], depth_cost[k]);
+    return out;
+  }
+};
+
+int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration_cast<std::chrono::microseconds>(std::chrono::steady_clock::now() -
+                                                               t0)
+      .count();
+}
+
+// One sequence at one fps: the physics pipeline's events, each event model's, and every depth
+// model's ranges for all of them.
+void RunSequence(const RunOptions& o, const pipeline::Pipeline& pipe,
+                 const pipeline::Calibration& cal, Models& models, const pipeline::Sequence& seq,
+                 const std::string& id, int n, double fps, std::vector<Prediction>* out) {
+  std::vector<std::pair<std::string, std::map<pipeline::Interp, pipeline::PipelineResult>>> runs;
+  runs.emplace_back("fbdepth", pipe.RunAll(seq, cal, o.interps));
+  for (size_t k = 0; k < models.event.size(); ++k) {
+    const auto t0 = std::chrono::steady_clock::now();
+    auto res = pipe.RunAllWithEventModel(seq, cal, o.interps, *models.event[k], o.scan);
+    models.event_cost[k][0] += MicrosSince(t0);
+    models.event_cost[k][1] +=
+        static_cast<int64_t>(seq.frames.size()) /
+        std::max(1, static_cast<int>(std::lround(1.0 / (o.scan.low_fps * seq.FrameInterval()))));
+    models.event_cost[k][2] += static_cast<int64_t>(res.begin()->second.events.size());
+    runs.emplace_back(models.event_method[k], std::move(res));
+  }
+  for (const auto& [method, results] : runs) {
+    for (const auto& [interp, res] : results) {
+      for (const pipeline::Event& e : res.events) {
+        out->push_back(ToPrediction(e, id, n, fps, method));
+        for (size_t k = 0; k < models.depth.size(); ++k) {
+          const auto t0 = std::chrono::steady_clock::now();
+          const pipeline::DepthOutput d =
+              models.depth[k]->Run(seq, {e.t_video_s, e.t_hw_s, e.frame_e, e.bbox});
+          models.depth_cost[k][0] += MicrosSince(t0);
+          ++models.depth_cost[k][1];
+          ++models.depth_cost[k][2];
+          Prediction p = ToPrediction(e, id, n, fps, method + models.depth_suffix[k]);
+          p.range_m = d.range_m;
+          out->push_back(std::move(p));
+        }
+      }
+    }
+  }
+}
+}  // namespace
+
 std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibration& cal,
                                    RunTiming* timing) {
   o.Check();
   const auto t0 = std::chrono::steady_clock::now();
   const dataset::SplitReader rd(o.dataset, o.split);
   const pipeline::Pipeline pipe(o.pipeline);
+  Models models(o);
   // Before any work: the rates asked for must be ones the sequences give (the first stands for
   // all; a sequence of another rate still fails on its own below).
   if (!rd.ids().empty()) {
@@ -73,27 +187,8 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
           pipeline::CheckSubsampleRate(full.pts_s, fps,
                                        StrCat("sequence ", data.id, " of ", rd.path().string()));
           const int n = pipeline::SubsampleStep(full.pts_s, fps);
-          const pipeline::Sequence seq = n == 1 ? full : full.Subsampled(n);
-          const auto results = pipe.RunAll(seq, cal, o.interps);
-          for (const auto& [interp, res] : results) {
-            for (const pipeline::Event& e : res.events) {
-              Prediction p;
-              p.sequence = data.id;
-              p.range_m = e.range_m;
-              p.t_video_s = e.t_video_s;
-              p.t_audio_s = e.t_audio_s;
-              p.frame_e = e.frame_e * n;  // in the sequence's own frames
-              p.frame_s = e.frame_s * n;
-              p.bbox = e.bbox;
-              p.mask = e.mask;
-              p.confidence = e.confidence;
-              p.method = "fbdepth";
-              p.fps = fps;
-              p.interp = pipeline::InterpName(interp);
-              p.t_hw_s = e.t_hw_s;
-              per[i].push_back(std::move(p));
-            }
-          }
+          RunSequence(o, pipe, cal, models, n == 1 ? full : full.Subsampled(n), data.id, n, fps,
+                      &per[i]);
         }
       },
       [&](size_t) { progress.Advance(); });
@@ -106,6 +201,7 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     timing->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     timing->sequences = static_cast<int>(rd.ids().size());
     timing->frames = frames;
+    timing->models = models.Timings(o);
   }
   return out;
 }

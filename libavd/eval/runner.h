@@ -18,6 +18,12 @@ struct RunOptions {
   std::vector<double> fps = {240};
   std::vector<pipeline::Interp> interps = {pipeline::Interp::kFlow};
   pipeline::PipelineOptions pipeline;
+  // Learned models (docs/models.md), scored beside the physics pipeline: each event model's
+  // events (method "mavnet:<file stem>"), and each depth model's ranges for the events of every
+  // method ("<method>+depth:<stem>", or "+depth-no-rgbf:" for a model without the RGB-F input).
+  std::vector<std::filesystem::path> event_models;
+  std::vector<std::filesystem::path> depth_models;
+  pipeline::EventScanOptions scan;
   int jobs = 0;
   bool progress = true;
   void Check() const;
@@ -25,10 +31,20 @@ struct RunOptions {
 
 pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s);
 
+// The inference cost of one learned model over the run.
+struct ModelTiming {
+  std::string method, kind, path;  // kind: "event" or "depth"
+  double seconds = 0;              // in the model's runs (inputs built and network run)
+  int64_t runs = 0;                // network runs (event models: windows scanned)
+  int64_t events = 0;              // events it gave (event) or ranged (depth)
+  nlohmann::json ToJson() const;
+};
+
 struct RunTiming {
   double seconds = 0;
   int sequences = 0;
   int frames = 0;
+  std::vector<ModelTiming> models;
 };
 
 std::vector<Prediction> RunOnSplit(const RunOptions& options,

@@ -14,7 +14,7 @@ namespace avd::pipeline {
 namespace {
 constexpr const char* kComponent = "pipeline.models";
 
-// -- a minimal protobuf wire-format reader, for the few ONNX fields the contract check needs ----
+// -- a minimal protobuf wire-format reader, for the few ONNX fields the contract check needs
 // (onnx.proto: ModelProto.graph = 7, .opset_import = 8; GraphProto.initializer = 5, .input = 11,
 // .output = 12; ValueInfoProto.name = 1, .type = 2; TypeProto.tensor_type = 1; Tensor.shape = 2;
 // TensorShapeProto.dim = 1; Dimension.dim_value = 1, .dim_param = 2; TensorProto.name = 8;
@@ -219,7 +219,6 @@ OnnxSignature ReadOnnxSignature(const std::filesystem::path& path) {
 }
 
 // -- OnnxModel
-// -------------------------------------------------------------------------------------
 struct OnnxModel::Pool {
   std::mutex mu;
   std::vector<std::unique_ptr<cv::dnn::Net>> free;
@@ -308,7 +307,6 @@ std::vector<cv::Mat> OnnxModel::Run(const std::map<std::string, cv::Mat>& inputs
 }
 
 // -- inputs
-// ------------------------------------------------------------------------------------------
 cv::Mat CompressedAudio(const std::vector<float>& audio, int64_t start, int n) {
   const int dims[] = {1, 1, n};
   cv::Mat out(3, dims, CV_32F, cv::Scalar(0));
@@ -379,7 +377,6 @@ cv::Mat Scalar11(double v) {
 }  // namespace
 
 // -- MAVNet
-// --------------------------------------------------------------------------------------------
 EventModel::EventModel(const std::filesystem::path& path)
     : model_(
           path, "MAVNet",
@@ -411,8 +408,89 @@ MavnetOutput EventModel::Run(const cv::Mat& frame_rgb, const cv::Mat& prev_rgb,
   return r;
 }
 
+void EventScanOptions::Check() const {
+  CheckOption(std::isfinite(low_fps) && low_fps > 0, kComponent, "low_fps must be > 0");
+  CheckOption(threshold > 0 && threshold < 1, kComponent, "threshold must lie in (0, 1)");
+  CheckOption(max_gap_windows >= 0, kComponent, "max_gap_windows must be >= 0");
+}
+
+namespace {
+// The model's mask (kMavnetSize², 0..1) at the frame's size, its largest blob as 0/255.
+bool ObjectOf(const cv::Mat& prob, cv::Size size, ModelEvent* e) {
+  cv::Mat up, labels, stats, centroids;
+  cv::resize(prob, up, size, 0, 0, cv::INTER_LINEAR);
+  const cv::Mat bin = up > 0.5;
+  const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8, CV_32S);
+  int best = 0;
+  for (int k = 1; k < n; ++k) {
+    if (best == 0 || stats.at<int>(k, cv::CC_STAT_AREA) > stats.at<int>(best, cv::CC_STAT_AREA))
+      best = k;
+  }
+  if (best == 0) return false;
+  e->mask = labels == best;
+  e->box =
+      cv::Rect(stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
+               stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
+  e->centroid = {centroids.at<double>(best, 0), centroids.at<double>(best, 1)};
+  return true;
+}
+
+struct ScoredWindow {
+  int frame;
+  double t_s;
+  MavnetOutput out;
+};
+
+// A run of relevant windows -> one event (at its best window), when the model shows an object.
+void CloseRun(const Sequence& seq, double window_s, std::vector<ScoredWindow>* run,
+              std::vector<ModelEvent>* out) {
+  if (run->empty()) return;
+  const auto best = std::max_element(run->begin(), run->end(), [](const auto& a, const auto& b) {
+    return a.out.relevance < b.out.relevance;
+  });
+  ModelEvent e;
+  e.begin_s = run->front().t_s;
+  e.end_s = run->back().t_s + window_s;
+  e.relevance = best->out.relevance;
+  e.frame = best->frame;
+  if (ObjectOf(best->out.mask, seq.frames[static_cast<size_t>(best->frame)].size(), &e))
+    out->push_back(std::move(e));
+  run->clear();
+}
+}  // namespace
+
+std::vector<ModelEvent> EventModel::Scan(const Sequence& seq, const EventScanOptions& o) const {
+  o.Check();
+  std::vector<ModelEvent> out;
+  const int n = static_cast<int>(seq.frames.size());
+  if (n < 2 || seq.audio.empty()) return out;
+  const double dt = seq.FrameInterval();
+  const int step = std::max(1, static_cast<int>(std::lround(1.0 / (o.low_fps * dt))));
+  const int gap = FlowGapFrames(dt);
+  const double window_s = static_cast<double>(contract::kMavnetAudioSamples) / seq.audio_rate;
+  std::vector<ScoredWindow> run;
+  int last_relevant = -1000;
+  for (int i = gap, k = 0; i < n; i += step, ++k) {
+    // The window starts at the frame's time on the audio clock, the frame being the last shown
+    // at its first sample (as avd-augment pairs cuts them).
+    const double t = seq.pts_s[static_cast<size_t>(i)];
+    const auto start = static_cast<int64_t>(std::ceil((t - seq.audio_t0_s) * seq.audio_rate));
+    if (start + contract::kMavnetAudioSamples > static_cast<int64_t>(seq.audio.size())) break;
+    MavnetOutput r = Run(seq.frames[static_cast<size_t>(i)],
+                         seq.frames[static_cast<size_t>(i - gap)], seq.audio, start);
+    const bool relevant = r.relevance >= o.threshold;
+    // more than max_gap_windows windows under the threshold end a run
+    if (k - last_relevant > o.max_gap_windows + (relevant ? 1 : 0))
+      CloseRun(seq, window_s, &run, &out);
+    if (!relevant) continue;
+    last_relevant = k;
+    run.push_back({i, t, std::move(r)});
+  }
+  CloseRun(seq, window_s, &run, &out);
+  return out;
+}
+
 // -- the depth regressor
-// -------------------------------------------------------------------------------
 DepthModel::DepthModel(const std::filesystem::path& path)
     : model_(path, "depth regressor",
              {{"audio", {1, 1, contract::kDepthAudioSamples}}, {"speed_of_sound_m_s", {1, 1}}},

@@ -17,7 +17,7 @@
 
 namespace avd::pipeline {
 
-// -- the contract's constants (scripts/avd/contract.py) ------------------------------------------
+// -- the contract's constants (scripts/avd/contract.py)
 namespace contract {
 constexpr double kAudioRef = 1e-3;        // audio' = sign(x)·ln(1 + |x|/ref)/ln(1 + 1/ref)
 constexpr double kFlowGapS = 1.0 / 60.0;  // flow from the frame this long before
@@ -78,7 +78,7 @@ class OnnxModel {
   std::unique_ptr<Pool> pool_;
 };
 
-// -- inputs, built as scripts/avd/contract.py builds them ----------------------------------------
+// -- inputs, built as scripts/avd/contract.py builds them
 // sign(x)·ln(1 + |x|/kAudioRef)/ln(1 + 1/kAudioRef), float32 [1, 1, n] (zeros outside the audio).
 cv::Mat CompressedAudio(const std::vector<float>& audio, int64_t start, int n);
 // Frames between the two images of a flow channel at this frame interval (4 at 240 fps).
@@ -94,6 +94,24 @@ struct MavnetOutput {
   double relevance = 0;  // 0..1
   cv::Mat mask;          // CV_32F kMavnetSize², 0..1
 };
+// What a scan of a sequence finds: a run of windows (one every 1/low_fps s) the model rates
+// relevant, i.e. that hold the onset of a shown object's impact, and the object at the best one.
+struct ModelEvent {
+  double begin_s = 0, end_s = 0;  // audio clock: the first window's start, the last one's end
+  double relevance = 0;           // the best window's
+  int frame = -1;                 // the best window's frame (the last shown at its start)
+  cv::Mat mask;                   // 0/255 at the sequence's size: the model's object there
+  cv::Point2d centroid;
+  cv::Rect box;
+};
+
+struct EventScanOptions {
+  double low_fps = 60;      // a window starts at every n-th frame (the paper's low-fps pass)
+  double threshold = 0.5;   // relevance of a relevant window
+  int max_gap_windows = 1;  // a run bridges this many windows under the threshold
+  void Check() const;
+};
+
 class EventModel {
  public:
   explicit EventModel(const std::filesystem::path& path);
@@ -105,6 +123,8 @@ class EventModel {
   static std::map<std::string, cv::Mat> Inputs(const cv::Mat& frame_rgb, const cv::Mat& prev_rgb,
                                                const std::vector<float>& audio,
                                                int64_t audio_start);
+  // Every relevant run of windows in `seq` (frames RGB), in time order.
+  std::vector<ModelEvent> Scan(const Sequence& seq, const EventScanOptions& options = {}) const;
   const OnnxModel& model() const { return model_; }
 
  private:

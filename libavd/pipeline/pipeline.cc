@@ -406,12 +406,67 @@ void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
               [](const Event& a, const Event& b) { return a.t_video_s < b.t_video_s; });
   }
 }
+// How far (pixels) the model's object at its window's frame lies from a turn's track: from the
+// track's frame nearest in time.
+double TrackDistance(const Turn& t, const ModelEvent& e) {
+  const TrackedObject& tr = t.f.track;
+  double best = std::numeric_limits<double>::infinity();
+  int best_gap = 1 << 30;
+  for (size_t k = 0; k < tr.frames.size(); ++k) {
+    const int gap = std::abs(tr.frames[k] - e.frame);
+    if (gap < best_gap) {
+      best_gap = gap;
+      best = cv::norm(tr.centroid[k] - e.centroid);
+    }
+  }
+  return best;
+}
+
+// Each model event takes the onset in its windows and the turn whose sound window holds it and
+// whose track passes nearest its object; a turn and a sound go to one event each.
+std::vector<Turn> PairModelEvents(SequenceRun& run, const std::vector<Turn>& turns,
+                                  const std::vector<ModelEvent>& events) {
+  std::vector<Turn> out;
+  std::vector<bool> used(turns.size(), false);
+  const double gate = std::max(0.35 * run.seq.frames[0].rows, 12.0);
+  for (const ModelEvent& e : events) {
+    const Onset on = run.Listen(e.begin_s, e.end_s);
+    if (on.confidence <= 0 || run.Taken(on.t_s)) {
+      run.Note(StrCat("model event at ", e.begin_s, " s: no new sound in its windows"));
+      continue;
+    }
+    int best = -1;
+    double bd = gate;
+    for (size_t k = 0; k < turns.size(); ++k) {
+      if (used[k] || on.t_s < turns[k].wb || on.t_s > turns[k].we) continue;
+      const double d = TrackDistance(turns[k], e);
+      if (d < bd) {
+        bd = d;
+        best = static_cast<int>(k);
+      }
+    }
+    if (best < 0) {
+      run.Note(
+          StrCat("model event at ", e.begin_s, " s: no visual turn of its object fits its sound"));
+      continue;
+    }
+    used[static_cast<size_t>(best)] = true;
+    Turn t = turns[static_cast<size_t>(best)];
+    t.on = on;
+    t.on.confidence = std::min(on.confidence, e.relevance);
+    run.taken.push_back(on.t_s);
+    out.push_back(std::move(t));
+  }
+  return out;
+}
 }  // namespace
 
 // Paper §IV: visual turns (event level) → frame level → each turn's sound → bounce
 // consistency → ms level and range.
-std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Calibration& cal,
-                                                  const std::vector<Interp>& interps) const {
+std::map<Interp, PipelineResult> Pipeline::RunStages(const Sequence& seq, const Calibration& cal,
+                                                     const std::vector<Interp>& interps,
+                                                     const EventModel* model,
+                                                     const EventScanOptions* scan) const {
   std::map<Interp, PipelineResult> out;
   for (Interp i : interps) out[i] = PipelineResult{};
   if (seq.frames.size() < 6 || seq.audio.empty()) return out;
@@ -433,10 +488,25 @@ std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Cal
     res.audio_candidates = static_cast<int>(audio.size());
   }
   std::vector<Turn> turns = LocalizeTurns(run, visual, fg);
+  if (model) {
+    Emit(run, PairModelEvents(run, turns, model->Scan(seq, *scan)));
+    return out;
+  }
   AssignSounds(run, turns);
   if (o_.bounce_range_tolerance > 0) ReconcileBounces(run, turns);
   Emit(run, turns);
   return out;
+}
+
+std::map<Interp, PipelineResult> Pipeline::RunAll(const Sequence& seq, const Calibration& cal,
+                                                  const std::vector<Interp>& interps) const {
+  return RunStages(seq, cal, interps, nullptr, nullptr);
+}
+
+std::map<Interp, PipelineResult> Pipeline::RunAllWithEventModel(
+    const Sequence& seq, const Calibration& cal, const std::vector<Interp>& interps,
+    const EventModel& model, const EventScanOptions& scan) const {
+  return RunStages(seq, cal, interps, &model, &scan);
 }
 
 }  // namespace avd::pipeline

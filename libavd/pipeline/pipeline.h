@@ -11,6 +11,7 @@
 #include "libavd/pipeline/audio_onset.h"
 #include "libavd/pipeline/contact.h"
 #include "libavd/pipeline/foreground.h"
+#include "libavd/pipeline/models.h"
 #include "libavd/pipeline/sequence.h"
 #include "libavd/pipeline/visual_events.h"
 
@@ -83,9 +84,23 @@ class Pipeline {
   // The same for several interpolations at once (the event and frame levels run once).
   std::map<Interp, PipelineResult> RunAll(const Sequence& seq, const Calibration& calibration,
                                           const std::vector<Interp>& interps) const;
+  // The event level by a learned model (MAVNet, paper §IV-A) instead of the timing-only pairing
+  // of turns and sounds: every run of windows the model rates relevant is an event, its sound
+  // the onset in those windows, its object the visual turn (frame level as in Run) whose sound
+  // window holds that onset and whose track passes nearest the model's mask. The frame and ms
+  // levels and the range are the physics pipeline's.
+  std::map<Interp, PipelineResult> RunAllWithEventModel(const Sequence& seq,
+                                                        const Calibration& calibration,
+                                                        const std::vector<Interp>& interps,
+                                                        const EventModel& model,
+                                                        const EventScanOptions& scan = {}) const;
   const PipelineOptions& options() const { return o_; }
 
  private:
+  std::map<Interp, PipelineResult> RunStages(const Sequence& seq, const Calibration& calibration,
+                                             const std::vector<Interp>& interps,
+                                             const EventModel* model,
+                                             const EventScanOptions* scan) const;
   PipelineOptions o_;
 };
 

@@ -114,16 +114,20 @@ class PairsDataset(Dataset):
     the dataset it was made from: only the pair's frames and audio window are read.
 
     keys: frames uint8 [F, H, W, 3] RGB (F = the pairs' --frames, 20; consecutive, or every
-    frame_step-th); masks uint8 [F, H, W] (1 where the pair's object, `mask_label`, is; 0
+    frame_step-th; or the frames_wanted); masks uint8 [F, H, W] (1 where the pair's object, `mask_label`, is; 0
     elsewhere); audio float32 [L] (L = 3200 at 48 kHz, 66.7 ms: raw samples); label float32 []
     (1: the window holds the onset of the shown object's impact); onset_offset int64 [] (the
     onset's sample in the window, -1 for negatives); frame_interval_s float64 [] (mean PTS step
     of the frames); kind (str: positive, hard, silent, easy); sequence (str); index int64 [].
 
-    `transform(item) -> item` runs in the worker (e.g. avd.models' MAVNet inputs).
+    `frames_wanted` reads only those of the pair's F frames: indices into them (negative from the
+    end), or a function of the frames' interval (s) that gives them (MAVNet takes the last and the
+    one 1/60 s before it: [-5, -1] at 240 fps, train-mavnet.py's last_two); `transform(item)
+    -> item` runs in the worker (e.g. train-mavnet.py's MAVNet inputs).
     """
 
-    def __init__(self, pairs_dir, dataset_dir, split, transform=None, check_dataset=True):
+    def __init__(self, pairs_dir, dataset_dir, split, transform=None, check_dataset=True,
+                 frames_wanted=None):
         idx_path = os.path.join(pairs_dir, "pairs.h5")
         meta_path = os.path.join(pairs_dir, "pairs.json")
         if not os.path.isfile(idx_path) or not os.path.isfile(meta_path):
@@ -150,6 +154,7 @@ class PairsDataset(Dataset):
         self.window = int(self.meta.get("window_samples") or
                           self.meta.get("options", {}).get("window_samples") or 3200)
         self.transform = transform
+        self.frames_wanted = frames_wanted
         self._pts = {}
 
     def __len__(self):
@@ -161,10 +166,18 @@ class PairsDataset(Dataset):
             self._pts[sid] = float(np.mean(np.diff(pts))) if len(pts) > 1 else 0.0
         return self._pts[sid]
 
+    def _wanted(self, i):
+        w = self.frames_wanted
+        if w is None:
+            return np.arange(self.frames)
+        if callable(w):
+            w = w(self._frame_interval(self.sequence[i]) * int(self.pairs[i]["frame_step"]))
+        return np.array(sorted({int(k) % self.frames for k in w}))
+
     def read(self, i):
         """The pair's raw arrays (frames, label masks, audio window)."""
         r = self.pairs[i]
-        index = int(r["frame0"]) + int(r["frame_step"]) * np.arange(self.frames)
+        index = int(r["frame0"]) + int(r["frame_step"]) * self._wanted(i)
         frames, labels = self.split_file.frames(self.sequence[i], index, masks=True)
         audio = self.split_file.audio(self.audio_sequence[i], int(r["audio_start"]), self.window)
         return frames, labels, audio

@@ -22,10 +22,12 @@ def loader(ds, batch, shuffle, workers, seed):
                                        persistent_workers=workers > 0, drop_last=False)
 
 
-def fit(model, train_dl, val_dl, step, evaluate, epochs, lr, patience, log=print, max_steps=0):
+def fit(model, train_dl, val_dl, step, evaluate, epochs, lr, patience, log=print, max_steps=0,
+        early_stop=True):
     """step(model, batch) -> loss tensor; evaluate(model, dl) -> dict with "loss" (lower is
     better) and any metrics. Keeps the weights of the best val loss; stops after `patience`
-    epochs without improvement (or after max_steps optimiser steps, for tests)."""
+    epochs without improvement (or after max_steps optimiser steps, for tests). Without
+    early_stop: every epoch, and the last one's weights."""
     opt = torch.optim.Adam(model.parameters(), lr=lr)
     best, best_state, best_epoch, since = None, None, -1, 0
     curve = []
@@ -51,7 +53,9 @@ def fit(model, train_dl, val_dl, step, evaluate, epochs, lr, patience, log=print
         curve.append(row)
         log("  ".join(f"{k} {v:.4g}" if isinstance(v, float) else f"{k} {v}"
                       for k, v in row.items()))
-        if best is None or val["loss"] < best:
+        if not early_stop:
+            best, best_state, best_epoch = val["loss"], copy.deepcopy(model.state_dict()), epoch + 1
+        elif best is None or val["loss"] < best:
             best, best_state, best_epoch, since = val["loss"], copy.deepcopy(model.state_dict()), \
                 epoch + 1, 0
         else:

@@ -58,8 +58,10 @@ def main():
     os.makedirs(out, exist_ok=True)
     py = sys.executable
     steps = ["--max-steps", "2", "--epochs", "1", "--workers", "0", "--batch", "4"]
+    # MAVNet a little longer: avd-eval's test needs masks it can find an object in
     run([py, os.path.join(SCRIPTS, "train-mavnet.py"), "--pairs", pairs, "--dataset", pairs_dataset,
-         "--out", os.path.join(out, "mavnet.onnx"), "--small", *steps])
+         "--out", os.path.join(out, "mavnet.onnx"), "--small", "--max-steps", "60", "--epochs", "30",
+         "--no-early-stop", "--workers", "0", "--batch", "8"])
     run([py, os.path.join(SCRIPTS, "train-depth.py"), "--dataset", depth_dataset,
          "--out", os.path.join(out, "depth.onnx"), "--small", *steps])
     run([py, os.path.join(SCRIPTS, "train-depth.py"), "--dataset", depth_dataset, "--no-rgbf",

@@ -12,6 +12,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/dataset/reader.h"
+#include "support/test_support.h"
 
 namespace avd::pipeline {
 namespace {
@@ -158,6 +159,69 @@ TEST(Models, AFileThatIsNotOnnxIsRefusedWithTheByteOffset) {
         << what;
   }
   fs::remove(bad);
+}
+
+// avd-eval run with the fixture models: a row per model beside the pipeline's, the depth model's
+// ranges for exactly the events of the method it follows (what DepthModel gives for them), the
+// event model's own events, the cost of each model, and a model of the wrong kind refused.
+TEST(Models, AvdEvalScoresEachModelBesideThePipeline) {
+  test::TempDir tmp;
+  const fs::path fx = Dir().parent_path();
+  const std::string models =
+      StrCat(" --event-model ", test::Quote((Dir() / "mavnet.onnx").string()), " --depth-model ",
+             test::Quote((Dir() / "depth.onnx").string()), " --depth-model ",
+             test::Quote((Dir() / "depth-no-rgbf.onnx").string()));
+  const fs::path data = fx / "augment20-delta";
+  const auto r = test::RunCommand(StrCat(test::Quote(test::ToolPath("avd-eval").string()),
+                                         " -q run --dataset ", test::Quote(data.string()),
+                                         " --split train --event-threshold 0.01", models,
+                                         " --report ", test::Quote((tmp / "rep").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(tmp / "rep" / "report.json");
+  const json rep = json::parse(in);
+  std::map<std::string, int> predicted;
+  for (const json& g : rep["groups"]) {
+    if (g["method"] != "zed") predicted[g["method"]] = g["events"]["predicted"];
+  }
+  for (const char* m : {"fbdepth", "fbdepth+depth:depth", "fbdepth+depth-no-rgbf:depth-no-rgbf",
+                        "mavnet:mavnet", "mavnet:mavnet+depth:depth"})
+    EXPECT_TRUE(predicted.count(m)) << m;
+  EXPECT_EQ(predicted["fbdepth+depth:depth"], predicted["fbdepth"]);
+  EXPECT_EQ(predicted["mavnet:mavnet+depth:depth"], predicted["mavnet:mavnet"]);
+  ASSERT_EQ(rep["timing"]["models"].size(), 3U);
+  for (const json& m : rep["timing"]["models"]) EXPECT_GT(m["runs"].get<int>(), 0) << m.dump();
+  // One depth prediction again by hand: the same range.
+  std::ifstream pl(tmp / "rep" / "predictions.jsonl");
+  std::string line;
+  const DepthModel depth(Dir() / "depth.onnx");
+  int checked = 0;
+  while (std::getline(pl, line) && checked < 2) {
+    const json p = json::parse(line);
+    if (p["method"] != "fbdepth+depth:depth") continue;
+    const dataset::SplitReader rd(data, "train");
+    const dataset::SequenceData s = rd.Read(p["sequence"], true, false);
+    Sequence seq;
+    seq.id = s.id;
+    seq.frames = s.frames_rgb;
+    seq.pts_s = s.pts_s;
+    seq.audio = s.audio;
+    seq.audio_rate = s.audio_rate;
+    seq.audio_t0_s = s.audio_t0_s;
+    seq.temperature_c = s.attrs.value("temperature_c", 20.0);
+    const auto& b = p["bbox"];
+    const DepthOutput d = depth.Run(
+        seq, {p["t_video_s"], p["t_hw_s"], p["frame_e"], cv::Rect(b[0], b[1], b[2], b[3])});
+    EXPECT_NEAR(d.range_m, p["range_m"].get<double>(), 1e-6) << line;
+    ++checked;
+  }
+  EXPECT_EQ(checked, 2);
+  const auto wrong = test::RunCommand(StrCat(
+      test::Quote(test::ToolPath("avd-eval").string()), " -q run --dataset ",
+      test::Quote(data.string()), " --depth-model ", test::Quote((Dir() / "mavnet.onnx").string()),
+      " --report ", test::Quote((tmp / "rep2").string())));
+  EXPECT_EQ(wrong.exit_code, 1);
+  EXPECT_NE(wrong.err.find("not a depth regressor model"), std::string::npos) << wrong.err;
+  EXPECT_FALSE(fs::exists(tmp / "rep2"));
 }
 
 }  // namespace
