@@ -1,8 +1,10 @@
 #!/usr/bin/env bash
 # The main job on the embedded default: installs, builds, and shows the suite at work on a small
 # synthetic session with exact truth: avd-synth -> avd-build -> avd-augment -> avd-eval calibrate
-# (train) -> avd-eval run (test) -> report.md; then one clip measured on its own and the timing
-# facts of the bundled real iPhone clip.
+# (train) -> avd-eval run (test) -> report.md; then one clip measured on its own, the timing
+# facts of the bundled real iPhone clip, and last the learned models (MAVNet and the depth
+# regressor, docs/models.md) trained briefly on the augmented train split and scored beside the
+# physics rows.
 #   scripts/demo.sh [OUT_DIR]          (default: out/demo)
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +27,7 @@ for c in t["clips"]:
 PY
 echo
 echo "== avd-build: the AVD dataset ($OUT/avd)"
-echo '{"split": {"train": 0.5, "val": 0, "test": 0.5}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
+echo '{"split": {"train": 0.5, "val": 0.17, "test": 0.33}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
 "$BUILD/bin/avd-build" --session "$OUT/session" --out "$OUT/avd" --config "$OUT/build.json"
 /usr/bin/python3 - "$OUT/avd" <<'PY'
 import h5py, sys
@@ -73,3 +75,21 @@ echo "== avd-probe: one of its clips"
 echo
 echo "== avd-probe: a real iPhone clip"
 "$BUILD/bin/avd-probe" tests/data/with-gps.mov
+echo
+echo "== learned models: MAVNet on the event pairs, the depth regressor on the events, a few epochs each"
+echo "   on the augmented train split (--small, CPU), exported to ONNX ($OUT/models); docs/models.md"
+"$BUILD/bin/avd-augment" -q pairs --dataset "$OUT/avd-aug" --out "$OUT/pairs" --per-sequence 40
+export PYTHONPATH=$PWD/scripts
+/usr/bin/python3 scripts/train-mavnet.py --pairs "$OUT/pairs" --dataset "$OUT/avd-aug" \
+  --out "$OUT/models/mavnet.onnx" --small --epochs 4 --no-early-stop | tail -1
+/usr/bin/python3 scripts/train-depth.py --dataset "$OUT/avd-aug" --out "$OUT/models/depth.onnx" \
+  --small --epochs 10 --no-early-stop | tail -1
+/usr/bin/python3 scripts/check-onnx.py "$OUT/models/mavnet.onnx" "$OUT/models/depth.onnx"
+echo
+echo "== avd-eval run --event-model --depth-model: the learned rows beside the physics pipeline's ($OUT/report-models)"
+"$BUILD/bin/avd-eval" -q run --dataset "$OUT/avd-aug" --split test --calibration "$OUT/calib.json" \
+  --fps 240 --interp flow --event-model "$OUT/models/mavnet.onnx" --depth-model "$OUT/models/depth.onnx" \
+  --report "$OUT/report-models" >/dev/null
+sed -n '/^## Depth by distance/,/^## Ablation/p' "$OUT/report-models/report.md" | grep '^|'
+sed -n '/^## Events/,/^Missed/p' "$OUT/report-models/report.md" | grep '^|'
+echo "(trained for seconds on a dozen clips: scripts/bench-models.sh trains on 200; README, \"Measured\")"

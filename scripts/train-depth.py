@@ -7,7 +7,8 @@
 
 The audio window is anchored at T_video + t_hw (the event's own times; during training T_video
 moves by a Gaussian of --anchor-jitter-s, the ms level's error) and the model predicts the
-range (loss: MSE on range_m, the paper's; --loss l1 is the robust choice). Writes depth.onnx,
+range (loss: MSE on range_m, the paper's, plus --delay-ce x the cross-entropy of its delay bins
+against the true delay's; --loss l1 is the robust choice). Writes depth.onnx,
 depth.card.json and depth.curve.png.
 """
 import argparse
@@ -33,12 +34,19 @@ def forward(model, b):
     return model(b["audio"], b["speed_of_sound_m_s"], rgbf)
 
 
-def loss_of(model, b, kind):
+def loss_of(model, b, kind, delay_ce=0.0):
+    """MSE (or L1) on the range; plus delay_ce x the cross-entropy of the delay bins against the
+    bin of the true delay (range / v after the anchor), which teaches where the onset lies far
+    faster than the range's gradient through the soft-argmax alone."""
     pred, _ = forward(model, b)
     target = b["range_m"].reshape(-1, 1)
-    if kind == "l1":
-        return F.l1_loss(pred, target)
-    return F.mse_loss(pred, target)
+    loss = F.l1_loss(pred, target) if kind == "l1" else F.mse_loss(pred, target)
+    if delay_ce > 0:
+        delay = target / b["speed_of_sound_m_s"].reshape(-1, 1)
+        pos = (delay.reshape(-1) * contract.AUDIO_RATE + contract.DEPTH_PRE_SAMPLES) / contract.DEPTH_HOP
+        bins = pos.long().clamp(0, model.length - 1)
+        loss = loss + delay_ce * F.cross_entropy(model.last_logits, bins)
+    return loss
 
 
 def evaluate(model, dl, kind):
@@ -71,6 +79,8 @@ def main():
     ap.add_argument("--width", type=int)
     ap.add_argument("--patience", type=int)
     ap.add_argument("--loss", choices=["mse", "l1"], default="mse")
+    ap.add_argument("--delay-ce", type=float, default=1.0,
+                    help="weight of the cross-entropy on the true delay's bin (0: range loss only)")
     ap.add_argument("--anchor-jitter-s", type=float, default=3e-4)
     ap.add_argument("--t-hw-s", type=float, help="device offset for events without truth's")
     ap.add_argument("--workers", type=int, default=2)
@@ -84,7 +94,7 @@ def main():
     for k in ("epochs", "batch", "lr", "width", "patience"):
         if getattr(a, k) is not None:
             cfg[k] = getattr(a, k)
-    cfg.update({"rgbf": not a.no_rgbf, "loss": a.loss, "anchor_jitter_s": a.anchor_jitter_s,
+    cfg.update({"rgbf": not a.no_rgbf, "loss": a.loss, "delay_ce": a.delay_ce, "anchor_jitter_s": a.anchor_jitter_s,
                 "t_hw_s": a.t_hw_s, "seed": a.seed, "preset": "small" if a.small else "full",
                 "max_steps": a.max_steps,
                 "early_stop": not a.no_early_stop})
@@ -95,12 +105,12 @@ def main():
         va = DepthDataset(a.dataset, "val", t_hw_s=a.t_hw_s)
     except (ValueError, FileNotFoundError):
         va = DepthDataset(a.dataset, "test", t_hw_s=a.t_hw_s)
-        print("train-depth: the val split has no events; early stopping on test", file=sys.stderr)
+        print("train-depth: the val split has no events: val metrics (and early stopping) are the test split's", file=sys.stderr)
     print(f"train-depth: {len(tr)} train events, {len(va)} val events, config {cfg}")
     model = DepthNet(width=cfg["width"], rgbf=cfg["rgbf"])
     dl_tr = train.loader(tr, cfg["batch"], True, a.workers, a.seed)
     dl_va = train.loader(va, cfg["batch"], False, a.workers, a.seed)
-    res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.loss),
+    res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.loss, a.delay_ce),
                     lambda m, dl: evaluate(m, dl, a.loss), cfg["epochs"], cfg["lr"],
                     cfg["patience"], max_steps=a.max_steps,
                     early_stop=not a.no_early_stop)

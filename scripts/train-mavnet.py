@@ -122,7 +122,7 @@ def main():
     va = PairsDataset(a.pairs, a.dataset, "val", transform=to_inputs, frames_wanted=last_two)
     if len(va) == 0:
         va = PairsDataset(a.pairs, a.dataset, "test", transform=to_inputs, frames_wanted=last_two)
-        print("train-mavnet: the val split has no pairs; early stopping on test", file=sys.stderr)
+        print("train-mavnet: the val split has no pairs: val metrics (and early stopping) are the test split's", file=sys.stderr)
     if len(tr) == 0:
         sys.exit(f"train-mavnet: {a.pairs}: no train pairs")
     train_set = tr

@@ -332,6 +332,7 @@ cv::Mat RgbBlob(const cv::Mat& rgb) {
   const int dims[] = {1, 3, rgb.rows, rgb.cols};
   cv::Mat out(4, dims, CV_32F);
   std::vector<cv::Mat> planes;
+  planes.reserve(3);
   for (int c = 0; c < 3; ++c) planes.emplace_back(rgb.rows, rgb.cols, CV_32F, out.ptr<float>(0, c));
   cv::Mat f;
   rgb.convertTo(f, CV_32F, 1.0 / 255.0);
@@ -348,6 +349,7 @@ cv::Mat FlowBlob(const cv::Mat& prev_rgb, const cv::Mat& rgb) {
   const int dims[] = {1, 2, rgb.rows, rgb.cols};
   cv::Mat out(4, dims, CV_32F);
   std::vector<cv::Mat> planes;
+  planes.reserve(2);
   for (int c = 0; c < 2; ++c) planes.emplace_back(rgb.rows, rgb.cols, CV_32F, out.ptr<float>(0, c));
   cv::split(flow, planes);
   for (cv::Mat& p : planes) p /= contract::kFlowScalePx;
@@ -414,11 +416,10 @@ void EventScanOptions::Check() const {
   CheckOption(max_gap_windows >= 0, kComponent, "max_gap_windows must be >= 0");
 }
 
-namespace {
-// The model's mask (kMavnetSize², 0..1) at the frame's size, its largest blob as 0/255.
-bool ObjectOf(const cv::Mat& prob, cv::Size size, ModelEvent* e) {
+bool ModelObject(const ModelWindow& w, cv::Size frame_size, cv::Mat* mask, cv::Point2d* centroid,
+                 cv::Rect* box) {
   cv::Mat up, labels, stats, centroids;
-  cv::resize(prob, up, size, 0, 0, cv::INTER_LINEAR);
+  cv::resize(w.mask, up, frame_size, 0, 0, cv::INTER_LINEAR);
   const cv::Mat bin = up > 0.5;
   const int n = cv::connectedComponentsWithStats(bin, labels, stats, centroids, 8, CV_32S);
   int best = 0;
@@ -427,34 +428,32 @@ bool ObjectOf(const cv::Mat& prob, cv::Size size, ModelEvent* e) {
       best = k;
   }
   if (best == 0) return false;
-  e->mask = labels == best;
-  e->box =
-      cv::Rect(stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
-               stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
-  e->centroid = {centroids.at<double>(best, 0), centroids.at<double>(best, 1)};
+  if (mask) *mask = labels == best;
+  *box = cv::Rect(stats.at<int>(best, cv::CC_STAT_LEFT), stats.at<int>(best, cv::CC_STAT_TOP),
+                  stats.at<int>(best, cv::CC_STAT_WIDTH), stats.at<int>(best, cv::CC_STAT_HEIGHT));
+  *centroid = {centroids.at<double>(best, 0), centroids.at<double>(best, 1)};
   return true;
 }
 
-struct ScoredWindow {
-  int frame;
-  double t_s;
-  MavnetOutput out;
-};
+const ModelWindow* ModelEvent::WindowAt(double t_s, double window_s) const {
+  const ModelWindow* best = nullptr;
+  for (const ModelWindow& w : windows) {
+    if (t_s >= w.t_s && t_s < w.t_s + window_s && (!best || w.relevance > best->relevance))
+      best = &w;
+  }
+  return best;
+}
 
-// A run of relevant windows -> one event (at its best window), when the model shows an object.
-void CloseRun(const Sequence& seq, double window_s, std::vector<ScoredWindow>* run,
-              std::vector<ModelEvent>* out) {
+namespace {
+// A run of relevant windows -> one event.
+void CloseRun(double window_s, std::vector<ModelWindow>* run, std::vector<ModelEvent>* out) {
   if (run->empty()) return;
-  const auto best = std::max_element(run->begin(), run->end(), [](const auto& a, const auto& b) {
-    return a.out.relevance < b.out.relevance;
-  });
   ModelEvent e;
   e.begin_s = run->front().t_s;
   e.end_s = run->back().t_s + window_s;
-  e.relevance = best->out.relevance;
-  e.frame = best->frame;
-  if (ObjectOf(best->out.mask, seq.frames[static_cast<size_t>(best->frame)].size(), &e))
-    out->push_back(std::move(e));
+  for (const ModelWindow& w : *run) e.relevance = std::max(e.relevance, w.relevance);
+  e.windows = std::move(*run);
+  out->push_back(std::move(e));
   run->clear();
 }
 }  // namespace
@@ -468,7 +467,7 @@ std::vector<ModelEvent> EventModel::Scan(const Sequence& seq, const EventScanOpt
   const int step = std::max(1, static_cast<int>(std::lround(1.0 / (o.low_fps * dt))));
   const int gap = FlowGapFrames(dt);
   const double window_s = static_cast<double>(contract::kMavnetAudioSamples) / seq.audio_rate;
-  std::vector<ScoredWindow> run;
+  std::vector<ModelWindow> run;
   int last_relevant = -1000;
   for (int i = gap, k = 0; i < n; i += step, ++k) {
     // The window starts at the frame's time on the audio clock, the frame being the last shown
@@ -480,13 +479,12 @@ std::vector<ModelEvent> EventModel::Scan(const Sequence& seq, const EventScanOpt
                          seq.frames[static_cast<size_t>(i - gap)], seq.audio, start);
     const bool relevant = r.relevance >= o.threshold;
     // more than max_gap_windows windows under the threshold end a run
-    if (k - last_relevant > o.max_gap_windows + (relevant ? 1 : 0))
-      CloseRun(seq, window_s, &run, &out);
+    if (k - last_relevant > o.max_gap_windows + (relevant ? 1 : 0)) CloseRun(window_s, &run, &out);
     if (!relevant) continue;
     last_relevant = k;
-    run.push_back({i, t, std::move(r)});
+    run.push_back({t, i, r.relevance, std::move(r.mask)});
   }
-  CloseRun(seq, window_s, &run, &out);
+  CloseRun(window_s, &run, &out);
   return out;
 }
 

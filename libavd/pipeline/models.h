@@ -96,14 +96,24 @@ struct MavnetOutput {
 };
 // What a scan of a sequence finds: a run of windows (one every 1/low_fps s) the model rates
 // relevant, i.e. that hold the onset of a shown object's impact, and the object at the best one.
+struct ModelWindow {
+  double t_s = 0;  // its first sample, audio clock (= its frame's PTS)
+  int frame = -1;  // the last frame shown at its start
+  double relevance = 0;
+  cv::Mat mask;  // the model's mask, CV_32F kMavnetSize², 0..1
+};
 struct ModelEvent {
   double begin_s = 0, end_s = 0;  // audio clock: the first window's start, the last one's end
   double relevance = 0;           // the best window's
-  int frame = -1;                 // the best window's frame (the last shown at its start)
-  cv::Mat mask;                   // 0/255 at the sequence's size: the model's object there
-  cv::Point2d centroid;
-  cv::Rect box;
+  std::vector<ModelWindow> windows;
+  // The best of the windows whose audio holds `t_s` (the onset heard), or nullptr.
+  const ModelWindow* WindowAt(double t_s, double window_s) const;
 };
+
+// A window's object at the frame's size: the largest blob of its mask over 0.5 (0/255), its
+// centroid and box; false when the mask shows none.
+bool ModelObject(const ModelWindow& w, cv::Size frame_size, cv::Mat* mask, cv::Point2d* centroid,
+                 cv::Rect* box);
 
 struct EventScanOptions {
   double low_fps = 60;      // a window starts at every n-th frame (the paper's low-fps pass)

@@ -406,56 +406,75 @@ void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
               [](const Event& a, const Event& b) { return a.t_video_s < b.t_video_s; });
   }
 }
-// How far (pixels) the model's object at its window's frame lies from a turn's track: from the
-// track's frame nearest in time.
-double TrackDistance(const Turn& t, const ModelEvent& e) {
+// How far (pixels) an object seen at `frame` lies from a turn's track: from the track's frame
+// nearest in time.
+double TrackDistance(const Turn& t, int frame, const cv::Point2d& centroid) {
   const TrackedObject& tr = t.f.track;
   double best = std::numeric_limits<double>::infinity();
   int best_gap = 1 << 30;
   for (size_t k = 0; k < tr.frames.size(); ++k) {
-    const int gap = std::abs(tr.frames[k] - e.frame);
+    const int gap = std::abs(tr.frames[k] - frame);
     if (gap < best_gap) {
       best_gap = gap;
-      best = cv::norm(tr.centroid[k] - e.centroid);
+      best = cv::norm(tr.centroid[k] - centroid);
     }
   }
   return best;
 }
 
-// Each model event takes the onset in its windows and the turn whose sound window holds it and
-// whose track passes nearest its object; a turn and a sound go to one event each.
+// The unused turn whose sound window holds `t_s` and whose track passes nearest `centroid`
+// (within `gate` px), or -1.
+int NearestTurn(const std::vector<Turn>& turns, const std::vector<bool>& used, double t_s,
+                int frame, const cv::Point2d& centroid, double gate) {
+  int best = -1;
+  double bd = gate;
+  for (size_t k = 0; k < turns.size(); ++k) {
+    if (used[k] || t_s < turns[k].wb || t_s > turns[k].we) continue;
+    const double d = TrackDistance(turns[k], frame, centroid);
+    if (d < bd) {
+      bd = d;
+      best = static_cast<int>(k);
+    }
+  }
+  return best;
+}
+
+// Every sound in a model event's windows (a run may hold several impacts: the detector's pick,
+// then again after its refractory span) takes the object of the best window that holds its onset
+// and the turn whose sound window holds it and whose track passes nearest that object; a turn
+// and a sound go to one event each.
 std::vector<Turn> PairModelEvents(SequenceRun& run, const std::vector<Turn>& turns,
                                   const std::vector<ModelEvent>& events) {
   std::vector<Turn> out;
   std::vector<bool> used(turns.size(), false);
   const double gate = std::max(0.35 * run.seq.frames[0].rows, 12.0);
+  const double window_s = static_cast<double>(contract::kMavnetAudioSamples) / run.seq.audio_rate;
+  const double tail_s = 1e-3 * run.onset.options().refractory_ms;
   for (const ModelEvent& e : events) {
-    const Onset on = run.Listen(e.begin_s, e.end_s);
-    if (on.confidence <= 0 || run.Taken(on.t_s)) {
-      run.Note(StrCat("model event at ", e.begin_s, " s: no new sound in its windows"));
-      continue;
-    }
-    int best = -1;
-    double bd = gate;
-    for (size_t k = 0; k < turns.size(); ++k) {
-      if (used[k] || on.t_s < turns[k].wb || on.t_s > turns[k].we) continue;
-      const double d = TrackDistance(turns[k], e);
-      if (d < bd) {
-        bd = d;
-        best = static_cast<int>(k);
+    double from = e.begin_s;
+    for (int k = 0; k < kSoundsPerTurn && from < e.end_s - kSameSoundS; ++k) {
+      const Onset on = run.Listen(from, e.end_s);
+      if (on.confidence <= 0) break;
+      from = on.t_s + tail_s;
+      const ModelWindow* w = e.WindowAt(on.t_s, window_s);
+      cv::Point2d centroid;
+      cv::Rect box;
+      if (run.Taken(on.t_s) || !w ||
+          !ModelObject(*w, run.seq.frames[0].size(), nullptr, &centroid, &box))
+        continue;
+      const int best = NearestTurn(turns, used, on.t_s, w->frame, centroid, gate);
+      if (best < 0) {
+        run.Note(
+            StrCat("model event: the sound at ", on.t_s, " s fits no visual turn of its object"));
+        continue;
       }
+      used[static_cast<size_t>(best)] = true;
+      Turn t = turns[static_cast<size_t>(best)];
+      t.on = on;
+      t.on.confidence = std::min(on.confidence, w->relevance);
+      run.taken.push_back(on.t_s);
+      out.push_back(std::move(t));
     }
-    if (best < 0) {
-      run.Note(
-          StrCat("model event at ", e.begin_s, " s: no visual turn of its object fits its sound"));
-      continue;
-    }
-    used[static_cast<size_t>(best)] = true;
-    Turn t = turns[static_cast<size_t>(best)];
-    t.on = on;
-    t.on.confidence = std::min(on.confidence, e.relevance);
-    run.taken.push_back(on.t_s);
-    out.push_back(std::move(t));
   }
   return out;
 }

@@ -125,6 +125,7 @@ class DepthNet(nn.Module):
             x = torch.cat([x, v], dim=1)
         x = self.r4(self.r3(x))
         logits = self.head(x).reshape(-1, self.length)
+        self.last_logits = logits  # for a training loss on the delay bins (train-depth.py)
         p = torch.softmax(logits, dim=1)
         delay_s = torch.matmul(p, self.delay_s_of_bin) + self.shift_s   # [B, 1]
         range_m = delay_s * speed_of_sound_m_s

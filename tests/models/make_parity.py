@@ -42,6 +42,38 @@ def dump(out, name, tensors):
     return rows
 
 
+def oracle_mavnet(path):
+    """A hand-made network with MAVNet's signature (no training): a window is relevant when its
+    compressed audio peaks over 0.35 (a loud sound in it), the mask is where the flow moves by more
+    than 0.15 (x 4 px). avd-eval's event-model path is tested with it on real fixture events."""
+    from onnx import TensorProto, helper, numpy_helper
+    import onnx
+
+    def const(name, v, dtype=np.float32):
+        return numpy_helper.from_array(np.array(v, dtype), name)
+    n = helper.make_node
+    nodes = [n("Abs", ["audio"], ["aa"]), n("ReduceMax", ["aa"], ["amax"], axes=[2], keepdims=1),
+             n("Reshape", ["amax", "shape11"], ["amax2"]), n("Sub", ["amax2", "athr"], ["ad"]),
+             n("Mul", ["ad", "gain"], ["az"]),
+             n("ReduceMean", ["rgb"], ["rm"], axes=[1, 2, 3], keepdims=1),  # rgb used, times 0
+             n("Reshape", ["rm", "shape11"], ["rm2"]), n("Mul", ["rm2", "zero"], ["rz"]),
+             n("Add", ["az", "rz"], ["rel_logit"]), n("Sigmoid", ["rel_logit"], ["relevance"]),
+             n("Abs", ["flow"], ["fa"]), n("ReduceSum", ["fa"], ["fs"], axes=[1], keepdims=1),
+             n("Sub", ["fs", "fthr"], ["fd"]), n("Mul", ["fd", "gain"], ["fz"]),
+             n("Sigmoid", ["fz"], ["mask"])]
+    init = [const("athr", 0.35), const("gain", 40.0), const("zero", 0.0), const("fthr", 0.15),
+            const("shape11", [1, 1], np.int64)]
+    vi = helper.make_tensor_value_info
+    g = helper.make_graph(nodes, "oracle", [vi("rgb", TensorProto.FLOAT, [1, 3, 64, 64]),
+                                            vi("flow", TensorProto.FLOAT, [1, 2, 64, 64]),
+                                            vi("audio", TensorProto.FLOAT, [1, 1, 3200])],
+                          [vi("mask", TensorProto.FLOAT, [1, 1, 64, 64]),
+                           vi("relevance", TensorProto.FLOAT, [1, 1])], init)
+    m = helper.make_model(g, opset_imports=[helper.make_opsetid("", 11)])
+    onnx.checker.check_model(m)
+    onnx.save(m, path)
+
+
 def first_split(make):
     for split in ("train", "val", "test"):
         try:
@@ -126,6 +158,7 @@ def main():
                                           {"range_m": rng, "delay_s": delay})})
         index["models"][name] = {"onnx": f"{name}.onnx", "dataset": os.path.abspath(depth_dataset),
                                  "items": items}
+    oracle_mavnet(os.path.join(out, "oracle.onnx"))
     with open(os.path.join(out, "parity.json"), "w") as f:
         json.dump(index, f, indent=1)
     print(f"make_parity: {sum(len(v['items']) for v in index['models'].values())} items -> {out}")

@@ -224,5 +224,29 @@ TEST(Models, AvdEvalScoresEachModelBesideThePipeline) {
   EXPECT_FALSE(fs::exists(tmp / "rep2"));
 }
 
+// The event-model path on real fixture events, with a hand-made network of MAVNet's signature
+// (make_parity.py's oracle: relevant where the window's audio is loud, the object where the flow
+// moves): runs of windows, a sound per onset in them, the turn of the object nearest the mask.
+// Measured on augment20's test split: recall 6 of 9 as the pipeline's, precision 1.
+TEST(Models, AHandMadeEventModelFindsTheFixturesEvents) {
+  test::TempDir tmp;
+  const auto r = test::RunCommand(
+      StrCat(test::Quote(test::ToolPath("avd-eval").string()), " -q run --dataset ",
+             test::Quote((Dir().parent_path() / "augment20-delta").string()),
+             " --split test --event-model ", test::Quote((Dir() / "oracle.onnx").string()),
+             " --report ", test::Quote((tmp / "rep").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(tmp / "rep" / "report.json");
+  const json rep = json::parse(in);
+  bool seen = false;
+  for (const json& g : rep["groups"]) {
+    if (g["method"] != "mavnet:oracle") continue;
+    seen = true;
+    EXPECT_GE(g["events"]["recall"].get<double>(), 0.5) << g["events"].dump();
+    EXPECT_GE(g["events"]["precision"].get<double>(), 0.8) << g["events"].dump();
+  }
+  EXPECT_TRUE(seen);
+}
+
 }  // namespace
 }  // namespace avd::pipeline
