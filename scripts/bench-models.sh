@@ -19,7 +19,7 @@ mkdir -p "$W"
 ninja -C "${BUILD:-build}" -j2 avd-synth avd-build avd-augment avd-eval >/dev/null
 
 SESSION=${SESSION:-$W/session}
-if [ ! -f "$SESSION/manifest.json" ]; then
+if [ ! -f "$SESSION/session.json" ]; then
   echo "== avd-synth --clips $CLIPS --seed $SEED"
   "$B/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force
 fi

@@ -52,6 +52,12 @@ struct FrameLevelResult {
   size_t split = 0;  // track index of I_e
 };
 
+// The tracked object followed on from its track's last frame to `to_frame` (the frame level's
+// nearest-blob rule, frame to frame): its centroid in each frame until it is lost.
+std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const Foreground& fg,
+                                                     const FrameLevelOptions& options,
+                                                     const TrackedObject& track, int to_frame);
+
 class FrameLocalizer {
  public:
   explicit FrameLocalizer(const FrameLevelOptions& options = {});

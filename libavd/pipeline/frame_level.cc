@@ -100,6 +100,28 @@ bool Track(const Sequence& seq, const Foreground& fg, const VisualCandidate& c,
   return true;
 }
 
+}  // namespace
+
+std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const Foreground& fg,
+                                                     const FrameLevelOptions& o,
+                                                     const TrackedObject& track, int to_frame) {
+  std::vector<std::pair<int, cv::Point2d>> out;
+  if (track.frames.empty()) return out;
+  const double gate = std::max(o.gate_frac * seq.frames[0].rows, 12.0);
+  Obs last;
+  last.blob.centroid = track.centroid.back();
+  last.blob.area = track.box.back().area() / 2;  // the box over-counts a round mask's pixels
+  const int n = std::min(to_frame + 1, static_cast<int>(seq.frames.size()));
+  for (int i = track.frames.back() + 1; i < n; ++i) {
+    Obs ob;
+    if (!Observe(seq, fg, o.min_area_px, gate, i, last.blob.centroid, last.blob.area, &ob)) break;
+    out.emplace_back(i, ob.blob.centroid);
+    last = ob;
+  }
+  return out;
+}
+
+namespace {
 // The track's y over samples [from, to] (clamped to the track).
 void Samples(const TrackedObject& tr, size_t from, size_t to, std::vector<double>* t,
              std::vector<double>* y) {

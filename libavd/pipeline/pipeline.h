@@ -85,10 +85,12 @@ class Pipeline {
   std::map<Interp, PipelineResult> RunAll(const Sequence& seq, const Calibration& calibration,
                                           const std::vector<Interp>& interps) const;
   // The event level by a learned model (MAVNet, paper §IV-A) instead of the timing-only pairing
-  // of turns and sounds: every run of windows the model rates relevant is an event, its sound
-  // the onset in those windows, its object the visual turn (frame level as in Run) whose sound
-  // window holds that onset and whose track passes nearest the model's mask. The frame and ms
-  // levels and the range are the physics pipeline's.
+  // of turns and sounds: the sequence is scanned in the model's windows; every sound in a run of
+  // windows it rates relevant is an event candidate, with the model's relevance for it and its
+  // object (the masks of the windows that hold the onset); the sounds are given to visual turns
+  // (frame level as in Run) whose sound window holds them, all at once, by how near the model's
+  // object passes the turn's object, the relevance and time order (docs/models.md). The frame
+  // and ms levels and the range are the physics pipeline's.
   std::map<Interp, PipelineResult> RunAllWithEventModel(const Sequence& seq,
                                                         const Calibration& calibration,
                                                         const std::vector<Interp>& interps,
