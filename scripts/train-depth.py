@@ -7,8 +7,8 @@
 
 The audio window is anchored at T_video + t_hw (the event's own times; during training T_video
 moves by a Gaussian of --anchor-jitter-s, the ms level's error) and the model predicts the
-range (loss: MSE on range_m, the paper's, plus --delay-ce x the cross-entropy of its delay bins
-against the true delay's; --loss l1 is the robust choice). Writes depth.onnx,
+range (loss: L1 on range_m plus --delay-ce x the cross-entropy of its delay bins against the true
+delay's; --loss mse is the paper's, which swings and stalls here: see --loss). Writes depth.onnx,
 depth.card.json and depth.curve.png.
 """
 import argparse
@@ -25,8 +25,8 @@ from avd import contract, train  # noqa: E402
 from avd.data import DepthDataset  # noqa: E402
 from avd.models import DepthNet  # noqa: E402
 
-PRESETS = {"small": {"epochs": 30, "batch": 16, "lr": 2e-3, "width": 32, "patience": 5},
-           "full": {"epochs": 120, "batch": 32, "lr": 1e-3, "width": 48, "patience": 12}}
+PRESETS = {"small": {"epochs": 20, "batch": 16, "lr": 1e-3, "width": 32, "patience": 6},
+           "full": {"epochs": 120, "batch": 32, "lr": 5e-4, "width": 48, "patience": 12}}
 
 
 def forward(model, b):
@@ -78,7 +78,10 @@ def main():
     ap.add_argument("--lr", type=float)
     ap.add_argument("--width", type=int)
     ap.add_argument("--patience", type=int)
-    ap.add_argument("--loss", choices=["mse", "l1"], default="mse")
+    # L1: the paper's MSE on the range (m²) swamps the delay-bin term and swings from epoch to
+    # epoch (measured on bench-models' 1100 train events: val median |rel| 32 % after 6 epochs
+    # with MSE, 0.9 % after 3 with L1, both with --delay-ce 1 at lr 1e-3)
+    ap.add_argument("--loss", choices=["mse", "l1"], default="l1")
     ap.add_argument("--delay-ce", type=float, default=1.0,
                     help="weight of the cross-entropy on the true delay's bin (0: range loss only)")
     ap.add_argument("--anchor-jitter-s", type=float, default=3e-4)

@@ -227,7 +227,7 @@ TEST(Models, AvdEvalScoresEachModelBesideThePipeline) {
 // The event-model path on real fixture events, with a hand-made network of MAVNet's signature
 // (make_parity.py's oracle: relevant where the window's audio is loud, the object where the flow
 // moves): runs of windows, a sound per onset in them, the turn of the object nearest the mask.
-// Measured on augment20's test split: recall 6 of 9 as the pipeline's, precision 1.
+// Measured on augment20's test split: 2 of its 3 scored events found, as by the pipeline; precision 1.
 TEST(Models, AHandMadeEventModelFindsTheFixturesEvents) {
   test::TempDir tmp;
   const auto r = test::RunCommand(
