@@ -81,9 +81,9 @@ echo "   on the augmented train split (--small, CPU), exported to ONNX ($OUT/mod
 "$BUILD/bin/avd-augment" -q pairs --dataset "$OUT/avd-aug" --out "$OUT/pairs" --per-sequence 40
 export PYTHONPATH=$PWD/scripts
 /usr/bin/python3 scripts/train-mavnet.py --pairs "$OUT/pairs" --dataset "$OUT/avd-aug" \
-  --out "$OUT/models/mavnet.onnx" --small --epochs 4 --no-early-stop | tail -1
+  --out "$OUT/models/mavnet.onnx" --small --epochs 15 --batch 16 --no-early-stop | tail -1
 /usr/bin/python3 scripts/train-depth.py --dataset "$OUT/avd-aug" --out "$OUT/models/depth.onnx" \
-  --small --epochs 10 --no-early-stop | tail -1
+  --small --epochs 40 --batch 8 --no-early-stop | tail -1
 /usr/bin/python3 scripts/check-onnx.py "$OUT/models/mavnet.onnx" "$OUT/models/depth.onnx"
 echo
 echo "== avd-eval run --event-model --depth-model: the learned rows beside the physics pipeline's ($OUT/report-models)"
