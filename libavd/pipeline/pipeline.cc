@@ -497,7 +497,8 @@ std::vector<ModelSound> ModelSounds(const SequenceRun& run, const std::vector<Mo
         all.push_back(&w);
         any = std::max(any, w.relevance);
         const bool alone = std::none_of(heard.begin(), heard.end(), [&](const Onset& o) {
-          return std::abs(o.t_s - on.t_s) >= kSameSoundS && o.t_s >= w.t_s && o.t_s < w.t_s + window_s;
+          return std::abs(o.t_s - on.t_s) >= kSameSoundS && o.t_s >= w.t_s &&
+                 o.t_s < w.t_s + window_s;
         });
         if (alone && on.t_s >= w.t_s + kGuardS && on.t_s < w.t_s + window_s - kGuardS) {
           own.push_back(&w);
@@ -562,7 +563,8 @@ std::vector<Turn> PairModelEvents(SequenceRun& run, const Foreground& fg,
     run.taken.push_back(t.on.t_s);
     out.push_back(std::move(t));
   }
-  std::sort(out.begin(), out.end(), [](const Turn& a, const Turn& b) { return a.f.t_e_s < b.f.t_e_s; });
+  std::sort(out.begin(), out.end(),
+            [](const Turn& a, const Turn& b) { return a.f.t_e_s < b.f.t_e_s; });
   return out;
 }
 }  // namespace

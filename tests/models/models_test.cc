@@ -80,9 +80,9 @@ TEST(Models, OpenCvDnnGivesPyTorchsOutputsOnTheSameInputs) {
         // 1e-4 in each output's unit; range_m (metres, tens of them) to 1e-4 of itself: it is
         // v x the expected delay over 1536 bins, whose float32 sums in two libraries differ by
         // a few 1e-7 s, i.e. ~1e-4 m at 40 m (delay_s itself is held to 1e-4 s)
-        const double scale =
-            names[k] == "range_m" ? std::max(1.0, std::abs(static_cast<double>(want.at<float>(0))))
-                                  : 1.0;
+        const double scale = names[k] == "range_m"
+                                 ? std::max(1.0, std::abs(static_cast<double>(want.at<float>(0))))
+                                 : 1.0;
         EXPECT_LE(MaxAbs(out[k], want), 1e-4 * scale)
             << name << " " << names[k] << " " << item["sequence"];
       }
@@ -234,7 +234,8 @@ TEST(Models, AvdEvalScoresEachModelBesideThePipeline) {
 // The event-model path on real fixture events, with a hand-made network of MAVNet's signature
 // (make_parity.py's oracle: relevant where the window's audio is loud, the object where the flow
 // moves): runs of windows, a sound per onset in them, the turn of the object nearest the mask.
-// Measured on augment20's test split: 2 of its 3 scored events found, as by the pipeline; precision 1.
+// Measured on augment20's test split: 2 of its 3 scored events found, as by the pipeline;
+// precision 1.
 TEST(Models, AHandMadeEventModelFindsTheFixturesEvents) {
   test::TempDir tmp;
   const auto r = test::RunCommand(
