@@ -2,7 +2,8 @@
 """Trains the depth regressor (paper §IV-D) on a dataset's events and exports it to ONNX for
 `avd-eval run --depth-model` (docs/models.md).
 
-  PYTHONPATH=scripts /usr/bin/python3 scripts/train-depth.py --dataset D --out models/depth.onnx --small
+  PYTHONPATH=scripts /usr/bin/python3 scripts/train-depth.py --dataset D \
+      --out models/depth.onnx --small
   ... --no-rgbf --out models/depth-no-rgbf.onnx      # the paper's "w/o RGB-F" ablation
 
 The audio window is anchored at T_video + t_hw (the event's own times; during training T_video
@@ -43,7 +44,8 @@ def loss_of(model, b, kind, delay_ce=0.0):
     loss = F.l1_loss(pred, target) if kind == "l1" else F.mse_loss(pred, target)
     if delay_ce > 0:
         delay = target / b["speed_of_sound_m_s"].reshape(-1, 1)
-        pos = (delay.reshape(-1) * contract.AUDIO_RATE + contract.DEPTH_PRE_SAMPLES) / contract.DEPTH_HOP
+        pos = (delay.reshape(-1) * contract.AUDIO_RATE + contract.DEPTH_PRE_SAMPLES) \
+            / contract.DEPTH_HOP
         bins = pos.long().clamp(0, model.length - 1)
         loss = loss + delay_ce * F.cross_entropy(model.last_logits, bins)
     return loss
@@ -69,7 +71,8 @@ def evaluate(model, dl, kind):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawTextHelpFormatter)
-    ap.add_argument("--dataset", required=True, help="an AVD dataset with events (built or augmented)")
+    ap.add_argument("--dataset", required=True,
+                    help="an AVD dataset with events (built or augmented)")
     ap.add_argument("--out", required=True, help="model.onnx (card and curve beside it)")
     ap.add_argument("--small", action="store_true", help="the CPU preset (minutes)")
     ap.add_argument("--no-rgbf", action="store_true", help="audio only (the paper's ablation)")
@@ -97,7 +100,8 @@ def main():
     for k in ("epochs", "batch", "lr", "width", "patience"):
         if getattr(a, k) is not None:
             cfg[k] = getattr(a, k)
-    cfg.update({"rgbf": not a.no_rgbf, "loss": a.loss, "delay_ce": a.delay_ce, "anchor_jitter_s": a.anchor_jitter_s,
+    cfg.update({"rgbf": not a.no_rgbf, "loss": a.loss, "delay_ce": a.delay_ce,
+                "anchor_jitter_s": a.anchor_jitter_s,
                 "t_hw_s": a.t_hw_s, "seed": a.seed, "preset": "small" if a.small else "full",
                 "max_steps": a.max_steps,
                 "early_stop": not a.no_early_stop})
@@ -108,7 +112,8 @@ def main():
         va = DepthDataset(a.dataset, "val", t_hw_s=a.t_hw_s)
     except (ValueError, FileNotFoundError):
         va = DepthDataset(a.dataset, "test", t_hw_s=a.t_hw_s)
-        print("train-depth: the val split has no events: val metrics (and early stopping) are the test split's", file=sys.stderr)
+        print("train-depth: the val split has no events: val metrics (and early stopping) are "
+              "the test split's", file=sys.stderr)
     print(f"train-depth: {len(tr)} train events, {len(va)} val events, config {cfg}")
     model = DepthNet(width=cfg["width"], rgbf=cfg["rgbf"])
     dl_tr = train.loader(tr, cfg["batch"], True, a.workers, a.seed)

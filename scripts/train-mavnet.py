@@ -113,7 +113,8 @@ def main():
     for k in ("epochs", "batch", "lr", "width", "patience"):
         if getattr(a, k) is not None:
             cfg[k] = getattr(a, k)
-    cfg.update({"lambda": a.lam, "mask_pos_weight": a.mask_pos_weight, "seed": a.seed, "preset": "small" if a.small else "full",
+    cfg.update({"lambda": a.lam, "mask_pos_weight": a.mask_pos_weight, "seed": a.seed,
+                "preset": "small" if a.small else "full",
                 "max_steps": a.max_steps,
                 "early_stop": not a.no_early_stop, "max_pairs": a.max_pairs})
     train.outputs_for(a.out)
@@ -122,7 +123,8 @@ def main():
     va = PairsDataset(a.pairs, a.dataset, "val", transform=to_inputs, frames_wanted=last_two)
     if len(va) == 0:
         va = PairsDataset(a.pairs, a.dataset, "test", transform=to_inputs, frames_wanted=last_two)
-        print("train-mavnet: the val split has no pairs: val metrics (and early stopping) are the test split's", file=sys.stderr)
+        print("train-mavnet: the val split has no pairs: val metrics (and early stopping) are "
+              "the test split's", file=sys.stderr)
     if len(tr) == 0:
         sys.exit(f"train-mavnet: {a.pairs}: no train pairs")
     train_set = tr
@@ -133,7 +135,8 @@ def main():
     dl_tr = train.loader(train_set, cfg["batch"], True, a.workers, a.seed)
     dl_va = train.loader(va, cfg["batch"], False, a.workers, a.seed)
     res = train.fit(model, dl_tr, dl_va, lambda m, b: loss_of(m, b, a.lam, a.mask_pos_weight)[0],
-                    lambda m, dl: evaluate(m, dl, a.lam, a.mask_pos_weight), cfg["epochs"], cfg["lr"],
+                    lambda m, dl: evaluate(m, dl, a.lam, a.mask_pos_weight),
+                    cfg["epochs"], cfg["lr"],
                     cfg["patience"], max_steps=a.max_steps,
                     early_stop=not a.no_early_stop)
     onnx_path, _, png = train.outputs_for(a.out)

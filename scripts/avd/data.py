@@ -114,7 +114,8 @@ class PairsDataset(Dataset):
     the dataset it was made from: only the pair's frames and audio window are read.
 
     keys: frames uint8 [F, H, W, 3] RGB (F = the pairs' --frames, 20; consecutive, or every
-    frame_step-th; or the frames_wanted); masks uint8 [F, H, W] (1 where the pair's object, `mask_label`, is; 0
+    frame_step-th; or the frames_wanted); masks uint8 [F, H, W] (1 where the pair's object,
+    `mask_label`, is; 0
     elsewhere); audio float32 [L] (L = 3200 at 48 kHz, 66.7 ms: raw samples); label float32 []
     (1: the window holds the onset of the shown object's impact); onset_offset int64 [] (the
     onset's sample in the window, -1 for negatives); frame_interval_s float64 [] (mean PTS step

@@ -96,7 +96,8 @@ class DepthNet(nn.Module):
         w = width
         n = contract.DEPTH_AUDIO_SAMPLES
         hop = contract.DEPTH_HOP
-        # kernel 4 hops, stride 1 hop, padding 1.5 hops: 12288 samples -> 1536 bins, bin j centred on
+        # kernel 4 hops, stride 1 hop, padding 1.5 hops: 12288 samples -> 1536 bins, bin j
+        # centred on
         # sample j·hop + hop/2
         self.audio = nn.Conv2d(1, w, (1, 4 * hop), (1, hop), (0, 3 * hop // 2))
         self.r1, self.r2 = Res(w), Res(w)
