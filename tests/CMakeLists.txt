@@ -144,7 +144,7 @@ add_test(NAME fixture_models_tiny
                  ${AVD_FIXTURES}/augment20-delta ${AVD_FIXTURE_DATASET} ${AVD_FIXTURES}/models-tiny)
 set_tests_properties(fixture_models_tiny PROPERTIES FIXTURES_SETUP models_tiny
                      FIXTURES_REQUIRED "pairs20;dataset20" TIMEOUT ${AVD_TEST_TIMEOUT})
-avd_add_test(models_tests SOURCES models/models_test.cc DEPS avd_pipeline avd_dataset avd_core
+avd_add_test(models_tests SOURCES models/models_test.cc DEPS avd_pipeline avd_dataset avd_eval avd_core
              PROPERTIES FIXTURES_REQUIRED models_tiny ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(models_tests avd-eval)
 add_test(NAME models_python_loaders

@@ -12,6 +12,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/dataset/reader.h"
+#include "libavd/eval/runner.h"
 #include "support/test_support.h"
 
 namespace avd::pipeline {
@@ -109,14 +110,7 @@ TEST(Models, CppBuildsTheInputsThePythonLoadersBuild) {
     for (const json& item : m["items"]) {
       const dataset::SplitReader rd(m["dataset"].get<std::string>(), item["split"]);
       const dataset::SequenceData s = rd.Read(item["sequence"], true, false);
-      Sequence seq;
-      seq.id = s.id;
-      seq.frames = s.frames_rgb;
-      seq.pts_s = s.pts_s;
-      seq.audio = s.audio;
-      seq.audio_rate = s.audio_rate;
-      seq.audio_t0_s = s.audio_t0_s;
-      seq.temperature_c = s.attrs.value("temperature_c", 20.0);
+      const Sequence seq = eval::ToPipelineSequence(s);  // as avd-eval run builds it
       DepthInput d;
       d.t_video_s = item["t_video_s"];
       d.t_hw_s = item["t_hw_s"];
@@ -207,14 +201,7 @@ TEST(Models, AvdEvalScoresEachModelBesideThePipeline) {
     if (p["method"] != "fbdepth+depth:depth") continue;
     const dataset::SplitReader rd(data, "train");
     const dataset::SequenceData s = rd.Read(p["sequence"], true, false);
-    Sequence seq;
-    seq.id = s.id;
-    seq.frames = s.frames_rgb;
-    seq.pts_s = s.pts_s;
-    seq.audio = s.audio;
-    seq.audio_rate = s.audio_rate;
-    seq.audio_t0_s = s.audio_t0_s;
-    seq.temperature_c = s.attrs.value("temperature_c", 20.0);
+    const Sequence seq = eval::ToPipelineSequence(s);  // as avd-eval run builds it
     const auto& b = p["bbox"];
     const DepthOutput d = depth.Run(
         seq, {p["t_video_s"], p["t_hw_s"], p["frame_e"], cv::Rect(b[0], b[1], b[2], b[3])});
