@@ -18,6 +18,9 @@ endif()
 
 option(AVD_WERROR "Treat compiler warnings as errors" ON)
 option(AVD_BUILD_TESTS "Build the tests" ON)
+# The benchmarks (bench/) time the optimised build; no test runs them, so the sanitizer and fuzz
+# builds leave them out (scripts/test.sh --sanitize, scripts/fuzz.sh).
+option(AVD_BUILD_BENCH "Build the benchmark tools of bench/" ON)
 # AVD_SANITIZE: empty/OFF, or the sanitizers for -fsanitize= ("address,undefined", the CI's
 # scripts/test.sh --sanitize; ON means the same).
 set(AVD_SANITIZE "" CACHE STRING "Sanitizers for the whole build, e.g. address,undefined (ON = address,undefined)")
@@ -43,7 +46,9 @@ find_package(CLI11 2.1 CONFIG REQUIRED)
 add_subdirectory(libavd)
 avd_sanitizer_source_quirks()
 add_subdirectory(tools)
-add_subdirectory(bench)
+if(AVD_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
 avd_install_package()
 
 if(AVD_BUILD_TESTS)

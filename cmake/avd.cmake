@@ -46,6 +46,11 @@ endfunction()
 if(AVD_SANITIZE AND AVD_FUZZ)
   message(FATAL_ERROR "AVD_SANITIZE and AVD_FUZZ are separate builds; pick one")
 endif()
+# Sanitizer and fuzz builds are for finding bugs, not for speed: -O1 with line tables only (-g1,
+# enough for the file:line of every frame in a report) halves GCC's compile time against
+# RelWithDebInfo's -O2 -g (cli/parse.cc under ASan+UBSan: 30 s -> 15 s; core/json.cc: 67 s ->
+# 35 s), which is most of the CI's sanitizer stage. Given after the build type's flags, so they win.
+set(AVD_CHECK_BUILD_FLAGS -O1 -g1)
 if(AVD_SANITIZE)
   # -fno-sanitize-recover: undefined behaviour aborts the test instead of printing and passing.
   # Two UBSan checks stay off: vptr (dynamic type of every polymorphic access) and object-size
@@ -63,7 +68,7 @@ if(AVD_SANITIZE)
   if(AVD_SANITIZERS MATCHES "undefined")
     list(APPEND AVD_SANITIZE_FLAGS -fno-sanitize=vptr,object-size -fno-sanitize-recover=undefined)
   endif()
-  add_compile_options(${AVD_SANITIZE_FLAGS} -fno-omit-frame-pointer)
+  add_compile_options(${AVD_SANITIZE_FLAGS} -fno-omit-frame-pointer ${AVD_CHECK_BUILD_FLAGS})
   add_link_options(${AVD_SANITIZE_FLAGS})
 endif()
 if(AVD_FUZZ)
@@ -73,7 +78,7 @@ if(AVD_FUZZ)
   # Library code gets the coverage hooks but not libFuzzer's main(); the fuzz targets link
   # -fsanitize=fuzzer themselves (tests/fuzz/CMakeLists.txt).
   add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
-                      -fno-omit-frame-pointer)
+                      -fno-omit-frame-pointer ${AVD_CHECK_BUILD_FLAGS})
   add_link_options(-fsanitize=address,undefined)
 endif()
 

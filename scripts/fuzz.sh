@@ -23,7 +23,7 @@ build() {
   mkdir -p "$BUILD/logs"
   if [ ! -f "$BUILD/build.ninja" ] &&
      ! CC=clang-14 CXX=clang++-14 cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo \
-         -DAVD_FUZZ=ON -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON >"$BUILD/logs/configure.log" 2>&1; then
+         -DAVD_FUZZ=ON -DAVD_WERROR=ON -DAVD_BUILD_TESTS=ON -DAVD_BUILD_BENCH=OFF >"$BUILD/logs/configure.log" 2>&1; then
     tail -n 40 "$BUILD/logs/configure.log" >&2
     exit 1
   fi

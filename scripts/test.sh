@@ -20,7 +20,7 @@ else
   BUILD=${BUILD:-build-asan}
   # GCC, as the normal build; AVD_SANITIZE adds -fsanitize=address,undefined everywhere.
   CC=gcc CXX=g++ cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=RelWithDebInfo -DAVD_WERROR=ON \
-    -DAVD_BUILD_TESTS=ON -DAVD_SANITIZE=address,undefined
+    -DAVD_BUILD_TESTS=ON -DAVD_BUILD_BENCH=OFF -DAVD_SANITIZE=address,undefined
   # Stop at the first report of either sanitizer, with its stack; leaks fail the test too.
   # The CLI tests run the real (sanitized) tools as children, which inherit these.
   export ASAN_OPTIONS=${ASAN_OPTIONS:-halt_on_error=1:detect_leaks=1:check_initialization_order=1:strict_init_order=1:detect_stack_use_after_return=0}
@@ -29,4 +29,9 @@ else
 fi
 ninja -C "$BUILD" -j"$JOBS"
 cd "$BUILD"
-ctest --output-on-failure -j"$JOBS"
+if [ "$SANITIZE" -eq 0 ]; then
+  ctest --output-on-failure -j"$JOBS"
+else
+  # Python-only checks have nothing for the sanitizers to watch; the plain run has them.
+  ctest --output-on-failure -j"$JOBS" -LE python-only
+fi

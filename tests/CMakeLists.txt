@@ -151,3 +151,7 @@ add_test(NAME models_python_loaders
          COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/models/check_loaders.py ${AVD_FIXTURES})
 set_tests_properties(models_python_loaders PROPERTIES FIXTURES_REQUIRED "models_tiny;augment20;pairs20;dataset20"
                      TIMEOUT ${AVD_TEST_TIMEOUT})
+# Checks that run Python only (no C++ of ours runs in them; the fixtures they read are made by
+# the tools in fixture tests): the sanitizer suite skips them (scripts/test.sh --sanitize).
+set_tests_properties(robustness_doc layers augment_h5py_composite models_python_loaders
+                     PROPERTIES LABELS python-only)
