@@ -7,13 +7,29 @@
 #
 #   scripts/bench-accuracy.sh [OUT_DIR]        (default build/bench/accuracy)
 #   CLIPS=160 SEED=23 scripts/bench-accuracy.sh  (the session; about 10 min on 2 cores)
+#   scripts/bench-accuracy.sh --impacts [OUT_DIR]  the same with recorded impact sounds
+#     (avd-synth --impacts, IMPACTS=data/impacts by default; OUT_DIR build/bench/accuracy-impacts)
+#     and the onset per material for each half of the bank (files at even and odd places in
+#     name order), median target 0.3 ms and p90 1.0 ms; the modal targets are printed as info
 #
 # The report lands in OUT_DIR/report (report.md, report.json, events.csv, predictions.jsonl);
 # scripts/plot-report.py OUT_DIR/report/report.json draws its figures.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
-OUT=${1:-$BUILD/bench/accuracy}
+MODE=modal
+if [ "${1:-}" = "--impacts" ]; then
+  MODE=impacts
+  shift
+fi
+IMPACTS=${IMPACTS:-data/impacts}
+if [ "$MODE" = impacts ]; then
+  OUT=${1:-$BUILD/bench/accuracy-impacts}
+  SYNTH_EXTRA=(--impacts "$IMPACTS")
+else
+  OUT=${1:-$BUILD/bench/accuracy}
+  SYNTH_EXTRA=()
+fi
 CLIPS=${CLIPS:-160}
 SEED=${SEED:-23}
 if [ ! -x "$BUILD/bin/avd-eval" ] || [ ! -x "$BUILD/bin/avd-synth" ] || [ ! -x "$BUILD/bin/avd-build" ]; then
@@ -25,7 +41,7 @@ SESSION="$OUT/session-$CLIPS-$SEED"
 DATASET="$OUT/avd-$CLIPS-$SEED"
 if [ ! -f "$SESSION/session.json" ]; then
   echo "== avd-synth: $CLIPS clips, seed $SEED"
-  "$BUILD/bin/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force
+  "$BUILD/bin/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force "${SYNTH_EXTRA[@]}"
 fi
 echo '{"split": {"train": 0.4, "val": 0, "test": 0.6}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
 if [ ! -f "$DATASET/dataset.json" ]; then
@@ -38,9 +54,9 @@ echo "== avd-eval calibrate (train)"
 echo "== avd-eval run (test)"
 "$BUILD/bin/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" \
   --fps 30,60,120,240 --interp flow,centroid,center,bbox,none --report "$OUT/report" >/dev/null
-/usr/bin/python3 - "$OUT" "$DATASET" "$SESSION" "$BUILD/bin/avd-eval" <<'PYEOF'
-import json, os, subprocess, sys, time
-out, dataset, session, tool = sys.argv[1:5]
+/usr/bin/python3 - "$OUT" "$DATASET" "$SESSION" "$BUILD/bin/avd-eval" "$MODE" <<'PYEOF'
+import csv, json, os, statistics, subprocess, sys, time
+out, dataset, session, tool, mode = sys.argv[1:6]
 rep = json.load(open(os.path.join(out, "report", "report.json")))
 def group(fps, interp):
     for g in rep["groups"]:
@@ -48,22 +64,49 @@ def group(fps, interp):
             return g
     raise SystemExit(f"no group {fps} fps {interp} in the report")
 rows = []
-def check(what, value, target, better="lower", unit=""):
+def check(what, value, target, better="lower", unit="", info=False):
     ok = value is not None and (value <= target if better == "lower" else value >= target)
+    verdict = "PASS" if ok else ("info" if info else "FAIL")
     rows.append((what, "n/a" if value is None else f"{value:.3f}{unit}", f"{'<=' if better == 'lower' else '>='} {target}{unit}",
-                 "PASS" if ok else "FAIL"))
+                 verdict))
+if mode == "impacts":
+    # Recorded sounds: the onset per material for each half of the bank (events.csv, 240 fps
+    # flow, matched events with a heard sound), against each event's sound_file in truth.json.
+    truth = json.load(open(os.path.join(session, "truth.json")))
+    files = sorted(f["file"] for f in truth["impacts"]["files"])
+    half_of = {f: ("even" if i % 2 == 0 else "odd") for i, f in enumerate(files)}
+    sound = {(c["id"], e["index"]): e.get("sound_file") for c in truth["clips"] for e in c["events"]}
+    errs = {}
+    for r in csv.DictReader(open(os.path.join(out, "report", "events.csv"))):
+        if (r["method"], r["fps"], r["interp"]) != ("fbdepth", "240", "flow") or r["audio_err_ms"] in ("", "nan"):
+            continue
+        f = sound.get((r["sequence"].split(".")[-1], int(r["event"])))
+        if f is None:
+            continue
+        errs.setdefault((half_of[f], r["material"]), []).append(abs(float(r["audio_err_ms"])))
+        errs.setdefault(("file", f), []).append(abs(float(r["audio_err_ms"])))
+    def q(v, p):
+        v = sorted(v)
+        return v[int(p * (len(v) - 1))]
+    for (half, key), v in sorted(errs.items()):
+        if half == "file":
+            rows.append((f"onset |err| {key} (n={len(v)})", f"{q(v, 0.5):.3f} / {q(v, 0.9):.3f} ms", "median / p90", "info"))
+            continue
+        check(f"onset median |err| {half} half, {key} (n={len(v)})", q(v, 0.5), 0.3, unit=" ms")
+        check(f"onset p90 |err| {half} half, {key} (n={len(v)})", q(v, 0.9), 1.0, unit=" ms")
+info = mode == "impacts"  # the modal targets, printed for the recorded sounds as information
 for fps, target in ((240, 0.5), (60, 1.0), (30, 2.0)):
-    check(f"contact time median |err| at {fps} fps (flow)", group(fps, "flow")["temporal"]["video_ms"]["median_abs_ms"], target, unit=" ms")
-check("audio onset median |err| (240 fps run)", group(240, "flow")["temporal"]["audio_ms"]["median_abs_ms"], 0.1, unit=" ms")
+    check(f"contact time median |err| at {fps} fps (flow)", group(fps, "flow")["temporal"]["video_ms"]["median_abs_ms"], target, unit=" ms", info=info)
+check("audio onset median |err| (240 fps run)", group(240, "flow")["temporal"]["audio_ms"]["median_abs_ms"], 0.1, unit=" ms", info=info)
 g = group(240, "flow")
-check("AbsRel all, 240 fps flow", 100 * g["depth"]["all"]["abs_rel"], 2.0, unit=" %")
-check("AbsRel far, 240 fps flow", 100 * g["depth"]["far"]["abs_rel"], 1.5, unit=" %")
-check("event recall, 240 fps flow", 100 * g["events"]["recall"], 95.0, "higher", " %")
-check("event precision, 240 fps flow", 100 * g["events"]["precision"], 98.0, "higher", " %")
+check("AbsRel all, 240 fps flow", 100 * g["depth"]["all"]["abs_rel"], 2.0, unit=" %", info=info)
+check("AbsRel far, 240 fps flow", 100 * g["depth"]["far"]["abs_rel"], 1.5, unit=" %", info=info)
+check("event recall, 240 fps flow", 100 * g["events"]["recall"], 95.0, "higher", " %", info=info)
+check("event precision, 240 fps flow", 100 * g["events"]["precision"], 98.0, "higher", " %", info=info)
 abl = {i: 100 * group(240, i)["depth"]["all"]["abs_rel"] for i in ("none", "center", "bbox", "flow")}
 order = abl["none"] > abl["center"] > abl["bbox"] > abl["flow"]
 rows.append(("ablation AbsRel none > center > bbox > flow", " > ".join(f"{abl[i]:.2f}" for i in ("none", "center", "bbox", "flow")),
-             "paper's order", "PASS" if order else "FAIL"))
+             "paper's order", "PASS" if order else ("info" if info else "FAIL")))
 n_scored = g["events"]["scorable"]
 bins = {b: g["depth"][b]["n"] for b in rep["bin_names"]}
 mats = sorted(g["materials"])
@@ -86,7 +129,7 @@ t0 = time.monotonic()
 for c in clips:
     subprocess.run([tool, "-q", "clip", c, "--calibration", calib, "--json"], check=True, stdout=subprocess.DEVNULL)
 t_clip = time.monotonic() - t0
-check("speed: avd-eval run 240 fps / ffmpeg decode", t_run / t_ff, 2.0, unit="x")
+check("speed: avd-eval run 240 fps / ffmpeg decode", t_run / t_ff, 2.0, unit="x", info=info)
 rows.append(("speed: avd-eval clip (decode + pipeline) / ffmpeg decode", f"{t_clip / t_ff:.2f}x", "(info)", ""))
 
 print()

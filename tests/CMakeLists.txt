@@ -89,7 +89,7 @@ foreach(codec aac float)
                    --duration-s 1.2 --audio ${codec} --config ${CMAKE_CURRENT_SOURCE_DIR}/data/synth-clean.json --force)
   set_tests_properties(fixture_synth_clean_${codec} PROPERTIES FIXTURES_SETUP synthclean TIMEOUT 120)
 endforeach()
-avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth/render_test.cc
+avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth/impact_bank_test.cc synth/render_test.cc
                           synth/sensors_test.cc synth/session_test.cc
              DEPS avd_synth opencv_imgproc
              PROPERTIES FIXTURES_REQUIRED synthclean ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})

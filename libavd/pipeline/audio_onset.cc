@@ -184,6 +184,12 @@ void OnsetOptions::Check() const {
   CheckOption(whiten_order >= 0 && whiten_order <= 256 && whiten_fallback_order >= 0 &&
                   whiten_fallback_order <= 256 && in(whiten_fit_ms, 1, 10000),
               kComponent, "whitening orders must lie in [0, 256] and whiten_fit_ms in [1, 10000]");
+  CheckOption(in(arrival_window_ms, 0.05, 100) && in(arrival_back_ms, 0, 1000) &&
+                  in(arrival_gap_ms, 0, 100) && in(arrival_margin_db, -60, 60) &&
+                  in(arrival_bg_percentile, 50, 100) && in(arrival_step_db, 0, kNoBound),
+              kComponent,
+              "arrival_* out of range (window (0, 100] ms, back [0, 1000] ms, gap [0, 100] ms, "
+              "margin [-60, 60] dB, percentile [50, 100])");
   CheckOption(in(band_z, 0, kNoBound) && in(band_lowest_hz, 20, 20000), kComponent,
               "band_z must be finite and >= 0 and band_lowest_hz lie in [20, 20000]");
 }
@@ -568,6 +574,49 @@ int64_t PastPreEcho(const Aic& aic, int64_t pick, int64_t m, int rate, double pr
   }
   return pick;
 }
+// The first arrival before `pick` (sample of s.y): back from it while arrival-window frames stay
+// over the background's high percentile level by the margin (short dips allowed), then the AIC
+// split in the span where the sound emerged. `pick` itself when nothing earlier stands out.
+int64_t FirstArrival(const OnsetSignal& s, int64_t pick, int64_t excursion_start) {
+  const OnsetOptions& o = s.o;
+  const int win = std::max(4, static_cast<int>(std::lround(o.arrival_window_ms * 1e-3 * s.rate)));
+  const int hop = std::max(1, win / 4);
+  auto level_db = [&](int64_t a) { return 10 * std::log10(s.Energy(a, win)); };
+  // The background: frames over the span before the excursion began (its own rise excluded).
+  std::vector<double> past;
+  PastLevels(level_db, excursion_start, s.gap, s.pre, win, &past);
+  if (past.size() < 8) return pick;
+  // A sharp step at the pick (the frame after it this much over the frame before) is an onset
+  // already: what lies before it is AAC's pre-echo, flat and far under the transient, not a
+  // lead-in (real attacks build up in steps of a few dB per half millisecond).
+  if (pick - win >= 0 && pick + win <= s.size() &&
+      level_db(pick) - level_db(pick - win) >= o.arrival_step_db)
+    return pick;
+  const double bar_db = Percentile(past, o.arrival_bg_percentile) + o.arrival_margin_db;
+  const int64_t floor_i = std::max<int64_t>(
+      {int64_t{0}, pick - static_cast<int64_t>(o.arrival_back_ms * 1e-3 * s.rate),
+       excursion_start - static_cast<int64_t>(o.arrival_back_ms * 1e-3 * s.rate)});
+  const int64_t gap = static_cast<int64_t>(o.arrival_gap_ms * 1e-3 * s.rate);
+  // The frame ending at the pick is where the sound already is; go back from there.
+  int64_t earliest = -1;
+  for (int64_t a = pick - win; a >= floor_i; a -= hop) {
+    if (level_db(a) >= bar_db) {
+      earliest = a;
+    } else if (earliest < 0 || earliest - a > gap) {
+      break;
+    }
+  }
+  if (earliest < 0) return pick;
+  // To the sample: the AIC split of [earliest - win, earliest + 2 win), where noise turns into
+  // the sound's first arrival (also when that is less than a frame before the pick: a gradual
+  // rise pulls the first split late).
+  const int64_t lo = std::max<int64_t>(0, earliest - win);
+  const int64_t hi = std::min<int64_t>(s.size(), earliest + 2 * win);
+  if (hi - lo < kMinAicSpan) return pick;
+  const Aic aic(s.y, lo, hi - lo);
+  const int64_t split = aic.Split(0, hi - lo);
+  return split < 0 ? pick : std::min(pick, lo + split);
+}
 }  // namespace
 
 // Paper §IV-B: the audio time of the impact, in four steps: excursions over the background
@@ -599,7 +648,9 @@ Onset OnsetDetector::DetectWith(const std::vector<float>& audio, int rate, doubl
   int64_t pick = aic.Split(0, m);
   if (pick < 0) return best;
   pick = PastPreEcho(aic, pick, m, rate, o_.pre_echo_db);
-  best.t_s = t0 + static_cast<double>(s.b + lo + pick) / rate;
+  int64_t at = lo + pick;  // sample of s.part
+  if (o_.first_arrival && same_filter) at = FirstArrival(s, at, first->start);
+  best.t_s = t0 + static_cast<double>(s.b + at) / rate;
   best.strength_db = first->over_bg_db;
   // From the margin over the bar: every excursion that crossed it is heard (confidence > 0).
   best.confidence = std::clamp(

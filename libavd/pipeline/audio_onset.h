@@ -44,6 +44,19 @@ struct OnsetOptions {
   // Last try when nothing is heard: octave bands from band_lowest_hz up, each window's level
   // against its own octave's past (median, MAD); band_z spreads over it is a sound (0: off).
   // Measured on 700 windows of 50 ms of synthetic ambient noise: 0.3 % cross 9, 0.7 % cross 8.
+  // First arrival: a real knock's first sound is tens of dB under its peak and takes 0.1-10 ms
+  // and more to build up (recorded impacts, docs/pipeline.md "Onsets on real attacks"), so the
+  // AIC split finds the energy rise, not the arrival. From the pick, walk back while the level
+  // of arrival_window_ms frames stays arrival_margin_db over the background's
+  // arrival_bg_percentile level (dips of up to arrival_gap_ms allowed), at most arrival_back_ms;
+  // the onset is then split again by AIC where that sound emerges. false: the pick as it was.
+  bool first_arrival = true;
+  double arrival_window_ms = 0.5;
+  double arrival_back_ms = 20;
+  double arrival_gap_ms = 0.75;
+  double arrival_margin_db = 3;
+  double arrival_bg_percentile = 98;
+  double arrival_step_db = 10;  // a step this sharp at the pick is the onset (past a pre-echo)
   double band_z = 9;
   double band_lowest_hz = 600;
   double band_window_ms = 6;

@@ -111,7 +111,45 @@ double ImpactPeak(const ImpactParams& p) {
          std::max(p.range_m, 0.1);
 }
 
+namespace {
+// The last steps of every impact: air absorption, the level it has at its range (ImpactPeak), and
+// the sum into `out` from sample i0 (y[0] is out[i0]; what falls outside out is dropped).
+double Place(const ImpactParams& p, int rate_hz, int64_t i0, std::vector<double> y,
+             std::vector<float>* out) {
+  if (p.air_absorption) OnePoleLowpass(&y, AirCutoffHz(p.range_m), rate_hz);
+  double peak = 0;
+  for (double v : y) peak = std::max(peak, std::abs(v));
+  if (peak <= 0) return 0.0;
+  const double gain = ImpactPeak(p) / peak;
+  const int64_t begin = std::max<int64_t>(i0, 0);
+  const int64_t end =
+      std::min<int64_t>(i0 + static_cast<int64_t>(y.size()), static_cast<int64_t>(out->size()));
+  for (int64_t i = begin; i < end; ++i) {
+    (*out)[static_cast<size_t>(i)] += static_cast<float>(gain * y[static_cast<size_t>(i - i0)]);
+  }
+  return ImpactPeak(p);
+}
+
+// A recording, its onset sample at the arrival time (sub-sample exact, band-limited), from a
+// little before its first sample (the resampling kernel's reach) to its end.
+double AddRecordedImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out) {
+  const RecordedImpact& r = *p.recording;
+  constexpr int64_t kLeadSamples = 64;  // over the kernel's half-width at any rate ratio here
+  const double t_start = p.t_arrival_s - r.onset_s;
+  const int64_t i0 = static_cast<int64_t>(std::floor((t_start - t0_s) * rate_hz)) - kLeadSamples;
+  const auto len =
+      static_cast<int64_t>(std::ceil(static_cast<double>(r.samples.size()) / r.rate_hz * rate_hz)) +
+      2 * kLeadSamples;
+  const int64_t n = static_cast<int64_t>(out->size());
+  if (i0 >= n || i0 + len <= 0) return 0.0;
+  std::vector<double> y(static_cast<size_t>(len), 0.0);
+  AddRecording(r, 1.0, p.t_arrival_s, rate_hz, t0_s + static_cast<double>(i0) / rate_hz, &y);
+  return Place(p, rate_hz, i0, std::move(y), out);
+}
+}  // namespace
+
 double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out) {
+  if (p.recording) return AddRecordedImpact(p, rate_hz, t0_s, out);
   const MaterialSpec& m = *p.material;
   const double freq_scale = 0.1 / std::max(p.size_m, 0.02);
   double longest = 0;
@@ -150,20 +188,17 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
     return pk;
   };
   const double pm = peak_of(modal), pc = peak_of(click);
+  // The realism option: a slower attack, rising over attack_contacts contact durations.
+  const double rise_s = p.attack_contacts * m.contact_s;
   std::vector<double> y(modal.size(), 0.0);
   for (size_t k = 0; k < y.size(); ++k) {
     y[k] =
         (pm > 0 ? (1.0 - m.click) * modal[k] / pm : 0.0) + (pc > 0 ? m.click * click[k] / pc : 0.0);
+    const double tau =
+        (static_cast<double>(i0 + static_cast<int64_t>(k)) / rate_hz + t0_s) - p.t_arrival_s;
+    if (rise_s > 0 && tau < rise_s) y[k] *= 0.5 - 0.5 * std::cos(kPi * std::max(tau, 0.0) / rise_s);
   }
-  if (p.air_absorption) OnePoleLowpass(&y, AirCutoffHz(p.range_m), rate_hz);
-  double peak = 0;
-  for (double v : y) peak = std::max(peak, std::abs(v));
-  if (peak <= 0) return 0.0;
-  const double gain = ImpactPeak(p) / peak;
-  for (int64_t i = begin; i < end; ++i) {
-    (*out)[static_cast<size_t>(i)] += static_cast<float>(gain * y[static_cast<size_t>(i - i0)]);
-  }
-  return ImpactPeak(p);
+  return Place(p, rate_hz, i0, std::move(y), out);
 }
 
 std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options) {
@@ -179,6 +214,9 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
     ip.t_arrival_s = e.t_sound_s;
     ip.air_absorption = options.air_absorption;
     ip.seed = e.sound_seed = rng.Next() >> 11;  // 53 bits: exact in any JSON reader
+    ip.attack_contacts = options.modal_attack_contacts;
+    if (e.recording >= 0 && options.impacts != nullptr)
+      ip.recording = &options.impacts->recordings()[static_cast<size_t>(e.recording)];
     e.peak_level = AddImpact(ip, options.rate_hz, 0.0, &sound);
   }
   if (options.distractors) {

@@ -8,6 +8,7 @@
 #include <vector>
 
 #include "libavd/synth/catalogue.h"
+#include "libavd/synth/impact_bank.h"
 #include "libavd/synth/scene.h"
 
 namespace avd::synth {
@@ -20,13 +21,19 @@ struct ImpactParams {
   double t_arrival_s = 0.0;  // audio clock: the first instant of sound
   bool air_absorption = true;
   uint64_t seed = 1;  // the contact noise
+  // Modal sounds: a raised-cosine rise over this many contact durations (0: the pulse alone).
+  double attack_contacts = 0;
+  // A recording instead of the modal synthesis: its onset sample lands at t_arrival_s.
+  const RecordedImpact* recording = nullptr;
 };
 
 // Peak amplitude the impact has at `range_m` (1/r from its level at 1 m).
 double ImpactPeak(const ImpactParams& p);
 
-// Adds the impact to `out` (mono at `rate_hz`, out[0] at time t0_s). Nothing is added before
-// t_arrival_s: the first non-zero sample is the first one at or after it. Returns the peak added.
+// Adds the impact to `out` (mono at `rate_hz`, out[0] at time t0_s). Modal: nothing is added
+// before t_arrival_s, the first non-zero sample is the first one at or after it. Recorded: the
+// recording's onset sample (its onset truth) lands at t_arrival_s, its quieter lead-in before.
+// Returns the peak added.
 double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<float>* out);
 
 struct ClipAudioOptions {
@@ -35,6 +42,8 @@ struct ClipAudioOptions {
   bool distractors = true;  // the plan's distracting transients
   bool reverb = true;       // when the plan asks for it
   bool air_absorption = true;
+  const ImpactBank* impacts = nullptr;  // the recordings events draw from (EventTruth::recording)
+  double modal_attack_contacts = 0;
 };
 
 // The whole soundtrack of a clip (audio clock from 0), with each event's recorded peak level

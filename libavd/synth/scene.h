@@ -62,6 +62,7 @@ struct EventTruth {
   int frame_s = -1;         // first frame after it
   double peak_level = 0;    // peak amplitude of its sound as recorded
   uint64_t sound_seed = 0;  // the seed of its contact noise (ImpactParams::seed), drawn at render
+  int recording = -1;       // the bank's recording it sounds like (-1: modal synthesis)
 };
 
 struct ClipPlan {

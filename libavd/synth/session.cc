@@ -295,6 +295,20 @@ SessionPlan PlanSession(const SynthOptions& o) {
                                   anchor_of[static_cast<size_t>(i)], o, plan,
                                   rng.Fork(1000 + static_cast<uint64_t>(i))));
   }
+  if (!o.impacts_dir.empty()) {
+    ImpactBankOptions bo;
+    bo.dir = o.impacts_dir;
+    bo.by_material = o.impacts_map;
+    bo.onset_frac = o.impact_onset_frac;
+    plan.impacts = std::make_shared<const ImpactBank>(ImpactBank::Load(bo));
+    // A stream of its own: every other draw is the modal session's, so the same seed gives the
+    // same scene, throws and noise with either sound.
+    Rng draws = rng.Fork(0x1A7AC7ULL);
+    for (ClipPlan& c : plan.clips) {
+      for (EventTruth& e : c.events)
+        e.recording = static_cast<int>(plan.impacts->Draw(c.material->name, draws.Next()));
+    }
+  }
   return plan;
 }
 
@@ -367,7 +381,8 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
     frames.push_back(std::move(fr));
   }
   const std::vector<float> audio =
-      RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true});
+      RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true,
+                                             plan.impacts.get(), o.modal_attack_contacts});
   writer.WriteAudio(audio);
   writer.Finish();
   out.masks = {{"format", "avd-masks"},
@@ -401,7 +416,8 @@ json CameraJson(const Camera& c) {
 
 namespace {
 // The events of one clip in truth.json (docs/synth.md), with whether each can be heard.
-json TruthEventsJson(const SynthOptions& o, const ClipPlan& c, const ClipOutput& co) {
+json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipPlan& c,
+                     const ClipOutput& co) {
   json events = json::array();
   for (size_t k = 0; k < c.events.size(); ++k) {
     const EventTruth& e = c.events[k];
@@ -419,6 +435,10 @@ json TruthEventsJson(const SynthOptions& o, const ClipPlan& c, const ClipOutput&
                {"t_frame_s_s", c.FramePts(static_cast<size_t>(e.frame_s))},
                {"sound_peak", e.peak_level},
                {"sound_seed", e.sound_seed}};
+    if (e.recording >= 0) {
+      const RecordedImpact& r = plan.impacts->recordings()[static_cast<size_t>(e.recording)];
+      ev["sound_file"] = r.name;
+    }
     // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
     // real contacts, but no method can time their sound; scores keep them apart.
     // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
@@ -484,7 +504,7 @@ json TruthClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPla
           {"reverb", c.reverb},
           {"distractors", {{"visual", visual}, {"sounds", sounds}}},
           {"masks_file", "truth/" + c.id + "_masks.json"},
-          {"events", TruthEventsJson(o, c, co)}};
+          {"events", TruthEventsJson(o, plan, c, co)}};
 }
 
 // session.json: what a person writes after a day of recording (design §4).
@@ -528,6 +548,23 @@ json SessionJson(const SynthOptions& o, const SessionPlan& plan,
 }
 
 // truth.json: the generator, its conventions, the session's t_hw, the anchors, every clip.
+// Where the impact sounds came from: the modal synthesis, or the recordings with their hashes and
+// onset truths (each event's sound_file names one).
+json ImpactsJson(const SynthOptions& o, const SessionPlan& plan) {
+  if (!plan.impacts) return {{"source", "modal"}, {"attack_contacts", o.modal_attack_contacts}};
+  json files = json::array();
+  for (const RecordedImpact& r : plan.impacts->recordings()) {
+    files.push_back({{"file", r.name},
+                     {"sha256", r.sha256},
+                     {"sample_rate_hz", r.rate_hz},
+                     {"onset_in_file_s", r.onset_s}});
+  }
+  return {{"source", "recordings"},
+          {"dir", o.impacts_dir},
+          {"onset_rule", StrCat("first sample over ", o.impact_onset_frac, " of the peak")},
+          {"files", std::move(files)}};
+}
+
 json TruthJson(const SynthOptions& o, const SessionPlan& plan,
                const std::vector<ClipOutput>& outputs) {
   const Rig& rig = plan.rig;
@@ -560,6 +597,7 @@ json TruthJson(const SynthOptions& o, const SessionPlan& plan,
          }
          return a;
        }()},
+      {"impacts", ImpactsJson(o, plan)},
       {"clips", truth_clips}};
 }
 
@@ -609,7 +647,9 @@ SynthSummary GenerateSession(const SynthOptions& o) {
   // never a recorded session or a user's folder.
   static const OutputKind kSession{"avd-synth", "session", "truth.json", "avd-truth",
                                    "/generator/tool"};
-  const OutputTarget target(o.out_dir, kSession, o.also_read);
+  std::vector<fs::path> inputs = o.also_read;
+  if (!o.impacts_dir.empty()) inputs.emplace_back(o.impacts_dir);
+  const OutputTarget target(o.out_dir, kSession, inputs);
   const fs::path& out = target.path();
   if (fs::exists(out, ec) && !fs::is_empty(out, ec) && !o.force) {
     throw Error(kComponent,

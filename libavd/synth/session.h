@@ -5,11 +5,14 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <map>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
 #include "libavd/core/options.h"
+#include "libavd/synth/impact_bank.h"
 #include "libavd/synth/scene.h"
 
 namespace avd::synth {
@@ -57,6 +60,16 @@ struct SynthOptions {
   double t_hw_min_s = 0.020;
   double t_hw_max_s = 0.060;
   double t_hw_jitter_s = 0.0001;
+  // Impact sounds: empty impacts_dir = the modal synthesis; a folder of FLAC/WAV recordings =
+  // each event draws one (impacts_map: material -> file names; unmapped materials draw from
+  // every file), its onset truth the first sample over impact_onset_frac of its peak.
+  std::string impacts_dir;
+  std::map<std::string, std::vector<std::string>> impacts_map;
+  double impact_onset_frac = 0.02;
+  // The modal sound's attack: 0 = as the contact force alone shapes it (a few samples for hard
+  // materials); k > 0 = a raised-cosine rise over k x the material's contact duration (foam 3 ms,
+  // metal 0.15 ms), closer to real knocks whose first sound takes 0.1-11 ms to reach half its peak.
+  double modal_attack_contacts = 0;
 
   // Scene.
   double visual_distractor_prob = 0.4;
@@ -91,6 +104,8 @@ struct SessionPlan {
   std::vector<Anchor> anchors;
   std::vector<ClipPlan> clips;
   double t_hw_session_s = 0;
+  // The recordings the events draw from (null: modal synthesis; EventTruth::recording indexes it).
+  std::shared_ptr<const ImpactBank> impacts;
 };
 
 // Every random draw of the session, without rendering anything.

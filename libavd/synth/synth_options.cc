@@ -49,6 +49,36 @@ void SceneKnobs(options::Table<O>& t) {
       "ZED disparity noise (sigma, pixels)");
 }
 
+// The impact sounds: modal synthesis or recordings (docs/synth.md, "Recorded impacts").
+void ImpactKnobs(options::Table<O>& t) {
+  t.Custom(
+       "audio/impacts", {{"type", "string"}},
+       [](const json& j, O& o) { o.impacts_dir = j.get<std::string>(); },
+       [](const O& o) { return json(o.impacts_dir); },
+       "folder of impact recordings (FLAC/WAV) the events draw from; empty: modal synthesis")
+      .Flag("--impacts");
+  const json files = {{"type", "array"}, {"items", {{"type", "string"}}}, {"minItems", 1}};
+  t.Custom(
+      "audio/impacts_map",
+      {{"type", "object"},
+       {"propertyNames", {{"enum", {"wood", "metal", "foam", "rubber", "plastic", "paper"}}}},
+       {"additionalProperties", files}},
+      [](const json& j, O& o) {
+        o.impacts_map = j.get<std::map<std::string, std::vector<std::string>>>();
+      },
+      [](const O& o) { return json(o.impacts_map); },
+      "material -> recordings (file names in audio/impacts) it draws from; a material not named "
+      "draws from every file");
+  t.Number(
+      "audio/impact_onset_frac", [](O & o) -> auto& { return o.impact_onset_frac; }, In(1e-4, 0.5),
+      "a recording's onset truth: its first sample over this share of its peak");
+  t.Number(
+      "audio/modal_attack_contacts", [](O & o) -> auto& { return o.modal_attack_contacts; },
+      In(0, 100),
+      "modal sounds rise (raised cosine) over this many contact durations; 0: the force pulse "
+      "alone");
+}
+
 void AudioKnobs(options::Table<O>& t) {
   const options::Range prob = In(0, 1);
   t.OneOf(
@@ -85,6 +115,7 @@ void AudioKnobs(options::Table<O>& t) {
   t.Number(
       "audio/t_hw_jitter_s", [](O & o) -> auto& { return o.t_hw_jitter_s; }, In(0, 1),
       "per-clip jitter of the hardware offset (sigma)");
+  ImpactKnobs(t);
 }
 
 options::Table<O> MakeTable() {
@@ -177,6 +208,8 @@ void SynthOptions::Check() const {
       temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c,
       kOptions, "temperature range must lie in [-40, 60] C");
   CheckOption(jobs >= 0, kOptions, "jobs must be >= 0");
+  CheckOption(impacts_map.empty() || !impacts_dir.empty(), kOptions,
+              "audio/impacts_map needs audio/impacts (--impacts DIR)");
 }
 
 void ApplySynthConfig(const json& cfg, SynthOptions* o) {

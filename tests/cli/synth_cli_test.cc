@@ -1,6 +1,7 @@
 // The real avd-synth binary: a small session end to end, usage errors, no silent overwrite.
 #include <gtest/gtest.h>
 
+#include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
 
@@ -48,6 +49,52 @@ TEST(AvdSynth, SmallSessionWithConfigFileAndJsonSummary) {
   const auto again = RunCommand(Synth("--out " + Quote(out.string()) + " --clips 1"));
   EXPECT_EQ(again.exit_code, 2);
   EXPECT_NE(again.err.find("--force"), std::string::npos) << again.err;
+}
+
+// --impacts: every event sounds like one of the recordings (the map confines a material to its
+// files), truth.json names each event's file and the bank's hashes; a folder without sound files
+// or a map to a file it does not hold is an error naming it, and nothing is written.
+TEST(AvdSynth, RecordedImpactsFromAFolderWithAMaterialMap) {
+  test::TempDir dir;
+  const std::string bank = (std::filesystem::path(AVD_SOURCE_DIR) / "data" / "impacts").string();
+  const auto cfg = dir / "synth.json";
+  std::ofstream(cfg) << R"({"audio": {"impacts_map": {"metal": ["drum_cowbell.flac"]}},
+                           "encoder": {"preset": "ultrafast"}, "lidar": {"scan_s": 0.2}})";
+  const auto out = dir / "s";
+  const auto r = RunCommand(Synth("--out " + Quote(out.string()) + " --impacts " + Quote(bank) +
+                                  " --clips 4 --seed 5 --size 320x180 --duration-s 1 "
+                                  "--materials metal,wood --config " +
+                                  Quote(cfg.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream in(out / "truth.json");
+  const json truth = json::parse(in);
+  EXPECT_EQ(truth["impacts"]["source"], "recordings");
+  ASSERT_EQ(truth["impacts"]["files"].size(), 10u);
+  EXPECT_EQ(truth["impacts"]["files"][0]["sha256"].get<std::string>().size(), 64u);
+  int events = 0;
+  for (const json& c : truth["clips"]) {
+    for (const json& e : c["events"]) {
+      ++events;
+      ASSERT_TRUE(e.contains("sound_file")) << e.dump();
+      if (c["material"] == "metal") {
+        EXPECT_EQ(e["sound_file"], "drum_cowbell.flac");
+      }
+    }
+  }
+  EXPECT_GE(events, 4);
+
+  const test::TempDir empty;
+  auto bad = RunCommand(Synth("--out " + Quote((dir / "b").string()) + " --impacts " +
+                              Quote(empty.path().string()) + " --clips 1 --size 320x180"));
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find(empty.path().string()), std::string::npos) << bad.err;
+  EXPECT_NE(bad.err.find("no .flac or .wav"), std::string::npos) << bad.err;
+  std::ofstream(cfg) << R"({"audio": {"impacts_map": {"foam": ["missing.flac"]}}})";
+  bad = RunCommand(Synth("--out " + Quote((dir / "b").string()) + " --impacts " + Quote(bank) +
+                         " --clips 1 --size 320x180 --config " + Quote(cfg.string())));
+  EXPECT_EQ(bad.exit_code, 1);
+  EXPECT_NE(bad.err.find("missing.flac"), std::string::npos) << bad.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "b"));
 }
 
 TEST(AvdSynth, UsageErrors) {

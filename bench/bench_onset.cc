@@ -1,0 +1,197 @@
+// avd-bench-onset: the audio onset detector alone on the synth's soundtracks (no video), so that
+// its parameters can be chosen in seconds rather than in the minutes a full session takes
+// (issue "in the wild", deliverable 2; the full sessions of scripts/bench-accuracy.sh --impacts
+// are the measurement that counts). The clips are planned and their audio rendered exactly as
+// avd-synth does it (float samples, or through AAC with --aac); each audible event's onset is
+// detected in a window from 30 ms before its truth (or 30 ms after the previous event's sound) to
+// 60 ms after it, which measures the onset's refinement, not the pairing of sounds to contacts.
+//   avd-bench-onset [--impacts DIR] [--clips N] [--seed S] [--attack K] [--aac] [--json]
+// Prints the |error| median and p90 per recording, per material and per half of the bank (files
+// at even and odd places in name order: one half chooses parameters, the other is held out).
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <iostream>
+#include <map>
+#include <nlohmann/json.hpp>
+
+#include "libavd/cli/tool.h"
+#include "libavd/core/stats.h"
+#include "libavd/media/audio_reader.h"
+#include "libavd/media/clip_writer.h"
+#include "libavd/pipeline/audio_onset.h"
+#include "libavd/synth/audio.h"
+#include "libavd/synth/session.h"
+
+namespace {
+using nlohmann::json;
+
+struct Options {
+  std::string impacts;
+  int clips = 240;
+  uint64_t seed = 11;
+  double attack = 0;
+  bool aac = false;
+  bool json_out = false;
+  std::string dump;                   // a recording's name: dump its first events' audio to /tmp
+  avd::pipeline::OnsetOptions onset;  // the first-arrival knobs can be set from the command line
+};
+
+// The soundtrack as a clip holds it: through the AAC encoder and decoder when asked (its
+// pre-echo and band limit are part of what the detector meets), else the float samples.
+avd::media::AudioBuffer AsRecorded(const std::vector<float>& audio, int rate_hz, bool aac) {
+  avd::media::AudioBuffer out;
+  if (!aac) {
+    out.samples = audio;
+    out.sample_rate_hz = rate_hz;
+    out.channels = 1;
+    return out;
+  }
+  const std::filesystem::path tmp = std::filesystem::temp_directory_path() /
+                                    ("avd-bench-onset-" + std::to_string(getpid()) + ".mov");
+  avd::media::ClipWriterOptions w;
+  w.audio_codec = avd::media::AudioCodec::kAac;
+  w.sample_rate_hz = rate_hz;
+  {
+    avd::media::ClipWriter writer(tmp, w);
+    writer.WriteAudio(audio);
+    writer.Finish();
+  }
+  out = avd::media::ReadAudio(tmp.string());
+  std::filesystem::remove(tmp);
+  return out;
+}
+
+json Stats(std::vector<double> err_ms) {
+  if (err_ms.empty()) return {{"n", 0}};
+  std::vector<double> a;
+  for (double e : err_ms) a.push_back(std::abs(e));
+  std::sort(a.begin(), a.end());
+  const auto at = [&](double q) {
+    return a[static_cast<size_t>(q * static_cast<double>(a.size() - 1))];
+  };
+  return {{"n", a.size()},
+          {"median_abs_ms", at(0.5)},
+          {"p90_abs_ms", at(0.9)},
+          {"max_abs_ms", a.back()},
+          {"median_ms", avd::Median(err_ms)}};
+}
+
+int Run(const Options& opt) {
+  avd::synth::SynthOptions o;
+  o.out_dir = "unused";
+  o.clips = opt.clips;
+  o.seed = opt.seed;
+  o.impacts_dir = opt.impacts;
+  o.modal_attack_contacts = opt.attack;
+  avd::synth::SessionPlan plan = avd::synth::PlanSession(o);
+  const avd::pipeline::OnsetDetector detector(opt.onset);
+  std::map<std::string, std::vector<double>> by_file, by_material, by_half, by_snr;
+  std::vector<double> all;
+  int missed = 0, dumped = 0;
+  for (avd::synth::ClipPlan& c : plan.clips) {
+    const avd::media::AudioBuffer audio =
+        AsRecorded(avd::synth::RenderClipAudio(&c, {o.sample_rate_hz, o.audio_noise, true, true,
+                                                    true, plan.impacts.get(), opt.attack}),
+                   o.sample_rate_hz, opt.aac);
+    double prev = -1e9;
+    for (const avd::synth::EventTruth& e : c.events) {
+      const double snr_db = c.noise_rms > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : 120;
+      const double t = e.t_sound_s;
+      const double wb = std::max(t - 0.03, prev + 0.03);
+      prev = t;
+      if (snr_db < o.audible_snr_db || wb >= t) continue;
+      const avd::pipeline::Onset on =
+          detector.Detect(audio.samples, audio.sample_rate_hz, audio.t0_s, wb, t + 0.06);
+      if (on.confidence <= 0) {
+        ++missed;
+        continue;
+      }
+      const double err_ms = (on.t_s - t) * 1e3;
+      std::string file = "modal";
+      std::string half = "modal";
+      if (e.recording >= 0) {
+        file = plan.impacts->recordings()[static_cast<size_t>(e.recording)].name;
+        half = e.recording % 2 == 0 ? "even" : "odd";
+      }
+      if (!opt.dump.empty() && file == opt.dump && dumped++ < 3) {
+        // 100 ms around the truth as raw float32, for a look at what the detector met.
+        const auto i0 =
+            static_cast<size_t>(std::max(0.0, (t - 0.05 - audio.t0_s) * audio.sample_rate_hz));
+        std::FILE* f =
+            std::fopen(("/tmp/onset-dump-" + std::to_string(dumped) + ".f32").c_str(), "wb");
+        std::fwrite(audio.samples.data() + i0, sizeof(float),
+                    static_cast<size_t>(0.1 * audio.sample_rate_hz), f);
+        std::fclose(f);
+        std::fprintf(
+            stderr,
+            "dump %d: truth at %.5f s in the dump, picked %+.3f ms, snr %.1f dB, range %.1f m\n",
+            dumped, t - audio.t0_s - static_cast<double>(i0) / audio.sample_rate_hz, err_ms, snr_db,
+            e.range_m);
+      }
+      by_file[file].push_back(err_ms);
+      by_material[c.material->name].push_back(err_ms);
+      by_half[half].push_back(err_ms);
+      by_material[half + "/" + c.material->name].push_back(err_ms);
+      // Peak over the noise RMS: the 2 % onset truth is under the noise RMS below 34 dB.
+      const char* snr_bin = snr_db < 15   ? "a: 9-15 dB"
+                            : snr_db < 25 ? "b: 15-25 dB"
+                            : snr_db < 35 ? "c: 25-35 dB"
+                                          : "d: >= 35 dB";
+      by_snr[half + "/" + snr_bin].push_back(err_ms);
+      all.push_back(err_ms);
+    }
+  }
+  json out = {{"all", Stats(all)}, {"missed", missed}};
+  for (const auto* group : {&by_file, &by_material, &by_half, &by_snr}) {
+    const char* name = group == &by_file       ? "file"
+                       : group == &by_material ? "material"
+                       : group == &by_half     ? "half"
+                                               : "snr";
+    for (const auto& [k, v] : *group) out[name][k] = Stats(v);
+  }
+  if (opt.json_out) {
+    std::cout << out.dump(2) << "\n";
+    return 0;
+  }
+  for (const char* name : {"file", "half", "snr", "material"}) {
+    std::cout << name << "\n";
+    for (const auto& [k, s] : out[name].items()) {
+      std::printf("  %-26s n=%4d median %7.3f  p90 %7.3f  max %8.3f  signed median %7.3f ms\n",
+                  k.c_str(), s["n"].get<int>(), s["median_abs_ms"].get<double>(),
+                  s["p90_abs_ms"].get<double>(), s["max_abs_ms"].get<double>(),
+                  s["median_ms"].get<double>());
+    }
+  }
+  std::printf("all: n=%d median %.3f p90 %.3f ms; missed %d\n", out["all"]["n"].get<int>(),
+              out["all"]["median_abs_ms"].get<double>(), out["all"]["p90_abs_ms"].get<double>(),
+              missed);
+  return 0;
+}
+}  // namespace
+
+int main(int argc, char** argv) {
+  Options opt;
+  return avd::cli::RunTool(
+      "avd-bench-onset", "the onset detector alone on the synth's soundtracks", argc, argv,
+      [&](CLI::App& app) {
+        app.add_option("--impacts", opt.impacts, "Folder of impact recordings (default: modal)");
+        app.add_option("--clips", opt.clips, "Clips planned (default 240)");
+        app.add_option("--seed", opt.seed, "Session seed (default 11)");
+        app.add_option("--attack", opt.attack, "audio.modal_attack_contacts (default 0)");
+        app.add_option("--dump", opt.dump, "Dump 3 events of this recording to /tmp");
+        app.add_flag("--aac", opt.aac, "Through AAC, as avd-synth's default clips");
+        avd::pipeline::OnsetOptions& on = opt.onset;
+        app.add_option("--first-arrival", on.first_arrival, "OnsetOptions::first_arrival");
+        app.add_option("--arrival-window-ms", on.arrival_window_ms, "OnsetOptions");
+        app.add_option("--arrival-back-ms", on.arrival_back_ms, "OnsetOptions");
+        app.add_option("--arrival-gap-ms", on.arrival_gap_ms, "OnsetOptions");
+        app.add_option("--arrival-margin-db", on.arrival_margin_db, "OnsetOptions");
+        app.add_option("--arrival-bg-percentile", on.arrival_bg_percentile, "OnsetOptions");
+        app.add_option("--arrival-step-db", on.arrival_step_db, "OnsetOptions");
+        app.add_flag("--json", opt.json_out, "Print JSON");
+      },
+      [&] { return Run(opt); });
+}
