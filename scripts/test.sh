@@ -32,6 +32,8 @@ cd "$BUILD"
 if [ "$SANITIZE" -eq 0 ]; then
   ctest --output-on-failure -j"$JOBS"
 else
-  # Python-only checks have nothing for the sanitizers to watch; the plain run has them.
-  ctest --output-on-failure -j"$JOBS" -LE python-only
+  # Python-only checks have nothing for the sanitizers to watch, nor have the kill tests (a
+  # SIGKILLed tool reports nothing; what they check is the files left behind): the plain run
+  # has both. The kill tests were a quarter of the sanitized suite's time (202 of 807 s).
+  ctest --output-on-failure -j"$JOBS" -LE python-only -E '/kill_'
 fi
