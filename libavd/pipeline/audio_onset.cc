@@ -611,7 +611,7 @@ int64_t FirstArrival(const OnsetSignal& s, int64_t pick, int64_t excursion_start
   // the sound's first arrival (also when that is less than a frame before the pick: a gradual
   // rise pulls the first split late).
   const int64_t lo = std::max<int64_t>(0, earliest - win);
-  const int64_t hi = std::min<int64_t>(s.size(), earliest + 2 * win);
+  const int64_t hi = std::min<int64_t>(s.size(), earliest + int64_t{2} * win);
   if (hi - lo < kMinAicSpan) return pick;
   const Aic aic(s.y, lo, hi - lo);
   const int64_t split = aic.Split(0, hi - lo);

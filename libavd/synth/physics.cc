@@ -2,6 +2,7 @@
 
 #include <cmath>
 #include <limits>
+#include <numbers>
 
 namespace avd::synth {
 namespace {
@@ -56,6 +57,7 @@ Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r)
 
 Trajectory Trajectory::Plan(const TrajectoryParams& p) {
   Trajectory t;
+  t.ground_z_m_ = p.ground_z_m;
   const ObjectSpec& obj = *p.object;
   // Before the first contact: one parabola through the contact, valid back to any time.
   Segment pre;
@@ -84,6 +86,24 @@ Trajectory Trajectory::Plan(const TrajectoryParams& p) {
     // to rest), not a negative one (whose sound level was NaN).
     k.impact_speed_m_s = std::max(0.0, -v_in.z());
     const double out = p.restitution * k.impact_speed_m_s;
+    if (p.contact_s > 0 && k.impact_speed_m_s > 0) {
+      // On the ground for contact_s: the centre's dip is what a spring of that half-period
+      // takes to turn the mean of the speeds in and out, v·τ/π; the object leaves at tc + τ.
+      Segment on;
+      on.t0 = tc;
+      on.c0 = c;
+      on.v0 = Eigen::Vector3d(v_in.x(), v_in.y(), 0);
+      on.r0 = r;
+      on.spin = spin;
+      on.contact = true;
+      on.contact_s = p.contact_s;
+      on.squash_m = 0.5 * (k.impact_speed_m_s + out) * p.contact_s / std::numbers::pi;
+      on.height_m = std::max(1e-3, c.z() - p.ground_z_m);
+      t.segments_.push_back(on);
+      c += on.v0 * p.contact_s;
+      r = Rotate(spin, p.contact_s, r);
+      tc += p.contact_s;
+    }
     Segment s;
     s.t0 = tc;
     s.c0 = c;
@@ -143,12 +163,27 @@ Pose Trajectory::At(double t) const {
   const Segment& s = SegmentAt(t);
   const double dt = t - s.t0;
   if (s.resting) return Pose{s.c0, s.r0};
+  if (s.contact) {
+    const double dip = s.squash_m * std::sin(std::numbers::pi * dt / s.contact_s);
+    Pose p{s.c0 + s.v0 * dt - Eigen::Vector3d(0, 0, dip), Rotate(s.spin, dt, s.r0)};
+    // The shape squashed about the ground: the centre's dip over its height above it.
+    p.squash = (s.height_m - dip) / s.height_m;
+    p.ground_z_m = ground_z_m_;
+    // The rigid pose is the one whose squash puts the centre where it is.
+    p.center.z() = ground_z_m_ + s.height_m;
+    return p;
+  }
   return Pose{s.c0 + s.v0 * dt + 0.5 * kG * dt * dt, Rotate(s.spin, dt, s.r0)};
 }
 
 Eigen::Vector3d Trajectory::Velocity(double t) const {
   const Segment& s = SegmentAt(t);
   if (s.resting) return Eigen::Vector3d::Zero();
+  if (s.contact) {
+    const double rate = s.squash_m * std::numbers::pi / s.contact_s *
+                        std::cos(std::numbers::pi * (t - s.t0) / s.contact_s);
+    return s.v0 - Eigen::Vector3d(0, 0, rate);
+  }
   return s.v0 + kG * (t - s.t0);
 }
 

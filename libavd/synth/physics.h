@@ -18,6 +18,10 @@ using avd::SpeedOfSound;
 struct Pose {
   Eigen::Vector3d center;
   Eigen::Matrix3d rotation;  // object frame → world
+  // A soft contact squashes the object along the vertical about the ground plane: a world point
+  // p of the rigid pose is drawn at (p.x, p.y, ground_z + squash·(p.z − ground_z)). 1: rigid.
+  double squash = 1.0;
+  double ground_z_m = 0.0;
 };
 
 // Vector from the object's centre to its lowest point for an orientation, and so the height of
@@ -44,6 +48,11 @@ struct TrajectoryParams {
   double tangential_keep = 0.75;  // horizontal speed kept through a bounce
   double rest_speed_m_s = 1.0;    // below this out-speed the object stays down (a hop under 5 cm)
   double t_end_s = 2.0;           // no contacts are planned past this
+  // Soft contacts (0: rigid, the bounce is instantaneous). The object stays on the ground this
+  // long at each contact: its lowest point stops while its centre goes on down and comes back
+  // (a half-sine squash, as under the half-sine contact force of the sound), and it leaves at
+  // the end, so every later contact comes this much later.
+  double contact_s = 0;
 };
 
 // A piecewise ballistic trajectory through its contacts with the ground.
@@ -65,10 +74,15 @@ class Trajectory {
     Eigen::Vector3d c0, v0, spin;
     Eigen::Matrix3d r0;
     bool resting = false;
+    // A soft contact: the centre dips by squash_m·sin(π·dt/contact_s) under c0 (v0 horizontal)
+    // while the shape squashes about the ground so its lowest point stays on it.
+    bool contact = false;
+    double contact_s = 0, squash_m = 0, height_m = 0;
   };
   const Segment& SegmentAt(double t) const;
 
   std::vector<Segment> segments_;  // segments_[k] holds from segments_[k].t0 to the next t0
+  double ground_z_m_ = 0;
   double release_s_ = 0;
   std::vector<Contact> contacts_;
 };

@@ -297,14 +297,25 @@ cv::Vec3d ShadeRay(const ObjectSpec& obj, const Camera& cam, const std::vector<P
   for (size_t si = 0; si < poses.size(); ++si) {
     if (!present[si]) continue;
     const Pose& p = poses[si];
-    const Eigen::Vector3d o_l = p.rotation.transpose() * (cam.center_w - p.center);
-    const Eigen::Vector3d d_l = p.rotation.transpose() * d;
+    // A squashed pose: the ray mapped back through the squash (about the ground plane) meets
+    // the rigid shape where the squashed one is (an affine map keeps it a ray; unit length
+    // again for the intersections).
+    Eigen::Vector3d o_w = cam.center_w, d_w = d;
+    if (p.squash != 1.0) {
+      o_w.z() = p.ground_z_m + (o_w.z() - p.ground_z_m) / p.squash;
+      d_w.z() /= p.squash;
+      d_w.normalize();
+    }
+    const Eigen::Vector3d o_l = p.rotation.transpose() * (o_w - p.center);
+    const Eigen::Vector3d d_l = p.rotation.transpose() * d_w;
     double s_hit;
     Eigen::Vector3d ph, nh;
     int part = 0;
     if (!IntersectObject(obj, o_l, d_l, &s_hit, &ph, &nh, &part)) continue;
     ++*hits;
-    const double shade = 0.4 + 0.6 * std::max(0.0, (p.rotation * nh).dot(kLight));
+    Eigen::Vector3d n_w = p.rotation * nh;
+    if (p.squash != 1.0) n_w = Eigen::Vector3d(n_w.x(), n_w.y(), n_w.z() / p.squash).normalized();
+    const double shade = 0.4 + 0.6 * std::max(0.0, n_w.dot(kLight));
     // The checker runs on across the parts (each is drawn in the object's frame).
     const Part& pt = obj.parts[static_cast<size_t>(part)];
     const double pattern = pt.shape == Shape::kSphere

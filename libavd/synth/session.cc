@@ -177,6 +177,7 @@ void PlanThrow(const SynthOptions& o, const Rig& rig, const Anchor& anchor, size
   tp.rotation_at_contact = RandomRotation(r);
   tp.spin_in = RandomUnit(r) * r->Uniform(2.0, 14.0);
   tp.t_end_s = o.duration_s;
+  tp.contact_s = o.soft_contacts ? c->material->contact_s : 0.0;
   c->trajectory = Trajectory::Plan(tp);
 }
 

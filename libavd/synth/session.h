@@ -79,6 +79,10 @@ struct SynthOptions {
   double throw_prob = 0.5;
   double contact_min_frac = 0.35;  // first contact within this share of the clip
   double contact_max_frac = 0.55;
+  // Soft contacts: each contact lasts the material's contact duration (foam 3 ms, paper 1.5,
+  // rubber 1, hard ones 0.15-0.45 ms), the object squashing on the ground, its centre going on
+  // down while its lowest point has stopped (physics.h, TrajectoryParams::contact_s).
+  bool soft_contacts = false;
 
   // Ground-truth sensors.
   double lidar_scan_s = 2.0;

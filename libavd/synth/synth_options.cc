@@ -36,6 +36,11 @@ void SceneKnobs(options::Table<O>& t) {
       "scene/contact_frac", [](O & o) -> auto& { return o.contact_min_frac; },
       [](O & o) -> auto& { return o.contact_max_frac; }, span,
       "first contact within this share of the clip");
+  t.Bool(
+       "scene/soft_contacts", [](O & o) -> auto& { return o.soft_contacts; },
+       "objects squash over their material's contact duration (foam 3 ms), the centre going on "
+       "down while the lowest point has stopped")
+      .Flag("--soft-contacts");
   t.Number(
       "lidar/scan_s", [](O & o) -> auto& { return o.lidar_scan_s; }, Above(0, 60),
       "length of the LVX scan");

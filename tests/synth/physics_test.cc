@@ -3,7 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <limits>
+#include <numbers>
 
 #include "libavd/synth/render.h"
 #include "libavd/synth/rng.h"
@@ -101,6 +103,56 @@ TEST(Physics, LowestPointIsWhereTheRenderedSolidEndsForEveryPart) {
       EXPECT_LE(low.norm(), br + 1e-9) << obj.id;
     }
   }
+}
+
+// Soft contacts (TrajectoryParams::contact_s): on the ground for the contact's duration, the
+// lowest point of the squashed shape stays on the ground while the centre dips and comes back,
+// and the object leaves contact_s later, so the next contact comes exactly that much later (a
+// sphere: its orientation does not change where it lands).
+TEST(Physics, SoftContactSquashesOnTheGroundAndLeavesLater) {
+  const ObjectSpec* ball = nullptr;
+  for (const ObjectSpec& o : Objects()) {
+    if (o.id == "foam_ball") ball = &o;
+  }
+  ASSERT_NE(ball, nullptr);
+  TrajectoryParams p;
+  p.object = ball;
+  p.restitution = 0.6;
+  p.ground_z_m = -1.35;
+  p.first_contact_point = Eigen::Vector3d(10, 1, -1.35);
+  p.t_first_contact_s = 0.5;
+  p.velocity_in = Eigen::Vector3d(0.4, 0, -4.0);
+  p.spin_in = Eigen::Vector3d(0, 2, 0);
+  const Trajectory rigid = Trajectory::Plan(p);
+  p.contact_s = 3e-3;
+  const Trajectory soft = Trajectory::Plan(p);
+  ASSERT_GE(rigid.contacts().size(), 2u);
+  ASSERT_EQ(soft.contacts().size(), rigid.contacts().size());
+  EXPECT_DOUBLE_EQ(soft.contacts()[0].t_s, rigid.contacts()[0].t_s);
+  for (size_t k = 1; k < soft.contacts().size(); ++k) {
+    EXPECT_NEAR(soft.contacts()[k].t_s - rigid.contacts()[k].t_s, 3e-3 * static_cast<double>(k),
+                1e-9)
+        << k;
+  }
+  const double h0 = ball->parts[0].size_m.x();  // the radius: the centre's height at contact
+  double deepest = 0;
+  for (double f : {0.1, 0.3, 0.5, 0.7, 0.9}) {
+    const double t = 0.5 + f * 3e-3;
+    const Pose pose = soft.At(t);
+    ASSERT_LT(pose.squash, 1.0) << f;
+    // The drawn lowest point: the rigid one (on the ground) through the squash: on the ground.
+    const double lowest = pose.center.z() + LowestPointOffset(*ball, pose.rotation).z();
+    EXPECT_NEAR(p.ground_z_m + pose.squash * (lowest - p.ground_z_m), p.ground_z_m, 1e-12) << f;
+    const double centre = p.ground_z_m + pose.squash * (pose.center.z() - p.ground_z_m);
+    const double dip = p.ground_z_m + h0 - centre;
+    EXPECT_GT(dip, 0) << f;
+    deepest = std::max(deepest, dip);
+  }
+  // The deepest dip: the mean of the speeds in and out over the spring's rate, v·τ/π.
+  EXPECT_NEAR(deepest, 0.5 * (4.0 + 2.4) * 3e-3 / std::numbers::pi, 1e-9);
+  // After it: rigid again, in flight.
+  EXPECT_EQ(soft.At(0.5 + 3.1e-3).squash, 1.0);
+  EXPECT_GT(soft.At(0.5 + 3.1e-3).center.z(), p.ground_z_m + h0);
 }
 
 }  // namespace
