@@ -11,6 +11,8 @@
 #     (avd-synth --impacts, IMPACTS=data/impacts by default; OUT_DIR build/bench/accuracy-impacts)
 #     and the onset per material for each half of the bank (files at even and odd places in
 #     name order), median target 0.3 ms and p90 1.0 ms; the modal targets are printed as info
+#   SYNTH_ARGS="--soft-contacts" scripts/bench-accuracy.sh build/bench/accuracy-soft
+#     more avd-synth flags for the session (word-split)
 #
 # The report lands in OUT_DIR/report (report.md, report.json, events.csv, predictions.jsonl);
 # scripts/plot-report.py OUT_DIR/report/report.json draws its figures.
@@ -41,7 +43,8 @@ SESSION="$OUT/session-$CLIPS-$SEED"
 DATASET="$OUT/avd-$CLIPS-$SEED"
 if [ ! -f "$SESSION/session.json" ]; then
   echo "== avd-synth: $CLIPS clips, seed $SEED"
-  "$BUILD/bin/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force "${SYNTH_EXTRA[@]}"
+  # shellcheck disable=SC2086  # SYNTH_ARGS is a list of flags
+  "$BUILD/bin/avd-synth" --out "$SESSION" --clips "$CLIPS" --seed "$SEED" --force "${SYNTH_EXTRA[@]}" ${SYNTH_ARGS:-}
 fi
 echo '{"split": {"train": 0.4, "val": 0, "test": 0.6}}' > "$OUT/build.json.tmp" && mv "$OUT/build.json.tmp" "$OUT/build.json"
 if [ ! -f "$DATASET/dataset.json" ]; then
