@@ -110,6 +110,23 @@ abl = {i: 100 * group(240, i)["depth"]["all"]["abs_rel"] for i in ("none", "cent
 order = abl["none"] > abl["center"] > abl["bbox"] > abl["flow"]
 rows.append(("ablation AbsRel none > center > bbox > flow", " > ".join(f"{abl[i]:.2f}" for i in ("none", "center", "bbox", "flow")),
              "paper's order", "PASS" if order else ("info" if info else "FAIL")))
+# Bounces of one object (consecutive matched events of a sequence) at 2-10 m: how far apart
+# their ranges come out, per fps (issue 14, deliverable 5: within 1 m at 30 fps).
+per_seq = {}
+for r in csv.DictReader(open(os.path.join(out, "report", "events.csv"))):
+    if r["method"] == "fbdepth" and r["interp"] == "flow" and r["matched"] == "1" and r["range_pred_m"] not in ("", "nan"):
+        per_seq.setdefault((r["fps"], r["sequence"]), {})[int(r["event"])] = r
+for fps in ("30", "60", "240"):
+    spread = []
+    for (f, _), evs in per_seq.items():
+        ks = sorted(evs)
+        for a, b in zip(ks, ks[1:]) if f == fps else ():
+            if 2 <= float(evs[a]["range_true_m"]) <= 10:
+                spread.append(abs(float(evs[a]["range_pred_m"]) - float(evs[b]["range_pred_m"])))
+    if spread:
+        spread.sort()
+        rows.append((f"bounce range spread at {fps} fps, 2-10 m ({sum(x <= 1 for x in spread)}/{len(spread)} pairs within 1 m)",
+                     f"{spread[int(0.5 * (len(spread) - 1))]:.2f} / {spread[int(0.9 * (len(spread) - 1))]:.2f} m", "median / p90", "info"))
 n_scored = g["events"]["scorable"]
 bins = {b: g["depth"][b]["n"] for b in rep["bin_names"]}
 mats = sorted(g["materials"])
