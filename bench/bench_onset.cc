@@ -79,6 +79,21 @@ json Stats(std::vector<double> err_ms) {
           {"median_ms", avd::Median(err_ms)}};
 }
 
+void PrintTable(const json& out, int missed) {
+  for (const char* name : {"file", "half", "snr", "material"}) {
+    std::cout << name << "\n";
+    for (const auto& [k, s] : out[name].items()) {
+      std::printf("  %-26s n=%4d median %7.3f  p90 %7.3f  max %8.3f  signed median %7.3f ms\n",
+                  k.c_str(), s["n"].get<int>(), s["median_abs_ms"].get<double>(),
+                  s["p90_abs_ms"].get<double>(), s["max_abs_ms"].get<double>(),
+                  s["median_ms"].get<double>());
+    }
+  }
+  std::printf("all: n=%d median %.3f p90 %.3f ms; missed %d\n", out["all"]["n"].get<int>(),
+              out["all"]["median_abs_ms"].get<double>(), out["all"]["p90_abs_ms"].get<double>(),
+              missed);
+}
+
 int Run(const Options& opt) {
   avd::synth::SynthOptions o;
   o.out_dir = "unused";
@@ -154,20 +169,9 @@ int Run(const Options& opt) {
   }
   if (opt.json_out) {
     std::cout << out.dump(2) << "\n";
-    return 0;
+  } else {
+    PrintTable(out, missed);
   }
-  for (const char* name : {"file", "half", "snr", "material"}) {
-    std::cout << name << "\n";
-    for (const auto& [k, s] : out[name].items()) {
-      std::printf("  %-26s n=%4d median %7.3f  p90 %7.3f  max %8.3f  signed median %7.3f ms\n",
-                  k.c_str(), s["n"].get<int>(), s["median_abs_ms"].get<double>(),
-                  s["p90_abs_ms"].get<double>(), s["max_abs_ms"].get<double>(),
-                  s["median_ms"].get<double>());
-    }
-  }
-  std::printf("all: n=%d median %.3f p90 %.3f ms; missed %d\n", out["all"]["n"].get<int>(),
-              out["all"]["median_abs_ms"].get<double>(), out["all"]["p90_abs_ms"].get<double>(),
-              missed);
   return 0;
 }
 }  // namespace

@@ -55,6 +55,26 @@ Eigen::Vector3d LowestPointOffset(const ObjectSpec& o, const Eigen::Matrix3d& r)
   return lowest;
 }
 
+// A soft contact at tc: on the ground for contact_s, the centre's dip what a spring of that
+// half-period takes to turn the mean of the speeds in and out, v·τ/π; it leaves at tc + τ.
+Trajectory::Segment Trajectory::ContactSegment(const TrajectoryParams& p, double tc,
+                                               const Eigen::Vector3d& c,
+                                               const Eigen::Vector3d& v_in,
+                                               const Eigen::Matrix3d& r,
+                                               const Eigen::Vector3d& spin, double mean_speed) {
+  Segment on;
+  on.t0 = tc;
+  on.c0 = c;
+  on.v0 = Eigen::Vector3d(v_in.x(), v_in.y(), 0);
+  on.r0 = r;
+  on.spin = spin;
+  on.contact = true;
+  on.contact_s = p.contact_s;
+  on.squash_m = mean_speed * p.contact_s / std::numbers::pi;
+  on.height_m = std::max(1e-3, c.z() - p.ground_z_m);
+  return on;
+}
+
 Trajectory Trajectory::Plan(const TrajectoryParams& p) {
   Trajectory t;
   t.ground_z_m_ = p.ground_z_m;
@@ -87,20 +107,9 @@ Trajectory Trajectory::Plan(const TrajectoryParams& p) {
     k.impact_speed_m_s = std::max(0.0, -v_in.z());
     const double out = p.restitution * k.impact_speed_m_s;
     if (p.contact_s > 0 && k.impact_speed_m_s > 0) {
-      // On the ground for contact_s: the centre's dip is what a spring of that half-period
-      // takes to turn the mean of the speeds in and out, v·τ/π; the object leaves at tc + τ.
-      Segment on;
-      on.t0 = tc;
-      on.c0 = c;
-      on.v0 = Eigen::Vector3d(v_in.x(), v_in.y(), 0);
-      on.r0 = r;
-      on.spin = spin;
-      on.contact = true;
-      on.contact_s = p.contact_s;
-      on.squash_m = 0.5 * (k.impact_speed_m_s + out) * p.contact_s / std::numbers::pi;
-      on.height_m = std::max(1e-3, c.z() - p.ground_z_m);
-      t.segments_.push_back(on);
-      c += on.v0 * p.contact_s;
+      t.segments_.push_back(
+          ContactSegment(p, tc, c, v_in, r, spin, 0.5 * (k.impact_speed_m_s + out)));
+      c += t.segments_.back().v0 * p.contact_s;
       r = Rotate(spin, p.contact_s, r);
       tc += p.contact_s;
     }

@@ -80,6 +80,9 @@ class Trajectory {
     double contact_s = 0, squash_m = 0, height_m = 0;
   };
   const Segment& SegmentAt(double t) const;
+  static Segment ContactSegment(const TrajectoryParams& p, double tc, const Eigen::Vector3d& c,
+                                const Eigen::Vector3d& v_in, const Eigen::Matrix3d& r,
+                                const Eigen::Vector3d& spin, double mean_speed);
 
   std::vector<Segment> segments_;  // segments_[k] holds from segments_[k].t0 to the next t0
   double ground_z_m_ = 0;
