@@ -1,6 +1,7 @@
 // The real avd-synth binary: a small session end to end, usage errors, no silent overwrite.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <filesystem>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -95,6 +96,38 @@ TEST(AvdSynth, RecordedImpactsFromAFolderWithAMaterialMap) {
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("missing.flac"), std::string::npos) << bad.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "b"));
+}
+
+// --soft-contacts reaches the session: the truth's config says so, and each contact after the
+// first comes later than in the same session without it (the object stays on the ground for
+// its contact duration at every bounce).
+TEST(AvdSynth, SoftContactsFlagDelaysEveryLaterBounce) {
+  test::TempDir dir;
+  const std::string common =
+      " --clips 2 --seed 8 --size 320x180 --duration-s 1.5 --materials foam,rubber";
+  const auto soft = dir / "soft";
+  const auto rigid = dir / "rigid";
+  ASSERT_EQ(
+      RunCommand(Synth("--out " + Quote(soft.string()) + common + " --soft-contacts")).exit_code,
+      0);
+  ASSERT_EQ(RunCommand(Synth("--out " + Quote(rigid.string()) + common)).exit_code, 0);
+  std::ifstream a(soft / "truth.json"), b(rigid / "truth.json");
+  const json ts = json::parse(a), tr = json::parse(b);
+  EXPECT_EQ(ts["generator"]["config"]["scene"]["soft_contacts"], true);
+  EXPECT_EQ(tr["generator"]["config"]["scene"]["soft_contacts"], false);
+  int later = 0;
+  for (size_t c = 0; c < ts["clips"].size(); ++c) {
+    const json& es = ts["clips"][c]["events"];
+    const json& er = tr["clips"][c]["events"];
+    ASSERT_FALSE(es.empty());
+    EXPECT_DOUBLE_EQ(es[0]["t_contact_s"].get<double>(), er[0]["t_contact_s"].get<double>());
+    for (size_t k = 1; k < std::min(es.size(), er.size()); ++k) {
+      EXPECT_GT(es[k]["t_contact_s"].get<double>(), er[k]["t_contact_s"].get<double>())
+          << c << " " << k;
+      ++later;
+    }
+  }
+  EXPECT_GE(later, 1);
 }
 
 TEST(AvdSynth, UsageErrors) {
