@@ -35,7 +35,6 @@ struct Options {
   double attack = 0;
   bool aac = false;
   bool json_out = false;
-  std::string dump;                   // a recording's name: dump its first events' audio to /tmp
   avd::pipeline::OnsetOptions onset;  // the first-arrival knobs can be set from the command line
 };
 
@@ -64,18 +63,15 @@ avd::media::AudioBuffer AsRecorded(const std::vector<float>& audio, int rate_hz,
   return out;
 }
 
-json Stats(std::vector<double> err_ms) {
+// |error| median, p90 and max, and the signed median (avd::Percentile: numpy's definition).
+json Stats(const std::vector<double>& err_ms) {
   if (err_ms.empty()) return {{"n", 0}};
   std::vector<double> a;
   for (double e : err_ms) a.push_back(std::abs(e));
-  std::sort(a.begin(), a.end());
-  const auto at = [&](double q) {
-    return a[static_cast<size_t>(q * static_cast<double>(a.size() - 1))];
-  };
   return {{"n", a.size()},
-          {"median_abs_ms", at(0.5)},
-          {"p90_abs_ms", at(0.9)},
-          {"max_abs_ms", a.back()},
+          {"median_abs_ms", avd::Percentile(a, 50)},
+          {"p90_abs_ms", avd::Percentile(a, 90)},
+          {"max_abs_ms", *std::max_element(a.begin(), a.end())},
           {"median_ms", avd::Median(err_ms)}};
 }
 
@@ -105,7 +101,7 @@ int Run(const Options& opt) {
   const avd::pipeline::OnsetDetector detector(opt.onset);
   std::map<std::string, std::vector<double>> by_file, by_material, by_half, by_snr;
   std::vector<double> all;
-  int missed = 0, dumped = 0;
+  int missed = 0;
   for (avd::synth::ClipPlan& c : plan.clips) {
     const avd::media::AudioBuffer audio =
         AsRecorded(avd::synth::RenderClipAudio(&c, {o.sample_rate_hz, o.audio_noise, true, true,
@@ -130,21 +126,6 @@ int Run(const Options& opt) {
       if (e.recording >= 0) {
         file = plan.impacts->recordings()[static_cast<size_t>(e.recording)].name;
         half = e.recording % 2 == 0 ? "even" : "odd";
-      }
-      if (!opt.dump.empty() && file == opt.dump && dumped++ < 3) {
-        // 100 ms around the truth as raw float32, for a look at what the detector met.
-        const auto i0 =
-            static_cast<size_t>(std::max(0.0, (t - 0.05 - audio.t0_s) * audio.sample_rate_hz));
-        std::FILE* f =
-            std::fopen(("/tmp/onset-dump-" + std::to_string(dumped) + ".f32").c_str(), "wb");
-        std::fwrite(audio.samples.data() + i0, sizeof(float),
-                    static_cast<size_t>(0.1 * audio.sample_rate_hz), f);
-        std::fclose(f);
-        std::fprintf(
-            stderr,
-            "dump %d: truth at %.5f s in the dump, picked %+.3f ms, snr %.1f dB, range %.1f m\n",
-            dumped, t - audio.t0_s - static_cast<double>(i0) / audio.sample_rate_hz, err_ms, snr_db,
-            e.range_m);
       }
       by_file[file].push_back(err_ms);
       by_material[c.material->name].push_back(err_ms);
@@ -185,7 +166,6 @@ int main(int argc, char** argv) {
         app.add_option("--clips", opt.clips, "Clips planned (default 240)");
         app.add_option("--seed", opt.seed, "Session seed (default 11)");
         app.add_option("--attack", opt.attack, "audio.modal_attack_contacts (default 0)");
-        app.add_option("--dump", opt.dump, "Dump 3 events of this recording to /tmp");
         app.add_flag("--aac", opt.aac, "Through AAC, as avd-synth's default clips");
         avd::pipeline::OnsetOptions& on = opt.onset;
         app.add_option("--first-arrival", on.first_arrival, "OnsetOptions::first_arrival");

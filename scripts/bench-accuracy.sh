@@ -58,7 +58,8 @@ echo "== avd-eval run (test)"
 "$BUILD/bin/avd-eval" -q run --dataset "$DATASET" --split test --calibration "$OUT/calib.json" \
   --fps 30,60,120,240 --interp flow,centroid,center,bbox,none --report "$OUT/report" >/dev/null
 /usr/bin/python3 - "$OUT" "$DATASET" "$SESSION" "$BUILD/bin/avd-eval" "$MODE" <<'PYEOF'
-import csv, json, os, statistics, subprocess, sys, time
+import csv, json, os, subprocess, sys, time
+import numpy
 out, dataset, session, tool, mode = sys.argv[1:6]
 rep = json.load(open(os.path.join(out, "report", "report.json")))
 def group(fps, interp):
@@ -88,9 +89,8 @@ if mode == "impacts":
             continue
         errs.setdefault((half_of[f], r["material"]), []).append(abs(float(r["audio_err_ms"])))
         errs.setdefault(("file", f), []).append(abs(float(r["audio_err_ms"])))
-    def q(v, p):
-        v = sorted(v)
-        return v[int(p * (len(v) - 1))]
+    def q(v, p):  # numpy's percentile, as avd::Percentile and the report
+        return float(numpy.percentile(v, 100 * p))
     for (half, key), v in sorted(errs.items()):
         if half == "file":
             rows.append((f"onset |err| {key} (n={len(v)})", f"{q(v, 0.5):.3f} / {q(v, 0.9):.3f} ms", "median / p90", "info"))
@@ -124,9 +124,8 @@ for fps in ("30", "60", "240"):
             if 2 <= float(evs[a]["range_true_m"]) <= 10:
                 spread.append(abs(float(evs[a]["range_pred_m"]) - float(evs[b]["range_pred_m"])))
     if spread:
-        spread.sort()
         rows.append((f"bounce range spread at {fps} fps, 2-10 m ({sum(x <= 1 for x in spread)}/{len(spread)} pairs within 1 m)",
-                     f"{spread[int(0.5 * (len(spread) - 1))]:.2f} / {spread[int(0.9 * (len(spread) - 1))]:.2f} m", "median / p90", "info"))
+                     f"{numpy.percentile(spread, 50):.2f} / {numpy.percentile(spread, 90):.2f} m", "median / p90", "info"))
 n_scored = g["events"]["scorable"]
 bins = {b: g["depth"][b]["n"] for b in rep["bin_names"]}
 mats = sorted(g["materials"])

@@ -548,7 +548,6 @@ json SessionJson(const SynthOptions& o, const SessionPlan& plan,
           {"truth", "truth.json"}};
 }
 
-// truth.json: the generator, its conventions, the session's t_hw, the anchors, every clip.
 // Where the impact sounds came from: the modal synthesis, or the recordings with their hashes and
 // onset truths (each event's sound_file names one).
 json ImpactsJson(const SynthOptions& o, const SessionPlan& plan) {
@@ -566,6 +565,7 @@ json ImpactsJson(const SynthOptions& o, const SessionPlan& plan) {
           {"files", std::move(files)}};
 }
 
+// truth.json: the generator, its conventions, the session's t_hw, the anchors, every clip.
 json TruthJson(const SynthOptions& o, const SessionPlan& plan,
                const std::vector<ClipOutput>& outputs) {
   const Rig& rig = plan.rig;
