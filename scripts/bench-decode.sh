@@ -3,6 +3,7 @@
 #   scripts/bench-decode.sh [CLIP ...]        (REPEAT=3 runs each, the best counts)
 # Without a clip it makes a phone-like one: 4 s, 1280x720 at 240 fps, H.264 (CRF 18), AAC 48 kHz.
 # Prints one line per clip and output mode with the ratio avd / ffmpeg (target <= 1.2).
+# Mode `analysis` is avd-eval clip's decode: 480 px BGR, every frame kept in memory.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${BUILD:-build}
@@ -37,10 +38,18 @@ def best_ffmpeg():
         best = min(best, time.monotonic() - t0)
     return best
 ff = best_ffmpeg()
-for mode in ("bgr", "gray"):
-    out = json.loads(subprocess.run([tool, "--mode", mode, "--repeat", str(repeat), clip],
-                                    check=True, capture_output=True, text=True).stdout)
-    print(f"{os.path.basename(clip)}  {mode}  {out['frames']}  {out['best_s']:.3f}  {ff:.3f}  "
-          f"{out['best_s'] / ff:.2f}")
+# bgr / gray: every frame at the clip's size (avd-build's read). analysis: what avd-eval clip
+# reads (pipeline::LoadClip): scaled to 480 px through the planes, every frame kept; one run per
+# process (fresh memory, as the tool has it), the best of `repeat` processes.
+modes = {"bgr": ["--mode", "bgr", "--repeat", str(repeat)],
+         "gray": ["--mode", "gray", "--repeat", str(repeat)],
+         "analysis": ["--mode", "bgr", "--max-size-px", "480", "--keep", "--scale-in-yuv", "--repeat", "1"]}
+for mode, args in modes.items():
+    runs = 1 if mode != "analysis" else repeat
+    best = min(json.loads(subprocess.run([tool] + args + [clip], check=True, capture_output=True,
+                                         text=True).stdout)["best_s"] for _ in range(runs))
+    frames = json.loads(subprocess.run([tool] + args + [clip], check=True, capture_output=True,
+                                       text=True).stdout)["frames"]
+    print(f"{os.path.basename(clip)}  {mode}  {frames}  {best:.3f}  {ff:.3f}  {best / ff:.2f}")
 PYEOF
 done

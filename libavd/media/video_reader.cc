@@ -50,6 +50,48 @@ int64_t SecondsToTicks(double t_s, AVRational tb) {
   return static_cast<int64_t>(std::llround(ticks));
 }
 
+bool Planar420(AVPixelFormat f) { return f == AV_PIX_FMT_YUV420P || f == AV_PIX_FMT_YUVJ420P; }
+
+// Y, U and V planes at an output size, rows padded to 64 bytes and a spare row below each
+// (swscale's SIMD paths read and write whole vectors), and the three merged.
+struct ScaledPlanes {
+  cv::Mat y, u, v, merged;
+  void Fit(cv::Size size) {
+    if (y.cols == size.width && y.rows == size.height) return;
+    y = Padded(size);
+    u = Padded(size);
+    v = Padded(size);
+  }
+  static cv::Mat Padded(cv::Size s) {
+    const int stride = (s.width + 63) / 64 * 64;
+    return cv::Mat(s.height + 1, stride, CV_8UC1).colRange(0, s.width).rowRange(0, s.height);
+  }
+};
+
+// Y'CbCr (8 bit, limited or full range; BT.709 or BT.601) to B'G'R' or R'G'B' as one 3x4 matrix
+// over (Y, Cb, Cr, 1): R = Y + 2(1-Kr) Cr, B = Y + 2(1-Kb) Cb, G = (Y - Kr R - Kb B) / Kg.
+cv::Matx34f YccToColour(bool bt709, bool full_range, bool rgb) {
+  const double kr = bt709 ? 0.2126 : 0.299;
+  const double kb = bt709 ? 0.0722 : 0.114;
+  const double kg = 1.0 - kr - kb;
+  const double ys = full_range ? 1.0 : 255.0 / 219.0;
+  const double cs = full_range ? 1.0 : 255.0 / 224.0;
+  const double y0 = full_range ? 0.0 : 16.0;
+  const double r_cr = cs * 2 * (1 - kr);
+  const double b_cb = cs * 2 * (1 - kb);
+  const double g_cb = -b_cb * kb / kg;
+  const double g_cr = -r_cr * kr / kg;
+  // Rows: (Y, Cb, Cr) weights and the offset that centres the chroma and lifts the black level.
+  const double r[4] = {ys, 0, r_cr, -ys * y0 - 128 * r_cr};
+  const double g[4] = {ys, g_cb, g_cr, -ys * y0 - 128 * (g_cb + g_cr)};
+  const double b[4] = {ys, b_cb, 0, -ys * y0 - 128 * b_cb};
+  const double* rows[3] = {rgb ? r : b, g, rgb ? b : r};
+  cv::Matx34f m;
+  for (int i = 0; i < 3; ++i)
+    for (int j = 0; j < 4; ++j) m(i, j) = static_cast<float>(rows[i][j]);
+  return m;
+}
+
 // 8-bit formats whose first plane is the luma (Y) plane.
 bool LumaFirst(AVPixelFormat f) {
   switch (f) {
@@ -125,6 +167,11 @@ struct VideoReader::Impl {
   int64_t last_ts = AV_NOPTS_VALUE;  // of the last decoded frame, for frames without any time
   int64_t last_delta = 0;
   DecodeDamage damage;
+  ScaledPlanes planes;  // options.scale_in_yuv
+  SwsPtr sws_planes;
+  // The next frame in presentation order, its timestamps and index in `out`, the picture left
+  // in `frame` (not converted); false at the end.
+  bool NextDecoded(VideoFrame* out);
 
   // Next decoded frame into `frame`; false at the end.
   bool DecodeNext() {
@@ -213,24 +260,39 @@ struct VideoReader::Impl {
     return vs.stream->start_time != AV_NOPTS_VALUE ? vs.stream->start_time : 0;
   }
 
-  void Convert(VideoFrame* out) {
-    AVFrame* f = frame.get();
-    if (!options.crop.empty()) {
-      const cv::Rect whole(0, 0, f->width, f->height);
-      const cv::Rect c = options.crop & whole;
-      if (c != options.crop) {
-        throw Error(kComponent,
-                    StrCat(path, ": crop ", options.crop.width, "x", options.crop.height, "+",
-                           options.crop.x, "+", options.crop.y, " lies outside the ", f->width, "x",
-                           f->height, " frame"));
-      }
-      f->crop_left = static_cast<size_t>(c.x);
-      f->crop_top = static_cast<size_t>(c.y);
-      f->crop_right = static_cast<size_t>(f->width - c.x - c.width);
-      f->crop_bottom = static_cast<size_t>(f->height - c.y - c.height);
-      const int ret = av_frame_apply_cropping(f, AV_FRAME_CROP_UNALIGNED);
-      if (ret < 0) throw Error(kComponent, StrCat(path, ": cannot crop: ", AvErrorText(ret)));
+  void Convert(AVFrame* f, VideoFrame* out) {
+    ApplyCrop(f);
+    const cv::Size size = OutputSize(f);
+    const auto src_fmt = static_cast<AVPixelFormat>(f->format);
+    const bool gray = options.pixel_format == PixelFormat::kGray;
+    const bool down = size.width < f->width || size.height < f->height;
+    if (gray && LumaFirst(src_fmt)) {
+      out->image = Rotate(GrayFromLuma(f, size));
+    } else if (!gray && down && options.scale_in_yuv && Planar420(src_fmt)) {
+      out->image = Rotate(ScaleThenConvert(f, size));
+    } else {
+      out->image = Rotate(Swscale(f, size));
     }
+  }
+
+  void ApplyCrop(AVFrame* f) const {
+    if (options.crop.empty()) return;
+    const cv::Rect whole(0, 0, f->width, f->height);
+    const cv::Rect c = options.crop & whole;
+    if (c != options.crop) {
+      throw Error(kComponent, StrCat(path, ": crop ", options.crop.width, "x", options.crop.height,
+                                     "+", options.crop.x, "+", options.crop.y, " lies outside the ",
+                                     f->width, "x", f->height, " frame"));
+    }
+    f->crop_left = static_cast<size_t>(c.x);
+    f->crop_top = static_cast<size_t>(c.y);
+    f->crop_right = static_cast<size_t>(f->width - c.x - c.width);
+    f->crop_bottom = static_cast<size_t>(f->height - c.y - c.height);
+    const int ret = av_frame_apply_cropping(f, AV_FRAME_CROP_UNALIGNED);
+    if (ret < 0) throw Error(kComponent, StrCat(path, ": cannot crop: ", AvErrorText(ret)));
+  }
+
+  cv::Size OutputSize(const AVFrame* f) const {
     int out_w = options.width;
     int out_h = options.height;
     if (out_w == 0 && out_h == 0) {
@@ -243,53 +305,107 @@ struct VideoReader::Impl {
       out_h = std::max(
           1, static_cast<int>(std::lround(static_cast<double>(f->height) * out_w / f->width)));
     }
-    const bool gray = options.pixel_format == PixelFormat::kGray;
-    if (gray && LumaFirst(static_cast<AVPixelFormat>(f->format))) {
-      // Gray is the luma plane: expand limited range with a table, resize with OpenCV. Several
-      // times cheaper than swscale's generic gray path.
-      const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0],
-                         static_cast<size_t>(f->linesize[0]));
-      // Resize first (the decoder's plane is only read), then map the range on the smaller image.
-      cv::Mat image;
-      if (out_w != f->width || out_h != f->height) {
-        cv::resize(luma, image, cv::Size(out_w, out_h), 0, 0,
-                   (out_w < f->width || out_h < f->height) ? cv::INTER_AREA : cv::INTER_LINEAR);
-        if (!FullRange(f)) cv::LUT(image, LimitedToFullRange(), image);
-      } else if (FullRange(f)) {
-        image = luma.clone();
-      } else {
-        cv::LUT(luma, LimitedToFullRange(), image);
-      }
-      out->image = Rotate(image);
-      return;
+    return {out_w, out_h};
+  }
+
+  // Gray is the luma plane: expand limited range with a table, resize with OpenCV. Several
+  // times cheaper than swscale's generic gray path.
+  cv::Mat GrayFromLuma(const AVFrame* f, cv::Size size) {
+    const cv::Mat luma(f->height, f->width, CV_8UC1, f->data[0],
+                       static_cast<size_t>(f->linesize[0]));
+    // Resize first (the decoder's plane is only read), then map the range on the smaller image.
+    cv::Mat image(size, CV_8UC1);
+    if (size.width != f->width || size.height != f->height) {
+      cv::resize(
+          luma, image, size, 0, 0,
+          (size.width < f->width || size.height < f->height) ? cv::INTER_AREA : cv::INTER_LINEAR);
+      if (!FullRange(f)) cv::LUT(image, LimitedToFullRange(), image);
+    } else if (FullRange(f)) {
+      luma.copyTo(image);
+    } else {
+      cv::LUT(luma, LimitedToFullRange(), image);
     }
-    const AVPixelFormat dst_fmt = gray                                        ? AV_PIX_FMT_GRAY8
-                                  : options.pixel_format == PixelFormat::kRgb ? AV_PIX_FMT_RGB24
-                                                                              : AV_PIX_FMT_BGR24;
-    const int flags = (out_w < f->width || out_h < f->height) ? SWS_AREA : SWS_BILINEAR;
-    sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
-                                   static_cast<AVPixelFormat>(f->format), out_w, out_h, dst_fmt,
-                                   flags, nullptr, nullptr, nullptr));
-    if (!sws) {
-      throw Error(kComponent, StrCat(path, ": cannot convert pixel format ",
-                                     av_get_pix_fmt_name(static_cast<AVPixelFormat>(f->format))));
+    return image;
+  }
+
+  AVPixelFormat OutputFormat() const {
+    switch (options.pixel_format) {
+      case PixelFormat::kGray:
+        return AV_PIX_FMT_GRAY8;
+      case PixelFormat::kRgb:
+        return AV_PIX_FMT_RGB24;
+      case PixelFormat::kBgr:
+        break;
     }
-    // Use the stream's own matrix and range (iPhone: BT.709, limited range).
+    return AV_PIX_FMT_BGR24;
+  }
+
+  // The stream's own matrix and range (iPhone: BT.709, limited range) on a conversion to RGB.
+  static void UseStreamColours(SwsContext* ctx, const AVFrame* f) {
     const int* coeffs =
         sws_getCoefficients(f->colorspace == AVCOL_SPC_BT709 ? SWS_CS_ITU709 : SWS_CS_DEFAULT);
     const int src_full = f->color_range == AVCOL_RANGE_JPEG ? 1 : 0;
-    sws_setColorspaceDetails(sws.get(), coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1, 0,
+    sws_setColorspaceDetails(ctx, coeffs, src_full, sws_getCoefficients(SWS_CS_DEFAULT), 1, 0,
                              1 << 16, 1 << 16);
-    // swscale's SIMD converters may write up to 64 bytes past the last row's end: give them
-    // spare rows. rowRange() of a continuous Mat stays continuous.
-    const int row_bytes = out_w * (gray ? 1 : 3);
+  }
+
+  void CheckScaler(const SwsContext* ctx, const AVFrame* f) const {
+    if (ctx) return;
+    throw Error(kComponent, StrCat(path, ": cannot convert pixel format ",
+                                   av_get_pix_fmt_name(static_cast<AVPixelFormat>(f->format))));
+  }
+
+  // Room for a `size` image that swscale writes: its SIMD converters may write up to 64 bytes
+  // past the last row's end, so spare rows come with it. rowRange() of a continuous Mat stays
+  // continuous.
+  cv::Mat NewSwsImage(cv::Size size, int type) {
+    const int row_bytes = size.width * CV_ELEM_SIZE(type);
     const int spare_rows = 1 + 64 / std::max(row_bytes, 1);
-    cv::Mat storage(out_h + spare_rows, out_w, gray ? CV_8UC1 : CV_8UC3);
-    cv::Mat image = storage.rowRange(0, out_h);
+    return cv::Mat(size.height + spare_rows, size.width, type).rowRange(0, size.height);
+  }
+
+  static void ScaleInto(SwsContext* ctx, const AVFrame* f, const cv::Mat& image) {
     uint8_t* dst[4] = {image.data, nullptr, nullptr, nullptr};
     const int dst_stride[4] = {static_cast<int>(image.step[0]), 0, 0, 0};
-    sws_scale(sws.get(), f->data, f->linesize, 0, f->height, dst, dst_stride);
-    out->image = Rotate(image);
+    sws_scale(ctx, f->data, f->linesize, 0, f->height, dst, dst_stride);
+  }
+
+  cv::Mat Swscale(const AVFrame* f, cv::Size size) {
+    const int flags = (size.width < f->width || size.height < f->height) ? SWS_AREA : SWS_BILINEAR;
+    const AVPixelFormat dst_fmt = OutputFormat();
+    sws.reset(sws_getCachedContext(sws.release(), f->width, f->height,
+                                   static_cast<AVPixelFormat>(f->format), size.width, size.height,
+                                   dst_fmt, flags, nullptr, nullptr, nullptr));
+    CheckScaler(sws.get(), f);
+    UseStreamColours(sws.get(), f);
+    cv::Mat image = NewSwsImage(size, dst_fmt == AV_PIX_FMT_GRAY8 ? CV_8UC1 : CV_8UC3);
+    ScaleInto(sws.get(), f, image);
+    return image;
+  }
+
+  // options.scale_in_yuv: the 4:2:0 planes scaled (area filter) to Y, U and V planes at the
+  // output size, then converted by one 3x4 matrix (the stream's, as UseStreamColours). About half
+  // the work of swscale's one pass, whose scaled output stage is generic code.
+  cv::Mat ScaleThenConvert(const AVFrame* f, cv::Size size) {
+    const auto src_fmt = static_cast<AVPixelFormat>(f->format);
+    const AVPixelFormat planes_fmt =
+        src_fmt == AV_PIX_FMT_YUVJ420P ? AV_PIX_FMT_YUVJ444P : AV_PIX_FMT_YUV444P;
+    planes.Fit(size);
+    sws_planes.reset(sws_getCachedContext(sws_planes.release(), f->width, f->height, src_fmt,
+                                          size.width, size.height, planes_fmt, SWS_AREA, nullptr,
+                                          nullptr, nullptr));
+    CheckScaler(sws_planes.get(), f);
+    uint8_t* dst[4] = {planes.y.data, planes.u.data, planes.v.data, nullptr};
+    const int stride[4] = {static_cast<int>(planes.y.step[0]), static_cast<int>(planes.u.step[0]),
+                           static_cast<int>(planes.v.step[0]), 0};
+    sws_scale(sws_planes.get(), f->data, f->linesize, 0, f->height, dst, stride);
+    const cv::Mat ycc[3] = {planes.y, planes.u, planes.v};
+    cv::merge(ycc, 3, planes.merged);
+    cv::Mat image(size, CV_8UC3);
+    cv::transform(planes.merged, image,
+                  YccToColour(f->colorspace == AVCOL_SPC_BT709, f->color_range == AVCOL_RANGE_JPEG,
+                              options.pixel_format == PixelFormat::kRgb));
+    return image;
   }
 
   cv::Mat Rotate(const cv::Mat& image) const {
@@ -344,8 +460,8 @@ void VideoReader::SetOutput(const VideoReaderOptions& options) {
 const VideoStreamInfo& VideoReader::info() const { return impl_->info; }
 const std::string& VideoReader::path() const { return impl_->path; }
 
-bool VideoReader::Read(VideoFrame* out) {
-  Impl& d = *impl_;
+bool VideoReader::Impl::NextDecoded(VideoFrame* out) {
+  Impl& d = *this;
   if (d.done) return false;
   while (true) {
     if (!d.DecodeNext()) {
@@ -394,17 +510,26 @@ bool VideoReader::Read(VideoFrame* out) {
     out->key = d.frame->key_frame != 0;
     out->pts_estimated = estimated;
     if (d.next_index < 0) {
-      const auto& table = Timestamps();
+      if (!d.table_ready) {
+        d.table = ScanVideoTimestamps(d.path);
+        d.table_ready = true;
+      }
       const auto it =
-          std::lower_bound(table.begin(), table.end(), ts,
+          std::lower_bound(d.table.begin(), d.table.end(), ts,
                            [](const FrameTimestamp& a, int64_t v) { return a.pts < v; });
-      d.next_index = it - table.begin();
+      d.next_index = it - d.table.begin();
     }
     out->index = d.next_index++;
-    d.Convert(out);
-    av_frame_unref(d.frame.get());
-    return true;
+    return true;  // d.frame holds the picture
   }
+}
+
+bool VideoReader::Read(VideoFrame* out) {
+  Impl& d = *impl_;
+  if (!d.NextDecoded(out)) return false;
+  d.Convert(d.frame.get(), out);
+  av_frame_unref(d.frame.get());
+  return true;
 }
 
 void VideoReader::Seek(double t_s) {

@@ -26,6 +26,10 @@ struct VideoReaderOptions {
   bool apply_rotation = false;
   // Decoder threads; 0 lets FFmpeg choose.
   int threads = 0;
+  // Colour output scaled down from 4:2:0: scale the Y, U and V planes to the output size first,
+  // then convert (half the work of swscale's one pass; the pixels differ from it by about a
+  // level: rounding).
+  bool scale_in_yuv = false;
 
   void Check() const;
 };

@@ -58,6 +58,7 @@ Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
   const auto& info = reader.info();
   s.source_size = cv::Size(info.width, info.height);
   media::VideoReaderOptions vo;
+  vo.scale_in_yuv = true;
   const int big = std::max(info.width, info.height);
   if (o.max_size_px > 0 && big > o.max_size_px) {
     const double k = static_cast<double>(o.max_size_px) / big;

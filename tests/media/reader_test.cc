@@ -347,5 +347,41 @@ TEST(VideoReader, GrayFastPathMatchesBgrToGray) {
   }
 }
 
+// Scaling the 4:2:0 planes first and converting at the output size is as close as swscale's one
+// pass to a reference (every frame converted at full size, then area-averaged in RGB): within
+// about a level (rounding); a wrong plane, stride, matrix or range would be tens of levels off.
+TEST(VideoReader, ScaleInYuvIsAsCloseToTheReferenceAsOnePass) {
+  for (const auto& [w, h, fmt] :
+       std::vector<std::tuple<int, int, PixelFormat>>{{101, 57, PixelFormat::kBgr},
+                                                      {284, 160, PixelFormat::kRgb},
+                                                      {480, 0, PixelFormat::kBgr}}) {
+    VideoReaderOptions full, one, yuv;
+    one.width = yuv.width = w;
+    one.height = yuv.height = h;
+    full.pixel_format = one.pixel_format = yuv.pixel_format = fmt;
+    yuv.scale_in_yuv = true;
+    VideoReader r0(test::DataPath("with-gps.mov").string(), full);
+    VideoReader r1(test::DataPath("with-gps.mov").string(), one);
+    VideoReader r2(test::DataPath("with-gps.mov").string(), yuv);
+    VideoFrame f0, f1, f2;
+    int n = 0;
+    double one_err = 0, yuv_err = 0;
+    while (r0.Read(&f0)) {
+      ASSERT_TRUE(r1.Read(&f1) && r2.Read(&f2));
+      ASSERT_EQ(f2.image.size(), f1.image.size());
+      ASSERT_EQ(f2.image.type(), f1.image.type());
+      cv::Mat ref;
+      cv::resize(f0.image, ref, f1.image.size(), 0, 0, cv::INTER_AREA);
+      one_err += MeanAbsDiff(f1.image.reshape(1), ref.reshape(1));
+      yuv_err += MeanAbsDiff(f2.image.reshape(1), ref.reshape(1));
+      ++n;
+    }
+    ASSERT_EQ(n, 120);
+    EXPECT_LE(yuv_err / n, 1.6) << w << "x" << h;
+    EXPECT_LE(yuv_err / n, one_err / n + 0.25) << w << "x" << h;
+    RecordProperty("mean_abs_err_" + std::to_string(w), yuv_err / n);
+  }
+}
+
 }  // namespace
 }  // namespace avd::media
