@@ -17,6 +17,7 @@ namespace avd::pipeline {
 using fit::FitLine;
 using fit::Line;
 using fit::Meet;
+using fit::SharedCurvature;
 using fit::SquaredResidual;
 namespace {
 // Frames per side: k at 240 fps, as many milliseconds at lower rates, at least min_k.
@@ -58,9 +59,29 @@ void MsLevelOptions::Check() const {
               "k must lie in [2, 16] and min_k in [2, k]");
   CheckOption(dis_preset >= 0 && dis_preset <= 2, "pipeline.ms", "dis_preset must be 0, 1 or 2");
   CheckOption(track_noise_floor_px2 > 0, "pipeline.ms", "track_noise_floor_px2 must be positive");
+  CheckOption(gravity_min_interval_s >= 0 && gravity_max_rms_px > 0, "pipeline.ms",
+              "gravity_min_interval_s must be >= 0 and gravity_max_rms_px > 0");
 }
 
 ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Check(); }
+
+// The image acceleration of the tracked centroid's y over the whole track, the same on both sides
+// of the contact (px/s^2, down positive; 0 when off, not measurable, or pointing up).
+double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s) const {
+  if (!o_.gravity || frame_interval_s < o_.gravity_min_interval_s) return 0.0;
+  const TrackedObject& tr = f.track;
+  std::vector<double> tp, yp, tq, yq;
+  for (size_t i = 0; i < tr.frames.size(); ++i) {
+    (i <= f.split ? tp : tq).push_back(tr.t_s[i]);
+    (i <= f.split ? yp : yq).push_back(tr.centroid[i].y);
+  }
+  double rms_px = 0;
+  const double c = SharedCurvature(tp, yp, tq, yq, f.t_e_s, &rms_px);
+  // Off when the two parabolas do not hold the track to its noise: not one free flight a side (a
+  // rest, a roll, the next bounce in the span, a wrong split).
+  if (!(rms_px <= o_.gravity_max_rms_px)) return 0.0;
+  return std::isfinite(c) && c > 0 ? c : 0.0;
+}
 
 MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
                                  Interp interp) const {
@@ -92,8 +113,15 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
   };
   const size_t lo = j + 1 >= k ? j + 1 - k : 0;
   const size_t hi = std::min(tr.frames.size() - 1, j + k);
+  // The fall's curvature out of the vertical coordinates (odd dimensions: y, or top and bottom).
+  r.gravity_px_s2 = Gravity(f, frame_interval_s);
   std::vector<std::vector<double>> values;  // per track sample in [lo, hi]
-  for (size_t i = lo; i <= hi; ++i) values.push_back(dims(i));
+  for (size_t i = lo; i <= hi; ++i) {
+    values.push_back(dims(i));
+    const double u = tr.t_s[i] - f.t_e_s;
+    for (size_t d = 1; d < values.back().size(); d += 2)
+      values.back()[d] -= r.gravity_px_s2 * u * u;
+  }
   std::vector<Line> pre, post;
   std::vector<double> weight;
   for (size_t d = 0; d < values[0].size(); ++d) {
@@ -151,7 +179,7 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
                                                   const std::vector<cv::Mat>& post_flow,
                                                   const std::vector<double>& tp,
                                                   const std::vector<double>& tq, double t_e,
-                                                  double min_change_px) {
+                                                  double min_change_px, double gravity_px_s2) {
   std::vector<std::pair<double, double>> votes;
   std::vector<double> xs(tp.size()), ys(tp.size()), xq(tq.size()), yq(tq.size());
   for (int y = 0; y < mask.rows; ++y) {
@@ -161,14 +189,14 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
       for (size_t q = 0; q < pre_flow.size(); ++q) {
         const cv::Vec2f d = pre_flow[q].at<cv::Vec2f>(y, x);
         xs[q] = d[0];
-        ys[q] = d[1];
+        ys[q] = d[1] - gravity_px_s2 * (tp[q] - t_e) * (tp[q] - t_e);
       }
       xs.back() = 0;  // I_e itself: no displacement
       ys.back() = 0;
       for (size_t q = 0; q < post_flow.size(); ++q) {
         const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
         xq[q] = d[0];
-        yq[q] = d[1];
+        yq[q] = d[1] - gravity_px_s2 * (tq[q] - t_e) * (tq[q] - t_e);
       }
       const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
       const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
@@ -227,12 +255,13 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   std::vector<cv::Mat> pre_flow, post_flow;
   for (int i : pre_frames) pre_flow.push_back(flow_to(i));
   for (int i : post_frames) post_flow.push_back(flow_to(i));
+  r.gravity_px_s2 = Gravity(f, seq.FrameInterval());
   std::vector<double> tp, tq;
   for (int i : pre_frames) tp.push_back(seq.pts_s[static_cast<size_t>(i)]);
   tp.push_back(f.t_e_s);
   for (int i : post_frames) tq.push_back(seq.pts_s[static_cast<size_t>(i)]);
-  const std::vector<std::pair<double, double>> votes =
-      PixelVotes(f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px);
+  const std::vector<std::pair<double, double>> votes = PixelVotes(
+      f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px, r.gravity_px_s2);
   if (votes.size() < 4) return r;
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;

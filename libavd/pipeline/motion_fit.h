@@ -70,4 +70,35 @@ inline double ParabolaResidual(const std::vector<double>& t, const std::vector<d
   return r.dot(r);
 }
 
+// The image acceleration c shared by the two sides of a contact (gravity: the same body, the same
+// pull, before and after): least squares of y = a1 + b1 u + c u^2 over the `pre` samples and
+// y = a2 + b2 u + c u^2 over the `post` ones (u = t - ref). NaN unless the five unknowns are
+// overdetermined (six samples or more, two on each side at least).
+inline double SharedCurvature(const std::vector<double>& tp, const std::vector<double>& yp,
+                              const std::vector<double>& tq, const std::vector<double>& yq,
+                              double ref, double* rms = nullptr) {
+  const size_t n = tp.size() + tq.size();
+  if (n < 6 || tp.size() < 2 || tq.size() < 2) return std::numeric_limits<double>::quiet_NaN();
+  cv::Mat a = cv::Mat::zeros(static_cast<int>(n), 5, CV_64F), b(static_cast<int>(n), 1, CV_64F);
+  int row = 0;
+  auto add = [&](const std::vector<double>& t, const std::vector<double>& y, int side) {
+    for (size_t i = 0; i < t.size(); ++i, ++row) {
+      const double u = (t[i] - ref) * 100.0;  // scaled to keep the system well conditioned
+      a.at<double>(row, 2 * side) = 1;
+      a.at<double>(row, 2 * side + 1) = u;
+      a.at<double>(row, 4) = u * u;
+      b.at<double>(row, 0) = y[i];
+    }
+  };
+  add(tp, yp, 0);
+  add(tq, yq, 1);
+  cv::Mat coef;
+  if (!cv::solve(a, b, coef, cv::DECOMP_SVD)) return std::numeric_limits<double>::quiet_NaN();
+  if (rms) {
+    const cv::Mat r = a * coef - b;
+    *rms = std::sqrt(r.dot(r) / static_cast<double>(n - 5));
+  }
+  return coef.at<double>(4, 0) * 1e4;  // per s^2
+}
+
 }  // namespace avd::pipeline::fit

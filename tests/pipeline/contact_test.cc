@@ -5,29 +5,26 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <functional>
+#include <utility>
+#include <vector>
 
 namespace avd::pipeline {
 namespace {
 
-// A box track around a contact at t0 (between frames, 1/600 s ticks as an iPhone writes them):
-// falling at 900 px/s, rebounding at 450 px/s, drifting right; edges rounded to whole pixels.
-// `top_jitter_px` shakes the top edge alone (a mask bleeding into the backdrop).
-FrameLevelResult BoxTrack(double t0, double top_jitter_px, Sequence* seq) {
+// A frame-level result over a track sampled at `times`: `at(i, t)` gives sample i's centroid and
+// box; I_e is the last sample before the contact t0.
+FrameLevelResult TrackAround(const std::vector<double>& times, double t0,
+                             const std::function<std::pair<cv::Point2d, cv::Rect>(int, double)>& at,
+                             Sequence* seq) {
   FrameLevelResult f;
-  const int jitter[] = {2, -1, 1, -2, 2, 0, -2, 1, -1, 2};
-  int tick = 0;
-  for (int i = 0; i < 10; ++i) {
-    const double t = tick / 600.0;
-    tick += i % 2 == 0 ? 2 : 3;
-    const double cy = 100 + (t < t0 ? 900 * (t - t0) : -450 * (t - t0));
-    const double cx = 200 + 120 * t;
-    const int top = static_cast<int>(std::lround(cy - 20 + top_jitter_px * jitter[i] / 2.0));
-    const int bottom = static_cast<int>(std::lround(cy + 20));
-    const int left = static_cast<int>(std::lround(cx - 20));
+  for (int i = 0; i < static_cast<int>(times.size()); ++i) {
+    const double t = times[static_cast<size_t>(i)];
+    const auto [centroid, box] = at(i, t);
     f.track.frames.push_back(i);
     f.track.t_s.push_back(t);
-    f.track.centroid.emplace_back(cx, cy);
-    f.track.box.emplace_back(left, top, 40, bottom - top);
+    f.track.centroid.push_back(centroid);
+    f.track.box.push_back(box);
     seq->pts_s.push_back(t);
     if (t < t0) f.split = static_cast<size_t>(i);
   }
@@ -37,6 +34,26 @@ FrameLevelResult BoxTrack(double t0, double top_jitter_px, Sequence* seq) {
   f.t_e_s = f.track.t_s[f.split];
   f.t_s_s = f.track.t_s[f.split + 1];
   return f;
+}
+
+// A box track around a contact at t0 (between frames, 1/600 s ticks as an iPhone writes them):
+// falling at 900 px/s, rebounding at 450 px/s, drifting right; edges rounded to whole pixels.
+// `top_jitter_px` shakes the top edge alone (a mask bleeding into the backdrop).
+FrameLevelResult BoxTrack(double t0, double top_jitter_px, Sequence* seq) {
+  const int jitter[] = {2, -1, 1, -2, 2, 0, -2, 1, -1, 2};
+  std::vector<double> times;
+  for (int i = 0, tick = 0; i < 10; ++i, tick += i % 2 == 1 ? 2 : 3) times.push_back(tick / 600.0);
+  return TrackAround(
+      times, t0,
+      [&](int i, double t) {
+        const double cy = 100 + (t < t0 ? 900 * (t - t0) : -450 * (t - t0));
+        const double cx = 200 + 120 * t;
+        const int top = static_cast<int>(std::lround(cy - 20 + top_jitter_px * jitter[i] / 2.0));
+        const int bottom = static_cast<int>(std::lround(cy + 20));
+        const int left = static_cast<int>(std::lround(cx - 20));
+        return std::make_pair(cv::Point2d(cx, cy), cv::Rect(left, top, 40, bottom - top));
+      },
+      seq);
 }
 
 TEST(MsLevel, ABoxEdgeThatShakesIsOutweighedByTheSteadyOnes) {
@@ -63,6 +80,52 @@ TEST(MsLevel, ABoxEdgeThatShakesIsOutweighedByTheSteadyOnes) {
       EXPECT_NEAR(ContactTimer(o).Time(clean_seq, clean, i).t_s, t0, 0.2e-3) << InterpName(i);
     }
   }
+}
+
+// A bounce filmed at 30 fps: the centroid falls and rises on parabolas with the same pull (2000
+// px/s^2 down), the contact between two frames. Lines through two frames a side miss the
+// curvature by ms; with the shared curvature taken out they meet at the contact.
+FrameLevelResult ParabolicBounce(double t0, Sequence* seq, bool rests = false) {
+  std::vector<double> times;
+  for (int i = 0; i < 8; ++i) times.push_back(i / 30.0);
+  return TrackAround(
+      times, t0,
+      [&](int, double t) {
+        const double u = t - t0;
+        const double cy = u >= 0 && rests ? 300 : 300 + (u < 0 ? 600 * u : -300 * u) + 1000 * u * u;
+        return std::make_pair(cv::Point2d(200 + 40 * t, cy),
+                              cv::Rect(180, static_cast<int>(cy) - 20, 40, 40));
+      },
+      seq);
+}
+
+TEST(MsLevel, GravityAcrossTheContactAt30Fps) {
+  MsLevelOptions off;
+  off.gravity = false;
+  for (const double phase : {0.15, 0.5, 0.85}) {
+    const double t0 = (3 + phase) / 30.0;
+    Sequence seq;
+    const FrameLevelResult f = ParabolicBounce(t0, &seq);
+    const MsLevelResult with = ContactTimer().Time(seq, f, Interp::kCentroid);
+    const MsLevelResult without = ContactTimer(off).Time(seq, f, Interp::kCentroid);
+    EXPECT_NEAR(with.t_s, t0, 0.05e-3) << "phase " << phase;
+    EXPECT_NEAR(with.gravity_px_s2, 1000, 1.0);
+    if (phase != 0.5) {
+      EXPECT_GT(std::abs(without.t_s - t0), 1e-3) << "phase " << phase;
+    }
+  }
+  // An object that stops dead at the contact: no one curvature holds both sides, none is used.
+  Sequence seq;
+  const FrameLevelResult f = ParabolicBounce(3.5 / 30.0, &seq, true);
+  EXPECT_EQ(ContactTimer().Time(seq, f, Interp::kCentroid).gravity_px_s2, 0.0);
+  // At 60 fps and above it is off (measured: it did not help there).
+  Sequence fast;
+  FrameLevelResult g = ParabolicBounce(3.5 / 30.0, &fast);
+  for (double& t : g.track.t_s) t /= 2;
+  for (double& t : fast.pts_s) t /= 2;
+  g.t_e_s /= 2;
+  g.t_s_s /= 2;
+  EXPECT_EQ(ContactTimer().Time(fast, g, Interp::kCentroid).gravity_px_s2, 0.0);
 }
 
 }  // namespace
