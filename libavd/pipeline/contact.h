@@ -93,6 +93,12 @@ struct MsLevelOptions {
   bool gravity = true;
   double gravity_min_interval_s = 1.0 / 40;
   double gravity_max_rms_px = 0.5;
+  // At low fps a flow time clamped to the bracket's edge (its pixels' lines meet outside it: DIS
+  // lost the object over 33 ms) yields to the track's (centroid) time when that lies inside.
+  // Measured at 30 fps (seeds 23 / 31): AbsRel 7.29 -> 5.67 / 11.87 -> 11.75 %, bounce pairs
+  // within 1 m 6 -> 7 of 12 / 8 -> 9 of 17; at 240 fps the clamped flow is the better (1.55 vs
+  // 1.67 %), so only for frames at least this far apart.
+  double clamped_flow_min_interval_s = 1.0 / 40;
   void Check() const;
 };
 
