@@ -17,6 +17,8 @@ namespace avd::pipeline {
 using fit::FitLine;
 using fit::Line;
 using fit::Meet;
+using fit::MeetCurved;
+using fit::PreCurvature;
 using fit::SharedCurvature;
 using fit::SquaredResidual;
 namespace {
@@ -70,7 +72,9 @@ ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Che
 
 // The image acceleration of the tracked centroid's y over the whole track, the same on both sides
 // of the contact (px/s^2, down positive; 0 when off, not measurable, or pointing up).
-double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s) const {
+double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s,
+                             bool* after) const {
+  *after = true;
   if (!o_.gravity || frame_interval_s < o_.gravity_min_interval_s) return 0.0;
   const TrackedObject& tr = f.track;
   std::vector<double> tp, yp, tq, yq;
@@ -79,9 +83,18 @@ double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s)
     (i <= f.split ? yp : yq).push_back(tr.centroid[i].y);
   }
   double rms_px = 0;
-  const double c = SharedCurvature(tp, yp, tq, yq, f.t_e_s, &rms_px);
-  // Off when the two parabolas do not hold the track to its noise: not one free flight a side (a
-  // rest, a roll, the next bounce in the span, a wrong split).
+  double c = SharedCurvature(tp, yp, tq, yq, f.t_e_s, &rms_px);
+  // Or a free flight before and none after (the object at rest or sliding: a last contact): the
+  // reading that fits better, its curvature then only before the contact.
+  double rest_rms = 0;
+  const double c_rest = PreCurvature(tp, yp, tq, yq, f.t_e_s, &rest_rms);
+  if (std::isfinite(c_rest) && (!std::isfinite(c) || rest_rms < rms_px)) {
+    c = c_rest;
+    rms_px = rest_rms;
+    *after = false;
+  }
+  // Off when neither reading holds the track to its noise (a roll, the next bounce in the span, a
+  // wrong split).
   if (!(rms_px <= o_.gravity_max_rms_px)) return 0.0;
   return std::isfinite(c) && c > 0 ? c : 0.0;
 }
@@ -123,13 +136,13 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
   const size_t lo = j + 1 >= k ? j + 1 - k : 0;
   const size_t hi = std::min(tr.frames.size() - 1, j + k);
   // The fall's curvature out of the vertical coordinates (odd dimensions: y, or top and bottom).
-  r.gravity_px_s2 = Gravity(f, frame_interval_s);
+  r.gravity_px_s2 = Gravity(f, frame_interval_s, &r.gravity_after);
   std::vector<std::vector<double>> values;  // per track sample in [lo, hi]
   for (size_t i = lo; i <= hi; ++i) {
     values.push_back(dims(i));
     const double u = tr.t_s[i] - f.t_e_s;
-    for (size_t d = 1; d < values.back().size(); d += 2)
-      values.back()[d] -= r.gravity_px_s2 * u * u;
+    const double c = i <= j || r.gravity_after ? r.gravity_px_s2 : 0.0;
+    for (size_t d = 1; d < values.back().size(); d += 2) values.back()[d] -= c * u * u;
   }
   std::vector<Line> pre, post;
   std::vector<double> weight;
@@ -151,8 +164,11 @@ MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
                        dof;
     weight.push_back(1.0 / (var + o_.track_noise_floor_px2));
   }
-  double tau =
-      Meet(pre, post, f.t_e_s, o_.weigh_track_coordinates ? weight : std::vector<double>{});
+  // A resting end: the pre side keeps its curvature, and the meeting is the curve's with the line.
+  std::vector<double> curve(pre.size(), 0.0);
+  for (size_t d = 1; d < curve.size() && !r.gravity_after; d += 2) curve[d] = r.gravity_px_s2;
+  double tau = MeetCurved(pre, curve, post, f.t_e_s,
+                          o_.weigh_track_coordinates ? weight : std::vector<double>{});
   if (!std::isfinite(tau)) tau = 0.5 * (f.t_e_s + f.t_s_s);
   r.clamped = tau < f.t_e_s || tau > f.t_s_s;
   r.t_s = std::clamp(tau, f.t_e_s, f.t_s_s);
@@ -188,7 +204,8 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
                                                   const std::vector<cv::Mat>& post_flow,
                                                   const std::vector<double>& tp,
                                                   const std::vector<double>& tq, double t_e,
-                                                  double min_change_px, double gravity_px_s2) {
+                                                  double min_change_px, double gravity_px_s2,
+                                                  double gravity_after_px_s2) {
   std::vector<std::pair<double, double>> votes;
   std::vector<double> xs(tp.size()), ys(tp.size()), xq(tq.size()), yq(tq.size());
   for (int y = 0; y < mask.rows; ++y) {
@@ -205,14 +222,16 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
       for (size_t q = 0; q < post_flow.size(); ++q) {
         const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
         xq[q] = d[0];
-        yq[q] = d[1] - gravity_px_s2 * (tq[q] - t_e) * (tq[q] - t_e);
+        yq[q] = d[1] - gravity_after_px_s2 * (tq[q] - t_e) * (tq[q] - t_e);
       }
       const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
       const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
       const double change =
           std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
       if (change < min_change_px) continue;
-      const double tau = Meet(pre, post, t_e);
+      const double tau = gravity_after_px_s2 == gravity_px_s2
+                             ? Meet(pre, post, t_e)
+                             : MeetCurved(pre, {0.0, gravity_px_s2}, post, t_e);
       if (!std::isfinite(tau)) continue;
       votes.emplace_back(tau, change);
     }
@@ -264,13 +283,14 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   std::vector<cv::Mat> pre_flow, post_flow;
   for (int i : pre_frames) pre_flow.push_back(flow_to(i));
   for (int i : post_frames) post_flow.push_back(flow_to(i));
-  r.gravity_px_s2 = Gravity(f, seq.FrameInterval());
+  r.gravity_px_s2 = Gravity(f, seq.FrameInterval(), &r.gravity_after);
   std::vector<double> tp, tq;
   for (int i : pre_frames) tp.push_back(seq.pts_s[static_cast<size_t>(i)]);
   tp.push_back(f.t_e_s);
   for (int i : post_frames) tq.push_back(seq.pts_s[static_cast<size_t>(i)]);
-  const std::vector<std::pair<double, double>> votes = PixelVotes(
-      f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px, r.gravity_px_s2);
+  const std::vector<std::pair<double, double>> votes =
+      PixelVotes(f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px,
+                 r.gravity_px_s2, r.gravity_after ? r.gravity_px_s2 : 0.0);
   if (votes.size() < 4) return r;
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;

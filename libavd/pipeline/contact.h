@@ -83,13 +83,17 @@ struct MsLevelOptions {
   // Gravity across the contact: lines through k frames a side miss the fall's curvature, and at
   // 30 fps (k = 2 frames, 33 ms apart) that puts the meeting point up to g dt^2 / (v_in + v_out)
   // off, 4-5 ms for a slow bounce, as much early as late with the contact's phase in the
-  // bracket. The image acceleration of the centroid's y, one for both sides, is fitted on the
-  // whole track (fit::SharedCurvature) and taken out of the vertical coordinates before the lines
-  // are fitted; only where the two parabolas hold the track to gravity_max_rms_px (else it is not
-  // one free flight a side) and frames are at least gravity_min_interval_s apart. Measured on the
-  // 160-clip sessions (seeds 23 / 31, 30 fps): contact median |err| of later bounces 1.73 -> 0.81
-  // / 1.86 -> 1.21 ms (flow), AbsRel 7.81 -> 7.29 / 12.93 -> 11.87 %; the gate at 0.3 / 0.8 px
-  // did no better. At 60 fps it hurt the later bounces' p90 (1.10 -> 1.67 ms): off there.
+  // bracket. The image acceleration of the centroid's y is fitted on the whole track, read two
+  // ways (fit::SharedCurvature: one free flight a side, the same pull; fit::PreCurvature: a flight
+  // before, none after, the object resting or sliding), the better-fitting reading wins, and its
+  // c u^2 is taken out of the vertical coordinates before the lines are fitted (on both sides for
+  // a bounce, where it cancels in the meeting; for a rest the pre side stays a parabola and meets
+  // the post line by Newton's method, fit::MeetCurved); only where the reading holds the track to
+  // gravity_max_rms_px and frames are at least gravity_min_interval_s apart. Measured on the
+  // 160-clip sessions (seeds 23 / 31, 30 fps, flow): later bounces' contact median 1.73 -> 0.40 /
+  // 1.86 -> 0.51 ms, AbsRel 7.81 -> 5.03 / 12.93 -> 10.99 % (with the clamped-flow rule below);
+  // the bounce reading alone gave 0.81 / 1.21 ms, gates of 0.3 / 0.8 px no better. At 60 fps it
+  // hurt the later bounces' p90 (1.10 -> 1.67 ms): off there.
   bool gravity = true;
   double gravity_min_interval_s = 1.0 / 40;
   double gravity_max_rms_px = 0.5;
@@ -103,11 +107,12 @@ struct MsLevelOptions {
 };
 
 struct MsLevelResult {
-  double t_s = 0;            // contact time, video clock
-  int pixels = 0;            // flow variant: pixels that voted
-  double spread_s = 0;       // their spread (robust)
-  double gravity_px_s2 = 0;  // the image acceleration taken out of the vertical coordinates
-  bool clamped = false;      // the meeting point fell outside [t_e, t_s] and was clamped
+  double t_s = 0;             // contact time, video clock
+  int pixels = 0;             // flow variant: pixels that voted
+  double spread_s = 0;        // their spread (robust)
+  double gravity_px_s2 = 0;   // the image acceleration taken out of the vertical coordinates
+  bool gravity_after = true;  // ... after the contact too (false: the object rests or slides)
+  bool clamped = false;       // the meeting point fell outside [t_e, t_s] and was clamped
 };
 
 class ContactTimer {
@@ -118,7 +123,7 @@ class ContactTimer {
  private:
   MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const;
   MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
-  double Gravity(const FrameLevelResult& f, double frame_interval_s) const;
+  double Gravity(const FrameLevelResult& f, double frame_interval_s, bool* after) const;
   MsLevelOptions o_;
 };
 

@@ -46,6 +46,25 @@ inline double Meet(const std::vector<Line>& pre, const std::vector<Line>& post, 
   return den > 1e-18 ? ref - num / den : std::numeric_limits<double>::quiet_NaN();
 }
 
+// Meet where the pre side of some dimensions is a line plus c u^2 (u = t - ref; c per dimension,
+// 0 for a line) and the post side a line: Newton's method on the pre curves' tangents, from where
+// the lines meet (a parabola meets a line once in a bracket: a few steps suffice).
+inline double MeetCurved(const std::vector<Line>& pre, const std::vector<double>& c,
+                         const std::vector<Line>& post, double ref,
+                         const std::vector<double>& weight = {}) {
+  double tau = Meet(pre, post, ref, weight);
+  for (int step = 0; step < 4 && std::isfinite(tau); ++step) {
+    const double u = tau - ref;
+    std::vector<Line> tangent = pre;
+    for (size_t d = 0; d < pre.size(); ++d) {
+      tangent[d].a = pre[d].a - c[d] * u * u;
+      tangent[d].b = pre[d].b + 2 * c[d] * u;
+    }
+    tau = Meet(tangent, post, ref, weight);
+  }
+  return tau;
+}
+
 inline double SquaredResidual(const Line& l, const std::vector<double>& t,
                               const std::vector<double>& y, double ref) {
   double sum = 0;
@@ -53,9 +72,10 @@ inline double SquaredResidual(const Line& l, const std::vector<double>& t,
   return sum;
 }
 
-// Sum of squared residuals of the least-squares parabola through (t - ref, y).
+// The least-squares parabola through (t - ref, y): its sum of squared residuals, and its u^2
+// coefficient in `c` (per s^2) when asked.
 inline double ParabolaResidual(const std::vector<double>& t, const std::vector<double>& y,
-                               double ref) {
+                               double ref, double* c = nullptr) {
   cv::Mat a(static_cast<int>(t.size()), 3, CV_64F), b(static_cast<int>(t.size()), 1, CV_64F);
   for (size_t i = 0; i < t.size(); ++i) {
     const double x = (t[i] - ref) * 100.0;  // scaled to keep the system well conditioned
@@ -65,7 +85,8 @@ inline double ParabolaResidual(const std::vector<double>& t, const std::vector<d
     b.at<double>(static_cast<int>(i), 0) = y[i];
   }
   cv::Mat coef;
-  cv::solve(a, b, coef, cv::DECOMP_SVD);
+  const bool solved = cv::solve(a, b, coef, cv::DECOMP_SVD);
+  if (c) *c = solved ? coef.at<double>(2, 0) * 1e4 : std::numeric_limits<double>::quiet_NaN();
   const cv::Mat r = a * coef - b;
   return r.dot(r);
 }
@@ -99,6 +120,23 @@ inline double SharedCurvature(const std::vector<double>& tp, const std::vector<d
     *rms = std::sqrt(r.dot(r) / static_cast<double>(n - 5));
   }
   return coef.at<double>(4, 0) * 1e4;  // per s^2
+}
+
+// The other reading of a contact's track: a free flight before (y = a1 + b1 u + c u^2) and no
+// flight after (y = a2 + b2 u: the object at rest, or sliding). Same five unknowns, same rules
+// as SharedCurvature; `rms` over both sides.
+inline double PreCurvature(const std::vector<double>& tp, const std::vector<double>& yp,
+                           const std::vector<double>& tq, const std::vector<double>& yq, double ref,
+                           double* rms = nullptr) {
+  const size_t n = tp.size() + tq.size();
+  if (n < 6 || tp.size() < 3 || tq.size() < 2) return std::numeric_limits<double>::quiet_NaN();
+  double c = 0;
+  const double pre = ParabolaResidual(tp, yp, ref, &c);
+  if (rms) {
+    const double post = SquaredResidual(FitLine(tq, yq, ref), tq, yq, ref);
+    *rms = std::sqrt((pre + post) / static_cast<double>(n - 5));
+  }
+  return c;
 }
 
 }  // namespace avd::pipeline::fit

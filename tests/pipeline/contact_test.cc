@@ -110,14 +110,25 @@ TEST(MsLevel, GravityAcrossTheContactAt30Fps) {
     const MsLevelResult without = ContactTimer(off).Time(seq, f, Interp::kCentroid);
     EXPECT_NEAR(with.t_s, t0, 0.05e-3) << "phase " << phase;
     EXPECT_NEAR(with.gravity_px_s2, 1000, 1.0);
+    EXPECT_TRUE(with.gravity_after);
     if (phase != 0.5) {
       EXPECT_GT(std::abs(without.t_s - t0), 1e-3) << "phase " << phase;
     }
   }
-  // An object that stops dead at the contact: no one curvature holds both sides, none is used.
-  Sequence seq;
-  const FrameLevelResult f = ParabolicBounce(3.5 / 30.0, &seq, true);
-  EXPECT_EQ(ContactTimer().Time(seq, f, Interp::kCentroid).gravity_px_s2, 0.0);
+  // An object that stops dead at the contact: the curvature before it only, and the lines meet
+  // at the contact again (a bounce's shared curvature would bend the resting side).
+  for (const double phase : {0.15, 0.85}) {
+    const double t0 = (3 + phase) / 30.0;
+    Sequence seq;
+    const FrameLevelResult f = ParabolicBounce(t0, &seq, true);
+    const MsLevelResult rest = ContactTimer().Time(seq, f, Interp::kCentroid);
+    EXPECT_FALSE(rest.gravity_after);
+    EXPECT_NEAR(rest.gravity_px_s2, 1000, 1.0);
+    EXPECT_NEAR(rest.t_s, t0, 0.05e-3) << "phase " << phase;
+    // Without: the chord before the contact reaches the resting height late (0.3 ms at phase
+    // 0.15, growing with the phase).
+    EXPECT_GT(ContactTimer(off).Time(seq, f, Interp::kCentroid).t_s - t0, 0.25e-3) << phase;
+  }
   // At 60 fps and above it is off (measured: it did not help there).
   Sequence fast;
   FrameLevelResult g = ParabolicBounce(3.5 / 30.0, &fast);
