@@ -1,7 +1,7 @@
-// avd-bench-decode CLIP [--mode bgr|gray|native-size] [--repeat N]: decodes every video frame
+// avd-bench-decode CLIP [--mode bgr|gray] [--repeat N] [--max-size-px N] [--keep]
+// [--scale-in-yuv]: decodes every video frame
 // and the whole audio track through libavd/media and prints the best wall time as JSON. The
 // scripts/bench-decode.sh script compares it with `ffmpeg -i CLIP -f null -` in the same run.
-#include <algorithm>
 #include <chrono>
 #include <iostream>
 #include <limits>
@@ -43,11 +43,11 @@ int main(int argc, char** argv) {
               mode == "gray" ? avd::media::PixelFormat::kGray : avd::media::PixelFormat::kBgr;
           vo.scale_in_yuv = scale_in_yuv;
           avd::media::VideoReader reader(clip, vo);
-          const int big = std::max(reader.info().width, reader.info().height);
-          if (max_size_px > 0 && big > max_size_px) {  // as pipeline::LoadClip sizes it
-            const double k = static_cast<double>(max_size_px) / big;
-            vo.width = std::max(2, static_cast<int>(reader.info().width * k) & ~1);
-            vo.height = std::max(2, static_cast<int>(reader.info().height * k) & ~1);
+          const cv::Size size =
+              avd::media::FitWithin(reader.info().width, reader.info().height, max_size_px);
+          if (size != cv::Size(reader.info().width, reader.info().height)) {
+            vo.width = size.width;  // as pipeline::LoadClip sizes it
+            vo.height = size.height;
             reader.SetOutput(vo);
           }
           avd::media::VideoFrame f;

@@ -45,11 +45,10 @@ modes = {"bgr": ["--mode", "bgr", "--repeat", str(repeat)],
          "gray": ["--mode", "gray", "--repeat", str(repeat)],
          "analysis": ["--mode", "bgr", "--max-size-px", "480", "--keep", "--scale-in-yuv", "--repeat", "1"]}
 for mode, args in modes.items():
-    runs = 1 if mode != "analysis" else repeat
-    best = min(json.loads(subprocess.run([tool] + args + [clip], check=True, capture_output=True,
-                                         text=True).stdout)["best_s"] for _ in range(runs))
-    frames = json.loads(subprocess.run([tool] + args + [clip], check=True, capture_output=True,
-                                       text=True).stdout)["frames"]
-    print(f"{os.path.basename(clip)}  {mode}  {frames}  {best:.3f}  {ff:.3f}  {best / ff:.2f}")
+    runs = [json.loads(subprocess.run([tool] + args + [clip], check=True, capture_output=True,
+                                      text=True).stdout)
+            for _ in range(1 if mode != "analysis" else repeat)]
+    best = min(r["best_s"] for r in runs)
+    print(f"{os.path.basename(clip)}  {mode}  {runs[0]['frames']}  {best:.3f}  {ff:.3f}  {best / ff:.2f}")
 PYEOF
 done

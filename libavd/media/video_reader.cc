@@ -140,6 +140,14 @@ int64_t FrameTimestampOf(const AVFrame* f) {
 }
 }  // namespace
 
+cv::Size FitWithin(int width, int height, int max_side_px) {
+  const int big = std::max(width, height);
+  if (max_side_px <= 0 || big <= max_side_px) return {width, height};
+  const double k = static_cast<double>(max_side_px) / big;
+  return {std::max(2, static_cast<int>(width * k) & ~1),
+          std::max(2, static_cast<int>(height * k) & ~1)};
+}
+
 void VideoReaderOptions::Check() const {
   CheckOption(width >= 0 && height >= 0, kComponent, "output width and height must be >= 0");
   CheckOption(crop.width >= 0 && crop.height >= 0 && crop.x >= 0 && crop.y >= 0, kComponent,
@@ -169,9 +177,6 @@ struct VideoReader::Impl {
   DecodeDamage damage;
   ScaledPlanes planes;  // options.scale_in_yuv
   SwsPtr sws_planes;
-  // The next frame in presentation order, its timestamps and index in `out`, the picture left
-  // in `frame` (not converted); false at the end.
-  bool NextDecoded(VideoFrame* out);
 
   // Next decoded frame into `frame`; false at the end.
   bool DecodeNext() {
@@ -460,8 +465,8 @@ void VideoReader::SetOutput(const VideoReaderOptions& options) {
 const VideoStreamInfo& VideoReader::info() const { return impl_->info; }
 const std::string& VideoReader::path() const { return impl_->path; }
 
-bool VideoReader::Impl::NextDecoded(VideoFrame* out) {
-  Impl& d = *this;
+bool VideoReader::Read(VideoFrame* out) {
+  Impl& d = *impl_;
   if (d.done) return false;
   while (true) {
     if (!d.DecodeNext()) {
@@ -510,26 +515,17 @@ bool VideoReader::Impl::NextDecoded(VideoFrame* out) {
     out->key = d.frame->key_frame != 0;
     out->pts_estimated = estimated;
     if (d.next_index < 0) {
-      if (!d.table_ready) {
-        d.table = ScanVideoTimestamps(d.path);
-        d.table_ready = true;
-      }
+      const auto& table = Timestamps();
       const auto it =
-          std::lower_bound(d.table.begin(), d.table.end(), ts,
+          std::lower_bound(table.begin(), table.end(), ts,
                            [](const FrameTimestamp& a, int64_t v) { return a.pts < v; });
-      d.next_index = it - d.table.begin();
+      d.next_index = it - table.begin();
     }
     out->index = d.next_index++;
-    return true;  // d.frame holds the picture
+    d.Convert(d.frame.get(), out);
+    av_frame_unref(d.frame.get());
+    return true;
   }
-}
-
-bool VideoReader::Read(VideoFrame* out) {
-  Impl& d = *impl_;
-  if (!d.NextDecoded(out)) return false;
-  d.Convert(d.frame.get(), out);
-  av_frame_unref(d.frame.get());
-  return true;
 }
 
 void VideoReader::Seek(double t_s) {

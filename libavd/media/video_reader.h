@@ -34,6 +34,10 @@ struct VideoReaderOptions {
   void Check() const;
 };
 
+// A frame size scaled down so that neither side exceeds max_side_px, both sides even (4:2:0
+// output); the size itself when it fits or max_side_px is 0. The analysis size of avd-eval clip.
+cv::Size FitWithin(int width, int height, int max_side_px);
+
 struct VideoStreamInfo {
   int stream_index = -1;
   std::string codec;

@@ -205,8 +205,12 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
                                                   const std::vector<double>& tp,
                                                   const std::vector<double>& tq, double t_e,
                                                   double min_change_px, double gravity_px_s2,
-                                                  double gravity_after_px_s2) {
+                                                  bool gravity_after) {
   std::vector<std::pair<double, double>> votes;
+  // A bounce: the curvature comes off both sides and cancels in the meeting. A rest: off the pre
+  // side only, whose parabola then meets the post line.
+  const double after_px_s2 = gravity_after ? gravity_px_s2 : 0.0;
+  const std::vector<double> curve = {0.0, gravity_after ? 0.0 : gravity_px_s2};
   std::vector<double> xs(tp.size()), ys(tp.size()), xq(tq.size()), yq(tq.size());
   for (int y = 0; y < mask.rows; ++y) {
     const uint8_t* mrow = mask.ptr<uint8_t>(y);
@@ -222,16 +226,14 @@ std::vector<std::pair<double, double>> PixelVotes(const cv::Mat& mask,
       for (size_t q = 0; q < post_flow.size(); ++q) {
         const cv::Vec2f d = post_flow[q].at<cv::Vec2f>(y, x);
         xq[q] = d[0];
-        yq[q] = d[1] - gravity_after_px_s2 * (tq[q] - t_e) * (tq[q] - t_e);
+        yq[q] = d[1] - after_px_s2 * (tq[q] - t_e) * (tq[q] - t_e);
       }
       const std::vector<Line> pre = {FitLine(tp, xs, t_e), FitLine(tp, ys, t_e)};
       const std::vector<Line> post = {FitLine(tq, xq, t_e), FitLine(tq, yq, t_e)};
       const double change =
           std::hypot(pre[0].b - post[0].b, pre[1].b - post[1].b) * (tq.back() - tp.front());
       if (change < min_change_px) continue;
-      const double tau = gravity_after_px_s2 == gravity_px_s2
-                             ? Meet(pre, post, t_e)
-                             : MeetCurved(pre, {0.0, gravity_px_s2}, post, t_e);
+      const double tau = curve[1] == 0 ? Meet(pre, post, t_e) : MeetCurved(pre, curve, post, t_e);
       if (!std::isfinite(tau)) continue;
       votes.emplace_back(tau, change);
     }
@@ -290,7 +292,7 @@ MsLevelResult ContactTimer::FromFlow(const Sequence& seq, const FrameLevelResult
   for (int i : post_frames) tq.push_back(seq.pts_s[static_cast<size_t>(i)]);
   const std::vector<std::pair<double, double>> votes =
       PixelVotes(f.mask_e(roi), pre_flow, post_flow, tp, tq, f.t_e_s, o_.min_flow_change_px,
-                 r.gravity_px_s2, r.gravity_after ? r.gravity_px_s2 : 0.0);
+                 r.gravity_px_s2, r.gravity_after);
   if (votes.size() < 4) return r;
   const double tau = WeightedMedian(votes);
   std::vector<double> dev;

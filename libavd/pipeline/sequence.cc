@@ -59,11 +59,10 @@ Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
   s.source_size = cv::Size(info.width, info.height);
   media::VideoReaderOptions vo;
   vo.scale_in_yuv = true;
-  const int big = std::max(info.width, info.height);
-  if (o.max_size_px > 0 && big > o.max_size_px) {
-    const double k = static_cast<double>(o.max_size_px) / big;
-    vo.width = std::max(2, static_cast<int>(info.width * k) & ~1);
-    vo.height = std::max(2, static_cast<int>(info.height * k) & ~1);
+  const cv::Size size = media::FitWithin(info.width, info.height, o.max_size_px);
+  if (size != s.source_size) {
+    vo.width = size.width;
+    vo.height = size.height;
   }
   reader.SetOutput(vo);
   media::VideoFrame f;

@@ -383,5 +383,16 @@ TEST(VideoReader, ScaleInYuvIsAsCloseToTheReferenceAsOnePass) {
   }
 }
 
+// The analysis size: the longer side to max_side_px, both sides even, the aspect kept to a
+// pixel; sizes that fit, and 0, left alone.
+TEST(VideoReader, FitWithinScalesTheLongerSideAndKeepsSidesEven) {
+  EXPECT_EQ(FitWithin(1280, 720, 480), cv::Size(480, 270));
+  EXPECT_EQ(FitWithin(720, 1280, 480), cv::Size(270, 480));
+  EXPECT_EQ(FitWithin(568, 320, 480), cv::Size(480, 270));   // 270.4 rounds down to even
+  EXPECT_EQ(FitWithin(1920, 1080, 101), cv::Size(100, 56));  // 101 is odd: 100
+  EXPECT_EQ(FitWithin(400, 300, 480), cv::Size(400, 300));
+  EXPECT_EQ(FitWithin(1280, 720, 0), cv::Size(1280, 720));
+}
+
 }  // namespace
 }  // namespace avd::media
