@@ -21,7 +21,7 @@ struct Marker {
   Eigen::Vector3d center_m;  // centre of the board
   Eigen::Vector3d normal;    // horizontal, towards the rig
   double width_m = 0.5;
-  double height_m = 1.0;
+  double height_m = 0.5;
 };
 
 struct Anchor {

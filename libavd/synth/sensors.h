@@ -11,7 +11,9 @@
 namespace avd::synth {
 
 struct LidarScanOptions {
-  double duration_s = 2.0;
+  // Static markers are surveyed, not tracked: 6 s of the rosette puts 15+ returns on a 0.5 m board
+  // anywhere at 65 m (2 s: as few as 3, and the build rejects an anchor under min_points).
+  double duration_s = 6.0;
   double points_per_s = 100000;  // Mid-70
   double fov_deg = 70.4;         // circular
   double range_noise_m = 0.02;

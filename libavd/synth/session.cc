@@ -92,6 +92,22 @@ std::string ClipId(int i) {
 }  // namespace
 
 namespace {
+// Whether anchor a's board cuts a line of sight from the phone or the ZED to where objects land
+// at anchor b (just above the ground, and half a metre up where they fall): people lay markers
+// out so that none hides another, and a hidden anchor makes the ZED baseline measure the nearer
+// board.
+bool Hides(const Rig& rig, const Anchor& a, const Anchor& b) {
+  for (const Eigen::Vector3d& eye : {rig.phone_m, rig.zed.center_w}) {
+    for (const double up_m : {0.05, 0.5}) {
+      const Eigen::Vector3d to = b.contact_point_m + Eigen::Vector3d(0, 0, up_m) - eye;
+      int what = 0;
+      const double s = CastStatic({a}, rig.ground_z(), eye, to.normalized(), &what, 1e9);
+      if (what == 2 && s < to.norm()) return true;
+    }
+  }
+  return false;
+}
+
 // Anchors: ranges stratified (uniform in sqrt(range), which gives the close, mid and far bins of
 // 2-65 m about 27/35/38 % of the anchors) so that even a small session covers every distance
 // bin; azimuths within the lidar's and the ZED's view.
@@ -112,14 +128,21 @@ std::vector<Anchor> PlanAnchors(const SynthOptions& o, const Rig& rig, Rng* rng)
     const double sq =
         std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
     const double range = sq * sq;
-    const double az = rng->Uniform(-22.0, 22.0) * kPi / 180.0;
     const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
-    const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
-    a.contact_point_m =
-        Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
-    a.marker.normal = -away;
-    a.marker.center_m =
-        a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
+    // An azimuth in the lidar's and the ZED's view where it hides no anchor and none hides it
+    // (the last of 64 draws if none is clear).
+    for (int attempt = 0; attempt < 64; ++attempt) {
+      const double az = rng->Uniform(-30.0, 30.0) * kPi / 180.0;
+      const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
+      a.contact_point_m =
+          Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
+      a.marker.normal = -away;
+      a.marker.center_m =
+          a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
+      if (std::none_of(anchors.begin(), anchors.end(),
+                       [&](const Anchor& p) { return Hides(rig, p, a) || Hides(rig, a, p); }))
+        break;
+    }
     a.hint_m = a.marker.center_m +
                Eigen::Vector3d(rng->Normal(0, 0.25), rng->Normal(0, 0.25), rng->Normal(0, 0.1));
     anchors.push_back(a);

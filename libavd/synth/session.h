@@ -85,7 +85,7 @@ struct SynthOptions {
   bool soft_contacts = false;
 
   // Ground-truth sensors.
-  double lidar_scan_s = 2.0;
+  double lidar_scan_s = 6.0;  // LidarScanOptions::duration_s
   double lidar_range_noise_m = 0.02;
   bool zed = true;
   double zed_disparity_noise_px = 0.13;

@@ -14,6 +14,7 @@
 #include "libavd/media/video_reader.h"
 #include "libavd/stereo/depth_map.h"
 #include "libavd/synth/audio.h"
+#include "libavd/synth/render.h"
 #include "libavd/synth/sensors.h"
 #include "support/test_support.h"
 #include "synth/synth_support.h"
@@ -207,6 +208,28 @@ TEST_F(SynthSession, ZedDepthAtTheAnchorPixelIsTheAnchorDepth) {
     EXPECT_NEAR(sample.depth_m, z, 4 * ZedDepthSigma(z, rig, ZedOptions{}) + 0.002)
         << c["id"] << " at " << z << " m";
   }
+}
+
+TEST(Layout, NoBoardHidesAnotherAnchorFromThePhoneOrTheZed) {
+  // 160 clips: 80 anchors in the same 60 degrees. From both cameras, the first thing a ray to an
+  // anchor's landing spot meets is the ground there, not some nearer board (1.0 m boards at
+  // random azimuths within 44 degrees hid about half of them).
+  const SessionPlan plan = PlanSession(Small("unused", 160, 23));
+  ASSERT_EQ(plan.anchors.size(), 80U);
+  int hidden = 0;
+  for (const Anchor& a : plan.anchors) {
+    for (const Eigen::Vector3d& eye : {plan.rig.phone_m, plan.rig.zed.center_w}) {
+      const Eigen::Vector3d to = a.contact_point_m - eye;
+      int what = 0;
+      const double s = CastStatic(plan.anchors, plan.rig.ground_z(), eye, to.normalized(), &what);
+      const bool clear = what == 1 && std::abs(s - to.norm()) < 1e-6 * to.norm() + 1e-6;
+      hidden += static_cast<int>(!clear);
+    }
+  }
+  // Not always all of them: 80 boards in 60 degrees leave a few lines no clear azimuth.
+  EXPECT_LE(hidden, static_cast<int>(plan.anchors.size()) / 10)
+      << "of " << 2 * plan.anchors.size() << " lines of sight";
+  RecordProperty("hidden_lines_of_sight", hidden);
 }
 
 TEST(SynthDeterminism, SameSeedSameTruthBytes) {
