@@ -158,6 +158,10 @@ json SequenceAttrs(const SourceSplit& sp, const SequencePlan& plan, const Made& 
   a["has_masks"] = 1;
   a["audio_scale"] = m.delta.audio_scale;
   a["truth"] = 1;
+  // The pasted objects keep the size they had in their sources' frames (other ranges, other
+  // zooms): the base's intrinsics would give them a wrong range prior (pipeline
+  // object_size_*), so an augmented sequence carries none.
+  for (const char* k : {"camera_fx_px", "camera_fy_px", "camera_cx_px", "camera_cy_px"}) a.erase(k);
   return a;
 }
 

@@ -204,6 +204,14 @@ Plan MakePlan(const BuildOptions& o) {
       at["speed_of_sound_m_s"] = SpeedOfSound(c.temperature_c);
       at["device_make"] = c.device_make;
       at["device_model"] = c.device_model;
+      if (c.camera) {
+        // The phone's intrinsics in source pixels: with crop_x/y and scale they place the
+        // stored frames' rays (the pipeline's range prior from the object's apparent size).
+        at["camera_fx_px"] = c.camera->fx;
+        at["camera_fy_px"] = c.camera->fy;
+        at["camera_cx_px"] = c.camera->cx;
+        at["camera_cy_px"] = c.camera->cy;
+      }
       q.bin = "unknown";
       const auto it = anchors.find(c.anchor);
       Geometry(s, c, it->second, o, &q);

@@ -1,6 +1,8 @@
 #include "libavd/pipeline/depth.h"
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace avd::pipeline {
 
@@ -14,6 +16,21 @@ double RangeFromTimes(double t_video_s, double t_audio_s, double t_hw_s, double 
 double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temperature_c) {
   const double v = SpeedOfSound(temperature_c);
   return t_audio_s - t_video_s - range_m * (1.0 / v - 1.0 / kSpeedOfLight_m_s);
+}
+
+std::pair<double, double> RangeFromApparentSize(const cv::Rect& box, double focal_px,
+                                                cv::Point2d principal_px, double size_min_m,
+                                                double size_max_m) {
+  const double extent_px = std::max(box.width, box.height);
+  if (!(focal_px > 0) || extent_px <= 0) return {0.0, std::numeric_limits<double>::infinity()};
+  double ray = 1.0;
+  if (principal_px.x >= 0 && principal_px.y >= 0) {
+    const double x = (box.x + 0.5 * box.width - principal_px.x) / focal_px;
+    const double y = (box.y + 0.5 * box.height - principal_px.y) / focal_px;
+    ray = std::sqrt(1 + x * x + y * y);
+  }
+  const double per_m = focal_px / extent_px * ray;  // range per metre of object size
+  return {size_min_m * per_m, size_max_m * per_m};
 }
 
 }  // namespace avd::pipeline

@@ -48,6 +48,10 @@ void PipelineOptions::Check() const {
   CheckOption(min_range_m >= 0 && max_range_m > min_range_m, "pipeline",
               "range window must satisfy 0 <= min < max");
   CheckOption(readout_s >= 0, "pipeline", "readout_s must be >= 0");
+  CheckOption(
+      object_size_min_m >= 0 && (object_size_max_m == 0 || object_size_max_m >= object_size_min_m),
+      "pipeline",
+      "object sizes must satisfy 0 <= object_size_min_m <= object_size_max_m (max 0: off)");
 }
 
 Pipeline::Pipeline(const PipelineOptions& options) : o_(options) { o_.Check(); }
@@ -152,6 +156,27 @@ std::vector<Turn> OnePerContact(const SequenceRun& run, std::vector<Turn> turns)
   return kept;
 }
 
+// The ranges a turn's sound may come from: the options' window, narrowed by the object's
+// apparent size where the focal length is known (RangeFromApparentSize).
+std::pair<double, double> RangePrior(const SequenceRun& run, const cv::Rect& box_e) {
+  const PipelineOptions& o = run.o;
+  if (!(run.seq.focal_px > 0) || o.object_size_max_m <= 0 || run.seq.frames.empty())
+    return {o.min_range_m, o.max_range_m};
+  cv::Point2d pp = run.seq.principal_px;
+  if (pp.x < 0 || pp.y < 0) {
+    pp = {0.5 * run.seq.frames[0].cols - 0.5, 0.5 * run.seq.frames[0].rows - 0.5};
+  }
+  const auto [lo, hi] =
+      RangeFromApparentSize(box_e, run.seq.focal_px, pp, o.object_size_min_m, o.object_size_max_m);
+  const double near_m = std::clamp(lo, o.min_range_m, o.max_range_m);
+  const double far_m = std::clamp(hi, near_m, o.max_range_m);
+  if (far_m < o.max_range_m) {
+    run.Note(StrCat("turn at ", box_e.x, ",", box_e.y, " (", box_e.width, "x", box_e.height,
+                    " px): range prior ", near_m, "-", far_m, " m from its apparent size"));
+  }
+  return {near_m, far_m};
+}
+
 // Frame level for every visual turn, with the window its sound must arrive in.
 std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<VisualCandidate>& visual,
                                 const Foreground& fg) {
@@ -166,8 +191,9 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
       continue;
     }
     Turn t{&c, std::move(f), 0, 0, {}, false, {}, false};
-    t.wb = t.f.t_e_s + lo_hw + run.o.min_range_m / run.v - kWindowMarginS;
-    t.we = t.f.t_s_s + hi_hw + run.o.max_range_m / run.v + kWindowMarginS;
+    const auto [near_m, far_m] = RangePrior(run, t.f.box_e);
+    t.wb = t.f.t_e_s + lo_hw + near_m / run.v - kWindowMarginS;
+    t.we = t.f.t_s_s + hi_hw + far_m / run.v + kWindowMarginS;
     turns.push_back(std::move(t));
   }
   return OnePerContact(run, std::move(turns));

@@ -42,6 +42,13 @@ struct PipelineOptions {
   Interp interp = Interp::kFlow;
   double min_range_m = 0.5;
   double max_range_m = 80.0;
+  // Where the sequence knows its focal length (Sequence::focal_px), the object's apparent size at
+  // I_e narrows [min_range_m, max_range_m] to the ranges at which something this size or smaller
+  // (down to object_size_min_m) looks that large: a ball a few metres away does not hear a knock
+  // from 80 m. The sizes span what is thrown by hand (paper Fig. 3: 24 objects, balls to boxes),
+  // with room for a box's diagonal and a blurred mask. object_size_max_m 0: off.
+  double object_size_min_m = 0.02;
+  double object_size_max_m = 0.6;
   // Without a calibration the sound may come this early or late against the light.
   double uncalibrated_t_hw_min_s = -0.05;
   double uncalibrated_t_hw_max_s = 0.15;

@@ -20,6 +20,11 @@ struct Sequence {
   double temperature_c = 20.0;
   std::string device;    // calibration key ("make model")
   std::string material;  // when known (a dataset's manifest)
+  // The camera's focal length and principal point in the frames' pixels, when known (a
+  // dataset's manifest, `avd-eval clip --focal-px`); focal_px 0: unknown. A known focal length
+  // turns the object's apparent size into a range prior (PipelineOptions::object_size_*).
+  double focal_px = 0;
+  cv::Point2d principal_px{-1, -1};  // negative: the frames' centre
   cv::Size source_size;  // the frames' size in the file before any scaling (LoadClip; else empty)
   // What the decoders reported damaged while LoadClip read the clip (video and audio added up):
   // timing on damaged frames is not to be trusted, so callers report it.

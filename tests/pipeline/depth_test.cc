@@ -3,6 +3,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <tuple>
+
 namespace avd::pipeline {
 namespace {
 
@@ -17,6 +20,28 @@ TEST(Depth, FormulaAndInverse) {
   const double off = OffsetFor(1.0, 1.2, 25.0, 10.0);
   EXPECT_NEAR(RangeFromTimes(1.0, 1.2, off, 10.0), 25.0, 1e-9);
   EXPECT_LT(RangeFromTimes(1.0, 0.99, 0.0, 20.0), 0.0);  // sound before light: no range
+}
+
+TEST(Depth, RangeFromApparentSizeIsThePinholeOverTheSizes) {
+  // A 20 cm ball 5 m ahead of a 1000 px camera is 40 px wide; sizes 2-60 cm give 0.5-15 m.
+  const cv::Rect on_axis(480, 340, 40, 38);  // centre (500, 359): on the axis
+  auto [lo, hi] = RangeFromApparentSize(on_axis, 1000, {500, 359}, 0.02, 0.6);
+  EXPECT_NEAR(lo, 0.5, 1e-9);
+  EXPECT_NEAR(hi, 15.0, 1e-9);
+  // Off axis the ray is longer: at (500 + 750, 359) the range is 1.25 × the depth.
+  std::tie(lo, hi) =
+      RangeFromApparentSize(on_axis + cv::Point(750, 0), 1000, {500, 359}, 0.02, 0.6);
+  EXPECT_NEAR(hi, 15.0 * 1.25, 1e-9);
+  // The longer side counts (a falling box seen from its edge), and a twice-as-far object looks
+  // half as large.
+  std::tie(lo, hi) = RangeFromApparentSize(cv::Rect(480, 340, 10, 20), 1000, {-1, -1}, 0.02, 0.6);
+  EXPECT_NEAR(hi, 30.0, 1e-9);
+  // No focal length or no box: no bound.
+  std::tie(lo, hi) = RangeFromApparentSize(on_axis, 0, {500, 359}, 0.02, 0.6);
+  EXPECT_EQ(lo, 0.0);
+  EXPECT_TRUE(std::isinf(hi));
+  std::tie(lo, hi) = RangeFromApparentSize(cv::Rect(), 1000, {500, 359}, 0.02, 0.6);
+  EXPECT_TRUE(std::isinf(hi));
 }
 
 }  // namespace

@@ -1,10 +1,11 @@
 // The whole pipeline (pipeline/pipeline.cc) on synthetic clips whose contacts fall between frames
 // (libavd/synth renders them from exact trajectories): contact and depth, a bounce whose sound a
-// knock took, a quiet clip, options.
+// knock took, a knock from farther than the object can be, a quiet clip, options.
 #include "libavd/pipeline/pipeline.h"
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "libavd/core/error.h"
@@ -200,6 +201,34 @@ TEST(Pipeline, TwoObjectsEachGetTheirOwnSound) {
   for (const synth::EventTruth& t : a.plan.events) check(t, a.plan.t_hw_s, "a's");
   for (const synth::EventTruth& t : b_truth) check(t, b.plan.t_hw_s, "b's");
   EXPECT_GE(checked, 3);
+}
+
+TEST(Pipeline, AnObjectAFewMetresAwayDoesNotHearAKnockFrom70m) {
+  // A wooden object dropped 4-12 m away makes no sound (its own impacts are left out); a knock
+  // arrives as if from 70 m after its first contact. Without a focal length the knock is the
+  // object's sound at about 70 m; with the camera's focal length the object's apparent size
+  // rules out anything past about 0.6 m / its size times its range, and no event is left.
+  RenderedClip clip = Render(3, "wood");
+  ASSERT_FALSE(clip.plan.events.empty());
+  const synth::EventTruth& first = clip.plan.events.front();
+  const double v = SpeedOfSound(clip.plan.temperature_c);
+  clip.seq.audio = Noise(clip.seq.audio.size(), 0.002, 5);
+  synth::ImpactParams knock = Impact("wood", first.t_contact_s + clip.plan.t_hw_s + 70.0 / v, 3.0);
+  knock.seed = 11;
+  synth::AddImpact(knock, kRate, 0.0, &clip.seq.audio);
+  Calibration cal;
+  cal.calibrated = true;
+  cal.t_hw_s = clip.plan.t_hw_s;
+  const PipelineResult blind = Pipeline().Run(clip.seq, cal);
+  ASSERT_FALSE(blind.events.empty()) << "without the prior the knock is taken";
+  EXPECT_NEAR(blind.events.front().range_m, 70.0, 1.0);
+  clip.seq.focal_px = clip.plan.camera.fx;
+  clip.seq.principal_px = {clip.plan.camera.cx, clip.plan.camera.cy};
+  const PipelineResult seeing = Pipeline().Run(clip.seq, cal);
+  for (const Event& e : seeing.events) ADD_FAILURE() << "an event at " << e.range_m << " m";
+  EXPECT_TRUE(std::any_of(seeing.notes.begin(), seeing.notes.end(), [](const std::string& n) {
+    return n.find("range prior") != std::string::npos;
+  }));
 }
 
 TEST(Pipeline, QuietClipGivesNoEvents) {
