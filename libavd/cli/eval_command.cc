@@ -80,6 +80,9 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       ->required();
   o->run->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
       ->check(WholeIn(0, 1024));
+  o->run->add_option("--sequence", o->sequences,
+                     "Only this sequence of the split (repeatable; scores cover only these): to "
+                     "look into one event with the notes in the report's notes.jsonl");
   o->run
       ->add_option("--event-model", o->event_models,
                    "MAVNet ONNX (scripts/train-mavnet.py): its events scored beside the "
@@ -126,6 +129,11 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       ->check(RealIn(-10, 10));
   o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")
       ->check(RealIn(-50, 60));
+  o->clip
+      ->add_option("--focal-px", o->focal_px,
+                   "The camera's focal length in the clip's own pixels, when known: the object's "
+                   "apparent size then bounds its range (a sound from farther is not its sound)")
+      ->check(RealIn(1, 1e6));
   o->clip->add_flag("--json", o->json, "Print one JSON object");
 }
 
@@ -155,14 +163,20 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
   ro.event_models.assign(o.event_models.begin(), o.event_models.end());
   ro.depth_models.assign(o.depth_models.begin(), o.depth_models.end());
   ro.scan.threshold = o.event_threshold;
+  ro.sequences = o.sequences;
   ro.interps.clear();
   for (const std::string& s : o.interps) ro.interps.push_back(pipeline::ParseInterp(s));
   pipeline::Calibration cal;
   if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
   eval::RunTiming timing;
   const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
-  eval::ScoreResult res =
-      eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
+  eval::GroundTruth truth = eval::LoadGroundTruth(o.dataset, o.split);
+  if (!o.sequences.empty()) {
+    std::erase_if(truth.sequences, [&](const eval::SequenceTruth& s) {
+      return std::find(o.sequences.begin(), o.sequences.end(), s.id) == o.sequences.end();
+    });
+  }
+  eval::ScoreResult res = eval::Score(truth, preds, ScoreOpts(o));
   res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
   res.report["timing"] = {
       {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
@@ -175,7 +189,7 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
     res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
   // Everything is computed before anything is written, and written as one folder: a run that
   // fails or is killed leaves the previous predictions and report together.
-  eval::WriteReport(target.path(), res, &preds);
+  eval::WriteReport(target.path(), res, &preds, &timing.notes);
   out << eval::ReportMarkdown(res.report);
 }
 
@@ -236,6 +250,8 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
   pipeline::ClipLoadOptions lo;
   pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);
   seq.temperature_c = o.temperature_c;
+  if (o.focal_px > 0 && !seq.frames.empty() && seq.source_size.width > 0)
+    seq.focal_px = o.focal_px * seq.frames[0].cols / seq.source_size.width;
   const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   const json j = ClipJson(o, seq, r, cal);

@@ -24,6 +24,7 @@ struct EvalCommandOptions {
   std::string file;
   double t_hw_s = 0;
   double temperature_c = 20;
+  double focal_px = 0;  // clip: the camera's focal length in the clip's pixels (0: unknown)
   bool no_per_material = false;
   bool json = false;
   int jobs = 0;
@@ -31,6 +32,7 @@ struct EvalCommandOptions {
   double bracket_slack_frac = 0.25;
   std::vector<std::string> event_models;  // run: MAVNet ONNX files (docs/models.md)
   std::vector<std::string> depth_models;  // run: depth regressor ONNX files
+  std::vector<std::string> sequences;     // run: only these sequence ids
   double event_threshold = 0.5;
 };
 

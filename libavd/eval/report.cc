@@ -229,7 +229,8 @@ const OutputKind& ReportOutputKind() {
 }
 
 void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res,
-                 const std::vector<Prediction>* predictions) {
+                 const std::vector<Prediction>* predictions,
+                 const std::vector<nlohmann::json>* notes) {
   const std::filesystem::path dir = NormalizeOutputPath(dir_in, "--report");
   CheckReplaceable(dir, ReportOutputKind(), "--report");
   avd::json::Validate(res.report, avd::json::Schema("report"), "report.json (generated)");
@@ -245,6 +246,11 @@ void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res,
   std::filesystem::create_directories(stage);
   try {
     if (predictions) WritePredictions(stage / "predictions.jsonl", *predictions);
+    if (notes) {
+      std::string lines;
+      for (const nlohmann::json& n : *notes) lines += n.dump() + "\n";
+      WriteFileAtomic(stage / "notes.jsonl", lines);
+    }
     WriteFileAtomic(stage / "report.md", ReportMarkdown(res.report));
     WriteFileAtomic(stage / "events.csv", csv);
     WriteFileAtomic(stage / "report.json", res.report.dump(2) + "\n");  // the marker, last

@@ -20,7 +20,9 @@ const OutputKind& ReportOutputKind();
 // Writes report.json, report.md, events.csv and, when given, predictions.jsonl into a fresh folder
 // staged beside `dir` and swaps it in whole: an interrupted run leaves the previous report and its
 // predictions together as they were. `dir` must be new, empty or a previous report.
+// `notes` (avd-eval run): the pipeline's notes per sequence, as notes.jsonl.
 void WriteReport(const std::filesystem::path& dir, const ScoreResult& result,
-                 const std::vector<Prediction>* predictions = nullptr);
+                 const std::vector<Prediction>* predictions = nullptr,
+                 const std::vector<nlohmann::json>* notes = nullptr);
 
 }  // namespace avd::eval

@@ -43,6 +43,18 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
   q.temperature_c = s.attrs.value("temperature_c", 20.0);
   q.device = dataset::DeviceOf(s.attrs);
   q.material = s.attrs.value("material", "");
+  // The phone's intrinsics from the manifest (source pixels) onto the stored crop and scale; a
+  // rotated clip's axes differ, so only its focal length is kept.
+  if (s.attrs.contains("camera_fx_px") && s.attrs.contains("camera_fy_px")) {
+    const double scale = s.attrs.value("scale", 1.0);
+    q.focal_px =
+        std::sqrt(s.attrs["camera_fx_px"].get<double>() * s.attrs["camera_fy_px"].get<double>()) *
+        scale;
+    if (s.attrs.value("rotation_deg", 0) == 0) {
+      q.principal_px = {(s.attrs.value("camera_cx_px", 0.0) - s.attrs.value("crop_x", 0)) * scale,
+                        (s.attrs.value("camera_cy_px", 0.0) - s.attrs.value("crop_y", 0)) * scale};
+    }
+  }
   return q;
 }
 
@@ -123,7 +135,8 @@ int64_t MicrosSince(std::chrono::steady_clock::time_point t0) {
 // model's ranges for all of them.
 void RunSequence(const RunOptions& o, const pipeline::Pipeline& pipe,
                  const pipeline::Calibration& cal, Models& models, const pipeline::Sequence& seq,
-                 const std::string& id, int n, double fps, std::vector<Prediction>* out) {
+                 const std::string& id, int n, double fps, std::vector<Prediction>* out,
+                 std::vector<json>* notes) {
   std::vector<std::pair<std::string, std::map<pipeline::Interp, pipeline::PipelineResult>>> runs;
   runs.emplace_back("fbdepth", pipe.RunAll(seq, cal, o.interps));
   for (size_t k = 0; k < models.event.size(); ++k) {
@@ -138,6 +151,11 @@ void RunSequence(const RunOptions& o, const pipeline::Pipeline& pipe,
   }
   for (const auto& [method, results] : runs) {
     for (const auto& [interp, res] : results) {
+      notes->push_back({{"sequence", id},
+                        {"fps", fps},
+                        {"method", method},
+                        {"interp", pipeline::InterpName(interp)},
+                        {"notes", res.notes}});
       for (const pipeline::Event& e : res.events) {
         out->push_back(ToPrediction(e, id, n, fps, method));
         for (size_t k = 0; k < models.depth.size(); ++k) {
@@ -171,16 +189,28 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     for (double fps : o.fps)
       pipeline::CheckSubsampleRate(pts, fps, StrCat("the sequences (", rd.ids()[0], ")"));
   }
-  std::vector<std::vector<Prediction>> per(rd.ids().size());
+  std::vector<std::string> ids = rd.ids();
+  if (!o.sequences.empty()) {
+    for (const std::string& s : o.sequences) {
+      if (std::find(ids.begin(), ids.end(), s) == ids.end())
+        throw Error(kComponent,
+                    StrCat("--sequence ", s, ": no such sequence in the ", o.split, " split of ",
+                           o.dataset.string()),
+                    ErrorKind::kUsage);
+    }
+    ids = o.sequences;
+  }
+  std::vector<std::vector<Prediction>> per(ids.size());
+  std::vector<std::vector<json>> notes(ids.size());
   std::atomic<int> frames{0};
-  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(rd.ids().size()),
+  Progress progress(StrCat("avd-eval: ", o.split), static_cast<int64_t>(ids.size()),
                     o.progress && StderrIsTerminal());
   // A failing sequence (unreadable, a rate it cannot give) fails the run: scores over a subset
   // would not be the split's.
   ParallelFor(
-      rd.ids().size(), {.jobs = o.jobs},
+      ids.size(), {.jobs = o.jobs},
       [&](size_t i) {
-        const dataset::SequenceData data = rd.Read(rd.ids()[i], /*frames=*/true, /*masks=*/false);
+        const dataset::SequenceData data = rd.Read(ids[i], /*frames=*/true, /*masks=*/false);
         const pipeline::Sequence full = ToPipelineSequence(data);
         frames += static_cast<int>(full.frames.size());
         for (double fps : o.fps) {
@@ -188,7 +218,7 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
                                        StrCat("sequence ", data.id, " of ", rd.path().string()));
           const int n = pipeline::SubsampleStep(full.pts_s, fps);
           RunSequence(o, pipe, cal, models, n == 1 ? full : full.Subsampled(n), data.id, n, fps,
-                      &per[i]);
+                      &per[i], &notes[i]);
         }
       },
       [&](size_t) { progress.Advance(); });
@@ -198,8 +228,11 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     for (Prediction& p : v) out.push_back(std::move(p));
   }
   if (timing) {
+    for (auto& v : notes) {
+      for (json& j : v) timing->notes.push_back(std::move(j));
+    }
     timing->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-    timing->sequences = static_cast<int>(rd.ids().size());
+    timing->sequences = static_cast<int>(ids.size());
     timing->frames = frames;
     timing->models = models.Timings(o);
   }

@@ -26,6 +26,9 @@ struct RunOptions {
   pipeline::EventScanOptions scan;
   int jobs = 0;
   bool progress = true;
+  // Only these sequences of the split (avd-eval run --sequence; empty: all). Unknown ids are a
+  // usage error.
+  std::vector<std::string> sequences;
   void Check() const;
 };
 
@@ -45,6 +48,10 @@ struct RunTiming {
   int sequences = 0;
   int frames = 0;
   std::vector<ModelTiming> models;
+  // What the pipeline noted (dropped turns, unheard windows, range priors): one object per
+  // sequence × fps × method × interp, {"sequence", "fps", "method", "interp", "notes"}, in the
+  // split's order (the report's notes.jsonl).
+  std::vector<nlohmann::json> notes;
 };
 
 std::vector<Prediction> RunOnSplit(const RunOptions& options,

@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <string>
 
 #include "libavd/core/paths.h"
 #include "support/test_support.h"
@@ -106,6 +107,49 @@ TEST_F(AvdEval, CalibrateRunAndScore) {
   EXPECT_EQ(json::parse(ReadFile(again / "report.json"))["groups"], rep["groups"]);
 }
 
+TEST_F(AvdEval, RunOneSequenceWithItsNotes) {
+  // --sequence runs and scores only that sequence; notes.jsonl has one line per sequence × fps ×
+  // method × interp with what the pipeline noted; an id the split lacks is a usage error.
+  const json card = json::parse(ReadFile(dataset / "dataset.json"));
+  std::string id;
+  int events = 0;
+  for (const json& s : card["sequences"]) {
+    if (s["split"] == "test") {
+      id = s["id"].get<std::string>();
+      events = s["events"].get<int>();
+    }
+  }
+  ASSERT_FALSE(id.empty());
+  const fs::path out = dir / "one";
+  auto r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) +
+                           " --split test --fps 60,240 --sequence " + Quote(id) + " --report " +
+                           Quote(out.string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::ifstream notes(out / "notes.jsonl");
+  int lines = 0;
+  for (std::string line; std::getline(notes, line); ++lines) {
+    const json n = json::parse(line);
+    EXPECT_EQ(n["sequence"], id);
+    EXPECT_EQ(n["method"], "fbdepth");
+    EXPECT_EQ(n["interp"], "flow");
+    EXPECT_TRUE(n["notes"].is_array());
+  }
+  EXPECT_EQ(lines, 2);  // 60 and 240 fps
+  std::ifstream preds(out / "predictions.jsonl");
+  for (std::string line; std::getline(preds, line);) EXPECT_EQ(json::parse(line)["sequence"], id);
+  const json rep = json::parse(ReadFile(out / "report.json"));
+  for (const json& g : rep["groups"]) {
+    if (g["method"] == "fbdepth") {
+      EXPECT_EQ(g["events"]["truth"].get<int>(), events) << id;
+    }
+  }
+  r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) +
+                      " --split test --sequence nosuch.clip --report " +
+                      Quote((dir / "two").string())));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("nosuch.clip"), std::string::npos) << r.err;
+}
+
 TEST_F(AvdEval, ClipPrintsItsEvents) {
   const fs::path session = test::FixturePath("session20");
   // The first clip of the session: with its true device offset and temperature, its first drop
@@ -134,6 +178,21 @@ TEST_F(AvdEval, ClipPrintsItsEvents) {
   EXPECT_NEAR(e["t_video_s"].get<double>(), te["t_contact_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["t_audio_s"].get<double>(), te["t_sound_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["range_m"].get<double>(), te["range_m"].get<double>(), 0.3);
+  // --focal-px: with the clip's own focal length the object's size allows its true range; with
+  // a 10 px lens the same box would be an object a hand's width away, and no sound fits it.
+  const json manifest = json::parse(ReadFile(session / "session.json"));
+  const std::string with = "clip " + Quote(clip.string()) + " --json --t-hw-s " +
+                           test::Num(truth["t_hw_s"].get<double>()) + " --temperature-c " +
+                           test::Num(truth["temperature_c"].get<double>()) + " --focal-px ";
+  r = RunCommand(Eval(with + test::Num(manifest["clips"][0]["camera"]["fx_px"].get<double>())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  bool still = false;
+  const json bounded = json::parse(r.out);
+  for (const json& k : bounded["events"]) still = still || k["frame_e"] == te["frame_e"];
+  EXPECT_TRUE(still) << r.out;
+  r = RunCommand(Eval(with + "10"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_TRUE(json::parse(r.out)["events"].empty()) << r.out;
   r = RunCommand(Eval("clip " + Quote(clip.string()) + " --t-hw-s 0.04"));
   EXPECT_EQ(r.exit_code, 0) << r.err;
   EXPECT_NE(r.out.find(std::to_string(j["events"].size()) + " event(s)"), std::string::npos)
