@@ -88,6 +88,10 @@ void PrintTable(const json& out, int missed) {
   std::printf("all: n=%d median %.3f p90 %.3f ms; missed %d\n", out["all"]["n"].get<int>(),
               out["all"]["median_abs_ms"].get<double>(), out["all"]["p90_abs_ms"].get<double>(),
               missed);
+  std::printf("false alarms: %d of %d 50 ms windows of ambient noise alone\n",
+              out["false_alarms"].get<int>(), out["quiet_windows"].get<int>());
+  for (const auto& [k, n] : out["missed_by_material"].items())
+    std::printf("  missed %s: %d\n", k.c_str(), n.get<int>());
 }
 
 int Run(const Options& opt) {
@@ -102,6 +106,7 @@ int Run(const Options& opt) {
   std::map<std::string, std::vector<double>> by_file, by_material, by_half, by_snr;
   std::vector<double> all;
   int missed = 0;
+  std::map<std::string, int> missed_by;  // audible events heard as nothing: per material, file, SNR
   for (avd::synth::ClipPlan& c : plan.clips) {
     const avd::media::AudioBuffer audio =
         AsRecorded(avd::synth::RenderClipAudio(&c, {o.sample_rate_hz, o.audio_noise, true, true,
@@ -118,6 +123,10 @@ int Run(const Options& opt) {
           detector.Detect(audio.samples, audio.sample_rate_hz, audio.t0_s, wb, t + 0.06);
       if (on.confidence <= 0) {
         ++missed;
+        ++missed_by[c.material->name];
+        if (e.recording >= 0)
+          ++missed_by[plan.impacts->recordings()[static_cast<size_t>(e.recording)].name];
+        ++missed_by[snr_db < 15 ? "snr 9-15 dB" : snr_db < 25 ? "snr 15-25 dB" : "snr >= 25 dB"];
         continue;
       }
       const double err_ms = (on.t_s - t) * 1e3;
@@ -140,7 +149,30 @@ int Run(const Options& opt) {
       all.push_back(err_ms);
     }
   }
-  json out = {{"all", Stats(all)}, {"missed", missed}};
+  // False alarms: the same clips' ambient noise alone (wind gusts, pink background; no impact,
+  // no distractor), 50 ms windows every 100 ms: a detection there is a sound that is not.
+  int quiet_windows = 0, false_alarms = 0;
+  for (avd::synth::ClipPlan c : plan.clips) {
+    c.events.clear();
+    c.sounds.clear();
+    const avd::media::AudioBuffer noise =
+        AsRecorded(avd::synth::RenderClipAudio(
+                       &c, {o.sample_rate_hz, o.audio_noise, false, false, false, nullptr, 0.0}),
+                   o.sample_rate_hz, opt.aac);
+    for (double t = 0.2; t + 0.15 < c.duration_s; t += 0.1) {
+      ++quiet_windows;
+      false_alarms +=
+          detector.Detect(noise.samples, noise.sample_rate_hz, noise.t0_s, t, t + 0.05).confidence >
+                  0
+              ? 1
+              : 0;
+    }
+  }
+  json out = {{"all", Stats(all)},
+              {"missed", missed},
+              {"missed_by_material", missed_by},
+              {"quiet_windows", quiet_windows},
+              {"false_alarms", false_alarms}};
   for (const auto* group : {&by_file, &by_material, &by_half, &by_snr}) {
     const char* name = group == &by_file       ? "file"
                        : group == &by_material ? "material"
@@ -175,6 +207,9 @@ int main(int argc, char** argv) {
         app.add_option("--arrival-margin-db", on.arrival_margin_db, "OnsetOptions");
         app.add_option("--arrival-bg-percentile", on.arrival_bg_percentile, "OnsetOptions");
         app.add_option("--arrival-step-db", on.arrival_step_db, "OnsetOptions");
+        app.add_option("--highpass-hz", on.highpass_hz, "OnsetOptions");
+        app.add_option("--band-z", on.band_z, "OnsetOptions");
+        app.add_option("--band-lowest-hz", on.band_lowest_hz, "OnsetOptions");
         app.add_flag("--json", opt.json_out, "Print JSON");
       },
       [&] { return Run(opt); });

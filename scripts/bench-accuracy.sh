@@ -126,6 +126,17 @@ for fps in ("30", "60", "240"):
     if spread:
         rows.append((f"bounce range spread at {fps} fps, 2-10 m ({sum(x <= 1 for x in spread)}/{len(spread)} pairs within 1 m)",
                      f"{numpy.percentile(spread, 50):.2f} / {numpy.percentile(spread, 90):.2f} m", "median / p90", "info"))
+# The ZED stereo baseline by distance bin next to Table III's ZED SDK row (paper §VI-A): the
+# stereo error grows with range (depth error ~ Z^2 / (f B)); printed as information.
+PAPER_ZED = {"close": (0.083, 1.78, 0.108), "mid": (0.96, 6.05, 1.07), "far": (5.10, 12.7, 6.30)}
+zed = next((z for z in rep["groups"] if z["method"] == "zed"), None)
+for b in rep["bin_names"]:
+    if zed is None or b not in zed["depth"] or b not in PAPER_ZED:
+        continue
+    d = zed["depth"][b]
+    pe, pr, pm = PAPER_ZED[b]
+    rows.append((f"ZED {b} (n={d['n']}): AbsErr / AbsRel / RMSE (Table III {pe} m / {pr} % / {pm} m)",
+                 f"{d['abs_err_m']:.3f} / {100 * d['abs_rel']:.2f} / {d['rmse_m']:.3f}", "(info)", ""))
 n_scored = g["events"]["scorable"]
 bins = {b: g["depth"][b]["n"] for b in rep["bin_names"]}
 mats = sorted(g["materials"])
