@@ -51,8 +51,9 @@ pipeline::Sequence ToPipelineSequence(const dataset::SequenceData& s) {
         std::sqrt(s.attrs["camera_fx_px"].get<double>() * s.attrs["camera_fy_px"].get<double>()) *
         scale;
     if (s.attrs.value("rotation_deg", 0) == 0) {
-      q.principal_px = {(s.attrs.value("camera_cx_px", 0.0) - s.attrs.value("crop_x", 0)) * scale,
-                        (s.attrs.value("camera_cy_px", 0.0) - s.attrs.value("crop_y", 0)) * scale};
+      q.principal_px =
+          cv::Point2d((s.attrs.value("camera_cx_px", 0.0) - s.attrs.value("crop_x", 0)) * scale,
+                      (s.attrs.value("camera_cy_px", 0.0) - s.attrs.value("crop_y", 0)) * scale);
     }
   }
   return q;
@@ -198,7 +199,10 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
                            o.dataset.string()),
                     ErrorKind::kUsage);
     }
-    ids = o.sequences;
+    // In the split's order, each once (an id given twice would be scored twice).
+    std::erase_if(ids, [&](const std::string& id) {
+      return std::find(o.sequences.begin(), o.sequences.end(), id) == o.sequences.end();
+    });
   }
   std::vector<std::vector<Prediction>> per(ids.size());
   std::vector<std::vector<json>> notes(ids.size());

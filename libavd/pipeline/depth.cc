@@ -19,14 +19,14 @@ double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temp
 }
 
 std::pair<double, double> RangeFromApparentSize(const cv::Rect& box, double focal_px,
-                                                cv::Point2d principal_px, double size_min_m,
-                                                double size_max_m) {
+                                                std::optional<cv::Point2d> principal_px,
+                                                double size_min_m, double size_max_m) {
   const double extent_px = std::max(box.width, box.height);
   if (!(focal_px > 0) || extent_px <= 0) return {0.0, std::numeric_limits<double>::infinity()};
   double ray = 1.0;
-  if (principal_px.x >= 0 && principal_px.y >= 0) {
-    const double x = (box.x + 0.5 * box.width - principal_px.x) / focal_px;
-    const double y = (box.y + 0.5 * box.height - principal_px.y) / focal_px;
+  if (principal_px) {
+    const double x = (box.x + 0.5 * box.width - principal_px->x) / focal_px;
+    const double y = (box.y + 0.5 * box.height - principal_px->y) / focal_px;
     ray = std::sqrt(1 + x * x + y * y);
   }
   const double per_m = focal_px / extent_px * ray;  // range per metre of object size

@@ -4,6 +4,7 @@
 #pragma once
 
 #include <opencv2/core/types.hpp>
+#include <optional>
 #include <utility>
 
 #include "libavd/core/air.h"
@@ -21,12 +22,12 @@ double RangeFromTimes(double t_video_s, double t_audio_s, double t_hw_s, double 
 double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temperature_c);
 
 // The ranges at which an object of a physical size in [size_min_m, size_max_m] looks as large as
-// `box` (its longer side, in pixels of a camera with this focal length and principal point; a
-// negative principal point: unknown, the box's centre is taken as on axis). Pinhole: depth = focal
+// `box` (its longer side, in pixels of a camera with this focal length and principal point;
+// without one the box's centre is taken as on axis). Pinhole: depth = focal
 // · size / extent, range = depth · |ray through the box centre|. An object a few metres away cannot
 // have made a sound that travelled 80 m.
 std::pair<double, double> RangeFromApparentSize(const cv::Rect& box, double focal_px,
-                                                cv::Point2d principal_px, double size_min_m,
-                                                double size_max_m);
+                                                std::optional<cv::Point2d> principal_px,
+                                                double size_min_m, double size_max_m);
 
 }  // namespace avd::pipeline

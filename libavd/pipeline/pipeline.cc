@@ -162,10 +162,8 @@ std::pair<double, double> RangePrior(const SequenceRun& run, const cv::Rect& box
   const PipelineOptions& o = run.o;
   if (!(run.seq.focal_px > 0) || o.object_size_max_m <= 0 || run.seq.frames.empty())
     return {o.min_range_m, o.max_range_m};
-  cv::Point2d pp = run.seq.principal_px;
-  if (pp.x < 0 || pp.y < 0) {
-    pp = {0.5 * run.seq.frames[0].cols - 0.5, 0.5 * run.seq.frames[0].rows - 0.5};
-  }
+  const cv::Point2d pp = run.seq.principal_px.value_or(
+      cv::Point2d(0.5 * run.seq.frames[0].cols - 0.5, 0.5 * run.seq.frames[0].rows - 0.5));
   const auto [lo, hi] =
       RangeFromApparentSize(box_e, run.seq.focal_px, pp, o.object_size_min_m, o.object_size_max_m);
   const double near_m = std::clamp(lo, o.min_range_m, o.max_range_m);

@@ -3,6 +3,7 @@
 #pragma once
 
 #include <opencv2/core.hpp>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -24,7 +25,8 @@ struct Sequence {
   // dataset's manifest, `avd-eval clip --focal-px`); focal_px 0: unknown. A known focal length
   // turns the object's apparent size into a range prior (PipelineOptions::object_size_*).
   double focal_px = 0;
-  cv::Point2d principal_px{-1, -1};  // negative: the frames' centre
+  // In the frames' pixels; may lie outside a crop (negative). Unknown: the frames' centre.
+  std::optional<cv::Point2d> principal_px;
   cv::Size source_size;  // the frames' size in the file before any scaling (LoadClip; else empty)
   // What the decoders reported damaged while LoadClip read the clip (video and audio added up):
   // timing on damaged frames is not to be trusted, so callers report it.

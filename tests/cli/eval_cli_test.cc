@@ -122,8 +122,8 @@ TEST_F(AvdEval, RunOneSequenceWithItsNotes) {
   ASSERT_FALSE(id.empty());
   const fs::path out = dir / "one";
   auto r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) +
-                           " --split test --fps 60,240 --sequence " + Quote(id) + " --report " +
-                           Quote(out.string())));
+                           " --split test --fps 60,240 --sequence " + Quote(id) + " --sequence " +
+                           Quote(id) + " --report " + Quote(out.string())));
   ASSERT_EQ(r.exit_code, 0) << r.err;
   std::ifstream notes(out / "notes.jsonl");
   int lines = 0;
@@ -134,7 +134,7 @@ TEST_F(AvdEval, RunOneSequenceWithItsNotes) {
     EXPECT_EQ(n["interp"], "flow");
     EXPECT_TRUE(n["notes"].is_array());
   }
-  EXPECT_EQ(lines, 2);  // 60 and 240 fps
+  EXPECT_EQ(lines, 2);  // 60 and 240 fps, the id given twice run once
   std::ifstream preds(out / "predictions.jsonl");
   for (std::string line; std::getline(preds, line);) EXPECT_EQ(json::parse(line)["sequence"], id);
   const json rep = json::parse(ReadFile(out / "report.json"));

@@ -223,7 +223,7 @@ TEST(Pipeline, AnObjectAFewMetresAwayDoesNotHearAKnockFrom70m) {
   ASSERT_FALSE(blind.events.empty()) << "without the prior the knock is taken";
   EXPECT_NEAR(blind.events.front().range_m, 70.0, 1.0);
   clip.seq.focal_px = clip.plan.camera.fx;
-  clip.seq.principal_px = {clip.plan.camera.cx, clip.plan.camera.cy};
+  clip.seq.principal_px = cv::Point2d(clip.plan.camera.cx, clip.plan.camera.cy);
   const PipelineResult seeing = Pipeline().Run(clip.seq, cal);
   for (const Event& e : seeing.events) ADD_FAILURE() << "an event at " << e.range_m << " m";
   EXPECT_TRUE(std::any_of(seeing.notes.begin(), seeing.notes.end(), [](const std::string& n) {
