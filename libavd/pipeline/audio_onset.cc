@@ -181,6 +181,8 @@ void OnsetOptions::Check() const {
                   in(ring_min_db, -kNoBound, 0),
               kComponent, "dB thresholds must be finite and >= 0 (ring_min_db <= 0)");
   CheckOption(in(strong_share, 0, 1), kComponent, "strong_share must lie in [0, 1]");
+  CheckOption(ring_whiten_decay_db >= 0 && in(ring_span_ms, 1, 1000), kComponent,
+              "ring_whiten_decay_db must be >= 0, ring_span_ms in [1, 1000]");
   CheckOption(whiten_order >= 0 && whiten_order <= 256 && whiten_fallback_order >= 0 &&
                   whiten_fallback_order <= 256 && in(whiten_fit_ms, 1, 10000),
               kComponent, "whitening orders must lie in [0, 256] and whiten_fit_ms in [1, 10000]");
@@ -289,12 +291,39 @@ std::vector<AudioCandidate> OnsetDetector::Candidates(const std::vector<float>& 
   return out;
 }
 
+namespace {
+// How far the high-passed level falls over the last ring_span_ms before the window, first half
+// to second half (dB): an earlier impact still ringing decays, ambient noise does not.
+double DecayBeforeDb(const std::vector<float>& audio, int rate, double t0, double wb,
+                     const OnsetOptions& o) {
+  const int64_t n = static_cast<int64_t>(audio.size());
+  const int64_t pre = static_cast<int64_t>(o.ring_span_ms * 1e-3 * rate);
+  const int64_t lead = static_cast<int64_t>(kContextPadS * rate);  // the filter settles
+  const int64_t end = std::clamp<int64_t>(SampleIndex(wb, t0, rate), 0, n);
+  const int64_t b = end - pre - lead;
+  if (b < 0) return 0;
+  const std::vector<float> part(audio.begin() + b, audio.begin() + end);
+  const std::vector<double> y = HighPass(part, rate, o.highpass_hz);
+  double first = 0, second = 0;
+  const size_t mid = static_cast<size_t>(lead + pre / 2);
+  for (size_t i = static_cast<size_t>(lead); i < y.size(); ++i)
+    (i < mid ? first : second) += y[i] * y[i];
+  return first > 0 && second > 0 ? 10 * std::log10(first / second) : 0.0;
+}
+}  // namespace
+
 Onset OnsetDetector::Detect(const std::vector<float>& audio, int rate, double t0, double wb,
                             double we) const {
-  Onset on = DetectWith(audio, rate, t0, wb, we, o_.whiten_order);
-  if (on.confidence <= 0 && o_.whiten_fallback_order > 0 &&
-      o_.whiten_order != o_.whiten_fallback_order) {
-    on = DetectWith(audio, rate, t0, wb, we, o_.whiten_fallback_order);
+  // A window that opens on a decaying ring (a bounce after a louder hit) is heard whitened
+  // first: the ring is predictable, the new impact is not, and the plain energy split of a sound
+  // riding on a ring is as likely to land in the ring's beats.
+  const bool ring = o_.ring_whiten_decay_db > 0 && o_.whiten_fallback_order > 0 &&
+                    DecayBeforeDb(audio, rate, t0, wb, o_) >= o_.ring_whiten_decay_db;
+  const int first_order = ring ? o_.whiten_fallback_order : o_.whiten_order;
+  const int second_order = ring ? o_.whiten_order : o_.whiten_fallback_order;
+  Onset on = DetectWith(audio, rate, t0, wb, we, first_order);
+  if (on.confidence <= 0 && (second_order > 0 || ring) && first_order != second_order) {
+    on = DetectWith(audio, rate, t0, wb, we, second_order);
   }
   if (on.confidence <= 0 && o_.band_z > 0) on = DetectInBands(audio, rate, t0, wb, we);
   return on;

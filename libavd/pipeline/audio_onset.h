@@ -40,6 +40,13 @@ struct OnsetOptions {
   // the second try when the plain detection hears nothing (a bounce under a metal ring).
   int whiten_order = 0;
   int whiten_fallback_order = 16;
+  // ... and the first try where the last ring_span_ms before the window fall by this much from
+  // their first half to their second (a ring decaying; ambient noise is steady): the plain energy
+  // split of a sound that rides on an earlier impact's ring lands as often in the ring's beats
+  // (Pipeline.TwoObjectsEachGetTheirOwnSound: a metal hit 5 dB over a wooden one's ring, picked
+  // 7.5 ms early). 0: never first. No change on the benchmark sessions' figures.
+  double ring_whiten_decay_db = 2;
+  double ring_span_ms = 20;
   double whiten_fit_ms = 40;
   // Last try when nothing is heard: octave bands from band_lowest_hz up, each window's level
   // against its own octave's past (median, MAD); band_z spreads over it is a sound (0: off).

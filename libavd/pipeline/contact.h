@@ -27,6 +27,11 @@ struct TrackedObject {
   std::vector<cv::Point2d> centroid;
   std::vector<cv::Rect> box;
   std::vector<cv::Mat> mask;  // 0/255, full frame
+  // The object's height in the image by optical flow: the first sample's centroid y plus the
+  // median vertical flow of its mask's pixels from sample to sample. A mask that loses part of
+  // the object (its bottom against ground of its own colour at the contact) moves its centroid
+  // while the object stands still; the pixels that are seen do not. Empty: not computed.
+  std::vector<double> flow_y;
 };
 
 struct FrameLevelOptions {
@@ -38,6 +43,15 @@ struct FrameLevelOptions {
   // this many times worse than one parabola per side.
   int kink_frames = 10;
   double kink_ratio = 1.5;
+  // The split and the kink are read off TrackedObject::flow_y rather than the centroid's y, where
+  // frames are at most flow_heights_max_interval_s apart. Measured on the 160-clip sessions
+  // (seeds 23 / 31, flow, with OnsetOptions::ring_whiten_decay_db): 240 fps recall 93.8 -> 97.7 /
+  // 93.1 -> 93.8 %, contact median 0.139 -> 0.126 / 0.121 -> 0.113 ms, p90 0.548 -> 0.413 /
+  // 0.567 -> 0.409 ms; 120 fps p90 0.870 -> 0.535 / 0.885 -> 0.496 ms. At 60 and 30 fps the
+  // object moves too far between frames for steady flow (seed 31 recall 93.8 -> 93.1, 82.3 ->
+  // 80.8 %): off there.
+  bool flow_heights = true;
+  double flow_heights_max_interval_s = 0.01;
   void Check() const;
 };
 

@@ -22,11 +22,15 @@ using fit::SquaredResidual;
 void FrameLevelOptions::Check() const {
   CheckOption(search_s > 0 && fit_frames >= 2 && gate_frac > 0, "pipeline.frame",
               "bad frame-level options");
+  CheckOption(flow_heights_max_interval_s >= 0, "pipeline.frame",
+              "flow_heights_max_interval_s must be >= 0");
 }
 
 FrameLocalizer::FrameLocalizer(const FrameLevelOptions& options) : o_(options) { o_.Check(); }
 
 namespace {
+constexpr double kNot = std::numeric_limits<double>::quiet_NaN();
+
 struct Obs {
   int frame = 0;
   Blob blob;
@@ -100,6 +104,51 @@ bool Track(const Sequence& seq, const Foreground& fg, const VisualCandidate& c,
   return true;
 }
 
+// The vertical displacement of the object from sample k-1 to sample k: the median flow of the
+// pixels of its mask at k-1. At low fps the object moves farther than DIS searches, so frame k is
+// read shifted by the centroids' step and the flow is the residual plus that step (as the ms
+// level does, contact.cc). NaN when too little of the mask lies inside the frame.
+double FlowStep(const Sequence& seq, const TrackedObject& tr, size_t k, cv::DISOpticalFlow* dis) {
+  const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
+  const cv::Point d(static_cast<int>(std::lround(tr.centroid[k].x - tr.centroid[k - 1].x)),
+                    static_cast<int>(std::lround(tr.centroid[k].y - tr.centroid[k - 1].y)));
+  const cv::Rect& b = tr.box[k - 1];
+  const int mx = b.width / 2 + 8, my = b.height / 2 + 8;
+  // The source window, kept where its shifted twin lies inside the frame too.
+  const cv::Rect roi =
+      cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole & (whole - d);
+  // (DIS works down to its finest scale, here the full resolution; a smaller window has no
+  // coarser level to start from.)
+  if (roi.width < 32 || roi.height < 32) return kNot;
+  cv::Mat g0, g1, flow;
+  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k - 1])](roi), g0, cv::COLOR_RGB2GRAY);
+  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k])](roi + d), g1, cv::COLOR_RGB2GRAY);
+  dis->calc(g0, g1, flow);
+  const cv::Mat m = tr.mask[k - 1](roi);
+  std::vector<double> dy;
+  for (int y = 0; y < m.rows; ++y) {
+    const uint8_t* mr = m.ptr<uint8_t>(y);
+    const cv::Vec2f* fr = flow.ptr<cv::Vec2f>(y);
+    for (int x = 0; x < m.cols; ++x) {
+      if (mr[x]) dy.push_back(fr[x][1]);
+    }
+  }
+  if (dy.size() < 8) return kNot;
+  return d.y + Median(std::move(dy));
+}
+
+// TrackedObject::flow_y, chained from the first sample (a step without flow is the centroids').
+void FlowHeights(const Sequence& seq, TrackedObject* tr) {
+  if (tr->frames.empty()) return;
+  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
+  dis->setFinestScale(0);  // sub-pixel steps: the object falls 1-5 px a frame at 240 fps
+  tr->flow_y.assign(1, tr->centroid[0].y);
+  for (size_t k = 1; k < tr->frames.size(); ++k) {
+    const double step = FlowStep(seq, *tr, k, dis.get());
+    tr->flow_y.push_back(tr->flow_y.back() +
+                         (std::isfinite(step) ? step : tr->centroid[k].y - tr->centroid[k - 1].y));
+  }
+}
 }  // namespace
 
 std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const Foreground& fg,
@@ -122,12 +171,17 @@ std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const 
 }
 
 namespace {
+// The track's height at sample k: by flow where it was computed, else the centroid's.
+double Height(const TrackedObject& tr, size_t k) {
+  return tr.flow_y.empty() ? tr.centroid[k].y : tr.flow_y[k];
+}
+
 // The track's y over samples [from, to] (clamped to the track).
 void Samples(const TrackedObject& tr, size_t from, size_t to, std::vector<double>* t,
              std::vector<double>* y) {
   for (size_t k = from; k <= to && k < tr.frames.size(); ++k) {
     t->push_back(tr.t_s[k]);
-    y->push_back(tr.centroid[k].y);
+    y->push_back(Height(tr, k));
   }
 }
 
@@ -152,8 +206,6 @@ Kink KinkAt(const TrackedObject& tr, size_t j, int kink_frames) {
   return {one, two + noise};
 }
 
-constexpr double kNot = std::numeric_limits<double>::quiet_NaN();
-
 // Whether samples j and j+1 may bracket the contact, and the straightness of their two sides
 // (the squared residual of the m-sample lines before and after); NaN when they may not.
 // `kink` is raised to this split's kink ratio where it gets that far.
@@ -168,7 +220,7 @@ double SplitCost(const TrackedObject& tr, size_t j, int m, const VisualCandidate
   // frames lower: one alone may be a blob the track jumped to.)
   int lower = 0;
   for (size_t k = j + 1; k < tr.frames.size() && k <= j + static_cast<size_t>(o.kink_frames); ++k)
-    lower += tr.centroid[k].y > tr.centroid[j + 1].y + std::max(2.0, 0.25 * tr.box[j + 1].height);
+    lower += Height(tr, k) > Height(tr, j + 1) + std::max(2.0, 0.25 * tr.box[j + 1].height);
   if (lower >= 2) return kNot;
   const Line pre = FitLine(tp, yp, tr.t_s[j]);
   const Line post = FitLine(tq, yq, tr.t_s[j]);
@@ -196,6 +248,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     r.why = "the object is not in the candidate frame at full resolution";
     return r;
   }
+  if (o_.flow_heights && seq.FrameInterval() <= o_.flow_heights_max_interval_s)
+    FlowHeights(seq, &tr);
   // The split (I_e, I_s): the pair of consecutive frames between which the centroid's pre- and
   // post-contact lines meet; among several, the one whose two sides are straightest (the right
   // split leaves no post-contact frame in the pre fit, whose residual would show it).
