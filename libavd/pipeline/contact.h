@@ -27,11 +27,12 @@ struct TrackedObject {
   std::vector<cv::Point2d> centroid;
   std::vector<cv::Rect> box;
   std::vector<cv::Mat> mask;  // 0/255, full frame
-  // The object's height in the image by optical flow: the first sample's centroid y plus the
-  // median vertical flow of its mask's pixels from sample to sample. A mask that loses part of
-  // the object (its bottom against ground of its own colour at the contact) moves its centroid
-  // while the object stands still; the pixels that are seen do not. Empty: not computed.
-  std::vector<double> flow_y;
+  // The object's height in the image by matching: the first sample's centroid y plus, sample to
+  // sample, the vertical shift that best matches its mask's pixels in the next frame. A mask
+  // that loses part of the object (its bottom against ground of its own colour at the contact)
+  // moves its centroid while the object stands still; the pixels that are seen do not.
+  // Empty: not computed.
+  std::vector<double> matched_y;
 };
 
 struct FrameLevelOptions {
@@ -43,15 +44,15 @@ struct FrameLevelOptions {
   // this many times worse than one parabola per side.
   int kink_frames = 10;
   double kink_ratio = 1.5;
-  // The split and the kink are read off TrackedObject::flow_y rather than the centroid's y, where
-  // frames are at most flow_heights_max_interval_s apart. Measured on the 160-clip sessions
-  // (seeds 23 / 31, flow, with OnsetOptions::ring_whiten_decay_db): 240 fps recall 93.8 -> 97.7 /
-  // 93.1 -> 93.8 %, contact median 0.139 -> 0.126 / 0.121 -> 0.113 ms, p90 0.548 -> 0.413 /
-  // 0.567 -> 0.409 ms; 120 fps p90 0.870 -> 0.535 / 0.885 -> 0.496 ms. At 60 and 30 fps the
-  // object moves too far between frames for steady flow (seed 31 recall 93.8 -> 93.1, 82.3 ->
-  // 80.8 %): off there.
-  bool flow_heights = true;
-  double flow_heights_max_interval_s = 0.01;
+  // The split and the kink are read off TrackedObject::matched_y rather than the centroid's y,
+  // where frames are at most matched_heights_max_interval_s apart. Measured on the 160-clip
+  // sessions (seeds 23 / 31, flow, avd-eval run on their test splits): 240 fps recall 93.8 ->
+  // 97.7 / 93.1 -> 94.6 %, contact median 0.139 -> 0.130 / 0.121 -> 0.116 ms, p90 0.548 -> 0.415 /
+  // 0.567 -> 0.467 ms, at the cost of 3 % of the run (DIS flow instead, as accurate: 2.2x the run).
+  // At 60 and 30 fps (17-33 ms between frames, the object turns and squashes) it cost recall
+  // (seed 23: 94.5 -> 92.2, 82.0 -> 80.5 %): off there.
+  bool matched_heights = true;
+  double matched_heights_max_interval_s = 0.01;
   void Check() const;
 };
 

@@ -22,8 +22,8 @@ using fit::SquaredResidual;
 void FrameLevelOptions::Check() const {
   CheckOption(search_s > 0 && fit_frames >= 2 && gate_frac > 0, "pipeline.frame",
               "bad frame-level options");
-  CheckOption(flow_heights_max_interval_s >= 0, "pipeline.frame",
-              "flow_heights_max_interval_s must be >= 0");
+  CheckOption(matched_heights_max_interval_s >= 0, "pipeline.frame",
+              "matched_heights_max_interval_s must be >= 0");
 }
 
 FrameLocalizer::FrameLocalizer(const FrameLevelOptions& options) : o_(options) { o_.Check(); }
@@ -104,49 +104,47 @@ bool Track(const Sequence& seq, const Foreground& fg, const VisualCandidate& c,
   return true;
 }
 
-// The vertical displacement of the object from sample k-1 to sample k: the median flow of the
-// pixels of its mask at k-1. At low fps the object moves farther than DIS searches, so frame k is
-// read shifted by the centroids' step and the flow is the residual plus that step (as the ms
-// level does, contact.cc). NaN when too little of the mask lies inside the frame.
-double FlowStep(const Sequence& seq, const TrackedObject& tr, size_t k, cv::DISOpticalFlow* dis) {
+// Where the parabola through (-1, a), (0, b), (1, c) has its extremum, in (-0.5, 0.5).
+double Vertex(double a, double b, double c) {
+  const double den = a - 2 * b + c;
+  return std::abs(den) < 1e-12 ? 0.0 : std::clamp(0.5 * (a - c) / den, -0.5, 0.5);
+}
+
+// The vertical displacement of the object from sample k-1 to sample k: its pixels at k-1 (the
+// mask's, grey) matched in frame k, searched within kSearchPx of the centroids' step, to a
+// tenth of a pixel by a parabola through the best match and its neighbours. NaN when the object
+// is not wholly inside both frames.
+constexpr int kSearchPx = 4;
+double MatchedStep(const Sequence& seq, const TrackedObject& tr, size_t k) {
   const cv::Rect whole(0, 0, seq.frames[0].cols, seq.frames[0].rows);
   const cv::Point d(static_cast<int>(std::lround(tr.centroid[k].x - tr.centroid[k - 1].x)),
                     static_cast<int>(std::lround(tr.centroid[k].y - tr.centroid[k - 1].y)));
   const cv::Rect& b = tr.box[k - 1];
-  const int mx = b.width / 2 + 8, my = b.height / 2 + 8;
-  // The source window, kept where its shifted twin lies inside the frame too.
-  const cv::Rect roi =
-      cv::Rect(b.x - mx, b.y - my, b.width + 2 * mx, b.height + 2 * my) & whole & (whole - d);
-  // (DIS works down to its finest scale, here the full resolution; a smaller window has no
-  // coarser level to start from.)
-  if (roi.width < 32 || roi.height < 32) return kNot;
-  cv::Mat g0, g1, flow;
-  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k - 1])](roi), g0, cv::COLOR_RGB2GRAY);
-  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k])](roi + d), g1, cv::COLOR_RGB2GRAY);
-  dis->calc(g0, g1, flow);
-  const cv::Mat m = tr.mask[k - 1](roi);
-  std::vector<double> dy;
-  for (int y = 0; y < m.rows; ++y) {
-    const uint8_t* mr = m.ptr<uint8_t>(y);
-    const cv::Vec2f* fr = flow.ptr<cv::Vec2f>(y);
-    for (int x = 0; x < m.cols; ++x) {
-      if (mr[x]) dy.push_back(fr[x][1]);
-    }
-  }
-  if (dy.size() < 8) return kNot;
-  return d.y + Median(std::move(dy));
+  const cv::Rect search(b.x + d.x - kSearchPx, b.y + d.y - kSearchPx, b.width + 2 * kSearchPx,
+                        b.height + 2 * kSearchPx);
+  if ((b & whole) != b || (search & whole) != search || b.area() < 16) return kNot;
+  cv::Mat templ, img, score;
+  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k - 1])](b), templ, cv::COLOR_RGB2GRAY);
+  cv::cvtColor(seq.frames[static_cast<size_t>(tr.frames[k])](search), img, cv::COLOR_RGB2GRAY);
+  cv::matchTemplate(img, templ, score, cv::TM_SQDIFF, tr.mask[k - 1](b));
+  cv::Point at;
+  cv::minMaxLoc(score, nullptr, nullptr, &at, nullptr);
+  if (at.y < 1 || at.y + 1 >= score.rows) return kNot;  // at the search's edge: not a match
+  const double sub = Vertex(score.at<float>(at.y - 1, at.x), score.at<float>(at.y, at.x),
+                            score.at<float>(at.y + 1, at.x));
+  return d.y + (at.y - kSearchPx) + sub;
 }
 
-// TrackedObject::flow_y, chained from the first sample (a step without flow is the centroids').
-void FlowHeights(const Sequence& seq, TrackedObject* tr) {
+// TrackedObject::matched_y, chained from the first sample (a step without a match is the
+// centroids').
+void MatchedHeights(const Sequence& seq, TrackedObject* tr) {
   if (tr->frames.empty()) return;
-  cv::Ptr<cv::DISOpticalFlow> dis = cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_MEDIUM);
-  dis->setFinestScale(0);  // sub-pixel steps: the object falls 1-5 px a frame at 240 fps
-  tr->flow_y.assign(1, tr->centroid[0].y);
+  tr->matched_y.assign(1, tr->centroid[0].y);
   for (size_t k = 1; k < tr->frames.size(); ++k) {
-    const double step = FlowStep(seq, *tr, k, dis.get());
-    tr->flow_y.push_back(tr->flow_y.back() +
-                         (std::isfinite(step) ? step : tr->centroid[k].y - tr->centroid[k - 1].y));
+    const double step = MatchedStep(seq, *tr, k);
+    tr->matched_y.push_back(
+        tr->matched_y.back() +
+        (std::isfinite(step) ? step : tr->centroid[k].y - tr->centroid[k - 1].y));
   }
 }
 }  // namespace
@@ -173,7 +171,7 @@ std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const 
 namespace {
 // The track's height at sample k: by flow where it was computed, else the centroid's.
 double Height(const TrackedObject& tr, size_t k) {
-  return tr.flow_y.empty() ? tr.centroid[k].y : tr.flow_y[k];
+  return tr.matched_y.empty() ? tr.centroid[k].y : tr.matched_y[k];
 }
 
 // The track's y over samples [from, to] (clamped to the track).
@@ -248,8 +246,8 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     r.why = "the object is not in the candidate frame at full resolution";
     return r;
   }
-  if (o_.flow_heights && seq.FrameInterval() <= o_.flow_heights_max_interval_s)
-    FlowHeights(seq, &tr);
+  if (o_.matched_heights && seq.FrameInterval() <= o_.matched_heights_max_interval_s)
+    MatchedHeights(seq, &tr);
   // The split (I_e, I_s): the pair of consecutive frames between which the centroid's pre- and
   // post-contact lines meet; among several, the one whose two sides are straightest (the right
   // split leaves no post-contact frame in the pre fit, whose residual would show it).

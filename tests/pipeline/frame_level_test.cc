@@ -14,15 +14,15 @@ namespace avd::pipeline {
 namespace {
 
 constexpr int kSize = 160;
-constexpr int kSuper = 4;               // drawn this much finer, then averaged: sub-pixel motion
-constexpr double kGroundY = 100;        // the backdrop above, the ground below (px)
-const cv::Scalar kGround(70, 60, 50);   // the object's dark squares' colour (RGB)
+constexpr int kSuper = 4;              // drawn this much finer, then averaged: sub-pixel motion
+constexpr double kGroundY = 100;       // the backdrop above, the ground below (px)
+const cv::Scalar kGround(70, 60, 50);  // the object's dark squares' colour (RGB)
 const cv::Scalar kDark(72, 62, 52);
 const cv::Scalar kLight(200, 200, 200);
 
-constexpr double kSink = 6;       // px of the object's bottom below the ground line at the contact
-constexpr double kG = 6000;    // px/s²
-constexpr double kVIn = 900;   // px/s at the contact
+constexpr double kSink = 6;   // px of the object's bottom below the ground line at the contact
+constexpr double kG = 6000;   // px/s²
+constexpr double kVIn = 900;  // px/s at the contact
 // The object's top edge at time t: falling under gravity onto the ground, its bottom kSink px into
 // the ground's rows at t0, rebounding at a third of the speed.
 double Top(double t, double t0, double height_px) {
@@ -97,10 +97,10 @@ TEST(FrameLevel, AMaskThatLosesTheObjectsBottomAtTheContactStillBracketsIt) {
     EXPECT_EQ(f.frame_s, frame_e + 1) << phase;
     // By the centroids alone the lost bottom reads as the object stopping early.
     FrameLevelOptions centroids;
-    centroids.flow_heights = false;
+    centroids.matched_heights = false;
     const FrameLevelResult plain = FrameLocalizer(centroids).Localize(seq, fg, c);
     EXPECT_TRUE(!plain.ok || plain.frame_e != frame_e)
-        << phase << ": the drawn clip no longer shows what flow heights are for";
+        << phase << ": the drawn clip no longer shows what matched heights are for";
   }
 }
 
