@@ -169,7 +169,7 @@ std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const 
 }
 
 namespace {
-// The track's height at sample k: by flow where it was computed, else the centroid's.
+// The track's height at sample k: by matching where it was computed, else the centroid's.
 double Height(const TrackedObject& tr, size_t k) {
   return tr.matched_y.empty() ? tr.centroid[k].y : tr.matched_y[k];
 }
