@@ -5,6 +5,8 @@
 #include <cstddef>
 #include <vector>
 
+#include "libavd/core/filters.h"
+
 namespace avd::pipeline {
 
 struct AudioCandidate {
@@ -107,11 +109,8 @@ class OnsetDetector {
 // Hann-windowed autocorrelation); {1} when x is too short or silent.
 std::vector<double> PredictionErrorFilter(const double* x, std::size_t n, int order);
 
-// Second-order-section Butterworth high-pass applied forward (causal: no energy before an onset).
-std::vector<double> HighPass(const std::vector<float>& x, int rate_hz, double cutoff_hz,
-                             int order = 4);
-// The same high-pass at lo_hz followed by a Butterworth low-pass at hi_hz.
-std::vector<double> BandPass(const std::vector<float>& x, int rate_hz, double lo_hz, double hi_hz,
-                             int order = 4);
+// The Butterworth filters (libavd/core/filters.h), as the detector and its callers name them.
+using avd::BandPass;
+using avd::HighPass;
 
 }  // namespace avd::pipeline

@@ -5,6 +5,7 @@
 #include <complex>
 #include <numbers>
 
+#include "libavd/core/filters.h"
 #include "libavd/core/stats.h"
 #include "libavd/synth/rng.h"
 
@@ -201,10 +202,50 @@ double AddImpact(const ImpactParams& p, int rate_hz, double t0_s, std::vector<fl
   return Place(p, rate_hz, i0, std::move(y), out);
 }
 
+namespace {
+// Spans of the band SNR: the detector's background before an onset, the sound's peak after it,
+// and the filter's settling lead.
+constexpr double kBandBackgroundS = 0.06;
+constexpr double kBandPeakS = 0.05;
+constexpr double kBandLeadS = 0.02;
+
+// An event's own sound (`ip`, rendered alone) high-passed at band_hz, its peak over the RMS of
+// the rest of the track (`out` less the event) in the same band before it: how far it stands
+// out of what a detector listening in that band hears (paper §IV-D: the onset is found against
+// the background just before it, which holds other impacts' rings as well as the noise).
+double BandSnrDb(const ImpactParams& ip, const std::vector<float>& out, int rate, double band_hz) {
+  const auto n = static_cast<int64_t>(out.size());
+  const auto onset = static_cast<int64_t>(std::ceil(ip.t_arrival_s * rate));
+  const int64_t b =
+      std::max<int64_t>(0, onset - static_cast<int64_t>((kBandBackgroundS + kBandLeadS) * rate));
+  const int64_t e = std::min<int64_t>(n, onset + static_cast<int64_t>(kBandPeakS * rate));
+  if (onset <= b || onset >= e) return std::numeric_limits<double>::quiet_NaN();
+  std::vector<float> own(static_cast<size_t>(e - b), 0.0f);
+  AddImpact(ip, rate, static_cast<double>(b) / rate, &own);
+  std::vector<float> rest(own.size());
+  for (size_t i = 0; i < own.size(); ++i) rest[i] = out[static_cast<size_t>(b) + i] - own[i];
+  const std::vector<double> own_hp = HighPass(own, rate, band_hz);
+  const std::vector<double> rest_hp = HighPass(rest, rate, band_hz);
+  // The background: the 60 ms before the onset, past the filter's settling lead.
+  const int64_t at = onset - b;  // the onset within the span
+  const int64_t bg_from = std::max(std::min(at, static_cast<int64_t>(kBandLeadS * rate)),
+                                   at - static_cast<int64_t>(kBandBackgroundS * rate));
+  double peak = 0, sum = 0;
+  for (int64_t i = at; i < e - b; ++i)
+    peak = std::max(peak, std::abs(own_hp[static_cast<size_t>(i)]));
+  for (int64_t i = bg_from; i < at; ++i)
+    sum += rest_hp[static_cast<size_t>(i)] * rest_hp[static_cast<size_t>(i)];
+  const double rms = std::sqrt(sum / static_cast<double>(std::max<int64_t>(1, at - bg_from)));
+  if (peak <= 0) return -120.0;
+  return rms <= 0 ? 120.0 : 20 * std::log10(peak / rms);
+}
+}  // namespace
+
 std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options) {
   const auto n = static_cast<size_t>(std::llround(clip->duration_s * options.rate_hz));
   std::vector<float> sound(n, 0.0f);
   Rng rng(clip->audio_seed);
+  std::vector<ImpactParams> own;  // each event's sound, for its band SNR
   for (EventTruth& e : clip->events) {
     ImpactParams ip;
     ip.material = clip->material;
@@ -218,6 +259,7 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
     if (e.recording >= 0 && options.impacts != nullptr)
       ip.recording = &options.impacts->recordings()[static_cast<size_t>(e.recording)];
     e.peak_level = AddImpact(ip, options.rate_hz, 0.0, &sound);
+    own.push_back(ip);
   }
   if (options.distractors) {
     for (const SoundDistractor& d : clip->sounds) {
@@ -259,6 +301,12 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
   }
   std::vector<float> out(n);
   for (size_t i = 0; i < n; ++i) out[i] = static_cast<float>(std::clamp(mix[i], -1.0, 1.0));
+  if (options.band_hz > 0) {
+    for (size_t k = 0; k < clip->events.size(); ++k) {
+      if (clip->events[k].peak_level > 0)
+        clip->events[k].band_snr_db = BandSnrDb(own[k], out, options.rate_hz, options.band_hz);
+    }
+  }
   return out;
 }
 

@@ -44,10 +44,13 @@ struct ClipAudioOptions {
   bool air_absorption = true;
   const ImpactBank* impacts = nullptr;  // the recordings events draw from (EventTruth::recording)
   double modal_attack_contacts = 0;
+  // The band each event's audibility is measured in (EventTruth::band_snr_db): the onset
+  // detector's high-pass (pipeline OnsetOptions::highpass_hz). 0: not measured.
+  double band_hz = 0;
 };
 
 // The whole soundtrack of a clip (audio clock from 0), with each event's recorded peak level
-// written back into `clip->events`.
+// (and, with options.band_hz, its band SNR) written back into `clip->events`.
 std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options);
 
 }  // namespace avd::synth

@@ -6,6 +6,7 @@
 #include <Eigen/Core>
 #include <Eigen/Geometry>
 #include <cstdint>
+#include <limits>
 #include <string>
 #include <vector>
 
@@ -63,6 +64,10 @@ struct EventTruth {
   double peak_level = 0;    // peak amplitude of its sound as recorded
   uint64_t sound_seed = 0;  // the seed of its contact noise (ImpactParams::seed), drawn at render
   int recording = -1;       // the bank's recording it sounds like (-1: modal synthesis)
+  // Its own sound's peak, high-passed at the onset detector's band, over the RMS of everything
+  // else in the track (noise, wind, earlier impacts still ringing, distractors) in the same band
+  // over the 60 ms before it (dB; NaN: not measured). Set at render (ClipAudioOptions::band_hz).
+  double band_snr_db = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct ClipPlan {

@@ -404,9 +404,9 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
     }
     frames.push_back(std::move(fr));
   }
-  const std::vector<float> audio =
-      RenderClipAudio(clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true,
-                                             plan.impacts.get(), o.modal_attack_contacts});
+  const std::vector<float> audio = RenderClipAudio(
+      clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true, plan.impacts.get(),
+                             o.modal_attack_contacts, o.audible_band_hz});
   writer.WriteAudio(audio);
   writer.Finish();
   out.masks = {{"format", "avd-masks"},
@@ -470,7 +470,11 @@ json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipP
                           : e.peak_level > 0 ? 20 * std::log10(e.peak_level / c.noise_rms)
                                              : -120.0;
     ev["snr_db"] = snr_db;
-    ev["audible"] = snr_db >= o.audible_snr_db;
+    // In the detector's band, against everything else the track holds before it (a foam hit's
+    // modes under the 300 Hz high-pass, a bounce under its own earlier ring), where measured.
+    const bool band = o.audible_band_hz > 0 && std::isfinite(e.band_snr_db);
+    if (band) ev["snr_band_db"] = e.band_snr_db;
+    ev["audible"] = (band ? e.band_snr_db : snr_db) >= o.audible_snr_db;
     ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
     events.push_back(ev);
   }

@@ -52,6 +52,10 @@ struct SynthOptions {
   double snr_2m_db =
       40;  // impact peak of a 3 m/s wood hit at 2 m over the noise RMS (10 dB at 65 m)
   double audible_snr_db = 9;  // events whose sound peaks less over the noise are marked inaudible
+  // ... measured in the onset detector's band: each event's own sound high-passed here (pipeline
+  // OnsetOptions::highpass_hz) against the rest of the track (noise, wind, other impacts still
+  // ringing) in the 60 ms before it. 0: broadband against the noise RMS alone (before 2026-12-21).
+  double audible_band_hz = 300;
   double wind_share = 0.7;
   bool audio_noise = true;
   double sound_distractor_prob = 0.35;

@@ -100,6 +100,11 @@ void AudioKnobs(options::Table<O>& t) {
       "audio/audible_snr_db", [](O & o) -> auto& { return o.audible_snr_db; }, In(-60, 120),
       "events whose sound peaks less over the noise are marked inaudible");
   t.Number(
+      "audio/audible_band_hz", [](O & o) -> auto& { return o.audible_band_hz; }, In(0, 20000),
+      "the band audibility is measured in: each event's sound high-passed here against the rest "
+      "of the track in the 60 ms before it (the onset detector's 300 Hz); 0: broadband against "
+      "the noise alone");
+  t.Number(
       "audio/wind_share", [](O & o) -> auto& { return o.wind_share; }, prob,
       "share of the noise that is wind (low-frequency gusts)");
   t.Bool(

@@ -5,7 +5,11 @@
 
 #include <algorithm>
 #include <cmath>
+#include <utility>
 #include <vector>
+
+#include "libavd/synth/catalogue.h"
+#include "libavd/synth/scene.h"
 
 namespace avd::synth {
 namespace {
@@ -58,6 +62,54 @@ TEST(Audio, ModalAttackRisesOverTheContactDurations) {
   }
   EXPECT_NEAR(peak_slow, peak_plain, 1e-6);  // both at the level of that range
   EXPECT_LT(early_slow, 0.2 * early_plain);  // sin^2 of at most pi/18 rad: under 3 %
+}
+
+// A clip of `events` (time of arrival, impact speed) of one object at 3 m, rendered with the
+// band SNR measured at band_hz.
+std::vector<EventTruth> Rendered(const char* material,
+                                 const std::vector<std::pair<double, double>>& events,
+                                 double band_hz) {
+  ClipPlan clip;
+  clip.material = &MaterialByName(material);
+  clip.object = &Objects().front();
+  clip.duration_s = 1.0;
+  clip.noise_rms = 2e-4;
+  for (const auto& [t, v] : events) {
+    EventTruth e;
+    e.index = static_cast<int>(clip.events.size());
+    e.t_sound_s = t;
+    e.impact_speed_m_s = v;
+    e.range_m = 3;
+    e.point_m = Eigen::Vector3d::Zero();
+    clip.events.push_back(e);
+  }
+  ClipAudioOptions o;
+  o.distractors = false;
+  o.band_hz = band_hz;
+  RenderClipAudio(&clip, o);
+  return clip.events;
+}
+
+// EventTruth::band_snr_db: an event's sound in the onset detector's band against the rest of the
+// track before it. A soft bounce 150 ms after a hard metal hit is heard against that hit's ring,
+// not against the quiet noise alone; a foam hit's modes lie under the band.
+TEST(Audio, AudibilityIsMeasuredInTheDetectorsBandAgainstWhatRingsBeforeIt) {
+  const double alone = Rendered("metal", {{0.35, 0.5}}, 300).front().band_snr_db;
+  const std::vector<EventTruth> both = Rendered("metal", {{0.2, 4.0}, {0.35, 0.5}}, 300);
+  ASSERT_TRUE(std::isfinite(alone));
+  EXPECT_GT(alone, 20);                        // over the noise alone: plainly audible
+  EXPECT_LT(both[1].band_snr_db, alone - 15);  // under the ring of the first hit
+  EXPECT_NEAR(both[0].band_snr_db, Rendered("metal", {{0.2, 4.0}}, 300).front().band_snr_db,
+              1e-9);  // nothing rings before the first
+  EXPECT_TRUE(std::isnan(Rendered("metal", {{0.2, 4.0}}, 0).front().band_snr_db));
+  // Band against broadband (peak over the noise RMS): the 300 Hz high-pass takes most of the
+  // wind, so a metal hit gains; a foam hit's modes lie under it and it gains much less.
+  auto gain_db = [](const char* material) {
+    const EventTruth e = Rendered(material, {{0.2, 3.0}}, 300).front();
+    return e.band_snr_db - 20 * std::log10(e.peak_level / 2e-4);
+  };
+  EXPECT_GT(gain_db("metal"), gain_db("foam") + 5);
+  EXPECT_LT(gain_db("foam"), 2);
 }
 
 }  // namespace
