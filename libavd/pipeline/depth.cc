@@ -18,6 +18,11 @@ double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temp
   return t_audio_s - t_video_s - range_m * (1.0 / v - 1.0 / kSpeedOfLight_m_s);
 }
 
+double LatestContact(double t_audio_s, double t_hw_s, double min_range_m, double temperature_c) {
+  const double v = SpeedOfSound(temperature_c);
+  return t_audio_s - t_hw_s - min_range_m * (1.0 / v - 1.0 / kSpeedOfLight_m_s);
+}
+
 std::pair<double, double> RangeFromApparentSize(const cv::Rect& box, double focal_px,
                                                 std::optional<cv::Point2d> principal_px,
                                                 double size_min_m, double size_max_m) {

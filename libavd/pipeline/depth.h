@@ -21,6 +21,10 @@ double RangeFromTimes(double t_video_s, double t_audio_s, double t_hw_s, double 
 // The offset that makes a pair give `range_m`: t_audio − t_video − range·(1/v − 1/c).
 double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temperature_c);
 
+// The latest video time of a contact whose sound is heard at t_audio_s from at least
+// min_range_m away: the sound cannot arrive before the light and its own flight.
+double LatestContact(double t_audio_s, double t_hw_s, double min_range_m, double temperature_c);
+
 // The ranges at which an object of a physical size in [size_min_m, size_max_m] looks as large as
 // `box` (its longer side, in pixels of a camera with this focal length and principal point;
 // without one the box's centre is taken as on axis). Pinhole: depth = focal

@@ -412,6 +412,11 @@ void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
         e.t_video_s += run.o.readout_s * (row / f.mask_e.rows - 0.5);
       }
       e.t_audio_s = t.on.t_s - run.cal.OnsetDelay(run.seq.material);
+      // At low fps the ms level may put the contact later in its bracket than the sound heard
+      // allows (a range under min_range_m, even negative: seed 23 at 30 fps, -0.05 and -0.28 m):
+      // the physical bound wins.
+      e.t_video_s = std::min(e.t_video_s, LatestContact(e.t_audio_s, run.t_hw, run.o.min_range_m,
+                                                        run.seq.temperature_c));
       e.t_hw_s = run.t_hw;
       e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, run.t_hw, run.seq.temperature_c);
       e.frame_e = f.frame_e;

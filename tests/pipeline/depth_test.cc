@@ -23,6 +23,14 @@ TEST(Depth, FormulaAndInverse) {
   EXPECT_LT(RangeFromTimes(1.0, 0.99, 0.0, 20.0), 0.0);  // sound before light: no range
 }
 
+TEST(Depth, TheLatestContactASoundAllowsIsAtTheLeastRange) {
+  for (const double t_hw : {-0.02, 0.0, 0.048}) {
+    const double t = LatestContact(1.25, t_hw, 0.5, 14.8);
+    EXPECT_NEAR(RangeFromTimes(t, 1.25, t_hw, 14.8), 0.5, 1e-9);
+    EXPECT_LT(RangeFromTimes(t + 1e-4, 1.25, t_hw, 14.8), 0.5);  // later: nearer than allowed
+  }
+}
+
 TEST(Depth, RangeFromApparentSizeIsThePinholeOverTheSizes) {
   // A 20 cm ball 5 m ahead of a 1000 px camera is 40 px wide; sizes 2-60 cm give 0.5-15 m.
   const cv::Rect on_axis(480, 340, 40, 38);  // centre (500, 359): on the axis
