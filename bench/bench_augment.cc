@@ -7,6 +7,7 @@
 //   read DELTA FULL          reading the same sequences composed from deltas and stored whole
 //   pairs PAIRS DATASET      a sample of positives and hard negatives: truth and the onset
 //                            detector say whether each window holds an impact onset
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <chrono>
 #include <cmath>

@@ -2,6 +2,7 @@
 // [--scale-in-yuv]: decodes every video frame
 // and the whole audio track through libavd/media and prints the best wall time as JSON. The
 // scripts/bench-decode.sh script compares it with `ffmpeg -i CLIP -f null -` in the same run.
+#include <CLI/CLI.hpp>
 #include <chrono>
 #include <iostream>
 #include <limits>

@@ -10,6 +10,7 @@
 // at even and odd places in name order: one half chooses parameters, the other is held out).
 #include <unistd.h>
 
+#include <CLI/CLI.hpp>
 #include <algorithm>
 #include <cmath>
 #include <filesystem>

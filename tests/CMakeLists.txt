@@ -10,6 +10,14 @@ target_compile_definitions(avd_test_support PUBLIC
   AVD_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 avd_warnings(avd_test_support)
 
+# The test programs' own code (case bodies, fixtures; the work they time is the libraries') is
+# built -O1 with line tables in every build: GCC spends most of a test file's time generating
+# gtest and nlohmann-json code, and -O1 -g1 takes 39 % of it off (dataset/build_test.cc: 26.4 s
+# -> 16.1 s of CPU at -O2 -g), a quarter of the CI's plain build. Given after the build type's
+# flags, so they win; the libraries keep the build type's optimisation.
+set(AVD_TEST_CODE_FLAGS ${AVD_CHECK_BUILD_FLAGS})
+target_compile_options(avd_test_support PRIVATE ${AVD_TEST_CODE_FLAGS})
+
 # Time limits in seconds. Sanitized code runs 2-5x slower (more on a loaded 2-core machine):
 # the sanitizer build gives every test four times as long rather than a looser limit for all.
 if(AVD_SANITIZE)
@@ -25,6 +33,7 @@ function(avd_add_test name)
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_DEPS} avd_test_support GTest::gtest_main)
   avd_warnings(${name})
+  target_compile_options(${name} PRIVATE ${AVD_TEST_CODE_FLAGS})
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${AVD_TEST_TIMEOUT} ${ARG_PROPERTIES})
 endfunction()
 

@@ -1,5 +1,6 @@
 #include "libavd/cli/augment_command.h"
 
+#include <CLI/CLI.hpp>
 #include <iostream>
 
 #include "libavd/cli/parse.h"

@@ -1,13 +1,13 @@
 // avd-augment: multi-collision sequences cut and pasted from an AVD dataset (docs/augment.md).
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
 
 #include "libavd/augment/augment.h"
 #include "libavd/augment/pairs.h"
+#include "libavd/cli/cli_fwd.h"
 #include "libavd/cli/parse.h"
 
 namespace avd::cli {

@@ -1,11 +1,11 @@
 // avd-build: raw sessions into the AVD dataset; `avd-build merge` joins shards.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
 
+#include "libavd/cli/cli_fwd.h"
 #include "libavd/dataset/build.h"
 
 namespace avd::cli {

@@ -1,5 +1,6 @@
 #include "libavd/cli/eval_command.h"
 
+#include <CLI/CLI.hpp>
 #include <cmath>
 #include <cstdio>
 

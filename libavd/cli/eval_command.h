@@ -1,10 +1,11 @@
 // avd-eval: calibrate t_hw, run the pipeline over a split, score any predictions, or time one clip.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
 #include <vector>
+
+#include "libavd/cli/cli_fwd.h"
 
 namespace avd::cli {
 

@@ -1,5 +1,6 @@
 #include "libavd/cli/parse.h"
 
+#include <CLI/CLI.hpp>
 #include <charconv>
 #include <cmath>
 #include <system_error>

@@ -3,7 +3,6 @@
 // whole numbers, " 3/4", "nan:3" are refused), else a usage error naming the flag and the form.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <cstdint>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -11,6 +10,7 @@
 #include <utility>
 #include <vector>
 
+#include "libavd/cli/cli_fwd.h"
 #include "libavd/core/options.h"
 
 namespace avd::cli {

@@ -1,10 +1,10 @@
 // avd-probe: a clip's timing facts (design §1).
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
 
+#include "libavd/cli/cli_fwd.h"
 #include "libavd/media/probe.h"
 
 namespace avd::cli {

@@ -1,5 +1,6 @@
 #include "libavd/cli/synth_command.h"
 
+#include <CLI/CLI.hpp>
 #include <iostream>
 #include <sstream>
 #include <tuple>

@@ -1,10 +1,10 @@
 // avd-synth: synthetic recording sessions with exact ground truth.
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <ostream>
 #include <string>
 
+#include "libavd/cli/cli_fwd.h"
 #include "libavd/cli/parse.h"
 #include "libavd/synth/session.h"
 

@@ -1,5 +1,6 @@
 #include "libavd/cli/tool.h"
 
+#include <CLI/CLI.hpp>
 #include <cstdio>
 #include <exception>
 #include <filesystem>

@@ -2,9 +2,10 @@
 // the exit codes (0 ok, 1 failure, 2 usage, 3 some inputs rejected).
 #pragma once
 
-#include <CLI/CLI.hpp>
 #include <functional>
 #include <string>
+
+#include "libavd/cli/cli_fwd.h"
 
 namespace avd::cli {
 
