@@ -61,11 +61,10 @@ void MsLevelOptions::Check() const {
               "k must lie in [2, 16] and min_k in [2, k]");
   CheckOption(dis_preset >= 0 && dis_preset <= 2, "pipeline.ms", "dis_preset must be 0, 1 or 2");
   CheckOption(track_noise_floor_px2 > 0, "pipeline.ms", "track_noise_floor_px2 must be positive");
-  CheckOption(
-      gravity_min_interval_s >= 0 && gravity_max_rms_px > 0 && clamped_flow_min_interval_s >= 0,
-      "pipeline.ms",
-      "gravity_min_interval_s and clamped_flow_min_interval_s must be >= 0, "
-      "gravity_max_rms_px > 0");
+  CheckOption(gravity_min_interval_s >= 0 && gravity_max_rms_px > 0 && track_min_interval_s >= 0,
+              "pipeline.ms",
+              "gravity_min_interval_s and track_min_interval_s must be >= 0, "
+              "gravity_max_rms_px > 0");
 }
 
 ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Check(); }
@@ -107,16 +106,12 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
     return r;
   }
   const Interp track_interp = interp == Interp::kFlow ? Interp::kCentroid : interp;
-  if (interp == Interp::kFlow) {
-    const MsLevelResult r = FromFlow(seq, f);
-    const bool low_fps = seq.FrameInterval() >= o_.clamped_flow_min_interval_s;
-    if (std::isfinite(r.t_s) && !(r.clamped && low_fps)) return r;
-    if (std::isfinite(r.t_s)) {  // clamped at low fps: the track's time where it lies inside
-      const MsLevelResult t = FromTrack(f, track_interp, seq.FrameInterval());
-      return t.clamped ? r : t;
-    }
-  }
-  return FromTrack(f, track_interp, seq.FrameInterval());
+  const MsLevelResult track = FromTrack(f, track_interp, seq.FrameInterval());
+  if (interp != Interp::kFlow) return track;
+  // Low fps: the track's time where it lies inside the bracket (MsLevelOptions).
+  if (seq.FrameInterval() >= o_.track_min_interval_s && !track.clamped) return track;
+  const MsLevelResult r = FromFlow(seq, f);
+  return std::isfinite(r.t_s) ? r : track;
 }
 
 MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,

@@ -112,12 +112,16 @@ struct MsLevelOptions {
   bool gravity = true;
   double gravity_min_interval_s = 1.0 / 40;
   double gravity_max_rms_px = 0.5;
-  // At low fps a flow time clamped to the bracket's edge (its pixels' lines meet outside it: DIS
-  // lost the object over 33 ms) yields to the track's (centroid) time when that lies inside.
-  // Measured at 30 fps (seeds 23 / 31): AbsRel 7.29 -> 5.67 / 11.87 -> 11.75 %, bounce pairs
-  // within 1 m 6 -> 7 of 12 / 8 -> 9 of 17; at 240 fps the clamped flow is the better (1.55 vs
-  // 1.67 %), so only for frames at least this far apart.
-  double clamped_flow_min_interval_s = 1.0 / 40;
+  // At low fps the flow interp takes the track's (centroid) time where that lies inside the
+  // bracket, the flow's otherwise: over 33 ms between frames the object moves tens of pixels and
+  // turns, and DIS's per-pixel lines through two frames a side miss by several ms where the
+  // centroid's (gravity taken out) do not. Measured at 30 fps on the band-audibility sessions
+  // (seeds 23 / 31, test splits, per event against the flow's own time): contact median 1.06 ->
+  // 0.78 / 1.21 -> 0.76 ms, p90 8.68 -> 3.57 / 9.59 -> 3.83 ms; bounce pairs at 2-10 m within
+  // 1 m 4 -> 10 of 18 / 10 -> 16 of 20. At 60 fps the flow is the better (median 0.34 vs 0.50 /
+  // 0.45 vs 0.52 ms), so only for frames at least this far apart. (It replaces a narrower rule:
+  // the track's time only where the flow's was clamped to the bracket's edge.)
+  double track_min_interval_s = 1.0 / 40;
   void Check() const;
 };
 

@@ -6,6 +6,7 @@
 
 #include <cmath>
 #include <functional>
+#include <opencv2/imgproc.hpp>
 #include <utility>
 #include <vector>
 
@@ -137,6 +138,56 @@ TEST(MsLevel, GravityAcrossTheContactAt30Fps) {
   g.t_e_s /= 2;
   g.t_s_s /= 2;
   EXPECT_EQ(ContactTimer().Time(fast, g, Interp::kCentroid).gravity_px_s2, 0.0);
+}
+
+// The frames of a track: a disc of radius 20 px with a quartered texture that turns 50 degrees a
+// frame (a spinning ball), drawn at each sample's centroid on a plain backdrop; I_e's mask with it.
+void DrawSpinningDisc(FrameLevelResult* f, Sequence* seq) {
+  for (size_t i = 0; i < f->track.centroid.size(); ++i) {
+    cv::Mat frame(240, 400, CV_8UC3, cv::Scalar(90, 90, 90));
+    const cv::Point2d c = f->track.centroid[i];
+    const cv::Point centre(static_cast<int>(std::lround(c.x)), static_cast<int>(std::lround(c.y)));
+    for (int q = 0; q < 4; ++q) {
+      const double a0 = 50.0 * static_cast<double>(i) + 90.0 * q;
+      cv::ellipse(frame, centre, cv::Size(20, 20), a0, 0, 90,
+                  q % 2 ? cv::Scalar(230, 200, 40) : cv::Scalar(20, 40, 160), cv::FILLED);
+    }
+    seq->frames.push_back(frame);
+    f->track.box[i] = cv::Rect(centre.x - 20, centre.y - 20, 41, 41);
+  }
+  f->mask_e = cv::Mat::zeros(240, 400, CV_8U);
+  const cv::Rect& b = f->track.box[f->split];
+  cv::circle(f->mask_e, cv::Point(b.x + 20, b.y + 20), 20, cv::Scalar(255), cv::FILLED);
+  f->box_e = b;
+}
+
+// At 30 fps the flow interp takes the track's time where it lies inside the bracket (its pixels'
+// lines through two frames 33 ms apart miss by ms on real clips); at 60 fps the flow decides.
+TEST(MsLevel, TheFlowInterpTakesTheTracksTimeAt30FpsOnly) {
+  const double t0 = 3.4 / 30.0;
+  Sequence seq;
+  FrameLevelResult f = ParabolicBounce(t0, &seq);
+  for (cv::Point2d& c : f.track.centroid) c.y -= 150;  // inside the 240 px frame
+  DrawSpinningDisc(&f, &seq);
+  const MsLevelResult track = ContactTimer().Time(seq, f, Interp::kCentroid);
+  const MsLevelResult flow = ContactTimer().Time(seq, f, Interp::kFlow);
+  EXPECT_NEAR(track.t_s, t0, 0.05e-3);
+  EXPECT_EQ(flow.t_s, track.t_s);
+  EXPECT_EQ(flow.pixels, 0);
+  // The rule off: the flow's own time, from the disc's pixels.
+  MsLevelOptions off;
+  off.track_min_interval_s = 1.0;
+  EXPECT_GT(ContactTimer(off).Time(seq, f, Interp::kFlow).pixels, 100);
+  // The same bounce at 60 fps: the flow's time.
+  Sequence fast;
+  FrameLevelResult g = ParabolicBounce(3.4 / 60.0, &fast);
+  for (double& t : g.track.t_s) t /= 2;
+  for (double& t : fast.pts_s) t /= 2;
+  g.t_e_s /= 2;
+  g.t_s_s /= 2;
+  for (cv::Point2d& c : g.track.centroid) c.y -= 150;
+  DrawSpinningDisc(&g, &fast);
+  EXPECT_GT(ContactTimer().Time(fast, g, Interp::kFlow).pixels, 100);
 }
 
 }  // namespace
