@@ -145,20 +145,23 @@ mats = sorted(g["materials"])
 card = json.load(open(os.path.join(dataset, "dataset.json")))
 test_ids = [s for s in card["sequences"] if s["split"] == "test"]
 clips = [os.path.join(session, "clips", s["clip"] + ".mov") for s in test_ids]
-t0 = time.monotonic()
+# One clip at a time from the MOV itself (decode + pipeline), as `avd-eval clip` does it, each
+# right after ffmpeg's decode of the same clip: this VM's speed drifts over minutes, and
+# alternating the two keeps the drift out of their ratio (in turns, one after the other, the
+# same seed gave 1.27x to 2.41x in earlier runs).
+calib = os.path.join(out, "calib.json")
+t_ff = t_clip = 0.0
 for c in clips:
+    t0 = time.monotonic()
     subprocess.run(["ffmpeg", "-v", "error", "-nostdin", "-i", c, "-f", "null", "-"], check=True)
-t_ff = time.monotonic() - t0
+    t1 = time.monotonic()
+    subprocess.run([tool, "-q", "clip", c, "--calibration", calib, "--json"], check=True, stdout=subprocess.DEVNULL)
+    t_ff += t1 - t0
+    t_clip += time.monotonic() - t1
 t0 = time.monotonic()
 subprocess.run([tool, "-q", "run", "--dataset", dataset, "--split", "test", "--calibration", os.path.join(out, "calib.json"),
                 "--fps", "240", "--interp", "flow", "--report", os.path.join(out, "speed")], check=True, stdout=subprocess.DEVNULL)
 t_run = time.monotonic() - t0
-# And one clip at a time from the MOV itself (decode + pipeline), as `avd-eval clip` does it.
-calib = os.path.join(out, "calib.json")
-t0 = time.monotonic()
-for c in clips:
-    subprocess.run([tool, "-q", "clip", c, "--calibration", calib, "--json"], check=True, stdout=subprocess.DEVNULL)
-t_clip = time.monotonic() - t0
 check("speed: avd-eval run 240 fps / ffmpeg decode", t_run / t_ff, 2.0, unit="x", info=info)
 rows.append(("speed: avd-eval clip (decode + pipeline) / ffmpeg decode", f"{t_clip / t_ff:.2f}x", "(info)", ""))
 
