@@ -108,8 +108,8 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
   const Interp track_interp = interp == Interp::kFlow ? Interp::kCentroid : interp;
   const MsLevelResult track = FromTrack(f, track_interp, seq.FrameInterval());
   if (interp != Interp::kFlow) return track;
-  // Low fps: the track's time where it lies inside the bracket (MsLevelOptions).
-  if (seq.FrameInterval() >= o_.track_min_interval_s && !track.clamped) return track;
+  // Low fps: the track's time (MsLevelOptions::track_min_interval_s).
+  if (seq.FrameInterval() >= o_.track_min_interval_s) return track;
   const MsLevelResult r = FromFlow(seq, f);
   return std::isfinite(r.t_s) ? r : track;
 }

@@ -112,15 +112,16 @@ struct MsLevelOptions {
   bool gravity = true;
   double gravity_min_interval_s = 1.0 / 40;
   double gravity_max_rms_px = 0.5;
-  // At low fps the flow interp takes the track's (centroid) time where that lies inside the
-  // bracket, the flow's otherwise: over 33 ms between frames the object moves tens of pixels and
-  // turns, and DIS's per-pixel lines through two frames a side miss by several ms where the
-  // centroid's (gravity taken out) do not. Measured at 30 fps on the band-audibility sessions
-  // (seeds 23 / 31, test splits, per event against the flow's own time): contact median 1.06 ->
-  // 0.78 / 1.21 -> 0.76 ms, p90 8.68 -> 3.57 / 9.59 -> 3.83 ms; bounce pairs at 2-10 m within
-  // 1 m 4 -> 10 of 18 / 10 -> 16 of 20. At 60 fps the flow is the better (median 0.34 vs 0.50 /
-  // 0.45 vs 0.52 ms), so only for frames at least this far apart. (It replaces a narrower rule:
-  // the track's time only where the flow's was clamped to the bracket's edge.)
+  // At low fps the flow interp takes the track's (centroid) time: over 33 ms between frames the
+  // object moves tens of pixels and turns, and DIS's per-pixel lines through two frames a side
+  // miss by several ms where the centroid's (gravity taken out) do not; a track time clamped to
+  // the bracket's edge is kept too (the contact lies next to that frame: the flow's time inside
+  // was the worse there). Measured at 30 fps on the band-audibility sessions (seeds 23 / 31, test
+  // splits, flow interp before -> after): contact median 0.996 -> 0.674 / 1.274 -> 0.644 ms, p90
+  // 8.35 -> 3.05 / 9.17 -> 2.68 ms, AbsRel 10.41 -> 5.35 / 10.48 -> 7.44 %; bounce pairs at
+  // 2-10 m within 1 m 4 -> 10 of 18 / 10 -> 16 of 20. At 60 fps the flow is the better (median
+  // 0.34 vs 0.50 / 0.45 vs 0.52 ms for the centroid), so only for frames at least this far apart.
+  // (It replaces a narrower rule: the track's time only where the flow's was clamped.)
   double track_min_interval_s = 1.0 / 40;
   void Check() const;
 };

@@ -161,8 +161,8 @@ void DrawSpinningDisc(FrameLevelResult* f, Sequence* seq) {
   f->box_e = b;
 }
 
-// At 30 fps the flow interp takes the track's time where it lies inside the bracket (its pixels'
-// lines through two frames 33 ms apart miss by ms on real clips); at 60 fps the flow decides.
+// At 30 fps the flow interp takes the track's time (its pixels' lines through two frames 33 ms
+// apart miss by ms on rendered clips); at 60 fps the flow decides.
 TEST(MsLevel, TheFlowInterpTakesTheTracksTimeAt30FpsOnly) {
   const double t0 = 3.4 / 30.0;
   Sequence seq;
