@@ -114,6 +114,29 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
   return std::isfinite(r.t_s) ? r : track;
 }
 
+FrameLevelResult ContactTimer::Rebracket(const Sequence& seq, const FrameLevelResult& f) const {
+  const double dt_s = seq.FrameInterval();
+  if (!f.ok || dt_s < o_.track_min_interval_s) return f;
+  const MsLevelResult here = FromTrack(f, Interp::kCentroid, dt_s);
+  if (!here.clamped) return f;
+  const TrackedObject& tr = f.track;
+  const long k = KFor(o_, dt_s);
+  const long j = static_cast<long>(f.split) + (here.t_s <= f.t_e_s ? -1 : 1);
+  // k samples a side in the track, and the new pair next to each other (no gap between them).
+  if (j + 1 < k || j + k >= static_cast<long>(tr.frames.size())) return f;
+  const auto ju = static_cast<size_t>(j);
+  if (tr.frames[ju + 1] != tr.frames[ju] + 1 || tr.mask[ju].empty()) return f;
+  FrameLevelResult g = f;
+  g.split = ju;
+  g.frame_e = tr.frames[ju];
+  g.frame_s = tr.frames[ju + 1];
+  g.t_e_s = tr.t_s[ju];
+  g.t_s_s = tr.t_s[ju + 1];
+  g.mask_e = tr.mask[ju];
+  g.box_e = tr.box[ju];
+  return FromTrack(g, Interp::kCentroid, dt_s).clamped ? f : g;
+}
+
 MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,
                                       double frame_interval_s) const {
   MsLevelResult r;

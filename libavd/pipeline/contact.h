@@ -139,6 +139,13 @@ class ContactTimer {
  public:
   explicit ContactTimer(const MsLevelOptions& options = {});
   MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
+  // The ms-level fit across the bounce checking the frame level's bracket (paper §IV-C at low
+  // fps): where frames are at least track_min_interval_s apart and the track's lines (gravity
+  // out) meet outside [I_e, I_s], the neighbouring pair of frames on that side, if they meet
+  // inside it there; `f` itself otherwise. At 33 ms a frame the lowest sample can lie on either
+  // side of the contact and the split picks the wrong one: of the 47 30 fps events over 2.5 ms
+  // off on the two 160-clip sessions, 25 had the truth outside their bracket.
+  FrameLevelResult Rebracket(const Sequence& seq, const FrameLevelResult& f) const;
 
  private:
   MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const;

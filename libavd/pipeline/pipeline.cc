@@ -179,6 +179,7 @@ std::pair<double, double> RangePrior(const SequenceRun& run, const cv::Rect& box
 std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<VisualCandidate>& visual,
                                 const Foreground& fg) {
   const FrameLocalizer frame(run.o.frame);
+  const ContactTimer timer(run.o.ms);
   const double lo_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_min_s;
   const double hi_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_max_s;
   std::vector<Turn> turns;
@@ -188,6 +189,7 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
       run.Note(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
       continue;
     }
+    f = timer.Rebracket(run.seq, f);
     Turn t{&c, std::move(f), 0, 0, {}, false, {}, false};
     const auto [near_m, far_m] = RangePrior(run, t.f.box_e);
     t.wb = t.f.t_e_s + lo_hw + near_m / run.v - kWindowMarginS;

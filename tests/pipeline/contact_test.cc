@@ -190,5 +190,34 @@ TEST(MsLevel, TheFlowInterpTakesTheTracksTimeAt30FpsOnly) {
   EXPECT_GT(ContactTimer().Time(fast, g, Interp::kFlow).pixels, 100);
 }
 
+// The frame level's bracket one frame off at 30 fps (the lowest sample on the wrong side of the
+// contact): the track's lines meet outside it, and inside the neighbouring one, which is taken.
+TEST(MsLevel, At30FpsTheTrackMovesABracketOneFrameOff) {
+  for (const double phase : {0.2, 0.5, 0.8}) {
+    const double t0 = (3 + phase) / 30.0;
+    Sequence seq;
+    FrameLevelResult right = ParabolicBounce(t0, &seq);
+    right.track.mask.assign(right.track.frames.size(), cv::Mat(4, 4, CV_8U, cv::Scalar(255)));
+    for (const int off : {-1, 1}) {
+      FrameLevelResult wrong = right;
+      wrong.split = static_cast<size_t>(static_cast<int>(right.split) + off);
+      wrong.frame_e = wrong.track.frames[wrong.split];
+      wrong.frame_s = wrong.frame_e + 1;
+      wrong.t_e_s = wrong.track.t_s[wrong.split];
+      wrong.t_s_s = wrong.track.t_s[wrong.split + 1];
+      const FrameLevelResult fixed = ContactTimer().Rebracket(seq, wrong);
+      EXPECT_EQ(fixed.split, right.split) << "phase " << phase << " off " << off;
+      EXPECT_EQ(fixed.frame_e, right.frame_e);
+      EXPECT_EQ(fixed.t_s_s, right.t_s_s);
+      EXPECT_NEAR(ContactTimer().Time(seq, fixed, Interp::kFlow).t_s, t0, 0.05e-3);
+      // Frames closer than track_min_interval_s (60 fps and up by default): the bracket stands.
+      MsLevelOptions fast;
+      fast.track_min_interval_s = 1.0;
+      EXPECT_EQ(ContactTimer(fast).Rebracket(seq, wrong).split, wrong.split);
+    }
+    EXPECT_EQ(ContactTimer().Rebracket(seq, right).split, right.split);
+  }
+}
+
 }  // namespace
 }  // namespace avd::pipeline
