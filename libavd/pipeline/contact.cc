@@ -71,8 +71,8 @@ ContactTimer::ContactTimer(const MsLevelOptions& options) : o_(options) { o_.Che
 
 // The image acceleration of the tracked centroid's y over the whole track, the same on both sides
 // of the contact (px/s^2, down positive; 0 when off, not measurable, or pointing up).
-double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s,
-                             bool* after) const {
+double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s, bool* after,
+                             double* fit_rms_px) const {
   *after = true;
   if (!o_.gravity || frame_interval_s < o_.gravity_min_interval_s) return 0.0;
   const TrackedObject& tr = f.track;
@@ -92,6 +92,7 @@ double ContactTimer::Gravity(const FrameLevelResult& f, double frame_interval_s,
     rms_px = rest_rms;
     *after = false;
   }
+  if (fit_rms_px) *fit_rms_px = rms_px;
   // Off when neither reading holds the track to its noise (a roll, the next bounce in the span, a
   // wrong split).
   if (!(rms_px <= o_.gravity_max_rms_px)) return 0.0;
@@ -117,24 +118,52 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
 FrameLevelResult ContactTimer::Rebracket(const Sequence& seq, const FrameLevelResult& f) const {
   const double dt_s = seq.FrameInterval();
   if (!f.ok || dt_s < o_.track_min_interval_s) return f;
-  const MsLevelResult here = FromTrack(f, Interp::kCentroid, dt_s);
-  if (!here.clamped) return f;
   const TrackedObject& tr = f.track;
   const long k = KFor(o_, dt_s);
-  const long j = static_cast<long>(f.split) + (here.t_s <= f.t_e_s ? -1 : 1);
-  // k samples a side in the track, and the new pair next to each other (no gap between them).
-  if (j + 1 < k || j + k >= static_cast<long>(tr.frames.size())) return f;
-  const auto ju = static_cast<size_t>(j);
-  if (tr.frames[ju + 1] != tr.frames[ju] + 1 || tr.mask[ju].empty()) return f;
-  FrameLevelResult g = f;
-  g.split = ju;
-  g.frame_e = tr.frames[ju];
-  g.frame_s = tr.frames[ju + 1];
-  g.t_e_s = tr.t_s[ju];
-  g.t_s_s = tr.t_s[ju + 1];
-  g.mask_e = tr.mask[ju];
-  g.box_e = tr.box[ju];
-  return FromTrack(g, Interp::kCentroid, dt_s).clamped ? f : g;
+  // The bracket with I_e at track sample j: k samples a side in the track, the pair next to each
+  // other (no gap between them).
+  auto at = [&](long j, FrameLevelResult* g) {
+    if (j + 1 < k || j + k >= static_cast<long>(tr.frames.size())) return false;
+    const auto ju = static_cast<size_t>(j);
+    if (tr.frames[ju + 1] != tr.frames[ju] + 1 || tr.mask[ju].empty()) return false;
+    *g = f;
+    g->split = ju;
+    g->frame_e = tr.frames[ju];
+    g->frame_s = tr.frames[ju + 1];
+    g->t_e_s = tr.t_s[ju];
+    g->t_s_s = tr.t_s[ju + 1];
+    g->mask_e = tr.mask[ju];
+    g->box_e = tr.box[ju];
+    return true;
+  };
+  const long split = static_cast<long>(f.split);
+  FrameLevelResult g;
+  const MsLevelResult here = FromTrack(f, Interp::kCentroid, dt_s);
+  if (here.clamped) {
+    const long j = split + (here.t_s <= f.t_e_s ? -1 : 1);
+    return at(j, &g) && !FromTrack(g, Interp::kCentroid, dt_s).clamped ? g : f;
+  }
+  // Inside its bracket, but the whole track's flight (gravity's two readings) fits a neighbouring
+  // split at least twice as well, whose lines meet inside that bracket: the lowest sample was on
+  // the other side of the contact (an object at rest in I_e already).
+  auto fit_rms = [&](const FrameLevelResult& h) {
+    bool after = true;
+    double rms = std::numeric_limits<double>::infinity();
+    Gravity(h, dt_s, &after, &rms);
+    return std::isfinite(rms) ? rms : std::numeric_limits<double>::infinity();
+  };
+  const double rms_here = fit_rms(f);
+  double best = 0.5 * rms_here;
+  FrameLevelResult out = f;
+  for (const long d : {-1L, 1L}) {
+    if (!at(split + d, &g)) continue;
+    const double rms = fit_rms(g);
+    if (rms < best && !FromTrack(g, Interp::kCentroid, dt_s).clamped) {
+      best = rms;
+      out = g;
+    }
+  }
+  return out;
 }
 
 MsLevelResult ContactTimer::FromTrack(const FrameLevelResult& f, Interp interp,

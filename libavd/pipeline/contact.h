@@ -140,17 +140,21 @@ class ContactTimer {
   explicit ContactTimer(const MsLevelOptions& options = {});
   MsLevelResult Time(const Sequence& seq, const FrameLevelResult& f, Interp interp) const;
   // The ms-level fit across the bounce checking the frame level's bracket (paper §IV-C at low
-  // fps): where frames are at least track_min_interval_s apart and the track's lines (gravity
+  // fps), where frames are at least track_min_interval_s apart: where the track's lines (gravity
   // out) meet outside [I_e, I_s], the neighbouring pair of frames on that side, if they meet
-  // inside it there; `f` itself otherwise. At 33 ms a frame the lowest sample can lie on either
-  // side of the contact and the split picks the wrong one: of the 47 30 fps events over 2.5 ms
-  // off on the two 160-clip sessions, 25 had the truth outside their bracket.
+  // inside it there; where they meet inside, a neighbouring split whose whole-track flight
+  // (Gravity's two readings) fits at least twice as well and whose lines meet inside its own
+  // bracket; `f` itself otherwise. At 33 ms a frame the lowest sample can lie on either side of
+  // the contact (an object at rest in I_e already) and the split picks the wrong one: of the 47
+  // 30 fps events over 2.5 ms off on the two 160-clip sessions, 25 had the truth outside their
+  // bracket.
   FrameLevelResult Rebracket(const Sequence& seq, const FrameLevelResult& f) const;
 
  private:
   MsLevelResult FromTrack(const FrameLevelResult& f, Interp interp, double frame_interval_s) const;
   MsLevelResult FromFlow(const Sequence& seq, const FrameLevelResult& f) const;
-  double Gravity(const FrameLevelResult& f, double frame_interval_s, bool* after) const;
+  double Gravity(const FrameLevelResult& f, double frame_interval_s, bool* after,
+                 double* rms_px = nullptr) const;
   MsLevelOptions o_;
 };
 

@@ -217,6 +217,29 @@ TEST(MsLevel, At30FpsTheTrackMovesABracketOneFrameOff) {
     }
     EXPECT_EQ(ContactTimer().Rebracket(seq, right).split, right.split);
   }
+  // An object that stops dead: a bracket one frame late has I_e at rest already, and its lines
+  // can meet inside it (early phases); the whole track's flight then fits the right split far
+  // better.
+  int inside_late = 0;
+  for (const double phase : {0.2, 0.5, 0.8}) {
+    const double t0 = (3 + phase) / 30.0;
+    Sequence seq;
+    FrameLevelResult right = ParabolicBounce(t0, &seq, true);
+    right.track.mask.assign(right.track.frames.size(), cv::Mat(4, 4, CV_8U, cv::Scalar(255)));
+    FrameLevelResult late = right;
+    late.split = right.split + 1;
+    late.frame_e = late.track.frames[late.split];
+    late.frame_s = late.frame_e + 1;
+    late.t_e_s = late.track.t_s[late.split];
+    late.t_s_s = late.track.t_s[late.split + 1];
+    const bool inside = !ContactTimer().Time(seq, late, Interp::kCentroid).clamped;
+    const FrameLevelResult fixed = ContactTimer().Rebracket(seq, late);
+    EXPECT_EQ(fixed.split, right.split) << "phase " << phase << (inside ? " inside" : " outside");
+    inside_late += inside ? 1 : 0;
+    EXPECT_NEAR(ContactTimer().Time(seq, fixed, Interp::kFlow).t_s, t0, 0.05e-3) << phase;
+    EXPECT_EQ(ContactTimer().Rebracket(seq, right).split, right.split) << phase;
+  }
+  EXPECT_GE(inside_late, 1);  // the flight's fit, not only the lines' meeting, was put to work
 }
 
 }  // namespace
