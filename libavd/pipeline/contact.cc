@@ -107,12 +107,13 @@ MsLevelResult ContactTimer::Time(const Sequence& seq, const FrameLevelResult& f,
     return r;
   }
   const Interp track_interp = interp == Interp::kFlow ? Interp::kCentroid : interp;
-  const MsLevelResult track = FromTrack(f, track_interp, seq.FrameInterval());
-  if (interp != Interp::kFlow) return track;
-  // Low fps: the track's time (MsLevelOptions::track_min_interval_s).
-  if (seq.FrameInterval() >= o_.track_min_interval_s) return track;
-  const MsLevelResult r = FromFlow(seq, f);
-  return std::isfinite(r.t_s) ? r : track;
+  // The flow's time, except at low fps (MsLevelOptions::track_min_interval_s) or where it has
+  // none: there the track's.
+  if (interp == Interp::kFlow && seq.FrameInterval() < o_.track_min_interval_s) {
+    const MsLevelResult r = FromFlow(seq, f);
+    if (std::isfinite(r.t_s)) return r;
+  }
+  return FromTrack(f, track_interp, seq.FrameInterval());
 }
 
 FrameLevelResult ContactTimer::Rebracket(const Sequence& seq, const FrameLevelResult& f) const {
@@ -127,13 +128,7 @@ FrameLevelResult ContactTimer::Rebracket(const Sequence& seq, const FrameLevelRe
     const auto ju = static_cast<size_t>(j);
     if (tr.frames[ju + 1] != tr.frames[ju] + 1 || tr.mask[ju].empty()) return false;
     *g = f;
-    g->split = ju;
-    g->frame_e = tr.frames[ju];
-    g->frame_s = tr.frames[ju + 1];
-    g->t_e_s = tr.t_s[ju];
-    g->t_s_s = tr.t_s[ju + 1];
-    g->mask_e = tr.mask[ju];
-    g->box_e = tr.box[ju];
+    SetBracket(g, ju);
     return true;
   };
   const long split = static_cast<long>(f.split);

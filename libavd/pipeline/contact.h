@@ -67,6 +67,10 @@ struct FrameLevelResult {
   size_t split = 0;  // track index of I_e
 };
 
+// Makes track sample `split` I_e and the next one I_s: their frames, PTS, and I_e's mask and box
+// from the track (the frame level's own choice, and the ms level's re-bracketing).
+void SetBracket(FrameLevelResult* f, size_t split);
+
 // The tracked object followed on from its track's last frame to `to_frame` (the frame level's
 // nearest-blob rule, frame to frame): its centroid in each frame until it is lost.
 std::vector<std::pair<int, cv::Point2d>> FollowTrack(const Sequence& seq, const Foreground& fg,

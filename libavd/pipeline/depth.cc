@@ -18,9 +18,10 @@ double OffsetFor(double t_video_s, double t_audio_s, double range_m, double temp
   return t_audio_s - t_video_s - range_m * (1.0 / v - 1.0 / kSpeedOfLight_m_s);
 }
 
+// t_audio - t_video - t_hw = range (1/v - 1/c), solved for t_video: OffsetFor's formula with the
+// two times' places swapped.
 double LatestContact(double t_audio_s, double t_hw_s, double min_range_m, double temperature_c) {
-  const double v = SpeedOfSound(temperature_c);
-  return t_audio_s - t_hw_s - min_range_m * (1.0 / v - 1.0 / kSpeedOfLight_m_s);
+  return OffsetFor(t_hw_s, t_audio_s, min_range_m, temperature_c);
 }
 
 std::pair<double, double> RangeFromApparentSize(const cv::Rect& box, double focal_px,

@@ -268,13 +268,19 @@ FrameLevelResult FrameLocalizer::Localize(const Sequence& seq, const Foreground&
     return r;
   }
   r.ok = true;
-  r.frame_e = tr.frames[r.split];
-  r.frame_s = tr.frames[r.split + 1];
-  r.t_e_s = tr.t_s[r.split];
-  r.t_s_s = tr.t_s[r.split + 1];
-  r.mask_e = tr.mask[r.split];
-  r.box_e = tr.box[r.split];
+  SetBracket(&r, r.split);
   return r;
+}
+
+void SetBracket(FrameLevelResult* f, size_t split) {
+  const TrackedObject& tr = f->track;
+  f->split = split;
+  f->frame_e = tr.frames[split];
+  f->frame_s = tr.frames[split + 1];
+  f->t_e_s = tr.t_s[split];
+  f->t_s_s = tr.t_s[split + 1];
+  f->mask_e = tr.mask[split];
+  f->box_e = tr.box[split];
 }
 
 }  // namespace avd::pipeline

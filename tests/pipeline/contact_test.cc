@@ -37,6 +37,14 @@ FrameLevelResult TrackAround(const std::vector<double>& times, double t0,
   return f;
 }
 
+// The same track and sequence played twice as fast (30 -> 60 fps).
+void DoubleSpeed(FrameLevelResult* f, Sequence* seq) {
+  for (double& t : f->track.t_s) t /= 2;
+  for (double& t : seq->pts_s) t /= 2;
+  f->t_e_s /= 2;
+  f->t_s_s /= 2;
+}
+
 // A box track around a contact at t0 (between frames, 1/600 s ticks as an iPhone writes them):
 // falling at 900 px/s, rebounding at 450 px/s, drifting right; edges rounded to whole pixels.
 // `top_jitter_px` shakes the top edge alone (a mask bleeding into the backdrop).
@@ -133,10 +141,7 @@ TEST(MsLevel, GravityAcrossTheContactAt30Fps) {
   // At 60 fps and above it is off (measured: it did not help there).
   Sequence fast;
   FrameLevelResult g = ParabolicBounce(3.5 / 30.0, &fast);
-  for (double& t : g.track.t_s) t /= 2;
-  for (double& t : fast.pts_s) t /= 2;
-  g.t_e_s /= 2;
-  g.t_s_s /= 2;
+  DoubleSpeed(&g, &fast);
   EXPECT_EQ(ContactTimer().Time(fast, g, Interp::kCentroid).gravity_px_s2, 0.0);
 }
 
@@ -180,11 +185,8 @@ TEST(MsLevel, TheFlowInterpTakesTheTracksTimeAt30FpsOnly) {
   EXPECT_GT(ContactTimer(off).Time(seq, f, Interp::kFlow).pixels, 100);
   // The same bounce at 60 fps: the flow's time.
   Sequence fast;
-  FrameLevelResult g = ParabolicBounce(3.4 / 60.0, &fast);
-  for (double& t : g.track.t_s) t /= 2;
-  for (double& t : fast.pts_s) t /= 2;
-  g.t_e_s /= 2;
-  g.t_s_s /= 2;
+  FrameLevelResult g = ParabolicBounce(3.4 / 30.0, &fast);
+  DoubleSpeed(&g, &fast);
   for (cv::Point2d& c : g.track.centroid) c.y -= 150;
   DrawSpinningDisc(&g, &fast);
   EXPECT_GT(ContactTimer().Time(fast, g, Interp::kFlow).pixels, 100);
@@ -200,11 +202,7 @@ TEST(MsLevel, At30FpsTheTrackMovesABracketOneFrameOff) {
     right.track.mask.assign(right.track.frames.size(), cv::Mat(4, 4, CV_8U, cv::Scalar(255)));
     for (const int off : {-1, 1}) {
       FrameLevelResult wrong = right;
-      wrong.split = static_cast<size_t>(static_cast<int>(right.split) + off);
-      wrong.frame_e = wrong.track.frames[wrong.split];
-      wrong.frame_s = wrong.frame_e + 1;
-      wrong.t_e_s = wrong.track.t_s[wrong.split];
-      wrong.t_s_s = wrong.track.t_s[wrong.split + 1];
+      SetBracket(&wrong, static_cast<size_t>(static_cast<int>(right.split) + off));
       const FrameLevelResult fixed = ContactTimer().Rebracket(seq, wrong);
       EXPECT_EQ(fixed.split, right.split) << "phase " << phase << " off " << off;
       EXPECT_EQ(fixed.frame_e, right.frame_e);
@@ -227,11 +225,7 @@ TEST(MsLevel, At30FpsTheTrackMovesABracketOneFrameOff) {
     FrameLevelResult right = ParabolicBounce(t0, &seq, true);
     right.track.mask.assign(right.track.frames.size(), cv::Mat(4, 4, CV_8U, cv::Scalar(255)));
     FrameLevelResult late = right;
-    late.split = right.split + 1;
-    late.frame_e = late.track.frames[late.split];
-    late.frame_s = late.frame_e + 1;
-    late.t_e_s = late.track.t_s[late.split];
-    late.t_s_s = late.track.t_s[late.split + 1];
+    SetBracket(&late, right.split + 1);
     const bool inside = !ContactTimer().Time(seq, late, Interp::kCentroid).clamped;
     const FrameLevelResult fixed = ContactTimer().Rebracket(seq, late);
     EXPECT_EQ(fixed.split, right.split) << "phase " << phase << (inside ? " inside" : " outside");
