@@ -14,11 +14,13 @@
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
+#include <fstream>
 #include <iostream>
 #include <map>
 #include <nlohmann/json.hpp>
 
 #include "libavd/cli/tool.h"
+#include "libavd/core/error.h"
 #include "libavd/core/stats.h"
 #include "libavd/media/audio_reader.h"
 #include "libavd/media/clip_writer.h"
@@ -36,6 +38,7 @@ struct Options {
   double attack = 0;
   bool aac = false;
   bool json_out = false;
+  std::string events_csv;             // one row per audible event, to look at single misses
   avd::pipeline::OnsetOptions onset;  // the first-arrival knobs can be set from the command line
 };
 
@@ -107,6 +110,12 @@ int Run(const Options& opt) {
   std::map<std::string, std::vector<double>> by_file, by_material, by_half, by_snr;
   std::vector<double> all;
   int missed = 0;
+  std::ofstream events;
+  if (!opt.events_csv.empty()) {
+    events.open(opt.events_csv);
+    if (!events) throw avd::Error("avd-bench-onset", opt.events_csv + ": cannot write");
+    events << "clip,file,material,snr_db,t_truth_s,t_onset_s,err_ms,confidence\n";
+  }
   std::map<std::string, int> missed_by;  // audible events heard as nothing: per material, file, SNR
   for (avd::synth::ClipPlan& c : plan.clips) {
     const avd::media::AudioBuffer audio =
@@ -122,22 +131,25 @@ int Run(const Options& opt) {
       if (snr_db < o.audible_snr_db || wb >= t) continue;
       const avd::pipeline::Onset on =
           detector.Detect(audio.samples, audio.sample_rate_hz, audio.t0_s, wb, t + 0.06);
+      const std::string name =
+          e.recording >= 0 ? plan.impacts->recordings()[static_cast<size_t>(e.recording)].name
+                           : std::string("modal");
+      if (events.is_open()) {
+        char row[160];
+        std::snprintf(row, sizeof(row), "%.2f,%.6f,%.6f,%.3f,%.2f\n", snr_db, t, on.t_s,
+                      on.confidence > 0 ? (on.t_s - t) * 1e3 : NAN, on.confidence);
+        events << c.id << "," << name << "," << c.material->name << "," << row;
+      }
       if (on.confidence <= 0) {
         ++missed;
         ++missed_by[c.material->name];
-        if (e.recording >= 0)
-          ++missed_by[plan.impacts->recordings()[static_cast<size_t>(e.recording)].name];
+        if (e.recording >= 0) ++missed_by[name];
         ++missed_by[snr_db < 15 ? "snr 9-15 dB" : snr_db < 25 ? "snr 15-25 dB" : "snr >= 25 dB"];
         continue;
       }
       const double err_ms = (on.t_s - t) * 1e3;
-      std::string file = "modal";
-      std::string half = "modal";
-      if (e.recording >= 0) {
-        file = plan.impacts->recordings()[static_cast<size_t>(e.recording)].name;
-        half = e.recording % 2 == 0 ? "even" : "odd";
-      }
-      by_file[file].push_back(err_ms);
+      const std::string half = e.recording < 0 ? "modal" : e.recording % 2 == 0 ? "even" : "odd";
+      by_file[name].push_back(err_ms);
       by_material[c.material->name].push_back(err_ms);
       by_half[half].push_back(err_ms);
       by_material[half + "/" + c.material->name].push_back(err_ms);
@@ -212,6 +224,7 @@ int main(int argc, char** argv) {
         app.add_option("--band-z", on.band_z, "OnsetOptions");
         app.add_option("--band-lowest-hz", on.band_lowest_hz, "OnsetOptions");
         app.add_flag("--json", opt.json_out, "Print JSON");
+        app.add_option("--events", opt.events_csv, "Write one CSV row per audible event here");
       },
       [&] { return Run(opt); });
 }
