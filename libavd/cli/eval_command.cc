@@ -253,7 +253,9 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
   seq.temperature_c = o.temperature_c;
   if (o.focal_px > 0 && !seq.frames.empty() && seq.source_size.width > 0)
     seq.focal_px = o.focal_px * seq.frames[0].cols / seq.source_size.width;
-  const pipeline::Pipeline pipe{pipeline::PipelineOptions{}};
+  pipeline::PipelineOptions po;
+  po.threads = 0;  // one clip on its own: its turns localised side by side
+  const pipeline::Pipeline pipe{po};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   const json j = ClipJson(o, seq, r, cal);
   if (!seq.damage.clean()) {

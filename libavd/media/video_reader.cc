@@ -56,6 +56,7 @@ bool Planar420(AVPixelFormat f) { return f == AV_PIX_FMT_YUV420P || f == AV_PIX_
 // (swscale's SIMD paths read and write whole vectors), and the three merged.
 struct ScaledPlanes {
   cv::Mat y, u, v, merged;
+  cv::Mat half_a, half_b;  // the 2x2-box steps on the way down
   void Fit(cv::Size size) {
     if (y.cols == size.width && y.rows == size.height) return;
     y = Padded(size);
@@ -176,7 +177,7 @@ struct VideoReader::Impl {
   int64_t last_delta = 0;
   DecodeDamage damage;
   ScaledPlanes planes;  // options.scale_in_yuv
-  SwsPtr sws_planes;
+  cv::Mat into;         // Read(frame, into): the caller's buffer for this frame
 
   // Next decoded frame into `frame`; false at the end.
   bool DecodeNext() {
@@ -278,6 +279,14 @@ struct VideoReader::Impl {
     } else {
       out->image = Rotate(Swscale(f, size));
     }
+    if (into.empty() || out->image.data == into.data) return;
+    if (out->image.size() != into.size() || out->image.type() != into.type()) {
+      throw Error(kComponent, StrCat(path, ": frame ", out->index, " is ", out->image.cols, "x",
+                                     out->image.rows, ", not the ", into.cols, "x", into.rows,
+                                     " of the buffer it was to be read into"));
+    }
+    out->image.copyTo(into);
+    out->image = into;
   }
 
   void ApplyCrop(AVFrame* f) const {
@@ -388,29 +397,45 @@ struct VideoReader::Impl {
     return image;
   }
 
-  // options.scale_in_yuv: the 4:2:0 planes scaled (area filter) to Y, U and V planes at the
-  // output size, then converted by one 3x4 matrix (the stream's, as UseStreamColours). About half
-  // the work of swscale's one pass, whose scaled output stage is generic code.
+  // options.scale_in_yuv: the 4:2:0 planes scaled to Y, U and V planes at the output size, then
+  // converted by one 3x4 matrix (the stream's, as UseStreamColours). Each plane is halved by an
+  // exact 2x2 box while it stays at least twice the output, then taken the rest of the way
+  // (less than 2x) bilinearly: within half a level of swscale's area pixels down to a third of
+  // the source, blurrier further down (ScaleInYuvStaysNearTheReference), at a fifth of its
+  // SWS_AREA cost on 720p -> 480x270 (0.08 vs 0.42 ms a frame for the three planes here: its
+  // area filter runs generic code at 2.67x; the bilinear path is OpenCV's SIMD).
   cv::Mat ScaleThenConvert(const AVFrame* f, cv::Size size) {
-    const auto src_fmt = static_cast<AVPixelFormat>(f->format);
-    const AVPixelFormat planes_fmt =
-        src_fmt == AV_PIX_FMT_YUVJ420P ? AV_PIX_FMT_YUVJ444P : AV_PIX_FMT_YUV444P;
     planes.Fit(size);
-    sws_planes.reset(sws_getCachedContext(sws_planes.release(), f->width, f->height, src_fmt,
-                                          size.width, size.height, planes_fmt, SWS_AREA, nullptr,
-                                          nullptr, nullptr));
-    CheckScaler(sws_planes.get(), f);
-    uint8_t* dst[4] = {planes.y.data, planes.u.data, planes.v.data, nullptr};
-    const int stride[4] = {static_cast<int>(planes.y.step[0]), static_cast<int>(planes.u.step[0]),
-                           static_cast<int>(planes.v.step[0]), 0};
-    sws_scale(sws_planes.get(), f->data, f->linesize, 0, f->height, dst, stride);
+    const int cw = AV_CEIL_RSHIFT(f->width, 1), ch = AV_CEIL_RSHIFT(f->height, 1);
+    ScalePlane(cv::Mat(f->height, f->width, CV_8UC1, f->data[0], f->linesize[0]), &planes.y);
+    ScalePlane(cv::Mat(ch, cw, CV_8UC1, f->data[1], f->linesize[1]), &planes.u);
+    ScalePlane(cv::Mat(ch, cw, CV_8UC1, f->data[2], f->linesize[2]), &planes.v);
     const cv::Mat ycc[3] = {planes.y, planes.u, planes.v};
     cv::merge(ycc, 3, planes.merged);
-    cv::Mat image(size, CV_8UC3);
+    // Straight into the caller's buffer where it fits and nothing turns the frame afterwards.
+    const bool direct = !into.empty() && into.size() == size && into.type() == CV_8UC3 &&
+                        (!options.apply_rotation || info.rotation_deg == 0);
+    cv::Mat image = direct ? into : cv::Mat(size, CV_8UC3);
     cv::transform(planes.merged, image,
                   YccToColour(f->colorspace == AVCOL_SPC_BT709, f->color_range == AVCOL_RANGE_JPEG,
                               options.pixel_format == PixelFormat::kRgb));
     return image;
+  }
+
+  // `src` into `dst` (its size and buffer kept): 2x2 boxes while that stays at least dst's size,
+  // then bilinear (or a copy).
+  void ScalePlane(const cv::Mat& src, cv::Mat* dst) {
+    cv::Mat cur = src;
+    cv::Mat* halves[2] = {&planes.half_a, &planes.half_b};
+    for (int k = 0; cur.cols / 2 >= dst->cols && cur.rows / 2 >= dst->rows; k ^= 1) {
+      cv::resize(cur, *halves[k], cv::Size(cur.cols / 2, cur.rows / 2), 0, 0, cv::INTER_AREA);
+      cur = *halves[k];
+    }
+    if (cur.size() == dst->size()) {
+      cur.copyTo(*dst);
+    } else {
+      cv::resize(cur, *dst, dst->size(), 0, 0, cv::INTER_LINEAR);
+    }
   }
 
   cv::Mat Rotate(const cv::Mat& image) const {
@@ -464,6 +489,18 @@ void VideoReader::SetOutput(const VideoReaderOptions& options) {
 
 const VideoStreamInfo& VideoReader::info() const { return impl_->info; }
 const std::string& VideoReader::path() const { return impl_->path; }
+
+bool VideoReader::Read(VideoFrame* out, const cv::Mat& into) {
+  impl_->into = into;
+  try {
+    const bool got = Read(out);
+    impl_->into = cv::Mat();
+    return got;
+  } catch (...) {
+    impl_->into = cv::Mat();
+    throw;
+  }
+}
 
 bool VideoReader::Read(VideoFrame* out) {
   Impl& d = *impl_;

@@ -70,6 +70,10 @@ class VideoReader {
 
   // Decodes the next frame in presentation order; false at the end of the stream.
   bool Read(VideoFrame* frame);
+  // The same into the caller's pixels: `into` must have the output's size and type (a slot of a
+  // caller's arena: many frames kept without a fresh allocation, and its page faults, each);
+  // frame->image is `into` afterwards. A frame of another size or type is refused (avd::Error).
+  bool Read(VideoFrame* frame, const cv::Mat& into);
 
   // Makes the next Read() return the first frame whose PTS is at or after `t_s` (to within half
   // a time-base tick): seeks to the keyframe before it and decodes forward to the exact frame.

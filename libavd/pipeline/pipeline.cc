@@ -6,6 +6,7 @@
 
 #include "libavd/core/assignment.h"
 #include "libavd/core/error.h"
+#include "libavd/core/parallel.h"
 #include "libavd/pipeline/depth.h"
 
 namespace avd::pipeline {
@@ -48,6 +49,7 @@ void PipelineOptions::Check() const {
   CheckOption(min_range_m >= 0 && max_range_m > min_range_m, "pipeline",
               "range window must satisfy 0 <= min < max");
   CheckOption(readout_s >= 0, "pipeline", "readout_s must be >= 0");
+  CheckOption(threads >= 0, "pipeline", "threads must be >= 0 (0: one per hardware thread)");
   CheckOption(
       object_size_min_m >= 0 && (object_size_max_m == 0 || object_size_max_m >= object_size_min_m),
       "pipeline",
@@ -183,13 +185,25 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
   const double lo_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_min_s;
   const double hi_hw = run.cal.calibrated ? run.t_hw : run.o.uncalibrated_t_hw_max_s;
   std::vector<Turn> turns;
-  for (const VisualCandidate& c : visual) {
-    FrameLevelResult f = frame.Localize(run.seq, fg, c);
+  std::vector<FrameLevelResult> located(visual.size());
+  auto locate = [&](size_t i) {
+    located[i] = frame.Localize(run.seq, fg, visual[i]);
+    if (located[i].ok) located[i] = timer.Rebracket(run.seq, located[i]);
+  };
+  if (run.o.threads == 1 || visual.size() < 2) {
+    for (size_t i = 0; i < visual.size(); ++i) locate(i);
+  } else {
+    ParallelOptions po;
+    po.jobs = run.o.threads;
+    ParallelFor(visual.size(), po, locate, [](size_t) {});
+  }
+  for (size_t i = 0; i < visual.size(); ++i) {
+    const VisualCandidate& c = visual[i];
+    FrameLevelResult& f = located[i];
     if (!f.ok) {
       run.Note(StrCat("visual turn at ", c.t_s, " s dropped: ", f.why));
       continue;
     }
-    f = timer.Rebracket(run.seq, f);
     Turn t{&c, std::move(f), 0, 0, {}, false, {}, false};
     const auto [near_m, far_m] = RangePrior(run, t.f.box_e);
     t.wb = t.f.t_e_s + lo_hw + near_m / run.v - kWindowMarginS;

@@ -1,7 +1,11 @@
 #include "libavd/pipeline/sequence.h"
 
+#include <sys/mman.h>
+
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <future>
 
 #include "libavd/core/error.h"
 #include "libavd/media/audio_reader.h"
@@ -51,31 +55,84 @@ void CheckSubsampleRate(const std::vector<double>& pts_s, double fps, const std:
               ErrorKind::kUsage);
 }
 
-Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
-  Sequence s;
-  s.id = path;
+namespace {
+// The frames a clip keeps for its whole analysis, from slabs of kSlabFrames each: one allocation
+// per slab instead of one per frame, and the slabs asked for transparent huge pages (Linux, THP
+// in "madvise" mode, Debian's default). First touching 480 frames of 480x270 BGR (187 MB) in
+// 4 KiB pages took 0.12 s of a 0.8 s `avd-eval clip` here, in 2 MiB pages 0.03 s (median of 5).
+class FrameArena {
+ public:
+  FrameArena(cv::Size size, int type) : size_(size), type_(type) {}
+  // The next frame's slot: a view of the current slab (whole rows, so continuous).
+  cv::Mat Next() {
+    if (slab_.empty() || used_ == kSlabFrames) {
+      slab_ = cv::Mat(size_.height * kSlabFrames, size_.width, type_);
+      AdviseHugePages(slab_);
+      used_ = 0;
+    }
+    const int row = used_++ * size_.height;
+    return slab_.rowRange(row, row + size_.height);
+  }
+
+ private:
+  static constexpr int kSlabFrames = 32;
+  static void AdviseHugePages(const cv::Mat& m) {
+#ifdef MADV_HUGEPAGE
+    constexpr uintptr_t kHuge = uintptr_t{2} << 20;
+    const auto begin = reinterpret_cast<uintptr_t>(m.data);
+    const uintptr_t end = begin + m.total() * m.elemSize();
+    const uintptr_t a = (begin + kHuge - 1) & ~(kHuge - 1);
+    const uintptr_t b = end & ~(kHuge - 1);
+    // Only advice: where the kernel has no huge pages (or THP is off) nothing changes.
+    if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
+#else
+    (void)m;
+#endif
+  }
+  cv::Size size_;
+  int type_;
+  cv::Mat slab_;
+  int used_ = 0;
+};
+
+// The frames of `path` at the analysis size into `s` (frames, PTS, source size, video damage).
+void ReadFrames(const std::string& path, const ClipLoadOptions& o, Sequence* s) {
   media::VideoReader reader(path);
   const auto& info = reader.info();
-  s.source_size = cv::Size(info.width, info.height);
+  s->source_size = cv::Size(info.width, info.height);
   media::VideoReaderOptions vo;
   vo.scale_in_yuv = true;
   const cv::Size size = media::FitWithin(info.width, info.height, o.max_size_px);
-  if (size != s.source_size) {
+  if (size != s->source_size) {
     vo.width = size.width;
     vo.height = size.height;
   }
   reader.SetOutput(vo);
+  FrameArena arena(size, CV_8UC3);
   media::VideoFrame f;
-  while (reader.Read(&f)) {
-    s.frames.push_back(f.image);
-    s.pts_s.push_back(f.pts_s);
+  while (reader.Read(&f, arena.Next())) {
+    s->frames.push_back(f.image);
+    s->pts_s.push_back(f.pts_s);
   }
-  media::AudioReaderOptions ao;
-  ao.mono = true;
-  ao.sample_rate_hz = o.audio_rate_hz;
+  s->damage = reader.damage();
+}
+}  // namespace
+
+Sequence LoadClip(const std::string& path, const ClipLoadOptions& o) {
+  Sequence s;
+  s.id = path;
+  // The soundtrack decodes on its own thread while the frames do (it opens the file itself).
   media::AudioStreamInfo ai;
-  const media::AudioBuffer a = media::ReadAudio(path, ao, &ai);
-  s.damage = reader.damage();
+  std::future<media::AudioBuffer> audio = std::async(std::launch::async, [&path, &o, &ai] {
+    media::AudioReaderOptions ao;
+    ao.mono = true;
+    ao.sample_rate_hz = o.audio_rate_hz;
+    return media::ReadAudio(path, ao, &ai);
+  });
+  // Should the frames throw, the future's destructor waits for the thread (std::async's
+  // contract) before `ai` goes.
+  ReadFrames(path, o, &s);
+  const media::AudioBuffer a = audio.get();
   s.damage.Add(ai.damage);
   s.audio = a.samples;
   s.audio_rate = a.sample_rate_hz;

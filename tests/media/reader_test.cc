@@ -347,13 +347,17 @@ TEST(VideoReader, GrayFastPathMatchesBgrToGray) {
   }
 }
 
-// Scaling the 4:2:0 planes first and converting at the output size is as close as swscale's one
-// pass to a reference (every frame converted at full size, then area-averaged in RGB): within
-// about a level (rounding); a wrong plane, stride, matrix or range would be tens of levels off.
-TEST(VideoReader, ScaleInYuvIsAsCloseToTheReferenceAsOnePass) {
+// Scaling the 4:2:0 planes first (2x2 boxes, then bilinear) and converting at the output size
+// stays near a reference (every frame converted at full size, then area-averaged in RGB): down to
+// a third of the source (568 -> 480, 426 and the exact half, 284: one bilinear step after at most
+// one box, as 720p -> 480 wide) within 0.6 of a level of swscale's one area pass; at a fifth (101)
+// the boxes blur more than one area pass, within 3 levels. A wrong plane, stride, matrix or range
+// would be tens of levels off.
+TEST(VideoReader, ScaleInYuvStaysNearTheReference) {
   for (const auto& [w, h, fmt] :
        std::vector<std::tuple<int, int, PixelFormat>>{{101, 57, PixelFormat::kBgr},
                                                       {284, 160, PixelFormat::kRgb},
+                                                      {426, 240, PixelFormat::kBgr},
                                                       {480, 0, PixelFormat::kBgr}}) {
     VideoReaderOptions full, one, yuv;
     one.width = yuv.width = w;
@@ -377,10 +381,49 @@ TEST(VideoReader, ScaleInYuvIsAsCloseToTheReferenceAsOnePass) {
       ++n;
     }
     ASSERT_EQ(n, 120);
-    EXPECT_LE(yuv_err / n, 1.6) << w << "x" << h;
-    EXPECT_LE(yuv_err / n, one_err / n + 0.25) << w << "x" << h;
+    EXPECT_LE(yuv_err / n, 3.0) << w << "x" << h;
+    if (3 * w >= 568) {
+      EXPECT_LE(yuv_err / n, one_err / n + 0.6) << w << "x" << h;
+    }
     RecordProperty("mean_abs_err_" + std::to_string(w), yuv_err / n);
   }
+}
+
+// Read(frame, into): the caller's buffer holds the frame (the scaled path writes straight into
+// it, the others copy), with the same pixels as a plain Read; a buffer of the wrong size is
+// refused with the file named.
+TEST(VideoReader, ReadIntoTheCallersBufferGivesTheSamePixels) {
+  const std::string path = test::DataPath("with-gps.mov").string();
+  for (const bool scaled : {true, false}) {
+    VideoReaderOptions o;
+    o.scale_in_yuv = scaled;
+    if (scaled) o.width = 284;
+    VideoReader plain(path, o), into(path, o);
+    VideoFrame f, g;
+    int n = 0;
+    while (plain.Read(&f)) {
+      const cv::Mat buffer(f.image.size(), f.image.type(), cv::Scalar::all(7));
+      ASSERT_TRUE(into.Read(&g, buffer));
+      ASSERT_EQ(g.image.data, buffer.data) << "frame " << n;
+      ASSERT_EQ(g.pts, f.pts);
+      ASSERT_EQ(MeanAbsDiff(g.image, f.image), 0.0) << "frame " << n << (scaled ? " scaled" : "");
+      ++n;
+    }
+    EXPECT_EQ(n, 120);
+    EXPECT_FALSE(into.Read(&g, cv::Mat(f.image.size(), f.image.type())));
+  }
+  VideoReader r(path);
+  VideoFrame f;
+  try {
+    r.Read(&f, cv::Mat(10, 10, CV_8UC3));
+    ADD_FAILURE() << "a 10x10 buffer for a 568x320 frame was taken";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("with-gps.mov"), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("10x10"), std::string::npos) << e.what();
+  }
+  // The reader goes on with the next frame.
+  ASSERT_TRUE(r.Read(&f));
+  EXPECT_EQ(f.image.size(), cv::Size(568, 320));
 }
 
 // The analysis size: the longer side to max_side_px, both sides even, the aspect kept to a

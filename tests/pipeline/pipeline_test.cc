@@ -201,6 +201,18 @@ TEST(Pipeline, TwoObjectsEachGetTheirOwnSound) {
   for (const synth::EventTruth& t : a.plan.events) check(t, a.plan.t_hw_s, "a's");
   for (const synth::EventTruth& t : b_truth) check(t, b.plan.t_hw_s, "b's");
   EXPECT_GE(checked, 3);
+  // The turns localised side by side (PipelineOptions::threads, as avd-eval clip runs): the same
+  // events, times and notes, in the same order.
+  PipelineOptions side_by_side;
+  side_by_side.threads = 2;
+  const PipelineResult r2 = Pipeline(side_by_side).Run(two, cal);
+  ASSERT_EQ(r2.events.size(), r.events.size());
+  for (size_t i = 0; i < r.events.size(); ++i) {
+    EXPECT_EQ(r2.events[i].t_video_s, r.events[i].t_video_s) << "event " << i;
+    EXPECT_EQ(r2.events[i].t_audio_s, r.events[i].t_audio_s) << "event " << i;
+    EXPECT_EQ(r2.events[i].frame_e, r.events[i].frame_e) << "event " << i;
+  }
+  EXPECT_EQ(r2.notes, r.notes);
 }
 
 TEST(Pipeline, AnObjectAFewMetresAwayDoesNotHearAKnockFrom70m) {
@@ -247,6 +259,9 @@ TEST(Pipeline, QuietClipGivesNoEvents) {
 TEST(Options, BadValuesAreUsageErrors) {
   PipelineOptions o;
   o.max_range_m = 0;
+  EXPECT_THROW(Pipeline{o}, avd::Error);
+  o = PipelineOptions{};
+  o.threads = -1;
   EXPECT_THROW(Pipeline{o}, avd::Error);
   OnsetOptions oo;
   oo.hop_ms = 0;
