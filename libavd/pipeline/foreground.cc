@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "libavd/core/error.h"
+#include "libavd/core/parallel.h"
 #include "libavd/core/stats.h"
 #include "libavd/pipeline/sequence.h"
 
@@ -22,7 +23,7 @@ void ForegroundOptions::Check() const {
 }
 
 Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options,
-                       const std::vector<double>& pts_s)
+                       const std::vector<double>& pts_s, int threads)
     : o_(options) {
   o_.Check();
   if (frames.empty()) throw Error("pipeline.foreground", "no frames");
@@ -38,11 +39,22 @@ Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptio
   const cv::Mat& f0 = frames[0];
   cv::Mat background(f0.size(), f0.type());
   const size_t total = f0.total() * f0.elemSize();
-  std::vector<uint8_t> vals(static_cast<size_t>(n));
   uint8_t* out = background.ptr<uint8_t>();
-  for (size_t i = 0; i < total; ++i) {
-    for (int k = 0; k < n; ++k) vals[static_cast<size_t>(k)] = ptrs[static_cast<size_t>(k)][i];
-    out[i] = UpperMedian(vals);
+  // Per byte, the median of the n frames' values: in contiguous chunks side by side.
+  ParallelOptions po;
+  po.jobs = threads;
+  const size_t chunks = threads == 1 ? 1 : static_cast<size_t>(po.Workers(total));
+  auto median = [&](size_t c) {
+    std::vector<uint8_t> vals(static_cast<size_t>(n));
+    for (size_t i = c * total / chunks; i < (c + 1) * total / chunks; ++i) {
+      for (int k = 0; k < n; ++k) vals[static_cast<size_t>(k)] = ptrs[static_cast<size_t>(k)][i];
+      out[i] = UpperMedian(vals);
+    }
+  };
+  if (chunks == 1) {
+    median(0);
+  } else {
+    ParallelFor(chunks, po, median, [](size_t) {});
   }
   snapshots_.emplace_back(0, background);
   Absorb(frames, pts_s);

@@ -37,9 +37,10 @@ struct Blob {
 class Foreground {
  public:
   // `pts_s` (one per frame) times the stillness; without them (or with absorb_still_s 0) the
-  // background is the first frames' throughout.
+  // background is the first frames' throughout. threads: the background's median side by side
+  // (1: in turn; 0: one per hardware thread), the same background either way.
   explicit Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptions& options = {},
-                      const std::vector<double>& pts_s = {});
+                      const std::vector<double>& pts_s = {}, int threads = 1);
   // 0/255 mask of `frame`, frame `index` of the clip, against the background at that frame.
   cv::Mat Mask(const cv::Mat& frame, int index) const;
   // The background in force at frame `index` (the first frames' before any absorption).

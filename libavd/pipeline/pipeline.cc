@@ -624,8 +624,9 @@ std::map<Interp, PipelineResult> Pipeline::RunStages(const Sequence& seq, const 
   for (Interp i : interps) out[i] = PipelineResult{};
   if (seq.frames.size() < 6 || seq.audio.empty()) return out;
   CheckInputs(seq);
-  const Foreground fg(seq.frames, o_.foreground, seq.pts_s);
-  const std::vector<VisualCandidate> visual = VisualEventDetector(o_.visual).Detect(seq, fg);
+  const Foreground fg(seq.frames, o_.foreground, seq.pts_s, o_.threads);
+  const std::vector<VisualCandidate> visual =
+      VisualEventDetector(o_.visual).Detect(seq, fg, o_.threads);
   const OnsetDetector onset(o_.onset);
   const std::vector<AudioCandidate> audio =
       onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);

@@ -60,9 +60,10 @@ struct PipelineOptions {
   // looked for again around the expected arrival, and the turn is dropped when none is there.
   // 0: off.
   double bounce_range_tolerance = 0.1;
-  // Threads for the visual turns' localisation within one sequence (independent of each other;
-  // results and notes in the same order either way). 1 where sequences already run in parallel
-  // (avd-eval run); 0: one per hardware thread (avd-eval clip, one clip on its own).
+  // Threads within one sequence: the background's median, the visual detector's looks (masks
+  // and flow) and the turns' localisation, each side by side (the same results and notes, in
+  // the same order, either way). 1 where sequences already run in parallel (avd-eval run); 0:
+  // one per hardware thread (avd-eval clip, one clip on its own).
   int threads = 1;
   void Check() const;
 };

@@ -4,10 +4,12 @@
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <map>
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
 #include "libavd/core/error.h"
+#include "libavd/core/parallel.h"
 
 namespace avd::pipeline {
 namespace {
@@ -173,8 +175,16 @@ std::vector<VisualCandidate> OnePerTurn(const std::vector<VisualCandidate>& out,
 
 // Paper §IV-A's event candidates without the learned model: blobs of the foreground tracked at
 // low fps on a small view, and the turns of their tracks.
-std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
-                                                         const Foreground& fg) const {
+namespace {
+// One looked-at frame of the small view: its blobs and the flow into it from the look before.
+struct Look {
+  std::vector<Blob> blobs;
+  cv::Mat gray, flow;
+};
+}  // namespace
+
+std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, const Foreground& fg,
+                                                         int threads) const {
   if (seq.frames.size() < 6) return {};
   const double dt = seq.FrameInterval();
   const int step = std::max(1, static_cast<int>(std::lround(1.0 / (dt * o_.low_fps))));
@@ -185,33 +195,54 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq,
                        std::max(8, static_cast<int>(std::lround(full.height * scale))));
   const double sx = static_cast<double>(full.width) / small.width,
                sy = static_cast<double>(full.height) / small.height;
-  cv::Mat bg_small;
-  const uint8_t* bg_now = nullptr;  // the background bg_small was made from
-  cv::Ptr<cv::DISOpticalFlow> dis =
-      cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
-  cv::Mat prev_gray;
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
+  const size_t n = (seq.frames.size() + static_cast<size_t>(step) - 1) / static_cast<size_t>(step);
+  std::vector<Look> looks(n);
+  // The backgrounds in force at the looks, each made small once (they change only when something
+  // comes to rest).
+  std::map<const uint8_t*, cv::Mat> small_bg;
+  for (size_t k = 0; k < n; ++k) {
+    const cv::Mat& bg = fg.BackgroundAt(static_cast<int>(k * static_cast<size_t>(step)));
+    if (!small_bg.count(bg.data)) cv::resize(bg, small_bg[bg.data], small, 0, 0, cv::INTER_AREA);
+  }
+  // Each look's blobs and grey image, then the flow between consecutive looks: independent of
+  // the other looks, so in contiguous chunks side by side (one DIS instance per chunk).
+  ParallelOptions po;
+  po.jobs = threads;
+  const size_t chunks = threads == 1 ? 1 : static_cast<size_t>(po.Workers(n));
+  auto in_chunks = [&](auto fn) {
+    auto chunk = [&](size_t c) { fn(c * n / chunks, (c + 1) * n / chunks); };
+    if (chunks == 1) {
+      chunk(0);
+    } else {
+      ParallelFor(chunks, po, chunk, [](size_t) {});
+    }
+  };
+  in_chunks([&](size_t begin, size_t end) {
+    cv::Mat img, mask;
+    for (size_t k = begin; k < end; ++k) {
+      const size_t i = k * static_cast<size_t>(step);
+      cv::resize(seq.frames[i], img, small, 0, 0, cv::INTER_AREA);
+      cv::cvtColor(img, looks[k].gray, cv::COLOR_RGB2GRAY);
+      const cv::Mat& bg_small = small_bg.at(fg.BackgroundAt(static_cast<int>(i)).data);
+      cv::threshold(MaxChannelDiff(img, bg_small), mask, fg.options().threshold, 255,
+                    cv::THRESH_BINARY);
+      cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel);
+      looks[k].blobs = Blobs(mask, o_.min_area_px);
+    }
+  });
+  in_chunks([&](size_t begin, size_t end) {
+    cv::Ptr<cv::DISOpticalFlow> dis =
+        cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
+    for (size_t k = std::max<size_t>(begin, 1); k < end; ++k)
+      dis->calc(looks[k - 1].gray, looks[k].gray, looks[k].flow);
+  });
   std::vector<Track> tracks;
   int next_id = 0;
-  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(3, 3));
-  for (size_t i = 0; i < seq.frames.size(); i += static_cast<size_t>(step)) {
-    const cv::Mat& bg = fg.BackgroundAt(static_cast<int>(i));
-    if (bg.data != bg_now) {
-      cv::resize(bg, bg_small, small, 0, 0, cv::INTER_AREA);
-      bg_now = bg.data;
-    }
-    cv::Mat img;
-    cv::resize(seq.frames[i], img, small, 0, 0, cv::INTER_AREA);
-    cv::Mat gray;
-    cv::cvtColor(img, gray, cv::COLOR_RGB2GRAY);
-    cv::Mat mask;
-    cv::threshold(MaxChannelDiff(img, bg_small), mask, fg.options().threshold, 255,
-                  cv::THRESH_BINARY);
-    cv::morphologyEx(mask, mask, cv::MORPH_CLOSE, kernel);
-    cv::Mat flow;
-    if (!prev_gray.empty()) dis->calc(prev_gray, gray, flow);
-    prev_gray = gray;
-    Associate(Blobs(mask, o_.min_area_px), flow, seq.pts_s[i], i, sx, sy,
-              o_.gate_frac * full.height, o_.still_gate_frac * full.height, &tracks, &next_id);
+  for (size_t k = 0; k < n; ++k) {
+    const size_t i = k * static_cast<size_t>(step);
+    Associate(looks[k].blobs, looks[k].flow, seq.pts_s[i], i, sx, sy, o_.gate_frac * full.height,
+              o_.still_gate_frac * full.height, &tracks, &next_id);
   }
   return OnePerTurn(Turns(tracks, o_.min_speed_frac * full.height, o_.turn_frac),
                     o_.min_separation_s);

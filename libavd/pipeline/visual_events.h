@@ -36,7 +36,10 @@ struct VisualCandidate {
 class VisualEventDetector {
  public:
   explicit VisualEventDetector(const VisualEventOptions& options = {});
-  std::vector<VisualCandidate> Detect(const Sequence& seq, const Foreground& fg) const;
+  // threads: the looked-at frames' masks and flow side by side (1: in turn; 0: one per hardware
+  // thread); the tracks and turns are the same either way.
+  std::vector<VisualCandidate> Detect(const Sequence& seq, const Foreground& fg,
+                                      int threads = 1) const;
 
  private:
   VisualEventOptions o_;

@@ -58,6 +58,20 @@ TEST(Foreground, WhatComesToRestJoinsTheBackground) {
   EXPECT_EQ(landing[0].box.x, 30 + kSide + 2);
 }
 
+// The background's median computed side by side is the one computed in turn, byte for byte,
+// on frames whose every pixel differs (noise: no two chunks see the same values).
+TEST(Foreground, TheMedianSideBySideIsTheMedianInTurn) {
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < 30; ++i) {
+    frames.emplace_back(37, 53, CV_8UC3);
+    cv::randu(frames.back(), 0, 256);
+  }
+  const Foreground one(frames, {}, {}, 1), two(frames, {}, {}, 2), three(frames, {}, {}, 3);
+  EXPECT_EQ(cv::norm(one.BackgroundAt(0), two.BackgroundAt(0), cv::NORM_INF), 0.0);
+  EXPECT_EQ(cv::norm(one.BackgroundAt(0), three.BackgroundAt(0), cv::NORM_INF), 0.0);
+  EXPECT_GT(cv::norm(one.BackgroundAt(0), frames[0], cv::NORM_INF), 0.0) << "a median, not a copy";
+}
+
 TEST(Foreground, WithoutAbsorptionTwoNeighboursAreOneBlob) {
   std::vector<double> pts;
   const std::vector<cv::Mat> frames = Scene(&pts);
