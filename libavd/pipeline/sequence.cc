@@ -84,7 +84,7 @@ class FrameArena {
     const uintptr_t a = (begin + kHuge - 1) & ~(kHuge - 1);
     const uintptr_t b = end & ~(kHuge - 1);
     // Only advice: where the kernel has no huge pages (or THP is off) nothing changes.
-    if (b > a) madvise(reinterpret_cast<void*>(a), b - a, MADV_HUGEPAGE);
+    if (b > a) madvise(m.data + (a - begin), b - a, MADV_HUGEPAGE);
 #else
     (void)m;
 #endif
