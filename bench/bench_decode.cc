@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   int max_size_px = 0;
   bool keep = false;
   bool scale_in_yuv = false;
+  bool skip_loop_filter = false;
   return avd::cli::RunTool(
       "avd-bench-decode", "Time decoding a clip through libavd/media", argc, argv,
       [&](CLI::App& app) {
@@ -32,6 +33,8 @@ int main(int argc, char** argv) {
             ->check(CLI::Range(0, 16384));
         app.add_flag("--keep", keep, "Keep every frame in memory, as avd-eval clip does");
         app.add_flag("--scale-in-yuv", scale_in_yuv, "VideoReaderOptions::scale_in_yuv");
+        app.add_flag("--skip-loop-filter", skip_loop_filter,
+                     "VideoReaderOptions::skip_loop_filter (H.264 deblocking off)");
       },
       [&] {
         double best_s = std::numeric_limits<double>::infinity();
@@ -43,6 +46,7 @@ int main(int argc, char** argv) {
           vo.pixel_format =
               mode == "gray" ? avd::media::PixelFormat::kGray : avd::media::PixelFormat::kBgr;
           vo.scale_in_yuv = scale_in_yuv;
+          vo.skip_loop_filter = skip_loop_filter;
           avd::media::VideoReader reader(clip, vo);
           const cv::Size size =
               avd::media::FitWithin(reader.info().width, reader.info().height, max_size_px);
@@ -72,7 +76,8 @@ int main(int argc, char** argv) {
                             {"repeat", repeat},
                             {"max_size_px", max_size_px},
                             {"keep", keep},
-                            {"scale_in_yuv", scale_in_yuv}};
+                            {"scale_in_yuv", scale_in_yuv},
+                            {"skip_loop_filter", skip_loop_filter}};
         std::cout << j.dump() << "\n";
         return 0;
       });

@@ -262,6 +262,10 @@ struct VideoReader::Impl {
     last_ts = AV_NOPTS_VALUE;
   }
 
+  void ApplyDecoderOptions() {
+    vs.codec->skip_loop_filter = options.skip_loop_filter ? AVDISCARD_ALL : AVDISCARD_DEFAULT;
+  }
+
   int64_t StreamStartTicks() const {
     return vs.stream->start_time != AV_NOPTS_VALUE ? vs.stream->start_time : 0;
   }
@@ -476,6 +480,7 @@ VideoReader::VideoReader(const std::string& path, const VideoReaderOptions& opti
   info.time_base = TimeBase{st->time_base.num, st->time_base.den};
   info.nominal_fps = st->avg_frame_rate.den ? av_q2d(st->avg_frame_rate) : 0.0;
   info.start_s = TicksToSeconds(impl_->StreamStartTicks(), st->time_base);
+  impl_->ApplyDecoderOptions();
 }
 
 VideoReader::~VideoReader() = default;
@@ -485,6 +490,7 @@ void VideoReader::SetOutput(const VideoReaderOptions& options) {
   const int threads = impl_->options.threads;
   impl_->options = options;
   impl_->options.threads = threads;
+  impl_->ApplyDecoderOptions();
 }
 
 const VideoStreamInfo& VideoReader::info() const { return impl_->info; }

@@ -30,6 +30,12 @@ struct VideoReaderOptions {
   // then convert (half the work of swscale's one pass; the pixels differ from it by about a
   // level: rounding).
   bool scale_in_yuv = false;
+  // Skip H.264's in-loop deblocking (AVCodecContext::skip_loop_filter = AVDISCARD_ALL): ~14 %
+  // less decoding on a 720p 240 fps clip. The block edges stay, and later frames predict from
+  // unfiltered ones. Not what avd-eval clip does: measured on the seed-23 session's 160 clips at
+  // its 480 px, 0.1 s less a clip, but the contact time's median error 0.404 -> 0.476 ms and
+  // p90 1.36 -> 1.51 ms (2026-12-21): time is what the suite sells.
+  bool skip_loop_filter = false;
 
   void Check() const;
 };

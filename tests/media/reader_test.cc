@@ -426,6 +426,36 @@ TEST(VideoReader, ReadIntoTheCallersBufferGivesTheSamePixels) {
   EXPECT_EQ(f.image.size(), cv::Size(568, 320));
 }
 
+// skip_loop_filter: the same frames at the same times with H.264's deblocking left out: the
+// pixels move (the option takes effect) but stay within a few levels on average (this Baseline
+// clip: 1.5 at full size, 1.2 at half; later frames predict from unfiltered ones, so the
+// difference does not shrink much with the size).
+TEST(VideoReader, SkippingTheLoopFilterKeepsTheFramesAndTheirTimes) {
+  const std::string path = test::DataPath("with-gps.mov").string();
+  for (const int width : {0, 284}) {
+    VideoReaderOptions plain, skip;
+    plain.width = skip.width = width;
+    plain.scale_in_yuv = skip.scale_in_yuv = true;
+    skip.skip_loop_filter = true;
+    VideoReader r0(path, plain), r1(path, skip);
+    VideoFrame f0, f1;
+    int n = 0;
+    double diff = 0;
+    while (r0.Read(&f0)) {
+      ASSERT_TRUE(r1.Read(&f1));
+      ASSERT_EQ(f1.pts, f0.pts);
+      ASSERT_EQ(f1.image.size(), f0.image.size());
+      diff += MeanAbsDiff(f0.image, f1.image);
+      ++n;
+    }
+    ASSERT_EQ(n, 120);
+    EXPECT_FALSE(r1.Read(&f1));
+    EXPECT_GT(diff / n, 0.01) << "width " << width << ": the deblocking was not skipped";
+    EXPECT_LT(diff / n, 3.0) << "width " << width;
+    RecordProperty("mean_abs_diff_" + std::to_string(width), diff / n);
+  }
+}
+
 // The analysis size: the longer side to max_side_px, both sides even, the aspect kept to a
 // pixel; sizes that fit, and 0, left alone.
 TEST(VideoReader, FitWithinScalesTheLongerSideAndKeepsSidesEven) {
