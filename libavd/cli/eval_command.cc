@@ -1,6 +1,7 @@
 #include "libavd/cli/eval_command.h"
 
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -255,6 +256,14 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
     seq.focal_px = o.focal_px * seq.frames[0].cols / seq.source_size.width;
   pipeline::PipelineOptions po;
   po.threads = 0;  // one clip on its own: its turns localised side by side
+  // The visual detector looks at half the frames' size, as on a dataset's 224 px crops (112): at
+  // its default 112 px a whole 480 px frame shrinks a 48 px object (at 1280) to 4 px. On the
+  // seed-23 session's 160 clips: 115 -> 156 of 277 audible events found, 38 -> 54 reported
+  // without one near (the same share), 0.654 -> 0.700 s a clip (2026-12-21).
+  if (!seq.frames.empty()) {
+    po.visual.max_size_px =
+        std::max(po.visual.max_size_px, std::max(seq.frames[0].cols, seq.frames[0].rows) / 2);
+  }
   const pipeline::Pipeline pipe{po};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   const json j = ClipJson(o, seq, r, cal);
