@@ -226,18 +226,25 @@ json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
                         std::lround(e.bbox.width * sx), std::lround(e.bbox.height * sy)}},
                       {"confidence", e.confidence}});
   }
-  return {{"file", o.file},
-          {"events", events},
-          {"t_hw_s", cal.For(seq.device, seq.material)},
-          {"calibrated", cal.calibrated},
-          {"temperature_c", o.temperature_c},
-          {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
-          {"frames", seq.frames.size()},
-          {"decode_errors",
-           {{"damaged_frames", seq.damage.damaged_frames},
-            {"refused_packets", seq.damage.refused_packets},
-            {"first", seq.damage.first}}},
-          {"notes", r.notes}};
+  return {
+      {"file", o.file},
+      {"events", events},
+      {"t_hw_s", cal.For(seq.device, seq.material)},
+      {"calibrated", cal.calibrated},
+      {"temperature_c", o.temperature_c},
+      {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
+      {"frames", seq.frames.size()},
+      // What the stages saw, for a clip where nothing (or too little) came out: the frames'
+      // analysis size, the visual turns and the audio candidates before pairing.
+      {"analysis_size",
+       seq.frames.empty() ? json::array() : json::array({seq.frames[0].cols, seq.frames[0].rows})},
+      {"visual_candidates", r.visual_candidates},
+      {"audio_candidates", r.audio_candidates},
+      {"decode_errors",
+       {{"damaged_frames", seq.damage.damaged_frames},
+        {"refused_packets", seq.damage.refused_packets},
+        {"first", seq.damage.first}}},
+      {"notes", r.notes}};
 }
 
 // avd-eval clip: one MOV/MP4 through the pipeline, its events printed (text or --json).

@@ -8,6 +8,7 @@
 #include <string>
 
 #include "libavd/core/paths.h"
+#include "libavd/media/video_reader.h"
 #include "support/test_support.h"
 
 namespace avd {
@@ -178,6 +179,13 @@ TEST_F(AvdEval, ClipPrintsItsEvents) {
   EXPECT_NEAR(e["t_video_s"].get<double>(), te["t_contact_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["t_audio_s"].get<double>(), te["t_sound_s"].get<double>(), 1e-3);
   EXPECT_NEAR(e["range_m"].get<double>(), te["range_m"].get<double>(), 0.3);
+  // What the stages saw: the clip at its analysis size (FitWithin 480), at least one turn and one
+  // sound per event reported.
+  const cv::Size source(truth["camera"]["width"].get<int>(), truth["camera"]["height"].get<int>());
+  const cv::Size analysis = media::FitWithin(source.width, source.height, 480);
+  EXPECT_EQ(j["analysis_size"], json::array({analysis.width, analysis.height})) << r.out;
+  EXPECT_GE(j["visual_candidates"].get<size_t>(), j["events"].size()) << r.out;
+  EXPECT_GE(j["audio_candidates"].get<size_t>(), j["events"].size()) << r.out;
   // --focal-px: with the clip's own focal length the object's size allows its true range; with
   // a 10 px lens the same box would be an object a hand's width away, and no sound fits it.
   const json manifest = json::parse(ReadFile(session / "session.json"));
