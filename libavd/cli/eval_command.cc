@@ -262,7 +262,7 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
   if (o.focal_px > 0 && !seq.frames.empty() && seq.source_size.width > 0)
     seq.focal_px = o.focal_px * seq.frames[0].cols / seq.source_size.width;
   pipeline::PipelineOptions po;
-  po.threads = 0;  // one clip on its own: its turns localised side by side
+  po.threads = 0;  // one clip on its own: its stages on every core (the same results)
   // The visual detector looks at half the frames' size, as on a dataset's 224 px crops (112): at
   // its default 112 px a whole 480 px frame shrinks a 48 px object (at 1280) to 4 px. On the
   // seed-23 session's 160 clips: 115 -> 156 of 277 audible events found, 38 -> 54 reported

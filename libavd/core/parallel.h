@@ -147,4 +147,21 @@ void ParallelFor(size_t n, const ParallelOptions& options, Fn fn) {
   ParallelFor(n, options, std::move(fn), [](size_t) {});
 }
 
+// Splits [0, n) into one contiguous chunk per worker (`threads` as ParallelOptions::jobs: 0, one
+// per hardware thread) and runs `fn(begin, end)` for each on the pool; with one worker, or fewer
+// than two items, on this thread. For work inside one item of a batch (one clip's frames): each
+// chunk can keep its own scratch state, and the results, written to disjoint slots, are the same
+// however it is split.
+template <class Fn>
+void ParallelChunks(size_t n, int threads, Fn fn) {
+  ParallelOptions po;
+  po.jobs = threads;
+  const size_t chunks = n < 2 ? 1 : static_cast<size_t>(po.Workers(n));
+  if (chunks == 1) {
+    fn(size_t{0}, n);
+    return;
+  }
+  ParallelFor(chunks, po, [&](size_t c) { fn(c * n / chunks, (c + 1) * n / chunks); });
+}
+
 }  // namespace avd

@@ -52,20 +52,16 @@ int64_t SecondsToTicks(double t_s, AVRational tb) {
 
 bool Planar420(AVPixelFormat f) { return f == AV_PIX_FMT_YUV420P || f == AV_PIX_FMT_YUVJ420P; }
 
-// Y, U and V planes at an output size, rows padded to 64 bytes and a spare row below each
-// (swscale's SIMD paths read and write whole vectors), and the three merged.
+// Y, U and V planes at an output size and the three merged (ScaleThenConvert), with the 2x2-box
+// steps on the way down: kept from frame to frame, so that only the first allocates.
 struct ScaledPlanes {
   cv::Mat y, u, v, merged;
-  cv::Mat half_a, half_b;  // the 2x2-box steps on the way down
+  cv::Mat half_a, half_b;
   void Fit(cv::Size size) {
-    if (y.cols == size.width && y.rows == size.height) return;
-    y = Padded(size);
-    u = Padded(size);
-    v = Padded(size);
-  }
-  static cv::Mat Padded(cv::Size s) {
-    const int stride = (s.width + 63) / 64 * 64;
-    return cv::Mat(s.height + 1, stride, CV_8UC1).colRange(0, s.width).rowRange(0, s.height);
+    if (y.size() == size) return;
+    y.create(size, CV_8UC1);
+    u.create(size, CV_8UC1);
+    v.create(size, CV_8UC1);
   }
 };
 

@@ -26,9 +26,9 @@ struct VideoReaderOptions {
   bool apply_rotation = false;
   // Decoder threads; 0 lets FFmpeg choose.
   int threads = 0;
-  // Colour output scaled down from 4:2:0: scale the Y, U and V planes to the output size first,
-  // then convert (half the work of swscale's one pass; the pixels differ from it by about a
-  // level: rounding).
+  // Colour output scaled down from 4:2:0: scale the Y, U and V planes to the output size first
+  // (2x2 boxes, then bilinear), then convert: a fifth of swscale's one area pass at 720p -> 480
+  // wide, within 0.6 of a level of its pixels down to a third of the source, blurrier below.
   bool scale_in_yuv = false;
   // Skip H.264's in-loop deblocking (AVCodecContext::skip_loop_filter = AVDISCARD_ALL): ~14 %
   // less decoding on a 720p 240 fps clip. The block edges stay, and later frames predict from

@@ -41,21 +41,13 @@ Foreground::Foreground(const std::vector<cv::Mat>& frames, const ForegroundOptio
   const size_t total = f0.total() * f0.elemSize();
   uint8_t* out = background.ptr<uint8_t>();
   // Per byte, the median of the n frames' values: in contiguous chunks side by side.
-  ParallelOptions po;
-  po.jobs = threads;
-  const size_t chunks = threads == 1 ? 1 : static_cast<size_t>(po.Workers(total));
-  auto median = [&](size_t c) {
+  ParallelChunks(total, threads, [&](size_t begin, size_t end) {
     std::vector<uint8_t> vals(static_cast<size_t>(n));
-    for (size_t i = c * total / chunks; i < (c + 1) * total / chunks; ++i) {
+    for (size_t i = begin; i < end; ++i) {
       for (int k = 0; k < n; ++k) vals[static_cast<size_t>(k)] = ptrs[static_cast<size_t>(k)][i];
       out[i] = UpperMedian(vals);
     }
-  };
-  if (chunks == 1) {
-    median(0);
-  } else {
-    ParallelFor(chunks, po, median, [](size_t) {});
-  }
+  });
   snapshots_.emplace_back(0, background);
   Absorb(frames, pts_s);
 }

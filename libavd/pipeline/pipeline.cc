@@ -190,13 +190,9 @@ std::vector<Turn> LocalizeTurns(const SequenceRun& run, const std::vector<Visual
     located[i] = frame.Localize(run.seq, fg, visual[i]);
     if (located[i].ok) located[i] = timer.Rebracket(run.seq, located[i]);
   };
-  if (run.o.threads == 1 || visual.size() < 2) {
-    for (size_t i = 0; i < visual.size(); ++i) locate(i);
-  } else {
-    ParallelOptions po;
-    po.jobs = run.o.threads;
-    ParallelFor(visual.size(), po, locate, [](size_t) {});
-  }
+  ParallelChunks(visual.size(), run.o.threads, [&](size_t begin, size_t end) {
+    for (size_t i = begin; i < end; ++i) locate(i);
+  });
   for (size_t i = 0; i < visual.size(); ++i) {
     const VisualCandidate& c = visual[i];
     FrameLevelResult& f = located[i];

@@ -173,8 +173,6 @@ std::vector<VisualCandidate> OnePerTurn(const std::vector<VisualCandidate>& out,
 }
 }  // namespace
 
-// Paper §IV-A's event candidates without the learned model: blobs of the foreground tracked at
-// low fps on a small view, and the turns of their tracks.
 namespace {
 // One looked-at frame of the small view: its blobs and the flow into it from the look before.
 struct Look {
@@ -183,6 +181,8 @@ struct Look {
 };
 }  // namespace
 
+// Paper §IV-A's event candidates without the learned model: blobs of the foreground tracked at
+// low fps on a small view, and the turns of their tracks.
 std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, const Foreground& fg,
                                                          int threads) const {
   if (seq.frames.size() < 6) return {};
@@ -207,18 +207,7 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
   }
   // Each look's blobs and grey image, then the flow between consecutive looks: independent of
   // the other looks, so in contiguous chunks side by side (one DIS instance per chunk).
-  ParallelOptions po;
-  po.jobs = threads;
-  const size_t chunks = threads == 1 ? 1 : static_cast<size_t>(po.Workers(n));
-  auto in_chunks = [&](auto fn) {
-    auto chunk = [&](size_t c) { fn(c * n / chunks, (c + 1) * n / chunks); };
-    if (chunks == 1) {
-      chunk(0);
-    } else {
-      ParallelFor(chunks, po, chunk, [](size_t) {});
-    }
-  };
-  in_chunks([&](size_t begin, size_t end) {
+  ParallelChunks(n, threads, [&](size_t begin, size_t end) {
     cv::Mat img, mask;
     for (size_t k = begin; k < end; ++k) {
       const size_t i = k * static_cast<size_t>(step);
@@ -231,7 +220,7 @@ std::vector<VisualCandidate> VisualEventDetector::Detect(const Sequence& seq, co
       looks[k].blobs = Blobs(mask, o_.min_area_px);
     }
   });
-  in_chunks([&](size_t begin, size_t end) {
+  ParallelChunks(n, threads, [&](size_t begin, size_t end) {
     cv::Ptr<cv::DISOpticalFlow> dis =
         cv::DISOpticalFlow::create(cv::DISOpticalFlow::PRESET_ULTRAFAST);
     for (size_t k = std::max<size_t>(begin, 1); k < end; ++k)

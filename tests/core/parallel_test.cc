@@ -6,6 +6,7 @@
 #include <new>
 #include <stdexcept>
 #include <string>
+#include <thread>
 #include <vector>
 
 #include "libavd/core/error.h"
@@ -133,6 +134,35 @@ TEST(ParallelFor, ZeroItemsAndOneJob) {
   ParallelFor(
       5, {.jobs = 1}, [](size_t) {}, [&](size_t i) { order.push_back(i); });
   EXPECT_EQ(order, (std::vector<size_t>{0, 1, 2, 3, 4}));
+}
+
+// ParallelChunks: the chunks cover [0, n) exactly once, contiguous, one per worker at most;
+// one worker (or fewer than two items) runs the whole range on the calling thread.
+TEST(ParallelChunks, CoverEveryItemOnceInContiguousRanges) {
+  for (const int threads : {1, 2, 3, 0}) {
+    for (const size_t n : {size_t{0}, size_t{1}, size_t{2}, size_t{7}, size_t{100}}) {
+      std::vector<std::atomic<int>> hits(n);
+      std::atomic<int> calls{0};
+      std::atomic<bool> other_thread{false};
+      const std::thread::id me = std::this_thread::get_id();
+      ParallelChunks(n, threads, [&](size_t begin, size_t end) {
+        ASSERT_LE(begin, end);
+        ++calls;
+        if (std::this_thread::get_id() != me) other_thread = true;
+        for (size_t i = begin; i < end; ++i) ++hits[i];
+      });
+      for (size_t i = 0; i < n; ++i) EXPECT_EQ(hits[i], 1) << threads << " threads, item " << i;
+      EXPECT_GE(calls, 1);
+      EXPECT_LE(calls, static_cast<int>(std::max<size_t>(n, 1)));
+      if (threads == 1 || n < 2) {
+        EXPECT_EQ(calls, 1);
+        EXPECT_FALSE(other_thread) << threads << " threads, " << n << " items";
+      }
+      if (threads == 3 && n >= 3) {
+        EXPECT_EQ(calls, 3);
+      }
+    }
+  }
 }
 
 }  // namespace
