@@ -7,7 +7,10 @@
 // 60 ms after it, which measures the onset's refinement, not the pairing of sounds to contacts.
 //   avd-bench-onset [--impacts DIR] [--clips N] [--seed S] [--attack K] [--aac] [--json]
 // Prints the |error| median and p90 per recording, per material and per half of the bank (files
-// at even and odd places in name order: one half chooses parameters, the other is held out).
+// at even and odd places in name order: one half chooses parameters, the other is held out);
+// and, per half and material, the hearing bound (how long after the 2 % truth each sound first
+// stands as loud as its background in the detector's band, EventTruth::band_audible_lag_s) with
+// the detector's error past that bound.
 #include <unistd.h>
 
 #include <CLI/CLI.hpp>
@@ -80,8 +83,13 @@ json Stats(const std::vector<double>& err_ms) {
 }
 
 void PrintTable(const json& out, int missed) {
-  for (const char* name : {"file", "half", "snr", "material"}) {
-    std::cout << name << "\n";
+  for (const char* name : {"file", "half", "snr", "material", "bound", "excess"}) {
+    if (!out.contains(name)) continue;
+    std::cout << name
+              << (std::string(name) == "bound"    ? " (truth to as loud as the band's background)"
+                  : std::string(name) == "excess" ? " (error minus that bound)"
+                                                  : "")
+              << "\n";
     for (const auto& [k, s] : out[name].items()) {
       std::printf("  %-26s n=%4d median %7.3f  p90 %7.3f  max %8.3f  signed median %7.3f ms\n",
                   k.c_str(), s["n"].get<int>(), s["median_abs_ms"].get<double>(),
@@ -108,20 +116,24 @@ int Run(const Options& opt) {
   avd::synth::SessionPlan plan = avd::synth::PlanSession(o);
   const avd::pipeline::OnsetDetector detector(opt.onset);
   std::map<std::string, std::vector<double>> by_file, by_material, by_half, by_snr;
+  // The hearing bound (EventTruth::band_audible_lag_s: when the event's own sound first stands
+  // as loud as its background in the detector's band) and the detector's error past it.
+  std::map<std::string, std::vector<double>> bound, excess;
   std::vector<double> all;
   int missed = 0;
   std::ofstream events;
   if (!opt.events_csv.empty()) {
     events.open(opt.events_csv);
     if (!events) throw avd::Error("avd-bench-onset", opt.events_csv + ": cannot write");
-    events << "clip,file,material,snr_db,t_truth_s,t_onset_s,err_ms,confidence\n";
+    events << "clip,file,material,snr_db,t_truth_s,t_onset_s,err_ms,confidence,band_snr_db,"
+              "audible_lag_ms\n";
   }
   std::map<std::string, int> missed_by;  // audible events heard as nothing: per material, file, SNR
   for (avd::synth::ClipPlan& c : plan.clips) {
-    const avd::media::AudioBuffer audio =
-        AsRecorded(avd::synth::RenderClipAudio(&c, {o.sample_rate_hz, o.audio_noise, true, true,
-                                                    true, plan.impacts.get(), opt.attack}),
-                   o.sample_rate_hz, opt.aac);
+    const avd::media::AudioBuffer audio = AsRecorded(
+        avd::synth::RenderClipAudio(&c, {o.sample_rate_hz, o.audio_noise, true, true, true,
+                                         plan.impacts.get(), opt.attack, opt.onset.highpass_hz}),
+        o.sample_rate_hz, opt.aac);
     double prev = -1e9;
     for (const avd::synth::EventTruth& e : c.events) {
       const double snr_db = c.noise_rms > 0 ? 20 * std::log10(e.peak_level / c.noise_rms) : 120;
@@ -135,9 +147,10 @@ int Run(const Options& opt) {
           e.recording >= 0 ? plan.impacts->recordings()[static_cast<size_t>(e.recording)].name
                            : std::string("modal");
       if (events.is_open()) {
-        char row[160];
-        std::snprintf(row, sizeof(row), "%.2f,%.6f,%.6f,%.3f,%.2f\n", snr_db, t, on.t_s,
-                      on.confidence > 0 ? (on.t_s - t) * 1e3 : NAN, on.confidence);
+        char row[200];
+        std::snprintf(row, sizeof(row), "%.2f,%.6f,%.6f,%.3f,%.2f,%.2f,%.3f\n", snr_db, t, on.t_s,
+                      on.confidence > 0 ? (on.t_s - t) * 1e3 : NAN, on.confidence, e.band_snr_db,
+                      e.band_audible_lag_s * 1e3);
         events << c.id << "," << name << "," << c.material->name << "," << row;
       }
       if (on.confidence <= 0) {
@@ -159,6 +172,12 @@ int Run(const Options& opt) {
                             : snr_db < 35 ? "c: 25-35 dB"
                                           : "d: >= 35 dB";
       by_snr[half + "/" + snr_bin].push_back(err_ms);
+      if (std::isfinite(e.band_audible_lag_s)) {
+        bound[half + "/" + c.material->name].push_back(e.band_audible_lag_s * 1e3);
+        excess[half + "/" + c.material->name].push_back(err_ms - e.band_audible_lag_s * 1e3);
+        bound[half].push_back(e.band_audible_lag_s * 1e3);
+        excess[half].push_back(err_ms - e.band_audible_lag_s * 1e3);
+      }
       all.push_back(err_ms);
     }
   }
@@ -186,11 +205,13 @@ int Run(const Options& opt) {
               {"missed_by_material", missed_by},
               {"quiet_windows", quiet_windows},
               {"false_alarms", false_alarms}};
-  for (const auto* group : {&by_file, &by_material, &by_half, &by_snr}) {
+  for (const auto* group : {&by_file, &by_material, &by_half, &by_snr, &bound, &excess}) {
     const char* name = group == &by_file       ? "file"
                        : group == &by_material ? "material"
                        : group == &by_half     ? "half"
-                                               : "snr";
+                       : group == &by_snr      ? "snr"
+                       : group == &bound       ? "bound"
+                                               : "excess";
     for (const auto& [k, v] : *group) out[name][k] = Stats(v);
   }
   if (opt.json_out) {

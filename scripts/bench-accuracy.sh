@@ -80,6 +80,11 @@ if mode == "impacts":
     files = sorted(f["file"] for f in truth["impacts"]["files"])
     half_of = {f: ("even" if i % 2 == 0 else "odd") for i, f in enumerate(files)}
     sound = {(c["id"], e["index"]): e.get("sound_file") for c in truth["clips"] for e in c["events"]}
+    # The hearing bound (truth's band_audible_lag_ms, sessions synthesized since 2026-12-22): how
+    # long after the 2 % truth each sound first stands as loud as its background in the
+    # detector's band; no detector listening there hears it sooner.
+    lag = {(c["id"], e["index"]): e.get("band_audible_lag_ms") for c in truth["clips"] for e in c["events"]}
+    bounds, past = {}, {}
     errs = {}
     for r in csv.DictReader(open(os.path.join(out, "report", "events.csv"))):
         if (r["method"], r["fps"], r["interp"]) != ("fbdepth", "240", "flow") or r["audio_err_ms"] in ("", "nan"):
@@ -88,6 +93,10 @@ if mode == "impacts":
         if f is None:
             continue
         errs.setdefault((half_of[f], r["material"]), []).append(abs(float(r["audio_err_ms"])))
+        b = lag.get((r["sequence"].split(".")[-1], int(r["event"])))
+        if b is not None:
+            bounds.setdefault((half_of[f], r["material"]), []).append(b)
+            past.setdefault((half_of[f], r["material"]), []).append(abs(float(r["audio_err_ms"]) - b))
         errs.setdefault(("file", f), []).append(abs(float(r["audio_err_ms"])))
     def q(v, p):  # numpy's percentile, as avd::Percentile and the report
         return float(numpy.percentile(v, 100 * p))
@@ -97,6 +106,9 @@ if mode == "impacts":
             continue
         check(f"onset median |err| {half} half, {key} (n={len(v)})", q(v, 0.5), 0.3, unit=" ms")
         check(f"onset p90 |err| {half} half, {key} (n={len(v)})", q(v, 0.9), 1.0, unit=" ms")
+        if (half, key) in bounds:
+            b, x = bounds[(half, key)], past[(half, key)]
+            rows.append((f"  hearing bound / |err - bound|, {half} half, {key}", f"{q(b, 0.5):.2f}/{q(b, 0.9):.2f} | {q(x, 0.5):.2f}/{q(x, 0.9):.2f} ms", "median/p90", "info"))
 info = mode == "impacts"  # the modal targets, printed for the recorded sounds as information
 for fps, target in ((240, 0.5), (60, 1.0), (30, 2.0)):
     check(f"contact time median |err| at {fps} fps (flow)", group(fps, "flow")["temporal"]["video_ms"]["median_abs_ms"], target, unit=" ms", info=info)

@@ -209,17 +209,45 @@ constexpr double kBandBackgroundS = 0.06;
 constexpr double kBandPeakS = 0.05;
 constexpr double kBandLeadS = 0.02;
 
+constexpr double kAudibleWindowS = 0.0005;  // the level an onset detector can see (0.5 ms)
+
+struct BandAudibility {
+  double snr_db = std::numeric_limits<double>::quiet_NaN();
+  double audible_lag_s = std::numeric_limits<double>::quiet_NaN();
+};
+
+// The first kAudibleWindowS window from the onset (`at`) on whose RMS reaches `rms`: how long
+// the sound takes to stand as loud as its background in the band, in samples from `at` (-1:
+// never). A modal hit is there in its first window; a recorded knock's lead-in can sit under
+// the noise for milliseconds, and no detector that listens for sound can time what is not yet
+// over the noise (the 2 % onset truth lies 34 dB under the peak).
+int64_t FirstAsLoudAs(const std::vector<double>& own_hp, int64_t at, double rms, int rate) {
+  const auto w = std::max<int64_t>(1, static_cast<int64_t>(std::lround(kAudibleWindowS * rate)));
+  const auto n = static_cast<int64_t>(own_hp.size());
+  const double bar = rms * rms * static_cast<double>(w);
+  double sum = 0;
+  for (int64_t i = at; i < n; ++i) {
+    sum += own_hp[static_cast<size_t>(i)] * own_hp[static_cast<size_t>(i)];
+    if (i - at >= w) sum -= own_hp[static_cast<size_t>(i - w)] * own_hp[static_cast<size_t>(i - w)];
+    if (i - at + 1 >= w && sum >= bar) return i + 1 - w - at;
+  }
+  return -1;
+}
+
 // An event's own sound (`ip`, rendered alone) high-passed at band_hz, its peak over the RMS of
 // the rest of the track (`out` less the event) in the same band before it: how far it stands
 // out of what a detector listening in that band hears (paper §IV-D: the onset is found against
-// the background just before it, which holds other impacts' rings as well as the noise).
-double BandSnrDb(const ImpactParams& ip, const std::vector<float>& out, int rate, double band_hz) {
+// the background just before it, which holds other impacts' rings as well as the noise); and
+// how long after its onset truth it first reaches that RMS (FirstAsLoudAs).
+BandAudibility MeasureInBand(const ImpactParams& ip, const std::vector<float>& out, int rate,
+                             double band_hz) {
+  BandAudibility r;
   const auto n = static_cast<int64_t>(out.size());
   const auto onset = static_cast<int64_t>(std::ceil(ip.t_arrival_s * rate));
   const int64_t b =
       std::max<int64_t>(0, onset - static_cast<int64_t>((kBandBackgroundS + kBandLeadS) * rate));
   const int64_t e = std::min<int64_t>(n, onset + static_cast<int64_t>(kBandPeakS * rate));
-  if (onset <= b || onset >= e) return std::numeric_limits<double>::quiet_NaN();
+  if (onset <= b || onset >= e) return r;
   std::vector<float> own(static_cast<size_t>(e - b), 0.0f);
   AddImpact(ip, rate, static_cast<double>(b) / rate, &own);
   std::vector<float> rest(own.size());
@@ -236,8 +264,11 @@ double BandSnrDb(const ImpactParams& ip, const std::vector<float>& out, int rate
   for (int64_t i = bg_from; i < at; ++i)
     sum += rest_hp[static_cast<size_t>(i)] * rest_hp[static_cast<size_t>(i)];
   const double rms = std::sqrt(sum / static_cast<double>(std::max<int64_t>(1, at - bg_from)));
-  if (peak <= 0) return -120.0;
-  return rms <= 0 ? 120.0 : 20 * std::log10(peak / rms);
+  r.snr_db = peak <= 0 ? -120.0 : rms <= 0 ? 120.0 : 20 * std::log10(peak / rms);
+  const int64_t lag = FirstAsLoudAs(own_hp, at, rms, rate);
+  if (lag >= 0)  // from the truth (t_arrival_s, between samples) to the window's first sample
+    r.audible_lag_s = std::max(0.0, static_cast<double>(b + at + lag) / rate - ip.t_arrival_s);
+  return r;
 }
 }  // namespace
 
@@ -303,8 +334,10 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
   for (size_t i = 0; i < n; ++i) out[i] = static_cast<float>(std::clamp(mix[i], -1.0, 1.0));
   if (options.band_hz > 0) {
     for (size_t k = 0; k < clip->events.size(); ++k) {
-      if (clip->events[k].peak_level > 0)
-        clip->events[k].band_snr_db = BandSnrDb(own[k], out, options.rate_hz, options.band_hz);
+      if (clip->events[k].peak_level <= 0) continue;
+      const BandAudibility a = MeasureInBand(own[k], out, options.rate_hz, options.band_hz);
+      clip->events[k].band_snr_db = a.snr_db;
+      clip->events[k].band_audible_lag_s = a.audible_lag_s;
     }
   }
   return out;

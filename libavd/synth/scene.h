@@ -68,6 +68,10 @@ struct EventTruth {
   // else in the track (noise, wind, earlier impacts still ringing, distractors) in the same band
   // over the 60 ms before it (dB; NaN: not measured). Set at render (ClipAudioOptions::band_hz).
   double band_snr_db = std::numeric_limits<double>::quiet_NaN();
+  // How long after its onset truth its own sound, in the same band, first stands as loud as that
+  // RMS over 0.5 ms (s; NaN: not measured or never): a bound on how early any detector listening
+  // in that band can hear it. 0 for a modal hit; milliseconds for a recorded lead-in at range.
+  double band_audible_lag_s = std::numeric_limits<double>::quiet_NaN();
 };
 
 struct ClipPlan {

@@ -474,6 +474,8 @@ json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipP
     // modes under the 300 Hz high-pass, a bounce under its own earlier ring), where measured.
     const bool band = o.audible_band_hz > 0 && std::isfinite(e.band_snr_db);
     if (band) ev["snr_band_db"] = e.band_snr_db;
+    if (band && std::isfinite(e.band_audible_lag_s))
+      ev["band_audible_lag_ms"] = e.band_audible_lag_s * 1e3;
     ev["audible"] = (band ? e.band_snr_db : snr_db) >= o.audible_snr_db;
     ev["bbox_e"] = co.event_boxes[k].is_null() ? json(nullptr) : co.event_boxes[k];
     events.push_back(ev);

@@ -68,7 +68,7 @@ TEST(Audio, ModalAttackRisesOverTheContactDurations) {
 // band SNR measured at band_hz.
 std::vector<EventTruth> Rendered(const char* material,
                                  const std::vector<std::pair<double, double>>& events,
-                                 double band_hz) {
+                                 double band_hz, double attack_contacts = 0) {
   ClipPlan clip;
   clip.material = &MaterialByName(material);
   clip.object = &Objects().front();
@@ -86,6 +86,7 @@ std::vector<EventTruth> Rendered(const char* material,
   ClipAudioOptions o;
   o.distractors = false;
   o.band_hz = band_hz;
+  o.modal_attack_contacts = attack_contacts;
   RenderClipAudio(&clip, o);
   return clip.events;
 }
@@ -110,6 +111,24 @@ TEST(Audio, AudibilityIsMeasuredInTheDetectorsBandAgainstWhatRingsBeforeIt) {
   };
   EXPECT_GT(gain_db("metal"), gain_db("foam") + 5);
   EXPECT_LT(gain_db("foam"), 2);
+}
+
+// EventTruth::band_audible_lag_s: how long after its truth an event's own sound first stands as
+// loud as its band's background over 0.5 ms. A modal hit is at full strength in its first sample;
+// shaped to rise over its contacts, a soft hit takes longer to clear the noise than a hard one,
+// and no hit longer than its rise (at full strength it is far over the noise).
+TEST(Audio, AudibleLagIsHowLongTheSoundTakesToClearItsBackground) {
+  const double rise_s = 4 * MaterialByName("wood").contact_s;
+  const double instant = Rendered("wood", {{0.3, 3.0}}, 300).front().band_audible_lag_s;
+  const double hard = Rendered("wood", {{0.3, 3.0}}, 300, 4).front().band_audible_lag_s;
+  const EventTruth soft = Rendered("wood", {{0.3, 0.03}}, 300, 4).front();
+  ASSERT_TRUE(std::isfinite(instant) && std::isfinite(hard) &&
+              std::isfinite(soft.band_audible_lag_s));
+  EXPECT_LT(instant, 0.05e-3);
+  EXPECT_GT(soft.band_snr_db, 15);                    // plainly audible (19 dB) ...
+  EXPECT_GT(soft.band_audible_lag_s, hard + 0.3e-3);  // ... but later out of the noise
+  EXPECT_LT(soft.band_audible_lag_s, rise_s);
+  EXPECT_TRUE(std::isnan(Rendered("wood", {{0.3, 3.0}}, 0).front().band_audible_lag_s));
 }
 
 }  // namespace
