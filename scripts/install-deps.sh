@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # Installs every Debian 12 package the FBDepth suite needs to build, test and run.
 # Idempotent: when everything is present it only runs dpkg-query and exits.
+#   scripts/install-deps.sh            the suite
+#   scripts/install-deps.sh --slurm    and a single-node Slurm with munge (tests/slurm/run.sh)
 set -euo pipefail
 
 PACKAGES=(
@@ -24,6 +26,13 @@ PACKAGES=(
   # training export (scripts/avd, train-*.py): PyTorch 1.13 and ONNX 1.12 from Debian
   python3-torch python3-onnx python3-opencv
 )
+if [ "${1:-}" = "--slurm" ]; then
+  # Slurm 22.05 (controller, node daemon, client) and munge, its authentication
+  PACKAGES+=(slurm-wlm slurm-client munge)
+elif [ -n "${1:-}" ]; then
+  echo "install-deps: unknown option '$1' (known: --slurm)" >&2
+  exit 2
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

@@ -34,10 +34,11 @@ fi
 ninja -C "$BUILD" -j"$JOBS"
 cd "$BUILD"
 if [ "$SANITIZE" -eq 0 ]; then
-  ctest --output-on-failure -j"$JOBS"
+  # The Slurm test needs Slurm installed and daemons started: .ci/run runs it (ctest -L slurm).
+  ctest --output-on-failure -j"$JOBS" -LE slurm
 else
   # Python-only checks have nothing for the sanitizers to watch, nor have the kill tests (a
   # SIGKILLed tool reports nothing; what they check is the files left behind): the plain run
   # has both. The kill tests were a quarter of the sanitized suite's time (202 of 807 s).
-  ctest --output-on-failure -j"$JOBS" -LE python-only -E '/kill_'
+  ctest --output-on-failure -j"$JOBS" -LE 'python-only|slurm' -E '/kill_'
 fi

@@ -64,6 +64,14 @@ add_test(NAME fixture_dataset2
 set_tests_properties(fixture_dataset2 PROPERTIES FIXTURES_SETUP dataset2 FIXTURES_REQUIRED "session2;dataset20" TIMEOUT 120)
 add_test(NAME fixture_dataset2_cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${AVD_FIXTURES}/dataset2.cache)
 set_tests_properties(fixture_dataset2_cleanup PROPERTIES FIXTURES_CLEANUP dataset2)
+# The Slurm scale-out (issue 15): a real single-node Slurm started from nothing, the 20-clip
+# session built and augmented in 4 shards + merge, byte-identical to local runs, and a killed
+# shard resubmitted alone. Installs slurm-wlm + munge (scripts/install-deps.sh --slurm), so it
+# runs only when asked: ctest -L slurm (.ci/run); scripts/test.sh leaves it out.
+add_test(NAME slurm
+         COMMAND ${PROJECT_SOURCE_DIR}/tests/slurm/run.sh $<TARGET_FILE_DIR:avd-build> ${AVD_FIXTURE_SESSION}
+                 ${CMAKE_CURRENT_BINARY_DIR}/slurm)
+set_tests_properties(slurm PROPERTIES LABELS slurm FIXTURES_REQUIRED session20 RUN_SERIAL TRUE TIMEOUT 900)
 avd_add_test(bad_input_tests SOURCES cli/bad_inputs_test.cc DEPS avd_dataset
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES} TIMEOUT 180)
 add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-augment avd-eval)

@@ -1,0 +1,31 @@
+#!/usr/bin/env bash
+# The merge job of scripts/slurm/submit.sh: every shard's done-marker present and matching its
+# files (a partial or tampered set is refused, the missing or changed shards named), then
+# `avd-build merge` / `avd-augment merge` of the shards in order into OUT: the bytes of the
+# unsharded run. Also by hand after resubmitting shards:
+#   scripts/slurm/merge.sh build|augment OUT N
+set -euo pipefail
+[ $# -eq 3 ] || { echo "usage: merge.sh build|augment OUT N" >&2; exit 2; }
+CMD=$1 OUT=$2 N=$3
+DIR="$OUT.shards"
+TOOL="${AVD_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/build/bin}/avd-$CMD"
+missing=() changed=() shards=()
+for ((k = 1; k <= N; ++k)); do
+  name=$(printf 'shard-%04d' "$k")
+  shards+=("$DIR/$name")
+  if [ ! -f "$DIR/done/$name.sha256" ]; then
+    missing+=("$k")
+  elif ! (cd "$DIR" && sha256sum --quiet --strict -c "done/$name.sha256") >/dev/null 2>&1; then
+    changed+=("$k")
+  fi
+done
+if [ ${#missing[@]} -gt 0 ] || [ ${#changed[@]} -gt 0 ]; then
+  msg="merge of $N shards into $OUT refused:"
+  [ ${#missing[@]} -eq 0 ] || msg+=" missing shard(s) ${missing[*]};"
+  [ ${#changed[@]} -eq 0 ] || msg+=" shard(s) ${changed[*]} changed since their marker;"
+  only=$(IFS=,; echo "${missing[*]}${missing[*]:+${changed[*]:+,}}${changed[*]}")
+  echo "slurm-merge: $msg resubmit them with scripts/slurm/submit.sh $CMD ... --only $only" >&2
+  exit 1
+fi
+echo "merge: $N shards -> $OUT"
+"$TOOL" merge "${shards[@]}" --out "$OUT"
