@@ -2,10 +2,13 @@
 #include "libavd/lidar/lvx.h"
 
 #include <gtest/gtest.h>
+#include <pcl/search/kdtree.h>
+#include <pcl/segmentation/extract_clusters.h>
 
 #include <cmath>
 #include <cstring>
 #include <fstream>
+#include <random>
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
@@ -244,6 +247,71 @@ TEST(Marker, AFarBoardsFewReturnsStillFormItsCluster) {
   MarkerOptions fixed;
   fixed.cluster_tolerance_per_m = 0;
   EXPECT_THROW(FindMarker(cloud, hint, fixed), Error);
+}
+
+// FindMarker's grid clustering against PCL's EuclideanClusterExtraction (what it replaced, 150
+// to 500 times slower on a near board's 15K returns): on clouds of dense and sparse blobs, chains
+// and scatter, the chosen cluster is the same points, so the same centroid to the last bit.
+TEST(Marker, ClustersAsPclsEuclideanExtraction) {
+  std::mt19937 rng(7);
+  std::normal_distribution<float> n01(0, 1);
+  std::uniform_real_distribution<float> u01(0, 1);
+  for (int trial = 0; trial < 9; ++trial) {
+    auto bright = std::make_shared<Cloud>();
+    auto add = [&](float x, float y, float z) {
+      pcl::PointXYZI p;
+      p.x = x;
+      p.y = y;
+      p.z = z;
+      p.intensity = 240;
+      bright->push_back(p);
+    };
+    const Eigen::Vector3f c(10 + 4 * u01(rng), -1 + 2 * u01(rng), -0.5f);
+    const int dense = trial % 3 == 0 ? 3000 : 800;
+    for (int i = 0; i < dense; ++i)  // a board: 0.5 x 1 m, dense
+      add(c.x() + 0.01f * n01(rng), c.y() + 0.25f * u01(rng), c.z() + 0.5f * u01(rng));
+    for (int i = 0; i < 300; ++i)  // a blob 0.6-1.2 m off, sometimes touching through a chain
+      add(c.x() + 0.3f + 0.1f * n01(rng), c.y() + 0.9f + 0.1f * n01(rng), c.z());
+    for (int i = 0; i < 30; ++i)  // a chain of steps near the tolerance
+      add(c.x() + 0.02f, c.y() + 0.25f + 0.19f * static_cast<float>(i) * u01(rng), c.z() + 0.2f);
+    for (int i = 0; i < 200; ++i)  // scatter
+      add(c.x() + 2 * (u01(rng) - 0.5f), c.y() + 2 * (u01(rng) - 0.5f), c.z() + u01(rng));
+    MarkerOptions o;
+    o.search_radius_m = 5;
+    o.min_reflectivity = 0;
+    o.cluster_tolerance_m = trial % 2 == 0 ? 0.2 : 0.05;
+    o.cluster_tolerance_per_m = 0;
+    o.min_points = 3;
+    const Eigen::Vector3d hint = c.cast<double>() + Eigen::Vector3d(0.1, 0.2, 0.2);
+    const MarkerFit got = FindMarker(*bright, hint, o);
+    // The reference: PCL's clusters, the nearest centroid to the hint, summed in index order.
+    auto tree = std::make_shared<pcl::search::KdTree<pcl::PointXYZI>>();
+    tree->setInputCloud(bright);
+    std::vector<pcl::PointIndices> clusters;
+    pcl::EuclideanClusterExtraction<pcl::PointXYZI> ec;
+    ec.setClusterTolerance(o.cluster_tolerance_m);
+    ec.setMinClusterSize(o.min_points);
+    ec.setSearchMethod(tree);
+    ec.setInputCloud(bright);
+    ec.extract(clusters);
+    ASSERT_FALSE(clusters.empty());
+    double best_d = std::numeric_limits<double>::infinity();
+    Eigen::Vector3d best_c = Eigen::Vector3d::Zero();
+    size_t best_n = 0;
+    for (const pcl::PointIndices& cl : clusters) {
+      Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+      for (int i : cl.indices)
+        sum += bright->points[static_cast<size_t>(i)].getVector3fMap().cast<double>();
+      const Eigen::Vector3d centroid = sum / static_cast<double>(cl.indices.size());
+      if ((centroid - hint).norm() < best_d) {
+        best_d = (centroid - hint).norm();
+        best_c = centroid;
+        best_n = cl.indices.size();
+      }
+    }
+    EXPECT_EQ(got.points, static_cast<int>(best_n)) << "trial " << trial;
+    EXPECT_EQ(got.centroid, best_c) << "trial " << trial;
+  }
 }
 
 }  // namespace
