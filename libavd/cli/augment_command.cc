@@ -2,6 +2,7 @@
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <tuple>
 
 #include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
@@ -150,14 +151,7 @@ int RunAugment(AugmentCommandOptions& o, std::ostream& out) {
   a.dataset = o.dataset;
   a.out = o.out;
   if (!o.shard.empty()) {
-    const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
-    if (n < 1 || k < 1 || k > n || n > 1000000) {
-      throw Error(kComponent,
-                  StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"),
-                  ErrorKind::kUsage);
-    }
-    a.shard_index = static_cast<int>(k);
-    a.shard_count = static_cast<int>(n);
+    std::tie(a.shard_index, a.shard_count) = ParseShard(o.shard, kComponent);
   }
   const augment::AugmentReport r = augment::Augment(a);
   PrintReport(r, o.json, out);

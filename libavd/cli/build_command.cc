@@ -2,6 +2,7 @@
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <tuple>
 
 #include "libavd/cli/parse.h"
 #include "libavd/core/error.h"
@@ -131,18 +132,7 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (!o.cache.empty()) b.cache_dir = o.cache;
   b.use_cache = !o.no_cache;
   if (!o.shard.empty()) {
-    const auto [k, n] = ParseWholePair(o.shard, '/', kComponent, "--shard", "K/N, e.g. 1/4");
-    if (n < 1 || k < 1 || k > n) {
-      throw Error(kComponent,
-                  StrCat("--shard '", o.shard, "': needs 1 <= K <= N (shard K of N, 1-based)"),
-                  ErrorKind::kUsage);
-    }
-    if (n > 1000000)
-      throw Error(kComponent,
-                  StrCat("--shard '", o.shard, "': K and N are shard counts, not that many"),
-                  ErrorKind::kUsage);
-    b.shard_index = static_cast<int>(k);
-    b.shard_count = static_cast<int>(n);
+    std::tie(b.shard_index, b.shard_count) = ParseShard(o.shard, kComponent);
   }
   const dataset::BuildReport r = dataset::Build(b);
   PrintReport(r, o.json, out);

@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <tuple>
 
 #include "libavd/cli/parse.h"
 #include "libavd/core/air.h"
@@ -13,6 +14,7 @@
 #include "libavd/core/output.h"
 #include "libavd/core/paths.h"
 #include "libavd/eval/report.h"
+#include "libavd/eval/run_shard.h"
 #include "libavd/eval/runner.h"
 #include "libavd/eval/score.h"
 #include "libavd/pipeline/sequence.h"
@@ -44,7 +46,9 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       "  avd-eval run --dataset avd --split test --calibration calib.json --fps 30,60,120,240 \\\n"
       "      --interp flow,center,bbox,none --report out/\n"
       "  avd-eval score --dataset avd --split test --predictions mine.jsonl --report out/\n"
-      "  avd-eval clip IMG_0042.MOV --calibration calib.json --temperature-c 12 --json\n");
+      "  avd-eval clip IMG_0042.MOV --calibration calib.json --temperature-c 12 --json\n"
+      "  avd-eval run --dataset avd --calibration calib.json --report part1 --shard 1/2 (and 2/2)\n"
+      "  avd-eval merge part1 part2 --report out/    # the numbers of the unsharded run\n");
   o->calibrate = app.add_subcommand(
       "calibrate", "Learn the device offset t_hw on a split (lidar ranges as truth)");
   o->calibrate->add_option("--dataset", o->dataset, "Dataset folder (avd-build)")->required();
@@ -100,6 +104,14 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
                    "Relevance at which an event model's window holds an event")
       ->default_str("0.5")
       ->check(RealIn(0.01, 0.99));
+  o->run->add_option("--shard", o->shard,
+                     "Run slice K of N (1-based: every N-th sequence from the K-th) into --report "
+                     "as a shard folder, unscored; join with `avd-eval merge`");
+
+  o->merge = app.add_subcommand(
+      "merge", "Join the shard folders of one `run --shard` and score them: the unsharded report");
+  o->merge->add_option("shards", o->merge_shards, "Shard folders")->required();
+  o->merge->add_option("--report", o->report, "Report folder")->required();
 
   o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
@@ -157,10 +169,59 @@ void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro, std::ost
   out << buf << o.out << "\n";
 }
 
-// avd-eval run: the pipeline over a split, scored, the report written whole.
+// Everything a run's report depends on besides its predictions: shards join only when theirs
+// are equal, and their merge scores with it (avd-eval merge).
+json RunJson(const EvalCommandOptions& o, const pipeline::Calibration& cal) {
+  return {{"dataset", o.dataset},
+          {"split", o.split},
+          {"calibration_path", o.calibration},
+          {"calibration", o.calibration.empty() ? json(nullptr) : cal.ToJson()},
+          {"fps", o.fps},
+          {"interps", o.interps},
+          {"event_models", o.event_models},
+          {"depth_models", o.depth_models},
+          {"event_threshold", o.event_threshold},
+          {"sequences", o.sequences},
+          {"bins_m", o.bins_m},
+          {"bracket_slack_frac", o.bracket_slack_frac}};
+}
+
+// A run's predictions scored against its split (RunJson), with its calibration and timing.
+eval::ScoreResult RunReport(const json& run, const std::vector<eval::Prediction>& preds,
+                            const eval::RunTiming& timing) {
+  eval::GroundTruth truth =
+      eval::LoadGroundTruth(run["dataset"].get<std::string>(), run["split"].get<std::string>());
+  const auto only = run["sequences"].get<std::vector<std::string>>();
+  if (!only.empty()) {
+    std::erase_if(truth.sequences, [&](const eval::SequenceTruth& s) {
+      return std::find(only.begin(), only.end(), s.id) == only.end();
+    });
+  }
+  eval::ScoreOptions so;
+  so.bins_m = run["bins_m"].get<std::vector<double>>();
+  so.bracket_slack_frac = run["bracket_slack_frac"].get<double>();
+  eval::ScoreResult res = eval::Score(truth, preds, so);
+  res.report["calibration"] = run["calibration"];
+  res.report["timing"] = {
+      {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
+  if (!timing.models.empty()) {
+    res.report["timing"]["models"] = json::array();
+    for (const eval::ModelTiming& m : timing.models)
+      res.report["timing"]["models"].push_back(m.ToJson());
+  }
+  if (run["calibration"].is_null())
+    res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+  return res;
+}
+
+// avd-eval run: the pipeline over a split, scored, the report written whole; with --shard, a
+// slice of it into a shard folder for `avd-eval merge`.
 void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
-  const OutputTarget target(o.report, eval::ReportOutputKind(), {o.dataset, o.calibration},
-                            "--report");
+  const bool sharded = !o.shard.empty();
+  if (sharded) std::tie(ro.shard_index, ro.shard_count) = ParseShard(o.shard, "avd-eval");
+  const OutputTarget target(o.report,
+                            sharded ? eval::RunShardOutputKind() : eval::ReportOutputKind(),
+                            {o.dataset, o.calibration}, "--report");
   ro.fps = o.fps;
   ro.event_models.assign(o.event_models.begin(), o.event_models.end());
   ro.depth_models.assign(o.depth_models.begin(), o.depth_models.end());
@@ -172,26 +233,27 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
   if (!o.calibration.empty()) cal = LoadCalibration(o.calibration);
   eval::RunTiming timing;
   const std::vector<eval::Prediction> preds = eval::RunOnSplit(ro, cal, &timing);
-  eval::GroundTruth truth = eval::LoadGroundTruth(o.dataset, o.split);
-  if (!o.sequences.empty()) {
-    std::erase_if(truth.sequences, [&](const eval::SequenceTruth& s) {
-      return std::find(o.sequences.begin(), o.sequences.end(), s.id) == o.sequences.end();
-    });
+  if (sharded) {
+    eval::WriteRunShard(target.path(), RunJson(o, cal), ro.shard_index, ro.shard_count, preds,
+                        timing);
+    out << "avd-eval: shard " << o.shard << ": " << timing.sequences << " sequences, "
+        << preds.size() << " predictions -> " << target.path().string() << "\n";
+    return;
   }
-  eval::ScoreResult res = eval::Score(truth, preds, ScoreOpts(o));
-  res.report["calibration"] = o.calibration.empty() ? json(nullptr) : cal.ToJson();
-  res.report["timing"] = {
-      {"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}};
-  if (!timing.models.empty()) {
-    res.report["timing"]["models"] = json::array();
-    for (const eval::ModelTiming& m : timing.models)
-      res.report["timing"]["models"].push_back(m.ToJson());
-  }
-  if (o.calibration.empty())
-    res.report["notes"].push_back("no --calibration: t_hw = 0, ranges carry the device offset");
+  const eval::ScoreResult res = RunReport(RunJson(o, cal), preds, timing);
   // Everything is computed before anything is written, and written as one folder: a run that
   // fails or is killed leaves the previous predictions and report together.
   eval::WriteReport(target.path(), res, &preds, &timing.notes);
+  out << eval::ReportMarkdown(res.report);
+}
+
+// avd-eval merge: the shards of one run joined in the unsharded run's order and scored.
+void Merge(const EvalCommandOptions& o, std::ostream& out) {
+  const std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
+  const OutputTarget target(o.report, eval::ReportOutputKind(), shards, "--report");
+  const eval::MergedRun m = eval::MergeRunShards(shards);
+  const eval::ScoreResult res = RunReport(m.run, m.predictions, m.timing);
+  eval::WriteReport(target.path(), res, &m.predictions, &m.timing.notes);
   out << eval::ReportMarkdown(res.report);
 }
 
@@ -310,6 +372,8 @@ int RunEval(EvalCommandOptions& o, std::ostream& out) {
     Run(o, ro, out);
   } else if (o.score->parsed()) {
     ScorePredictions(o, out);
+  } else if (o.merge->parsed()) {
+    Merge(o, out);
   } else {
     Clip(o, out);
   }

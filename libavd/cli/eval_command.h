@@ -14,6 +14,9 @@ struct EvalCommandOptions {
   CLI::App* run = nullptr;
   CLI::App* score = nullptr;
   CLI::App* clip = nullptr;
+  CLI::App* merge = nullptr;
+  std::vector<std::string> merge_shards;  // merge: the shard folders of one `run --shard`
+  std::string shard;                      // run: "K/N"
   std::string dataset;
   std::string split;
   std::string out;

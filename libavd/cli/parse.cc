@@ -133,6 +133,19 @@ std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep,
   return ParsePair<int64_t>(text, sep, component, flag, form);
 }
 
+std::pair<int, int> ParseShard(const std::string& text, const std::string& component) {
+  const auto [k, n] = ParseWholePair(text, '/', component, "--shard", "K/N, e.g. 1/4");
+  if (n < 1 || k < 1 || k > n) {
+    throw Error(component,
+                StrCat("--shard '", text, "': needs 1 <= K <= N (shard K of N, 1-based)"),
+                ErrorKind::kUsage);
+  }
+  if (n > 1000000)
+    throw Error(component, StrCat("--shard '", text, "': K and N are shard counts, not that many"),
+                ErrorKind::kUsage);
+  return {static_cast<int>(k), static_cast<int>(n)};
+}
+
 std::pair<double, double> ParseRealPair(const std::string& text, char sep,
                                         const std::string& component, const std::string& flag,
                                         const std::string& form) {

@@ -44,6 +44,8 @@ nlohmann::json ReadConfigFile(const std::string& path);
 std::pair<int64_t, int64_t> ParseWholePair(const std::string& text, char sep,
                                            const std::string& component, const std::string& flag,
                                            const std::string& form);
+// --shard K/N: shard K of N, 1-based (1 <= K <= N <= 1e6); anything else is a usage error.
+std::pair<int, int> ParseShard(const std::string& text, const std::string& component);
 std::pair<double, double> ParseRealPair(const std::string& text, char sep,
                                         const std::string& component, const std::string& flag,
                                         const std::string& form);

@@ -28,6 +28,9 @@ void RunOptions::Check() const {
   for (double f : fps)
     CheckOption(std::isfinite(f) && f > 0 && f <= 1000, kComponent, "fps must lie in (0, 1000]");
   CheckOption(jobs >= 0 && jobs <= 1024, kComponent, "jobs must lie in [0, 1024]");
+  CheckOption((shard_count == 0 && shard_index == 0) ||
+                  (shard_count > 0 && shard_index >= 1 && shard_index <= shard_count),
+              kComponent, "shard K of N needs 1 <= K <= N");
   pipeline.Check();
   scan.Check();
 }
@@ -204,6 +207,19 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
       return std::find(o.sequences.begin(), o.sequences.end(), id) == o.sequences.end();
     });
   }
+  std::vector<int> places(ids.size());
+  for (size_t i = 0; i < ids.size(); ++i) places[i] = static_cast<int>(i);
+  if (o.shard_count > 0) {  // every N-th from the K-th, as avd-build and avd-augment shard
+    std::vector<std::string> mine;
+    std::vector<int> mine_places;
+    for (size_t i = static_cast<size_t>(o.shard_index - 1); i < ids.size();
+         i += static_cast<size_t>(o.shard_count)) {
+      mine.push_back(ids[i]);
+      mine_places.push_back(static_cast<int>(i));
+    }
+    ids = std::move(mine);
+    places = std::move(mine_places);
+  }
   std::vector<std::vector<Prediction>> per(ids.size());
   std::vector<std::vector<json>> notes(ids.size());
   std::atomic<int> frames{0};
@@ -237,6 +253,8 @@ std::vector<Prediction> RunOnSplit(const RunOptions& o, const pipeline::Calibrat
     }
     timing->seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     timing->sequences = static_cast<int>(ids.size());
+    timing->sequence_ids = ids;
+    timing->sequence_places = places;
     timing->frames = frames;
     timing->models = models.Timings(o);
   }

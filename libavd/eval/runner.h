@@ -29,6 +29,10 @@ struct RunOptions {
   // Only these sequences of the split (avd-eval run --sequence; empty: all). Unknown ids are a
   // usage error.
   std::vector<std::string> sequences;
+  // Shard K of N (1-based; 0: the whole run): every N-th of those sequences from the K-th
+  // (avd-eval run --shard, joined by avd-eval merge: eval/run_shard.h).
+  int shard_index = 0;
+  int shard_count = 0;
   void Check() const;
 };
 
@@ -52,6 +56,9 @@ struct RunTiming {
   // sequence × fps × method × interp, {"sequence", "fps", "method", "interp", "notes"}, in the
   // split's order (the report's notes.jsonl).
   std::vector<nlohmann::json> notes;
+  // The sequences run, in order, and each one's place among the whole run's (not a shard's).
+  std::vector<std::string> sequence_ids;
+  std::vector<int> sequence_places;
 };
 
 std::vector<Prediction> RunOnSplit(const RunOptions& options,

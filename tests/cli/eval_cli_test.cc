@@ -151,6 +151,64 @@ TEST_F(AvdEval, RunOneSequenceWithItsNotes) {
   EXPECT_NE(r.err.find("nosuch.clip"), std::string::npos) << r.err;
 }
 
+// avd-eval run --shard K/N + avd-eval merge (issue 15): the shards' predictions joined in the
+// unsharded run's order give its report, byte for byte but for the timing; a partial set, a shard
+// of another run and a shard given twice are refused.
+TEST_F(AvdEval, ShardsMergeIntoTheUnshardedReport) {
+  const std::string run = "-q run --dataset " + Quote(dataset.string()) +
+                          " --split train --fps 60,240 --interp flow,none --report ";
+  auto r = RunCommand(Eval(run + Quote((dir / "whole").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::string parts;
+  for (int k = 1; k <= 3; ++k) {
+    const fs::path p = dir / ("part" + std::to_string(k));
+    r = RunCommand(Eval(run + Quote(p.string()) + " --shard " + std::to_string(k) + "/3"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(p / "shard.json")) << p;
+    EXPECT_FALSE(fs::exists(p / "report.json")) << "a shard is not scored";
+    parts += " " + Quote(p.string());
+  }
+  // Given out of order: the merge restores the split's.
+  r = RunCommand(Eval("-q merge " + Quote((dir / "part3").string()) + " " +
+                      Quote((dir / "part1").string()) + " " + Quote((dir / "part2").string()) +
+                      " --report " + Quote((dir / "merged").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  for (const char* f : {"predictions.jsonl", "notes.jsonl", "events.csv", "report.md"}) {
+    EXPECT_EQ(ReadFile(dir / "merged" / f), ReadFile(dir / "whole" / f)) << f;
+  }
+  EXPECT_GT(ReadFile(dir / "whole" / "predictions.jsonl").size(), 100u);
+  json a = json::parse(ReadFile(dir / "whole" / "report.json"));
+  json b = json::parse(ReadFile(dir / "merged" / "report.json"));
+  EXPECT_EQ(a["timing"]["sequences"], b["timing"]["sequences"]);
+  EXPECT_EQ(a["timing"]["frames"], b["timing"]["frames"]);
+  a.erase("timing");
+  b.erase("timing");
+  EXPECT_EQ(a, b);
+
+  r = RunCommand(Eval("-q merge " + Quote((dir / "part1").string()) + " " +
+                      Quote((dir / "part3").string()) + " --report " +
+                      Quote((dir / "partial").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("missing shard(s) 2/3"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "partial"));
+  r = RunCommand(Eval("-q merge " + Quote((dir / "part1").string()) + parts + " --report " +
+                      Quote((dir / "twice").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("given twice"), std::string::npos) << r.err;
+  r = RunCommand(Eval("-q run --dataset " + Quote(dataset.string()) +
+                      " --split train --fps 240 --report " + Quote((dir / "other").string()) +
+                      " --shard 2/3"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = RunCommand(Eval("-q merge " + Quote((dir / "part1").string()) + " " +
+                      Quote((dir / "other").string()) + " " + Quote((dir / "part3").string()) +
+                      " --report " + Quote((dir / "mixed").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("another run"), std::string::npos) << r.err;
+  r = RunCommand(Eval(run + Quote((dir / "bad").string()) + " --shard 4/3"));
+  EXPECT_EQ(r.exit_code, 2);
+  EXPECT_NE(r.err.find("--shard '4/3'"), std::string::npos) << r.err;
+}
+
 TEST_F(AvdEval, ClipPrintsItsEvents) {
   const fs::path session = test::FixturePath("session20");
   // The first clip of the session: with its true device offset and temperature, its first drop

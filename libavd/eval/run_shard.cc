@@ -1,0 +1,143 @@
+#include "libavd/eval/run_shard.h"
+
+#include <algorithm>
+#include <map>
+#include <set>
+#include <sstream>
+#include <string>
+
+#include "libavd/core/error.h"
+#include "libavd/core/hash.h"
+#include "libavd/core/json.h"
+#include "libavd/core/paths.h"
+
+namespace avd::eval {
+namespace {
+constexpr const char* kComponent = "eval.shard";
+namespace fs = std::filesystem;
+using nlohmann::json;
+}  // namespace
+
+const OutputKind& RunShardOutputKind() {
+  static const OutputKind k{"avd-eval", "shard", "shard.json", "avd-eval-shard", ""};
+  return k;
+}
+
+void WriteRunShard(const fs::path& dir_in, const json& run, int k, int n,
+                   const std::vector<Prediction>& predictions, const RunTiming& timing) {
+  const fs::path dir = NormalizeOutputPath(dir_in, "--report");
+  CheckReplaceable(dir, RunShardOutputKind(), "--report");
+  json sequences = json::array();
+  for (size_t i = 0; i < timing.sequence_ids.size(); ++i)
+    sequences.push_back({{"id", timing.sequence_ids[i]}, {"place", timing.sequence_places[i]}});
+  const json shard = {{"format", "avd-eval-shard"},
+                      {"version", 1},
+                      {"key", Sha256Hex(run.dump())},
+                      {"shard", {k, n}},
+                      {"run", run},
+                      {"sequences", sequences},
+                      {"timing",
+                       {{"seconds", timing.seconds},
+                        {"sequences", timing.sequences},
+                        {"frames", timing.frames}}}};
+  RemoveStaleStages(dir);
+  const fs::path stage = StagingPath(dir);
+  std::error_code ec;
+  fs::remove_all(stage, ec);
+  fs::create_directories(stage);
+  try {
+    WritePredictions(stage / "predictions.jsonl", predictions);
+    std::string lines;
+    for (const json& j : timing.notes) lines += j.dump() + "\n";
+    WriteFileAtomic(stage / "notes.jsonl", lines);
+    WriteFileAtomic(stage / "shard.json", shard.dump(2) + "\n");  // the marker, last
+    SwapDirectoryInto(stage, dir);
+  } catch (...) {
+    fs::remove_all(stage, ec);
+    throw;
+  }
+}
+
+namespace {
+// The shard.json of each folder, checked to be one whole run; the missing shards named.
+std::vector<json> ReadRunShards(const std::vector<fs::path>& shards) {
+  if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
+  std::vector<json> docs;
+  std::set<int> seen;
+  int count = 0;
+  std::string key;
+  for (const fs::path& dir : shards) {
+    const fs::path sj = dir / "shard.json";
+    std::error_code ec;
+    if (!fs::exists(sj, ec))
+      throw Error(kComponent, StrCat(dir.string(), ": not an avd-eval shard (no shard.json)"));
+    json s = avd::json::ParseFile(sj);
+    if (s.value("format", "") != "avd-eval-shard" || s.value("version", 0) != 1)
+      throw Error(kComponent,
+                  StrCat(sj.string(), ": not a shard of this avd-eval (avd-eval-shard version 1)"));
+    const int k = s["shard"][0], n = s["shard"][1];
+    if (key.empty()) {
+      key = s["key"];
+      count = n;
+    } else if (s["key"] != key || n != count) {
+      throw Error(kComponent, StrCat(sj.string(),
+                                     ": belongs to another run (other dataset, split, "
+                                     "calibration, rates, options or shard count)"));
+    }
+    if (!seen.insert(k).second)
+      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
+    s["dir"] = dir.string();
+    docs.push_back(std::move(s));
+  }
+  std::string missing;
+  for (int k = 1; k <= count; ++k) {
+    if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
+  }
+  if (!missing.empty()) throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
+  return docs;
+}
+}  // namespace
+
+MergedRun MergeRunShards(const std::vector<fs::path>& shards) {
+  const std::vector<json> docs = ReadRunShards(shards);
+  MergedRun m;
+  m.run = docs.front()["run"];
+  // Each sequence's predictions and notes, by its place in the whole run.
+  std::map<int, std::pair<std::vector<Prediction>, std::vector<json>>> by_place;
+  for (const json& d : docs) {
+    const fs::path dir = d["dir"].get<std::string>();
+    std::map<std::string, int> place;
+    for (const json& s : d["sequences"]) {
+      place[s["id"].get<std::string>()] = s["place"].get<int>();
+      by_place[s["place"].get<int>()];  // a sequence with nothing found is still a place
+    }
+    auto place_of = [&](const std::string& id, const fs::path& file) {
+      const auto it = place.find(id);
+      if (it == place.end())
+        throw Error(kComponent, StrCat(file.string(), ": sequence ", id,
+                                       " is not one of the shard's (shard.json)"));
+      return it->second;
+    };
+    for (Prediction& p : ReadPredictions(dir / "predictions.jsonl")) {
+      const int at = place_of(p.sequence, dir / "predictions.jsonl");
+      by_place[at].first.push_back(std::move(p));
+    }
+    std::istringstream notes(ReadFile(dir / "notes.jsonl"));
+    for (std::string line; std::getline(notes, line);) {
+      if (line.empty()) continue;
+      json j = avd::json::Parse(line, (dir / "notes.jsonl").string());
+      const int at = place_of(j.value("sequence", ""), dir / "notes.jsonl");
+      by_place[at].second.push_back(std::move(j));
+    }
+    m.timing.seconds += d["timing"]["seconds"].get<double>();
+    m.timing.sequences += d["timing"]["sequences"].get<int>();
+    m.timing.frames += d["timing"]["frames"].get<int>();
+  }
+  for (auto& [at, pn] : by_place) {
+    for (Prediction& p : pn.first) m.predictions.push_back(std::move(p));
+    for (json& j : pn.second) m.timing.notes.push_back(std::move(j));
+  }
+  return m;
+}
+
+}  // namespace avd::eval
