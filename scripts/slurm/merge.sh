@@ -1,11 +1,11 @@
 #!/usr/bin/env bash
 # The merge job of scripts/slurm/submit.sh: every shard's done-marker present and matching its
 # files (a partial or tampered set is refused, the missing or changed shards named), then
-# `avd-build merge` / `avd-augment merge` of the shards in order into OUT: the bytes of the
-# unsharded run. Also by hand after resubmitting shards:
-#   scripts/slurm/merge.sh build|augment OUT N
+# `avd-build merge` / `avd-augment merge` / `avd-eval merge` of the shards in order into OUT: the
+# bytes of the unsharded run (a report: its numbers). Also by hand after resubmitting shards:
+#   scripts/slurm/merge.sh build|augment|eval OUT N
 set -euo pipefail
-[ $# -eq 3 ] || { echo "usage: merge.sh build|augment OUT N" >&2; exit 2; }
+[ $# -eq 3 ] || { echo "usage: merge.sh build|augment|eval OUT N" >&2; exit 2; }
 CMD=$1 OUT=$2 N=$3
 DIR="$OUT.shards"
 TOOL="${AVD_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/build/bin}/avd-$CMD"
@@ -28,4 +28,14 @@ if [ ${#missing[@]} -gt 0 ] || [ ${#changed[@]} -gt 0 ]; then
   exit 1
 fi
 echo "merge: $N shards -> $OUT"
-"$TOOL" merge "${shards[@]}" --out "$OUT"
+OUT_FLAG=--out
+[ "$CMD" = eval ] && OUT_FLAG=--report
+rc=0
+"$TOOL" merge "${shards[@]}" "$OUT_FLAG" "$OUT" || rc=$?
+if [ "$rc" -ne 0 ]; then
+  # The tool names a damaged entry's shard; its marker (which hashes the shard's shard.json, not
+  # the entries the tool checks) must go for the resubmitted task to run again.
+  echo "slurm-merge: the merge failed (exit $rc); for a shard it names as damaged, remove" \
+    "$DIR/done/shard-K.sha256 and resubmit it with --only K" >&2
+  exit "$rc"
+fi

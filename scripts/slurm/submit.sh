@@ -6,10 +6,13 @@
 #       [--throttle 8] [--partition P] [--cpus-per-task C] [--time T] [--wait] [--only 3,7] \
 #       [any other avd-build option]
 #   scripts/slurm/submit.sh augment --dataset D --out AUG --count 10000 --shards 32 [...]
+#   scripts/slurm/submit.sh eval --dataset D --split test --calibration C --report OUT \
+#       --shards 32 [...]                       (avd-eval run --shard, then avd-eval merge)
 #
 # Prints the array's and the merge's job ids ("array 123" / "merge 124"; --parsable: "123 124").
 # Shard K (1-based, K = SLURM_ARRAY_TASK_ID + 1) goes to OUT.shards/shard-K, its done-marker to
-# OUT.shards/done/shard-K.sha256 (the sha256 of every file it wrote); a task whose marker holds
+# OUT.shards/done/shard-K.sha256 (the sha256 of every file it wrote, its entries through its
+# shard.json, which records theirs and whose merge checks them); a task whose marker holds
 # is not run again, so a failed or pre-empted shard is resubmitted alone (--only K) with a new
 # merge. The merge (scripts/slurm/merge.sh) checks every marker and refuses a partial set, naming
 # the missing shards. OUT.shards/plan.txt pins the run (command, N, options): resubmitting with
@@ -31,16 +34,16 @@ die() { echo "slurm-submit: $*" >&2; exit "${2:-1}"; }
 CMD=$1
 shift
 case "$CMD" in
-  build | augment) ;;
+  build | augment | eval) ;;
   -h | --help) usage ;;
-  *) die "unknown command '$CMD' (build, augment)" 2 ;;
+  *) die "unknown command '$CMD' (build, augment, eval)" 2 ;;
 esac
 
 OUT="" SHARDS="" THROTTLE="" PARTITION="" CPUS=1 TIME="" WAIT=0 ONLY="" PARSABLE=0
 TOOL_ARGS=()
 while [ $# -gt 0 ]; do
   case "$1" in
-    --out) OUT=$2; shift 2 ;;
+    --out | --report) OUT=$2; shift 2 ;;
     --shards) SHARDS=$2; shift 2 ;;
     --throttle) THROTTLE=$2; shift 2 ;;
     --partition) PARTITION=$2; shift 2 ;;
@@ -52,12 +55,12 @@ while [ $# -gt 0 ]; do
     --shard | --jobs) die "$1 is set per task by submit.sh (--shards N, --cpus-per-task C)" 2 ;;
     -h | --help) usage ;;
     # Paths the tools read: made absolute, so the tasks find them from any working folder.
-    --session | --dataset | --config | --cache)
+    --session | --dataset | --config | --cache | --calibration | --event-model | --depth-model)
       TOOL_ARGS+=("$1" "$(realpath -m "$2")"); shift 2 ;;
     *) TOOL_ARGS+=("$1"); shift ;;
   esac
 done
-[ -n "$OUT" ] || die "--out is required" 2
+[ -n "$OUT" ] || die "--out (or --report) is required" 2
 [[ "$SHARDS" =~ ^[1-9][0-9]*$ ]] || die "--shards N: a count >= 1 (got '${SHARDS}')" 2
 [ -z "$THROTTLE" ] || [[ "$THROTTLE" =~ ^[1-9][0-9]*$ ]] || die "--throttle T: a count >= 1" 2
 [[ "$CPUS" =~ ^[1-9][0-9]*$ ]] || die "--cpus-per-task C: a count >= 1" 2
@@ -118,7 +121,7 @@ while :; do
     *) break ;;
   esac
   [ -n "$state" ] || break
-  sleep 1
+  sleep 0.2
 done
 if [ "$state" = COMPLETED ]; then
   [ "$PARSABLE" -eq 1 ] || echo "merge $merge_id completed -> $OUT"

@@ -5,7 +5,9 @@
 #   2. the kill test: a shard killed while it runs (scancel), the merge cancelled with it, the
 #      merge by hand refusing the partial set and naming the shard, the shard resubmitted alone
 #      (--only) completing the set: the same bytes again; a whole resubmission runs nothing anew;
-#   3. a 4-shard avd-augment + merge of that dataset, byte-identical to a local run.
+#   3. a 4-shard avd-augment + merge of that dataset, byte-identical to a local run;
+#   4. a 4-shard avd-eval run + merge of its train split: the local run's predictions, notes,
+#      events and report (all but the report's timing).
 # The daemons it started are stopped by pid at the end, pass or fail.
 #   tests/slurm/run.sh BIN_DIR SESSION WORK_DIR
 set -euo pipefail
@@ -93,4 +95,19 @@ echo "== 3. avd-augment: four Slurm shards + merge"
 "$SUBMIT" augment --dataset "$WORK/local" --out "$WORK/aug" --count 12 --seed 3 --shards 4 \
   --throttle 2 --wait -q || fail "the sharded augment did not complete"
 same_bytes "$WORK/aug-local" "$WORK/aug"
-echo "PASS: Slurm build, kill and resubmit, augment"
+echo "== 4. avd-eval run: four Slurm shards + merge"
+"$AVD_BIN/avd-eval" -q run --dataset "$WORK/local" --split train --fps 60,240 --jobs 2 \
+  --report "$WORK/eval-local" >/dev/null
+"$SUBMIT" eval --dataset "$WORK/local" --split train --fps 60,240 --report "$WORK/eval" \
+  --shards 4 --throttle 2 --wait -q || fail "the sharded avd-eval run did not complete"
+for f in predictions.jsonl notes.jsonl events.csv report.md; do
+  cmp -s "$WORK/eval-local/$f" "$WORK/eval/$f" || fail "eval: $f differs from the local run's"
+done
+/usr/bin/python3 - "$WORK/eval-local/report.json" "$WORK/eval/report.json" <<'PY' || fail "eval: report.json differs beyond its timing"
+import json, sys
+a, b = (json.load(open(p)) for p in sys.argv[1:])
+a.pop("timing"); b.pop("timing")
+sys.exit(0 if a == b else 1)
+PY
+echo "ok: the sharded avd-eval run gives the local run's predictions and report"
+echo "PASS: Slurm build, kill and resubmit, augment, eval"
