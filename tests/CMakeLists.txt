@@ -85,7 +85,7 @@ avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval avd-augment)
 
-avd_add_test(core_tests SOURCES core/air_test.cc core/assignment_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/stats_test.cc
+avd_add_test(core_tests SOURCES core/air_test.cc core/assignment_test.cc core/error_test.cc core/json_test.cc core/options_test.cc core/paths_test.cc core/progress_test.cc core/parallel_test.cc core/rle_test.cc core/shards_test.cc core/stats_test.cc
              DEPS avd_core)
 avd_add_test(media_tests SOURCES media/roundtrip_test.cc media/reader_test.cc media/probe_test.cc
              media/sound_file_test.cc

@@ -5,7 +5,6 @@
 #include <functional>
 #include <mutex>
 #include <opencv2/imgproc.hpp>
-#include <set>
 
 #include "libavd/augment/paste.h"
 #include "libavd/augment/plan.h"
@@ -16,6 +15,7 @@
 #include "libavd/core/parallel.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
+#include "libavd/core/shards.h"
 #include "libavd/core/version.h"
 #include "libavd/dataset/assembler.h"
 #include "libavd/dataset/delta.h"
@@ -481,51 +481,14 @@ AugmentReport Augment(const AugmentOptions& o) {
   return rep;
 }
 
-namespace {
-// The shard.json files of a merge, checked to be one whole run; the missing ones named.
-std::vector<json> ReadShards(const std::vector<fs::path>& shards) {
-  std::vector<json> docs;
-  std::set<int> seen;
-  int count = 0;
-  std::string key;
-  for (const fs::path& dir : shards) {
-    const fs::path sj = dir / "shard.json";
-    std::error_code ec;
-    if (!fs::exists(sj, ec))
-      throw Error(kComponent, StrCat(dir.string(), ": not an avd-augment shard (no shard.json)"));
-    json s = avd::json::ParseFile(sj);
-    if (s.value("format", "") != "avd-augment-shard" || s.value("version", 0) != 1)
-      throw Error(kComponent, StrCat(sj.string(),
-                                     ": not a shard of this avd-augment "
-                                     "(format avd-augment-shard version 1)"));
-    const int k = s["shard"][0], n = s["shard"][1];
-    if (key.empty()) {
-      key = s["key"];
-      count = n;
-    } else if (s["key"] != key || n != count) {
-      throw Error(kComponent, StrCat(sj.string(),
-                                     ": belongs to another run (other source, "
-                                     "config, seed, count or shard count)"));
-    }
-    if (!seen.insert(k).second)
-      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
-    s["dir"] = dir.string();
-    docs.push_back(std::move(s));
-  }
-  std::string missing;
-  for (int k = 1; k <= count; ++k) {
-    if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
-  }
-  if (!missing.empty()) throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
-  return docs;
-}
-}  // namespace
-
 AugmentReport MergeAugmentShards(const std::vector<fs::path>& shards, const fs::path& out_in,
                                  bool progress) {
   const auto t0 = std::chrono::steady_clock::now();
   if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
-  const std::vector<json> docs = ReadShards(shards);
+  const std::vector<json> docs = ReadShardSet(
+      shards,
+      {"avd-augment", "avd-augment-shard", 1, "key", "other source, config, seed, count", ""},
+      kComponent);
   const json& run = docs.front()["run"];
   std::vector<fs::path> inputs = shards;
   inputs.emplace_back(run["source_dir"].get<std::string>());

@@ -19,7 +19,7 @@ endif()
 configure_file(version.cc.in ${CMAKE_CURRENT_BINARY_DIR}/version.cc @ONLY)
 
 avd_add_library(core
-  SOURCES assignment.cc error.cc filters.cc hash.cc json.cc log.cc options.cc output.cc parallel.cc paths.cc progress.cc
+  SOURCES assignment.cc error.cc filters.cc hash.cc json.cc log.cc options.cc output.cc parallel.cc paths.cc progress.cc shards.cc
           stats.cc
           ${CMAKE_CURRENT_BINARY_DIR}/version.cc ${AVD_SCHEMAS_CC}
   PUBLIC_DEPS nlohmann_json::nlohmann_json Threads::Threads

@@ -7,7 +7,6 @@
 #include <map>
 #include <memory>
 #include <opencv2/imgproc.hpp>
-#include <set>
 #include <thread>
 
 #include "libavd/core/air.h"
@@ -19,6 +18,7 @@
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
 #include "libavd/core/rle.h"
+#include "libavd/core/shards.h"
 #include "libavd/core/stats.h"
 #include "libavd/core/version.h"
 #include "libavd/dataset/assembler.h"
@@ -348,49 +348,19 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
   if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
   const OutputTarget target(out_in, DatasetOutputKind(), shards);
   Assembly a;
-  std::set<int> seen;
-  int count = 0;
   std::vector<std::pair<json, const json*>> seqs;  // meta, its shard.json
-  std::vector<json> docs;
-  docs.reserve(shards.size());
+  const std::vector<json> docs = ReadShardSet(
+      shards,
+      {"avd-build", "avd-build-shard", 2, "plan_key", "other sessions, config", "; build it again"},
+      kComponent);
+  a.plan_key = docs.front()["plan_key"];
+  a.config = docs.front()["config"];
+  a.sessions = docs.front()["sessions"];
   json rejected = json::array();
   std::map<std::string, json> sources;
-  std::map<std::string, fs::path> shard_dirs;
-  for (const fs::path& dir : shards) {
-    const fs::path sj = dir / "shard.json";
-    std::error_code ec;
-    if (!fs::exists(sj, ec))
-      throw Error(kComponent, StrCat(dir.string(), ": not a shard folder (no shard.json)"));
-    docs.push_back(avd::json::ParseFile(sj));
-    const json& s = docs.back();
-    if (s.value("format", "") != "avd-build-shard" || s.value("version", 0) != 2) {
-      throw Error(kComponent, StrCat(sj.string(),
-                                     ": not a shard of this avd-build (format avd-build-shard "
-                                     "version 2); build it again"));
-    }
-    const int k = s["shard"][0], n = s["shard"][1];
-    if (a.plan_key.empty()) {
-      a.plan_key = s["plan_key"];
-      a.config = s["config"];
-      a.sessions = s["sessions"];
-      count = n;
-    } else if (s["plan_key"] != a.plan_key || n != count) {
-      throw Error(kComponent,
-                  StrCat(sj.string(),
-                         ": belongs to a different build (other sessions, config or shard count)"));
-    }
-    if (!seen.insert(k).second)
-      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
+  for (const json& s : docs) {
     for (const json& r : s["rejected"]) rejected.push_back(r);
     for (const json& src : s["sources"]) sources[src["path"].get<std::string>()] = src;
-    shard_dirs[s["shard"].dump()] = dir;
-  }
-  if (static_cast<int>(seen.size()) != count) {
-    std::string missing;
-    for (int k = 1; k <= count; ++k) {
-      if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
-    }
-    throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
   }
   for (const json& s : docs) {
     for (const json& m : s["sequences"]) seqs.emplace_back(m, &s);
@@ -421,7 +391,7 @@ BuildReport MergeShards(const std::vector<fs::path>& shards, const fs::path& out
                            static_cast<int64_t>(kept.size()), progress);
   for (const auto& [m, shard] : kept) {
     const fs::path entry =
-        shard_dirs.at((*shard)["shard"].dump()) / "entries" / m["entry"].get<std::string>();
+        fs::path((*shard)["dir"].get<std::string>()) / "entries" / m["entry"].get<std::string>();
     CheckShardEntry(entry, m, *shard);
     assembler.Add(m, entry);
   }

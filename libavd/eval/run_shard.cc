@@ -2,7 +2,6 @@
 
 #include <algorithm>
 #include <map>
-#include <set>
 #include <sstream>
 #include <string>
 
@@ -10,6 +9,7 @@
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
+#include "libavd/core/shards.h"
 
 namespace avd::eval {
 namespace {
@@ -30,16 +30,15 @@ void WriteRunShard(const fs::path& dir_in, const json& run, int k, int n,
   json sequences = json::array();
   for (size_t i = 0; i < timing.sequence_ids.size(); ++i)
     sequences.push_back({{"id", timing.sequence_ids[i]}, {"place", timing.sequence_places[i]}});
-  const json shard = {{"format", "avd-eval-shard"},
-                      {"version", 1},
-                      {"key", Sha256Hex(run.dump())},
-                      {"shard", {k, n}},
-                      {"run", run},
-                      {"sequences", sequences},
-                      {"timing",
-                       {{"seconds", timing.seconds},
-                        {"sequences", timing.sequences},
-                        {"frames", timing.frames}}}};
+  const json shard = {
+      {"format", "avd-eval-shard"},
+      {"version", 1},
+      {"key", Sha256Hex(run.dump())},
+      {"shard", {k, n}},
+      {"run", run},
+      {"sequences", sequences},
+      {"timing",
+       {{"seconds", timing.seconds}, {"sequences", timing.sequences}, {"frames", timing.frames}}}};
   RemoveStaleStages(dir);
   const fs::path stage = StagingPath(dir);
   std::error_code ec;
@@ -58,48 +57,12 @@ void WriteRunShard(const fs::path& dir_in, const json& run, int k, int n,
   }
 }
 
-namespace {
-// The shard.json of each folder, checked to be one whole run; the missing shards named.
-std::vector<json> ReadRunShards(const std::vector<fs::path>& shards) {
-  if (shards.empty()) throw Error(kComponent, "merge: no shard folders given", ErrorKind::kUsage);
-  std::vector<json> docs;
-  std::set<int> seen;
-  int count = 0;
-  std::string key;
-  for (const fs::path& dir : shards) {
-    const fs::path sj = dir / "shard.json";
-    std::error_code ec;
-    if (!fs::exists(sj, ec))
-      throw Error(kComponent, StrCat(dir.string(), ": not an avd-eval shard (no shard.json)"));
-    json s = avd::json::ParseFile(sj);
-    if (s.value("format", "") != "avd-eval-shard" || s.value("version", 0) != 1)
-      throw Error(kComponent,
-                  StrCat(sj.string(), ": not a shard of this avd-eval (avd-eval-shard version 1)"));
-    const int k = s["shard"][0], n = s["shard"][1];
-    if (key.empty()) {
-      key = s["key"];
-      count = n;
-    } else if (s["key"] != key || n != count) {
-      throw Error(kComponent, StrCat(sj.string(),
-                                     ": belongs to another run (other dataset, split, "
-                                     "calibration, rates, options or shard count)"));
-    }
-    if (!seen.insert(k).second)
-      throw Error(kComponent, StrCat(sj.string(), ": shard ", k, "/", n, " is given twice"));
-    s["dir"] = dir.string();
-    docs.push_back(std::move(s));
-  }
-  std::string missing;
-  for (int k = 1; k <= count; ++k) {
-    if (!seen.count(k)) missing += StrCat(missing.empty() ? "" : ", ", k, "/", count);
-  }
-  if (!missing.empty()) throw Error(kComponent, StrCat("merge: missing shard(s) ", missing));
-  return docs;
-}
-}  // namespace
-
 MergedRun MergeRunShards(const std::vector<fs::path>& shards) {
-  const std::vector<json> docs = ReadRunShards(shards);
+  const std::vector<json> docs =
+      ReadShardSet(shards,
+                   {"avd-eval", "avd-eval-shard", 1, "key",
+                    "other dataset, split, calibration, rates, options", ""},
+                   kComponent);
   MergedRun m;
   m.run = docs.front()["run"];
   // Each sequence's predictions and notes, by its place in the whole run.

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Submits a sharded avd-build or avd-augment run to Slurm (issue 15; docs/scale.md): the N shards
+# Submits a sharded avd-build, avd-augment or avd-eval run to Slurm (issue 15; docs/scale.md): the N shards
 # as one job array, the merge as a job that runs only when every shard succeeded.
 #
 #   scripts/slurm/submit.sh build   --session S [--session S2 ...] --out DATASET --shards 32 \
@@ -25,7 +25,7 @@ HERE=$(cd "$(dirname "$0")" && pwd)
 ROOT=$(cd "$HERE/../.." && pwd)
 
 usage() {
-  sed -n '2,21p' "$0" | sed 's/^# \{0,1\}//' >&2
+  sed -n '2,/^set -euo/p' "$0" | grep '^#' | sed 's/^# \{0,1\}//' >&2
   exit 2
 }
 die() { echo "slurm-submit: $*" >&2; exit "${2:-1}"; }
