@@ -1,16 +1,20 @@
 #include "libavd/augment/pairs.h"
 
 #include <algorithm>
+#include <array>
 #include <chrono>
 #include <cmath>
 #include <cstring>
+#include <functional>
 #include <map>
+#include <tuple>
 
 #include "libavd/core/error.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
 #include "libavd/core/progress.h"
+#include "libavd/core/shards.h"
 #include "libavd/core/splitmix.h"
 #include "libavd/core/version.h"
 #include "libavd/dataset/h5.h"
@@ -251,6 +255,9 @@ void PairsOptions::Check() const {
   if (frame_step < 1 || frame_step > 1000)
     usage(StrCat("--frame-step must lie in [1, 1000], not ", frame_step));
   if (window_samples < 0) usage("window_samples must be 0 (66.7 ms) or more");
+  if (shard_count < 0 || shard_index < 0 || (shard_count > 0 && shard_index > shard_count) ||
+      (shard_count > 0) != (shard_index > 0))
+    usage(StrCat("--shard ", shard_index, "/", shard_count, ": needs 1 <= K <= N"));
   if (!(guard_s >= 0 && impact_s > 0 && ring_s >= impact_s && near_s > 0))
     usage("pairs: guard_s >= 0, impact_s > 0, ring_s >= impact_s and near_s > 0");
 }
@@ -261,7 +268,11 @@ const OutputKind& PairsOutputKind() {
 }
 
 json PairsReport::ToJson() const {
-  return {{"out", out.string()}, {"pairs", pairs}, {"counts", counts}, {"seconds", seconds}};
+  return {{"out", out.string()},
+          {"pairs", pairs},
+          {"counts", counts},
+          {"seconds", seconds},
+          {"shard", shard}};
 }
 
 namespace {
@@ -326,105 +337,297 @@ void Materialize(const fs::path& dataset_dir, const std::vector<PairRow>& rows, 
 }
 }  // namespace
 
-PairsReport MakePairs(const PairsOptions& o) {
-  const auto t0 = std::chrono::steady_clock::now();
-  o.Check();
-  const OutputTarget target(o.out, PairsOutputKind(), {o.dataset});
-  const fs::path& out = target.path();
-  const fs::path dir = fs::absolute(o.dataset).lexically_normal();
-  CheckRegularFile(dir / "dataset.json", kComponent);
+namespace {
+// The rows of the run's sequences (a shard's: every N-th sequence over the splits, in order), the
+// window they share, and, per sequence cut, its place in the run and its row count.
+struct Cut {
   std::vector<PairRow> rows;
-  PairsReport rep;
-  json materials = json::object();
   int64_t window = 0;
-  int skipped = 0;
+  json sequences = json::array();  // {"place", "rows"}, in the run's order
+};
+
+Cut CutPairs(const PairsOptions& o, const fs::path& dir) {
+  Cut cut;
+  int place = 0;
   for (const char* split : {"train", "val", "test"}) {
     const dataset::SplitReader rd(dir, split);
-    const std::vector<SeqInfo> seqs = LoadInfos(rd);
-    if (seqs.empty()) continue;  // an empty split (a 50/0/50 dataset's val)
+    const std::vector<SeqInfo> seqs = LoadInfos(rd);  // every sequence: easy pairs borrow audio
+    if (seqs.empty()) continue;                       // an empty split (a 50/0/50 dataset's val)
     for (const SeqInfo& q : seqs) {
       if (q.rate <= 0) continue;
       const int64_t w = o.window_samples > 0 ? o.window_samples : q.rate / 15;  // 66.7 ms
-      if (window == 0) window = w;
-      if (w != window)
+      if (cut.window == 0) cut.window = w;
+      if (w != cut.window)
         throw Error(kComponent, StrCat(q.id, ": audio at ", q.rate,
                                        " Hz; pairs need one rate over the dataset"));
     }
-    if (window == 0) continue;
+    if (cut.window == 0) continue;
+    const int rate = seqs.front().rate;
     const Ctx c{o,
-                window,
-                std::llround(o.guard_s * seqs.front().rate),
-                std::llround(o.impact_s * seqs.front().rate),
-                std::llround(o.ring_s * seqs.front().rate),
-                std::llround(o.near_s * seqs.front().rate)};
-    for (size_t i = 0; i < seqs.size(); ++i) {
-      const size_t before = rows.size();
-      SequencePairs(c, split, seqs, i, SeedOf(o.seed, split, i), &rows);
-      if (rows.size() == before) ++skipped;
+                cut.window,
+                std::llround(o.guard_s * rate),
+                std::llround(o.impact_s * rate),
+                std::llround(o.ring_s * rate),
+                std::llround(o.near_s * rate)};
+    for (size_t i = 0; i < seqs.size(); ++i, ++place) {
+      if (o.shard_count > 0 && place % o.shard_count != o.shard_index - 1) continue;
+      const size_t before = cut.rows.size();
+      SequencePairs(c, split, seqs, i, SeedOf(o.seed, split, i), &cut.rows);
+      cut.sequences.push_back({{"place", place}, {"rows", cut.rows.size() - before}});
     }
   }
+  return cut;
+}
+
+// pairs.json's "options": everything the rows depend on.
+json OptionsJson(const PairsOptions& o, int64_t window) {
+  return {{"per_sequence", o.per_sequence},
+          {"neg_ratio", o.neg_ratio},
+          {"hard_share", o.hard_share},
+          {"frames", o.frames},
+          {"frame_step", o.frame_step},
+          {"window_samples", window},
+          {"impact_s", o.impact_s},
+          {"guard_s", o.guard_s},
+          {"ring_s", o.ring_s},
+          {"near_s", o.near_s},
+          {"seed", o.seed},
+          {"materialize", o.materialize}};
+}
+
+// Stages `out`, writes pairs.h5 (the table, then what `materialize` adds) and the marker, and
+// swaps it in: a failure leaves the previous output as it was, and no stage.
+void WritePairsFolder(const fs::path& out, const std::vector<PairRow>& rows, int64_t window,
+                      int frames, const std::string& format,
+                      const std::function<void(hid_t)>& materialize, const std::string& marker,
+                      const json& card) {
+  RemoveStaleStages(out);
+  const fs::path stage = StagingPath(out);
+  std::error_code ec;
+  fs::remove_all(stage, ec);
+  fs::create_directories(stage);
+  try {
+    {
+      h5::Handle f = h5::CreateFile(stage / "pairs.h5");
+      h5::SetAttr(f.get(), "format", format);
+      h5::SetAttr(f.get(), "version", int64_t{1});
+      h5::SetAttr(f.get(), "window_samples", window);
+      h5::SetAttr(f.get(), "frames", static_cast<int64_t>(frames));
+      const h5::Handle type = PairRowType();
+      h5::WriteTable(f.get(), "pairs", type.get(), rows.size(), rows.data(), 6);
+      if (materialize) materialize(f.get());
+      h5::FlushFile(f.get(), stage / "pairs.h5");
+    }
+    WriteFileAtomic(stage / marker, card.dump(2) + "\n");
+    SwapDirectoryInto(stage, out);
+  } catch (...) {
+    fs::remove_all(stage, ec);
+    throw;
+  }
+}
+
+// pairs.json of `rows` cut from the dataset at `dir` with `options`, written to `out`; fills
+// rep->counts.
+json PairsCard(const fs::path& dir, const std::string& dataset_sha256, const json& options,
+               const std::vector<PairRow>& rows, int skipped, const fs::path& out,
+               PairsReport* rep) {
+  json materials = json::object();
   for (const PairRow& r : rows) {
-    const std::string split = Str(r.split, 8), kind = Str(r.kind, 10);
-    ++rep.counts[split][kind];
-    json& m = materials[split][Str(r.material, 24)][r.label ? "positive" : "negative"];
+    ++rep->counts[Str(r.split, 8)][Str(r.kind, 10)];
+    json& m = materials[Str(r.split, 8)][Str(r.material, 24)][r.label ? "positive" : "negative"];
     m = m.is_null() ? 1 : m.get<int64_t>() + 1;
   }
   if (rows.empty())
     throw Error(kComponent, StrCat(dir.string(),
                                    ": no pair could be cut (no sequence has a "
                                    "visible, audible truth event)"));
-  RemoveStaleStages(out);
-  const fs::path stage = StagingPath(out);
-  std::error_code ec;
-  fs::remove_all(stage, ec);
-  fs::create_directories(stage);
-  struct Unstage {  // a failure leaves the previous pairs as they were, and no stage
-    const fs::path& p;
-    bool done = false;
-    ~Unstage() {
-      std::error_code e;
-      if (!done) fs::remove_all(p, e);
-    }
-  } unstage{stage};
-  {
-    h5::Handle f = h5::CreateFile(stage / "pairs.h5");
-    h5::SetAttr(f.get(), "format", std::string("avd-pairs"));
-    h5::SetAttr(f.get(), "version", int64_t{1});
-    h5::SetAttr(f.get(), "window_samples", window);
-    h5::SetAttr(f.get(), "frames", static_cast<int64_t>(o.frames));
-    const h5::Handle type = PairRowType();
-    h5::WriteTable(f.get(), "pairs", type.get(), rows.size(), rows.data(), 6);
-    if (o.materialize) Materialize(dir, rows, window, o, f.get());
-    h5::FlushFile(f.get(), stage / "pairs.h5");
-  }
-  const json card = {{"format", "avd-pairs"},
-                     {"version", 1},
-                     {"tool", {{"name", "avd-augment"}, {"version", VersionString()}}},
-                     {"dataset", dir.lexically_relative(out).string()},
-                     {"dataset_sha256", Sha256File(dir / "dataset.json")},
-                     {"options",
-                      {{"per_sequence", o.per_sequence},
-                       {"neg_ratio", o.neg_ratio},
-                       {"hard_share", o.hard_share},
-                       {"frames", o.frames},
-                       {"frame_step", o.frame_step},
-                       {"window_samples", window},
-                       {"impact_s", o.impact_s},
-                       {"guard_s", o.guard_s},
-                       {"ring_s", o.ring_s},
-                       {"near_s", o.near_s},
-                       {"seed", o.seed},
-                       {"materialize", o.materialize}}},
-                     {"pairs", rows.size()},
-                     {"counts", rep.counts},
-                     {"materials", materials},
-                     {"sequences_without_pairs", skipped}};
-  WriteFileAtomic(stage / "pairs.json", card.dump(2) + "\n");
-  SwapDirectoryInto(stage, out);
-  unstage.done = true;
+  return {{"format", "avd-pairs"},
+          {"version", 1},
+          {"tool", {{"name", "avd-augment"}, {"version", VersionString()}}},
+          {"dataset", dir.lexically_relative(out).string()},
+          {"dataset_sha256", dataset_sha256},
+          {"options", options},
+          {"pairs", rows.size()},
+          {"counts", rep->counts},
+          {"materials", materials},
+          {"sequences_without_pairs", skipped}};
+}
+
+int Skipped(const json& sequences) {
+  int n = 0;
+  for (const json& s : sequences) n += s["rows"].get<int64_t>() == 0 ? 1 : 0;
+  return n;
+}
+
+double Since(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+}
+}  // namespace
+
+const OutputKind& PairsShardOutputKind() {
+  static const OutputKind k{"avd-augment", "pairs shard", "shard.json", "avd-pairs-shard", ""};
+  return k;
+}
+
+PairsReport MakePairs(const PairsOptions& o) {
+  const auto t0 = std::chrono::steady_clock::now();
+  o.Check();
+  const bool sharded = o.shard_count > 0;
+  const OutputTarget target(o.out, sharded ? PairsShardOutputKind() : PairsOutputKind(),
+                            {o.dataset});
+  const fs::path& out = target.path();
+  const fs::path dir = fs::absolute(o.dataset).lexically_normal();
+  CheckRegularFile(dir / "dataset.json", kComponent);
+  const std::string dataset_sha256 = Sha256File(dir / "dataset.json");
+  const Cut cut = CutPairs(o, dir);
+  std::function<void(hid_t)> materialize;
+  if (o.materialize && !cut.rows.empty())
+    materialize = [&](hid_t f) { Materialize(dir, cut.rows, cut.window, o, f); };
+  PairsReport rep;
   rep.out = out;
-  rep.pairs = static_cast<int64_t>(rows.size());
-  rep.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  rep.pairs = static_cast<int64_t>(cut.rows.size());
+  if (sharded) {
+    // A shard folder: its rows (and their cut arrays) and shard.json, joined by MergePairsShards.
+    const json run = {{"dataset", dir.string()},
+                      {"dataset_sha256", dataset_sha256},
+                      {"options", OptionsJson(o, cut.window)}};
+    const json shard = {{"format", "avd-pairs-shard"},
+                        {"version", 1},
+                        {"key", Sha256Hex(run.dump())},
+                        {"shard", {o.shard_index, o.shard_count}},
+                        {"run", run},
+                        {"window_samples", cut.window},
+                        {"sequences", cut.sequences}};
+    WritePairsFolder(out, cut.rows, cut.window, o.frames, "avd-pairs-shard", materialize,
+                     "shard.json", shard);
+    for (const PairRow& r : cut.rows) ++rep.counts[Str(r.split, 8)][Str(r.kind, 10)];
+    rep.shard = true;
+  } else {
+    const json card = PairsCard(dir, dataset_sha256, OptionsJson(o, cut.window), cut.rows,
+                                Skipped(cut.sequences), out, &rep);
+    WritePairsFolder(out, cut.rows, cut.window, o.frames, "avd-pairs", materialize, "pairs.json",
+                     card);
+  }
+  rep.seconds = Since(t0);
+  return rep;
+}
+
+namespace {
+// One shard's rows and where each of its sequences' rows start.
+struct ShardRows {
+  fs::path file;
+  std::vector<PairRow> rows;
+};
+
+ShardRows ReadShardRows(const json& doc) {
+  ShardRows s;
+  s.file = fs::path(doc["dir"].get<std::string>()) / "pairs.h5";
+  CheckRegularFile(s.file, kComponent);
+  const h5::Handle f = h5::OpenFile(s.file);
+  const h5::Handle d = h5::OpenDataset(f.get(), "pairs");
+  s.rows.resize(h5::Dims(d.get())[0]);
+  const h5::Handle type = PairRowType();
+  h5::ReadAll(d.get(), type.get(), s.rows.data());
+  int64_t listed = 0;
+  for (const json& q : doc["sequences"]) listed += q["rows"].get<int64_t>();
+  if (listed != static_cast<int64_t>(s.rows.size()))
+    throw Error(kComponent, StrCat(s.file.string(), ": ", s.rows.size(), " pairs where shard.json",
+                                   " lists ", listed, "; run that shard again"));
+  return s;
+}
+
+// The merged run's cut arrays: each pair's chunks copied as stored from its shard's file.
+void CopyMaterialized(const std::vector<ShardRows>& shards,
+                      const std::vector<std::pair<size_t, hsize_t>>& from, int64_t window,
+                      hid_t file, bool progress_on) {
+  std::vector<h5::Handle> files;
+  std::vector<std::array<h5::Handle, 3>> src(shards.size());
+  std::vector<hsize_t> dims;
+  for (size_t i = 0; i < shards.size(); ++i) {
+    files.push_back(h5::OpenFile(shards[i].file));
+    if (shards[i].rows.empty()) continue;
+    src[i] = {h5::OpenDataset(files.back().get(), "frames"),
+              h5::OpenDataset(files.back().get(), "masks"),
+              h5::OpenDataset(files.back().get(), "audio")};
+    const std::vector<hsize_t> d = h5::Dims(src[i][0].get());
+    if (!dims.empty() && !std::equal(d.begin() + 1, d.end(), dims.begin() + 1, dims.end()))
+      throw Error(kComponent, StrCat(shards[i].file.string(), ": frames of another size than ",
+                                     "the other shards'; --materialize needs one size"));
+    dims = d;
+  }
+  const hsize_t n = from.size(), f = dims[1], h = dims[2], wd = dims[3];
+  std::array<h5::Handle, 3> dst = {
+      h5::CreateChunked(file, "frames", H5T_NATIVE_UINT8, {n, f, h, wd, 3}, {1, f, h, wd, 3}, 1),
+      h5::CreateChunked(file, "masks", H5T_NATIVE_UINT8, {n, f, h, wd}, {1, f, h, wd}, 1),
+      h5::CreateChunked(file, "audio", H5T_NATIVE_FLOAT, {n, hsize_t(window)}, {1, hsize_t(window)},
+                        1)};
+  Progress progress("avd-augment pairs merge: materialized", static_cast<int64_t>(n),
+                    progress_on && StderrIsTerminal());
+  for (hsize_t i = 0; i < n; ++i) {
+    const auto& [s, j] = from[i];
+    h5::CopyChunk(src[s][0].get(), {j, 0, 0, 0, 0}, dst[0].get(), {i, 0, 0, 0, 0});
+    h5::CopyChunk(src[s][1].get(), {j, 0, 0, 0}, dst[1].get(), {i, 0, 0, 0});
+    h5::CopyChunk(src[s][2].get(), {j, 0}, dst[2].get(), {i, 0});
+    progress.Advance();
+  }
+  progress.Finish();
+}
+}  // namespace
+
+PairsReport MergePairsShards(const std::vector<fs::path>& shards, const fs::path& out_in,
+                             bool progress) {
+  const auto t0 = std::chrono::steady_clock::now();
+  const std::vector<json> docs = ReadShardSet(
+      shards,
+      {"avd-augment pairs", "avd-pairs-shard", 1, "key", "other dataset, options or seed", ""},
+      kComponent);
+  const json& run = docs.front()["run"];
+  const fs::path dir = run["dataset"].get<std::string>();
+  std::vector<fs::path> inputs = shards;
+  inputs.push_back(dir);
+  const OutputTarget target(out_in, PairsOutputKind(), inputs);
+  CheckRegularFile(dir / "dataset.json", kComponent);
+  if (Sha256File(dir / "dataset.json") != run["dataset_sha256"].get<std::string>())
+    throw Error(kComponent, StrCat(dir.string(), ": the dataset changed since the shards were ",
+                                   "cut (dataset.json's SHA-256 differs); cut them again"));
+  // Every sequence's rows by its place in the run: (shard, first row, rows).
+  std::vector<ShardRows> rows;
+  std::map<int, std::tuple<size_t, int64_t, int64_t>> by_place;
+  json sequences = json::array();
+  for (size_t i = 0; i < docs.size(); ++i) {
+    rows.push_back(ReadShardRows(docs[i]));
+    int64_t first = 0;
+    for (const json& q : docs[i]["sequences"]) {
+      const int64_t n = q["rows"].get<int64_t>();
+      if (!by_place.emplace(q["place"].get<int>(), std::make_tuple(i, first, n)).second)
+        throw Error(kComponent, StrCat(docs[i]["dir"].get<std::string>(), ": sequence place ",
+                                       q["place"].get<int>(), " is in two shards"));
+      first += n;
+      sequences.push_back(q);
+    }
+  }
+  std::vector<PairRow> merged;
+  std::vector<std::pair<size_t, hsize_t>> from;
+  for (const auto& [place, where] : by_place) {
+    const auto& [s, first, n] = where;
+    for (int64_t j = first; j < first + n; ++j) {
+      merged.push_back(rows[s].rows[size_t(j)]);
+      from.emplace_back(s, hsize_t(j));
+    }
+  }
+  const json& options = run["options"];
+  const int64_t window = options["window_samples"].get<int64_t>();
+  PairsReport rep;
+  const json card = PairsCard(dir, run["dataset_sha256"].get<std::string>(), options, merged,
+                              Skipped(sequences), target.path(), &rep);
+  std::function<void(hid_t)> materialize;
+  if (options["materialize"].get<bool>())
+    materialize = [&](hid_t f) { CopyMaterialized(rows, from, window, f, progress); };
+  WritePairsFolder(target.path(), merged, window, options["frames"].get<int>(), "avd-pairs",
+                   materialize, "pairs.json", card);
+  rep.out = target.path();
+  rep.pairs = static_cast<int64_t>(merged.size());
+  rep.seconds = Since(t0);
   return rep;
 }
 

@@ -10,6 +10,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 #include <string>
+#include <vector>
 
 #include "libavd/core/output.h"
 
@@ -30,6 +31,8 @@ struct PairsOptions {
   double near_s = 0.15;     // a hard negative lies within this of its event's onset
   uint64_t seed = 0;
   bool materialize = false;
+  int shard_index = 0;  // 1-based K of --shard K/N: every N-th sequence over the splits; 0 = all
+  int shard_count = 0;
   int jobs = 0;
   bool progress = true;
   void Check() const;
@@ -40,11 +43,25 @@ struct PairsReport {
   int64_t pairs = 0;
   std::map<std::string, std::map<std::string, int64_t>> counts;  // split -> kind -> pairs
   double seconds = 0;
+  bool shard = false;  // a shard folder was written (pairs.h5 of its rows, shard.json)
   nlohmann::json ToJson() const;
 };
 
 const OutputKind& PairsOutputKind();
+// A shard folder of `avd-augment pairs --shard K/N`: pairs.h5 (its sequences' rows, and their cut
+// arrays with --materialize) beside shard.json (format "avd-pairs-shard").
+const OutputKind& PairsShardOutputKind();
 
+// The pairs folder, or with options.shard_count > 0 the rows of every N-th sequence (in the
+// order train, val, test) into a shard folder: each sequence draws from its own stream and reads
+// the rest only for the easy negatives' silent audio, so a shard's rows are the run's.
 PairsReport MakePairs(const PairsOptions& options);
+
+// Joins the shard folders of one run (all N, each once, of one dataset and options) into the
+// pairs folder the unsharded run writes, byte for byte: the rows in the run's order, materialized
+// chunks copied as stored. Refuses a partial set naming the missing shards, and a dataset changed
+// since the shards were cut.
+PairsReport MergePairsShards(const std::vector<std::filesystem::path>& shards,
+                             const std::filesystem::path& out, bool progress = true);
 
 }  // namespace avd::augment

@@ -74,13 +74,11 @@ void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
   augment::PairsOptions& p = o->pairs;
   o->pairs_cmd = app.add_subcommand(
       "pairs", "Cut the 66.7 ms audio + 20-frame positive/negative event pairs (an index table)");
-  o->pairs_cmd
-      ->add_option("--dataset", o->pairs_dataset,
-                   "AVD dataset (avd-build's or "
-                   "avd-augment's)")
-      ->required();
-  o->pairs_cmd->add_option("--out", o->pairs_out, "Pairs folder to write (pairs.h5, pairs.json)")
-      ->required();
+  // Not ->required(): `pairs merge` has neither (PairsOptions::Check says what is missing).
+  o->pairs_cmd->add_option("--dataset", o->pairs_dataset,
+                           "AVD dataset (avd-build's or avd-augment's); required");
+  o->pairs_cmd->add_option("--out", o->pairs_out,
+                           "Pairs folder to write (pairs.h5, pairs.json); required");
   o->pairs_cmd->add_option("--per-sequence", p.per_sequence, "Pairs per sequence (default 40)")
       ->check(WholeIn(1, 100000));
   o->pairs_cmd->add_option("--neg-ratio", p.neg_ratio, "Negatives per positive (default 1.0)")
@@ -98,17 +96,40 @@ void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* o) {
   o->pairs_cmd->add_option("--seed", p.seed, "Seed of the draws (default 0)");
   o->pairs_cmd->add_flag("--materialize", p.materialize,
                          "Also write the cut frames, masks and audio, one pair per chunk");
+  o->pairs_cmd->add_option(
+      "--shard", o->pairs_shard,
+      "Cut the pairs of every N-th sequence, slice K of N (1-based), into --out; join with "
+      "`avd-augment pairs merge`");
   o->pairs_cmd->add_flag("--json", o->json, "Print a JSON report");
+  o->pairs_cmd->footer(
+      "Examples:\n"
+      "  avd-augment pairs --dataset avd-aug --out pairs --per-sequence 40\n"
+      "  avd-augment pairs --dataset avd-aug --out p1 --shard 1/2 (and 2/2 into p2)\n"
+      "  avd-augment pairs merge p1 p2 --out pairs   # the bytes of the unsharded run\n");
+  o->pairs_merge = o->pairs_cmd->add_subcommand("merge", "Join pairs shard folders into one");
+  o->pairs_merge->add_option("shards", o->merge_shards, "Shard folders")->required();
+  o->pairs_merge->add_option("--out", o->merge_out, "Pairs folder to write")->required();
+  o->pairs_merge->add_flag("--json", o->json, "Print a JSON report");
 }
 
 int RunAugment(AugmentCommandOptions& o, std::ostream& out) {
   if (o.pairs_cmd && o.pairs_cmd->parsed()) {
-    augment::PairsOptions p = o.pairs;
-    p.dataset = o.pairs_dataset;
-    p.out = o.pairs_out;
-    const augment::PairsReport r = augment::MakePairs(p);
+    augment::PairsReport r;
+    if (o.pairs_merge->parsed()) {
+      const std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
+      r = augment::MergePairsShards(shards, o.merge_out);
+    } else {
+      augment::PairsOptions p = o.pairs;
+      p.dataset = o.pairs_dataset;
+      p.out = o.pairs_out;
+      if (!o.pairs_shard.empty())
+        std::tie(p.shard_index, p.shard_count) = ParseShard(o.pairs_shard, kComponent);
+      r = augment::MakePairs(p);
+    }
     if (o.json) {
       out << r.ToJson().dump() << "\n";
+    } else if (r.shard) {
+      out << "avd-augment pairs: shard of " << r.pairs << " pairs -> " << r.out.string() << "\n";
     } else {
       char secs[48];
       std::snprintf(secs, sizeof(secs), "%.1f s", r.seconds);

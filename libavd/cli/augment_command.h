@@ -22,7 +22,8 @@ struct AugmentCommandOptions {
   std::vector<std::string> merge_shards;
   std::string merge_out;
   augment::PairsOptions pairs;
-  std::string pairs_dataset, pairs_out;
+  std::string pairs_dataset, pairs_out, pairs_shard;
+  CLI::App* pairs_merge = nullptr;  // avd-augment pairs merge SHARDS --out P
 };
 
 void AddAugmentOptions(CLI::App& app, AugmentCommandOptions* options);

@@ -51,13 +51,26 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       "  avd-eval merge part1 part2 --report out/    # the numbers of the unsharded run\n");
   o->calibrate = app.add_subcommand(
       "calibrate", "Learn the device offset t_hw on a split (lidar ranges as truth)");
-  o->calibrate->add_option("--dataset", o->dataset, "Dataset folder (avd-build)")->required();
+  // Not ->required(): `calibrate merge` has no --dataset (Calibrate says it is missing).
+  o->calibrate->add_option("--dataset", o->dataset, "Dataset folder (avd-build); required");
   o->calibrate->add_option("--split", o->split, "Split to calibrate on")->default_val("train");
-  o->calibrate->add_option("--out", o->out, "calib.json to write")->required();
+  o->calibrate->add_option("--out", o->out, "calib.json to write (a shard folder with --shard)");
   o->calibrate->add_flag("--no-per-material", o->no_per_material,
                          "Only one t_hw per device, no per-material onset offsets");
   o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
       ->check(WholeIn(0, 1024));
+  o->calibrate->add_option("--shard", o->shard,
+                           "Run slice K of N (1-based: every N-th sequence from the K-th) into "
+                           "--out as a shard folder; join with `avd-eval calibrate merge`");
+  o->calibrate->footer(
+      "Examples:\n"
+      "  avd-eval calibrate --dataset avd --split train --out calib.json\n"
+      "  avd-eval calibrate --dataset avd --out c1 --shard 1/2 (and 2/2 into c2)\n"
+      "  avd-eval calibrate merge c1 c2 --out calib.json   # the unsharded calib.json\n");
+  o->calibrate_merge = o->calibrate->add_subcommand(
+      "merge", "Join the shard folders of one `calibrate --shard` into calib.json");
+  o->calibrate_merge->add_option("shards", o->merge_shards, "Shard folders")->required();
+  o->calibrate_merge->add_option("--out", o->out, "calib.json to write")->required();
 
   o->run = app.add_subcommand(
       "run", "Run the pipeline over a split, write predictions.jsonl and score it");
@@ -152,14 +165,44 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
 }
 
 namespace {
-// avd-eval calibrate: t_hw_s (and per-material offsets) from a split's events at known ranges.
-void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro, std::ostream& out) {
+// avd-eval calibrate: t_hw_s (and per-material offsets) from a split's events at known ranges;
+// with --shard, a slice of its run into a shard folder; `calibrate merge` joins them.
+void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro_in, std::ostream& out) {
   static const OutputKind kCalibration{"avd-eval", "calibration", "", "avd-calibration", ""};
-  const OutputTarget target(o.out, kCalibration, {o.dataset});
-  const eval::CalibrationResult r = eval::CalibrateOnSplit(ro, !o.no_per_material);
+  const bool merge = o.calibrate_merge->parsed(), sharded = !o.shard.empty();
+  if (o.out.empty()) throw Error("avd-eval", "calibrate: --out is required", ErrorKind::kUsage);
+  if (!merge && o.dataset.empty())
+    throw Error("avd-eval", "calibrate: --dataset is required", ErrorKind::kUsage);
+  const std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
+  const OutputTarget target(o.out, sharded ? eval::CalibrateShardOutputKind() : kCalibration,
+                            merge ? shards : std::vector<std::filesystem::path>{o.dataset});
+  eval::RunOptions ro = eval::CalibrationRun(ro_in);
+  // What the calibration depends on besides the predictions: shards join only when it is equal.
+  json run = {{"dataset", o.dataset}, {"split", o.split}, {"per_material", !o.no_per_material}};
+  std::vector<eval::Prediction> preds;
+  if (merge) {
+    eval::MergedRun m = eval::MergeRunShards(shards, eval::CalibrateShardOutputKind());
+    run = m.run;
+    ro.dataset = run["dataset"].get<std::string>();
+    ro.split = run["split"].get<std::string>();
+    preds = std::move(m.predictions);
+  } else {
+    if (sharded) std::tie(ro.shard_index, ro.shard_count) = ParseShard(o.shard, "avd-eval");
+    eval::RunTiming timing;
+    preds = eval::RunOnSplit(ro, pipeline::Calibration{}, &timing);
+    if (sharded) {
+      eval::WriteRunShard(target.path(), run, ro.shard_index, ro.shard_count, preds, timing,
+                          eval::CalibrateShardOutputKind());
+      out << "avd-eval: calibrate shard " << o.shard << ": " << timing.sequences << " sequences, "
+          << preds.size() << " events -> " << target.path().string() << "\n";
+      return;
+    }
+  }
+  const eval::CalibrationResult r =
+      eval::CalibrateFromPredictions(ro, std::move(preds), run["per_material"].get<bool>());
   json j = r.ToJson();
-  j["dataset"] = o.dataset;
-  j["split"] = o.split;
+  j["dataset"] = run["dataset"];
+  j["split"] = run["split"];
   avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
   WriteFileAtomic(target.path(), j.dump(2) + "\n");
   char buf[160];

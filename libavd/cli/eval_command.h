@@ -15,6 +15,7 @@ struct EvalCommandOptions {
   CLI::App* score = nullptr;
   CLI::App* clip = nullptr;
   CLI::App* merge = nullptr;
+  CLI::App* calibrate_merge = nullptr;    // avd-eval calibrate merge SHARDS --out calib.json
   std::vector<std::string> merge_shards;  // merge: the shard folders of one `run --shard`
   std::string shard;                      // run: "K/N"
   std::string dataset;

@@ -284,6 +284,19 @@ void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* d
   Check(H5Dwrite_chunk(dataset, H5P_DEFAULT, 0u, offset.data(), n, z.data()), "H5Dwrite_chunk");
 }
 
+void CopyChunk(hid_t src, const std::vector<hsize_t>& from, hid_t dst,
+               const std::vector<hsize_t>& to) {
+  SilenceErrors();
+  hsize_t stored = 0;
+  if (H5Dget_chunk_storage_size(src, from.data(), &stored) < 0 || stored == 0)
+    throw Error(kComponent, StrCat("no chunk stored at row ", from.empty() ? 0 : from[0]));
+  thread_local std::vector<uint8_t> raw;
+  raw.resize(stored);
+  uint32_t filters = 0;
+  Check(H5Dread_chunk(src, H5P_DEFAULT, from.data(), &filters, raw.data()), "H5Dread_chunk");
+  Check(H5Dwrite_chunk(dst, H5P_DEFAULT, filters, to.data(), stored, raw.data()), "H5Dwrite_chunk");
+}
+
 Handle FixedString(size_t bytes) {
   Handle s(H5Tcopy(H5T_C_S1));
   H5Tset_size(s.get(), bytes);

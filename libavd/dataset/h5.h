@@ -75,6 +75,11 @@ Handle CreateChunked(hid_t loc, const std::string& name, hid_t type,
 // `level` (the dataset's filter level; 0: stored raw).
 void WriteChunk(hid_t dataset, const std::vector<hsize_t>& offset, const void* data, size_t bytes,
                 int level);
+// Copies the chunk stored at `from` (element coordinates) of `src` to `to` of `dst` as it is
+// stored, compressed, with its filter mask: the bytes WriteChunk of the same data stores, without
+// inflating and deflating again (shard merges). Throws when `src` has no chunk there.
+void CopyChunk(hid_t src, const std::vector<hsize_t>& from, hid_t dst,
+               const std::vector<hsize_t>& to);
 // A float32 [n] dataset in chunks of up to 64K samples (the last zero-padded to the chunk size),
 // deflated at `level`: the shape of every audio track of the dataset.
 void WriteFloats(hid_t loc, const std::string& name, const std::vector<float>& v, int level);

@@ -23,15 +23,23 @@ const OutputKind& RunShardOutputKind() {
   return k;
 }
 
+const OutputKind& CalibrateShardOutputKind() {
+  static const OutputKind k{"avd-eval", "calibration shard", "shard.json",
+                            "avd-eval-calibrate-shard", ""};
+  return k;
+}
+
 void WriteRunShard(const fs::path& dir_in, const json& run, int k, int n,
-                   const std::vector<Prediction>& predictions, const RunTiming& timing) {
-  const fs::path dir = NormalizeOutputPath(dir_in, "--report");
-  CheckReplaceable(dir, RunShardOutputKind(), "--report");
+                   const std::vector<Prediction>& predictions, const RunTiming& timing,
+                   const OutputKind& kind) {
+  const char* flag = &kind == &RunShardOutputKind() ? "--report" : "--out";
+  const fs::path dir = NormalizeOutputPath(dir_in, flag);
+  CheckReplaceable(dir, kind, flag);
   json sequences = json::array();
   for (size_t i = 0; i < timing.sequence_ids.size(); ++i)
     sequences.push_back({{"id", timing.sequence_ids[i]}, {"place", timing.sequence_places[i]}});
   const json shard = {
-      {"format", "avd-eval-shard"},
+      {"format", kind.format},
       {"version", 1},
       {"key", Sha256Hex(run.dump())},
       {"shard", {k, n}},
@@ -57,11 +65,11 @@ void WriteRunShard(const fs::path& dir_in, const json& run, int k, int n,
   }
 }
 
-MergedRun MergeRunShards(const std::vector<fs::path>& shards) {
+MergedRun MergeRunShards(const std::vector<fs::path>& shards, const OutputKind& kind) {
   const std::vector<json> docs =
       ReadShardSet(shards,
-                   {"avd-eval", "avd-eval-shard", 1, "key",
-                    "other dataset, split, calibration, rates, options", ""},
+                   {StrCat("avd-eval ", &kind == &RunShardOutputKind() ? "run" : "calibrate"),
+                    kind.format, 1, "key", "other dataset, split, calibration, rates, options", ""},
                    kComponent);
   MergedRun m;
   m.run = docs.front()["run"];

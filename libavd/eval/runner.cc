@@ -348,13 +348,21 @@ void MaterialOffsets(const std::vector<OffsetSample>& kept, pipeline::Calibratio
 }
 }  // namespace
 
-CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
+RunOptions CalibrationRun(const RunOptions& o_in) {
   RunOptions o = o_in;
   o.fps = {o.fps.empty() ? 240.0 : *std::max_element(o.fps.begin(), o.fps.end())};
   o.interps = {pipeline::Interp::kFlow};
+  return o;
+}
+
+CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
+  const RunOptions o = CalibrationRun(o_in);
+  return CalibrateFromPredictions(o, RunOnSplit(o, pipeline::Calibration{}), per_material);
+}
+
+CalibrationResult CalibrateFromPredictions(const RunOptions& o, std::vector<Prediction> preds,
+                                           bool per_material) {
   const dataset::SplitReader rd(o.dataset, o.split);
-  pipeline::Calibration none;
-  std::vector<Prediction> preds = RunOnSplit(o, none);
   CalibrationResult r;
   std::map<std::string, json> attrs;
   for (const std::string& id : rd.ids()) attrs[id] = rd.Attrs(id);

@@ -77,4 +77,11 @@ struct CalibrationResult {
 // median of t_audio − t_video − range·(1/v − 1/c) over every detected event.
 CalibrationResult CalibrateOnSplit(const RunOptions& options, bool per_material);
 
+// CalibrateOnSplit in its two steps, for `avd-eval calibrate --shard` and its merge: the run it
+// makes (uncalibrated, the highest of options.fps, flow only), then the calibration from that
+// run's predictions (all of the split's, in the run's order).
+RunOptions CalibrationRun(const RunOptions& options);
+CalibrationResult CalibrateFromPredictions(const RunOptions& calibration_run,
+                                           std::vector<Prediction> predictions, bool per_material);
+
 }  // namespace avd::eval

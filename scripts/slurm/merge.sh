@@ -1,14 +1,18 @@
 #!/usr/bin/env bash
 # The merge job of scripts/slurm/submit.sh: every shard's done-marker present and matching its
 # files (a partial or tampered set is refused, the missing or changed shards named), then
-# `avd-build merge` / `avd-augment merge` / `avd-eval merge` of the shards in order into OUT: the
-# bytes of the unsharded run (a report: its numbers). Also by hand after resubmitting shards:
-#   scripts/slurm/merge.sh build|augment|eval OUT N
+# the tool's merge (`avd-build merge`, `avd-augment pairs merge`, `avd-eval merge`, ...) of the
+# shards in order into OUT: the bytes of the unsharded run (a report: its numbers). Also by hand
+# after resubmitting shards:
+#   scripts/slurm/merge.sh CMD OUT N      (CMD as submit.sh's)
 set -euo pipefail
-[ $# -eq 3 ] || { echo "usage: merge.sh build|augment|eval OUT N" >&2; exit 2; }
+# shellcheck source=commands.sh
+. "${AVD_SLURM_DIR:-$(dirname "$0")}/commands.sh"
+[ $# -eq 3 ] || { echo "usage: merge.sh CMD OUT N" >&2; exit 2; }
 CMD=$1 OUT=$2 N=$3
+avd_command "$CMD" || { echo "merge.sh: unknown command '$CMD' ($AVD_COMMANDS)" >&2; exit 2; }
 DIR="$OUT.shards"
-TOOL="${AVD_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/build/bin}/avd-$CMD"
+TOOL="${AVD_BIN:-$(cd "$(dirname "$0")/../.." && pwd)/build/bin}/$TOOL"
 missing=() changed=() shards=()
 for ((k = 1; k <= N; ++k)); do
   name=$(printf 'shard-%04d' "$k")
@@ -28,10 +32,8 @@ if [ ${#missing[@]} -gt 0 ] || [ ${#changed[@]} -gt 0 ]; then
   exit 1
 fi
 echo "merge: $N shards -> $OUT"
-OUT_FLAG=--out
-[ "$CMD" = eval ] && OUT_FLAG=--report
 rc=0
-"$TOOL" merge "${shards[@]}" "$OUT_FLAG" "$OUT" || rc=$?
+"$TOOL" "${MERGE_SUB[@]}" "${shards[@]}" "$OUT_FLAG" "$OUT" || rc=$?
 if [ "$rc" -ne 0 ]; then
   # The tool names a damaged entry's shard; its marker (which hashes the shard's shard.json, not
   # the entries the tool checks) must go for the resubmitted task to run again.

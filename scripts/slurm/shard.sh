@@ -5,28 +5,34 @@
 # to a temporary name and renamed: a marker exists only for a finished shard). A task whose
 # marker still matches its files is done already and exits 0 at once, so the array can be
 # resubmitted whole or in part after a failure or a pre-emption.
-#   shard.sh build|augment|eval OUT N CPUS [tool options...]  (K: SLURM_ARRAY_TASK_ID + 1, or SHARD_K)
+#   shard.sh CMD OUT N CPUS [tool options...]  (CMD as submit.sh's; K: SLURM_ARRAY_TASK_ID + 1,
+#   or SHARD_K)
 set -euo pipefail
-[ $# -ge 4 ] || { echo "usage: shard.sh build|augment|eval OUT N CPUS [options]" >&2; exit 2; }
+# Slurm runs a copy of the batch script: commands.sh is found beside submit.sh's (SLURM_SUBMIT_DIR
+# is not it), passed as AVD_SLURM_DIR, or beside this file when run by hand.
+# shellcheck source=commands.sh
+. "${AVD_SLURM_DIR:-$(dirname "$0")}/commands.sh"
+[ $# -ge 4 ] || { echo "usage: shard.sh CMD OUT N CPUS [options]" >&2; exit 2; }
 CMD=$1 OUT=$2 N=$3 CPUS=$4
 shift 4
+avd_command "$CMD" || { echo "shard.sh: unknown command '$CMD' ($AVD_COMMANDS)" >&2; exit 2; }
 K=${SHARD_K:-$((${SLURM_ARRAY_TASK_ID:?not in a job array: set SHARD_K} + 1))}
 DIR="$OUT.shards"
 NAME=$(printf 'shard-%04d' "$K")
 MARKER="$DIR/done/$NAME.sha256"
-TOOL=("${AVD_BIN:?}/avd-$CMD")
-OUT_FLAG=--out
-if [ "$CMD" = eval ]; then TOOL+=(run); OUT_FLAG=--report; fi
+TOOL=("${AVD_BIN:?}/$TOOL" "${SUB[@]}")
+JOBS=()
+[ "$TAKES_JOBS" -eq 0 ] || JOBS=(--jobs "$CPUS")
 
 if [ -f "$MARKER" ] && (cd "$DIR" && sha256sum --quiet --strict -c "done/$NAME.sha256") >/dev/null 2>&1; then
   echo "shard $K/$N: done already ($MARKER)"
   exit 0
 fi
 rm -f "$MARKER"
-echo "shard $K/$N on $(hostname -s): ${TOOL[*]} $* $OUT_FLAG $DIR/$NAME --shard $K/$N --jobs $CPUS"
+echo "shard $K/$N on $(hostname -s): ${TOOL[*]} $* $OUT_FLAG $DIR/$NAME --shard $K/$N ${JOBS[*]}"
 SECONDS=0
 rc=0
-"${TOOL[@]}" "$@" "$OUT_FLAG" "$DIR/$NAME" --shard "$K/$N" --jobs "$CPUS" || rc=$?
+"${TOOL[@]}" "$@" "$OUT_FLAG" "$DIR/$NAME" --shard "$K/$N" "${JOBS[@]}" || rc=$?
 # avd-build's exit 3: some clips rejected (listed in the shard's dataset.json); the rest is a
 # shard like any other, and the merge lists the rejects.
 if [ "$rc" -ne 0 ] && ! { [ "$CMD" = build ] && [ "$rc" -eq 3 ]; }; then

@@ -1,11 +1,15 @@
 #!/usr/bin/env bash
-# Submits a sharded avd-build, avd-augment or avd-eval run to Slurm (issue 15; docs/scale.md): the N shards
-# as one job array, the merge as a job that runs only when every shard succeeded.
+# Submits a sharded avd-build, avd-augment or avd-eval run to Slurm (issue 15; docs/scale.md): the
+# N shards as one job array, the merge as a job that runs only when every shard succeeded.
 #
 #   scripts/slurm/submit.sh build   --session S [--session S2 ...] --out DATASET --shards 32 \
 #       [--throttle 8] [--partition P] [--cpus-per-task C] [--time T] [--wait] [--only 3,7] \
 #       [any other avd-build option]
 #   scripts/slurm/submit.sh augment --dataset D --out AUG --count 10000 --shards 32 [...]
+#   scripts/slurm/submit.sh pairs --dataset AUG --out PAIRS --shards 32 [--materialize ...]
+#                                    (avd-augment pairs --shard, then avd-augment pairs merge)
+#   scripts/slurm/submit.sh calibrate --dataset D --split train --out calib.json --shards 32
+#                                    (avd-eval calibrate --shard, then avd-eval calibrate merge)
 #   scripts/slurm/submit.sh eval --dataset D --split test --calibration C --report OUT \
 #       --shards 32 [...]                       (avd-eval run --shard, then avd-eval merge)
 #
@@ -30,14 +34,13 @@ usage() {
 }
 die() { echo "slurm-submit: $*" >&2; exit "${2:-1}"; }
 
+# shellcheck source=commands.sh
+. "$HERE/commands.sh"
 [ $# -ge 1 ] || usage
 CMD=$1
 shift
-case "$CMD" in
-  build | augment | eval) ;;
-  -h | --help) usage ;;
-  *) die "unknown command '$CMD' (build, augment, eval)" 2 ;;
-esac
+case "$CMD" in -h | --help) usage ;; esac
+avd_command "$CMD" || die "unknown command '$CMD' ($AVD_COMMANDS)" 2
 
 OUT="" SHARDS="" THROTTLE="" PARTITION="" CPUS=1 TIME="" WAIT=0 ONLY="" PARSABLE=0
 TOOL_ARGS=()
@@ -68,7 +71,7 @@ command -v sbatch >/dev/null || die "no sbatch on PATH (a Slurm client: scripts/
 OUT=$(realpath -m "$OUT")
 SHARD_DIR="$OUT.shards"
 AVD_BIN=$(realpath -m "${AVD_BIN:-$ROOT/build/bin}")
-[ -x "$AVD_BIN/avd-$CMD" ] || die "$AVD_BIN/avd-$CMD: not built (AVD_BIN names the folder)"
+[ -x "$AVD_BIN/$TOOL" ] || die "$AVD_BIN/$TOOL: not built (AVD_BIN names the folder)"
 
 # The array's indices: all shards, or the ones asked for again (1-based K -> K-1).
 if [ -n "$ONLY" ]; then
@@ -84,7 +87,7 @@ fi
 
 # The plan: a resubmission must be the same run, or its markers would join unlike shards.
 mkdir -p "$SHARD_DIR/done" "$SHARD_DIR/log"
-PLAN=$(printf '%s\n' "avd-$CMD" "shards $SHARDS" "${TOOL_ARGS[@]}")
+PLAN=$(printf '%s\n' "$TOOL ${SUB[*]}" "shards $SHARDS" "${TOOL_ARGS[@]}")
 if [ -f "$SHARD_DIR/plan.txt" ]; then
   [ "$(cat "$SHARD_DIR/plan.txt")" = "$PLAN" ] ||
     die "$SHARD_DIR holds shards of another run (plan.txt: $(tr '\n' ' ' <"$SHARD_DIR/plan.txt")); remove it or use another --out"
@@ -92,7 +95,7 @@ else
   printf '%s\n' "$PLAN" >"$SHARD_DIR/plan.txt.tmp" && mv "$SHARD_DIR/plan.txt.tmp" "$SHARD_DIR/plan.txt"
 fi
 
-SBATCH=(sbatch --parsable --export=ALL,AVD_BIN="$AVD_BIN")
+SBATCH=(sbatch --parsable --export=ALL,AVD_BIN="$AVD_BIN",AVD_SLURM_DIR="$HERE")
 [ -z "$PARTITION" ] || SBATCH+=(--partition="$PARTITION")
 [ -z "$TIME" ] || SBATCH+=(--time="$TIME")
 ARRAY_SPEC="$INDICES${THROTTLE:+%$THROTTLE}"

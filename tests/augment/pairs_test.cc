@@ -6,6 +6,7 @@
 #include <map>
 #include <nlohmann/json.hpp>
 
+#include "libavd/core/error.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/paths.h"
 #include "libavd/dataset/h5.h"
@@ -171,6 +172,59 @@ TEST_F(PairsTest, MaterializedArraysAreTheDatasetsOwnPixelsAndSamples) {
     }
     const std::vector<float> src = r.Read(p.audio_sequence, false, false).audio;
     EXPECT_TRUE(std::equal(ab.begin(), ab.end(), src.begin() + p.audio_start)) << i;
+  }
+}
+
+// --shard K/N + merge: the unsharded run's bytes (pairs.h5 and pairs.json), with the cut arrays
+// too; a partial set is refused naming what is missing.
+TEST_F(PairsTest, ShardsMergeIntoTheUnshardedRunsBytes) {
+  for (const bool materialize : {false, true}) {
+    SCOPED_TRACE(materialize ? "materialized" : "index only");
+    const std::string tag = materialize ? "m" : "i";
+    PairsOptions whole = Options("whole-" + tag);
+    whole.per_sequence = materialize ? 3 : 40;
+    whole.materialize = materialize;
+    const PairsReport want = MakePairs(whole);
+    std::vector<fs::path> shards;
+    int64_t rows = 0;
+    for (int k = 1; k <= 3; ++k) {
+      PairsOptions o = whole;
+      o.out = *dir_ / StrCat("shard-", tag, k);
+      o.shard_index = k;
+      o.shard_count = 3;
+      const PairsReport r = MakePairs(o);
+      EXPECT_TRUE(r.shard);
+      EXPECT_GT(r.pairs, 0);
+      EXPECT_LT(r.pairs, want.pairs);
+      rows += r.pairs;
+      shards.push_back(r.out);
+    }
+    EXPECT_EQ(rows, want.pairs);
+    // Out of order: the merge puts the rows back in the run's order.
+    const PairsReport got =
+        MergePairsShards({shards[2], shards[0], shards[1]}, *dir_ / ("merged-" + tag), false);
+    EXPECT_EQ(got.pairs, want.pairs);
+    EXPECT_EQ(got.counts, want.counts);
+    EXPECT_EQ(Sha256File(got.out / "pairs.h5"), Sha256File(want.out / "pairs.h5"));
+    EXPECT_EQ(ReadFile(got.out / "pairs.json"), ReadFile(want.out / "pairs.json"));
+  }
+  try {
+    MergePairsShards({*dir_ / "shard-i1", *dir_ / "shard-i3"}, *dir_ / "partial", false);
+    ADD_FAILURE() << "a partial set was merged";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("missing shard(s) 2/3"), std::string::npos) << e.what();
+  }
+  EXPECT_FALSE(fs::exists(*dir_ / "partial"));
+  try {  // shards of another run (another seed) do not mix
+    PairsOptions o = Options("shard-seed");
+    o.seed = 9;
+    o.shard_index = 2;
+    o.shard_count = 3;
+    MergePairsShards({*dir_ / "shard-i1", MakePairs(o).out, *dir_ / "shard-i3"}, *dir_ / "mixed",
+                     false);
+    ADD_FAILURE() << "shards of two runs were merged";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("another run"), std::string::npos) << e.what();
   }
 }
 

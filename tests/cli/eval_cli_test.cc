@@ -209,6 +209,40 @@ TEST_F(AvdEval, ShardsMergeIntoTheUnshardedReport) {
   EXPECT_NE(r.err.find("--shard '4/3'"), std::string::npos) << r.err;
 }
 
+// avd-eval calibrate --shard K/N + calibrate merge (issue 15): the shards' uncalibrated events
+// joined give the unsharded calib.json byte for byte; run shards are not calibration shards.
+TEST_F(AvdEval, CalibrateShardsMergeIntoTheUnshardedCalibration) {
+  const std::string cal = "-q calibrate --dataset " + Quote(dataset.string()) + " --out ";
+  auto r = RunCommand(Eval(cal + Quote((dir / "whole.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  std::string parts;
+  for (int k = 1; k <= 2; ++k) {
+    const fs::path p = dir / ("cal" + std::to_string(k));
+    r = RunCommand(Eval(cal + Quote(p.string()) + " --shard " + std::to_string(k) + "/2"));
+    ASSERT_EQ(r.exit_code, 0) << r.err;
+    EXPECT_TRUE(fs::exists(p / "shard.json")) << p;
+    parts = " " + Quote(p.string()) + parts;  // given last first
+  }
+  r = RunCommand(
+      Eval("-q calibrate merge" + parts + " --out " + Quote((dir / "merged.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const std::string whole = ReadFile(dir / "whole.json");
+  EXPECT_EQ(ReadFile(dir / "merged.json"), whole);
+  EXPECT_GE(json::parse(whole)["events"].get<int>(), 2) << whole;
+  r = RunCommand(Eval("-q calibrate merge " + Quote((dir / "cal2").string()) + " --out " +
+                      Quote((dir / "partial.json").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("missing shard(s) 1/2"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "partial.json"));
+  // A calibration shard is not a run shard, nor the other way round.
+  r = RunCommand(Eval("-q merge" + parts + " --report " + Quote((dir / "report").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("not a shard of this avd-eval run"), std::string::npos) << r.err;
+  r = RunCommand(Eval("-q calibrate --out " + Quote((dir / "x.json").string())));
+  EXPECT_EQ(r.exit_code, 2) << "--dataset missing";
+  EXPECT_NE(r.err.find("--dataset"), std::string::npos) << r.err;
+}
+
 TEST_F(AvdEval, ClipPrintsItsEvents) {
   const fs::path session = test::FixturePath("session20");
   // The first clip of the session: with its true device offset and temperature, its first drop

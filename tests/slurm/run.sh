@@ -7,7 +7,9 @@
 #      (--only) completing the set: the same bytes again; a whole resubmission runs nothing anew;
 #   3. a 4-shard avd-augment + merge of that dataset, byte-identical to a local run;
 #   4. a 4-shard avd-eval run + merge of its train split: the local run's predictions, notes,
-#      events and report (all but the report's timing).
+#      events and report (all but the report's timing);
+#   5. 3-shard avd-augment pairs --materialize + merge of the augmented dataset, and
+#   6. a 3-shard avd-eval calibrate + merge of the train split: each the local run's bytes.
 # The daemons it started are stopped by pid at the end, pass or fail.
 #   tests/slurm/run.sh BIN_DIR SESSION WORK_DIR
 set -euo pipefail
@@ -110,4 +112,21 @@ a.pop("timing"); b.pop("timing")
 sys.exit(0 if a == b else 1)
 PY
 echo "ok: the sharded avd-eval run gives the local run's predictions and report"
-echo "PASS: Slurm build, kill and resubmit, augment, eval"
+
+echo "== 5. avd-augment pairs --materialize: three Slurm shards + merge"
+# Siblings of one folder: pairs.json names the dataset relative to itself.
+mkdir -p "$WORK/pairs"
+"$AVD_BIN/avd-augment" -q pairs --dataset "$WORK/aug" --out "$WORK/pairs/local" --per-sequence 4 \
+  --materialize >/dev/null
+"$SUBMIT" pairs --dataset "$WORK/aug" --out "$WORK/pairs/slurm" --per-sequence 4 --materialize \
+  --shards 3 --wait -q || fail "the sharded avd-augment pairs did not complete"
+same_bytes "$WORK/pairs/local" "$WORK/pairs/slurm"
+
+echo "== 6. avd-eval calibrate: three Slurm shards + merge"
+"$AVD_BIN/avd-eval" -q calibrate --dataset "$WORK/local" --out "$WORK/calib-local.json" --jobs 2 \
+  >/dev/null
+"$SUBMIT" calibrate --dataset "$WORK/local" --out "$WORK/calib.json" --shards 3 --wait -q ||
+  fail "the sharded avd-eval calibrate did not complete"
+cmp -s "$WORK/calib-local.json" "$WORK/calib.json" || fail "calib.json differs from the local run's"
+echo "ok: the sharded calibration is the local run's calib.json"
+echo "PASS: Slurm build, kill and resubmit, augment, eval, pairs, calibrate"
