@@ -3,7 +3,7 @@
 # unsharded and local (--jobs = every core) against 4 Slurm shards (one core each, as many at
 # once as there are cores) + the merge job, on a single-node Slurm started from nothing
 # (tests/slurm/cluster.sh); runs interleaved REPEAT times, the bytes compared each time.
-#   scripts/bench-slurm.sh [OUT_DIR]     (default build/bench/slurm; CLIPS=40 SEED=41 REPEAT=2)
+#   scripts/bench-slurm.sh [OUT_DIR]     (default build/bench/slurm; CLIPS=40 SEED=41 REPEAT=3)
 # Prints each run's wall time and the ratio of the medians (target <= 1.25).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -11,7 +11,7 @@ ROOT=$PWD
 OUT=$(realpath -m "${1:-build/bench/slurm}")
 CLIPS=${CLIPS:-40}
 SEED=${SEED:-41}
-REPEAT=${REPEAT:-2}
+REPEAT=${REPEAT:-3}
 CORES=$(nproc)
 export AVD_BIN=${AVD_BIN:-$ROOT/build/bin}
 scripts/install-deps.sh --slurm >/dev/null

@@ -95,7 +95,11 @@ else
   printf '%s\n' "$PLAN" >"$SHARD_DIR/plan.txt.tmp" && mv "$SHARD_DIR/plan.txt.tmp" "$SHARD_DIR/plan.txt"
 fi
 
-SBATCH=(sbatch --parsable --export=ALL,AVD_BIN="$AVD_BIN",AVD_SLURM_DIR="$HERE")
+# The tasks see AVD_BIN and AVD_SLURM_DIR through --export=ALL (exported here): an export list
+# ("ALL,AVD_BIN=...") makes slurmd build the user's login environment first (`su - user -c env`,
+# "_get_user_env" in slurmd.log), 0.5-1.4 s a task here.
+export AVD_BIN AVD_SLURM_DIR=$HERE
+SBATCH=(sbatch --parsable --export=ALL)
 [ -z "$PARTITION" ] || SBATCH+=(--partition="$PARTITION")
 [ -z "$TIME" ] || SBATCH+=(--time="$TIME")
 ARRAY_SPEC="$INDICES${THROTTLE:+%$THROTTLE}"
