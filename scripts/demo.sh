@@ -93,3 +93,6 @@ echo "== avd-eval run --event-model --depth-model: the learned rows beside the p
 sed -n '/^## Depth by distance/,/^## Ablation/p' "$OUT/report-models/report.md" | grep '^|'
 sed -n '/^## Events/,/^Missed/p' "$OUT/report-models/report.md" | grep '^|'
 echo "(trained for seconds on a dozen clips: scripts/bench-models.sh trains on 200; README, \"Measured\")"
+echo
+echo "== the report page: tables, figures and a strip for every event (open it in a browser)"
+echo "file://$(realpath "$OUT/report/index.html")"

@@ -25,6 +25,8 @@ PACKAGES=(
   python3 python3-numpy python3-h5py python3-matplotlib
   # training export (scripts/avd, train-*.py): PyTorch 1.13 and ONNX 1.12 from Debian
   python3-torch python3-onnx python3-opencv
+  # the report page's browser test (tests/report/browser_test.py): headless Chromium
+  chromium
 )
 if [ "${1:-}" = "--slurm" ]; then
   # Slurm 22.05 (controller, node daemon, client) and munge, its authentication

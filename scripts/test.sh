@@ -40,5 +40,6 @@ else
   # Python-only checks have nothing for the sanitizers to watch, nor have the kill tests (a
   # SIGKILLed tool reports nothing; what they check is the files left behind): the plain run
   # has both. The kill tests were a quarter of the sanitized suite's time (202 of 807 s).
-  ctest --output-on-failure -j"$JOBS" -LE 'python-only|slurm' -E '/kill_'
+  # The browser test drives Chromium over a report the plain run also checks.
+  ctest --output-on-failure -j"$JOBS" -LE 'python-only|slurm|browser' -E '/kill_'
 fi

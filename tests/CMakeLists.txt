@@ -72,6 +72,13 @@ add_test(NAME slurm
          COMMAND ${PROJECT_SOURCE_DIR}/tests/slurm/run.sh $<TARGET_FILE_DIR:avd-build> ${AVD_FIXTURE_SESSION}
                  ${CMAKE_CURRENT_BINARY_DIR}/slurm)
 set_tests_properties(slurm PROPERTIES LABELS slurm FIXTURES_REQUIRED session20 RUN_SERIAL TRUE TIMEOUT 900)
+# The report page in headless Chromium (issue 16): no console message, every section, figure and
+# strip there; the screenshot stays at build/artifacts/report-page.png (CI keeps it).
+add_test(NAME report_browser
+         COMMAND /usr/bin/python3 ${PROJECT_SOURCE_DIR}/tests/report/browser_test.py
+                 $<TARGET_FILE:avd-eval> ${AVD_FIXTURE_DATASET} ${CMAKE_CURRENT_BINARY_DIR}/report-browser
+                 ${CMAKE_BINARY_DIR}/artifacts/report-page.png)
+set_tests_properties(report_browser PROPERTIES LABELS browser FIXTURES_REQUIRED dataset20 TIMEOUT 300)
 avd_add_test(bad_input_tests SOURCES cli/bad_inputs_test.cc DEPS avd_dataset
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES} TIMEOUT 180)
 add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-augment avd-eval)
@@ -79,8 +86,8 @@ add_dependencies(bad_input_tests avd-probe avd-synth avd-build avd-augment avd-e
 set_property(SOURCE cli/bad_inputs_test.cc APPEND PROPERTY OBJECT_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/data/bad/cases.json)
 
 avd_add_test(cli_tests SOURCES cli/parse_test.cc cli/probe_cli_test.cc cli/synth_cli_test.cc cli/build_cli_test.cc cli/eval_cli_test.cc
-             cli/augment_cli_test.cc
-             DEPS avd_cli
+             cli/augment_cli_test.cc cli/report_page_test.cc
+             DEPS avd_cli opencv_imgcodecs
              # dataset2 (the corpus's two-clip dataset) needs dataset20 too: both are made first.
              PROPERTIES FIXTURES_REQUIRED dataset2 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(cli_tests avd-probe avd-synth avd-build avd-eval avd-augment)

@@ -38,6 +38,17 @@ pipeline::Calibration LoadCalibration(const std::string& path) {
 
 }  // namespace
 
+namespace {
+// The report page's options (index.html and events/*.png beside report.json).
+void AddPageOptions(CLI::App* cmd, EvalCommandOptions* o) {
+  cmd->add_flag("--no-strips", o->no_strips,
+                "Write index.html without the event strips (events/*.png)");
+  cmd->add_option("--strip-frames", o->strip_frames,
+                  "Frames before and after the contact in a strip (default 4)")
+      ->check(WholeIn(1, 32));
+}
+}  // namespace
+
 void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   app.require_subcommand(1);
   app.footer(
@@ -117,6 +128,7 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
                    "Relevance at which an event model's window holds an event")
       ->default_str("0.5")
       ->check(RealIn(0.01, 0.99));
+  AddPageOptions(o->run, o);
   o->run->add_option("--shard", o->shard,
                      "Run slice K of N (1-based: every N-th sequence from the K-th) into --report "
                      "as a shard folder, unscored; join with `avd-eval merge`");
@@ -125,6 +137,7 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       "merge", "Join the shard folders of one `run --shard` and score them: the unsharded report");
   o->merge->add_option("shards", o->merge_shards, "Shard folders")->required();
   o->merge->add_option("--report", o->report, "Report folder")->required();
+  AddPageOptions(o->merge, o);
 
   o->score = app.add_subcommand("score", "Score any model's predictions.jsonl against a split");
   o->score->add_option("--dataset", o->dataset, "Dataset folder")->required();
@@ -143,6 +156,7 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
       ->default_str("0.25")
       ->check(RealIn(0, 1));
   o->score->add_option("--report", o->report, "Report folder")->required();
+  AddPageOptions(o->score, o);
 
   o->clip = app.add_subcommand("clip", "The pipeline on one clip: how far away was that bang?");
   o->clip->add_option("file", o->file, "Clip (MOV/MP4, 240 fps slow motion)")->required();
@@ -162,6 +176,11 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
                    "apparent size then bounds its range (a sound from farther is not its sound)")
       ->check(RealIn(1, 1e6));
   o->clip->add_flag("--json", o->json, "Print one JSON object");
+  o->clip->add_option("--strip", o->strip_dir,
+                      "Also draw each event's strip into this folder (CLIP_K.png + .json): the "
+                      "frames around the contact, the audio and the time marks");
+  o->clip->add_option("--strip-frames", o->strip_frames, "Frames a side in a strip (default 4)")
+      ->check(WholeIn(1, 32));
 }
 
 namespace {
@@ -257,6 +276,17 @@ eval::ScoreResult RunReport(const json& run, const std::vector<eval::Prediction>
   return res;
 }
 
+eval::PageOptions Page(const EvalCommandOptions& o, const std::string& dataset,
+                       const std::string& split) {
+  eval::PageOptions p;
+  p.dataset = dataset;
+  p.split = split;
+  p.strips = !o.no_strips;
+  p.strip_frames = o.strip_frames;
+  p.jobs = o.jobs;
+  return p;
+}
+
 // avd-eval run: the pipeline over a split, scored, the report written whole; with --shard, a
 // slice of it into a shard folder for `avd-eval merge`.
 void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
@@ -286,7 +316,8 @@ void Run(const EvalCommandOptions& o, eval::RunOptions ro, std::ostream& out) {
   const eval::ScoreResult res = RunReport(RunJson(o, cal), preds, timing);
   // Everything is computed before anything is written, and written as one folder: a run that
   // fails or is killed leaves the previous predictions and report together.
-  eval::WriteReport(target.path(), res, &preds, &timing.notes);
+  const eval::PageOptions page = Page(o, o.dataset, o.split);
+  eval::WriteReport(target.path(), res, &preds, &timing.notes, &page);
   out << eval::ReportMarkdown(res.report);
 }
 
@@ -296,7 +327,9 @@ void Merge(const EvalCommandOptions& o, std::ostream& out) {
   const OutputTarget target(o.report, eval::ReportOutputKind(), shards, "--report");
   const eval::MergedRun m = eval::MergeRunShards(shards);
   const eval::ScoreResult res = RunReport(m.run, m.predictions, m.timing);
-  eval::WriteReport(target.path(), res, &m.predictions, &m.timing.notes);
+  const eval::PageOptions page =
+      Page(o, m.run["dataset"].get<std::string>(), m.run["split"].get<std::string>());
+  eval::WriteReport(target.path(), res, &m.predictions, &m.timing.notes, &page);
   out << eval::ReportMarkdown(res.report);
 }
 
@@ -307,7 +340,8 @@ void ScorePredictions(const EvalCommandOptions& o, std::ostream& out) {
   const std::vector<eval::Prediction> preds = eval::ReadPredictions(o.predictions);
   eval::ScoreResult res =
       eval::Score(eval::LoadGroundTruth(o.dataset, o.split), preds, ScoreOpts(o));
-  eval::WriteReport(target.path(), res);
+  const eval::PageOptions page = Page(o, o.dataset, o.split);
+  eval::WriteReport(target.path(), res, &preds, nullptr, &page);
   out << eval::ReportMarkdown(res.report);
 }
 
@@ -352,6 +386,22 @@ json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
       {"notes", r.notes}};
 }
 
+// avd-eval clip --strip DIR: DIR/<clip stem>_<K>.png (+ .json) for each event K (1-based).
+void ClipStrips(const EvalCommandOptions& o, const pipeline::Sequence& seq,
+                const pipeline::PipelineResult& r) {
+  const std::filesystem::path dir = NormalizeOutputPath(o.strip_dir, "--strip");
+  std::filesystem::create_directories(dir);
+  const std::string stem = std::filesystem::path(o.file).stem().string();
+  for (size_t k = 0; k < r.events.size(); ++k) {
+    const std::string name = StrCat(stem, "_", k + 1);
+    const eval::StripInput in =
+        eval::ClipEventStrip(seq, r.events[k], o.strip_frames, StrCat(o.file, "  event ", k + 1));
+    json meta = eval::WriteStrip(dir / (name + ".png"), in);
+    meta["name"] = name;
+    WriteFileAtomic(dir / (name + ".json"), meta.dump(1) + "\n");
+  }
+}
+
 // avd-eval clip: one MOV/MP4 through the pipeline, its events printed (text or --json).
 void Clip(const EvalCommandOptions& o, std::ostream& out) {
   pipeline::Calibration cal;
@@ -379,6 +429,7 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
   const pipeline::Pipeline pipe{po};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
   const json j = ClipJson(o, seq, r, cal);
+  if (!o.strip_dir.empty()) ClipStrips(o, seq, r);
   if (!seq.damage.clean()) {
     LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ",
                                   seq.damage.damaged_frames, " frame(s) and refused ",

@@ -39,6 +39,10 @@ struct EvalCommandOptions {
   std::vector<std::string> depth_models;  // run: depth regressor ONNX files
   std::vector<std::string> sequences;     // run: only these sequence ids
   double event_threshold = 0.5;
+  // The report page (run, score, merge): its strips, k frames a side; clip: --strip DIR.
+  bool no_strips = false;
+  int strip_frames = 4;
+  std::string strip_dir;
 };
 
 void AddEvalOptions(CLI::App& app, EvalCommandOptions* options);

@@ -230,7 +230,7 @@ const OutputKind& ReportOutputKind() {
 
 void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res,
                  const std::vector<Prediction>* predictions,
-                 const std::vector<nlohmann::json>* notes) {
+                 const std::vector<nlohmann::json>* notes, const PageOptions* page) {
   const std::filesystem::path dir = NormalizeOutputPath(dir_in, "--report");
   CheckReplaceable(dir, ReportOutputKind(), "--report");
   avd::json::Validate(res.report, avd::json::Schema("report"), "report.json (generated)");
@@ -253,6 +253,7 @@ void WriteReport(const std::filesystem::path& dir_in, const ScoreResult& res,
     }
     WriteFileAtomic(stage / "report.md", ReportMarkdown(res.report));
     WriteFileAtomic(stage / "events.csv", csv);
+    if (page) WriteReportPage(stage, res, predictions, *page);
     WriteFileAtomic(stage / "report.json", res.report.dump(2) + "\n");  // the marker, last
     SwapDirectoryInto(stage, dir);
   } catch (...) {
