@@ -11,23 +11,6 @@ namespace avd::eval {
 namespace {
 constexpr double kLeft = 56, kRight = 150, kTop = 28, kBottom = 42;  // the legend sits right
 
-std::string Esc(const std::string& s) {
-  std::string o;
-  for (char c : s) {
-    if (c == '<')
-      o += "&lt;";
-    else if (c == '>')
-      o += "&gt;";
-    else if (c == '&')
-      o += "&amp;";
-    else if (c == '"')
-      o += "&quot;";
-    else
-      o += c;
-  }
-  return o;
-}
-
 std::string F(double v) {
   char b[32];
   std::snprintf(b, sizeof(b), "%.1f", v);
@@ -62,6 +45,23 @@ std::vector<double> Ticks(double lo, double hi, bool log) {
   return t;
 }
 }  // namespace
+
+std::string XmlEscape(const std::string& s) {
+  std::string o;
+  for (char c : s) {
+    if (c == '<')
+      o += "&lt;";
+    else if (c == '>')
+      o += "&gt;";
+    else if (c == '&')
+      o += "&amp;";
+    else if (c == '"')
+      o += "&quot;";
+    else
+      o += c;
+  }
+  return o;
+}
 
 double Quantile(std::vector<double> v, double q) {
   if (v.empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -138,7 +138,7 @@ void SvgPlot::Point(double x, double y, const std::string& c, char shape, double
   } else {
     s = Shape(px, Py(y), c, shape, r, hollow);
   }
-  if (!tip.empty()) s = "<g><title>" + Esc(tip) + "</title>" + s + "</g>";
+  if (!tip.empty()) s = "<g><title>" + XmlEscape(tip) + "</title>" + s + "</g>";
   body_ += s;
 }
 
@@ -159,7 +159,7 @@ void SvgPlot::HLine(double y, const std::string& c, const std::string& label) {
   body_ += "<line x1=\"" + F(kLeft) + "\" x2=\"" + F(w_ - kRight) + "\" y1=\"" + F(Py(y)) +
            "\" y2=\"" + F(Py(y)) + "\" stroke=\"" + c + "\" stroke-dasharray=\"4,3\"/>";
   body_ += "<text x=\"" + F(kLeft + 4) + "\" y=\"" + F(Py(y) - 3) + "\" font-size=\"10\" fill=\"" +
-           c + "\">" + Esc(label) + "</text>";
+           c + "\">" + XmlEscape(label) + "</text>";
 }
 
 void SvgPlot::Box(double x, const std::vector<double>& v, const std::string& c) {
@@ -199,7 +199,7 @@ void SvgPlot::Legend(const std::string& label, const std::string& c, char shape,
                              "\" y2=\"" + F(y) + "\" stroke=\"" + c + "\" stroke-width=\"2\"" +
                              (dashed ? " stroke-dasharray=\"4,2\"" : "") + "/>"
                        : Shape(x, y, c, shape, 3.5, hollow);
-  s += "<text x=\"" + F(x + 11) + "\" y=\"" + F(y + 4) + "\" font-size=\"10\">" + Esc(label) +
+  s += "<text x=\"" + F(x + 11) + "\" y=\"" + F(y + 4) + "\" font-size=\"10\">" + XmlEscape(label) +
        "</text>";
   legend_.push_back(s);
 }
@@ -210,7 +210,7 @@ std::string SvgPlot::Svg(const std::string& id) const {
       std::to_string(w_) + "\" height=\"" + std::to_string(h_) + "\" viewBox=\"0 0 " +
       std::to_string(w_) + " " + std::to_string(h_) + "\" font-family=\"sans-serif\" role=\"img\">";
   s += "<text x=\"" + F(kLeft) + "\" y=\"16\" font-size=\"13\" font-weight=\"bold\">" +
-       Esc(title_) + "</text>";
+       XmlEscape(title_) + "</text>";
   const double l = kLeft, r = w_ - kRight, t = kTop, b = h_ - kBottom;
   s += "<rect x=\"" + F(l) + "\" y=\"" + F(t) + "\" width=\"" + F(r - l) + "\" height=\"" +
        F(b - t) + "\" fill=\"#fafafa\" stroke=\"#999\"/>";
@@ -228,13 +228,13 @@ std::string SvgPlot::Svg(const std::string& id) const {
   } else {
     for (size_t i = 0; i < categories_.size(); ++i) {
       s += "<text x=\"" + F(Px(static_cast<double>(i))) + "\" y=\"" + F(b + 13) +
-           "\" font-size=\"10\" text-anchor=\"middle\">" + Esc(categories_[i]) + "</text>";
+           "\" font-size=\"10\" text-anchor=\"middle\">" + XmlEscape(categories_[i]) + "</text>";
     }
   }
   s += "<text x=\"" + F((l + r) / 2) + "\" y=\"" + F(h_ - 4.0) +
-       "\" font-size=\"11\" text-anchor=\"middle\">" + Esc(xl_) + "</text>";
+       "\" font-size=\"11\" text-anchor=\"middle\">" + XmlEscape(xl_) + "</text>";
   s += "<text transform=\"translate(13," + F((t + b) / 2) +
-       ") rotate(-90)\" font-size=\"11\" text-anchor=\"middle\">" + Esc(yl_) + "</text>";
+       ") rotate(-90)\" font-size=\"11\" text-anchor=\"middle\">" + XmlEscape(yl_) + "</text>";
   s += body_;
   for (const std::string& e : legend_) s += e;
   return s + "</svg>";

@@ -48,6 +48,9 @@ class SvgPlot {
   std::vector<std::string> legend_;
 };
 
+// `s` as XML / HTML text or attribute value (& < > " escaped).
+std::string XmlEscape(const std::string& s);
+
 // Quantile q in [0, 1] of `v` (linear between order statistics); NaN for an empty vector.
 double Quantile(std::vector<double> v, double q);
 
