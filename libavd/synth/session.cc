@@ -215,8 +215,10 @@ void PlanEvents(const SynthOptions& o, const Rig& rig, size_t n_frames, ClipPlan
     e.point_m = k.point_m;
     e.range_m = (k.point_m - rig.phone_m).norm();
     e.depth_m = c->camera.ToCamera(k.point_m).z();
-    e.t_sound_s =
+    e.t_sound_undrifted_s =
         k.t_s + e.range_m / c->speed_of_sound_m_s - e.range_m / kSpeedOfLight_m_s + c->t_hw_s;
+    // The audio clock runs audio_drift_ppm fast from the clip's start (SynthOptions).
+    e.t_sound_s = e.t_sound_undrifted_s * (1.0 + o.audio_drift_ppm * 1e-6);
     e.impact_speed_m_s = k.impact_speed_m_s;
     e.comes_to_rest = k.out_speed_m_s == 0;
     for (size_t f = 0; f < n_frames; ++f) {
@@ -463,6 +465,7 @@ json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipP
       const RecordedImpact& r = plan.impacts->recordings()[static_cast<size_t>(e.recording)];
       ev["sound_file"] = r.name;
     }
+    if (o.audio_drift_ppm != 0) ev["t_sound_undrifted_s"] = e.t_sound_undrifted_s;
     // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
     // real contacts, but no method can time their sound; scores keep them apart.
     // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)
@@ -522,6 +525,7 @@ json TruthClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPla
           {"temperature_c", c.temperature_c},
           {"speed_of_sound_m_s", c.speed_of_sound_m_s},
           {"t_hw_s", c.t_hw_s},
+          {"audio_drift_ppm", o.audio_drift_ppm},
           {"fps", o.fps},
           {"time_base", StrCat("1/", c.time_base_den)},
           {"frames", c.frame_ticks.size()},

@@ -64,6 +64,12 @@ struct SynthOptions {
   double t_hw_min_s = 0.020;
   double t_hw_max_s = 0.060;
   double t_hw_jitter_s = 0.0001;
+  // Audio clock drift (issue 17): the audio converter's clock runs this many ppm fast against
+  // the video clock while the container stamps its samples at the nominal rate, so a sound heard
+  // at t (video clock, from the clip's start) is stamped at t·(1 + ppm·1e-6): each impact's
+  // onset is placed there, and truth's t_sound_s says the stamped time (t_sound_undrifted_s the
+  // other). 0: none. The sounds themselves are not stretched (30 ppm of a 0.5 s ring: 15 µs).
+  double audio_drift_ppm = 0;
   // Impact sounds: empty impacts_dir = the modal synthesis; a folder of FLAC/WAV recordings =
   // each event draws one (impacts_map: material -> file names; unmapped materials draw from
   // every file), its onset truth the first sample over impact_onset_frac of its peak.

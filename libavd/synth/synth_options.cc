@@ -118,6 +118,11 @@ void AudioKnobs(options::Table<O>& t) {
   t.Number(
       "audio/reverb_rt60_s", [](O & o) -> auto& { return o.reverb_rt60_s; }, Above(0, 10),
       "reverberation time of a reverberant clip");
+  t.Number(
+       "audio/drift_ppm", [](O & o) -> auto& { return o.audio_drift_ppm; }, In(-1000, 1000),
+       "the audio clock's drift against the video clock (ppm; + runs fast): a sound heard at t "
+       "is stamped at t (1 + ppm 1e-6); truth's t_sound_s says the stamped time")
+      .Flag("--audio-drift-ppm");
   t.Pair(
       "audio/t_hw_s", [](O & o) -> auto& { return o.t_hw_min_s; },
       [](O & o) -> auto& { return o.t_hw_max_s; }, In(-1000, 1000),

@@ -156,6 +156,46 @@ TEST_F(SynthSession, SoundArrivesAtTruthTimeInTheDecodedClip) {
   }
 }
 
+// --audio-drift-ppm (issue 17): the audio clock runs fast, so each sound is stamped at
+// t (1 + ppm 1e-6); truth says the stamped time, and the decoded track holds it there, sample
+// exact (float PCM), while the video clock and the draws stay as they were.
+TEST(SynthDrift, EachSoundIsStampedOnTheDriftedAudioClock) {
+  test::TempDir dir;
+  SynthOptions o = Small(dir.path() / "plain", 2, 11);
+  o.audio_noise = false;
+  o.sound_distractor_prob = 0.0;
+  o.audio_codec = "float";
+  GenerateSession(o);
+  SynthOptions d = o;
+  d.out_dir = dir.path() / "drift";
+  d.audio_drift_ppm = 800;  // 0.8 ms a second: ~18 samples at a 0.47 s sound
+  GenerateSession(d);
+  const json plain = Load(o.out_dir / "truth.json"), drift = Load(d.out_dir / "truth.json");
+  ASSERT_EQ(plain["clips"].size(), drift["clips"].size());
+  int checked = 0;
+  for (size_t c = 0; c < drift["clips"].size(); ++c) {
+    const json& pc = plain["clips"][c];
+    const json& dc = drift["clips"][c];
+    EXPECT_EQ(dc["audio_drift_ppm"].get<double>(), 800.0);
+    ASSERT_EQ(pc["events"].size(), dc["events"].size());
+    if (dc["events"].empty()) continue;
+    const json& pe = pc["events"][0];
+    const json& de = dc["events"][0];
+    EXPECT_EQ(de["t_contact_s"], pe["t_contact_s"]) << "the video clock does not drift";
+    EXPECT_EQ(de["t_sound_undrifted_s"].get<double>(), pe["t_sound_s"].get<double>());
+    const double t = de["t_sound_s"].get<double>();
+    EXPECT_DOUBLE_EQ(t, pe["t_sound_s"].get<double>() * (1 + 800e-6));
+    const media::AudioBuffer a = media::ReadAudio((d.out_dir / dc["file"].get<std::string>()).string());
+    int64_t first = 0;
+    while (first < a.frames() && a.samples[static_cast<size_t>(first)] == 0.0f) ++first;
+    EXPECT_EQ(first, static_cast<int64_t>(std::ceil(t * 48000))) << dc["id"];
+    EXPECT_GT(first, static_cast<int64_t>(std::ceil(pe["t_sound_s"].get<double>() * 48000)) + 10);
+    ++checked;
+  }
+  EXPECT_GT(checked, 0);
+  EXPECT_FALSE(plain["clips"][0].contains("t_sound_undrifted_s"));
+}
+
 TEST_F(SynthSession, ContactBracketAndMasksFollowTheMotion) {
   const fs::path s = s_;
   const json truth = Load(s / "truth.json");
