@@ -125,7 +125,7 @@ avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc d
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/foreground_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
                              pipeline/contact_test.cc pipeline/frame_level_test.cc pipeline/pipeline_test.cc pipeline/segment_test.cc DEPS avd_pipeline avd_synth)
-avd_add_test(eval_tests SOURCES eval/metrics_test.cc eval/predictions_test.cc eval/score_test.cc
+avd_add_test(eval_tests SOURCES eval/drift_test.cc eval/metrics_test.cc eval/predictions_test.cc eval/score_test.cc
              DEPS avd_eval)
 
 add_subdirectory(fuzz)

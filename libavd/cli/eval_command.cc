@@ -70,6 +70,9 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
                          "Only one t_hw per device, no per-material onset offsets");
   o->calibrate->add_option("--jobs", o->jobs, "Sequences at once (default: one per core)")
       ->check(WholeIn(0, 1024));
+  o->calibrate->add_flag("--fit-drift", o->fit_drift,
+                         "Also fit the audio clock's drift per device (ppm) from events spread "
+                         "over the recording (10 s or more; t_ref = 0): calib.json's drift_ppm");
   o->calibrate->add_option("--shard", o->shard,
                            "Run slice K of N (1-based: every N-th sequence from the K-th) into "
                            "--out as a shard folder; join with `avd-eval calibrate merge`");
@@ -168,6 +171,12 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
           "T = t_audio - t_video - t_hw_s (the paper's T_hardware is -t_hw_s)")
       ->excludes(clip_cal)
       ->check(RealIn(-10, 10));
+  o->clip
+      ->add_option("--drift-ppm", o->drift_ppm,
+                   "The audio clock's drift against the video clock, ppm (+ runs fast), from the "
+                   "clip's start: t_audio' = t_audio - t_hw - drift (t - t_ref); overrides the "
+                   "calibration's")
+      ->check(RealIn(-1000, 1000));
   o->clip->add_option("--temperature-c", o->temperature_c, "Air temperature (default 20)")
       ->check(RealIn(-50, 60));
   o->clip
@@ -197,7 +206,10 @@ void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro_in, std::
                             merge ? shards : std::vector<std::filesystem::path>{o.dataset});
   eval::RunOptions ro = eval::CalibrationRun(ro_in);
   // What the calibration depends on besides the predictions: shards join only when it is equal.
-  json run = {{"dataset", o.dataset}, {"split", o.split}, {"per_material", !o.no_per_material}};
+  json run = {{"dataset", o.dataset},
+              {"split", o.split},
+              {"per_material", !o.no_per_material},
+              {"fit_drift", o.fit_drift}};
   std::vector<eval::Prediction> preds;
   if (merge) {
     eval::MergedRun m = eval::MergeRunShards(shards, eval::CalibrateShardOutputKind());
@@ -217,8 +229,10 @@ void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro_in, std::
       return;
     }
   }
-  const eval::CalibrationResult r =
-      eval::CalibrateFromPredictions(ro, std::move(preds), run["per_material"].get<bool>());
+  eval::CalibrateOptions co;
+  co.per_material = run["per_material"].get<bool>();
+  co.fit_drift = run.value("fit_drift", false);
+  const eval::CalibrationResult r = eval::CalibrateFromPredictions(ro, std::move(preds), co);
   json j = r.ToJson();
   j["dataset"] = run["dataset"];
   j["split"] = run["split"];
@@ -229,6 +243,21 @@ void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro_in, std::
                 "avd-eval: t_hw = %.4f ms from %d events (%d rejected, spread %.4f ms) -> ",
                 r.calibration.t_hw_s * 1e3, r.events, r.rejected, r.spread_s * 1e3);
   out << buf << o.out << "\n";
+  if (!r.drift.is_null()) {
+    for (const auto& [device, fit] : r.drift.items()) {
+      if (fit.value("fitted", false)) {
+        std::snprintf(buf, sizeof(buf),
+                      "avd-eval: drift %+.2f ppm (+- %.2f) for %s from %d events over %.0f s, "
+                      "%d outlier(s)\n",
+                      fit["drift_ppm"].get<double>(), fit["stderr_ppm"].get<double>(),
+                      device.c_str(), fit["events"].get<int>(), fit["span_s"].get<double>(),
+                      fit["outliers"].get<int>());
+        out << buf;
+      } else {
+        out << "avd-eval: no drift for " << device << ": " << fit.value("reason", "") << "\n";
+      }
+    }
+  }
 }
 
 // Everything a run's report depends on besides its predictions: shards join only when theirs
@@ -363,7 +392,9 @@ json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
                       {"bbox",
                        {std::lround(e.bbox.x * sx), std::lround(e.bbox.y * sy),
                         std::lround(e.bbox.width * sx), std::lround(e.bbox.height * sy)}},
-                      {"confidence", e.confidence}});
+                      {"confidence", e.confidence},
+                      // The device offset at this contact (with --drift-ppm: and the drift).
+                      {"t_hw_s", e.t_hw_s}});
   }
   return {
       {"file", o.file},
@@ -410,6 +441,10 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
   } else if (o.clip->count("--t-hw-s")) {
     cal.calibrated = true;
     cal.t_hw_s = o.t_hw_s;
+  }
+  if (o.clip->count("--drift-ppm")) {
+    cal.drift_ppm = o.drift_ppm;
+    cal.device_drift_ppm.clear();
   }
   pipeline::ClipLoadOptions lo;
   pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);

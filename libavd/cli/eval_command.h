@@ -28,6 +28,8 @@ struct EvalCommandOptions {
   std::string predictions;
   std::string file;
   double t_hw_s = 0;
+  double drift_ppm = 0;    // clip: --drift-ppm (the audio clock's drift from the clip's start)
+  bool fit_drift = false;  // calibrate: --fit-drift
   double temperature_c = 20;
   double focal_px = 0;  // clip: the camera's focal length in the clip's pixels (0: unknown)
   bool no_per_material = false;

@@ -5,6 +5,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <limits>
 #include <map>
 
 #include "libavd/core/error.h"
@@ -266,6 +267,7 @@ json CalibrationResult::ToJson() const {
   j["events"] = events;
   j["rejected"] = rejected;
   j["spread_s"] = spread_s;
+  if (!drift.is_null()) j["drift"] = drift;
   return j;
 }
 
@@ -300,6 +302,7 @@ std::map<std::string, double> OnsetDelays(const std::vector<Prediction>& preds,
 struct OffsetSample {
   std::string device, material;
   double offset;
+  double t_s = 0;  // the contact's video time (the recording's clock)
 };
 
 // Robust consensus on the offsets: the median, then the pairs within 10 ms of it (a farther one
@@ -360,8 +363,79 @@ CalibrationResult CalibrateOnSplit(const RunOptions& o_in, bool per_material) {
   return CalibrateFromPredictions(o, RunOnSplit(o, pipeline::Calibration{}), per_material);
 }
 
+double TheilSenSlope(const std::vector<double>& t, const std::vector<double>& y) {
+  const size_t n = std::min(t.size(), y.size());
+  // Every pair up to 200 points; beyond, each point against 100 others spread over the rest.
+  const size_t step = n <= 200 ? 1 : std::max<size_t>(1, n / 100);
+  std::vector<double> slopes;
+  for (size_t i = 0; i < n; ++i) {
+    for (size_t j = i + 1; j < n; j += n <= 200 ? 1 : step) {
+      if (std::abs(t[j] - t[i]) > 1e-9) slopes.push_back((y[j] - y[i]) / (t[j] - t[i]));
+    }
+  }
+  return slopes.empty() ? std::numeric_limits<double>::quiet_NaN() : Median(slopes);
+}
+
+namespace {
+// The drift fit of one device's offsets (CalibrateOptions::fit_drift): the slope in s a second,
+// or NaN with the reason in `fit`; `kept` marks the samples within 10 ms of the line.
+double FitDeviceDrift(const std::vector<OffsetSample*>& s, double min_span_s, json* fit) {
+  std::vector<double> t, y;
+  for (const OffsetSample* x : s) {
+    t.push_back(x->t_s);
+    y.push_back(x->offset);
+  }
+  const auto [lo, hi] = std::minmax_element(t.begin(), t.end());
+  const double span = t.empty() ? 0 : *hi - *lo;
+  if (t.size() < 3 || span < min_span_s) {
+    *fit = {{"fitted", false},
+            {"events", t.size()},
+            {"span_s", span},
+            {"reason", StrCat("drift needs 3 events or more over at least ", min_span_s,
+                              " s of recording: these span ", span, " s")}};
+    return std::numeric_limits<double>::quiet_NaN();
+  }
+  double slope = TheilSenSlope(t, y);
+  // Off the line by over 10 ms: a mismatched sound (as Consensus); fitted again without them.
+  auto inliers = [&](double b, std::vector<double>* ti, std::vector<double>* yi) {
+    std::vector<double> r;
+    for (size_t i = 0; i < t.size(); ++i) r.push_back(y[i] - b * t[i]);
+    const double mid = Median(r);
+    for (size_t i = 0; i < t.size(); ++i) {
+      if (std::abs(r[i] - mid) <= 0.010) ti->push_back(t[i]), yi->push_back(y[i]);
+    }
+  };
+  std::vector<double> ti, yi;
+  inliers(slope, &ti, &yi);
+  slope = TheilSenSlope(ti, yi);
+  // The slope's standard error from the inliers' scatter about the line.
+  double tm = 0, ss = 0, rr = 0;
+  for (double x : ti) tm += x / static_cast<double>(ti.size());
+  std::vector<double> res;
+  for (size_t i = 0; i < ti.size(); ++i) res.push_back(yi[i] - slope * ti[i]);
+  const double icpt = Median(res);
+  for (size_t i = 0; i < ti.size(); ++i) {
+    ss += (ti[i] - tm) * (ti[i] - tm);
+    rr += (res[i] - icpt) * (res[i] - icpt);
+  }
+  const double se =
+      ti.size() > 2 && ss > 0 ? std::sqrt(rr / static_cast<double>(ti.size() - 2) / ss) : 0;
+  *fit = {{"fitted", true}, {"events", ti.size()},      {"outliers", t.size() - ti.size()},
+          {"span_s", span}, {"drift_ppm", slope * 1e6}, {"stderr_ppm", se * 1e6}};
+  return slope;
+}
+}  // namespace
+
 CalibrationResult CalibrateFromPredictions(const RunOptions& o, std::vector<Prediction> preds,
                                            bool per_material) {
+  CalibrateOptions c;
+  c.per_material = per_material;
+  return CalibrateFromPredictions(o, std::move(preds), c);
+}
+
+CalibrationResult CalibrateFromPredictions(const RunOptions& o, std::vector<Prediction> preds,
+                                           const CalibrateOptions& co) {
+  const bool per_material = co.per_material;
   const dataset::SplitReader rd(o.dataset, o.split);
   CalibrationResult r;
   std::map<std::string, json> attrs;
@@ -375,12 +449,33 @@ CalibrationResult CalibrateFromPredictions(const RunOptions& o, std::vector<Pred
     if (!at["range_m"].is_number()) continue;
     samples.push_back({dataset::DeviceOf(at), at.value("material", ""),
                        pipeline::OffsetFor(p.t_video_s, p.t_audio_s, at["range_m"].get<double>(),
-                                           at.value("temperature_c", 20.0))});
+                                           at.value("temperature_c", 20.0)),
+                       p.t_video_s});
   }
   if (samples.empty())
     throw Error(
         "eval.calibrate",
         StrCat(rd.path().string(), ": no event detected in the split: nothing to calibrate on"));
+  if (co.fit_drift) {
+    // Per device: its drift, then its offsets detrended to t_ref = 0 for the usual consensus.
+    std::map<std::string, std::vector<OffsetSample*>> by_device;
+    for (OffsetSample& s : samples) by_device[s.device].push_back(&s);
+    r.drift = json::object();
+    size_t most = 0;
+    for (auto& [device, group] : by_device) {
+      json fit;
+      const double slope = FitDeviceDrift(group, co.min_drift_span_s, &fit);
+      r.drift[device.empty() ? "default" : device] = fit;
+      if (!std::isfinite(slope)) continue;
+      for (OffsetSample* s : group) s->offset -= slope * s->t_s;
+      if (!device.empty()) r.calibration.device_drift_ppm[device] = slope * 1e6;
+      if (group.size() > most) {
+        most = group.size();
+        r.calibration.drift_ppm = slope * 1e6;
+      }
+    }
+    r.calibration.t_ref_s = 0;
+  }
   const std::vector<OffsetSample> kept = Consensus(samples, &r);
   if (per_material) MaterialOffsets(kept, &r.calibration);
   return r;

@@ -68,9 +68,22 @@ std::vector<Prediction> RunOnSplit(const RunOptions& options,
 struct CalibrationResult {
   pipeline::Calibration calibration;
   int events = 0;
-  int rejected = 0;               // pairs too far from the consensus (mismatched sounds)
-  double spread_s = 0;            // median absolute deviation of the offsets
+  int rejected = 0;     // pairs too far from the consensus (mismatched sounds)
+  double spread_s = 0;  // median absolute deviation of the offsets
+  // With CalibrateOptions::fit_drift: the drift fit per device ({"events", "outliers",
+  // "span_s", "drift_ppm", "stderr_ppm"} or {"fitted": false, "reason"}), calib.json's "drift".
+  nlohmann::json drift = nullptr;
   nlohmann::json ToJson() const;  // schemas/calibration.schema.json
+};
+
+struct CalibrateOptions {
+  bool per_material = true;
+  // Fit the audio clock's drift too (issue 17): per device, the offsets against their contacts'
+  // video times by a Theil-Sen line (pairs 10 ms off it dropped, then fitted again), t_ref = 0
+  // (the recording's start); t_hw and the material offsets then come from the detrended offsets.
+  // Needs events spread over at least min_drift_span_s of recording; else no drift is fitted.
+  bool fit_drift = false;
+  double min_drift_span_s = 10;
 };
 
 // t_hw per device (and per material with `per_material`) from the split's lidar ranges: the
@@ -83,5 +96,12 @@ CalibrationResult CalibrateOnSplit(const RunOptions& options, bool per_material)
 RunOptions CalibrationRun(const RunOptions& options);
 CalibrationResult CalibrateFromPredictions(const RunOptions& calibration_run,
                                            std::vector<Prediction> predictions, bool per_material);
+CalibrationResult CalibrateFromPredictions(const RunOptions& calibration_run,
+                                           std::vector<Prediction> predictions,
+                                           const CalibrateOptions& options);
+
+// The Theil-Sen slope of y against t (the median of the pairwise slopes; at most ~20K pairs, a
+// deterministic sample beyond), NaN for fewer than two distinct t.
+double TheilSenSlope(const std::vector<double>& t, const std::vector<double>& y);
 
 }  // namespace avd::eval

@@ -19,6 +19,16 @@ double Calibration::For(const std::string& device, const std::string& material) 
   return t;
 }
 
+double Calibration::DriftPpm(const std::string& device) const {
+  const auto it = device_drift_ppm.find(device);
+  return it == device_drift_ppm.end() ? drift_ppm : it->second;
+}
+
+double Calibration::OffsetAt(const std::string& device, const std::string& material,
+                             double t_s) const {
+  return For(device, material) + DriftPpm(device) * 1e-6 * (t_s - t_ref_s);
+}
+
 double Calibration::OnsetDelay(const std::string& material) const {
   const auto it = onset_delay_s.find(material);
   return it == onset_delay_s.end() ? 0.0 : it->second;
@@ -30,7 +40,10 @@ json Calibration::ToJson() const {
           {"t_hw_s", t_hw_s},
           {"devices", device_t_hw_s},
           {"material_offsets_s", material_offset_s},
-          {"onset_delay_s", onset_delay_s}};
+          {"onset_delay_s", onset_delay_s},
+          {"drift_ppm", drift_ppm},
+          {"t_ref_s", t_ref_s},
+          {"devices_drift_ppm", device_drift_ppm}};
 }
 
 Calibration Calibration::FromJson(const json& j) {
@@ -42,6 +55,10 @@ Calibration Calibration::FromJson(const json& j) {
     c.material_offset_s = j["material_offsets_s"].get<std::map<std::string, double>>();
   if (j.contains("onset_delay_s"))
     c.onset_delay_s = j["onset_delay_s"].get<std::map<std::string, double>>();
+  c.drift_ppm = j.value("drift_ppm", 0.0);
+  c.t_ref_s = j.value("t_ref_s", 0.0);
+  if (j.contains("devices_drift_ppm"))
+    c.device_drift_ppm = j["devices_drift_ppm"].get<std::map<std::string, double>>();
   return c;
 }
 
@@ -116,6 +133,8 @@ struct SequenceRun {
   double v = 0, t_hw = 0;
   std::vector<double> taken;  // onset times given to a turn
   std::map<Interp, PipelineResult>* out;
+  double drift = 0;    // the audio clock's drift (s a second), Calibration::DriftPpm
+  double t_mid_s = 0;  // where t_hw holds: the sequence's middle
 
   bool Taken(double t) const {
     return std::any_of(taken.begin(), taken.end(),
@@ -429,8 +448,9 @@ void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
       // the physical bound wins.
       e.t_video_s = std::min(e.t_video_s, LatestContact(e.t_audio_s, run.t_hw, run.o.min_range_m,
                                                         run.seq.temperature_c));
-      e.t_hw_s = run.t_hw;
-      e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, run.t_hw, run.seq.temperature_c);
+      // The offset at this contact: the sequence's, and the audio clock's drift since t_ref.
+      e.t_hw_s = run.t_hw + run.drift * (e.t_video_s - run.t_mid_s);
+      e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, e.t_hw_s, run.seq.temperature_c);
       e.frame_e = f.frame_e;
       e.frame_s = f.frame_s;
       e.bbox = f.box_e;
@@ -626,9 +646,19 @@ std::map<Interp, PipelineResult> Pipeline::RunStages(const Sequence& seq, const 
   const OnsetDetector onset(o_.onset);
   const std::vector<AudioCandidate> audio =
       onset.Candidates(seq.audio, seq.audio_rate, seq.audio_t0_s);
-  SequenceRun run{
-      seq, o_,  cal, onset, SpeedOfSound(seq.temperature_c), cal.For(seq.device, seq.material),
-      {},  &out};
+  // The offset at the sequence's middle (the sound windows' centre); each event adds the drift
+  // between there and its own contact.
+  const double t_mid_s = 0.5 * (seq.pts_s.front() + seq.pts_s.back());
+  SequenceRun run{seq,
+                  o_,
+                  cal,
+                  onset,
+                  SpeedOfSound(seq.temperature_c),
+                  cal.OffsetAt(seq.device, seq.material, t_mid_s),
+                  {},
+                  &out};
+  run.drift = cal.DriftPpm(seq.device) * 1e-6;
+  run.t_mid_s = t_mid_s;
   if (!(std::isfinite(run.t_hw) && std::abs(run.t_hw) <= 10)) {
     throw Error("pipeline", StrCat("the device offset t_hw ", run.t_hw, " s for ", seq.device,
                                    " is not a clock offset (at most 10 s)"));

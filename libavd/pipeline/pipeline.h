@@ -27,7 +27,16 @@ struct Calibration {
   // soft contacts rise slowly, so their first instants hide in the noise). Subtracted from
   // every audio onset.
   std::map<std::string, double> onset_delay_s;
+  // Audio clock drift (issue 17): the audio clock gains drift_ppm·1e-6 s a second against the
+  // video clock from t_ref_s (the recording's clocks), per device where known; the offset at
+  // time t is For() + drift·(t − t_ref): t_audio' = t_audio − t_hw − drift·(t − t_ref). 0: none.
+  double drift_ppm = 0;
+  double t_ref_s = 0;
+  std::map<std::string, double> device_drift_ppm;
   double For(const std::string& device, const std::string& material) const;
+  double DriftPpm(const std::string& device) const;
+  // The offset at video time t_s: For() plus the drift since t_ref_s.
+  double OffsetAt(const std::string& device, const std::string& material, double t_s) const;
   double OnsetDelay(const std::string& material) const;
   nlohmann::json ToJson() const;
   static Calibration FromJson(const nlohmann::json& j);  // schemas/calibration.schema.json

@@ -52,12 +52,12 @@ struct SoundDistractor {
 
 struct EventTruth {
   int index = 0;
-  double t_contact_s = 0;   // video clock
-  double t_sound_s = 0;     // audio clock: t_contact + range·(1/v − 1/c) + t_hw, drifted
+  double t_contact_s = 0;          // video clock
+  double t_sound_s = 0;            // audio clock: t_contact + range·(1/v − 1/c) + t_hw, drifted
   double t_sound_undrifted_s = 0;  // the same before the audio clock's drift
-  double range_m = 0;       // phone camera centre to the contact point
-  double depth_m = 0;       // z of the contact point in the camera frame
-  Eigen::Vector3d point_m;  // contact point, lidar frame
+  double range_m = 0;              // phone camera centre to the contact point
+  double depth_m = 0;              // z of the contact point in the camera frame
+  Eigen::Vector3d point_m;         // contact point, lidar frame
   double impact_speed_m_s = 0;
   bool comes_to_rest = false;
   int frame_e = -1;         // last frame (by PTS) before the contact

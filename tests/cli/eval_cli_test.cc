@@ -9,6 +9,7 @@
 
 #include "libavd/core/paths.h"
 #include "libavd/media/video_reader.h"
+#include "libavd/pipeline/depth.h"
 #include "support/test_support.h"
 
 namespace avd {
@@ -241,6 +242,52 @@ TEST_F(AvdEval, CalibrateShardsMergeIntoTheUnshardedCalibration) {
   r = RunCommand(Eval("-q calibrate --out " + Quote((dir / "x.json").string())));
   EXPECT_EQ(r.exit_code, 2) << "--dataset missing";
   EXPECT_NE(r.err.find("--dataset"), std::string::npos) << r.err;
+}
+
+// avd-eval clip --drift-ppm (issue 17): each event's offset is t_hw + drift (t_video - 0) (the
+// clip's start is t_ref) and its range the one those times and that offset give.
+TEST_F(AvdEval, ClipDriftAddsToEachEventsOffset) {
+  const fs::path session = test::FixturePath("session20");
+  const json truth = json::parse(ReadFile(session / "truth.json"))["clips"][0];
+  const fs::path clip = session / truth["file"].get<std::string>();
+  const double t_hw = truth["t_hw_s"].get<double>(), temp = truth["temperature_c"].get<double>();
+  const std::string base = Eval("clip " + Quote(clip.string()) + " --json --t-hw-s " +
+                                test::Num(t_hw) + " --temperature-c " + test::Num(temp));
+  auto r = RunCommand(base + " --drift-ppm 500");
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json drift = json::parse(r.out)["events"];
+  r = RunCommand(base);
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json plain = json::parse(r.out)["events"];
+  ASSERT_GE(drift.size(), 1u);
+  for (const json& e : drift) {
+    const double tv = e["t_video_s"], ta = e["t_audio_s"];
+    EXPECT_NEAR(e["t_hw_s"].get<double>(), t_hw + 500e-6 * tv, 1e-12);
+    EXPECT_NEAR(e["range_m"].get<double>(),
+                pipeline::RangeFromTimes(tv, ta, t_hw + 500e-6 * tv, temp), 1e-9);
+  }
+  for (const json& e : plain) EXPECT_NEAR(e["t_hw_s"].get<double>(), t_hw, 1e-12);
+  EXPECT_EQ(RunCommand(base + " --drift-ppm 2000").exit_code, 2) << "beyond +-1000 ppm";
+}
+
+// calibrate --fit-drift on clips of seconds: no drift can be told from their offsets' scatter,
+// so none is fitted (the reason said), and t_hw is the plain calibration's.
+TEST_F(AvdEval, CalibrateFitsNoDriftFromSecondsOfRecording) {
+  const std::string cal = "-q calibrate --dataset " + Quote(dataset.string()) + " --out ";
+  auto r = RunCommand(Eval(cal + Quote((dir / "plain.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  r = RunCommand(Eval(cal + Quote((dir / "drift.json").string()) + " --fit-drift"));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  EXPECT_NE(r.out.find("no drift for"), std::string::npos) << r.out;
+  const json plain = json::parse(ReadFile(dir / "plain.json"));
+  const json drift = json::parse(ReadFile(dir / "drift.json"));
+  EXPECT_EQ(drift["t_hw_s"], plain["t_hw_s"]);
+  EXPECT_EQ(drift["drift_ppm"].get<double>(), 0.0);
+  ASSERT_TRUE(drift["drift"].is_object()) << drift.dump();
+  for (const auto& [device, fit] : drift["drift"].items()) {
+    EXPECT_FALSE(fit["fitted"].get<bool>()) << device;
+    EXPECT_LT(fit["span_s"].get<double>(), 10.0);
+  }
 }
 
 TEST_F(AvdEval, ClipPrintsItsEvents) {

@@ -185,7 +185,8 @@ TEST(SynthDrift, EachSoundIsStampedOnTheDriftedAudioClock) {
     EXPECT_EQ(de["t_sound_undrifted_s"].get<double>(), pe["t_sound_s"].get<double>());
     const double t = de["t_sound_s"].get<double>();
     EXPECT_DOUBLE_EQ(t, pe["t_sound_s"].get<double>() * (1 + 800e-6));
-    const media::AudioBuffer a = media::ReadAudio((d.out_dir / dc["file"].get<std::string>()).string());
+    const media::AudioBuffer a =
+        media::ReadAudio((d.out_dir / dc["file"].get<std::string>()).string());
     int64_t first = 0;
     while (first < a.frames() && a.samples[static_cast<size_t>(first)] == 0.0f) ++first;
     EXPECT_EQ(first, static_cast<int64_t>(std::ceil(t * 48000))) << dc["id"];
