@@ -10,6 +10,7 @@
 
 #include "libavd/core/error.h"
 #include "libavd/eval/report.h"
+#include "libavd/eval/report_page.h"
 #include "libavd/eval/score.h"
 #include "libavd/eval/svg_plot.h"
 

@@ -1,6 +1,7 @@
 #include "libavd/eval/report_page.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -398,10 +399,6 @@ StripInput ClipEventStrip(const pipeline::Sequence& seq, const pipeline::Event& 
                      "   frames ", e.frame_e, "/", e.frame_s)};
   return in;
 }
-
-// The page itself is in report_html.cc.
-std::string ReportHtml(const json& report, const std::vector<std::vector<std::string>>& csv,
-                       const std::vector<std::string>& strip_names, bool strips);
 
 int WriteReportPage(const fs::path& dir, const ScoreResult& res,
                     const std::vector<Prediction>* preds, const PageOptions& o) {

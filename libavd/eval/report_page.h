@@ -40,6 +40,12 @@ std::vector<std::string> StripNames(const ScoreResult& res);
 int WriteReportPage(const std::filesystem::path& dir, const ScoreResult& res,
                     const std::vector<Prediction>* predictions, const PageOptions& options);
 
+// index.html itself (report_html.cc): `csv` is events.csv's rows (header first), `strip_names`
+// each row's strip (StripNames); `strips`: the rows open them.
+std::string ReportHtml(const nlohmann::json& report,
+                       const std::vector<std::vector<std::string>>& csv,
+                       const std::vector<std::string>& strip_names, bool strips);
+
 // A clip's event as a strip (avd-eval clip --strip DIR): its frames around I_e/I_s with the
 // event's mask at I_e, the audio, T̂_video, T_audio and T̂_video + t_hw; no truth.
 StripInput ClipEventStrip(const pipeline::Sequence& seq, const pipeline::Event& event,
