@@ -411,6 +411,53 @@ void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::strin
   ReadRows(ds, H5T_NATIVE_UINT8, i, 1, out);
 }
 
+void ReadFloatRange(hid_t ds, hsize_t first, hsize_t count, float* out, const std::string& where) {
+  SilenceErrors();
+  if (count == 0) return;
+  const Handle dcpl(H5Dget_create_plist(ds));
+  hsize_t chunk = 0;
+  const bool chunked = dcpl && H5Pget_layout(dcpl.get()) == H5D_CHUNKED &&
+                       H5Pget_chunk(dcpl.get(), 1, &chunk) == 1 && chunk > 0;
+  const std::vector<hsize_t> dims = Dims(ds);
+  if (dims.size() != 1 || first + count > dims[0])
+    throw Error(kComponent, StrCat(where, ": samples ", first, "-", first + count,
+                                   " lie outside the track (", dims.empty() ? 0 : dims[0], ")"));
+  if (!chunked) return ReadRows(ds, H5T_NATIVE_FLOAT, first, count, out);
+  const bool filtered = HasFilter(ds);
+  struct Freer {
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+  };
+  thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(libdeflate_alloc_decompressor());
+  thread_local std::vector<uint8_t> raw;
+  thread_local std::vector<float> samples;
+  samples.resize(chunk);
+  for (hsize_t c = first / chunk; c * chunk < first + count; ++c) {
+    hsize_t at = c * chunk, stored = 0;
+    uint32_t filters = 0;
+    bool ok = H5Dget_chunk_storage_size(ds, &at, &stored) >= 0 && stored > 0;
+    if (ok) {
+      raw.resize(stored);
+      ok = H5Dread_chunk(ds, H5P_DEFAULT, &at, &filters, raw.data()) >= 0;
+    }
+    const size_t bytes = chunk * sizeof(float);
+    size_t got = 0;
+    if (ok && (filters & 1u || !filtered)) {
+      ok = stored == bytes;
+      if (ok) std::memcpy(samples.data(), raw.data(), bytes);
+    } else if (ok) {
+      ok = libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), samples.data(), bytes,
+                                      &got) == LIBDEFLATE_SUCCESS &&
+           got == bytes;
+    }
+    const hsize_t lo = std::max(first, at), hi = std::min(first + count, at + chunk);
+    if (!ok) {  // another layout than WriteFloats': HDF5 reads it
+      ReadRows(ds, H5T_NATIVE_FLOAT, lo, hi - lo, out + (lo - first));
+      continue;
+    }
+    std::memcpy(out + (lo - first), samples.data() + (lo - at), (hi - lo) * sizeof(float));
+  }
+}
+
 std::vector<hsize_t> Dims(hid_t dataset) {
   SilenceErrors();
   const hid_t sid = H5Dget_space(dataset);

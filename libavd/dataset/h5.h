@@ -102,6 +102,10 @@ void ReadAll(hid_t dataset, hid_t type, void* out);
 // long: a direct chunk read inflated with libdeflate (several times faster than HDF5's zlib
 // path), or a plain hyperslab read when the layout is different. `where` names it in errors.
 void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where);
+// Samples [first, first + count) of a one-dimensional float32 dataset chunked as WriteFloats
+// writes it (an audio track): only the chunks that hold them, each a direct chunk read inflated
+// with libdeflate (HDF5's zlib path takes 2-3 times longer); a plain hyperslab read otherwise.
+void ReadFloatRange(hid_t ds, hsize_t first, hsize_t count, float* out, const std::string& where);
 // Reads rows [first, first + count) along dimension 0.
 void ReadRows(hid_t dataset, hid_t type, hsize_t first, hsize_t count, void* out);
 

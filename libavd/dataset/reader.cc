@@ -144,6 +144,40 @@ std::vector<double> SplitReader::Pts(const std::string& id) const {
   return ReadPts(g.get(), StrCat(path_.string(), ": sequence ", id));
 }
 
+SplitReader::AudioSpan SplitReader::Audio(const std::string& id, double from_s, double to_s) const {
+  AudioSpan span;
+  auto cut = [&](int64_t n, double t0, int rate) {  // [a, b) of n samples from t0 at rate
+    const auto at = [&](double t) {
+      return std::clamp<int64_t>(std::llround((t - t0) * rate), 0, n);
+    };
+    span.t0_s = t0 + static_cast<double>(at(from_s)) / rate;
+    span.rate = rate;
+    return std::pair{at(from_s), std::max(at(from_s), at(to_s))};
+  };
+  if (IsDelta(id)) {
+    const SequenceData s = Read(id, false, false);
+    const auto [a, b] = cut(static_cast<int64_t>(s.audio.size()), s.audio_t0_s, s.audio_rate);
+    span.samples.assign(s.audio.begin() + a, s.audio.begin() + b);
+    return span;
+  }
+  const std::string where = StrCat(path_.string(), ": sequence ", id);
+  h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);
+  const double t0 =
+      h5::HasAttr(g.get(), "audio_t0_s") ? h5::GetAttrDouble(g.get(), "audio_t0_s") : 0;
+  const int rate = h5::HasAttr(g.get(), "audio_rate")
+                       ? static_cast<int>(h5::GetAttrInt(g.get(), "audio_rate"))
+                       : 48000;
+  h5::Handle a = h5::OpenDataset(g.get(), "audio");
+  const auto d = h5::Dims(a.get());
+  if (d.size() != 1 || rate <= 0)
+    throw Error(kComponent, StrCat(where, ": audio is not one-dimensional (mono samples)"));
+  const auto [lo, hi] = cut(static_cast<int64_t>(d[0]), t0, rate);
+  span.samples.resize(static_cast<size_t>(hi - lo));
+  h5::ReadFloatRange(a.get(), static_cast<hsize_t>(lo), static_cast<hsize_t>(hi - lo),
+                     span.samples.data(), where + ": audio");
+  return span;
+}
+
 std::map<int, cv::Mat> SplitReader::Masks(const std::string& id, int first, int last) const {
   std::map<int, cv::Mat> out;
   h5::Handle g = h5::OpenGroup(file_.get(), "sequences/" + id);

@@ -49,6 +49,14 @@ class SplitReader {
   // The RGB frames [first, last] (CV_8UC3), by frame index; reads only those frames (of a delta
   // sequence: those of its base, composed).
   std::map<int, cv::Mat> Frames(const std::string& id, int first, int last) const;
+  // The audio between two times of its clock (clamped to the track; of a delta sequence: its
+  // composed audio), without reading the track whole: only the chunks that hold it.
+  struct AudioSpan {
+    std::vector<float> samples;
+    double t0_s = 0;  // the time of samples[0]
+    int rate = 0;
+  };
+  AudioSpan Audio(const std::string& id, double from_s, double to_s) const;
   std::vector<EventRecord> Events() const;
   // The file attributes' "format" and "split" were checked on open; this is "delta" or "full".
   bool IsDelta(const std::string& id) const;

@@ -185,9 +185,6 @@ std::string UnmatchedReason(const Prediction& p,
 
 struct SeqData {
   std::vector<double> pts;
-  std::vector<float> audio;
-  double audio_t0_s = 0;
-  int rate = 0;
 };
 
 // The frames k before I_e and k after I_s (I_s = I_e + 1 when unknown), with the object's mask
@@ -223,20 +220,17 @@ void AddFrames(const dataset::SplitReader& rd, const std::string& id, const SeqD
   }
 }
 
-// Only the audio the strip's axis can show (its frames and marks, 1 s at most, and a margin):
-// a sequence's whole track is copied for nothing otherwise.
-void AudioWindow(const SeqData& sd, StripInput* in) {
+// Only the audio the strip's axis can show (its frames and marks, 1 s at most, and a margin),
+// read from the dataset as the chunks that hold it.
+void AudioWindow(const dataset::SplitReader& rd, const std::string& id, StripInput* in) {
   double lo = 1e300, hi = -1e300;
   for (double t : in->frame_t_s) lo = std::min(lo, t), hi = std::max(hi, t);
   for (const StripMark& m : in->marks) lo = std::min(lo, m.t_s), hi = std::max(hi, m.t_s);
-  if (lo > hi || sd.rate <= 0) return;
-  const auto at = [&](double t) {
-    return std::clamp<int64_t>(std::llround((t - sd.audio_t0_s) * sd.rate), 0,
-                               static_cast<int64_t>(sd.audio.size()));
-  };
-  const int64_t a = at(lo - 0.1), b = at(std::min(hi, lo + 1.0) + 0.1);
-  in->audio.assign(sd.audio.begin() + a, sd.audio.begin() + b);
-  in->audio_t0_s = sd.audio_t0_s + static_cast<double>(a) / sd.rate;
+  if (lo > hi) return;
+  dataset::SplitReader::AudioSpan a = rd.Audio(id, lo - 0.1, std::min(hi, lo + 1.0) + 0.1);
+  in->audio = std::move(a.samples);
+  in->audio_t0_s = a.t0_s;
+  in->audio_rate = a.rate;
 }
 
 StripInput BuildStrip(const StripJob& j, const Rows& rows, const json* lead_group,
@@ -245,7 +239,6 @@ StripInput BuildStrip(const StripJob& j, const Rows& rows, const json* lead_grou
   StripInput in;
   const size_t r = j.row;
   const std::string& seq = rows.At(r, "sequence");
-  in.audio_rate = sd.rate;
   const std::string run =
       StrCat(rows.At(r, "method"), " ", rows.At(r, "fps"), " fps ", rows.At(r, "interp"));
   if (j.truth) {
@@ -298,7 +291,7 @@ StripInput BuildStrip(const StripJob& j, const Rows& rows, const json* lead_grou
   if (j.pred && std::isfinite(j.pred->t_hw_s))
     range += StrCat("   t_hw ", StrCat(Fixed(j.pred->t_hw_s * 1e3, 3), " ms"));
   in.lines.push_back(range);
-  AudioWindow(sd, &in);
+  AudioWindow(rd, seq, &in);
   return in;
 }
 
@@ -343,13 +336,8 @@ int DrawStrips(const fs::path& dir, const ScoreResult& res, const Rows& rows,
   po.jobs = o.jobs;
   ParallelFor(work.size(), po, [&](size_t i) {
     const std::string& id = work[i].first;
-    // One read gives the PTS, the audio and its start (no pixel).
-    dataset::SequenceData data = rd.Read(id, false, false);
     SeqData sd;
-    sd.pts = std::move(data.pts_s);
-    sd.audio = std::move(data.audio);
-    sd.audio_t0_s = data.audio_t0_s;
-    sd.rate = data.audio_rate;
+    sd.pts = rd.Pts(id);  // the audio: each strip its window (AudioWindow)
     const auto ev = events_of.find(id);
     const std::vector<const dataset::EventRecord*> none;
     for (const StripJob* j : work[i].second) {

@@ -3,6 +3,7 @@
 // pixel columns follow its axis, and the PNG holds each mark's colour at that column.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <map>
@@ -13,6 +14,7 @@
 #include <string>
 
 #include "libavd/core/paths.h"
+#include "libavd/dataset/reader.h"
 #include "libavd/eval/strip.h"
 #include "support/test_support.h"
 
@@ -157,6 +159,36 @@ TEST(ReportPage, ClipStripsMarkTheClipsEvents) {
     EXPECT_NEAR(t["t_offset"], events[k]["t_video_s"].get<double>() + 0.03, 1e-9);
     EXPECT_EQ(meta["frames"].size(), 8u) << "4 frames a side";
     EXPECT_FALSE(cv::imread(png.string()).empty());
+  }
+}
+
+// The strips' audio (SplitReader::Audio): a window read chunk by chunk is the track's own
+// samples, clamped at the track's ends (a delta sequence's is its composed Read, sliced).
+TEST(ReportPage, AudioWindowsAreTheTracksOwnSamples) {
+  for (const char* name : {"dataset20"}) {
+    SCOPED_TRACE(name);
+    const fs::path d = test::FixturePath(name);
+    if (d.empty() || !fs::exists(d / "dataset.json")) GTEST_SKIP() << "needs the CTest fixtures";
+    const dataset::SplitReader rd(d, "train");
+    ASSERT_FALSE(rd.ids().empty());
+    for (size_t k = 0; k < rd.ids().size(); k += 3) {
+      const std::string& id = rd.ids()[k];
+      const dataset::SequenceData s = rd.Read(id, false, false);
+      const double dur = static_cast<double>(s.audio.size()) / s.audio_rate;
+      for (const auto& [a, b] :
+           {std::pair{0.1, 0.4}, {dur - 0.3, dur + 1.0}, {-1.0, 0.05}, {0.0, dur}, {1.3, 1.3}}) {
+        const auto w = rd.Audio(id, s.audio_t0_s + a, s.audio_t0_s + b);
+        const int64_t first = std::llround((w.t0_s - s.audio_t0_s) * s.audio_rate);
+        ASSERT_GE(first, 0);
+        ASSERT_LE(first + static_cast<int64_t>(w.samples.size()),
+                  static_cast<int64_t>(s.audio.size()));
+        EXPECT_EQ(w.rate, s.audio_rate);
+        EXPECT_TRUE(std::equal(w.samples.begin(), w.samples.end(), s.audio.begin() + first))
+            << id << " " << a << ".." << b;
+        const double want = std::clamp(b, 0.0, dur) - std::clamp(a, 0.0, dur);
+        EXPECT_NEAR(static_cast<double>(w.samples.size()) / s.audio_rate, want, 1.5 / s.audio_rate);
+      }
+    }
   }
 }
 
