@@ -372,41 +372,54 @@ bool HasFilter(hid_t ds) {
   const Handle dcpl(H5Dget_create_plist(ds));
   return dcpl && H5Pget_nfilters(dcpl.get()) > 0;
 }
+
+// The whole chunk at `offset` into `out` (`bytes` once inflated): a direct chunk read, inflated
+// with libdeflate (several times faster than HDF5's zlib path) unless the chunk is stored raw.
+// Raw when the dataset has no filter, or when this chunk skipped it (filter mask bit 0): never
+// guessed from the size, which a deflated chunk can happen to have.
+enum class ChunkRead { kOk, kUnreadable, kRawSize };
+ChunkRead ReadWholeChunk(hid_t ds, const hsize_t* offset, size_t bytes, void* out,
+                         hsize_t* stored) {
+  uint32_t filters = 0;
+  *stored = 0;
+  if (H5Dget_chunk_storage_size(ds, offset, stored) < 0 || *stored == 0)
+    return ChunkRead::kUnreadable;
+  thread_local std::vector<uint8_t> raw;
+  raw.resize(*stored);
+  if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) < 0)
+    return ChunkRead::kUnreadable;
+  if (filters & 1u || !HasFilter(ds)) {
+    if (*stored != bytes) return ChunkRead::kRawSize;
+    std::memcpy(out, raw.data(), bytes);
+    return ChunkRead::kOk;
+  }
+  struct Freer {
+    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
+  };
+  thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(libdeflate_alloc_decompressor());
+  size_t got = 0;
+  return libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) ==
+                     LIBDEFLATE_SUCCESS &&
+                 got == bytes
+             ? ChunkRead::kOk
+             : ChunkRead::kUnreadable;
+}
 }  // namespace
 
-// Frame i of a [T, ...] uint8 dataset stored a chunk per frame: a direct chunk read inflated
-// with libdeflate, or a plain hyperslab read when the layout is different.
+// Frame i of a [T, ...] uint8 dataset stored a chunk per frame (ReadWholeChunk), or a plain
+// hyperslab read when the layout is different.
 void ReadFrame(hid_t ds, hsize_t i, size_t bytes, uint8_t* out, const std::string& where) {
   SilenceErrors();
-  hsize_t offset[4] = {i, 0, 0, 0};
-  uint32_t filters = 0;
+  const hsize_t offset[4] = {i, 0, 0, 0};
   hsize_t stored = 0;
-  if (H5Dget_chunk_storage_size(ds, offset, &stored) >= 0 && stored > 0) {
-    thread_local std::vector<uint8_t> raw;
-    raw.resize(stored);
-    if (H5Dread_chunk(ds, H5P_DEFAULT, offset, &filters, raw.data()) >= 0) {
-      // Raw when the dataset has no filter, or when this chunk skipped it (filter mask bit 0):
-      // never guessed from the size, which a deflated chunk can happen to have.
-      if (filters & 1u || !HasFilter(ds)) {
-        if (stored != bytes) {
-          throw Error("dataset.reader", StrCat(where, ": frame ", i, " is a raw chunk of ", stored,
-                                               " bytes where a frame takes ", bytes));
-        }
-        std::memcpy(out, raw.data(), bytes);
-        return;
-      }
-      struct Freer {
-        void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
-      };
-      thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(
-          libdeflate_alloc_decompressor());
-      size_t got = 0;
-      if (libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), out, bytes, &got) ==
-              LIBDEFLATE_SUCCESS &&
-          got == bytes) {
-        return;
-      }
-    }
+  switch (ReadWholeChunk(ds, offset, bytes, out, &stored)) {
+    case ChunkRead::kOk:
+      return;
+    case ChunkRead::kRawSize:
+      throw Error("dataset.reader", StrCat(where, ": frame ", i, " is a raw chunk of ", stored,
+                                           " bytes where a frame takes ", bytes));
+    case ChunkRead::kUnreadable:
+      break;
   }
   ReadRows(ds, H5T_NATIVE_UINT8, i, 1, out);
 }
@@ -423,38 +436,17 @@ void ReadFloatRange(hid_t ds, hsize_t first, hsize_t count, float* out, const st
     throw Error(kComponent, StrCat(where, ": samples ", first, "-", first + count,
                                    " lie outside the track (", dims.empty() ? 0 : dims[0], ")"));
   if (!chunked) return ReadRows(ds, H5T_NATIVE_FLOAT, first, count, out);
-  const bool filtered = HasFilter(ds);
-  struct Freer {
-    void operator()(libdeflate_decompressor* d) const { libdeflate_free_decompressor(d); }
-  };
-  thread_local std::unique_ptr<libdeflate_decompressor, Freer> dec(libdeflate_alloc_decompressor());
-  thread_local std::vector<uint8_t> raw;
   thread_local std::vector<float> samples;
   samples.resize(chunk);
   for (hsize_t c = first / chunk; c * chunk < first + count; ++c) {
-    hsize_t at = c * chunk, stored = 0;
-    uint32_t filters = 0;
-    bool ok = H5Dget_chunk_storage_size(ds, &at, &stored) >= 0 && stored > 0;
-    if (ok) {
-      raw.resize(stored);
-      ok = H5Dread_chunk(ds, H5P_DEFAULT, &at, &filters, raw.data()) >= 0;
-    }
-    const size_t bytes = chunk * sizeof(float);
-    size_t got = 0;
-    if (ok && (filters & 1u || !filtered)) {
-      ok = stored == bytes;
-      if (ok) std::memcpy(samples.data(), raw.data(), bytes);
-    } else if (ok) {
-      ok = libdeflate_zlib_decompress(dec.get(), raw.data(), raw.size(), samples.data(), bytes,
-                                      &got) == LIBDEFLATE_SUCCESS &&
-           got == bytes;
-    }
-    const hsize_t lo = std::max(first, at), hi = std::min(first + count, at + chunk);
-    if (!ok) {  // another layout than WriteFloats': HDF5 reads it
+    const hsize_t at = c * chunk, lo = std::max(first, at),
+                  hi = std::min(first + count, at + chunk);
+    hsize_t stored = 0;
+    if (ReadWholeChunk(ds, &at, chunk * sizeof(float), samples.data(), &stored) == ChunkRead::kOk) {
+      std::memcpy(out + (lo - first), samples.data() + (lo - at), (hi - lo) * sizeof(float));
+    } else {  // another layout than WriteFloats': HDF5 reads it
       ReadRows(ds, H5T_NATIVE_FLOAT, lo, hi - lo, out + (lo - first));
-      continue;
     }
-    std::memcpy(out + (lo - first), samples.data() + (lo - at), (hi - lo) * sizeof(float));
   }
 }
 

@@ -11,6 +11,7 @@
 #include "libavd/core/error.h"
 #include "libavd/eval/report.h"
 #include "libavd/eval/report_page.h"
+#include "libavd/eval/report_rows.h"
 #include "libavd/eval/score.h"
 #include "libavd/eval/svg_plot.h"
 
@@ -99,53 +100,13 @@ std::string MarkdownToHtml(const std::string& md) {
   return o;
 }
 
-struct Csv {
-  const std::vector<std::vector<std::string>>& rows;
-  std::map<std::string, size_t> col;
-  explicit Csv(const std::vector<std::vector<std::string>>& r) : rows(r) {
-    for (size_t i = 0; !r.empty() && i < r[0].size(); ++i) col[r[0][i]] = i;
-  }
-  std::string S(size_t r, const std::string& c) const {
-    const auto it = col.find(c);
-    return it == col.end() || it->second >= rows[r].size() ? "" : rows[r][it->second];
-  }
-  double D(size_t r, const std::string& c) const {
-    const std::string s = S(r, c);
-    return s.empty() ? kNaN : std::strtod(s.c_str(), nullptr);
-  }
-};
-
 // A row the depth tables score: matched, audible and visible (report.md's rule).
-bool Scored(const Csv& csv, size_t r) {
-  return std::isfinite(csv.D(r, "abs_err_m")) && csv.S(r, "audible") == "1" &&
-         csv.S(r, "visible") == "1";
+bool Scored(const EventRows& csv, size_t r) {
+  return std::isfinite(csv.Num(r, "abs_err_m")) && csv.At(r, "audible") == "1" &&
+         csv.At(r, "visible") == "1";
 }
 
-struct Runs {
-  std::string method, interp;  // the lead method and its interp (see report_page.h)
-  std::vector<double> fps;     // its rates, ascending
-  double top = 0;
-};
-
-Runs RunsOf(const json& report) {
-  Runs r;
-  for (const json& g : report["groups"]) {
-    const std::string m = g.value("method", "");
-    if (m != "zed" && (r.method.empty() || (m == "fbdepth" && r.method != "fbdepth"))) r.method = m;
-  }
-  std::set<double> fps;
-  for (const json& g : report["groups"]) {
-    if (g.value("method", "") != r.method) continue;
-    fps.insert(g.value("fps", 0.0));
-    const std::string i = g.value("interp", "");
-    if (r.interp.empty() || i == "flow") r.interp = i;
-  }
-  r.fps.assign(fps.begin(), fps.end());
-  r.top = r.fps.empty() ? 0 : r.fps.back();
-  return r;
-}
-
-std::string FpsColor(const Runs& runs, double fps) {
+std::string FpsColor(const LeadRun& runs, double fps) {
   const auto it = std::find(runs.fps.begin(), runs.fps.end(), fps);
   const size_t i = it == runs.fps.end() ? 4 : static_cast<size_t>(it - runs.fps.begin());
   return kFpsColors[std::min<size_t>(4, i + (4 - std::min<size_t>(4, runs.fps.size())))];
@@ -163,17 +124,17 @@ constexpr PaperRow kTable3[] = {
     {"FBDepth", 60, {0.418, 0.70, 1.11}},      {"FBDepth", 120, {0.392, 0.61, 0.98}},
     {"FBDepth", 240, {0.337, 0.58, 0.95}}};
 
-std::string ErrorVsRange(const json& report, const Csv& csv, const Runs& runs) {
+std::string ErrorVsRange(const json& report, const EventRows& csv, const LeadRun& runs) {
   const auto bins = report["bin_names"].get<std::vector<std::string>>();
   const auto edges = report["bins_m"].get<std::vector<double>>();
   std::map<std::string, std::vector<double>> bin_ranges;
   double xmax = 1, ymax = 5.5;
   std::vector<double> errs;
-  for (size_t r = 1; r < csv.rows.size(); ++r) {
+  for (size_t r = 1; r < csv.size(); ++r) {
     if (Scored(csv, r)) {
-      errs.push_back(csv.D(r, "abs_err_m"));
-      bin_ranges[csv.S(r, "bin")].push_back(csv.D(r, "range_true_m"));
-      xmax = std::max(xmax, csv.D(r, "range_true_m"));
+      errs.push_back(csv.Num(r, "abs_err_m"));
+      bin_ranges[csv.At(r, "bin")].push_back(csv.Num(r, "range_true_m"));
+      xmax = std::max(xmax, csv.Num(r, "range_true_m"));
     }
   }
   ymax = std::max(ymax, 1.15 * Quantile(errs, 0.95));
@@ -188,17 +149,17 @@ std::string ErrorVsRange(const json& report, const Csv& csv, const Runs& runs) {
   SvgPlot p(760, 360, "Depth error against range", "true range (m)", "|error| (m)");
   p.SetX(0, xmax * 1.05);
   p.SetY(0, ymax);
-  for (size_t r = 1; r < csv.rows.size(); ++r) {
-    const double e = csv.D(r, "abs_err_m");
+  for (size_t r = 1; r < csv.size(); ++r) {
+    const double e = csv.Num(r, "abs_err_m");
     if (!Scored(csv, r)) continue;
-    const std::string m = csv.S(r, "method");
+    const std::string m = csv.At(r, "method");
     const bool lead = m == runs.method;
-    if (lead && csv.S(r, "interp") != runs.interp) continue;
-    const std::string color = lead         ? FpsColor(runs, csv.D(r, "fps"))
+    if (lead && csv.At(r, "interp") != runs.interp) continue;
+    const std::string color = lead         ? FpsColor(runs, csv.Num(r, "fps"))
                               : m == "zed" ? "#7f7f7f"
                                            : "#8c564b";
-    p.Point(csv.D(r, "range_true_m"), e, color, lead ? 'o' : 's', 2.2, false,
-            csv.S(r, "sequence") + " #" + csv.S(r, "event") + " " + csv.S(r, "fps") + " fps");
+    p.Point(csv.Num(r, "range_true_m"), e, color, lead ? 'o' : 's', 2.2, false,
+            csv.At(r, "sequence") + " #" + csv.At(r, "event") + " " + csv.At(r, "fps") + " fps");
   }
   for (const double fps : runs.fps) {
     const json* g = nullptr;
@@ -235,13 +196,13 @@ std::string ErrorVsRange(const json& report, const Csv& csv, const Runs& runs) {
   return p.Svg("fig-error-range");
 }
 
-std::string MaterialBoxes(const Csv& csv, const Runs& runs) {
+std::string MaterialBoxes(const EventRows& csv, const LeadRun& runs) {
   std::map<std::string, std::vector<double>> by;
-  for (size_t r = 1; r < csv.rows.size(); ++r) {
-    if (csv.S(r, "method") != runs.method || csv.S(r, "interp") != runs.interp ||
-        csv.D(r, "fps") != runs.top || !Scored(csv, r))
+  for (size_t r = 1; r < csv.size(); ++r) {
+    if (csv.At(r, "method") != runs.method || csv.At(r, "interp") != runs.interp ||
+        csv.Num(r, "fps") != runs.top || !Scored(csv, r))
       continue;
-    by[csv.S(r, "material")].push_back(csv.D(r, "abs_err_m"));
+    by[csv.At(r, "material")].push_back(csv.Num(r, "abs_err_m"));
   }
   std::vector<std::string> names;
   std::vector<double> all;
@@ -261,14 +222,14 @@ std::string MaterialBoxes(const Csv& csv, const Runs& runs) {
   return p.Svg("fig-materials");
 }
 
-std::string TemporalCdfs(const Csv& csv, const Runs& runs) {
+std::string TemporalCdfs(const EventRows& csv, const LeadRun& runs) {
   std::map<double, std::vector<double>> video;
   std::vector<double> audio;
-  for (size_t r = 1; r < csv.rows.size(); ++r) {
-    if (csv.S(r, "method") != runs.method || csv.S(r, "interp") != runs.interp) continue;
-    const double v = std::abs(csv.D(r, "video_err_ms")), a = std::abs(csv.D(r, "audio_err_ms"));
-    if (std::isfinite(v)) video[csv.D(r, "fps")].push_back(std::max(v, 1e-4));
-    if (std::isfinite(a) && csv.D(r, "fps") == runs.top) audio.push_back(std::max(a, 1e-4));
+  for (size_t r = 1; r < csv.size(); ++r) {
+    if (csv.At(r, "method") != runs.method || csv.At(r, "interp") != runs.interp) continue;
+    const double v = std::abs(csv.Num(r, "video_err_ms")), a = std::abs(csv.Num(r, "audio_err_ms"));
+    if (std::isfinite(v)) video[csv.Num(r, "fps")].push_back(std::max(v, 1e-4));
+    if (std::isfinite(a) && csv.Num(r, "fps") == runs.top) audio.push_back(std::max(a, 1e-4));
   }
   double lo = 1e9, hi = 1e-9;
   for (auto& [f, v] : video) {
@@ -296,7 +257,7 @@ std::string TemporalCdfs(const Csv& csv, const Runs& runs) {
   return p.Svg("fig-temporal");
 }
 
-std::string RecallPrecision(const json& report, const Runs& runs) {
+std::string RecallPrecision(const json& report, const LeadRun& runs) {
   std::vector<std::pair<std::string, const json*>> gs;
   for (const json& g : report["groups"]) {
     if (g.value("method", "") != "zed" && g.value("fps", 0.0) == runs.top)
@@ -408,26 +369,27 @@ const char* kScript = R"JS(
 })();
 )JS";
 
-std::string EventsSection(const Csv& csv, const std::vector<std::string>& names, bool strips,
-                          const Runs& runs) {
+std::string EventsSection(const EventRows& csv, const std::vector<std::string>& names, bool strips,
+                          const LeadRun& runs) {
   static const char* kCols[] = {"method",       "fps",          "interp",       "sequence",
                                 "event",        "material",     "bin",          "matched",
                                 "found",        "iou",          "video_err_ms", "audio_err_ms",
                                 "range_true_m", "range_pred_m", "abs_err_m"};
   std::set<std::string> groups;
   std::string rows;
-  for (size_t r = 1; r < csv.rows.size(); ++r) {
-    const std::string g = csv.S(r, "method") + " " + csv.S(r, "fps") + " fps " + csv.S(r, "interp");
+  for (size_t r = 1; r < csv.size(); ++r) {
+    const std::string g =
+        csv.At(r, "method") + " " + csv.At(r, "fps") + " fps " + csv.At(r, "interp");
     groups.insert(g);
     std::string cap =
-        g + " · " + csv.S(r, "sequence") + " " +
-        (csv.S(r, "event").empty() ? "unmatched prediction" : "event " + csv.S(r, "event"));
+        g + " · " + csv.At(r, "sequence") + " " +
+        (csv.At(r, "event").empty() ? "unmatched prediction" : "event " + csv.At(r, "event"));
     rows += "<tr data-group=\"" + Esc(g) + "\"" +
             (strips ? " data-strip=\"events/" + Esc(names[r]) + ".png\"" : "") +
             " data-caption=\"" + Esc(cap) + "\">";
     for (const char* c : kCols) {
-      std::string v = csv.S(r, c);
-      const double d = csv.D(r, c);
+      std::string v = csv.At(r, c);
+      const double d = csv.Num(r, c);
       if (std::isfinite(d) && v.find('.') != std::string::npos && std::string(c) != "fps") {
         char b[32];
         std::snprintf(b, sizeof(b), "%.3f", d);
@@ -456,8 +418,8 @@ std::string EventsSection(const Csv& csv, const std::vector<std::string>& names,
 
 std::string ReportHtml(const json& report, const std::vector<std::vector<std::string>>& csv_rows,
                        const std::vector<std::string>& strip_names, bool strips) {
-  const Csv csv(csv_rows);
-  const Runs runs = RunsOf(report);
+  const EventRows csv(csv_rows);
+  const LeadRun runs = LeadRunOf(report);
   std::string title = StrCat("FBDepth evaluation: ", report.value("dataset", ""), " (",
                              report.value("split", ""), ")");
   std::string o =

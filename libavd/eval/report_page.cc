@@ -15,6 +15,7 @@
 #include "libavd/core/paths.h"
 #include "libavd/dataset/reader.h"
 #include "libavd/eval/report.h"
+#include "libavd/eval/report_rows.h"
 #include "libavd/eval/svg_plot.h"
 
 namespace avd::eval {
@@ -22,60 +23,6 @@ namespace fs = std::filesystem;
 using nlohmann::json;
 namespace {
 constexpr const char* kComponent = "eval.page";
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
-
-// events.csv by column name.
-class Rows {
- public:
-  explicit Rows(const ScoreResult& res) : csv_(res.csv) {
-    for (size_t i = 0; !csv_.empty() && i < csv_[0].size(); ++i) col_[csv_[0][i]] = i;
-  }
-  size_t size() const { return csv_.size(); }  // header included: rows are 1..size()-1
-  const std::string& At(size_t r, const std::string& c) const {
-    static const std::string kEmpty;
-    const auto it = col_.find(c);
-    return it == col_.end() || it->second >= csv_[r].size() ? kEmpty : csv_[r][it->second];
-  }
-  double Num(size_t r, const std::string& c) const {
-    const std::string& s = At(r, c);
-    return s.empty() ? kNaN : std::strtod(s.c_str(), nullptr);
-  }
-  const std::vector<std::string>& Header() const { return csv_[0]; }
-  const std::vector<std::string>& Row(size_t r) const { return csv_[r]; }
-
- private:
-  const std::vector<std::vector<std::string>>& csv_;
-  std::map<std::string, size_t> col_;
-};
-
-// The run whose predictions a truth event's strip marks: fbdepth (else the first method that is
-// not the ZED baseline) at its highest fps, with flow where it was run (else its first interp).
-struct Lead {
-  std::string method, interp;
-  double fps = 0;
-  bool Is(const Rows& rows, size_t r) const {
-    return rows.At(r, "method") == method && rows.At(r, "interp") == interp &&
-           std::abs(rows.Num(r, "fps") - fps) < 1e-9;
-  }
-};
-
-Lead LeadOf(const json& report) {
-  Lead l;
-  for (const json& g : report["groups"]) {
-    const std::string m = g.value("method", "");
-    if (m == "zed") continue;
-    if (l.method.empty() || (m == "fbdepth" && l.method != "fbdepth")) l.method = m;
-  }
-  for (const json& g : report["groups"]) {
-    if (g.value("method", "") == l.method) l.fps = std::max(l.fps, g.value("fps", 0.0));
-  }
-  for (const json& g : report["groups"]) {
-    if (g.value("method", "") != l.method || std::abs(g.value("fps", 0.0) - l.fps) > 1e-9) continue;
-    const std::string i = g.value("interp", "");
-    if (l.interp.empty() || i == "flow") l.interp = i;
-  }
-  return l;
-}
 
 const json* GroupOf(const json& report, const std::string& method, double fps,
                     const std::string& interp) {
@@ -111,7 +58,7 @@ void PageOptions::Check() const {
 }
 
 std::vector<std::string> StripNames(const ScoreResult& res) {
-  const Rows rows(res);
+  const EventRows rows(res.csv);
   std::vector<std::string> names(rows.size());
   std::map<std::string, int> fp;
   for (size_t r = 1; r < rows.size(); ++r) {
@@ -142,7 +89,7 @@ struct StripJob {
 };
 
 // The prediction of an events.csv row: same sequence, run and T̂_video.
-const Prediction* FindPrediction(const Rows& rows, size_t r,
+const Prediction* FindPrediction(const EventRows& rows, size_t r,
                                  const std::multimap<std::string, const Prediction*>& by_seq) {
   const double t = rows.Num(r, "t_video_pred_s");
   if (!std::isfinite(t)) return nullptr;
@@ -220,20 +167,17 @@ void AddFrames(const dataset::SplitReader& rd, const std::string& id, const SeqD
   }
 }
 
-// Only the audio the strip's axis can show (its frames and marks, 1 s at most, and a margin),
-// read from the dataset as the chunks that hold it.
+// Only the audio the strip's axis can show, read from the dataset as the chunks that hold it.
 void AudioWindow(const dataset::SplitReader& rd, const std::string& id, StripInput* in) {
-  double lo = 1e300, hi = -1e300;
-  for (double t : in->frame_t_s) lo = std::min(lo, t), hi = std::max(hi, t);
-  for (const StripMark& m : in->marks) lo = std::min(lo, m.t_s), hi = std::max(hi, m.t_s);
+  const auto [lo, hi] = StripAudioSpan(*in);
   if (lo > hi) return;
-  dataset::SplitReader::AudioSpan a = rd.Audio(id, lo - 0.1, std::min(hi, lo + 1.0) + 0.1);
+  dataset::SplitReader::AudioSpan a = rd.Audio(id, lo, hi);
   in->audio = std::move(a.samples);
   in->audio_t0_s = a.t0_s;
   in->audio_rate = a.rate;
 }
 
-StripInput BuildStrip(const StripJob& j, const Rows& rows, const json* lead_group,
+StripInput BuildStrip(const StripJob& j, const EventRows& rows, const json* lead_group,
                       const dataset::SplitReader& rd, const SeqData& sd,
                       const std::vector<const dataset::EventRecord*>& seq_events, int k) {
   StripInput in;
@@ -296,11 +240,11 @@ StripInput BuildStrip(const StripJob& j, const Rows& rows, const json* lead_grou
 }
 
 // Draws every strip into dir/events, a sequence's strips at once on the pool.
-int DrawStrips(const fs::path& dir, const ScoreResult& res, const Rows& rows,
-               const std::vector<Prediction>* preds, const PageOptions& o) {
-  const std::vector<std::string> names = StripNames(res);
-  const Lead lead = LeadOf(res.report);
-  const json* lead_group = GroupOf(res.report, lead.method, lead.fps, lead.interp);
+int DrawStrips(const fs::path& dir, const ScoreResult& res, const EventRows& rows,
+               const std::vector<std::string>& names, const std::vector<Prediction>* preds,
+               const PageOptions& o) {
+  const LeadRun lead = LeadRunOf(res.report);
+  const json* lead_group = GroupOf(res.report, lead.method, lead.top, lead.interp);
   const dataset::SplitReader rd(o.dataset, o.split);
   const std::vector<dataset::EventRecord> events = rd.Events();
   std::map<std::pair<std::string, int>, const dataset::EventRecord*> event_of;
@@ -375,13 +319,20 @@ StripInput ClipEventStrip(const pipeline::Sequence& seq, const pipeline::Event& 
     in.masks.push_back(i == fe && e.mask.size() == seq.frames[size_t(i)].size() ? e.mask
                                                                                 : cv::Mat());
   }
-  in.audio = seq.audio;
-  in.audio_rate = seq.audio_rate;
-  in.audio_t0_s = seq.audio_t0_s;
   in.t_split_s = e.t_video_s;
   in.marks = {{MarkKind::kVideoPred, e.t_video_s},
               {MarkKind::kAudioPred, e.t_audio_s},
               {MarkKind::kOffset, e.t_video_s + e.t_hw_s}};
+  // Only the samples the axis shows (a long recording's whole track is not copied per event).
+  const auto [lo, hi] = StripAudioSpan(in);
+  const auto at = [&](double t) {
+    return std::clamp<int64_t>(std::llround((t - seq.audio_t0_s) * seq.audio_rate), 0,
+                               static_cast<int64_t>(seq.audio.size()));
+  };
+  const int64_t a = at(lo), b = std::max(a, at(hi));
+  in.audio.assign(seq.audio.begin() + a, seq.audio.begin() + b);
+  in.audio_rate = seq.audio_rate;
+  in.audio_t0_s = seq.audio_t0_s + static_cast<double>(a) / seq.audio_rate;
   in.lines = {StrCat("range ", StrCat(Fixed(e.range_m, 2), " m"), "   confidence ",
                      Fixed(e.confidence, 2), "   t_hw ", StrCat(Fixed(e.t_hw_s * 1e3, 3), " ms"),
                      "   frames ", e.frame_e, "/", e.frame_s)};
@@ -391,11 +342,12 @@ StripInput ClipEventStrip(const pipeline::Sequence& seq, const pipeline::Event& 
 int WriteReportPage(const fs::path& dir, const ScoreResult& res,
                     const std::vector<Prediction>* preds, const PageOptions& o) {
   o.Check();
-  const Rows rows(res);
+  const EventRows rows(res.csv);
+  const std::vector<std::string> names = StripNames(res);
   int drawn = 0;
-  if (o.strips && rows.size() > 1) drawn = DrawStrips(dir, res, rows, preds, o);
+  if (o.strips && rows.size() > 1) drawn = DrawStrips(dir, res, rows, names, preds, o);
   WriteFileAtomic(dir / "index.html",
-                  ReportHtml(res.report, res.csv, StripNames(res), o.strips && drawn > 0));
+                  ReportHtml(res.report, res.csv, names, o.strips && drawn > 0));
   return drawn;
 }
 

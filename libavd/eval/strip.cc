@@ -149,13 +149,11 @@ struct Axis {
 };
 
 Axis MakeAxis(const StripInput& in, int width, const StripOptions& o) {
-  double lo = 1e300, hi = -1e300;
-  for (double t : in.frame_t_s) lo = std::min(lo, t), hi = std::max(hi, t);
-  for (const StripMark& m : in.marks) lo = std::min(lo, m.t_s), hi = std::max(hi, m.t_s);
+  auto [lo, hi] = StripTimeSpan(in, o);
   if (lo > hi) lo = hi = 0;
   Axis a;
   a.t0 = lo - o.margin_s;
-  a.t1 = std::min(hi + o.margin_s, a.t0 + o.max_span_s);
+  a.t1 = hi + o.margin_s;
   a.x0 = kPad;
   a.x1 = width - kPad;
   a.px_per_s = (a.x1 - a.x0) / (a.t1 - a.t0);
@@ -298,6 +296,20 @@ std::string EncodePng(const cv::Mat& bgr) {
   Chunk(&png, "IDAT", z.data(), n);
   Chunk(&png, "IEND", nullptr, 0);
   return png;
+}
+
+std::pair<double, double> StripTimeSpan(const StripInput& in, const StripOptions& o) {
+  double lo = 1e300, hi = -1e300;
+  for (double t : in.frame_t_s) lo = std::min(lo, t), hi = std::max(hi, t);
+  for (const StripMark& m : in.marks) lo = std::min(lo, m.t_s), hi = std::max(hi, m.t_s);
+  // The axis never spans more than max_span_s (with its margins): a sound far from its contact
+  // is cut.
+  return {lo, std::min(hi, lo + o.max_span_s - 2 * o.margin_s)};
+}
+
+std::pair<double, double> StripAudioSpan(const StripInput& in, const StripOptions& o) {
+  const auto [lo, hi] = StripTimeSpan(in, o);
+  return {lo - 0.1, hi + 0.1};
 }
 
 const char* MarkName(MarkKind k) {

@@ -15,6 +15,7 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace avd::eval {
@@ -55,6 +56,12 @@ struct StripOptions {
   double margin_s = 0.010;  // before the first and after the last thing on the axis
   double max_span_s = 1.0;  // the axis never spans more (a sound far from its contact is cut)
 };
+
+// The times on a strip's axis: from its first frame or mark to its last, at most
+// options.max_span_s (lo > hi when it has neither).
+std::pair<double, double> StripTimeSpan(const StripInput& input, const StripOptions& options = {});
+// The audio a strip shows: its time span and a 0.1 s margin either side.
+std::pair<double, double> StripAudioSpan(const StripInput& input, const StripOptions& options = {});
 
 // Draws the strip (BGR) and returns its metadata: {"width", "height", "axis": {"t0_s",
 // "px_per_s", "x0_px", "ruler_y_px": {mark name: band centre row}}, "marks": [{"name", "t_s",
