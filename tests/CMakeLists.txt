@@ -114,7 +114,7 @@ foreach(codec aac float)
   set_tests_properties(fixture_synth_clean_${codec} PROPERTIES FIXTURES_SETUP synthclean TIMEOUT 120)
 endforeach()
 avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth/impact_bank_test.cc synth/render_test.cc
-                          synth/sensors_test.cc synth/session_test.cc
+                          synth/sensors_test.cc synth/session_test.cc synth/long_test.cc
              DEPS avd_synth opencv_imgproc
              PROPERTIES FIXTURES_REQUIRED synthclean ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(synth_tests avd-synth)
@@ -124,8 +124,9 @@ avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc d
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/foreground_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc
-                             pipeline/contact_test.cc pipeline/frame_level_test.cc pipeline/pipeline_test.cc pipeline/segment_test.cc DEPS avd_pipeline avd_synth)
-avd_add_test(eval_tests SOURCES eval/drift_test.cc eval/metrics_test.cc eval/predictions_test.cc eval/score_test.cc
+                             pipeline/contact_test.cc pipeline/frame_level_test.cc pipeline/pipeline_test.cc pipeline/segment_test.cc
+                             pipeline/stream_test.cc DEPS avd_pipeline avd_synth)
+avd_add_test(eval_tests SOURCES eval/clip_calibration_test.cc eval/drift_test.cc eval/metrics_test.cc eval/predictions_test.cc eval/score_test.cc
              DEPS avd_eval)
 
 add_subdirectory(fuzz)

@@ -13,11 +13,14 @@
 #include "libavd/core/log.h"
 #include "libavd/core/output.h"
 #include "libavd/core/paths.h"
+#include "libavd/eval/clip_calibration.h"
 #include "libavd/eval/report.h"
 #include "libavd/eval/run_shard.h"
 #include "libavd/eval/runner.h"
 #include "libavd/eval/score.h"
+#include "libavd/media/video_reader.h"
 #include "libavd/pipeline/sequence.h"
+#include "libavd/pipeline/stream.h"
 
 namespace avd::cli {
 namespace {
@@ -76,11 +79,36 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
   o->calibrate->add_option("--shard", o->shard,
                            "Run slice K of N (1-based: every N-th sequence from the K-th) into "
                            "--out as a shard folder; join with `avd-eval calibrate merge`");
+  CLI::Option* clip_events = o->calibrate->add_option(
+      "--clip-events", o->clip_events,
+      "A long recording's events (`avd-eval clip --json` output) to calibrate on instead of a "
+      "dataset: with --known or --self");
+  o->calibrate
+      ->add_option("--known", o->known,
+                   "JSON of events at known ranges, {\"events\": [{\"t_video_s\", "
+                   "\"range_m\"}]}: fits t_hw and the drift")
+      ->needs(clip_events);
+  o->calibrate
+      ->add_flag("--self", o->self_calibrate,
+                 "Self-calibration: the drift from events repeated at one spot of the frame (the "
+                 "same range over time); t_hw from --t-hw-s")
+      ->needs(clip_events);
+  o->calibrate
+      ->add_option("--spot-radius-px", o->spot_radius_px,
+                   "--self: events this near in the frame are one spot (default 12)")
+      ->check(RealIn(0.5, 1e4));
+  o->calibrate
+      ->add_option("--t-hw-s", o->calibrate_t_hw_s,
+                   "--self: the device offset to write beside the drift (default 0)")
+      ->check(RealIn(-10, 10));
   o->calibrate->footer(
       "Examples:\n"
       "  avd-eval calibrate --dataset avd --split train --out calib.json\n"
       "  avd-eval calibrate --dataset avd --out c1 --shard 1/2 (and 2/2 into c2)\n"
-      "  avd-eval calibrate merge c1 c2 --out calib.json   # the unsharded calib.json\n");
+      "  avd-eval calibrate merge c1 c2 --out calib.json   # the unsharded calib.json\n"
+      "  avd-eval clip long.mov --json > ev.json\n"
+      "  avd-eval calibrate --clip-events ev.json --known known.json --out calib.json\n"
+      "  avd-eval calibrate --clip-events ev.json --self --t-hw-s 0.031 --out calib.json\n");
   o->calibrate_merge = o->calibrate->add_subcommand(
       "merge", "Join the shard folders of one `calibrate --shard` into calib.json");
   o->calibrate_merge->add_option("shards", o->merge_shards, "Shard folders")->required();
@@ -190,13 +218,64 @@ void AddEvalOptions(CLI::App& app, EvalCommandOptions* o) {
                       "frames around the contact, the audio and the time marks");
   o->clip->add_option("--strip-frames", o->strip_frames, "Frames a side in a strip (default 4)")
       ->check(WholeIn(1, 32));
+  o->clip
+      ->add_option("--stream", o->stream,
+                   "auto: a clip longer than --stream-after-s is processed as a stream, a window "
+                   "around each candidate sound decoded at a time (memory independent of its "
+                   "length); on; off: decoded whole into memory")
+      ->check(CLI::IsMember({"auto", "on", "off"}));
+  o->clip->add_option("--stream-after-s", o->stream_after_s, "Length that streams (default 5)")
+      ->check(RealIn(0, 1e6));
 }
 
 namespace {
 // avd-eval calibrate: t_hw_s (and per-material offsets) from a split's events at known ranges;
 // with --shard, a slice of its run into a shard folder; `calibrate merge` joins them.
+// avd-eval calibrate --clip-events: a long recording's t_hw and drift from its own events.
+void CalibrateClip(const EvalCommandOptions& o, const OutputKind& kind, std::ostream& out) {
+  if (o.known.empty() == !o.self_calibrate) {
+    throw Error("avd-eval", "calibrate --clip-events: give one of --known FILE or --self",
+                ErrorKind::kUsage);
+  }
+  std::vector<std::filesystem::path> inputs{o.clip_events};
+  if (!o.known.empty()) inputs.emplace_back(o.known);
+  const OutputTarget target(o.out, kind, inputs);
+  eval::ClipCalibrateOptions co;
+  const std::vector<eval::ClipEvent> events =
+      eval::ReadClipEvents(o.clip_events, &co.temperature_c);
+  co.spot_radius_px = o.spot_radius_px;
+  co.t_hw_s = o.calibrate_t_hw_s;
+  const eval::CalibrationResult r =
+      o.self_calibrate ? eval::SelfCalibrateDrift(events, co)
+                       : eval::CalibrateFromKnown(events, eval::ReadKnownEvents(o.known), co);
+  json j = r.ToJson();
+  j["drift"] = {{"recording", r.drift}};
+  j["clip_events"] = o.clip_events;
+  avd::json::Validate(j, avd::json::Schema("calibration"), "calibration (generated)");
+  WriteFileAtomic(target.path(), j.dump(2) + "\n");
+  char buf[200];
+  const json& fit = r.drift;
+  if (fit.value("fitted", false)) {
+    std::snprintf(buf, sizeof(buf),
+                  "avd-eval: t_hw = %.4f ms%s, drift %+.3f ppm (+- %.3f) from %d events, %d "
+                  "outlier(s) -> ",
+                  r.calibration.t_hw_s * 1e3, o.self_calibrate ? " (given)" : "",
+                  fit["drift_ppm"].get<double>(), fit["stderr_ppm"].get<double>(),
+                  fit["events"].get<int>(), fit["outliers"].get<int>());
+  } else {
+    std::snprintf(buf, sizeof(buf), "avd-eval: t_hw = %.4f ms, no drift (%s) -> ",
+                  r.calibration.t_hw_s * 1e3, fit.value("reason", std::string()).c_str());
+  }
+  out << buf << o.out << "\n";
+}
+
 void Calibrate(const EvalCommandOptions& o, const eval::RunOptions& ro_in, std::ostream& out) {
   static const OutputKind kCalibration{"avd-eval", "calibration", "", "avd-calibration", ""};
+  if (!o.clip_events.empty()) {
+    if (o.out.empty()) throw Error("avd-eval", "calibrate: --out is required", ErrorKind::kUsage);
+    CalibrateClip(o, kCalibration, out);
+    return;
+  }
   const bool merge = o.calibrate_merge->parsed(), sharded = !o.shard.empty();
   if (o.out.empty()) throw Error("avd-eval", "calibrate: --out is required", ErrorKind::kUsage);
   if (!merge && o.dataset.empty())
@@ -374,14 +453,22 @@ void ScorePredictions(const EvalCommandOptions& o, std::ostream& out) {
   out << eval::ReportMarkdown(res.report);
 }
 
+// What avd-eval clip read of a clip, whole or as a stream.
+struct ClipFacts {
+  int64_t frames = 0;
+  cv::Size source_size, analysis_size;
+  media::DecodeDamage damage;
+  const pipeline::StreamResult* stream = nullptr;  // null: decoded whole
+};
+
 // avd-eval clip's JSON: the events with boxes in the clip's own pixels, and what they rest on.
-json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
+json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& like, const ClipFacts& f,
               const pipeline::PipelineResult& r, const pipeline::Calibration& cal) {
   // Boxes in the clip's own pixels.
-  const double sx =
-      seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.width) / seq.frames[0].cols;
+  const bool sized = f.analysis_size.width > 0 && f.analysis_size.height > 0;
+  const double sx = sized ? static_cast<double>(f.source_size.width) / f.analysis_size.width : 1.0;
   const double sy =
-      seq.frames.empty() ? 1.0 : static_cast<double>(seq.source_size.height) / seq.frames[0].rows;
+      sized ? static_cast<double>(f.source_size.height) / f.analysis_size.height : 1.0;
   json events = json::array();
   for (const pipeline::Event& e : r.events) {
     events.push_back({{"t_video_s", e.t_video_s},
@@ -396,25 +483,36 @@ json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& seq,
                       // The device offset at this contact (with --drift-ppm: and the drift).
                       {"t_hw_s", e.t_hw_s}});
   }
-  return {
-      {"file", o.file},
-      {"events", events},
-      {"t_hw_s", cal.For(seq.device, seq.material)},
-      {"calibrated", cal.calibrated},
-      {"temperature_c", o.temperature_c},
-      {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
-      {"frames", seq.frames.size()},
-      // What the stages saw, for a clip where nothing (or too little) came out: the frames'
-      // analysis size, the visual turns and the audio candidates before pairing.
-      {"analysis_size",
-       seq.frames.empty() ? json::array() : json::array({seq.frames[0].cols, seq.frames[0].rows})},
-      {"visual_candidates", r.visual_candidates},
-      {"audio_candidates", r.audio_candidates},
-      {"decode_errors",
-       {{"damaged_frames", seq.damage.damaged_frames},
-        {"refused_packets", seq.damage.refused_packets},
-        {"first", seq.damage.first}}},
-      {"notes", r.notes}};
+  json j = {{"file", o.file},
+            {"events", events},
+            {"t_hw_s", cal.For(like.device, like.material)},
+            {"drift_ppm", cal.DriftPpm(like.device)},
+            {"calibrated", cal.calibrated},
+            {"temperature_c", o.temperature_c},
+            {"speed_of_sound_m_s", SpeedOfSound(o.temperature_c)},
+            {"frames", f.frames},
+            // What the stages saw, for a clip where nothing (or too little) came out: the frames'
+            // analysis size, the visual turns and the audio candidates before pairing.
+            {"analysis_size",
+             sized ? json::array({f.analysis_size.width, f.analysis_size.height}) : json::array()},
+            {"visual_candidates", r.visual_candidates},
+            {"audio_candidates", r.audio_candidates},
+            {"decode_errors",
+             {{"damaged_frames", f.damage.damaged_frames},
+              {"refused_packets", f.damage.refused_packets},
+              {"first", f.damage.first}}},
+            {"notes", r.notes}};
+  if (f.stream != nullptr) {
+    j["stream"] = {{"windows", f.stream->windows.size()},
+                   {"frames_decoded", f.stream->frames_decoded},
+                   {"duration_s", f.stream->duration_s},
+                   {"seconds",
+                    {{"read", f.stream->read_s},
+                     {"scan", f.stream->scan_s},
+                     {"decode", f.stream->decode_s},
+                     {"pipeline", f.stream->pipeline_s}}}};
+  }
+  return j;
 }
 
 // avd-eval clip --strip DIR: DIR/<clip stem>_<K>.png (+ .json) for each event K (1-based).
@@ -433,6 +531,75 @@ void ClipStrips(const EvalCommandOptions& o, const pipeline::Sequence& seq,
   }
 }
 
+// avd-eval clip's output: the JSON, or a line per event.
+void PrintClip(const EvalCommandOptions& o, const json& j, const pipeline::PipelineResult& r,
+               const pipeline::Calibration& cal, const media::DecodeDamage& damage,
+               std::ostream& out) {
+  if (!damage.clean()) {
+    LogWarning("avd-eval",
+               StrCat(o.file, ": damaged data: the decoder concealed errors in ",
+                      damage.damaged_frames, " frame(s) and refused ", damage.refused_packets,
+                      " packet(s) (first: ", damage.first, "): the times below may be wrong"));
+  }
+  if (o.json) {
+    out << j.dump(2) << "\n";
+    return;
+  }
+  out << o.file << ": " << r.events.size() << " event(s)"
+      << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)")
+      << (damage.clean() ? "" : StrCat(" (DAMAGED: ", damage.total(), " decoder error(s))"))
+      << "\n";
+  for (const pipeline::Event& e : r.events) {
+    char buf[200];
+    std::snprintf(buf, sizeof(buf),
+                  "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n",
+                  e.t_video_s, e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
+    out << buf;
+  }
+}
+
+// Whether avd-eval clip streams this clip (--stream; auto: by its video's length).
+bool Streams(const EvalCommandOptions& o) {
+  if (o.stream != "auto") return o.stream == "on";
+  const std::vector<media::FrameTimestamp> t = media::ScanVideoTimestamps(o.file);
+  return !t.empty() && t.back().pts_s - t.front().pts_s > o.stream_after_s;
+}
+
+// The visual detector looks at half the frames' size, as on a dataset's 224 px crops (112): at
+// its default 112 px a whole 480 px frame shrinks a 48 px object (at 1280) to 4 px. On the
+// seed-23 session's 160 clips: 115 -> 156 of 277 audible events found, 38 -> 54 reported
+// without one near (the same share), 0.654 -> 0.700 s a clip (2026-12-21).
+void SizeDetector(const cv::Size& frames, pipeline::PipelineOptions* po) {
+  po->visual.max_size_px =
+      std::max(po->visual.max_size_px, std::max(frames.width, frames.height) / 2);
+}
+
+// avd-eval clip on a long recording: window by window (pipeline/stream.h).
+void ClipStream(const EvalCommandOptions& o, const pipeline::Calibration& cal,
+                const pipeline::ClipLoadOptions& lo, pipeline::PipelineOptions po,
+                std::ostream& out) {
+  if (!o.strip_dir.empty()) {
+    throw Error("avd-eval",
+                "--strip draws from a clip decoded whole: give --stream off (a long recording's "
+                "frames do not fit in memory)",
+                ErrorKind::kUsage);
+  }
+  pipeline::Sequence like;
+  like.id = o.file;
+  like.temperature_c = o.temperature_c;
+  like.focal_px = o.focal_px;
+  pipeline::StreamOptions so;
+  so.load = lo;
+  {
+    const media::VideoReader probe(o.file);
+    SizeDetector(media::FitWithin(probe.info().width, probe.info().height, lo.max_size_px), &po);
+  }
+  const pipeline::Pipeline pipe{po};
+  const pipeline::StreamResult s = pipeline::RunStream(o.file, pipe, cal, like, so);
+  const ClipFacts facts{s.frames, s.source_size, s.analysis_size, s.damage, &s};
+  PrintClip(o, ClipJson(o, like, facts, s.result, cal), s.result, cal, s.damage, out);
+}
+
 // avd-eval clip: one MOV/MP4 through the pipeline, its events printed (text or --json).
 void Clip(const EvalCommandOptions& o, std::ostream& out) {
   pipeline::Calibration cal;
@@ -446,47 +613,25 @@ void Clip(const EvalCommandOptions& o, std::ostream& out) {
     cal.drift_ppm = o.drift_ppm;
     cal.device_drift_ppm.clear();
   }
-  pipeline::ClipLoadOptions lo;
+  pipeline::PipelineOptions po;
+  po.threads = 0;  // one clip on its own: its stages on every core (the same results)
+  const pipeline::ClipLoadOptions lo;
+  if (Streams(o)) {
+    ClipStream(o, cal, lo, po, out);
+    return;
+  }
   pipeline::Sequence seq = pipeline::LoadClip(o.file, lo);
   seq.temperature_c = o.temperature_c;
   if (o.focal_px > 0 && !seq.frames.empty() && seq.source_size.width > 0)
     seq.focal_px = o.focal_px * seq.frames[0].cols / seq.source_size.width;
-  pipeline::PipelineOptions po;
-  po.threads = 0;  // one clip on its own: its stages on every core (the same results)
-  // The visual detector looks at half the frames' size, as on a dataset's 224 px crops (112): at
-  // its default 112 px a whole 480 px frame shrinks a 48 px object (at 1280) to 4 px. On the
-  // seed-23 session's 160 clips: 115 -> 156 of 277 audible events found, 38 -> 54 reported
-  // without one near (the same share), 0.654 -> 0.700 s a clip (2026-12-21).
-  if (!seq.frames.empty()) {
-    po.visual.max_size_px =
-        std::max(po.visual.max_size_px, std::max(seq.frames[0].cols, seq.frames[0].rows) / 2);
-  }
+  if (!seq.frames.empty()) SizeDetector(seq.frames[0].size(), &po);
   const pipeline::Pipeline pipe{po};
   const pipeline::PipelineResult r = pipe.Run(seq, cal);
-  const json j = ClipJson(o, seq, r, cal);
+  const ClipFacts facts{static_cast<int64_t>(seq.frames.size()), seq.source_size,
+                        seq.frames.empty() ? cv::Size() : seq.frames[0].size(), seq.damage};
+  const json j = ClipJson(o, seq, facts, r, cal);
   if (!o.strip_dir.empty()) ClipStrips(o, seq, r);
-  if (!seq.damage.clean()) {
-    LogWarning("avd-eval", StrCat(o.file, ": damaged data: the decoder concealed errors in ",
-                                  seq.damage.damaged_frames, " frame(s) and refused ",
-                                  seq.damage.refused_packets, " packet(s) (first: ",
-                                  seq.damage.first, "): the times below may be wrong"));
-  }
-  if (o.json) {
-    out << j.dump(2) << "\n";
-  } else {
-    out << o.file << ": " << r.events.size() << " event(s)"
-        << (cal.calibrated ? "" : " (uncalibrated: t_hw = 0)")
-        << (seq.damage.clean() ? ""
-                               : StrCat(" (DAMAGED: ", seq.damage.total(), " decoder error(s))"))
-        << "\n";
-    for (const pipeline::Event& e : r.events) {
-      char buf[200];
-      std::snprintf(buf, sizeof(buf),
-                    "  seen %.6f s (frames %d/%d)  heard %.6f s  ->  %.2f m  (confidence %.2f)\n",
-                    e.t_video_s, e.frame_e, e.frame_s, e.t_audio_s, e.range_m, e.confidence);
-      out << buf;
-    }
-  }
+  PrintClip(o, j, r, cal, seq.damage, out);
 }
 }  // namespace
 

@@ -30,6 +30,12 @@ struct EvalCommandOptions {
   double t_hw_s = 0;
   double drift_ppm = 0;    // clip: --drift-ppm (the audio clock's drift from the clip's start)
   bool fit_drift = false;  // calibrate: --fit-drift
+  // calibrate on a long recording's own events (`avd-eval clip --json`): --clip-events with
+  // --known (events at known ranges: t_hw and drift) or --self (drift from repeated spots).
+  std::string clip_events, known;
+  bool self_calibrate = false;
+  double spot_radius_px = 12;
+  double calibrate_t_hw_s = 0;  // --self: the device offset written beside the drift
   double temperature_c = 20;
   double focal_px = 0;  // clip: the camera's focal length in the clip's pixels (0: unknown)
   bool no_per_material = false;
@@ -44,6 +50,10 @@ struct EvalCommandOptions {
   // The report page (run, score, merge): its strips, k frames a side; clip: --strip DIR.
   bool no_strips = false;
   int strip_frames = 4;
+  // clip: "auto" streams a recording longer than stream_after_s (a window around each candidate
+  // sound decoded at a time; pipeline/stream.h), "on" always, "off" never (the clip in memory).
+  std::string stream = "auto";
+  double stream_after_s = 5.0;
   std::string strip_dir;
 };
 

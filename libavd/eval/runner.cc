@@ -377,14 +377,19 @@ double TheilSenSlope(const std::vector<double>& t, const std::vector<double>& y)
 }
 
 namespace {
-// The drift fit of one device's offsets (CalibrateOptions::fit_drift): the slope in s a second,
-// or NaN with the reason in `fit`; `kept` marks the samples within 10 ms of the line.
+// The drift fit of one device's offsets (CalibrateOptions::fit_drift).
 double FitDeviceDrift(const std::vector<OffsetSample*>& s, double min_span_s, json* fit) {
   std::vector<double> t, y;
   for (const OffsetSample* x : s) {
     t.push_back(x->t_s);
     y.push_back(x->offset);
   }
+  return FitDriftLine(t, y, min_span_s, fit);
+}
+}  // namespace
+
+double FitDriftLine(const std::vector<double>& t, const std::vector<double>& y, double min_span_s,
+                    json* fit) {
   const auto [lo, hi] = std::minmax_element(t.begin(), t.end());
   const double span = t.empty() ? 0 : *hi - *lo;
   if (t.size() < 3 || span < min_span_s) {
@@ -424,7 +429,6 @@ double FitDeviceDrift(const std::vector<OffsetSample*>& s, double min_span_s, js
           {"span_s", span}, {"drift_ppm", slope * 1e6}, {"stderr_ppm", se * 1e6}};
   return slope;
 }
-}  // namespace
 
 CalibrationResult CalibrateFromPredictions(const RunOptions& o, std::vector<Prediction> preds,
                                            bool per_material) {

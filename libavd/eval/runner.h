@@ -104,4 +104,11 @@ CalibrationResult CalibrateFromPredictions(const RunOptions& calibration_run,
 // deterministic sample beyond), NaN for fewer than two distinct t.
 double TheilSenSlope(const std::vector<double>& t, const std::vector<double>& y);
 
+// The drift of offsets `y` (s) against their video times `t` (s): a Theil-Sen line, the samples
+// over 10 ms off it dropped (mismatched sounds) and the line fitted again; its slope (s a second)
+// and in `fit` {"fitted", "events", "outliers", "span_s", "drift_ppm", "stderr_ppm"}; NaN with
+// {"fitted": false, "reason"} for fewer than 3 samples or a span under min_span_s.
+double FitDriftLine(const std::vector<double>& t, const std::vector<double>& y, double min_span_s,
+                    nlohmann::json* fit);
+
 }  // namespace avd::eval

@@ -212,6 +212,14 @@ AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options
   buf.sample_rate_hz = info.sample_rate_hz;
   buf.channels = info.channels;
   SampleClock clock(as.stream->time_base, &info, &buf, path);
+  // The whole track's room at once where the container says how long it is (plus a second): a
+  // vector grown by doubling holds up to twice a long recording's samples while it grows.
+  if (as.stream->duration > 0 && info.sample_rate_hz > 0 && info.channels > 0) {
+    const double seconds = static_cast<double>(as.stream->duration) * av_q2d(as.stream->time_base);
+    if (seconds > 0 && seconds < 24 * 3600)
+      buf.samples.reserve(static_cast<size_t>((seconds + 1) * info.sample_rate_hz) *
+                          static_cast<size_t>(info.channels));
+  }
   bool first_packet = true;
   PacketPtr pkt = MakePacket();
   FramePtr frame = MakeFrame();

@@ -582,6 +582,18 @@ void VideoReader::Seek(double t_s) {
   }
 }
 
+void VideoReader::SkipTo(double t_s) {
+  Impl& d = *impl_;
+  const int64_t target = SecondsToTicks(t_s, d.vs.stream->time_base);
+  if (d.last_ts == AV_NOPTS_VALUE || target <= d.last_ts || d.done) {
+    Seek(t_s);
+    return;
+  }
+  d.seek_target = target;
+  d.check_overshoot = false;
+  d.next_index = -1;  // found again from the timestamp table at the next frame kept
+}
+
 bool VideoReader::ReadAt(double t_s, VideoFrame* frame) {
   Seek(t_s);
   return Read(frame);

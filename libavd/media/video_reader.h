@@ -84,6 +84,12 @@ class VideoReader {
   // Makes the next Read() return the first frame whose PTS is at or after `t_s` (to within half
   // a time-base tick): seeks to the keyframe before it and decodes forward to the exact frame.
   void Seek(double t_s);
+  // Makes the next Read() return the first frame whose PTS is at or after `t_s` by decoding on
+  // from where the reader is, the frames before dropped unconverted: no seek in the file and no
+  // flush of the decoder's threads, so cheaper than Seek() for a target a few keyframe
+  // intervals ahead (a long recording's next window). A target at or before the last frame
+  // decoded, or before any was, is a Seek().
+  void SkipTo(double t_s);
   // Seek(t_s) + Read().
   bool ReadAt(double t_s, VideoFrame* frame);
   // The frame at presentation index `index` (0-based), via the timestamp table.

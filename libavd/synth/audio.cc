@@ -279,8 +279,8 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
   std::vector<ImpactParams> own;  // each event's sound, for its band SNR
   for (EventTruth& e : clip->events) {
     ImpactParams ip;
-    ip.material = clip->material;
-    ip.size_m = CharacteristicSize(*clip->object);
+    ip.material = &clip->MaterialOf(e);
+    ip.size_m = CharacteristicSize(clip->ObjectOf(e));
     ip.impact_speed_m_s = e.impact_speed_m_s;
     ip.range_m = e.range_m;
     ip.t_arrival_s = e.t_sound_s;

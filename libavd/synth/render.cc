@@ -184,6 +184,9 @@ double CastStatic(const std::vector<Anchor>& anchors, double ground_z, const Eig
 FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& anchors,
                              const Rig& rig, bool sensor_noise)
     : clip_(clip), noise_(sensor_noise) {
+  if (clip.takes.empty())
+    own_ = Take{clip.object, clip.material, clip.anchor, clip.trajectory,
+                std::numeric_limits<double>::infinity()};
   const Camera& cam = clip.camera;
   background_.create(cam.height, cam.width, CV_8UC3);
   const uint64_t seed = clip.texture_seed;
@@ -244,16 +247,26 @@ FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& an
   }
 }
 
-int FrameRenderer::BlurSamples(double t_mid_s) const {
+const Take* FrameRenderer::TakeAt(double t_s) const {
+  if (clip_.takes.empty()) return &own_;
+  // The last throw released by then (takes are sorted and lie well apart: 0.3 s at least).
+  auto it = std::upper_bound(clip_.takes.begin(), clip_.takes.end(), t_s + 0.05,
+                             [](double t, const Take& k) { return t < k.trajectory.release_s(); });
+  if (it == clip_.takes.begin()) return nullptr;
+  --it;
+  return t_s - 0.05 < it->t_end_s ? &*it : nullptr;
+}
+
+int FrameRenderer::BlurSamples(const Take& take, double t_mid_s) const {
   // Enough instants that consecutive ones lie under a pixel apart, for the flight and the spin.
   const Camera& cam = clip_.camera;
   const double half = 0.5 * clip_.exposure_s + 0.5 * clip_.readout_s;
   Eigen::Vector2d a, b;
-  const Pose p0 = clip_.trajectory.At(t_mid_s - half);
-  const Pose p1 = clip_.trajectory.At(t_mid_s + half);
+  const Pose p0 = take.trajectory.At(t_mid_s - half);
+  const Pose p1 = take.trajectory.At(t_mid_s + half);
   if (!cam.Project(p0.center, &a) || !cam.Project(p1.center, &b)) return 4;
   const double z = std::max(0.1, cam.ToCamera(p0.center).z());
-  const double radius_px = BoundingRadius(*clip_.object) * cam.fx / z;
+  const double radius_px = BoundingRadius(*take.object) * cam.fx / z;
   const Eigen::AngleAxisd turn(p1.rotation * p0.rotation.transpose());
   const double spin_px = std::abs(turn.angle()) * radius_px;
   return std::clamp(static_cast<int>(std::ceil((a - b).norm() + spin_px)) + 2, 3, 24);
@@ -262,14 +275,13 @@ int FrameRenderer::BlurSamples(double t_mid_s) const {
 namespace {
 // The pixels the object's bounding sphere covers over [t_mid - half_span, t_mid + half_span]
 // (the exposure and the rolling readout), in the frame; empty when it is not in view.
-cv::Rect ExposureRoi(const ClipPlan& clip, double t_mid_s, double half_span) {
-  const Camera& cam = clip.camera;
-  const double radius = BoundingRadius(*clip.object);
+cv::Rect ExposureRoi(const Camera& cam, const Take& take, double t_mid_s, double half_span) {
+  const double radius = BoundingRadius(*take.object);
   double u0 = 1e30, v0 = 1e30, u1 = -1e30, v1 = -1e30;
   for (int k = 0; k <= 8; ++k) {
     const double t = t_mid_s - half_span + 2 * half_span * k / 8.0;
-    if (!clip.trajectory.Present(t)) continue;
-    const Pose p = clip.trajectory.At(t);
+    if (!take.Present(t)) continue;
+    const Pose p = take.trajectory.At(t);
     const Eigen::Vector3d pc = cam.ToCamera(p.center);
     if (pc.z() <= radius) continue;
     Eigen::Vector2d uv;
@@ -344,7 +356,10 @@ void Composite(const cv::Rect& roi, const cv::Mat& coverage, const cv::Mat& colo
 void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples, double exposure_s,
                                  double readout_s) const {
   const Camera& cam = clip_.camera;
-  const cv::Rect roi = ExposureRoi(clip_, t_mid_s, 0.5 * exposure_s + 0.5 * readout_s);
+  const Take* take = TakeAt(t_mid_s);
+  const cv::Rect roi = take == nullptr
+                           ? cv::Rect()
+                           : ExposureRoi(cam, *take, t_mid_s, 0.5 * exposure_s + 0.5 * readout_s);
   out->roi = roi;
   if (roi.empty()) {
     out->coverage.release();
@@ -360,14 +375,14 @@ void FrameRenderer::RenderObject(double t_mid_s, RenderedFrame* out, int samples
     present.assign(static_cast<size_t>(samples), true);
     for (int s = 0; s < samples; ++s) {
       const double t = t_mid_s + row_dt + exposure_s * ((s + 0.5) / samples - 0.5);
-      poses[static_cast<size_t>(s)] = clip_.trajectory.At(t);
-      present[static_cast<size_t>(s)] = clip_.trajectory.Present(t);
+      poses[static_cast<size_t>(s)] = take->trajectory.At(t);
+      present[static_cast<size_t>(s)] = take->Present(t);
     }
     auto* cov = out->coverage.ptr<float>(y - roi.y);
     auto* col = color.ptr<cv::Vec3d>(y - roi.y);
     for (int x = roi.x; x < roi.x + roi.width; ++x) {
       int hits = 0;
-      const cv::Vec3d sum = ShadeRay(*clip_.object, cam, poses, present, x, y, &hits);
+      const cv::Vec3d sum = ShadeRay(*take->object, cam, poses, present, x, y, &hits);
       cov[x - roi.x] = static_cast<float>(hits) / samples;
       col[x - roi.x] = sum / samples;
     }
@@ -435,7 +450,9 @@ RenderedFrame FrameRenderer::Render(size_t index) const {
   const double t = clip_.FramePts(index);
   out.bgr = background_.clone();
   DrawDistractor(t, &out.bgr);
-  RenderObject(t, &out, BlurSamples(t), clip_.exposure_s, clip_.readout_s);
+  const Take* take = TakeAt(t);
+  RenderObject(t, &out, take == nullptr ? 1 : BlurSamples(*take, t), clip_.exposure_s,
+               clip_.readout_s);
   if (!noise_plus_.empty()) {
     // Each frame reads the noise at its own offset: fresh noise at the cost of two adds.
     const uint64_t h = (clip_.noise_seed + index * 0x9E3779B97F4A7C15ULL) * 0xBF58476D1CE4E5B9ULL;

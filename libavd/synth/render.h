@@ -31,9 +31,12 @@ class FrameRenderer {
   void RenderObject(double t_mid_s, RenderedFrame* out, int samples, double exposure_s,
                     double readout_s) const;
   void DrawDistractor(double t_s, cv::Mat* img) const;
-  int BlurSamples(double t_mid_s) const;
+  int BlurSamples(const Take& take, double t_mid_s) const;
+  // The throw in the scene around t_s (a long recording's take, or the clip's own); null: none.
+  const Take* TakeAt(double t_s) const;
 
   const ClipPlan& clip_;
+  Take own_;  // the clip's own throw, when it has no takes
   bool noise_;
   cv::Mat background_;
   // Sensor noise, larger than a frame: each frame reads it at its own offset. Kept as its

@@ -73,6 +73,19 @@ struct EventTruth {
   // RMS over 0.5 ms (s; NaN: not measured or never): a bound on how early any detector listening
   // in that band can hear it. 0 for a modal hit; milliseconds for a recorded lead-in at range.
   double band_audible_lag_s = std::numeric_limits<double>::quiet_NaN();
+  int take = -1;  // the long recording's throw it belongs to (ClipPlan::takes); -1: the clip's own
+};
+
+// One throw of a long recording (SynthOptions::events_per_minute): its own object, material and
+// anchor, in the scene from its trajectory's release until t_end_s, when a hand nobody sees
+// takes it away before the next throw.
+struct Take {
+  const ObjectSpec* object = nullptr;
+  const MaterialSpec* material = nullptr;
+  int anchor = 0;
+  Trajectory trajectory;
+  double t_end_s = 0;
+  bool Present(double t_s) const { return trajectory.Present(t_s) && t_s < t_end_s; }
 };
 
 struct ClipPlan {
@@ -96,6 +109,9 @@ struct ClipPlan {
 
   Trajectory trajectory;
   std::vector<EventTruth> events;
+  // A long recording's throws, one after another (sorted, none overlapping the next); empty: the
+  // clip is one throw, of `object` along `trajectory` at `anchor` (the paper's sequences).
+  std::vector<Take> takes;
 
   VisualDistractor visual = VisualDistractor::kNone;
   double visual_side = 1.0;  // -1 left, +1 right
@@ -113,6 +129,16 @@ struct ClipPlan {
   uint64_t audio_seed = 3;
 
   double FramePts(size_t i) const { return static_cast<double>(frame_ticks[i]) / time_base_den; }
+  // What sounded in event `e`: its take's object and material, or the clip's own.
+  const ObjectSpec& ObjectOf(const EventTruth& e) const {
+    return e.take >= 0 ? *takes[static_cast<size_t>(e.take)].object : *object;
+  }
+  const MaterialSpec& MaterialOf(const EventTruth& e) const {
+    return e.take >= 0 ? *takes[static_cast<size_t>(e.take)].material : *material;
+  }
+  int AnchorOf(const EventTruth& e) const {
+    return e.take >= 0 ? takes[static_cast<size_t>(e.take)].anchor : anchor;
+  }
 };
 
 }  // namespace avd::synth

@@ -4,6 +4,7 @@
 #include <chrono>
 #include <cmath>
 #include <exception>
+#include <fstream>
 #include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
@@ -108,11 +109,46 @@ bool Hides(const Rig& rig, const Anchor& a, const Anchor& b) {
   return false;
 }
 
+// A long recording's camera (SynthOptions::events_per_minute): the phone's own lens, level,
+// looking straight ahead at the ground at the anchors' geometric-mean range, which lands on
+// 0.6 of the frame's height (the horizon above the middle).
+Camera FixedCamera(const SynthOptions& o, const Rig& rig) {
+  Camera cam;
+  cam.width = o.width;
+  cam.height = o.height;
+  cam.fx = cam.fy = o.focal_px > 0 ? o.focal_px : 0.8 * o.width;
+  cam.cx = 0.5 * o.width - 0.5;
+  cam.cy = 0.5 * o.height - 0.5;
+  cam.center_w = rig.phone_m;
+  const double range = std::sqrt(o.range_min_m * o.range_max_m);
+  AimAt(&cam, Eigen::Vector3d(rig.phone_m.x() + range, rig.phone_m.y(), rig.ground_z()),
+        0.5 * o.width, 0.6 * o.height);
+  return cam;
+}
+
+// Whether the fixed camera sees an anchor: where objects land and 0.6 m over it, 4 % inside the
+// frame.
+bool InView(const Camera& cam, const Anchor& a) {
+  for (const double up_m : {0.0, 0.6}) {
+    Eigen::Vector2d uv;
+    if (!cam.Project(a.contact_point_m + Eigen::Vector3d(0, 0, up_m), &uv)) return false;
+    if (uv.x() < 0.04 * cam.width || uv.x() > 0.96 * cam.width || uv.y() < 0.04 * cam.height ||
+        uv.y() > 0.96 * cam.height)
+      return false;
+  }
+  return true;
+}
+
 // Anchors: ranges stratified (uniform in sqrt(range), which gives the close, mid and far bins of
 // 2-65 m about 27/35/38 % of the anchors) so that even a small session covers every distance
 // bin; azimuths within the lidar's and the ZED's view.
 std::vector<Anchor> PlanAnchors(const SynthOptions& o, const Rig& rig, Rng* rng) {
-  const int n_anchors = (o.clips + o.clips_per_anchor - 1) / o.clips_per_anchor;
+  const bool fixed = o.events_per_minute > 0;  // one camera sees them all
+  const int n_anchors = o.anchors > 0 ? o.anchors
+                        : fixed       ? 4
+                                      : (o.clips + o.clips_per_anchor - 1) / o.clips_per_anchor;
+  const Camera cam = FixedCamera(o, rig);
+  const double max_az = std::atan(0.45 * o.width / cam.fx);
   std::vector<int> order(static_cast<size_t>(n_anchors));
   std::iota(order.begin(), order.end(), 0);
   for (int i = n_anchors - 1; i > 0; --i)
@@ -124,22 +160,27 @@ std::vector<Anchor> PlanAnchors(const SynthOptions& o, const Rig& rig, Rng* rng)
     char id[16];
     std::snprintf(id, sizeof(id), "A%02d", j);
     a.id = id;
-    const double frac = (order[static_cast<size_t>(j)] + rng->Uniform(0.1, 0.9)) / n_anchors;
-    const double sq =
-        std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
-    const double range = sq * sq;
-    const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
+    double frac = (order[static_cast<size_t>(j)] + rng->Uniform(0.1, 0.9)) / n_anchors;
     // An azimuth in the lidar's and the ZED's view where it hides no anchor and none hides it
-    // (the last of 64 draws if none is clear).
+    // (the last of 64 draws if none is clear); for the fixed camera of a long recording, in its
+    // view too (the range drawn again within its stratum).
     for (int attempt = 0; attempt < 64; ++attempt) {
-      const double az = rng->Uniform(-30.0, 30.0) * kPi / 180.0;
+      if (fixed && attempt > 0)
+        frac = (order[static_cast<size_t>(j)] + rng->Uniform(0.1, 0.9)) / n_anchors;
+      const double sq =
+          std::sqrt(o.range_min_m) + frac * (std::sqrt(o.range_max_m) - std::sqrt(o.range_min_m));
+      const double range = sq * sq;
+      const double horiz = std::sqrt(std::max(range * range - cam_height * cam_height, 0.25));
+      const double az =
+          fixed ? rng->Uniform(-max_az, max_az) : rng->Uniform(-30.0, 30.0) * kPi / 180.0;
       const Eigen::Vector3d away(std::cos(az), std::sin(az), 0);
       a.contact_point_m =
           Eigen::Vector3d(rig.phone_m.x(), rig.phone_m.y(), rig.ground_z()) + horiz * away;
       a.marker.normal = -away;
       a.marker.center_m =
           a.contact_point_m + 0.35 * away + Eigen::Vector3d(0, 0, 0.5 * a.marker.height_m);
-      if (std::none_of(anchors.begin(), anchors.end(),
+      if ((!fixed || InView(cam, a)) &&
+          std::none_of(anchors.begin(), anchors.end(),
                        [&](const Anchor& p) { return Hides(rig, p, a) || Hides(rig, a, p); }))
         break;
     }
@@ -179,38 +220,62 @@ void PlanCamera(const SynthOptions& o, const Rig& rig, const Anchor& anchor, dou
         o.height * r->Uniform(0.58, 0.68));
 }
 
-// The throw: a drop or a toss, landing on the anchor off the frame grid.
-void PlanThrow(const SynthOptions& o, const Rig& rig, const Anchor& anchor, size_t n_frames, Rng* r,
-               ClipPlan* c) {
-  double t_contact = r->Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
-  for (size_t k = 0; k < n_frames; ++k) {
-    const double pts = c->FramePts(k);
-    if (std::abs(pts - t_contact) < 1e-4) t_contact = pts + 3e-4;
+// The frame whose PTS is the last at or before t_s (-1: none): frames are sorted by PTS.
+int FrameAtOrBefore(const ClipPlan& c, double t_s) {
+  const auto it = std::upper_bound(
+      c.frame_ticks.begin(), c.frame_ticks.end(), t_s,
+      [&](double t, int64_t tick) { return t < static_cast<double>(tick) / c.time_base_den; });
+  return static_cast<int>(it - c.frame_ticks.begin()) - 1;
+}
+
+// The throw: a drop or a toss of `object` landing on the anchor at t_contact_s (moved off the
+// frame grid), no contacts planned after t_end_s.
+Trajectory PlanTrajectory(const SynthOptions& o, const Rig& rig, const Anchor& anchor,
+                          const ClipPlan& c, const ObjectSpec* object, const MaterialSpec* material,
+                          double t_contact, double t_end_s, Rng* r) {
+  // The one frame within 0.1 ms of the contact (frames lie 1 ms apart at most), or its successor.
+  for (const int f : {FrameAtOrBefore(c, t_contact), FrameAtOrBefore(c, t_contact) + 1}) {
+    if (f >= 0 && f < static_cast<int>(c.frame_ticks.size()) &&
+        std::abs(c.FramePts(static_cast<size_t>(f)) - t_contact) < 1e-4) {
+      t_contact = c.FramePts(static_cast<size_t>(f)) + 3e-4;
+      break;
+    }
   }
   const bool toss = r->Bernoulli(o.throw_prob);
   const double vh = toss ? r->Uniform(0.6, 2.0) : r->Uniform(0.0, 0.25);
   const double dir = r->Uniform(0, 2 * kPi);
   TrajectoryParams tp;
-  tp.object = c->object;
-  tp.restitution = c->material->restitution * r->Uniform(0.9, 1.1);
+  tp.object = object;
+  tp.restitution = material->restitution * r->Uniform(0.9, 1.1);
   tp.ground_z_m = rig.ground_z();
   tp.first_contact_point = anchor.contact_point_m;
   tp.t_first_contact_s = t_contact;
   tp.velocity_in = Eigen::Vector3d(vh * std::cos(dir), vh * std::sin(dir), -r->Uniform(2.2, 4.5));
   tp.rotation_at_contact = RandomRotation(r);
   tp.spin_in = RandomUnit(r) * r->Uniform(2.0, 14.0);
-  tp.t_end_s = o.duration_s;
-  tp.contact_s = o.soft_contacts ? c->material->contact_s : 0.0;
-  c->trajectory = Trajectory::Plan(tp);
+  tp.t_end_s = t_end_s;
+  tp.contact_s = o.soft_contacts ? material->contact_s : 0.0;
+  return Trajectory::Plan(tp);
 }
 
-// The truth of each contact the clip shows and hears (paper §III: seen after range/c, heard
-// after range/v, so T = range·(1/v − 1/c)); contacts outside the frames or heard too late to
-// judge are left out.
-void PlanEvents(const SynthOptions& o, const Rig& rig, size_t n_frames, ClipPlan* c) {
-  for (const Contact& k : c->trajectory.contacts()) {
+// The clip's own throw, its first contact within contact_frac of the clip.
+void PlanThrow(const SynthOptions& o, const Rig& rig, const Anchor& anchor, Rng* r, ClipPlan* c) {
+  const double t_contact = r->Uniform(o.contact_min_frac, o.contact_max_frac) * o.duration_s;
+  c->trajectory =
+      PlanTrajectory(o, rig, anchor, *c, c->object, c->material, t_contact, o.duration_s, r);
+}
+
+// The truth of each contact of `trajectory` the clip shows and hears before `t_end_s` (paper
+// §III: seen after range/c, heard after range/v, so T = range·(1/v − 1/c)); contacts outside
+// the frames or heard too late to judge are left out. `take`: EventTruth::take.
+void PlanEvents(const SynthOptions& o, const Rig& rig, const Trajectory& trajectory, double t_end_s,
+                int take, ClipPlan* c) {
+  const auto n_frames = static_cast<int>(c->frame_ticks.size());
+  for (const Contact& k : trajectory.contacts()) {
+    if (k.t_s >= t_end_s) continue;
     EventTruth e;
     e.index = static_cast<int>(c->events.size());
+    e.take = take;
     e.t_contact_s = k.t_s;
     e.point_m = k.point_m;
     e.range_m = (k.point_m - rig.phone_m).norm();
@@ -221,15 +286,35 @@ void PlanEvents(const SynthOptions& o, const Rig& rig, size_t n_frames, ClipPlan
     e.t_sound_s = e.t_sound_undrifted_s * (1.0 + o.audio_drift_ppm * 1e-6);
     e.impact_speed_m_s = k.impact_speed_m_s;
     e.comes_to_rest = k.out_speed_m_s == 0;
-    for (size_t f = 0; f < n_frames; ++f) {
-      if (c->FramePts(f) <= k.t_s) e.frame_e = static_cast<int>(f);
-    }
+    e.frame_e = FrameAtOrBefore(*c, k.t_s);
     e.frame_s = e.frame_e + 1;
-    if (e.frame_e < 0 || e.frame_s >= static_cast<int>(n_frames) ||
-        e.t_sound_s > o.duration_s - 0.05)
-      continue;
+    if (e.frame_e < 0 || e.frame_s >= n_frames || e.t_sound_s > o.duration_s - 0.05) continue;
     c->events.push_back(e);
   }
+}
+
+// An off-screen impact sound within [from_s, to_s], 30 ms clear of every event, about as loud
+// as `ref`'s impact (of `material` and `object`) between 0.3 and 1.5 times; none when no room.
+void PlanSoundDistractor(const SynthOptions& o, double from_s, double to_s, const EventTruth& ref,
+                         const MaterialSpec& material, const ObjectSpec& object, Rng* r,
+                         ClipPlan* c) {
+  SoundDistractor d;
+  d.kind = r->Bernoulli(0.5) ? "clap" : "knock";
+  d.material =
+      o.materials[static_cast<size_t>(r->Int(0, static_cast<int>(o.materials.size()) - 1))];
+  bool clear = false;
+  for (int tries = 0; tries < 50 && !clear; ++tries) {
+    d.t_s = r->Uniform(from_s, to_s);
+    clear = true;
+    for (const EventTruth& e : c->events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
+  }
+  ImpactParams ip;
+  ip.material = &material;
+  ip.size_m = CharacteristicSize(object);
+  ip.impact_speed_m_s = ref.impact_speed_m_s;
+  ip.range_m = ref.range_m;
+  d.level = ImpactPeak(ip) * r->Uniform(0.3, 1.5);
+  if (clear) c->sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
 }
 
 // A moving distractor in view, and an off-screen impact sound 30 ms clear of every event.
@@ -241,23 +326,37 @@ void PlanDistractors(const SynthOptions& o, Rng* r, ClipPlan* c) {
   c->visual_phase = r->Uniform();
   c->visual_scale = r->Uniform(0.25, 0.5);
   if (!r->Bernoulli(o.sound_distractor_prob) || c->events.empty()) return;
-  SoundDistractor d;
-  d.kind = r->Bernoulli(0.5) ? "clap" : "knock";
-  d.material =
-      o.materials[static_cast<size_t>(r->Int(0, static_cast<int>(o.materials.size()) - 1))];
-  bool clear = false;
-  for (int tries = 0; tries < 50 && !clear; ++tries) {
-    d.t_s = r->Uniform(0.05, o.duration_s - 0.1);
-    clear = true;
-    for (const EventTruth& e : c->events) clear &= std::abs(d.t_s - e.t_sound_s) > 0.03;
+  PlanSoundDistractor(o, 0.05, o.duration_s - 0.1, c->events.front(), *c->material, *c->object, r,
+                      c);
+}
+
+// The frames' clock and exposure.
+void PlanFrames(const SynthOptions& o, ClipPlan* c) {
+  const auto n_frames = static_cast<size_t>(std::floor(o.duration_s * o.fps + 1e-9));
+  c->duration_s = o.duration_s;
+  c->time_base_den = o.time_base_den;
+  c->frame_ticks.reserve(n_frames);
+  for (size_t k = 0; k < n_frames; ++k) {
+    c->frame_ticks.push_back(
+        static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
   }
-  ImpactParams ip;
-  ip.material = c->material;
-  ip.size_m = CharacteristicSize(*c->object);
-  ip.impact_speed_m_s = c->events.front().impact_speed_m_s;
-  ip.range_m = c->events.front().range_m;
-  d.level = ImpactPeak(ip) * r->Uniform(0.3, 1.5);
-  if (clear) c->sounds.push_back(d);  // no room 30 ms clear of every impact: no distractor
+  c->exposure_s = o.exposure_s;
+  c->readout_s = o.readout_s;
+  c->noise_sigma = o.noise_sigma;
+}
+
+// The soundtrack's noise and reverberation, and the seeds of the textures and noises.
+void PlanNoise(const SynthOptions& o, Rng* r, ClipPlan* c) {
+  const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
+  c->noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) *
+                                     std::pow(10.0, r->Uniform(-2, 2) / 20.0)
+                               : 0.0;
+  c->wind_share = o.wind_share;
+  c->reverb = r->Bernoulli(o.reverb_prob);
+  c->reverb_rt60_s = o.reverb_rt60_s;
+  c->texture_seed = r->Next();
+  c->noise_seed = r->Next();
+  c->audio_seed = r->Next();
 }
 
 // One clip of the session: its object, clocks, camera, throw, events, distractors and noise,
@@ -266,7 +365,6 @@ ClipPlan PlanClip(int i, const std::string& material, int anchor_index, const Sy
                   const SessionPlan& plan, Rng r) {
   const Rig& rig = plan.rig;
   const double f_base = o.focal_px > 0 ? o.focal_px : 0.8 * o.width;
-  const auto n_frames = static_cast<size_t>(std::floor(o.duration_s * o.fps + 1e-9));
   ClipPlan c;
   c.index = i;
   c.id = ClipId(i);
@@ -278,29 +376,73 @@ ClipPlan PlanClip(int i, const std::string& material, int anchor_index, const Sy
   c.temperature_c = r.Uniform(o.temperature_min_c, o.temperature_max_c);
   c.speed_of_sound_m_s = SpeedOfSound(c.temperature_c);
   c.t_hw_s = plan.t_hw_session_s + r.Uniform(-o.t_hw_jitter_s, o.t_hw_jitter_s);
-  c.duration_s = o.duration_s;
-  c.time_base_den = o.time_base_den;
-  for (size_t k = 0; k < n_frames; ++k) {
-    c.frame_ticks.push_back(
-        static_cast<int64_t>(std::floor(static_cast<double>(k) * o.time_base_den / o.fps + 0.5)));
-  }
-  c.exposure_s = o.exposure_s;
-  c.readout_s = o.readout_s;
-  c.noise_sigma = o.noise_sigma;
+  PlanFrames(o, &c);
   PlanCamera(o, rig, anchor, f_base, &r, &c);
-  PlanThrow(o, rig, anchor, n_frames, &r, &c);
-  PlanEvents(o, rig, n_frames, &c);
+  PlanThrow(o, rig, anchor, &r, &c);
+  PlanEvents(o, rig, c.trajectory, std::numeric_limits<double>::infinity(), -1, &c);
   PlanDistractors(o, &r, &c);
-  const double ref_peak_2m = 0.6 / 2.0;  // a 3 m/s hit of a 10 cm wooden object, 2 m away
-  c.noise_rms = o.audio_noise ? ref_peak_2m / std::pow(10.0, o.snr_2m_db / 20.0) *
-                                    std::pow(10.0, r.Uniform(-2, 2) / 20.0)
-                              : 0.0;
-  c.wind_share = o.wind_share;
-  c.reverb = r.Bernoulli(o.reverb_prob);
-  c.reverb_rt60_s = o.reverb_rt60_s;
-  c.texture_seed = r.Next();
-  c.noise_seed = r.Next();
-  c.audio_seed = r.Next();
+  PlanNoise(o, &r, &c);
+  return c;
+}
+
+// A long recording's throws: one a slot of 60/N s, its first contact 0.5 s into the slot (the
+// fall from the top of its flight takes up to 0.46 s) plus up to a third of the rest, taken
+// away 0.1 s before the next slot; materials and anchors balanced over the throws.
+void PlanTakes(const SynthOptions& o, const SessionPlan& plan, Rng* r, ClipPlan* c) {
+  const double slot_s = 60.0 / o.events_per_minute;
+  const int n = static_cast<int>(std::floor((o.duration_s - 0.5) / slot_s));
+  std::vector<int> anchor_ids(plan.anchors.size());
+  std::iota(anchor_ids.begin(), anchor_ids.end(), 0);
+  const std::vector<std::string> materials = Balanced(n, o.materials, r);
+  const std::vector<int> anchor_of = Balanced(n, anchor_ids, r);
+  c->takes.reserve(static_cast<size_t>(n));
+  for (int k = 0; k < n; ++k) {
+    Take t;
+    t.material = &MaterialByName(materials[static_cast<size_t>(k)]);
+    const auto objects = ObjectsOf(t.material->name);
+    t.object = objects[static_cast<size_t>(r->Int(0, static_cast<int>(objects.size()) - 1))];
+    t.anchor = anchor_of[static_cast<size_t>(k)];
+    const double t0 = k * slot_s;
+    const double contact = t0 + 0.5 + r->Uniform(0, (slot_s - 0.5) / 3);
+    t.t_end_s = t0 + slot_s - 0.1;
+    t.trajectory = PlanTrajectory(o, plan.rig, plan.anchors[static_cast<size_t>(t.anchor)], *c,
+                                  t.object, t.material, contact, t.t_end_s, r);
+    c->takes.push_back(std::move(t));
+    PlanEvents(o, plan.rig, c->takes.back().trajectory, c->takes.back().t_end_s, k, c);
+  }
+  if (c->takes.empty()) return;
+  c->object = c->takes.front().object;  // what the clip-level fields of truth.json name
+  c->material = c->takes.front().material;
+  c->anchor = c->takes.front().anchor;
+  c->trajectory = c->takes.front().trajectory;
+}
+
+// A long recording (SynthOptions::events_per_minute): the fixed camera, the throws, a sound
+// distractor per throw at sound_distractor_prob within its slot, one visual distractor.
+ClipPlan PlanLongClip(int i, const SynthOptions& o, const SessionPlan& plan, Rng r) {
+  ClipPlan c;
+  c.index = i;
+  c.id = ClipId(i);
+  c.temperature_c = r.Uniform(o.temperature_min_c, o.temperature_max_c);
+  c.speed_of_sound_m_s = SpeedOfSound(c.temperature_c);
+  c.t_hw_s = plan.t_hw_session_s + r.Uniform(-o.t_hw_jitter_s, o.t_hw_jitter_s);
+  PlanFrames(o, &c);
+  c.camera = FixedCamera(o, plan.rig);
+  PlanTakes(o, plan, &r, &c);
+  if (r.Bernoulli(o.visual_distractor_prob))
+    c.visual = r.Bernoulli(0.5) ? VisualDistractor::kWalker : VisualDistractor::kBranch;
+  c.visual_side = r.Bernoulli(0.5) ? 1.0 : -1.0;
+  c.visual_phase = r.Uniform();
+  c.visual_scale = r.Uniform(0.25, 0.5);
+  const double slot_s = 60.0 / o.events_per_minute;
+  for (const EventTruth& e : c.events) {
+    if (e.index > 0 && c.events[static_cast<size_t>(e.index) - 1].take == e.take) continue;
+    if (!r.Bernoulli(o.sound_distractor_prob)) continue;
+    const double t0 = e.take * slot_s;
+    PlanSoundDistractor(o, std::max(0.05, t0), std::min(o.duration_s - 0.1, t0 + slot_s), e,
+                        c.MaterialOf(e), c.ObjectOf(e), &r, &c);
+  }
+  PlanNoise(o, &r, &c);
   return c;
 }
 }  // namespace
@@ -317,9 +459,11 @@ SessionPlan PlanSession(const SynthOptions& o) {
   std::iota(anchors.begin(), anchors.end(), 0);
   const std::vector<int> anchor_of = Balanced(o.clips, anchors, &rng);
   for (int i = 0; i < o.clips; ++i) {
-    plan.clips.push_back(PlanClip(i, materials[static_cast<size_t>(i)],
-                                  anchor_of[static_cast<size_t>(i)], o, plan,
-                                  rng.Fork(1000 + static_cast<uint64_t>(i))));
+    const Rng r = rng.Fork(1000 + static_cast<uint64_t>(i));
+    plan.clips.push_back(o.events_per_minute > 0
+                             ? PlanLongClip(i, o, plan, r)
+                             : PlanClip(i, materials[static_cast<size_t>(i)],
+                                        anchor_of[static_cast<size_t>(i)], o, plan, r));
   }
   if (!o.impacts_dir.empty()) {
     ImpactBankOptions bo;
@@ -332,7 +476,7 @@ SessionPlan PlanSession(const SynthOptions& o) {
     Rng draws = rng.Fork(0x1A7AC7ULL);
     for (ClipPlan& c : plan.clips) {
       for (EventTruth& e : c.events)
-        e.recording = static_cast<int>(plan.impacts->Draw(c.material->name, draws.Next()));
+        e.recording = static_cast<int>(plan.impacts->Draw(c.MaterialOf(e).name, draws.Next()));
     }
   }
   return plan;
@@ -357,16 +501,45 @@ std::vector<int64_t> CocoRle(const cv::Mat& roi_mask, const cv::Rect& roi, const
 namespace {
 
 struct ClipOutput {
-  json masks;                     // the side file
   std::vector<json> event_boxes;  // bbox at frame_e per event
   cv::Point2d zed_pixel{-1, -1};
   cv::Point2d anchor_pixel{-1, -1};
 };
 
-ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions& o,
-                     const fs::path& stage, int encoder_threads) {
-  ClipOutput out;
-  const FrameRenderer renderer(*clip, plan.anchors, plan.rig);
+// truth/<clip>_masks.json written as the frames are rendered (a long recording's frames do not
+// wait in memory): the bytes json::dump() gives the whole document, keys in its sorted order.
+class MasksWriter {
+ public:
+  MasksWriter(const fs::path& path, const std::string& clip, int width, int height)
+      : file_(path), out_(file_.temp_path(), std::ios::binary), width_(width), height_(height) {
+    if (!out_) throw Error(kComponent, StrCat(file_.temp_path().string(), ": cannot write"));
+    std::string head =
+        json({{"clip", clip},
+              {"encoding", "COCO uncompressed RLE, column-major, first run is background"},
+              {"format", "avd-masks"}})
+            .dump();
+    head.pop_back();  // the closing brace: "frames", "size" and "version" follow
+    out_ << head << ",\"frames\":[";
+  }
+  void Add(const json& frame) {
+    if (frames_++ > 0) out_ << ',';
+    out_ << frame.dump();
+  }
+  void Commit() {
+    out_ << "],\"size\":" << json::array({height_, width_}).dump() << ",\"version\":1}";
+    out_.close();
+    if (!out_) throw Error(kComponent, StrCat(file_.temp_path().string(), ": write failed"));
+    file_.Commit();
+  }
+
+ private:
+  AtomicFile file_;
+  std::ofstream out_;
+  int width_, height_;
+  int64_t frames_ = 0;
+};
+
+media::ClipWriterOptions ClipWriterFor(const SynthOptions& o, int encoder_threads) {
   media::ClipWriterOptions w;
   w.width = o.width;
   w.height = o.height;
@@ -384,8 +557,16 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
                 {"com.apple.quicktime.model", "synthetic 240 fps camera"},
                 {"com.apple.quicktime.software", VersionString()},
                 {"creation_time", "2026-01-01T00:00:00.000000Z"}};
-  media::ClipWriter writer(stage / "clips" / (clip->id + ".mov"), w);
-  json frames = json::array();
+  return w;
+}
+
+ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions& o,
+                     const fs::path& stage, int encoder_threads) {
+  ClipOutput out;
+  const FrameRenderer renderer(*clip, plan.anchors, plan.rig);
+  media::ClipWriter writer(stage / "clips" / (clip->id + ".mov"),
+                           ClipWriterFor(o, encoder_threads));
+  MasksWriter masks(stage / "truth" / (clip->id + "_masks.json"), clip->id, o.width, o.height);
   std::vector<json> boxes(clip->frame_ticks.size());
   for (size_t i = 0; i < clip->frame_ticks.size(); ++i) {
     const RenderedFrame f = renderer.Render(i);
@@ -404,19 +585,14 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
         boxes[i] = fr["bbox"];
       }
     }
-    frames.push_back(std::move(fr));
+    masks.Add(fr);
   }
   const std::vector<float> audio = RenderClipAudio(
       clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true, plan.impacts.get(),
                              o.modal_attack_contacts, o.audible_band_hz});
   writer.WriteAudio(audio);
   writer.Finish();
-  out.masks = {{"format", "avd-masks"},
-               {"version", 1},
-               {"clip", clip->id},
-               {"size", {o.height, o.width}},
-               {"encoding", "COCO uncompressed RLE, column-major, first run is background"},
-               {"frames", std::move(frames)}};
+  masks.Commit();
   for (const EventTruth& e : clip->events)
     out.event_boxes.push_back(boxes[static_cast<size_t>(e.frame_e)]);
   Eigen::Vector2d uv;
@@ -429,7 +605,6 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
     stereo::WriteDepthPng16(stage / "zed" / (clip->id + "_depth.png"), depth);
     if (plan.rig.zed.Project(anchor.contact_point_m, &uv)) out.zed_pixel = {uv.x(), uv.y()};
   }
-  WriteFileAtomic(stage / "truth" / (clip->id + "_masks.json"), out.masks.dump());
   return out;
 }
 
@@ -466,6 +641,12 @@ json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipP
       ev["sound_file"] = r.name;
     }
     if (o.audio_drift_ppm != 0) ev["t_sound_undrifted_s"] = e.t_sound_undrifted_s;
+    if (e.take >= 0) {  // a long recording: what this throw was, and where
+      ev["take"] = e.take;
+      ev["object"] = c.ObjectOf(e).id;
+      ev["material"] = c.MaterialOf(e).name;
+      ev["anchor"] = plan.anchors[static_cast<size_t>(c.AnchorOf(e))].id;
+    }
     // Whether the impact can be heard at all: its peak over the noise RMS. Inaudible events are
     // real contacts, but no method can time their sound; scores keep them apart.
     // (-120 dB for a contact that makes no sound: no fall speed, or heard after the clip ends.)

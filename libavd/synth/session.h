@@ -89,6 +89,13 @@ struct SynthOptions {
   double throw_prob = 0.5;
   double contact_min_frac = 0.35;  // first contact within this share of the clip
   double contact_max_frac = 0.55;
+  // Long recordings (issue 17): 0 = each clip one throw (the paper's 40-120 frame sequences);
+  // N > 0 = each clip a recording of duration_s with a throw every 60/N s (its first contact
+  // jittered within the first third of its slot; its bounces are events too), at the session's
+  // anchors in turn, filmed by one fixed camera that sees them all (no per-anchor zoom: the
+  // lens is focal_px, the anchors' azimuths kept in view).
+  double events_per_minute = 0;
+  int anchors = 0;  // anchors in the session; 0: clips / clips_per_anchor (long recordings: 4)
   // Soft contacts: each contact lasts the material's contact duration (foam 3 ms, paper 1.5,
   // rubber 1, hard ones 0.15-0.45 ms), the object squashing on the ground, its centre going on
   // down while its lowest point has stopped (physics.h, TrajectoryParams::contact_s).

@@ -36,6 +36,15 @@ void SceneKnobs(options::Table<O>& t) {
       "scene/contact_frac", [](O & o) -> auto& { return o.contact_min_frac; },
       [](O & o) -> auto& { return o.contact_max_frac; }, span,
       "first contact within this share of the clip");
+  t.Number(
+       "scene/events_per_minute", [](O & o) -> auto& { return o.events_per_minute; }, In(0, 60),
+       "0: each clip one throw; N > 0: each clip a long recording with a throw every 60/N s at "
+       "the anchors in turn, one fixed camera seeing them all")
+      .Flag("--events-per-minute");
+  t.Whole(
+       "scene/anchors", [](O & o) -> auto& { return o.anchors; }, In(0, 1000),
+       "anchors in the session (0: clips / clips_per_anchor; long recordings 4)")
+      .Flag("--anchors");
   t.Bool(
        "scene/soft_contacts", [](O & o) -> auto& { return o.soft_contacts; },
        "objects squash over their material's contact duration (foam 3 ms), the centre going on "
@@ -151,8 +160,8 @@ options::Table<O> MakeTable() {
       "time_base_den", [](O & o) -> auto& { return o.time_base_den; }, In(1, 1000000),
       "video time base 1/den (iPhone: 1/600, so 240 fps frames alternate 2 and 3 ticks)");
   t.Number(
-       "duration_s", [](O & o) -> auto& { return o.duration_s; }, In(0.5, 60),
-       "clip length in seconds")
+       "duration_s", [](O & o) -> auto& { return o.duration_s; }, In(0.5, 7200),
+       "clip length in seconds (over 60 s only for long recordings: events_per_minute)")
       .Flag("--duration-s");
   t.Whole(
       "width", [](O & o) -> auto& { return o.width; }, In(64, 8192), "frame width (even)");
@@ -223,6 +232,11 @@ void SynthOptions::Check() const {
       temperature_min_c >= -40 && temperature_max_c <= 60 && temperature_min_c <= temperature_max_c,
       kOptions, "temperature range must lie in [-40, 60] C");
   CheckOption(jobs >= 0, kOptions, "jobs must be >= 0");
+  CheckOption(events_per_minute > 0 || duration_s <= 60, kOptions,
+              "clips over 60 s are long recordings: give --events-per-minute");
+  CheckOption(events_per_minute <= 0 || duration_s >= 60.0 / events_per_minute + 1.0, kOptions,
+              "a long recording must hold at least one throw: duration_s >= 60 / "
+              "events_per_minute + 1");
   CheckOption(impacts_map.empty() || !impacts_dir.empty(), kOptions,
               "audio/impacts_map needs audio/impacts (--impacts DIR)");
 }
