@@ -23,6 +23,8 @@ PACKAGES=(
   clang-format-14 clang-tidy-14
   # python helpers (h5py checks, plots)
   python3 python3-numpy python3-h5py python3-matplotlib
+  # benchmarks: GNU time for peak memory (scripts/bench-drift.sh)
+  time
   # training export (scripts/avd, train-*.py): PyTorch 1.13 and ONNX 1.12 from Debian
   python3-torch python3-onnx python3-opencv
   # the report page's browser test (tests/report/browser_test.py): headless Chromium

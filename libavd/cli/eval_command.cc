@@ -505,10 +505,20 @@ json ClipJson(const EvalCommandOptions& o, const pipeline::Sequence& like, const
   if (f.stream != nullptr) {
     j["stream"] = {{"windows", f.stream->windows.size()},
                    {"frames_decoded", f.stream->frames_decoded},
+                   {"longest_window_s",
+                    [&] {
+                      double m = 0;
+                      for (const auto& w : f.stream->windows)
+                        m = std::max(m, w.video_to_s - w.video_from_s);
+                      return m;
+                    }()},
+                   {"candidates", f.stream->candidates},
                    {"duration_s", f.stream->duration_s},
+                   // The most soundtrack held at once: a block and the windows' margins.
+                   {"max_audio_held_s", f.stream->max_audio_held_s},
                    {"seconds",
-                    {{"read", f.stream->read_s},
-                     {"scan", f.stream->scan_s},
+                    {{"timestamps", f.stream->read_s},
+                     {"audio", f.stream->scan_s},
                      {"decode", f.stream->decode_s},
                      {"pipeline", f.stream->pipeline_s}}}};
   }

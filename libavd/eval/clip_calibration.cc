@@ -117,6 +117,7 @@ CalibrationResult CalibrateFromKnown(const std::vector<ClipEvent>& events,
   r.calibration.drift_ppm = b * 1e6;
   r.calibration.t_ref_s = t_ref;
   std::vector<double> dev;
+  dev.reserve(level.size());
   for (double v : level) dev.push_back(std::abs(v - r.calibration.t_hw_s));
   r.spread_s = Median(dev);
   fit["matched"] = t.size();
@@ -185,6 +186,7 @@ CalibrationResult SelfCalibrateDrift(const std::vector<ClipEvent>& ev,
   std::erase_if(
       spots, [&](const Spot& s) { return static_cast<int>(s.members.size()) < o.min_spot_events; });
   std::vector<std::vector<bool>> keep;
+  keep.reserve(spots.size());
   for (const Spot& s : spots) keep.emplace_back(s.members.size(), true);
   int pairs = 0;
   double slope = PooledSlope(ev, spots, keep, o.min_pair_s, &pairs);

@@ -129,7 +129,7 @@ class SampleClock {
       t0_samples_ = ts != AV_NOPTS_VALUE ? av_rescale_q(ts, tb_, sample_tb_) : 0;
       buf_->t0_s = ts != AV_NOPTS_VALUE ? TicksToSeconds(ts, tb_) : 0.0;
     } else if (ts != AV_NOPTS_VALUE) {
-      const int64_t expected = t0_samples_ + buf_->frames();
+      const int64_t expected = t0_samples_ + consumed_ + buf_->frames();
       const int64_t at = av_rescale_q(ts, tb_, sample_tb_);
       if (at > expected + 1) {
         const int64_t gap = at - expected;
@@ -158,12 +158,15 @@ class SampleClock {
       return;
     const int64_t start = stream->start_time != AV_NOPTS_VALUE ? stream->start_time : 0;
     const int64_t end_samples = av_rescale_q(start + stream->duration, tb_, sample_tb_);
-    const int64_t keep = end_samples - t0_samples_;
-    if (keep > 0 && keep < buf_->frames()) {
+    const int64_t keep = end_samples - t0_samples_ - consumed_;
+    if (keep >= 0 && keep < buf_->frames()) {
       info_->edit_trim_end_samples = buf_->frames() - keep;
       buf_->samples.resize(static_cast<size_t>(keep) * info_->channels);
     }
   }
+
+  // The caller took `frames` from the buffer's front (AudioBlockReader).
+  void Consume(int64_t frames) { consumed_ += frames; }
 
  private:
   AVRational tb_, sample_tb_;
@@ -172,6 +175,7 @@ class SampleClock {
   std::string path_;
   bool have_t0_ = false;
   int64_t t0_samples_ = 0;  // first sample, in samples at the native rate
+  int64_t consumed_ = 0;    // frames taken from the buffer's front since
 };
 
 // Per packet: the priming and padding samples it asks the decoder to skip
@@ -196,78 +200,140 @@ void NoteRefusedPacket(int ret, int64_t pos, const std::string& path, AudioStrea
         StrCat("audio packet at byte ", pos, " refused: ", AvErrorText(ret), " ", LastLog());
   }
 }
+
+// The decoding of one audio stream onto its sample clock, a frame at a time (ReadAudio whole,
+// AudioBlockReader in blocks).
+struct AudioReaderState {
+  AudioReaderState(const std::string& p, bool reserve_whole)
+      : path(p),
+        fmt(OpenInput(p, kComponent)),
+        as(OpenDecoder(fmt.get(), AVMEDIA_TYPE_AUDIO, p, kComponent, 1)),
+        info(DescribeStream(as, p)),
+        clock(as.stream->time_base, &info, &buf, p) {
+    for (unsigned i = 0; i < fmt->nb_streams; ++i) {
+      if (static_cast<int>(i) != as.index) fmt->streams[i]->discard = AVDISCARD_ALL;
+    }
+    buf.sample_rate_hz = info.sample_rate_hz;
+    buf.channels = info.channels;
+    // The whole track's room at once where the container says how long it is (plus a second):
+    // a vector grown by doubling holds up to twice a long recording's samples while it grows.
+    if (reserve_whole && as.stream->duration > 0) {
+      const double seconds =
+          static_cast<double>(as.stream->duration) * av_q2d(as.stream->time_base);
+      if (seconds > 0 && seconds < 24 * 3600)
+        buf.samples.reserve(static_cast<size_t>((seconds + 1) * info.sample_rate_hz) *
+                            static_cast<size_t>(info.channels));
+    }
+  }
+
+  // Decodes until a frame lands on the clock; false at the end of the stream (the MOV edit's
+  // end then applied to what is buffered).
+  bool DecodeSome() {
+    AVCodecContext* dec = as.codec.get();
+    while (!ended) {
+      int ret = avcodec_receive_frame(dec, frame.get());
+      if (ret == 0) {
+        if (frame->decode_error_flags != 0 || (frame->flags & AV_FRAME_FLAG_CORRUPT)) {
+          ++info.damage.damaged_frames;
+          if (info.damage.first.empty())
+            info.damage.first = "audio frame decoded with errors concealed";
+        }
+        clock.Take(frame.get());
+        av_frame_unref(frame.get());
+        return true;
+      }
+      if (ret == AVERROR_EOF || (ret == AVERROR(EAGAIN) && flushing)) break;
+      if (ret != AVERROR(EAGAIN)) {
+        throw Error(kComponent,
+                    StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
+      }
+      if (!ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
+        flushing = true;
+        avcodec_send_packet(dec, nullptr);
+        continue;
+      }
+      if (pkt->stream_index != as.index) {
+        av_packet_unref(pkt.get());
+        continue;
+      }
+      if (first_packet) {
+        first_packet = false;
+        info.first_packet_pts = pkt->pts != AV_NOPTS_VALUE ? pkt->pts : pkt->dts;
+      }
+      NoteSkipSamples(pkt.get(), &info);
+      ret = avcodec_send_packet(dec, pkt.get());
+      const int64_t pos = pkt->pos;
+      av_packet_unref(pkt.get());
+      if (ret < 0 && ret != AVERROR(EAGAIN)) NoteRefusedPacket(ret, pos, path, &info);
+    }
+    if (!ended) {
+      ended = true;
+      clock.TrimToEdit(fmt.get(), as.stream);
+    }
+    return false;
+  }
+
+  std::string path;
+  FormatPtr fmt;
+  OpenedStream as;
+  AudioStreamInfo info;
+  AudioBuffer buf;
+  SampleClock clock;
+  PacketPtr pkt = MakePacket();
+  FramePtr frame = MakeFrame();
+  bool flushing = false, first_packet = true, ended = false;
+};
+
 }  // namespace
 
 AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options,
                       AudioStreamInfo* info_out) {
   options.Check();
-  FormatPtr fmt = OpenInput(path, kComponent);
-  OpenedStream as = OpenDecoder(fmt.get(), AVMEDIA_TYPE_AUDIO, path, kComponent, 1);
-  for (unsigned i = 0; i < fmt->nb_streams; ++i) {
-    if (static_cast<int>(i) != as.index) fmt->streams[i]->discard = AVDISCARD_ALL;
+  AudioReaderState st(path, /*reserve_whole=*/true);
+  while (st.DecodeSome()) {
   }
-  AVCodecContext* dec = as.codec.get();
-  AudioStreamInfo info = DescribeStream(as, path);
-  AudioBuffer buf;
-  buf.sample_rate_hz = info.sample_rate_hz;
-  buf.channels = info.channels;
-  SampleClock clock(as.stream->time_base, &info, &buf, path);
-  // The whole track's room at once where the container says how long it is (plus a second): a
-  // vector grown by doubling holds up to twice a long recording's samples while it grows.
-  if (as.stream->duration > 0 && info.sample_rate_hz > 0 && info.channels > 0) {
-    const double seconds = static_cast<double>(as.stream->duration) * av_q2d(as.stream->time_base);
-    if (seconds > 0 && seconds < 24 * 3600)
-      buf.samples.reserve(static_cast<size_t>((seconds + 1) * info.sample_rate_hz) *
-                          static_cast<size_t>(info.channels));
-  }
-  bool first_packet = true;
-  PacketPtr pkt = MakePacket();
-  FramePtr frame = MakeFrame();
-  bool flushing = false;
-  while (true) {
-    int ret = avcodec_receive_frame(dec, frame.get());
-    if (ret == 0) {
-      if (frame->decode_error_flags != 0 || (frame->flags & AV_FRAME_FLAG_CORRUPT)) {
-        ++info.damage.damaged_frames;
-        if (info.damage.first.empty())
-          info.damage.first = "audio frame decoded with errors concealed";
-      }
-      clock.Take(frame.get());
-      av_frame_unref(frame.get());
-      continue;
-    }
-    if (ret == AVERROR_EOF) break;
-    if (ret != AVERROR(EAGAIN)) {
-      throw Error(kComponent,
-                  StrCat(path, ": audio decoding failed: ", AvErrorText(ret), " ", LastLog()));
-    }
-    if (flushing) break;
-    if (!ReadPacket(fmt.get(), pkt.get(), path, kComponent)) {
-      flushing = true;
-      avcodec_send_packet(dec, nullptr);
-      continue;
-    }
-    if (pkt->stream_index != as.index) {
-      av_packet_unref(pkt.get());
-      continue;
-    }
-    if (first_packet) {
-      first_packet = false;
-      info.first_packet_pts = pkt->pts != AV_NOPTS_VALUE ? pkt->pts : pkt->dts;
-    }
-    NoteSkipSamples(pkt.get(), &info);
-    ret = avcodec_send_packet(dec, pkt.get());
-    const int64_t pos = pkt->pos;
-    av_packet_unref(pkt.get());
-    if (ret < 0 && ret != AVERROR(EAGAIN)) NoteRefusedPacket(ret, pos, path, &info);
-  }
-  clock.TrimToEdit(fmt.get(), as.stream);
-  if (info_out) *info_out = info;
+  if (info_out) *info_out = st.info;
+  AudioBuffer buf = std::move(st.buf);
   if (options.mono && buf.channels > 1) buf = DownmixMono(buf);
   if (options.sample_rate_hz > 0 && options.sample_rate_hz != buf.sample_rate_hz) {
     buf = Resample(buf, options.sample_rate_hz);
   }
   return buf;
+}
+
+struct AudioBlockReader::Impl {
+  explicit Impl(const std::string& path) : st(path, /*reserve_whole=*/false) {}
+  AudioReaderState st;
+};
+
+AudioBlockReader::AudioBlockReader(const std::string& path) : impl_(std::make_unique<Impl>(path)) {}
+AudioBlockReader::~AudioBlockReader() = default;
+
+const AudioStreamInfo& AudioBlockReader::info() const { return impl_->st.info; }
+
+bool AudioBlockReader::Next(int64_t block_frames, AudioBuffer* block) {
+  AudioReaderState& st = impl_->st;
+  // Held back until the end is known: the edit's end trims up to the encoder's padding, and an
+  // overlapping frame drops what it repeats (both well under a second).
+  const int64_t hold = st.info.sample_rate_hz;
+  while (!st.ended && st.buf.frames() < block_frames + hold) st.DecodeSome();
+  const int64_t n = std::min(
+      block_frames, st.ended ? st.buf.frames() : std::max<int64_t>(0, st.buf.frames() - hold));
+  if (n <= 0) return false;
+  const int ch = st.buf.channels;
+  block->sample_rate_hz = st.buf.sample_rate_hz;
+  block->channels = 1;
+  block->t0_s = st.buf.t0_s;
+  block->samples.resize(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    double sum = 0;
+    for (int c = 0; c < ch; ++c) sum += st.buf.samples[static_cast<size_t>(i * ch + c)];
+    block->samples[static_cast<size_t>(i)] = static_cast<float>(sum / ch);
+  }
+  st.buf.samples.erase(st.buf.samples.begin(), st.buf.samples.begin() + n * ch);
+  st.clock.Consume(n);
+  st.buf.t0_s += static_cast<double>(n) / st.buf.sample_rate_hz;
+  return true;
 }
 
 AudioBuffer DownmixMono(const AudioBuffer& in) {

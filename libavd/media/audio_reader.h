@@ -2,6 +2,7 @@
 #pragma once
 
 #include <cstdint>
+#include <memory>
 #include <string>
 
 #include "libavd/media/types.h"
@@ -42,6 +43,28 @@ struct AudioStreamInfo {
 // `info`, when given, receives the stream's facts.
 AudioBuffer ReadAudio(const std::string& path, const AudioReaderOptions& options = {},
                       AudioStreamInfo* info = nullptr);
+
+// The soundtrack of a long recording a block at a time, on ReadAudio's clock (priming skipped,
+// gaps filled with silence, overlaps dropped, a MOV edit's end applied): memory holds a block
+// and a second held back, not the track (10 min of 48 kHz floats is 115 MB). Mono (the
+// channels averaged, as DownmixMono) at the native rate.
+class AudioBlockReader {
+ public:
+  explicit AudioBlockReader(const std::string& path);
+  ~AudioBlockReader();
+  AudioBlockReader(const AudioBlockReader&) = delete;
+  AudioBlockReader& operator=(const AudioBlockReader&) = delete;
+
+  // The next `block_frames` samples (fewer at the end of the track) into `block`, its t0_s the
+  // time of the first; false when none are left.
+  bool Next(int64_t block_frames, AudioBuffer* block);
+  // The stream's facts; the counts (damage, gaps, trims) complete once Next returned false.
+  const AudioStreamInfo& info() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
 
 // Resamples `in` to `rate_hz` with swresample, keeping t0_s (filter delay compensated).
 AudioBuffer Resample(const AudioBuffer& in, int rate_hz);

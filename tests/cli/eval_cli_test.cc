@@ -7,6 +7,7 @@
 #include <nlohmann/json.hpp>
 #include <string>
 
+#include "libavd/core/air.h"
 #include "libavd/core/paths.h"
 #include "libavd/media/video_reader.h"
 #include "libavd/pipeline/depth.h"
@@ -268,6 +269,55 @@ TEST_F(AvdEval, ClipDriftAddsToEachEventsOffset) {
   }
   for (const json& e : plain) EXPECT_NEAR(e["t_hw_s"].get<double>(), t_hw, 1e-12);
   EXPECT_EQ(RunCommand(base + " --drift-ppm 2000").exit_code, 2) << "beyond +-1000 ppm";
+}
+
+// clip --stream on: the clip through windows around its sounds, said in "stream"; and calibrate
+// --clip-events on a recording's own events (here written by hand: 30 ppm from 40 ms).
+TEST_F(AvdEval, ClipStreamsAndCalibratesOnItsOwnEvents) {
+  const fs::path session = test::FixturePath("session20");
+  const json truth = json::parse(ReadFile(session / "truth.json"))["clips"][0];
+  const fs::path clip = session / truth["file"].get<std::string>();
+  auto r = RunCommand(Eval("clip " + Quote(clip.string()) + " --json --stream on --t-hw-s " +
+                           test::Num(truth["t_hw_s"].get<double>())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json j = json::parse(r.out);
+  ASSERT_TRUE(j.contains("stream")) << r.out;
+  EXPECT_GE(j["stream"]["windows"].get<int>(), 1);
+  EXPECT_EQ(j["frames"], truth["frames"]);
+  EXPECT_LE(j["stream"]["frames_decoded"].get<int>(), truth["frames"].get<int>());
+  EXPECT_FALSE(json::parse(RunCommand(Eval("clip " + Quote(clip.string()) + " --json")).out)
+                   .contains("stream"))
+      << "a 2 s clip is read whole by default";
+  EXPECT_EQ(RunCommand(Eval("clip " + Quote(clip.string()) + " --stream on --strip " +
+                            Quote((dir / "strips").string())))
+                .exit_code,
+            2);
+
+  json events = json::array(), known = json::array();
+  for (int k = 0; k < 6; ++k) {
+    const double t = 50.0 + 100 * k, range = 10 + k;
+    const double ta = t + range * (1 / SpeedOfSound(20) - 1 / kSpeedOfLight_m_s) + 0.04 + 30e-6 * t;
+    events.push_back({{"t_video_s", t}, {"t_audio_s", ta}, {"range_m", 0}, {"bbox", {1, 2, 3, 4}}});
+    known.push_back({{"t_video_s", t}, {"range_m", range}});
+  }
+  WriteFileAtomic(dir / "ev.json", json({{"events", events}, {"temperature_c", 20}}).dump());
+  WriteFileAtomic(dir / "known.json", json({{"events", known}}).dump());
+  const std::string cal = "calibrate --clip-events " + Quote((dir / "ev.json").string());
+  r = RunCommand(Eval(cal + " --known " + Quote((dir / "known.json").string()) + " --out " +
+                      Quote((dir / "c.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json c = json::parse(ReadFile(dir / "c.json"));
+  EXPECT_NEAR(c["drift_ppm"].get<double>(), 30, 1e-6);
+  EXPECT_NEAR(c["t_hw_s"].get<double>(), 0.04 + 30e-6 * c["t_ref_s"].get<double>(), 1e-9);
+  EXPECT_EQ(c["drift"]["recording"]["mode"], "known");
+  EXPECT_EQ(RunCommand(Eval(cal + " --out " + Quote((dir / "d.json").string()))).exit_code, 2)
+      << "neither --known nor --self";
+  WriteFileAtomic(dir / "bad.json", R"({"events": [{"t_video_s": 1}]})");
+  r = RunCommand(Eval(cal + " --known " + Quote((dir / "bad.json").string()) + " --out " +
+                      Quote((dir / "d.json").string())));
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.err.find("bad.json: /events/0/range_m"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(dir / "d.json"));
 }
 
 // calibrate --fit-drift on clips of seconds: no drift can be told from their offsets' scatter,

@@ -165,6 +165,34 @@ TEST(AudioReader, RealIphoneClipStartsAtZero) {
   EXPECT_GT(a.frames(), 44100 * 4);
 }
 
+// AudioBlockReader: the blocks of a long recording's soundtrack, laid end to end, are ReadAudio's
+// track, sample for sample and on its clock (priming and the edit's end as ReadAudio applies).
+TEST(AudioReader, BlocksAreTheWholeTrackInPieces) {
+  const std::string path = test::DataPath("with-gps.mov").string();
+  AudioReaderOptions mono;
+  mono.mono = true;
+  const AudioBuffer whole = ReadAudio(path, mono);
+  for (const int64_t block : {1000, 44100, 1000000}) {
+    AudioBlockReader r(path);
+    AudioBuffer b;
+    std::vector<float> joined;
+    double t0 = -1;
+    int blocks = 0;
+    while (r.Next(block, &b)) {
+      if (t0 < 0) t0 = b.t0_s;
+      EXPECT_NEAR(b.t0_s, whole.t0_s + static_cast<double>(joined.size()) / whole.sample_rate_hz,
+                  1e-9);
+      EXPECT_LE(b.frames(), block);
+      joined.insert(joined.end(), b.samples.begin(), b.samples.end());
+      ++blocks;
+    }
+    EXPECT_EQ(t0, whole.t0_s);
+    EXPECT_EQ(joined, whole.samples) << block << "-sample blocks";
+    EXPECT_EQ(blocks, (whole.frames() + block - 1) / block);
+    EXPECT_EQ(r.info().sample_rate_hz, 44100);
+  }
+}
+
 class BadInput : public ::testing::Test {
  protected:
   TempDir dir;

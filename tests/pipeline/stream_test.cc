@@ -20,9 +20,9 @@ TEST(Stream, WindowsHoldEverySightAndAnswerForEachSoundOnce) {
   Sequence like;
   like.temperature_c = 20;
   const StreamOptions so;
-  // A bounce run (0.3 s apart), a lone sound, then a long run of sounds every 0.4 s.
+  // A bounce run (0.25 s apart), a lone sound, then a long run of sounds every 0.4 s.
   std::vector<AudioCandidate> c;
-  for (double t : {5.0, 5.3, 5.6, 20.0}) c.push_back({t, 20});
+  for (double t : {5.0, 5.25, 5.5, 20.0}) c.push_back({t, 20});
   for (int k = 0; k < 20; ++k) c.push_back({40.0 + 0.4 * k, 20});
   const double lag = po.max_range_m * (1 / SpeedOfSound(20) - 1 / kSpeedOfLight_m_s);
   for (const bool calibrated : {false, true}) {
