@@ -6,21 +6,12 @@
 #include <sstream>
 
 #include "libavd/core/error.h"
+#include "libavd/core/format.h"
 
 namespace avd::cli {
 namespace {
 
-std::string Fixed(double v, int digits) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%.*f", digits, v);
-  return buf;
-}
-
-std::string Signed(double v, int digits) {
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), "%+.*f", digits, v);
-  return buf;
-}
+std::string Signed(double v, int digits) { return Fixed(v, digits, /*sign=*/true); }
 
 }  // namespace
 

@@ -5,6 +5,7 @@
 #include <sstream>
 
 #include "libavd/core/error.h"
+#include "libavd/core/format.h"
 #include "libavd/core/json.h"
 #include "libavd/core/paths.h"
 
@@ -13,10 +14,7 @@ using nlohmann::json;
 namespace {
 
 std::string F(const json& v, int digits, double scale = 1.0) {
-  if (!v.is_number()) return "–";
-  char buf[32];
-  std::snprintf(buf, sizeof(buf), "%.*f", digits, v.get<double>() * scale);
-  return buf;
+  return v.is_number() ? Fixed(v.get<double>() * scale, digits) : "–";
 }
 
 std::string FpsName(const json& g) { return g["method"] == "zed" ? "–" : F(g["fps"], 0); }

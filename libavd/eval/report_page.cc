@@ -11,6 +11,7 @@
 #include <sstream>
 
 #include "libavd/core/error.h"
+#include "libavd/core/format.h"
 #include "libavd/core/parallel.h"
 #include "libavd/core/paths.h"
 #include "libavd/dataset/reader.h"
@@ -41,12 +42,6 @@ std::string Safe(const std::string& s) {
   return o;
 }
 
-// v with `digits` decimals (and its sign with `sign`).
-std::string Fixed(double v, int digits, bool sign = false) {
-  char b[64];
-  std::snprintf(b, sizeof(b), sign ? "%+.*f" : "%.*f", digits, v);
-  return b;
-}
 }  // namespace
 
 void PageOptions::Check() const {

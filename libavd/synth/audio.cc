@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <complex>
+#include <functional>
 #include <numbers>
 
 #include "libavd/core/filters.h"
@@ -47,25 +48,39 @@ class ModeResponse {
   double beta_, tc_;
 };
 
-// Pink-ish background noise (Paul Kellet's filter) and gusty low-frequency wind.
+// Pink-ish background noise (Paul Kellet's filter) and gusty low-frequency wind, a sample at a
+// time (a long recording's blocks draw the same sequence as one whole track).
+class AmbientGen {
+ public:
+  AmbientGen(int rate_hz, Rng* rng)
+      : rate_hz_(rate_hz), rng_(rng), wind_a_(std::exp(-2 * kPi * 120.0 / rate_hz)) {}
+  void Next(double* pink, double* wind) {
+    const double w = rng_->Normal();
+    b0_ = 0.99765 * b0_ + w * 0.0990460;
+    b1_ = 0.96300 * b1_ + w * 0.2965164;
+    b2_ = 0.57000 * b2_ + w * 1.0526913;
+    *pink = b0_ + b1_ + b2_ + w * 0.1848;
+    brown_ = 0.998 * brown_ + 0.05 * rng_->Normal();
+    if (i_ % static_cast<size_t>(rate_hz_ / 4) == 0) gust_target_ = rng_->Uniform(0.2, 1.0);
+    gust_ += (gust_target_ - gust_) * 2e-5;
+    wind_lp_ = wind_a_ * wind_lp_ + (1 - wind_a_) * brown_;
+    *wind = wind_lp_ * gust_;
+    ++i_;
+  }
+
+ private:
+  int rate_hz_;
+  Rng* rng_;
+  double wind_a_;
+  double b0_ = 0, b1_ = 0, b2_ = 0, brown_ = 0, wind_lp_ = 0;
+  double gust_ = 0.5, gust_target_ = 0.5;
+  size_t i_ = 0;
+};
+
 std::vector<double> AmbientNoise(size_t n, int rate_hz, double rms, double wind_share, Rng* rng) {
   std::vector<double> pink(n), wind(n);
-  double b0 = 0, b1 = 0, b2 = 0, brown = 0;
-  const double wind_a = std::exp(-2 * kPi * 120.0 / rate_hz);
-  double wind_lp = 0;
-  double gust = 0.5, gust_target = 0.5;
-  for (size_t i = 0; i < n; ++i) {
-    const double w = rng->Normal();
-    b0 = 0.99765 * b0 + w * 0.0990460;
-    b1 = 0.96300 * b1 + w * 0.2965164;
-    b2 = 0.57000 * b2 + w * 1.0526913;
-    pink[i] = b0 + b1 + b2 + w * 0.1848;
-    brown = 0.998 * brown + 0.05 * rng->Normal();
-    if (i % static_cast<size_t>(rate_hz / 4) == 0) gust_target = rng->Uniform(0.2, 1.0);
-    gust += (gust_target - gust) * 2e-5;
-    wind_lp = wind_a * wind_lp + (1 - wind_a) * brown;
-    wind[i] = wind_lp * gust;
-  }
+  AmbientGen gen(rate_hz, rng);
+  for (size_t i = 0; i < n; ++i) gen.Next(&pink[i], &wind[i]);
   auto rms_of = [](const std::vector<double>& v) {
     double s = 0;
     for (double x : v) s += x * x;
@@ -239,19 +254,21 @@ int64_t FirstAsLoudAs(const std::vector<double>& own_hp, int64_t at, double rms,
 // out of what a detector listening in that band hears (paper §IV-D: the onset is found against
 // the background just before it, which holds other impacts' rings as well as the noise); and
 // how long after its onset truth it first reaches that RMS (FirstAsLoudAs).
-BandAudibility MeasureInBand(const ImpactParams& ip, const std::vector<float>& out, int rate,
-                             double band_hz) {
+// `out` holds the track from sample out_start on.
+BandAudibility MeasureInBand(const ImpactParams& ip, const std::vector<float>& out,
+                             int64_t out_start, int rate, double band_hz) {
   BandAudibility r;
-  const auto n = static_cast<int64_t>(out.size());
+  const auto n = out_start + static_cast<int64_t>(out.size());
   const auto onset = static_cast<int64_t>(std::ceil(ip.t_arrival_s * rate));
-  const int64_t b =
-      std::max<int64_t>(0, onset - static_cast<int64_t>((kBandBackgroundS + kBandLeadS) * rate));
+  const int64_t b = std::max<int64_t>(
+      out_start, onset - static_cast<int64_t>((kBandBackgroundS + kBandLeadS) * rate));
   const int64_t e = std::min<int64_t>(n, onset + static_cast<int64_t>(kBandPeakS * rate));
   if (onset <= b || onset >= e) return r;
   std::vector<float> own(static_cast<size_t>(e - b), 0.0f);
   AddImpact(ip, rate, static_cast<double>(b) / rate, &own);
   std::vector<float> rest(own.size());
-  for (size_t i = 0; i < own.size(); ++i) rest[i] = out[static_cast<size_t>(b) + i] - own[i];
+  for (size_t i = 0; i < own.size(); ++i)
+    rest[i] = out[static_cast<size_t>(b - out_start) + i] - own[i];
   const std::vector<double> own_hp = HighPass(own, rate, band_hz);
   const std::vector<double> rest_hp = HighPass(rest, rate, band_hz);
   // The background: the 60 ms before the onset, past the filter's settling lead.
@@ -272,11 +289,25 @@ BandAudibility MeasureInBand(const ImpactParams& ip, const std::vector<float>& o
 }
 }  // namespace
 
-std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options) {
-  const auto n = static_cast<size_t>(std::llround(clip->duration_s * options.rate_hz));
-  std::vector<float> sound(n, 0.0f);
+namespace {
+// Every sound of a clip's track with its random draws made, in the order RenderClipAudio has
+// always drawn them (each event's contact noise, then each distractor's).
+struct TrackSounds {
+  std::vector<ImpactParams> events;  // per ClipPlan::events
+  struct Distractor {
+    bool clap = false;
+    ImpactParams knock;
+    int64_t i0 = 0;             // a clap's first sample
+    std::vector<double> burst;  // a clap's samples
+    double burst_peak = 0;
+    double level = 0;
+  };
+  std::vector<Distractor> distractors;
+};
+
+TrackSounds PlanSounds(ClipPlan* clip, const ClipAudioOptions& options) {
+  TrackSounds ts;
   Rng rng(clip->audio_seed);
-  std::vector<ImpactParams> own;  // each event's sound, for its band SNR
   for (EventTruth& e : clip->events) {
     ImpactParams ip;
     ip.material = &clip->MaterialOf(e);
@@ -289,35 +320,59 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
     ip.attack_contacts = options.modal_attack_contacts;
     if (e.recording >= 0 && options.impacts != nullptr)
       ip.recording = &options.impacts->recordings()[static_cast<size_t>(e.recording)];
-    e.peak_level = AddImpact(ip, options.rate_hz, 0.0, &sound);
-    own.push_back(ip);
+    ts.events.push_back(ip);
   }
-  if (options.distractors) {
-    for (const SoundDistractor& d : clip->sounds) {
-      if (d.kind == "knock") {
-        ImpactParams ip;
-        ip.material = &MaterialByName(d.material);
-        ip.size_m = 0.08;
-        ip.range_m = 1.0;
-        ip.t_arrival_s = d.t_s;
-        ip.seed = rng.Next();
-        ip.impact_speed_m_s = 3.0 * std::pow(d.level / ImpactPeak(ip), 1 / 1.2);
-        AddImpact(ip, options.rate_hz, 0.0, &sound);
-      } else {
-        // A clap: a short burst of band-limited noise.
-        Rng crng(rng.Next());
-        const auto i0 = static_cast<size_t>(std::ceil(d.t_s * options.rate_hz));
-        std::vector<double> burst(static_cast<size_t>(0.03 * options.rate_hz));
-        for (size_t k = 0; k < burst.size(); ++k)
-          burst[k] = crng.Normal() * std::exp(-static_cast<double>(k) / (0.004 * options.rate_hz));
-        OnePoleLowpass(&burst, 5000.0, options.rate_hz);
-        double peak = 0;
-        for (double v : burst) peak = std::max(peak, std::abs(v));
-        for (size_t k = 0; k < burst.size() && i0 + k < n; ++k) {
-          sound[i0 + k] += static_cast<float>(d.level * burst[k] / std::max(peak, 1e-12));
-        }
-      }
+  if (!options.distractors) return ts;
+  for (const SoundDistractor& d : clip->sounds) {
+    TrackSounds::Distractor x;
+    x.level = d.level;
+    if (d.kind == "knock") {
+      ImpactParams& ip = x.knock;
+      ip.material = &MaterialByName(d.material);
+      ip.size_m = 0.08;
+      ip.range_m = 1.0;
+      ip.t_arrival_s = d.t_s;
+      ip.seed = rng.Next();
+      ip.impact_speed_m_s = 3.0 * std::pow(d.level / ImpactPeak(ip), 1 / 1.2);
+    } else {
+      // A clap: a short burst of band-limited noise.
+      x.clap = true;
+      Rng crng(rng.Next());
+      x.i0 = static_cast<int64_t>(std::ceil(d.t_s * options.rate_hz));
+      x.burst.resize(static_cast<size_t>(0.03 * options.rate_hz));
+      for (size_t k = 0; k < x.burst.size(); ++k)
+        x.burst[k] = crng.Normal() * std::exp(-static_cast<double>(k) / (0.004 * options.rate_hz));
+      OnePoleLowpass(&x.burst, 5000.0, options.rate_hz);
+      for (double v : x.burst) x.burst_peak = std::max(x.burst_peak, std::abs(v));
     }
+    ts.distractors.push_back(std::move(x));
+  }
+  return ts;
+}
+
+// A clap into `out` (which holds the track from sample out_start).
+void AddClap(const TrackSounds::Distractor& d, int64_t out_start, std::vector<float>* out) {
+  const auto n = static_cast<int64_t>(out->size());
+  for (int64_t k = std::max<int64_t>(0, out_start - d.i0);
+       k < static_cast<int64_t>(d.burst.size()) && d.i0 + k - out_start < n; ++k) {
+    (*out)[static_cast<size_t>(d.i0 + k - out_start)] += static_cast<float>(
+        d.level * d.burst[static_cast<size_t>(k)] / std::max(d.burst_peak, 1e-12));
+  }
+}
+}  // namespace
+
+std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options) {
+  const auto n = static_cast<size_t>(std::llround(clip->duration_s * options.rate_hz));
+  std::vector<float> sound(n, 0.0f);
+  const TrackSounds ts = PlanSounds(clip, options);
+  const std::vector<ImpactParams>& own = ts.events;  // each event's sound, for its band SNR
+  for (size_t k = 0; k < clip->events.size(); ++k)
+    clip->events[k].peak_level = AddImpact(own[k], options.rate_hz, 0.0, &sound);
+  for (const TrackSounds::Distractor& d : ts.distractors) {
+    if (d.clap)
+      AddClap(d, 0, &sound);
+    else
+      AddImpact(d.knock, options.rate_hz, 0.0, &sound);
   }
   std::vector<double> mix(sound.begin(), sound.end());
   if (options.reverb && clip->reverb) {
@@ -335,12 +390,130 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
   if (options.band_hz > 0) {
     for (size_t k = 0; k < clip->events.size(); ++k) {
       if (clip->events[k].peak_level <= 0) continue;
-      const BandAudibility a = MeasureInBand(own[k], out, options.rate_hz, options.band_hz);
+      const BandAudibility a = MeasureInBand(own[k], out, 0, options.rate_hz, options.band_hz);
       clip->events[k].band_snr_db = a.snr_db;
       clip->events[k].band_audible_lag_s = a.audible_lag_s;
     }
   }
   return out;
+}
+
+namespace {
+// A sound rendered whole into its own span of the track (from sample `start`), then mixed into
+// each block it overlaps: a block's edge never cuts what the renderer normalises.
+struct Voice {
+  int64_t start = 0;
+  std::vector<float> samples;
+  int64_t end() const { return start + static_cast<int64_t>(samples.size()); }
+};
+constexpr double kVoiceLeadS = 3.0;  // a recording's lead-in before its onset
+constexpr double kVoiceTailS = 4.0;  // the longest ring: metal, 7 x 0.35 s
+
+Voice RenderVoice(const ImpactParams& p, int rate, double* peak) {
+  Voice v;
+  v.start = static_cast<int64_t>(std::floor((p.t_arrival_s - kVoiceLeadS) * rate));
+  v.samples.assign(static_cast<size_t>((kVoiceLeadS + kVoiceTailS) * rate), 0.0f);
+  const double pk = AddImpact(p, rate, static_cast<double>(v.start) / rate, &v.samples);
+  if (peak != nullptr) *peak = pk;
+  return v;
+}
+
+void MixVoice(const Voice& v, int64_t b0, std::vector<float>* block) {
+  const auto b1 = b0 + static_cast<int64_t>(block->size());
+  for (int64_t i = std::max(v.start, b0); i < std::min(v.end(), b1); ++i)
+    (*block)[static_cast<size_t>(i - b0)] += v.samples[static_cast<size_t>(i - v.start)];
+}
+}  // namespace
+
+void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, double block_s,
+                           const std::function<void(const std::vector<float>&)>& sink) {
+  const int rate = options.rate_hz;
+  if (options.reverb && clip->reverb) {  // the reverberator runs over the whole track
+    sink(RenderClipAudio(clip, options));
+    return;
+  }
+  const auto n = static_cast<int64_t>(std::llround(clip->duration_s * rate));
+  const TrackSounds ts = PlanSounds(clip, options);
+  // The sounds in time order, each rendered when the blocks reach it and dropped after.
+  std::vector<std::pair<double, int>> order;  // (arrival, index: events, then ~distractor)
+  for (size_t k = 0; k < ts.events.size(); ++k)
+    order.emplace_back(ts.events[k].t_arrival_s, static_cast<int>(k));
+  for (size_t k = 0; k < ts.distractors.size(); ++k) {
+    if (!ts.distractors[k].clap)
+      order.emplace_back(ts.distractors[k].knock.t_arrival_s, ~static_cast<int>(k));
+  }
+  std::sort(order.begin(), order.end());
+  // The noise's level is set by its RMS over the whole track: a first pass draws it all.
+  const bool noise = options.noise && clip->noise_rms > 0;
+  double pink_gain = 0, wind_gain = 0;
+  if (noise) {
+    Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
+    AmbientGen gen(rate, &nrng);
+    double sp = 0, sw = 0, p = 0, w = 0;
+    for (int64_t i = 0; i < n; ++i) {
+      gen.Next(&p, &w);
+      sp += p * p;
+      sw += w * w;
+    }
+    const double pr = std::sqrt(sp / std::max<int64_t>(1, n));
+    const double wr = std::sqrt(sw / std::max<int64_t>(1, n));
+    pink_gain = pr > 0 ? clip->noise_rms * std::sqrt(1 - clip->wind_share) / pr : 0;
+    wind_gain = wr > 0 ? clip->noise_rms * std::sqrt(clip->wind_share) / wr : 0;
+  }
+  Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
+  AmbientGen gen(rate, &nrng);
+  const auto block = std::max<int64_t>(1, static_cast<int64_t>(block_s * rate));
+  const auto keep = static_cast<int64_t>(0.25 * rate);  // of the track, for the band SNR
+  std::vector<Voice> voices;
+  size_t next = 0, measured = 0;
+  std::vector<float> recent;  // the track from sample recent_start on
+  int64_t recent_start = 0;
+  for (int64_t b0 = 0; b0 < n; b0 += block) {
+    const int64_t b1 = std::min(n, b0 + block);
+    for (; next < order.size() && order[next].first - kVoiceLeadS < static_cast<double>(b1) / rate;
+         ++next) {
+      const int k = order[next].second;
+      if (k >= 0) {
+        voices.push_back(RenderVoice(ts.events[static_cast<size_t>(k)], rate,
+                                     &clip->events[static_cast<size_t>(k)].peak_level));
+      } else {
+        const int d = ~k;  // a distractor's index
+        voices.push_back(RenderVoice(ts.distractors[static_cast<size_t>(d)].knock, rate, nullptr));
+      }
+    }
+    std::erase_if(voices, [&](const Voice& v) { return v.end() <= b0; });
+    std::vector<float> sound(static_cast<size_t>(b1 - b0), 0.0f);
+    for (const Voice& v : voices) MixVoice(v, b0, &sound);
+    for (const TrackSounds::Distractor& d : ts.distractors) {
+      if (d.clap) AddClap(d, b0, &sound);
+    }
+    std::vector<float> out(sound.size());
+    for (size_t i = 0; i < sound.size(); ++i) {
+      double mix = sound[i];
+      if (noise) {
+        double p = 0, w = 0;
+        gen.Next(&p, &w);
+        mix += p * pink_gain + w * wind_gain;
+      }
+      out[i] = static_cast<float>(std::clamp(mix, -1.0, 1.0));
+    }
+    sink(out);
+    if (options.band_hz <= 0) continue;
+    // Each event's band SNR once the track holds its span (80 ms before, 50 ms after).
+    recent.insert(recent.end(), out.begin(), out.end());
+    for (; measured < clip->events.size(); ++measured) {
+      EventTruth& e = clip->events[measured];
+      if (e.t_sound_s + 0.06 > static_cast<double>(b1) / rate && b1 < n) break;
+      if (e.peak_level <= 0) continue;
+      const BandAudibility a =
+          MeasureInBand(ts.events[measured], recent, recent_start, rate, options.band_hz);
+      e.band_snr_db = a.snr_db;
+      e.band_audible_lag_s = a.audible_lag_s;
+    }
+    const auto drop = std::max<int64_t>(0, static_cast<int64_t>(recent.size()) - keep);
+    recent.erase(recent.begin(), recent.begin() + drop);
+    recent_start += drop;
+  }
 }
 
 }  // namespace avd::synth

@@ -5,6 +5,7 @@
 #pragma once
 
 #include <cstdint>
+#include <functional>
 #include <vector>
 
 #include "libavd/synth/catalogue.h"
@@ -52,5 +53,13 @@ struct ClipAudioOptions {
 // The whole soundtrack of a clip (audio clock from 0), with each event's recorded peak level
 // (and, with options.band_hz, its band SNR) written back into `clip->events`.
 std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& options);
+
+// The same track a block of block_s at a time, handed to `sink` in order (a long recording's
+// soundtrack never whole in memory): each sound rendered whole into its own span and mixed
+// into the blocks it overlaps, the noise drawn in the same sequence (its level from a first
+// pass over the track), each event's band SNR measured once the blocks hold its span. A
+// reverberant clip is rendered whole (the reverberator runs over the track) and sunk at once.
+void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, double block_s,
+                           const std::function<void(const std::vector<float>&)>& sink);
 
 }  // namespace avd::synth

@@ -5,6 +5,7 @@
 #include <cmath>
 #include <exception>
 #include <fstream>
+#include <map>
 #include <numbers>
 #include <numeric>
 #include <opencv2/imgproc.hpp>
@@ -567,7 +568,10 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
   media::ClipWriter writer(stage / "clips" / (clip->id + ".mov"),
                            ClipWriterFor(o, encoder_threads));
   MasksWriter masks(stage / "truth" / (clip->id + "_masks.json"), clip->id, o.width, o.height);
-  std::vector<json> boxes(clip->frame_ticks.size());
+  // The boxes truth.json gives: each event's at its frame_e (not every frame's: a long
+  // recording has 144K).
+  std::map<size_t, json> boxes;
+  for (const EventTruth& e : clip->events) boxes[static_cast<size_t>(e.frame_e)] = nullptr;
   for (size_t i = 0; i < clip->frame_ticks.size(); ++i) {
     const RenderedFrame f = renderer.Render(i);
     writer.WriteVideoFrameTicks(f.bgr, clip->frame_ticks[i]);
@@ -582,19 +586,24 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
         fr["area_px"] = cv::countNonZero(roi_mask);
         fr["rle"] = {{"size", {o.height, o.width}},
                      {"counts", CocoRle(roi_mask, f.roi, cv::Size(o.width, o.height))}};
-        boxes[i] = fr["bbox"];
+        if (auto it = boxes.find(i); it != boxes.end()) it->second = fr["bbox"];
       }
     }
     masks.Add(fr);
   }
-  const std::vector<float> audio = RenderClipAudio(
-      clip, ClipAudioOptions{o.sample_rate_hz, o.audio_noise, true, true, true, plan.impacts.get(),
-                             o.modal_attack_contacts, o.audible_band_hz});
-  writer.WriteAudio(audio);
+  const ClipAudioOptions audio_options{
+      o.sample_rate_hz,        o.audio_noise,    true, true, true, plan.impacts.get(),
+      o.modal_attack_contacts, o.audible_band_hz};
+  if (clip->takes.empty()) {
+    writer.WriteAudio(RenderClipAudio(clip, audio_options));
+  } else {  // a long recording's soundtrack, 10 s at a time
+    RenderClipAudioBlocks(clip, audio_options, 10.0,
+                          [&](const std::vector<float>& block) { writer.WriteAudio(block); });
+  }
   writer.Finish();
   masks.Commit();
   for (const EventTruth& e : clip->events)
-    out.event_boxes.push_back(boxes[static_cast<size_t>(e.frame_e)]);
+    out.event_boxes.push_back(boxes.at(static_cast<size_t>(e.frame_e)));
   Eigen::Vector2d uv;
   const Anchor& anchor = plan.anchors[static_cast<size_t>(clip->anchor)];
   if (clip->camera.Project(anchor.contact_point_m, &uv)) out.anchor_pixel = {uv.x(), uv.y()};

@@ -6,6 +6,7 @@
 #include <set>
 
 #include "libavd/core/error.h"
+#include "libavd/synth/audio.h"
 #include "libavd/synth/render.h"
 #include "libavd/synth/session.h"
 #include "synth/synth_support.h"
@@ -79,6 +80,40 @@ TEST(SynthLong, EachFrameShowsTheThrowOfItsSlotOnly) {
     EXPECT_TRUE(r.RenderObjectAt(t.t_end_s + 0.02).coverage.empty()) << "taken away";
     EXPECT_TRUE(r.RenderObjectAt(t.trajectory.release_s() - 0.02).coverage.empty())
         << "not there before it is let go";
+  }
+}
+
+// The long recording's soundtrack in blocks (never whole in memory) is the whole track: the
+// same noise sequence, each sound rendered whole and mixed across block edges, the band SNR of
+// each event measured alike.
+TEST(SynthLong, TheSoundtrackInBlocksIsTheWholeTrack) {
+  SynthOptions o = LongOptions();
+  o.sound_distractor_prob = 1.0;  // claps and knocks too
+  const SessionPlan plan = PlanSession(o);
+  ClipPlan whole_clip = plan.clips[0], block_clip = plan.clips[0];
+  ClipAudioOptions ao;
+  ao.band_hz = 300;
+  const std::vector<float> whole = RenderClipAudio(&whole_clip, ao);
+  std::vector<float> joined;
+  int blocks = 0;
+  RenderClipAudioBlocks(&block_clip, ao, 1.7, [&](const std::vector<float>& b) {
+    joined.insert(joined.end(), b.begin(), b.end());
+    ++blocks;
+  });
+  EXPECT_EQ(blocks, 8);  // 12 s in 1.7 s blocks
+  ASSERT_EQ(joined.size(), whole.size());
+  double worst = 0;
+  for (size_t i = 0; i < whole.size(); ++i)
+    worst = std::max(worst, static_cast<double>(std::abs(joined[i] - whole[i])));
+  EXPECT_LT(worst, 1e-5);
+  ASSERT_FALSE(plan.clips[0].sounds.empty());
+  for (size_t k = 0; k < whole_clip.events.size(); ++k) {
+    const EventTruth& a = whole_clip.events[k];
+    const EventTruth& b = block_clip.events[k];
+    EXPECT_EQ(a.sound_seed, b.sound_seed);
+    EXPECT_DOUBLE_EQ(a.peak_level, b.peak_level);
+    ASSERT_TRUE(std::isfinite(b.band_snr_db)) << k;
+    EXPECT_NEAR(a.band_snr_db, b.band_snr_db, 0.01) << k;
   }
 }
 
