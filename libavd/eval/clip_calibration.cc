@@ -201,39 +201,47 @@ CalibrationResult SelfCalibrateDrift(const std::vector<ClipEvent>& ev,
     r.drift = fit;
     return r;
   }
-  // Off their spot's level by over 10 ms: a mismatched sound; the slope pooled again without.
-  int outliers = 0, events = 0;
-  double rr = 0, ss = 0;
+  // Off their spot's level by over 10 ms: a mismatched sound; the slope pooled again without,
+  // twice (the inliers of the first refit decide the second).
   for (int pass = 0; pass < 2; ++pass) {
-    outliers = events = 0;
-    rr = ss = 0;
     for (size_t g = 0; g < spots.size(); ++g) {
-      std::vector<double> level, tt;
-      for (size_t i : spots[g].members) {
+      std::vector<double> level;
+      for (size_t i : spots[g].members)
         level.push_back((ev[i].t_audio_s - ev[i].t_video_s) - slope * ev[i].t_video_s);
-        tt.push_back(ev[i].t_video_s);
-      }
       const double mid = Median(level);
-      double tm = 0;
-      int n = 0;
-      for (size_t k = 0; k < level.size(); ++k) {
-        keep[g][k] = std::abs(level[k] - mid) <= 0.010;
-        if (keep[g][k]) tm += tt[k], ++n;
-      }
-      tm /= std::max(n, 1);
-      for (size_t k = 0; k < level.size(); ++k) {
-        if (!keep[g][k]) {
-          ++outliers;
-          continue;
-        }
-        ++events;
-        rr += (level[k] - mid) * (level[k] - mid);
-        ss += (tt[k] - tm) * (tt[k] - tm);
-      }
+      for (size_t k = 0; k < level.size(); ++k) keep[g][k] = std::abs(level[k] - mid) <= 0.010;
     }
-    if (pass == 0) slope = PooledSlope(ev, spots, keep, o.min_pair_s, &pairs);
+    slope = PooledSlope(ev, spots, keep, o.min_pair_s, &pairs);
   }
-  const auto dof = static_cast<double>(events) - static_cast<double>(spots.size()) - 1;
+  // The slope's standard error from the kept events' scatter about their spot's mean level,
+  // a degree of freedom for each spot that kept any and one for the slope.
+  int outliers = 0, events = 0, used_spots = 0;
+  double rr = 0, ss = 0;
+  for (size_t g = 0; g < spots.size(); ++g) {
+    double lm = 0, tm = 0;
+    int n = 0;
+    for (size_t k = 0; k < spots[g].members.size(); ++k) {
+      const ClipEvent& e = ev[spots[g].members[k]];
+      if (!keep[g][k]) continue;
+      lm += (e.t_audio_s - e.t_video_s) - slope * e.t_video_s;
+      tm += e.t_video_s;
+      ++n;
+    }
+    outliers += static_cast<int>(spots[g].members.size()) - n;
+    if (n == 0) continue;
+    ++used_spots;
+    events += n;
+    lm /= n;
+    tm /= n;
+    for (size_t k = 0; k < spots[g].members.size(); ++k) {
+      const ClipEvent& e = ev[spots[g].members[k]];
+      if (!keep[g][k]) continue;
+      const double res = (e.t_audio_s - e.t_video_s) - slope * e.t_video_s - lm;
+      rr += res * res;
+      ss += (e.t_video_s - tm) * (e.t_video_s - tm);
+    }
+  }
+  const auto dof = static_cast<double>(events) - static_cast<double>(used_spots) - 1;
   const double se = dof > 0 && ss > 0 ? std::sqrt(rr / dof / ss) : 0;
   r.calibration.drift_ppm = slope * 1e6;
   r.calibration.t_ref_s = 0;

@@ -20,11 +20,12 @@ constexpr const char* kComponent = "pipeline.stream";
 
 void StreamOptions::Check() const {
   const bool ok = before_s >= 0 && after_s >= 0 && calibrated_margin_s >= 0 && seek_gain_s >= 0 &&
-                  max_window_s > before_s + after_s && audio_lead_s >= 0 && audio_tail_s >= 0;
+                  scan_block_s > 0 && scan_context_s >= 0 && max_window_s > before_s + after_s &&
+                  audio_lead_s >= 0 && audio_tail_s >= 0;
   if (!ok) {
     throw Error(kComponent,
-                "before_s, after_s, margins and audio spans must be >= 0, max_window_s longer "
-                "than before_s + after_s",
+                "before_s, after_s, margins, audio spans and scan_context_s must be >= 0, "
+                "scan_block_s > 0, max_window_s longer than before_s + after_s",
                 ErrorKind::kUsage);
   }
 }
@@ -39,15 +40,26 @@ StreamWindowPlanner::StreamWindowPlanner(const PipelineOptions& po, const Calibr
       lag_max_s_(po.max_range_m *
                  (1.0 / SpeedOfSound(like.temperature_c) - 1.0 / kSpeedOfLight_m_s)) {}
 
-void StreamWindowPlanner::Add(const AudioCandidate& c) {
+void StreamWindowPlanner::Span(double t_s, double* from, double* to) const {
   double off_lo = po_.uncalibrated_t_hw_min_s, off_hi = po_.uncalibrated_t_hw_max_s;
   if (cal_.calibrated) {
-    const double off = cal_.OffsetAt(like_.device, like_.material, c.t_s);
+    const double off = cal_.OffsetAt(like_.device, like_.material, t_s);
     off_lo = off - so_.calibrated_margin_s;
     off_hi = off + so_.calibrated_margin_s;
   }
-  const double from = c.t_s - off_hi - lag_max_s_ - so_.before_s;
-  const double to = c.t_s - off_lo + so_.after_s;
+  *from = t_s - off_hi - lag_max_s_ - so_.before_s;
+  *to = t_s - off_lo + so_.after_s;
+}
+
+double StreamWindowPlanner::AudioFromFor(double t_s) const {
+  double from = 0, to = 0;
+  Span(t_s, &from, &to);
+  return from - so_.audio_lead_s;
+}
+
+void StreamWindowPlanner::Add(const AudioCandidate& c) {
+  double from = 0, to = 0;
+  Span(c.t_s, &from, &to);
   if (open_ && from <= current_.video_to_s && to - current_.video_from_s <= so_.max_window_s) {
     current_.video_to_s = std::max(current_.video_to_s, to);
     current_.audio_to_s = current_.video_to_s + so_.audio_tail_s;
@@ -125,9 +137,9 @@ class Soundtrack {
   }
   void DropBefore(double t_s) {
     if (held_.samples.empty()) return;
-    const auto n = std::clamp<int64_t>(
-        static_cast<int64_t>(std::floor((t_s - held_.t0_s) * held_.sample_rate_hz)), 0,
-        held_.frames());
+    const auto n =
+        static_cast<int64_t>(std::clamp(std::floor((t_s - held_.t0_s) * held_.sample_rate_hz), 0.0,
+                                        static_cast<double>(held_.frames())));
     held_.samples.erase(held_.samples.begin(), held_.samples.begin() + n);
     held_.t0_s += static_cast<double>(n) / held_.sample_rate_hz;
   }
@@ -138,10 +150,11 @@ class Soundtrack {
     s.sample_rate_hz = held_.sample_rate_hz;
     const double rate = held_.sample_rate_hz;
     const auto n = held_.frames();
-    const int64_t i0 =
-        std::clamp<int64_t>(static_cast<int64_t>(std::floor((from_s - held_.t0_s) * rate)), 0, n);
-    const int64_t i1 =
-        std::clamp<int64_t>(static_cast<int64_t>(std::ceil((to_s - held_.t0_s) * rate)), i0, n);
+    // Clamped as doubles: the first scan asks from -1e300.
+    const auto i0 = static_cast<int64_t>(
+        std::clamp(std::floor((from_s - held_.t0_s) * rate), 0.0, static_cast<double>(n)));
+    const auto i1 = static_cast<int64_t>(std::clamp(
+        std::ceil((to_s - held_.t0_s) * rate), static_cast<double>(i0), static_cast<double>(n)));
     s.samples.assign(held_.samples.begin() + i0, held_.samples.begin() + i1);
     s.t0_s = held_.t0_s + static_cast<double>(i0) / rate;
     if (rate_hz > 0 && rate_hz != s.sample_rate_hz && !s.samples.empty())
@@ -271,9 +284,15 @@ struct StreamRun {
     const double until = sound.ended() ? sound.end_s() : sound.end_s() - so.scan_context_s;
     if (until <= scanned_s) return;
     const media::AudioBuffer a = sound.Slice(scanned_s - so.scan_context_s, sound.end_s(), 0);
+    // A scan's candidates lie on its own grid of energy hops (22 samples at 44.1 kHz), so one
+    // onset near an edge can come out a few hops apart in two scans: taken from either, within
+    // the detector's refractory time of the edge, and once (not again after the last one taken).
+    const double refractory_s = pipe.options().onset.refractory_ms * 1e-3;
     for (const AudioCandidate& c : onsets.Candidates(a.samples, a.sample_rate_hz, a.t0_s)) {
-      if (c.t_s < scanned_s || c.t_s >= until) continue;
+      if (c.t_s < scanned_s - refractory_s || c.t_s >= until) continue;
+      if (c.t_s < last_candidate_s + refractory_s) continue;
       planner.Add(c);
+      last_candidate_s = c.t_s;
       ++res.candidates;
     }
     scanned_s = until;
@@ -306,7 +325,11 @@ struct StreamRun {
       }
       break;
     }
-    double keep = std::min(planner.EarliestAudioNeeded(), scanned_s - so.scan_context_s);
+    // What a candidate still to come (at or after the scan's edge) needs, and the next scan's
+    // context.
+    double keep = std::min(
+        planner.EarliestAudioNeeded(),
+        std::min(scanned_s - so.scan_context_s, planner.AudioFromFor(scanned_s - refractory())));
     for (const StreamWindow& w : pending) keep = std::min(keep, w.audio_from_s);
     sound.DropBefore(keep);
   }
@@ -332,6 +355,7 @@ struct StreamRun {
   }
 
   void RunPipeline(const Decoded& d);
+  double refractory() const { return pipe.options().onset.refractory_ms * 1e-3; }
 
   const Pipeline& pipe;
   const Calibration& cal;
@@ -343,6 +367,7 @@ struct StreamRun {
   StreamWindowPlanner planner;
   std::vector<StreamWindow> pending;
   double scanned_s = -1e300;
+  double last_candidate_s = -1e300;
   double last_pts_s = -1e300;  // of the last frame read
   std::unique_ptr<FramePool> pools[2];
   int flip = 0;

@@ -82,8 +82,11 @@ class StreamWindowPlanner {
   std::vector<StreamWindow> TakeClosed();
   // The earliest audio any window still open or not taken needs (+inf: none).
   double EarliestAudioNeeded() const;
+  // Where the audio of a window for a candidate at t_s would start.
+  double AudioFromFor(double t_s) const;
 
  private:
+  void Span(double t_s, double* from, double* to) const;
   void Close(double owns_to_s);
   const PipelineOptions& po_;
   const Calibration& cal_;

@@ -5,6 +5,7 @@
 #include <complex>
 #include <functional>
 #include <numbers>
+#include <numeric>
 
 #include "libavd/core/filters.h"
 #include "libavd/core/stats.h"
@@ -406,13 +407,29 @@ struct Voice {
   std::vector<float> samples;
   int64_t end() const { return start + static_cast<int64_t>(samples.size()); }
 };
-constexpr double kVoiceLeadS = 3.0;  // a recording's lead-in before its onset
-constexpr double kVoiceTailS = 4.0;  // the longest ring: metal, 7 x 0.35 s
+// How far a sound reaches before and after its arrival: a recording's lead-in and the rest of
+// the file (with room for the resampling kernel), a modal sound's 7 decay times of its longest
+// mode and the contact.
+void VoiceReach(const ImpactParams& p, double* before_s, double* after_s) {
+  constexpr double kMarginS = 0.01;
+  if (p.recording != nullptr) {
+    const RecordedImpact& r = *p.recording;
+    *before_s = r.onset_s + kMarginS;
+    *after_s = static_cast<double>(r.samples.size()) / r.rate_hz - r.onset_s + kMarginS;
+    return;
+  }
+  double longest = 0;
+  for (const Mode& m : p.material->modes) longest = std::max(longest, m.decay_s);
+  *before_s = kMarginS;
+  *after_s = 7.0 * longest + p.material->contact_s + kMarginS;
+}
 
 Voice RenderVoice(const ImpactParams& p, int rate, double* peak) {
+  double before_s = 0, after_s = 0;
+  VoiceReach(p, &before_s, &after_s);
   Voice v;
-  v.start = static_cast<int64_t>(std::floor((p.t_arrival_s - kVoiceLeadS) * rate));
-  v.samples.assign(static_cast<size_t>((kVoiceLeadS + kVoiceTailS) * rate), 0.0f);
+  v.start = static_cast<int64_t>(std::floor((p.t_arrival_s - before_s) * rate));
+  v.samples.assign(static_cast<size_t>(std::ceil((before_s + after_s) * rate)), 0.0f);
   const double pk = AddImpact(p, rate, static_cast<double>(v.start) / rate, &v.samples);
   if (peak != nullptr) *peak = pk;
   return v;
@@ -428,6 +445,12 @@ void MixVoice(const Voice& v, int64_t b0, std::vector<float>* block) {
 void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, double block_s,
                            const std::function<void(const std::vector<float>&)>& sink) {
   const int rate = options.rate_hz;
+  // The longest lead-in of any sound of the track (a recording's onset into its file).
+  double max_lead_s = 0.01;
+  if (options.impacts != nullptr) {
+    for (const RecordedImpact& r : options.impacts->recordings())
+      max_lead_s = std::max(max_lead_s, r.onset_s + 0.01);
+  }
   if (options.reverb && clip->reverb) {  // the reverberator runs over the whole track
     sink(RenderClipAudio(clip, options));
     return;
@@ -466,11 +489,18 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
   const auto keep = static_cast<int64_t>(0.25 * rate);  // of the track, for the band SNR
   std::vector<Voice> voices;
   size_t next = 0, measured = 0;
+  std::vector<size_t> by_sound(clip->events.size());  // the events by their sound's time
+  std::iota(by_sound.begin(), by_sound.end(), size_t{0});
+  std::stable_sort(by_sound.begin(), by_sound.end(), [&](size_t a, size_t b) {
+    return clip->events[a].t_sound_s < clip->events[b].t_sound_s;
+  });
   std::vector<float> recent;  // the track from sample recent_start on
   int64_t recent_start = 0;
   for (int64_t b0 = 0; b0 < n; b0 += block) {
     const int64_t b1 = std::min(n, b0 + block);
-    for (; next < order.size() && order[next].first - kVoiceLeadS < static_cast<double>(b1) / rate;
+    // Started before their first sample: no sound reaches more than a few seconds before its
+    // arrival (a recording's lead-in), so the order by arrival is an order by start within that.
+    for (; next < order.size() && order[next].first - max_lead_s < static_cast<double>(b1) / rate;
          ++next) {
       const int k = order[next].second;
       if (k >= 0) {
@@ -501,12 +531,13 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
     if (options.band_hz <= 0) continue;
     // Each event's band SNR once the track holds its span (80 ms before, 50 ms after).
     recent.insert(recent.end(), out.begin(), out.end());
-    for (; measured < clip->events.size(); ++measured) {
-      EventTruth& e = clip->events[measured];
+    for (; measured < by_sound.size(); ++measured) {
+      const size_t k = by_sound[measured];
+      EventTruth& e = clip->events[k];
       if (e.t_sound_s + 0.06 > static_cast<double>(b1) / rate && b1 < n) break;
       if (e.peak_level <= 0) continue;
       const BandAudibility a =
-          MeasureInBand(ts.events[measured], recent, recent_start, rate, options.band_hz);
+          MeasureInBand(ts.events[k], recent, recent_start, rate, options.band_hz);
       e.band_snr_db = a.snr_db;
       e.band_audible_lag_s = a.audible_lag_s;
     }

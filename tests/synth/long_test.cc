@@ -83,16 +83,11 @@ TEST(SynthLong, EachFrameShowsTheThrowOfItsSlotOnly) {
   }
 }
 
-// The long recording's soundtrack in blocks (never whole in memory) is the whole track: the
-// same noise sequence, each sound rendered whole and mixed across block edges, the band SNR of
-// each event measured alike.
-TEST(SynthLong, TheSoundtrackInBlocksIsTheWholeTrack) {
-  SynthOptions o = LongOptions();
-  o.sound_distractor_prob = 1.0;  // claps and knocks too
-  const SessionPlan plan = PlanSession(o);
+void ExpectBlocksAreTheWholeTrack(const SessionPlan& plan) {
   ClipPlan whole_clip = plan.clips[0], block_clip = plan.clips[0];
   ClipAudioOptions ao;
   ao.band_hz = 300;
+  ao.impacts = plan.impacts.get();
   const std::vector<float> whole = RenderClipAudio(&whole_clip, ao);
   std::vector<float> joined;
   int blocks = 0;
@@ -114,6 +109,19 @@ TEST(SynthLong, TheSoundtrackInBlocksIsTheWholeTrack) {
     EXPECT_DOUBLE_EQ(a.peak_level, b.peak_level);
     ASSERT_TRUE(std::isfinite(b.band_snr_db)) << k;
     EXPECT_NEAR(a.band_snr_db, b.band_snr_db, 0.01) << k;
+  }
+}
+
+// The long recording's soundtrack in blocks (never whole in memory) is the whole track: the
+// same noise sequence, each sound rendered whole and mixed across block edges, the band SNR of
+// each event measured alike.
+TEST(SynthLong, TheSoundtrackInBlocksIsTheWholeTrack) {
+  for (const bool recorded : {false, true}) {
+    SynthOptions o = LongOptions();
+    o.sound_distractor_prob = 1.0;  // claps and knocks too
+    // A recording's lead-in and tail reach across the blocks' edges too.
+    if (recorded) o.impacts_dir = AVD_SOURCE_DIR "/data/impacts";
+    ExpectBlocksAreTheWholeTrack(PlanSession(o));
   }
 }
 
