@@ -249,7 +249,8 @@ FrameRenderer::FrameRenderer(const ClipPlan& clip, const std::vector<Anchor>& an
 
 const Take* FrameRenderer::TakeAt(double t_s) const {
   if (clip_.takes.empty()) return &own_;
-  // The last throw released by then (takes are sorted and lie well apart: 0.3 s at least).
+  // The last throw released by then (takes are sorted; one is taken away at least 0.14 s
+  // before the next is let go, more than the 0.05 s either side looked at here).
   auto it = std::upper_bound(clip_.takes.begin(), clip_.takes.end(), t_s + 0.05,
                              [](double t, const Take& k) { return t < k.trajectory.release_s(); });
   if (it == clip_.takes.begin()) return nullptr;
