@@ -190,17 +190,11 @@ class FramePool {
   std::vector<cv::Mat> slots_;
 };
 
-// One window as a Sequence: what it carries besides frames, and its slice of the soundtrack.
+// One window as a Sequence: what `like` carries besides frames and audio (it holds none), and
+// its slice of the soundtrack.
 Sequence WindowShell(const Soundtrack& sound, const Sequence& like, const StreamWindow& w,
                      const StreamOptions& so) {
-  Sequence s;
-  s.id = like.id;
-  s.temperature_c = like.temperature_c;
-  s.device = like.device;
-  s.material = like.material;
-  s.focal_px = like.focal_px;
-  s.principal_px = like.principal_px;
-  s.source_size = like.source_size;
+  Sequence s = like;
   media::AudioBuffer a = sound.Slice(w.audio_from_s, w.audio_to_s, so.load.audio_rate_hz);
   s.audio = std::move(a.samples);
   s.audio_rate = a.sample_rate_hz;
@@ -287,7 +281,7 @@ struct StreamRun {
     // A scan's candidates lie on its own grid of energy hops (22 samples at 44.1 kHz), so one
     // onset near an edge can come out a few hops apart in two scans: taken from either, within
     // the detector's refractory time of the edge, and once (not again after the last one taken).
-    const double refractory_s = pipe.options().onset.refractory_ms * 1e-3;
+    const double refractory_s = refractory();
     for (const AudioCandidate& c : onsets.Candidates(a.samples, a.sample_rate_hz, a.t0_s)) {
       if (c.t_s < scanned_s - refractory_s || c.t_s >= until) continue;
       if (c.t_s < last_candidate_s + refractory_s) continue;
@@ -402,7 +396,10 @@ StreamResult RunStream(const std::string& path, const Pipeline& pipe, const Cali
     const media::VideoReader probe(path);
     source = cv::Size(probe.info().width, probe.info().height);
   }
-  Sequence base = like;
+  Sequence base = like;  // each window's Sequence starts as a copy: no frames or audio in it
+  base.frames.clear();
+  base.pts_s.clear();
+  base.audio.clear();
   base.source_size = source;
   const cv::Size analysis =
       media::FitWithin(base.source_size.width, base.source_size.height, so.load.max_size_px);

@@ -38,7 +38,7 @@ def main():
             row["found"] = False
         rows.append(row)
     found = [r for r in rows if r["found"]]
-    dur = clip["frames"] / clip["fps"]
+    dur = truth["generator"]["config"]["duration_s"]  # the recording's length as asked for
     last = [abs(r["error_m"]) for r in found if r["t_contact_s"] >= dur - 60]
     first = [abs(r["error_m"]) for r in found if r["t_contact_s"] < 60]
     summary = {"truth_events": len(rows), "audible": sum(r["audible"] for r in rows),
