@@ -120,7 +120,7 @@ avd_add_test(synth_tests SOURCES synth/physics_test.cc synth/audio_test.cc synth
 add_dependencies(synth_tests avd-synth)
 avd_add_test(lidar_tests SOURCES lidar/lvx_test.cc DEPS avd_lidar)
 avd_add_test(stereo_tests SOURCES stereo/depth_map_test.cc DEPS avd_stereo)
-avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc dataset/event_record_test.cc DEPS avd_dataset avd_synth
+avd_add_test(dataset_tests SOURCES dataset/build_test.cc dataset/delta_test.cc dataset/event_record_test.cc dataset/takes_test.cc DEPS avd_dataset avd_synth
              PROPERTIES FIXTURES_REQUIRED session20 ENVIRONMENT AVD_FIXTURES=${AVD_FIXTURES})
 add_dependencies(dataset_tests avd-synth)
 avd_add_test(pipeline_tests SOURCES pipeline/depth_test.cc pipeline/foreground_test.cc pipeline/sequence_test.cc pipeline/onset_test.cc

@@ -132,7 +132,10 @@ class DuplicateFilter {
   // Empty when `meta`'s clip is new, else why it is rejected.
   std::string Check(const json& meta) {
     const std::string sha = meta["attrs"]["source_sha256"];
-    const auto [it, fresh] = first_.emplace(sha, meta["attrs"]["id"].get<std::string>());
+    // A long recording's takes share its file; each is a sequence once.
+    const std::string take = meta["attrs"].value("take", "");
+    const auto [it, fresh] = first_.emplace(take.empty() ? sha : sha + "#" + take,
+                                            meta["attrs"]["id"].get<std::string>());
     if (fresh) return "";
     return StrCat("the same recording as ", it->second, " (SHA-256 ", sha.substr(0, 16),
                   "...): a clip is used once, or it could be in two splits");

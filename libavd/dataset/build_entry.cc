@@ -105,10 +105,11 @@ EntryGeometry SetFrameOutput(const ClipSpec& c, const BuildOptions& o, media::Vi
   return g;
 }
 
-// /video, a chunk per frame; returns each frame's PTS (from the container). `keep`: the frames
-// too, for the labeller.
+// /video, a chunk per frame; returns each frame's PTS (from the container). `window`: a take's
+// `listed` frames from where the reader stands, not the whole clip. `keep`: the frames too, for
+// the labeller.
 std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryGeometry& g,
-                               size_t listed, int level, const std::string& clip,
+                               size_t listed, bool window, int level, const std::string& clip,
                                std::vector<cv::Mat>* keep) {
   h5::Handle video = h5::CreateChunked(f, "video", H5T_NATIVE_UINT8,
                                        {listed, hsize_t(g.out_h), hsize_t(g.out_w), 3},
@@ -116,7 +117,7 @@ std::vector<double> WriteVideo(hid_t f, media::VideoReader* reader, const EntryG
   std::vector<double> pts;
   pts.reserve(listed);
   media::VideoFrame fr;
-  while (reader->Read(&fr)) {
+  while ((!window || pts.size() < listed) && reader->Read(&fr)) {
     if (pts.size() >= listed) {
       throw Error(kComponent,
                   StrCat(clip, ": decodes to more frames than its ", listed, " packets"));
@@ -135,14 +136,22 @@ void WriteAudio(hid_t f, const media::AudioBuffer& audio, int level) {
   h5::WriteFloats(f, "audio", audio.samples, level);
 }
 
+// The truth's masks file of the sequence (a take's own: a long recording's are per take), or none.
+std::optional<fs::path> TruthMasks(const Seq& q) {
+  const json* holder = q.take ? q.truth_take : q.truth_clip;
+  if (!holder || !holder->contains("masks_file")) return std::nullopt;
+  return ResolveInside(q.session->dir, (*holder)["masks_file"].get<std::string>(),
+                       "truth masks_file");
+}
+
 // /masks from the truth's masks file, cropped and scaled as the frames; each mask belongs to the
 // frame with its PTS, never to a position in a list. False when the clip has no masks.
 bool WriteMasks(hid_t f, const Seq& q, const std::vector<double>& pts,
                 const media::VideoStreamInfo& vi, const EntryGeometry& g, int level) {
-  if (!q.truth_clip || !q.truth_clip->contains("masks_file")) return false;
+  const std::optional<fs::path> masks_file = TruthMasks(q);
+  if (!masks_file) return false;
   const std::string clip = q.clip->path.string();
-  const fs::path mf = ResolveInside(
-      q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "truth masks_file");
+  const fs::path& mf = *masks_file;
   const json masks = LoadMasks(mf);
   const auto& frames = masks["frames"];
   if (frames.size() != pts.size()) {
@@ -177,7 +186,7 @@ bool WriteMasks(hid_t f, const Seq& q, const std::vector<double>& pts,
 
 // Whether the clip's masks and events come from the labeller: its truth has no masks.
 bool FromLabeller(const Seq& q, const BuildOptions& o) {
-  return o.segment && o.labeller && !(q.truth_clip && q.truth_clip->contains("masks_file"));
+  return o.segment && o.labeller && !TruthMasks(q);
 }
 
 // /masks and the `label_events` attribute from the labeller (docs/dataset.md, "Masks of real
@@ -247,21 +256,55 @@ void WriteEntryAttrs(hid_t f, size_t frames, const EntryGeometry& g, const Build
 }
 }  // namespace
 
-void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
+// The sequence's frames in the clip's timestamp table: all, or a take's window (its first and
+// last frame's PTS, each to within a quarter of a millisecond).
+struct FrameSpan {
+  size_t first = 0, count = 0;
+};
+FrameSpan SeqFrames(const Seq& q, const std::vector<media::FrameTimestamp>& table) {
+  if (!q.take) return {0, table.size()};
+  constexpr double kTolS = 0.25e-3;
+  const auto at_or_after = [](const media::FrameTimestamp& f, double t) { return f.pts_s < t; };
+  const auto lo =
+      std::lower_bound(table.begin(), table.end(), q.take->t_from_s - kTolS, at_or_after);
+  const auto hi = std::lower_bound(lo, table.end(), q.take->t_to_s + kTolS, at_or_after);
+  if (hi - lo < 2) {
+    throw Error(kComponent,
+                StrCat(q.clip->path.string(), ": take ", q.take->id, ": ", hi - lo,
+                       " frame(s) between t_from_s ", q.take->t_from_s, " and t_to_s ",
+                       q.take->t_to_s, " s (the recording's ", table.size(), " frames run from ",
+                       table.front().pts_s, " to ", table.back().pts_s, " s)"));
+  }
+  return {static_cast<size_t>(lo - table.begin()), static_cast<size_t>(hi - lo)};
+}
+
+// The clip's soundtrack, or the take's slice of its recording's, with the decoder's damage.
+media::AudioBuffer SeqAudio(const Seq& q, const BuildOptions& o, media::DecodeDamage* damage) {
+  if (q.take) return ReadTakeAudio(q, damage);
+  media::AudioReaderOptions ao;
+  ao.mono = true;
+  ao.sample_rate_hz = o.audio_rate_hz;
+  media::AudioStreamInfo audio_info;
+  media::AudioBuffer audio = media::ReadAudio(q.clip->path.string(), ao, &audio_info);
+  *damage = audio_info.damage;
+  return audio;
+}
+
+void WriteEntry(Seq& q, const BuildOptions& o, const fs::path& path, int decoder_threads) {
   const ClipSpec& c = *q.clip;
   media::VideoReaderOptions open_options;
   open_options.threads = decoder_threads;
   media::VideoReader reader(c.path.string(), open_options);
   const media::VideoStreamInfo& vi = reader.info();
+  if (q.recording) reader.UseTimestamps(RecordingTimestamps(q));
   const auto& table = reader.Timestamps();
   if (table.size() < 2)
     throw Error(kComponent, StrCat(c.path.string(), ": has ", table.size(), " video frame(s)"));
+  const FrameSpan span = SeqFrames(q, table);
   const EntryGeometry g = SetFrameOutput(c, o, &reader);
-  media::AudioReaderOptions ao;
-  ao.mono = true;
-  ao.sample_rate_hz = o.audio_rate_hz;
-  media::AudioStreamInfo audio_info;
-  const media::AudioBuffer audio = media::ReadAudio(c.path.string(), ao, &audio_info);
+  if (q.take) reader.Seek(table[span.first].pts_s);
+  media::DecodeDamage audio_damage;
+  const media::AudioBuffer audio = SeqAudio(q, o, &audio_damage);
 
   AtomicFile file(path);
   {
@@ -269,29 +312,40 @@ void WriteEntry(const Seq& q, const BuildOptions& o, const fs::path& path, int d
     const bool labelled = FromLabeller(q, o);
     std::vector<cv::Mat> frames;
     const std::vector<double> pts =
-        WriteVideo(f.get(), &reader, g, table.size(), o.compression_level, c.path.string(),
-                   labelled ? &frames : nullptr);
+        WriteVideo(f.get(), &reader, g, span.count, q.take != nullptr, o.compression_level,
+                   c.path.string(), labelled ? &frames : nullptr);
     media::DecodeDamage damage = reader.damage();
-    damage.Add(audio_info.damage);
+    damage.Add(audio_damage);
     CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
-    if (pts.size() != table.size()) {
-      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(),
-                                     " frames decode but the container lists ", table.size()));
+    if (pts.size() != span.count || std::abs(pts[0] - table[span.first].pts_s) > 0.25e-3) {
+      throw Error(kComponent,
+                  StrCat(c.path.string(), ": inconsistent: ", pts.size(), " frames decode from ",
+                         pts.empty() ? 0.0 : pts[0], " s but the container lists ", span.count,
+                         " from ", table[span.first].pts_s, " s"));
     }
-    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {hsize_t(table.size())}, pts.data());
+    h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {hsize_t(pts.size())}, pts.data());
     WriteAudio(f.get(), audio, o.compression_level);
     const bool has_masks = labelled ? WriteLabels(f.get(), q, o, frames, pts, audio)
                                     : WriteMasks(f.get(), q, pts, vi, g, o.compression_level);
-    WriteEntryAttrs(f.get(), table.size(), g, o, vi, audio, has_masks, damage);
+    WriteEntryAttrs(f.get(), pts.size(), g, o, vi, audio, has_masks, damage);
+    if (q.take) {  // where the take lies in its recording (its truth's frame indices)
+      h5::SetAttr(f.get(), "recording_first_frame", static_cast<int64_t>(span.first));
+      h5::SetAttr(f.get(), "recording_frames", static_cast<int64_t>(table.size()));
+    }
     h5::FlushFile(f.get(), file.temp_path());
   }
   file.Commit();
 }
 
+}  // namespace
+
 // Each entry's SHA-256 is recorded beside it (<key>.h5.sha256) once the entry is complete. An
 // entry is reused only while its bytes still hash to that: one damaged on disk, half copied or
 // edited is decoded again, never copied into a dataset (where avd-eval would fail much later).
+namespace {
 fs::path EntryHashPath(const fs::path& entry) { return fs::path(entry.string() + ".sha256"); }
+
+}  // namespace
 
 std::string RecordEntryHash(const fs::path& entry) {
   std::string sha = Sha256File(entry);
@@ -322,6 +376,7 @@ std::string IntactEntry(const fs::path& entry) {
   return recorded;
 }
 
+namespace {
 std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptions& o) {
   json k = {{"format", kEntryFormat},
             {"clip_sha256", clip_sha},
@@ -330,10 +385,8 @@ std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptio
             {"compression_level", o.compression_level}};
   if (q.clip->anchor_pixel)
     k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
-  if (q.truth_clip && q.truth_clip->contains("masks_file")) {
-    k["masks_sha256"] = Sha256File(ResolveInside(
-        q.session->dir, (*q.truth_clip)["masks_file"].get<std::string>(), "masks_file"));
-  }
+  if (const std::optional<fs::path> masks = TruthMasks(q)) k["masks_sha256"] = Sha256File(*masks);
+  if (q.take) k["take"] = {q.take->id, q.take->t_from_s, q.take->t_to_s};
   // The labeller sees the temperature, device and material too.
   if (FromLabeller(q, o)) {
     k["labeller"] = {
@@ -356,7 +409,21 @@ json TruthEvents(const Seq& q, const h5::Handle& entry) {
                      .scale = h5::GetAttrDouble(entry.get(), "scale")};
   const cv::Rect frame(0, 0, static_cast<int>(h5::GetAttrInt(entry.get(), "width")),
                        static_cast<int>(h5::GetAttrInt(entry.get(), "height")));
-  for (const json& t : (*q.truth_clip)["events"]) {
+  // A take's: the recording's events within its frames, their frames counted from its first.
+  const int64_t first = h5::HasAttr(entry.get(), "recording_first_frame")
+                            ? h5::GetAttrInt(entry.get(), "recording_first_frame")
+                            : 0;
+  const int64_t frames = h5::GetAttrInt(entry.get(), "frames");
+  for (json t : (*q.truth_clip)["events"]) {
+    if (q.take) {
+      const int64_t fe = t["frame_e"].get<int64_t>() - first,
+                    fs = t["frame_s"].get<int64_t>() - first;
+      if (fe < 0 || fs >= frames) continue;
+      t["recording_index"] = t["index"];
+      t["index"] = rows.size();
+      t["frame_e"] = fe;
+      t["frame_s"] = fs;
+    }
     EventRecord e = EventFromTruth(t, *q.truth_clip, map);
     e.sequence = q.id;
     e.material = q.clip->material;
@@ -401,7 +468,7 @@ json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decod
   if (!fs::exists(q.clip->path, ec))
     throw Error(kComponent, StrCat(q.clip->path.string(), ": no such file"));
   ZedBaseline(*q.session, *q.clip, o, &q);
-  const std::string sha = Sha256File(q.clip->path);
+  const std::string sha = SourceSha256(q);
   json sources = json::array({{{"path", q.session->name + "/" + q.clip->path_rel},
                                {"sha256", sha},
                                {"bytes", fs::file_size(q.clip->path)}}});
@@ -414,6 +481,7 @@ json ProcessClip(Seq& q, const fs::path& cache, const BuildOptions& o, int decod
   std::string entry_sha = o.use_cache ? IntactEntry(entry) : "";
   *reused = !entry_sha.empty();
   if (!*reused) {
+    if (q.take) SliceRecordingAudio(q, cache, o);
     WriteEntry(q, o, entry, decoder_threads);
     entry_sha = RecordEntryHash(entry);
   }

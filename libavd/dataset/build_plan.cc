@@ -155,6 +155,61 @@ void ZedBaseline(const Session& s, const ClipSpec& c, const BuildOptions& o, Seq
   at["zed_valid_px"] = zed_valid;
 }
 
+namespace {
+// The sequence of clip c (or of one of its takes: c is then the take's own spec) with what the
+// manifest and the lidar say of it.
+Seq ClipSeq(size_t order, const Session& s, const ClipSpec& c,
+            const std::map<std::string, AnchorResult>& anchors, const BuildOptions& o) {
+  Seq q;
+  q.order = order;
+  q.id = SeqId(s, c);
+  q.session = &s;
+  q.clip = &c;
+  json& at = q.attrs;
+  at["id"] = q.id;
+  at["session"] = s.name;
+  at["clip"] = c.id;
+  at["source"] = s.name + "/" + c.path_rel;
+  at["material"] = c.material;
+  at["object"] = c.object;
+  at["anchor"] = c.anchor;
+  at["temperature_c"] = c.temperature_c;
+  at["speed_of_sound_m_s"] = SpeedOfSound(c.temperature_c);
+  at["device_make"] = c.device_make;
+  at["device_model"] = c.device_model;
+  if (c.camera) {
+    // The phone's intrinsics in source pixels: with crop_x/y and scale they place the
+    // stored frames' rays (the pipeline's range prior from the object's apparent size).
+    at["camera_fx_px"] = c.camera->fx;
+    at["camera_fy_px"] = c.camera->fy;
+    at["camera_cx_px"] = c.camera->cx;
+    at["camera_cy_px"] = c.camera->cy;
+  }
+  q.bin = "unknown";
+  Geometry(s, c, anchors.at(c.anchor), o, &q);
+  return q;
+}
+
+// Take t of recording c as a clip of its own: its object, material, anchor and pixel.
+ClipSpec TakeClip(const ClipSpec& c, const TakeSpec& t) {
+  ClipSpec tc = c;
+  tc.takes.clear();
+  tc.object = t.object;
+  tc.material = t.material;
+  tc.anchor = t.anchor;
+  tc.anchor_pixel = t.anchor_pixel;
+  return tc;
+}
+
+// truth.json's take `id` of a clip (its window in frames and its masks), or none.
+const json* TruthTake(const json* truth_clip, const std::string& id) {
+  if (!truth_clip || !truth_clip->contains("takes")) return nullptr;
+  for (const json& t : (*truth_clip)["takes"])
+    if (t["id"] == id) return &t;
+  return nullptr;
+}
+}  // namespace
+
 Plan MakePlan(const BuildOptions& o) {
   Plan p;
   std::set<std::string> names;
@@ -187,36 +242,29 @@ Plan MakePlan(const BuildOptions& o) {
       for (const json& tc : (*s.truth)["clips"]) truth_by_clip[tc["id"].get<std::string>()] = &tc;
     }
     for (const ClipSpec& c : s.clips) {
-      Seq q;
-      q.order = p.seqs.size();
-      q.id = SeqId(s, c);
-      q.session = &s;
-      q.clip = &c;
-      json& at = q.attrs;
-      at["id"] = q.id;
-      at["session"] = s.name;
-      at["clip"] = c.id;
-      at["source"] = s.name + "/" + c.path_rel;
-      at["material"] = c.material;
-      at["object"] = c.object;
-      at["anchor"] = c.anchor;
-      at["temperature_c"] = c.temperature_c;
-      at["speed_of_sound_m_s"] = SpeedOfSound(c.temperature_c);
-      at["device_make"] = c.device_make;
-      at["device_model"] = c.device_model;
-      if (c.camera) {
-        // The phone's intrinsics in source pixels: with crop_x/y and scale they place the
-        // stored frames' rays (the pipeline's range prior from the object's apparent size).
-        at["camera_fx_px"] = c.camera->fx;
-        at["camera_fy_px"] = c.camera->fy;
-        at["camera_cx_px"] = c.camera->cx;
-        at["camera_cy_px"] = c.camera->cy;
+      const auto truth = truth_by_clip.find(c.id);
+      const json* truth_clip = truth == truth_by_clip.end() ? nullptr : truth->second;
+      if (c.takes.empty()) {
+        p.seqs.push_back(ClipSeq(p.seqs.size(), s, c, anchors, o));
+        p.seqs.back().truth_clip = truth_clip;
+        continue;
       }
-      q.bin = "unknown";
-      const auto it = anchors.find(c.anchor);
-      Geometry(s, c, it->second, o, &q);
-      if (auto t = truth_by_clip.find(c.id); t != truth_by_clip.end()) q.truth_clip = t->second;
-      p.seqs.push_back(std::move(q));
+      Recording& rec = p.recordings.emplace_back();
+      rec.clip = &c;
+      for (const TakeSpec& t : c.takes) {
+        const ClipSpec& tc = p.take_clips.emplace_back(TakeClip(c, t));
+        Seq q = ClipSeq(p.seqs.size(), s, tc, anchors, o);
+        q.id = StrCat(SeqId(s, c), ".", t.id);
+        q.attrs["id"] = q.id;
+        q.attrs["take"] = t.id;
+        q.attrs["t_from_s"] = t.t_from_s;
+        q.attrs["t_to_s"] = t.t_to_s;
+        q.take = &t;
+        q.recording = &rec;
+        q.truth_clip = truth_clip;
+        q.truth_take = TruthTake(truth_clip, t.id);
+        p.seqs.push_back(std::move(q));
+      }
     }
   }
   std::vector<SplitUnit> units;

@@ -96,6 +96,55 @@ std::vector<AnchorSpec> ParseAnchors(const json& m, Problems* pr, std::set<std::
   return anchors;
 }
 
+// A material and an anchor the session knows, or a problem at `where`.
+void CheckMaterialAndAnchor(const std::string& where, const std::string& material,
+                            const std::string& anchor, const Session& s,
+                            const std::set<std::string>& anchor_ids, Problems* pr) {
+  if (std::find(s.materials.begin(), s.materials.end(), material) == s.materials.end())
+    pr->Add(where + "/material", StrCat("'", material, "' is not one of ", Join(s.materials)));
+  if (!anchor_ids.count(anchor)) {
+    pr->Add(
+        where + "/anchor",
+        StrCat("'", anchor, "' is not an anchor of this session (",
+               anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}),
+               ")"));
+  }
+}
+
+// A long recording's takes: unique ids, windows in order and apart, what each threw and where.
+std::vector<TakeSpec> ParseTakes(const json& c, const std::string& where, const ClipSpec& clip,
+                                 const Session& s, const std::set<std::string>& anchor_ids,
+                                 Problems* pr) {
+  std::vector<TakeSpec> takes;
+  std::set<std::string> ids;
+  for (size_t k = 0; k < c["takes"].size(); ++k) {
+    const json& t = c["takes"][k];
+    const std::string at = StrCat(where, "/takes/", k);
+    TakeSpec spec;
+    spec.id = t["id"];
+    if (!ids.insert(spec.id).second) pr->Add(at + "/id", StrCat("'", spec.id, "' is used twice"));
+    spec.t_from_s = t["t_from_s"];
+    spec.t_to_s = t["t_to_s"];
+    if (spec.t_to_s < spec.t_from_s)
+      pr->Add(at + "/t_to_s", StrCat(spec.t_to_s, " s is before t_from_s ", spec.t_from_s, " s"));
+    if (!takes.empty() && spec.t_from_s <= takes.back().t_to_s) {
+      pr->Add(at + "/t_from_s",
+              StrCat(spec.t_from_s, " s is not after the previous take's t_to_s ",
+                     takes.back().t_to_s, " s: takes are in order and do not overlap"));
+    }
+    spec.object = t.value("object", clip.object);
+    spec.material = t.value("material", clip.material);
+    spec.anchor = t.value("anchor", clip.anchor);
+    CheckMaterialAndAnchor(at, spec.material, spec.anchor, s, anchor_ids, pr);
+    if (t.contains("anchor_pixel"))
+      spec.anchor_pixel = Eigen::Vector2d(t["anchor_pixel"][0], t["anchor_pixel"][1]);
+    else
+      spec.anchor_pixel = clip.anchor_pixel;
+    takes.push_back(spec);
+  }
+  return takes;
+}
+
 // Clip i of the manifest `m`: its file, object, material and anchor (checked against the
 // session's), device, camera and ZED baseline.
 ClipSpec ParseClip(const json& m, size_t i, const Session& s,
@@ -112,17 +161,8 @@ ClipSpec ParseClip(const json& m, size_t i, const Session& s,
   if (auto p = pr->Resolve(spec.path_rel, where + "/path")) spec.path = *p;
   spec.object = c["object"];
   spec.material = c["material"];
-  if (std::find(s.materials.begin(), s.materials.end(), spec.material) == s.materials.end()) {
-    pr->Add(where + "/material", StrCat("'", spec.material, "' is not one of ", Join(s.materials)));
-  }
   spec.anchor = c["anchor"];
-  if (!anchor_ids.count(spec.anchor)) {
-    pr->Add(
-        where + "/anchor",
-        StrCat("'", spec.anchor, "' is not an anchor of this session (",
-               anchor_ids.empty() ? "none listed" : Join({anchor_ids.begin(), anchor_ids.end()}),
-               ")"));
-  }
+  CheckMaterialAndAnchor(where, spec.material, spec.anchor, s, anchor_ids, pr);
   spec.temperature_c = c.value("temperature_c", m.value("temperature_c", 20.0));
   const json dev = c.value("device", m.value("device", json::object()));
   spec.device_make = dev.value("make", "");
@@ -138,6 +178,7 @@ ClipSpec ParseClip(const json& m, size_t i, const Session& s,
       spec.zed_pixel = Eigen::Vector2d(c["zed"]["pixel"][0], c["zed"]["pixel"][1]);
     spec.zed_pfm_unit_m = c["zed"].value("pfm_unit_m", 1.0);
   }
+  if (c.contains("takes")) spec.takes = ParseTakes(c, where, spec, s, anchor_ids, pr);
   return spec;
 }
 

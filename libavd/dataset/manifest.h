@@ -34,6 +34,16 @@ struct AnchorSpec {
   double min_reflectivity = -1;  // -1: the build's default
 };
 
+// One throw of a long recording (session.json clip "takes"): avd-build cuts its window out of
+// the recording as a sequence of its own. Object, material and anchor override the clip's.
+struct TakeSpec {
+  std::string id;
+  double t_from_s = 0;  // the first frame's PTS on the recording's video clock
+  double t_to_s = 0;    // the last frame's, inclusive
+  std::string object, material, anchor;
+  std::optional<Eigen::Vector2d> anchor_pixel;
+};
+
 struct ClipSpec {
   int index = 0;  // in the manifest
   std::string id;
@@ -51,6 +61,7 @@ struct ClipSpec {
   std::string zed_depth_rel;
   std::optional<Eigen::Vector2d> zed_pixel;
   double zed_pfm_unit_m = 1.0;
+  std::vector<TakeSpec> takes;  // sorted, none overlapping the next; empty: the clip is one throw
 };
 
 struct Session {

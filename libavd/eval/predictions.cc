@@ -42,6 +42,7 @@ json Prediction::ToJson() const {
   if (fps > 0) j["fps"] = fps;
   if (!interp.empty()) j["interp"] = interp;
   if (std::isfinite(t_hw_s)) j["t_hw_s"] = t_hw_s;
+  if (drift_s != 0) j["drift_s"] = drift_s;
   return j;
 }
 
@@ -98,6 +99,7 @@ std::vector<Prediction> ReadPredictions(const std::filesystem::path& path) {
     p.fps = j.value("fps", 0.0);
     p.interp = j.value("interp", std::string());
     p.t_hw_s = j.value("t_hw_s", p.t_hw_s);
+    p.drift_s = j.value("drift_s", 0.0);
     out.push_back(std::move(p));
   }
   return out;

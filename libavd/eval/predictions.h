@@ -24,7 +24,8 @@ struct Prediction {
   double fps = 0;
   std::string interp;
   double t_hw_s = std::numeric_limits<double>::quiet_NaN();
-  int line = 0;  // where it was read
+  double drift_s = 0;  // of t_hw_s: the audio clock's drift term (pipeline::Event::drift_s)
+  int line = 0;        // where it was read
 
   nlohmann::json ToJson() const;
 };

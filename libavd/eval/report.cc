@@ -181,6 +181,32 @@ void EventsTable(const json& r, std::ostringstream& s) {
   }
 }
 
+// Where the calibration has an audio clock drift (issue 17): each run's depth with the drift term
+// and without it, over the events whose prediction carries one.
+void DriftTable(const json& r, std::ostringstream& s) {
+  bool any = false;
+  for (const json& g : r["groups"]) any |= g.contains("drift");
+  if (!any) return;
+  const json& cal = r.value("calibration", json(nullptr));
+  s << "\n## Audio clock drift\n\n";
+  if (cal.is_object()) {
+    s << "The calibration's drift: " << F(cal.value("drift_ppm", json(0.0)), 2)
+      << " ppm from t_ref " << F(cal.value("t_ref_s", json(0.0)), 1)
+      << " s (per device where it has one). ";
+  }
+  s << "Without its term each range is off by drift (t - t_ref) (1/v - 1/c)^-1, growing along "
+       "the recording.\n\n| Method | FPS | interp | n | AbsErr (m) | median abs err (m) | AbsErr "
+       "without drift (m) | median abs err without (m) |\n|---|---|---|---|---|---|---|---|\n";
+  for (const json& g : r["groups"]) {
+    if (!g.contains("drift")) continue;
+    const json& d = g["drift"];
+    s << "| " << MethodName(g) << " | " << FpsName(g) << " | " << g["interp"].get<std::string>()
+      << " | " << d["events"] << " | " << F(d["depth"]["abs_err_m"], 3) << " | "
+      << F(d["depth"]["median_abs_err_m"], 3) << " | " << F(d["depth_no_drift"]["abs_err_m"], 3)
+      << " | " << F(d["depth_no_drift"]["median_abs_err_m"], 3) << " |\n";
+  }
+}
+
 // The events missed at the highest fps (flow), with the reason.
 void MissedTable(const json& r, double top, std::ostringstream& s) {
   for (const json& g : r["groups"]) {
@@ -216,6 +242,7 @@ std::string ReportMarkdown(const json& r) {
   MaterialTable(r, top, s);
   TimingTable(r, s);
   EventsTable(r, s);
+  DriftTable(r, s);
   MissedTable(r, top, s);
   for (const json& n : r["notes"]) s << "\nNote: " << n.get<std::string>() << "\n";
   return s.str();

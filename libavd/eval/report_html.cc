@@ -281,6 +281,45 @@ std::string RecallPrecision(const json& report, const LeadRun& runs) {
   return p.Svg("fig-recall");
 }
 
+// Range error along the recording, with and without the audio clock's drift term (issue 17):
+// the lead run at the highest fps, each matched scored event at its true contact time. Empty
+// when no prediction carries a drift term.
+std::string DriftFigure(const EventRows& csv, const LeadRun& runs) {
+  std::vector<double> t, with, without;
+  for (size_t r = 1; r < csv.size(); ++r) {
+    if (csv.At(r, "method") != runs.method || csv.At(r, "interp") != runs.interp ||
+        csv.Num(r, "fps") != runs.top || !Scored(csv, r))
+      continue;
+    const double drift = csv.Num(r, "drift_s"), tv = csv.Num(r, "t_video_true_s");
+    const double truth = csv.Num(r, "range_true_m");
+    if (!std::isfinite(drift) || drift == 0 || !std::isfinite(tv)) continue;
+    t.push_back(tv);
+    with.push_back(csv.Num(r, "range_pred_m") - truth);
+    without.push_back(csv.Num(r, "range_no_drift_m") - truth);
+  }
+  if (t.empty()) return "";
+  double lo = 0, hi = 0;
+  for (const std::vector<double>* v : {&with, &without}) {
+    lo = std::min(lo, Quantile(*v, 0.02));
+    hi = std::max(hi, Quantile(*v, 0.98));
+  }
+  const double pad = 0.1 * std::max(0.5, hi - lo);
+  SvgPlot p(760, 320,
+            StrCat("Range error along the recording, ", runs.top, " fps ", runs.interp,
+                   " (audio clock drift)"),
+            "time in the recording (s)", "range error (m)");
+  p.SetX(0, std::max(1.0, *std::max_element(t.begin(), t.end()) * 1.03));
+  p.SetY(lo - pad, hi + pad);
+  p.HLine(0, "#999", "");
+  for (size_t i = 0; i < t.size(); ++i) {
+    p.Point(t[i], without[i], "#d62728", 's', 2.2, true);
+    p.Point(t[i], with[i], "#1f77b4", 'o', 2.2);
+  }
+  p.Legend(StrCat("as run, n=", t.size()), "#1f77b4", 'o');
+  p.Legend("no drift term", "#d62728", 's', true);
+  return p.Svg("fig-drift");
+}
+
 const char* kStyle =
     R"(body{font:14px/1.4 sans-serif;margin:0 24px 40px;color:#222;max-width:1400px}
 header{position:sticky;top:0;background:#fff;border-bottom:1px solid #ccc;padding:8px 0;z-index:2}
@@ -446,6 +485,13 @@ std::string ReportHtml(const json& report, const std::vector<std::vector<std::st
        "paper's FBDepth (Table IV)."}};
   for (const auto& [svg, cap] : figs)
     o += "<figure>" + svg + "<figcaption>" + Esc(cap) + "</figcaption></figure>\n";
+  if (const std::string drift = DriftFigure(csv, runs); !drift.empty()) {
+    o += "<figure>" + drift + "<figcaption>" +
+         Esc("Each matched event's range error (predicted − true) against its contact's time in "
+             "the recording: as run (the audio clock's drift corrected) and without the drift "
+             "term, which grows along the recording.") +
+         "</figcaption></figure>\n";
+  }
   o += "</section>\n" + EventsSection(csv, strip_names, strips, runs);
   o += "<div id=\"selfcheck\" hidden></div>\n<script>" + std::string(kScript) +
        "</script>\n</body></html>\n";

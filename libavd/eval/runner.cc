@@ -91,6 +91,7 @@ Prediction ToPrediction(const pipeline::Event& e, const std::string& id, int n, 
   p.fps = fps;
   p.interp = pipeline::InterpName(e.interp);
   p.t_hw_s = e.t_hw_s;
+  p.drift_s = e.drift_s;
   return p;
 }
 

@@ -9,6 +9,7 @@
 #include "libavd/core/json.h"
 #include "libavd/core/stats.h"
 #include "libavd/dataset/reader.h"
+#include "libavd/pipeline/depth.h"
 #include "libavd/pipeline/foreground.h"
 #include "libavd/pipeline/sequence.h"
 
@@ -156,7 +157,9 @@ const std::vector<std::string> kCsvHeader = {"method",
                                              "range_true_m",
                                              "range_pred_m",
                                              "abs_err_m",
-                                             "rel_err"};
+                                             "rel_err",
+                                             "drift_s",
+                                             "range_no_drift_m"};
 
 // Found (Table IV): the mask (or box) overlaps and the time lies in the true bracket. The mask
 // is compared with the truth at the frame the prediction names as I_e.
@@ -246,8 +249,17 @@ struct GroupScore {
   RangePairs all, inaudible;
   std::map<std::string, RangePairs> by_bin, by_material;
   std::vector<double> video_err_ms, audio_err_ms;
+  // Where the predictions carry an audio clock drift term (issue 17): the scorable events'
+  // ranges without it, beside `all`'s with it.
+  RangePairs with_drift, no_drift;
   int found = 0, found_audible = 0, found_scorable = 0, found_strict = 0, found_scorable_strict = 0;
 };
+
+// The range a prediction would give without its drift term: t_hw less drift_s, so the range
+// grows by drift_s · (1/v − 1/c)⁻¹ (paper §III).
+double RangeNoDrift(const Prediction& p, const TruthEvent& t) {
+  return p.range_m + pipeline::RangeFromTimes(0, p.drift_s, 0, t.temperature_c);
+}
 
 void Aggregate(const RangeBins& bins, GroupScore* g) {
   for (const Pair& pr : g->pairs) {
@@ -265,6 +277,10 @@ void Aggregate(const RangeBins& bins, GroupScore* g) {
     g->all.Add(d, r);
     g->by_bin[bins.NameOf(r)].Add(d, r);
     g->by_material[t.material].Add(d, r);
+    if (pr.p->drift_s != 0) {
+      g->with_drift.Add(d, r);
+      g->no_drift.Add(RangeNoDrift(*pr.p, t), r);
+    }
     if (t.truth && std::isfinite(pr.p->t_video_s))
       g->video_err_ms.push_back((pr.p->t_video_s - t.t_video_s) * 1e3);
     if (t.truth && std::isfinite(pr.p->t_audio_s))
@@ -337,31 +353,38 @@ json GroupJson(const GroundTruth& truth, GroupScore& g, const TruthCounts& n, co
                const ScoreOptions& o) {
   json materials = json::object();
   for (const auto& [m, v] : g.by_material) materials[m] = v.Metrics();
-  return {{"method", g.method},
-          {"fps", g.fps},
-          {"interp", g.interp},
-          {"depth", DepthByBin(bins, g.all, g.by_bin)},
-          {"depth_inaudible", g.inaudible.Metrics()},
-          {"materials", materials},
-          {"events",
-           {{"truth", n.events},
-            {"audible", n.audible},
-            {"predicted", g.predicted},
-            {"matched", g.pairs.size()},
-            {"found", g.found},
-            {"found_audible", g.found_audible},
-            {"visible", n.visible},
-            {"scorable", n.scorable},
-            {"found_scorable", g.found_scorable},
-            {"unmatched_predictions", g.unmatched.size()},
-            {"recall", Share(g.found_scorable, n.scorable)},
-            {"recall_all", Share(g.found, n.events)},
-            {"precision", Share(g.found, g.predicted)},
-            {"bracket_slack_frac", o.bracket_slack_frac},
-            {"recall_strict", Share(g.found_scorable_strict, n.scorable)},
-            {"precision_strict", Share(g.found_strict, g.predicted)}}},
-          {"temporal", {{"video_ms", Stats(g.video_err_ms)}, {"audio_ms", Stats(g.audio_err_ms)}}},
-          {"missed", Missed(truth, g, o)}};
+  json group = {
+      {"method", g.method},
+      {"fps", g.fps},
+      {"interp", g.interp},
+      {"depth", DepthByBin(bins, g.all, g.by_bin)},
+      {"depth_inaudible", g.inaudible.Metrics()},
+      {"materials", materials},
+      {"events",
+       {{"truth", n.events},
+        {"audible", n.audible},
+        {"predicted", g.predicted},
+        {"matched", g.pairs.size()},
+        {"found", g.found},
+        {"found_audible", g.found_audible},
+        {"visible", n.visible},
+        {"scorable", n.scorable},
+        {"found_scorable", g.found_scorable},
+        {"unmatched_predictions", g.unmatched.size()},
+        {"recall", Share(g.found_scorable, n.scorable)},
+        {"recall_all", Share(g.found, n.events)},
+        {"precision", Share(g.found, g.predicted)},
+        {"bracket_slack_frac", o.bracket_slack_frac},
+        {"recall_strict", Share(g.found_scorable_strict, n.scorable)},
+        {"precision_strict", Share(g.found_strict, g.predicted)}}},
+      {"temporal", {{"video_ms", Stats(g.video_err_ms)}, {"audio_ms", Stats(g.audio_err_ms)}}},
+      {"missed", Missed(truth, g, o)}};
+  if (!g.with_drift.pred.empty()) {  // over the events whose prediction has a drift term
+    group["drift"] = {{"events", g.with_drift.pred.size()},
+                      {"depth", g.with_drift.Metrics()},
+                      {"depth_no_drift", g.no_drift.Metrics()}};
+  }
+  return group;
 }
 
 // events.csv: a row per matched pair, per truth event without a prediction, per unmatched
@@ -396,7 +419,9 @@ void GroupRows(const GroundTruth& truth, const GroupScore& g, const RangeBins& b
                     StrCat(r),
                     StrCat(d),
                     StrCat(std::abs(d - r)),
-                    StrCat(std::abs(d - r) / r)});
+                    StrCat(std::abs(d - r) / r),
+                    StrCat(pr.p->drift_s),
+                    StrCat(RangeNoDrift(*pr.p, t))});
   }
   for (const SequenceTruth& s : truth.sequences) {
     for (const TruthEvent& t : s.events) {
@@ -420,6 +445,8 @@ void GroupRows(const GroundTruth& truth, const GroupScore& g, const RangeBins& b
                       "",
                       "",
                       StrCat(t.range_m),
+                      "",
+                      "",
                       "",
                       "",
                       ""});
@@ -447,6 +474,8 @@ void GroupRows(const GroundTruth& truth, const GroupScore& g, const RangeBins& b
                     "",
                     StrCat(p->range_m),
                     "",
+                    "",
+                    StrCat(p->drift_s),
                     ""});
   }
 }

@@ -167,8 +167,7 @@ struct VideoReader::Impl {
   int64_t seek_target = std::numeric_limits<int64_t>::min();
   bool check_overshoot = false;
   int64_t backoff_ticks = 0;
-  std::vector<FrameTimestamp> table;
-  bool table_ready = false;
+  std::shared_ptr<const std::vector<FrameTimestamp>> table;  // null until first needed
   int64_t last_ts = AV_NOPTS_VALUE;  // of the last decoded frame, for frames without any time
   int64_t last_delta = 0;
   DecodeDamage damage;
@@ -609,11 +608,14 @@ bool VideoReader::ReadIndex(int64_t index, VideoFrame* frame) {
 const DecodeDamage& VideoReader::damage() const { return impl_->damage; }
 
 const std::vector<FrameTimestamp>& VideoReader::Timestamps() {
-  if (!impl_->table_ready) {
-    impl_->table = ScanVideoTimestamps(impl_->path);
-    impl_->table_ready = true;
-  }
-  return impl_->table;
+  if (!impl_->table)
+    impl_->table =
+        std::make_shared<const std::vector<FrameTimestamp>>(ScanVideoTimestamps(impl_->path));
+  return *impl_->table;
+}
+
+void VideoReader::UseTimestamps(std::shared_ptr<const std::vector<FrameTimestamp>> table) {
+  impl_->table = std::move(table);
 }
 
 std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {

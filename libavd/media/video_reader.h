@@ -97,6 +97,10 @@ class VideoReader {
 
   // Every frame's timestamp (ScanVideoTimestamps, computed once on first use).
   const std::vector<FrameTimestamp>& Timestamps();
+  // The table of this same file, scanned once elsewhere: the readers of a long recording's
+  // windows share one instead of each reading every packet again (0.15 s and 8 MB for 10 minutes
+  // at 240 fps).
+  void UseTimestamps(std::shared_ptr<const std::vector<FrameTimestamp>> table);
 
   // What the decoder reported damaged so far. A packet the decoder refuses is skipped (its frame
   // is missing, as FFmpeg's own tools do) rather than ending the read; frames are counted as

@@ -450,6 +450,7 @@ void Emit(const SequenceRun& run, const std::vector<Turn>& turns) {
                                                         run.seq.temperature_c));
       // The offset at this contact: the sequence's, and the audio clock's drift since t_ref.
       e.t_hw_s = run.t_hw + run.drift * (e.t_video_s - run.t_mid_s);
+      e.drift_s = run.drift * (e.t_video_s - run.cal.t_ref_s);
       e.range_m = RangeFromTimes(e.t_video_s, e.t_audio_s, e.t_hw_s, run.seq.temperature_c);
       e.frame_e = f.frame_e;
       e.frame_s = f.frame_s;

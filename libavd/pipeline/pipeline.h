@@ -86,6 +86,9 @@ struct Event {
   cv::Mat mask;   // 0/255 at I_e
   double confidence = 0;
   double t_hw_s = 0;
+  // Of t_hw_s: the audio clock's drift since the calibration's t_ref, drift·(t_video − t_ref)
+  // (0 without a drift): the report shows the ranges with and without it (issue 17).
+  double drift_s = 0;
   double audio_strength_db = 0;
   int flow_pixels = 0;
   Interp interp = Interp::kFlow;

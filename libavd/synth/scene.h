@@ -85,6 +85,10 @@ struct Take {
   int anchor = 0;
   Trajectory trajectory;
   double t_end_s = 0;
+  // Its window in the recording (session.json's clip "takes", the sequence avd-build cuts):
+  // frames, inclusive, from 0.1 s before the release to 0.3 s after its last sound is heard,
+  // within its slot.
+  int frame_from = -1, frame_to = -1;
   bool Present(double t_s) const { return trajectory.Present(t_s) && t_s < t_end_s; }
 };
 

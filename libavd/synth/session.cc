@@ -91,6 +91,13 @@ std::string ClipId(int i) {
   std::snprintf(buf, sizeof(buf), "clip_%03d", i);
   return buf;
 }
+
+// A long recording's take k: "t000".
+std::string TakeId(int k) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "t%03d", k);
+  return buf;
+}
 }  // namespace
 
 namespace {
@@ -386,6 +393,23 @@ ClipPlan PlanClip(int i, const std::string& material, int anchor_index, const Sy
   return c;
 }
 
+// Take k's frames (Take::frame_from/to) within its slot [slot_from_s, slot_to_s): from 0.1 s
+// before the release to 0.3 s after its last sound (as a short clip holds its throw).
+void PlanTakeWindow(int k, double slot_from_s, double slot_to_s, ClipPlan* c) {
+  Take& t = c->takes[static_cast<size_t>(k)];
+  double last_s = t.trajectory.release_s();
+  for (const EventTruth& e : c->events)
+    if (e.take == k) last_s = std::max(last_s, e.t_sound_s);
+  const double from_s = std::max(slot_from_s, t.trajectory.release_s() - 0.1);
+  const double to_s = std::min(slot_to_s - 1e-6, last_s + 0.3);  // the slot's end is the next one's
+  const auto n = static_cast<int>(c->frame_ticks.size());
+  t.frame_from = std::min(n - 1, FrameAtOrBefore(*c, from_s) + 1);
+  t.frame_to = std::max(t.frame_from, std::min(n - 1, FrameAtOrBefore(*c, to_s)));
+  // A frame exactly at from_s belongs to the window too.
+  if (t.frame_from > 0 && c->FramePts(static_cast<size_t>(t.frame_from - 1)) >= from_s)
+    --t.frame_from;
+}
+
 // A long recording's throws: one a slot of 60/N s, its first contact 0.5 s into the slot (the
 // fall from the top of its flight takes up to 0.46 s) plus up to a third of the rest, taken
 // away 0.1 s before the next slot; materials and anchors balanced over the throws.
@@ -410,6 +434,7 @@ void PlanTakes(const SynthOptions& o, const SessionPlan& plan, Rng* r, ClipPlan*
                                   t.object, t.material, contact, t.t_end_s, r);
     c->takes.push_back(std::move(t));
     PlanEvents(o, plan.rig, c->takes.back().trajectory, c->takes.back().t_end_s, k, c);
+    PlanTakeWindow(k, t0, t0 + slot_s, c);
   }
   if (c->takes.empty()) return;
   c->object = c->takes.front().object;  // what the clip-level fields of truth.json name
@@ -501,6 +526,12 @@ std::vector<int64_t> CocoRle(const cv::Mat& roi_mask, const cv::Rect& roi, const
 
 namespace {
 
+// truth/<clip>_masks.json, or take k's truth/<clip>_t<k>_masks.json.
+std::string MasksFile(const ClipPlan& c, int take) {
+  return take < 0 ? "truth/" + c.id + "_masks.json"
+                  : StrCat("truth/", c.id, "_", TakeId(take), "_masks.json");
+}
+
 struct ClipOutput {
   std::vector<json> event_boxes;  // bbox at frame_e per event
   cv::Point2d zed_pixel{-1, -1};
@@ -567,12 +598,22 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
   const FrameRenderer renderer(*clip, plan.anchors, plan.rig);
   media::ClipWriter writer(stage / "clips" / (clip->id + ".mov"),
                            ClipWriterFor(o, encoder_threads));
-  MasksWriter masks(stage / "truth" / (clip->id + "_masks.json"), clip->id, o.width, o.height);
+  // A short clip's masks in one file; a long recording's per take, for the frames of its window
+  // (the sequences avd-build cuts: parsing 100 MB of a 720p recording's masks for each would
+  // not do).
+  std::optional<MasksWriter> masks;
+  if (clip->takes.empty()) masks.emplace(stage / MasksFile(*clip, -1), clip->id, o.width, o.height);
+  size_t next_take = 0;
   // The boxes truth.json gives: each event's at its frame_e (not every frame's: a long
   // recording has 144K).
   std::map<size_t, json> boxes;
   for (const EventTruth& e : clip->events) boxes[static_cast<size_t>(e.frame_e)] = nullptr;
   for (size_t i = 0; i < clip->frame_ticks.size(); ++i) {
+    if (next_take < clip->takes.size() &&
+        static_cast<int>(i) == clip->takes[next_take].frame_from) {
+      masks.emplace(stage / MasksFile(*clip, static_cast<int>(next_take)), clip->id, o.width,
+                    o.height);
+    }
     const RenderedFrame f = renderer.Render(i);
     writer.WriteVideoFrameTicks(f.bgr, clip->frame_ticks[i]);
     json fr = {{"index", i}, {"pts_s", clip->FramePts(i)}};
@@ -589,7 +630,13 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
         if (auto it = boxes.find(i); it != boxes.end()) it->second = fr["bbox"];
       }
     }
-    masks.Add(fr);
+    if (masks) masks->Add(fr);
+    if (!clip->takes.empty() && next_take < clip->takes.size() &&
+        static_cast<int>(i) == clip->takes[next_take].frame_to) {
+      masks->Commit();
+      masks.reset();
+      ++next_take;
+    }
   }
   const ClipAudioOptions audio_options{
       o.sample_rate_hz,        o.audio_noise,    true, true, true, plan.impacts.get(),
@@ -601,7 +648,7 @@ ClipOutput WriteClip(ClipPlan* clip, const SessionPlan& plan, const SynthOptions
                           [&](const std::vector<float>& block) { writer.WriteAudio(block); });
   }
   writer.Finish();
-  masks.Commit();
+  if (masks) masks->Commit();
   for (const EventTruth& e : clip->events)
     out.event_boxes.push_back(boxes.at(static_cast<size_t>(e.frame_e)));
   Eigen::Vector2d uv;
@@ -676,6 +723,42 @@ json TruthEventsJson(const SynthOptions& o, const SessionPlan& plan, const ClipP
   return events;
 }
 
+// A long recording's throws in session.json (what a person notes while filming, or marks in an
+// editor afterwards): each one's window on the recording's video clock (the first and last
+// frame's PTS), what was thrown and where; avd-build makes a sequence of each.
+json ManifestTakesJson(const SessionPlan& plan, const ClipPlan& c) {
+  json takes = json::array();
+  for (size_t k = 0; k < c.takes.size(); ++k) {
+    const Take& t = c.takes[k];
+    const Anchor& a = plan.anchors[static_cast<size_t>(t.anchor)];
+    json j = {{"id", TakeId(static_cast<int>(k))},
+              {"t_from_s", c.FramePts(static_cast<size_t>(t.frame_from))},
+              {"t_to_s", c.FramePts(static_cast<size_t>(t.frame_to))},
+              {"object", t.object->id},
+              {"material", t.material->name},
+              {"anchor", a.id}};
+    Eigen::Vector2d uv;
+    if (c.camera.Project(a.contact_point_m, &uv)) j["anchor_pixel"] = {uv.x(), uv.y()};
+    takes.push_back(j);
+  }
+  return takes;
+}
+
+// The takes in truth.json: their windows in frames, and each one's masks file.
+json TruthTakesJson(const ClipPlan& c) {
+  json takes = json::array();
+  for (size_t k = 0; k < c.takes.size(); ++k) {
+    const Take& t = c.takes[k];
+    takes.push_back({{"id", TakeId(static_cast<int>(k))},
+                     {"index", k},
+                     {"frame_from", t.frame_from},
+                     {"frame_to", t.frame_to},
+                     {"t_end_s", t.t_end_s},
+                     {"masks_file", MasksFile(c, static_cast<int>(k))}});
+  }
+  return takes;
+}
+
 // A clip in session.json: what the recording person notes (file, object, anchor, camera).
 json ManifestClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPlan& c,
                       const ClipOutput& co) {
@@ -688,6 +771,7 @@ json ManifestClipJson(const SynthOptions& o, const SessionPlan& plan, const Clip
                {"camera", CameraJson(c.camera)},
                {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)}};
   if (co.anchor_pixel.x >= 0) clip["anchor_pixel"] = {co.anchor_pixel.x, co.anchor_pixel.y};
+  if (!c.takes.empty()) clip["takes"] = ManifestTakesJson(plan, c);
   if (o.zed) {
     clip["zed"] = {{"depth", "zed/" + c.id + "_depth.png"}};
     if (co.zed_pixel.x >= 0) clip["zed"]["pixel"] = {co.zed_pixel.x, co.zed_pixel.y};
@@ -704,31 +788,36 @@ json TruthClipJson(const SynthOptions& o, const SessionPlan& plan, const ClipPla
   const char* visual = c.visual == VisualDistractor::kWalker   ? "walker"
                        : c.visual == VisualDistractor::kBranch ? "branch"
                                                                : "none";
-  return {{"id", c.id},
-          {"file", "clips/" + c.id + ".mov"},
-          {"object", c.object->id},
-          {"shape", ShapeName(*c.object)},
-          {"object_size_m", Vec(c.object->parts[0].size_m)},
-          {"parts", PartsJson(*c.object)},
-          {"material", c.material->name},
-          {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
-          {"temperature_c", c.temperature_c},
-          {"speed_of_sound_m_s", c.speed_of_sound_m_s},
-          {"t_hw_s", c.t_hw_s},
-          {"audio_drift_ppm", o.audio_drift_ppm},
-          {"fps", o.fps},
-          {"time_base", StrCat("1/", c.time_base_den)},
-          {"frames", c.frame_ticks.size()},
-          {"exposure_s", c.exposure_s},
-          {"rolling_shutter_readout_s", c.readout_s},
-          {"zoom", c.zoom},
-          {"camera", CameraJson(c.camera)},
-          {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)},
-          {"noise_rms", c.noise_rms},
-          {"reverb", c.reverb},
-          {"distractors", {{"visual", visual}, {"sounds", sounds}}},
-          {"masks_file", "truth/" + c.id + "_masks.json"},
-          {"events", TruthEventsJson(o, plan, c, co)}};
+  json clip = {{"id", c.id},
+               {"file", "clips/" + c.id + ".mov"},
+               {"object", c.object->id},
+               {"shape", ShapeName(*c.object)},
+               {"object_size_m", Vec(c.object->parts[0].size_m)},
+               {"parts", PartsJson(*c.object)},
+               {"material", c.material->name},
+               {"anchor", plan.anchors[static_cast<size_t>(c.anchor)].id},
+               {"temperature_c", c.temperature_c},
+               {"speed_of_sound_m_s", c.speed_of_sound_m_s},
+               {"t_hw_s", c.t_hw_s},
+               {"audio_drift_ppm", o.audio_drift_ppm},
+               {"fps", o.fps},
+               {"time_base", StrCat("1/", c.time_base_den)},
+               {"frames", c.frame_ticks.size()},
+               {"exposure_s", c.exposure_s},
+               {"rolling_shutter_readout_s", c.readout_s},
+               {"zoom", c.zoom},
+               {"camera", CameraJson(c.camera)},
+               {"lidar_to_camera", Extrinsic(c.camera.r_cw, c.camera.center_w)},
+               {"noise_rms", c.noise_rms},
+               {"reverb", c.reverb},
+               {"distractors", {{"visual", visual}, {"sounds", sounds}}},
+               {"events", TruthEventsJson(o, plan, c, co)}};
+  // A long recording's masks are per take (WriteClip).
+  if (c.takes.empty())
+    clip["masks_file"] = MasksFile(c, -1);
+  else
+    clip["takes"] = TruthTakesJson(c);
+  return clip;
 }
 
 // session.json: what a person writes after a day of recording (design §4).

@@ -4,12 +4,14 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 #include "libavd/core/error.h"
 #include "libavd/core/paths.h"
 #include "libavd/eval/predictions.h"
 #include "libavd/eval/report.h"
+#include "libavd/eval/report_page.h"
 #include "support/test_support.h"
 
 namespace avd::eval {
@@ -170,6 +172,41 @@ TEST(Score, ReportValidatesAndRenders) {
   EXPECT_NE(md.find("ZED stereo"), std::string::npos);
   EXPECT_TRUE(std::filesystem::exists(dir / "events.csv"));
   EXPECT_TRUE(std::filesystem::exists(dir / "report.json"));
+}
+
+// A long recording's ranges carry the audio clock's drift term (issue 17): the report gives
+// each run's depth with it and without it (the range grows by drift_s (1/v - 1/c)^-1), and the
+// page plots both against the time in the recording.
+TEST(Score, TheDriftTermIsScoredWithAndWithout) {
+  GroundTruth g = TwoSequences();
+  for (SequenceTruth& s : g.sequences)
+    for (TruthEvent& e : s.events) e.temperature_c = 20;
+  std::vector<Prediction> ps = {At("s1", 0.5013, 5.5), At("s2", 0.7003, 19.0)};
+  ps[0].drift_s = 0.004;
+  ps[1].drift_s = -0.002;
+  const double v = 331.3 * std::sqrt(1 + 20 / 273.15), k = 1 / (1 / v - 1 / 299792458.0);
+  const ScoreResult r = Score(g, ps, {});
+  const json& grp = Group(r.report, "fbdepth", 240);
+  ASSERT_TRUE(grp.contains("drift"));
+  EXPECT_EQ(grp["drift"]["events"], 2);
+  EXPECT_NEAR(grp["drift"]["depth"]["abs_err_m"].get<double>(), (0.5 + 1.0) / 2, 1e-9);
+  EXPECT_NEAR(grp["drift"]["depth_no_drift"]["abs_err_m"].get<double>(),
+              (std::abs(5.5 + 0.004 * k - 5) + std::abs(19.0 - 0.002 * k - 20)) / 2, 1e-9);
+  const auto col = [&](const std::string& name) {
+    return static_cast<size_t>(std::find(r.csv[0].begin(), r.csv[0].end(), name) -
+                               r.csv[0].begin());
+  };
+  ASSERT_LT(col("range_no_drift_m"), r.csv[0].size());
+  EXPECT_NEAR(std::stod(r.csv[1][col("range_no_drift_m")]), 5.5 + 0.004 * k, 1e-6);
+  EXPECT_EQ(std::stod(r.csv[1][col("drift_s")]), 0.004);
+  test::TempDir dir;
+  WriteReport(dir.path(), r);
+  EXPECT_NE(ReadFile(dir / "report.md").find("## Audio clock drift"), std::string::npos);
+  EXPECT_NE(ReportHtml(r.report, r.csv, {}, false).find("fig-drift"), std::string::npos);
+  // Without a drift term there is neither.
+  const ScoreResult plain = Score(g, {At("s1", 0.5013, 5.5)}, {});
+  EXPECT_FALSE(Group(plain.report, "fbdepth", 240).contains("drift"));
+  EXPECT_EQ(ReportHtml(plain.report, plain.csv, {}, false).find("fig-drift"), std::string::npos);
 }
 
 TEST(Score, OptionsAreChecked) {

@@ -101,6 +101,10 @@ TEST(Stream, EventsComeOutOnTheRecordingsClocksAndFrames) {
       ++matched;
       EXPECT_EQ(e.frame_e, t["frame_e"].get<int>()) << e.t_video_s;
       EXPECT_NEAR(e.range_m, t["range_m"].get<double>(), 1.0) << e.t_video_s;
+      // The drift term of its offset, from the calibration's t_ref (0): what the report takes
+      // away to show the ranges without it.
+      EXPECT_NEAR(e.drift_s, 800e-6 * e.t_video_s, 1e-9);
+      EXPECT_NEAR(e.t_hw_s, cal.OffsetAt("", "", e.t_video_s), 1e-9);
     }
   }
   EXPECT_GE(matched, 3) << r.result.events.size() << " events";
