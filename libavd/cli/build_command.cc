@@ -9,6 +9,7 @@
 #include "libavd/core/json.h"
 #include "libavd/core/version.h"
 #include "libavd/pipeline/segment.h"
+#include "libavd/pipeline/stream.h"
 
 namespace avd::cli {
 namespace {
@@ -110,6 +111,32 @@ dataset::ObjectLabeller PipelineLabeller() {
   return l;
 }
 
+// The pipeline's stream planner (pipeline/stream.h) as the build's cutter of long recordings
+// that list no takes: from the soundtrack alone, uncalibrated (the build knows no t_hw), the
+// frames in which each candidate sound's sight can lie, with the fall before and the bounce
+// after, windows that overlap merged up to 1.5 s.
+dataset::RecordingCutter PipelineCutter() {
+  // A throw's bounces together (they last a second or two): the labeller follows the object
+  // over the whole of it, and the build holds a window's frames only while it labels them.
+  constexpr double kMaxWindowS = 4.0;
+  constexpr double kLeadS = 0.6;
+  dataset::RecordingCutter c;
+  c.name = "stream-windows";
+  c.version = VersionString();
+  c.cut = [](const std::filesystem::path& clip, double temperature_c) {
+    pipeline::Sequence like;
+    like.temperature_c = temperature_c;
+    pipeline::StreamOptions so;
+    so.max_window_s = kMaxWindowS;
+    std::vector<std::pair<double, double>> out;
+    for (const pipeline::StreamWindow& w : pipeline::PlanRecordingWindows(
+             clip.string(), pipeline::PipelineOptions{}, pipeline::Calibration{}, like, so))
+      out.emplace_back(w.video_from_s - kLeadS, w.video_to_s);
+    return out;
+  };
+  return c;
+}
+
 int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (o.merge && o.merge->parsed()) {
     std::vector<std::filesystem::path> shards(o.merge_shards.begin(), o.merge_shards.end());
@@ -122,6 +149,7 @@ int RunBuild(BuildCommandOptions& o, std::ostream& out) {
   if (o.out.empty()) throw Error(kComponent, "--out DATASET is required", ErrorKind::kUsage);
   dataset::BuildOptions b = o.build;
   b.labeller = PipelineLabeller();
+  b.cutter = PipelineCutter();
   if (!o.config.empty()) {
     dataset::ApplyBuildConfig(ReadConfigFile(o.config), &b);
     b.also_read.push_back(o.config);

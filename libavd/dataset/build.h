@@ -58,6 +58,19 @@ struct ObjectLabeller {
   explicit operator bool() const { return static_cast<bool>(label); }
 };
 
+// Cuts a long recording that lists no takes (a real one nobody marked) into windows around its
+// candidate events (docs/dataset.md, "Long recordings"): the tools give the pipeline's stream
+// planner (pipeline/stream.h), which finds from the soundtrack alone the frames in which each
+// sound's sight can lie. Windows in time order, [t_from_s, t_to_s] on the video clock.
+struct RecordingCutter {
+  std::string name;  // with `version`, in the plan's key
+  std::string version;
+  std::function<std::vector<std::pair<double, double>>(const std::filesystem::path& clip,
+                                                       double temperature_c)>
+      cut;
+  explicit operator bool() const { return static_cast<bool>(cut); }
+};
+
 struct BuildOptions {
   std::vector<std::filesystem::path> sessions;
   std::filesystem::path out;
@@ -79,6 +92,11 @@ struct BuildOptions {
   // without a labeller such clips have neither.
   bool segment = true;
   ObjectLabeller labeller;
+  // A clip longer than this (its frames' span) that lists no takes is cut by `cutter`, each
+  // window a take (w000, w001, ...): a recording of minutes is never one sequence of 100K
+  // frames. 0: never cut.
+  double cut_after_s = 20;
+  RecordingCutter cutter;
   bool use_cache = true;
   bool strict = false;
   int jobs = 0;         // clips at once; 0 = one per core

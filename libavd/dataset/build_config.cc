@@ -58,6 +58,10 @@ const options::Table<BuildOptions>& BuildOptionTable() {
     t.Number(
         "frames/scale", [](O & o) -> auto& { return o.frames.scale; }, Above(0, 1),
         "resize factor after the crop");
+    t.Number(
+        "takes/cut_after_s", [](O & o) -> auto& { return o.cut_after_s; }, In(0, 1e6),
+        "a recording longer than this (s) that lists no takes is cut into windows around its "
+        "candidate sounds, one sequence each (0: never)");
     t.Whole(
         "audio/sample_rate_hz", [](O & o) -> auto& { return o.audio_rate_hz; }, In(8000, 192000),
         "audio resampled to this rate");

@@ -2,13 +2,16 @@
 // the lidar, its split, and the ZED baseline.
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <map>
 #include <opencv2/imgproc.hpp>
+#include <optional>
 #include <set>
 
 #include "libavd/core/air.h"
 #include "libavd/core/error.h"
+#include "libavd/core/format.h"
 #include "libavd/core/hash.h"
 #include "libavd/core/json.h"
 #include "libavd/core/log.h"
@@ -16,6 +19,7 @@
 #include "libavd/core/stats.h"
 #include "libavd/dataset/build_internal.h"
 #include "libavd/lidar/cloud.h"
+#include "libavd/media/video_reader.h"
 #include "libavd/stereo/depth_map.h"
 
 namespace fs = std::filesystem;
@@ -201,6 +205,52 @@ ClipSpec TakeClip(const ClipSpec& c, const TakeSpec& t) {
   return tc;
 }
 
+// A long recording that lists no takes cut into windows (BuildOptions::cutter) as takes w000,
+// w001, ...; nullopt for a clip no longer than cut_after_s (or whose frames cannot be read: its
+// entry says why). Windows that overlap (a run of sounds longer than one window) share no
+// frame: each starts after the one before ends.
+std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const BuildOptions& o) {
+  if (!o.cutter || o.cut_after_s <= 0) return std::nullopt;
+  std::vector<media::FrameTimestamp> stamps;
+  try {
+    stamps = media::ScanVideoTimestamps(c.path.string());
+  } catch (const Error&) {
+    return std::nullopt;
+  }
+  if (stamps.size() < 2 || stamps.back().pts_s - stamps.front().pts_s <= o.cut_after_s)
+    return std::nullopt;
+  std::vector<TakeSpec> takes;
+  double last_to_s = stamps.front().pts_s - 1;
+  for (auto [from_s, to_s] : o.cutter.cut(c.path, c.temperature_c)) {
+    // past the frame the window before ends on (frames match to within 0.25 ms)
+    from_s = std::max(from_s, last_to_s + 0.5e-3);
+    // On the frames, as a manifest's windows are: the first frame at or after, the last before.
+    const auto at = [](const media::FrameTimestamp& f, double t) { return f.pts_s < t; };
+    const auto lo = std::lower_bound(stamps.begin(), stamps.end(), from_s, at);
+    const auto hi = std::lower_bound(lo, stamps.end(), to_s + 1e-9, at);
+    if (hi - lo < 2) continue;
+    from_s = lo->pts_s;
+    to_s = (hi - 1)->pts_s;
+    TakeSpec t;
+    char id[32];
+    std::snprintf(id, sizeof(id), "w%03zu", takes.size());
+    t.id = id;
+    t.t_from_s = from_s;
+    t.t_to_s = to_s;
+    t.object = c.object;
+    t.material = c.material;
+    t.anchor = c.anchor;
+    t.anchor_pixel = c.anchor_pixel;
+    takes.push_back(t);
+    last_to_s = to_s;
+  }
+  LogInfo(kComponent,
+          StrCat(c.path.string(), ": ", Fixed(stamps.back().pts_s - stamps.front().pts_s, 1),
+                 " s and no takes listed: cut into ", takes.size(),
+                 " window(s) around its candidate sounds (", o.cutter.name, ")"));
+  return takes;
+}
+
 // truth.json's take `id` of a clip (its window in frames and its masks), or none.
 const json* TruthTake(const json* truth_clip, const std::string& id) {
   if (!truth_clip || !truth_clip->contains("takes")) return nullptr;
@@ -241,14 +291,31 @@ Plan MakePlan(const BuildOptions& o) {
     if (s.truth) {
       for (const json& tc : (*s.truth)["clips"]) truth_by_clip[tc["id"].get<std::string>()] = &tc;
     }
-    for (const ClipSpec& c : s.clips) {
-      const auto truth = truth_by_clip.find(c.id);
+    for (const ClipSpec& listed : s.clips) {
+      const auto truth = truth_by_clip.find(listed.id);
       const json* truth_clip = truth == truth_by_clip.end() ? nullptr : truth->second;
-      if (c.takes.empty()) {
-        p.seqs.push_back(ClipSeq(p.seqs.size(), s, c, anchors, o));
-        p.seqs.back().truth_clip = truth_clip;
-        continue;
+      const ClipSpec* clip = &listed;
+      if (listed.takes.empty()) {
+        std::optional<std::vector<TakeSpec>> cut = CutRecording(listed, o);
+        if (!cut) {
+          p.seqs.push_back(ClipSeq(p.seqs.size(), s, listed, anchors, o));
+          p.seqs.back().truth_clip = truth_clip;
+          continue;
+        }
+        ClipSpec& whole = p.take_clips.emplace_back(listed);
+        whole.takes = std::move(*cut);
+        clip = &whole;
+        key_text += StrCat(o.cutter.name, o.cutter.version, whole.takes.size());
+        if (whole.takes.empty()) {  // rejected with the reason
+          p.seqs.push_back(ClipSeq(p.seqs.size(), s, listed, anchors, o));
+          p.seqs.back().geometry_error =
+              StrCat(listed.path.string(), ": longer than takes.cut_after_s (", o.cut_after_s,
+                     " s) and no candidate sound in it: no window to cut (list its takes in "
+                     "session.json)");
+          continue;
+        }
       }
+      const ClipSpec& c = *clip;
       Recording& rec = p.recordings.emplace_back();
       rec.clip = &c;
       for (const TakeSpec& t : c.takes) {

@@ -254,18 +254,55 @@ void Gather(const PipelineResult& r, const StreamWindow& w, int64_t first_frame,
 }  // namespace
 
 namespace {
+// The soundtrack's scan for candidate onsets as its blocks arrive, each fed to the planner.
+struct CandidateScan {
+  CandidateScan(const PipelineOptions& po, const Calibration& cal, const Sequence& like,
+                const StreamOptions& o)
+      : so(o),
+        onsets(po.onset),
+        planner(po, cal, like, o),
+        refractory_s(po.onset.refractory_ms * 1e-3) {}
+
+  // Scans what `sound` has decoded since the last scan (with context either side).
+  void Scan(const Soundtrack& sound) {
+    const double until = sound.ended() ? sound.end_s() : sound.end_s() - so.scan_context_s;
+    if (until <= scanned_s) return;
+    const media::AudioBuffer a = sound.Slice(scanned_s - so.scan_context_s, sound.end_s(), 0);
+    // A scan's candidates lie on its own grid of energy hops (22 samples at 44.1 kHz), so one
+    // onset near an edge can come out a few hops apart in two scans: taken from either, within
+    // the detector's refractory time of the edge, and once (not again after the last one taken).
+    for (const AudioCandidate& c : onsets.Candidates(a.samples, a.sample_rate_hz, a.t0_s)) {
+      if (c.t_s < scanned_s - refractory_s || c.t_s >= until) continue;
+      if (c.t_s < last_candidate_s + refractory_s) continue;
+      planner.Add(c);
+      last_candidate_s = c.t_s;
+      ++candidates;
+    }
+    scanned_s = until;
+    planner.ScannedTo(scanned_s);
+  }
+  // The earliest audio still needed: by a window not closed or not taken, by a candidate still
+  // to come (at or after the scan's edge), and by the next scan's context.
+  double Keep() const {
+    return std::min(
+        planner.EarliestAudioNeeded(),
+        std::min(scanned_s - so.scan_context_s, planner.AudioFromFor(scanned_s - refractory_s)));
+  }
+
+  const StreamOptions& so;
+  OnsetDetector onsets;
+  StreamWindowPlanner planner;
+  double refractory_s;
+  double scanned_s = -1e300;
+  double last_candidate_s = -1e300;
+  int64_t candidates = 0;
+};
+
 // Where RunStream is: the readers, the planner, the frames' slots, the result so far.
 struct StreamRun {
   StreamRun(const std::string& path, const Pipeline& p, const Calibration& c, const Sequence& b,
             const StreamOptions& o)
-      : pipe(p),
-        cal(c),
-        base(b),
-        so(o),
-        sound(path),
-        video(path),
-        onsets(p.options().onset),
-        planner(p.options(), c, base, o) {}
+      : pipe(p), cal(c), base(b), so(o), sound(path), video(path), scan(p.options(), c, base, o) {}
   // A decode still in flight (an error left it) finishes before what it writes goes.
   ~StreamRun() {
     if (inflight.valid()) inflight.wait();
@@ -273,31 +310,11 @@ struct StreamRun {
   StreamRun(const StreamRun&) = delete;
   StreamRun& operator=(const StreamRun&) = delete;
 
-  // Scans what has been decoded since the last scan (with context either side) for candidates.
-  void Scan() {
-    const double until = sound.ended() ? sound.end_s() : sound.end_s() - so.scan_context_s;
-    if (until <= scanned_s) return;
-    const media::AudioBuffer a = sound.Slice(scanned_s - so.scan_context_s, sound.end_s(), 0);
-    // A scan's candidates lie on its own grid of energy hops (22 samples at 44.1 kHz), so one
-    // onset near an edge can come out a few hops apart in two scans: taken from either, within
-    // the detector's refractory time of the edge, and once (not again after the last one taken).
-    const double refractory_s = refractory();
-    for (const AudioCandidate& c : onsets.Candidates(a.samples, a.sample_rate_hz, a.t0_s)) {
-      if (c.t_s < scanned_s - refractory_s || c.t_s >= until) continue;
-      if (c.t_s < last_candidate_s + refractory_s) continue;
-      planner.Add(c);
-      last_candidate_s = c.t_s;
-      ++res.candidates;
-    }
-    scanned_s = until;
-    planner.ScannedTo(scanned_s);
-  }
-
   // The closed windows whose audio is all decoded, through the pipeline: one window's frames
   // decode on a helper thread while the pipeline runs on the window before (each into its own
   // pool of slots), so decoding and analysis share the cores. `drain`: wait for all of them.
   void Pump(bool drain) {
-    for (const StreamWindow& w : planner.TakeClosed()) pending.push_back(w);
+    for (const StreamWindow& w : scan.planner.TakeClosed()) pending.push_back(w);
     while (true) {
       const bool front_ready =
           !pending.empty() && (sound.ended() || pending.front().audio_to_s <= sound.end_s());
@@ -319,11 +336,7 @@ struct StreamRun {
       }
       break;
     }
-    // What a candidate still to come (at or after the scan's edge) needs, and the next scan's
-    // context.
-    double keep = std::min(
-        planner.EarliestAudioNeeded(),
-        std::min(scanned_s - so.scan_context_s, planner.AudioFromFor(scanned_s - refractory())));
+    double keep = scan.Keep();
     for (const StreamWindow& w : pending) keep = std::min(keep, w.audio_from_s);
     sound.DropBefore(keep);
   }
@@ -349,7 +362,6 @@ struct StreamRun {
   }
 
   void RunPipeline(const Decoded& d);
-  double refractory() const { return pipe.options().onset.refractory_ms * 1e-3; }
 
   const Pipeline& pipe;
   const Calibration& cal;
@@ -357,11 +369,8 @@ struct StreamRun {
   const StreamOptions& so;
   Soundtrack sound;
   media::VideoReader video;  // the helper thread's while a decode is in flight
-  OnsetDetector onsets;
-  StreamWindowPlanner planner;
+  CandidateScan scan;
   std::vector<StreamWindow> pending;
-  double scanned_s = -1e300;
-  double last_candidate_s = -1e300;
   double last_pts_s = -1e300;  // of the last frame read
   std::unique_ptr<FramePool> pools[2];
   int flip = 0;
@@ -432,16 +441,17 @@ StreamResult RunStream(const std::string& path, const Pipeline& pipe, const Cali
   while (true) {
     const Clock::time_point t0 = Clock::now();
     const bool more = run.sound.More(so.scan_block_s);
-    run.Scan();
+    run.scan.Scan(run.sound);
     audio_s += since(t0);
     if (!more) break;
     run.Pump(/*drain=*/false);
-    progress.Set(static_cast<int64_t>(std::max(0.0, run.scanned_s)));
+    progress.Set(static_cast<int64_t>(std::max(0.0, run.scan.scanned_s)));
   }
-  run.planner.Finish();
+  run.scan.planner.Finish();
   run.Pump(/*drain=*/true);
   progress.Finish();
   StreamResult res = std::move(run.res);
+  res.candidates = run.scan.candidates;
   res.damage.Add(run.sound.info().damage);
   res.damage.Add(run.video.damage());
   res.duration_s = run.sound.end_s();
@@ -451,6 +461,24 @@ StreamResult RunStream(const std::string& path, const Pipeline& pipe, const Cali
   std::sort(res.result.events.begin(), res.result.events.end(),
             [](const Event& a, const Event& b) { return a.t_audio_s < b.t_audio_s; });
   return res;
+}
+
+std::vector<StreamWindow> PlanRecordingWindows(const std::string& path, const PipelineOptions& po,
+                                               const Calibration& cal, const Sequence& like,
+                                               const StreamOptions& so) {
+  so.Check();
+  Soundtrack sound(path);
+  CandidateScan scan(po, cal, like, so);
+  std::vector<StreamWindow> windows;
+  bool more = true;
+  while (more) {
+    more = sound.More(so.scan_block_s);
+    scan.Scan(sound);
+    if (!more) scan.planner.Finish();
+    for (const StreamWindow& w : scan.planner.TakeClosed()) windows.push_back(w);
+    sound.DropBefore(scan.Keep());
+  }
+  return windows;
 }
 
 }  // namespace avd::pipeline

@@ -121,6 +121,13 @@ struct StreamResult {
   double read_s = 0, scan_s = 0, decode_s = 0, pipeline_s = 0;
 };
 
+// The windows RunStream would decode for the recording at `path`, from its soundtrack alone
+// (scanned in blocks; no frame is decoded): where its events can be seen. avd-build cuts a long
+// recording that lists no takes into these.
+std::vector<StreamWindow> PlanRecordingWindows(const std::string& path, const PipelineOptions& po,
+                                               const Calibration& cal, const Sequence& like,
+                                               const StreamOptions& so = {});
+
 // Runs `pipe` over the recording at `path` window by window. `like` gives what a Sequence
 // carries besides frames and audio (temperature, device, material; focal_px and principal_px
 // in the source's pixels, scaled here to the analysis size).

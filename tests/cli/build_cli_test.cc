@@ -156,5 +156,65 @@ TEST_F(AvdBuild, ARealRecordingGetsThePipelinesMasksAndEventsThatAugmentPastes) 
   EXPECT_GE(ev["recall"].get<double>(), 0.8) << ev.dump();
 }
 
+TEST_F(AvdBuild, ALongRecordingWithoutTakesIsCutAroundItsSounds) {
+  // A real recording of minutes that nobody marked: no takes in session.json, no truth. The
+  // build cuts it into windows around its candidate sounds (the pipeline's stream planner) and
+  // labels each; every window keeps the recording's PTS.
+  const fs::path s = dir / "long";
+  std::ofstream(dir / "lens.json") << R"({"camera": {"focal_px": 1500}})";
+  auto r =
+      RunCommand(Quote(test::ToolPath("avd-synth").string()) + " -q --out " + Quote(s.string()) +
+                 " --clips 1 --duration-s 24 --events-per-minute 20 --anchors 1 --size "
+                 "320x180 --range-m 6:10 --seed 4 --config " +
+                 Quote((dir / "lens.json").string()));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json truth = json::parse(std::ifstream(s / "truth.json"))["clips"][0];
+  json m = json::parse(std::ifstream(s / "session.json"));
+  ASSERT_TRUE(m["clips"][0].contains("takes"));
+  m["clips"][0].erase("takes");
+  m.erase("truth");
+  std::ofstream(s / "session.json") << m.dump(1);
+  std::ofstream(dir / "cut.json")
+      << R"({"frames": {"crop": [0, 0]}, "split": {"train": 1, "val": 0, "test": 0}})";
+  r = RunCommand(Build("--session " + Quote(s.string()) + " --out " +
+                       Quote((dir / "avd").string()) + " --json --config " +
+                       Quote((dir / "cut.json").string())));
+  ASSERT_EQ(r.exit_code, 0) << r.err;
+  const json rep = json::parse(r.out);
+  const int throws = static_cast<int>(truth["takes"].size());  // 7: one every 3 s
+  EXPECT_GE(rep["sequences"].get<int>(), throws - 1);
+  EXPECT_LE(rep["sequences"].get<int>(), 3 * throws);
+  const dataset::SplitReader got(dir / "avd", "train");
+  double last_s = -1;
+  std::vector<std::pair<double, double>> spans;
+  for (size_t k = 0; k < got.ids().size(); ++k) {
+    const std::string& id = got.ids()[k];
+    EXPECT_NE(id.find(".clip_000.w"), std::string::npos) << id;
+    const std::vector<double> pts = got.Pts(id);
+    ASSERT_GE(pts.size(), 2u);
+    EXPECT_GT(pts.front(), last_s) << id << ": windows in order, sharing no frame";
+    last_s = pts.back();
+    spans.emplace_back(pts.front(), pts.back());
+    const json at = got.Attrs(id);
+    EXPECT_NEAR(at["audio_t0_s"].get<double>(), pts.front(), 1.0 / 48000 + 1e-9);
+  }
+  // Every throw's first contact lies in a window (its sound was a candidate), and the labeller's
+  // events lie near true contacts.
+  int covered = 0;
+  for (const json& t : truth["takes"]) {
+    double first = 1e9;
+    for (const json& e : truth["events"])
+      if (e["take"] == t["index"]) first = std::min(first, e["t_contact_s"].get<double>());
+    for (const auto& [a, b] : spans) covered += first >= a && first <= b;
+  }
+  EXPECT_GE(covered, throws - 1);
+  int near = 0;
+  for (const dataset::EventRecord& e : got.Events()) {
+    for (const json& t : truth["events"])
+      near += std::abs(t["t_contact_s"].get<double>() - e.t_video_s) < 1.0 / 240;
+  }
+  EXPECT_GE(near, throws / 2) << got.Events().size() << " events";
+}
+
 }  // namespace
 }  // namespace avd

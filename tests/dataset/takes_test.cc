@@ -2,6 +2,7 @@
 // recording's own PTS, its audio slice on the recording's clock, and the truth of its throw.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <map>
 #include <nlohmann/json.hpp>
@@ -164,6 +165,47 @@ TEST_F(BuildTakes, TakesOutOfOrderOrOutsideTheRecordingAreNamed) {
   EXPECT_NE(rep.rejected[0].reason.find("take t004: 0 frame(s) between t_from_s 50"),
             std::string::npos)
       << rep.rejected[0].reason;
+}
+
+// A recording that lists no takes is cut by the build's cutter when it is longer than
+// cut_after_s: its windows, snapped to the frames and sharing none, become takes w000, ...; one
+// in which the cutter finds nothing is rejected with the reason, a short one is left whole.
+TEST_F(BuildTakes, ALongRecordingThatListsNoTakesIsCutByTheCutter) {
+  test::TempDir work;
+  const fs::path s = work / "s";
+  fs::copy(Session(), s, fs::copy_options::recursive);
+  json m = json::parse(ReadFile(s / "session.json"));
+  m["clips"][0].erase("takes");
+  WriteFileAtomic(s / "session.json", m.dump(2));
+  BuildOptions o = Options(work / "avd");
+  o.sessions = {s};
+  std::vector<std::pair<double, double>> windows = {{1.0, 2.0}, {1.5, 3.0001}, {5.0, 5.001}};
+  o.cutter = {"fixed", "1", [&](const fs::path&, double) { return windows; }};
+  o.cut_after_s = 5;  // the recording is 12 s
+  const BuildReport rep = Build(o);
+  ASSERT_EQ(rep.sequences, 2) << "the third window holds no two frames";
+  const SplitReader train(work / "avd", "train");
+  const std::vector<double> a = train.Pts("synth-seed11.clip_000.w000");
+  const std::vector<double> b = train.Pts("synth-seed11.clip_000.w001");
+  EXPECT_DOUBLE_EQ(a.front(), 1.0);
+  EXPECT_DOUBLE_EQ(a.back(), 2.0);
+  const auto table = media::ScanVideoTimestamps((s / "clips" / "clip_000.mov").string());
+  const auto next =
+      std::upper_bound(table.begin(), table.end(), 2.0,
+                       [](double t, const media::FrameTimestamp& f) { return t < f.pts_s; });
+  ASSERT_NE(next, table.end());
+  EXPECT_EQ(b.front(), next->pts_s) << "the frame after the window before's last";
+  EXPECT_NEAR(b.back(), 3.0, 1e-9);
+  // Nothing to cut: rejected, the reason says so.
+  windows.clear();
+  o.out = work / "none";
+  EXPECT_THROW(Build(o), Error);
+  // Under cut_after_s: one sequence, the whole clip.
+  o.cut_after_s = 60;
+  o.out = work / "whole";
+  const BuildReport whole = Build(o);
+  EXPECT_EQ(whole.sequences, 1);
+  EXPECT_EQ(SplitReader(work / "whole", "train").Pts("synth-seed11.clip_000").size(), 12u * 240u);
 }
 
 }  // namespace
