@@ -213,6 +213,9 @@ std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const Build
   if (!o.cutter || o.cut_after_s <= 0) return std::nullopt;
   std::vector<media::FrameTimestamp> stamps;
   try {
+    // The header first: a short clip's packets are not read twice.
+    const double stated_s = media::ContainerVideoDurationS(c.path.string());
+    if (stated_s > 0 && stated_s <= o.cut_after_s) return std::nullopt;
     stamps = media::ScanVideoTimestamps(c.path.string());
   } catch (const Error&) {
     return std::nullopt;

@@ -618,6 +618,15 @@ void VideoReader::UseTimestamps(std::shared_ptr<const std::vector<FrameTimestamp
   impl_->table = std::move(table);
 }
 
+double ContainerVideoDurationS(const std::string& path) {
+  FormatPtr fmt = OpenInput(path, kComponent);
+  const int idx = av_find_best_stream(fmt.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);
+  if (idx < 0) return 0;
+  const AVStream* st = fmt->streams[idx];
+  if (st->duration > 0) return static_cast<double>(st->duration) * av_q2d(st->time_base);
+  return fmt->duration > 0 ? static_cast<double>(fmt->duration) / AV_TIME_BASE : 0;
+}
+
 std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path) {
   FormatPtr fmt = OpenInput(path, kComponent);
   const int idx = av_find_best_stream(fmt.get(), AVMEDIA_TYPE_VIDEO, -1, -1, nullptr, 0);

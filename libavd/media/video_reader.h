@@ -59,6 +59,9 @@ struct VideoStreamInfo {
 // (packets flagged for discard by an edit list are left out). Falls back to decoding when the
 // container has no per-packet PTS (e.g. AVI), using FFmpeg's best-effort timestamps.
 std::vector<FrameTimestamp> ScanVideoTimestamps(const std::string& path);
+// The video stream's duration as the container states it (s; 0 when it states none): the
+// header alone, no packet read. Whether a clip is minutes long, before scanning its packets.
+double ContainerVideoDurationS(const std::string& path);
 
 class VideoReader {
  public:
