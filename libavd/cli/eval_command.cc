@@ -568,9 +568,12 @@ void PrintClip(const EvalCommandOptions& o, const json& j, const pipeline::Pipel
   }
 }
 
-// Whether avd-eval clip streams this clip (--stream; auto: by its video's length).
+// Whether avd-eval clip streams this clip (--stream; auto: by its video's length, as the
+// container states it, else from its packets).
 bool Streams(const EvalCommandOptions& o) {
   if (o.stream != "auto") return o.stream == "on";
+  if (const double stated_s = media::ContainerVideoDurationS(o.file); stated_s > 0)
+    return stated_s > o.stream_after_s;
   const std::vector<media::FrameTimestamp> t = media::ScanVideoTimestamps(o.file);
   return !t.empty() && t.back().pts_s - t.front().pts_s > o.stream_after_s;
 }
