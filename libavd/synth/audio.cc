@@ -6,6 +6,7 @@
 #include <functional>
 #include <numbers>
 #include <numeric>
+#include <optional>
 
 #include "libavd/core/filters.h"
 #include "libavd/core/stats.h"
@@ -96,29 +97,66 @@ std::vector<double> AmbientNoise(size_t n, int rate_hz, double rms, double wind_
 }
 
 // A small Schroeder reverberator (four combs, two all-passes): a late tail for indoor-ish clips.
+// It runs a block at a time: each comb keeps the outputs and each all-pass the inputs and
+// outputs its delay reaches back to, so a long recording's track in blocks gets the tail the
+// whole track would (the same arithmetic, sample for sample).
+class Reverberator {
+ public:
+  Reverberator(int rate_hz, double rt60_s) {
+    for (const double ms : {29.7, 37.1, 41.1, 43.7}) {
+      combs_.push_back(Line(static_cast<size_t>(ms * 1e-3 * rate_hz)));
+      comb_g_.push_back(std::pow(10.0, -3.0 * ms * 1e-3 / rt60_s));
+    }
+    for (const double ms : {5.0, 1.7}) {
+      const auto delay = static_cast<size_t>(ms * 1e-3 * rate_hz);
+      passes_.push_back({Line(delay), Line(delay)});
+    }
+  }
+  // The wet signal of the next block of dry samples.
+  std::vector<double> Process(const std::vector<double>& dry) {
+    std::vector<double> wet(dry.size(), 0.0);
+    for (size_t k = 0; k < combs_.size(); ++k) {
+      for (size_t i = 0; i < dry.size(); ++i) {
+        const double y = dry[i] + comb_g_[k] * combs_[k].Delayed();
+        combs_[k].Push(y);
+        wet[i] += 0.25 * y;
+      }
+    }
+    constexpr double kG = 0.7;
+    for (Pass& p : passes_) {
+      for (double& w : wet) {
+        const double x = w;
+        w = -kG * x + p.in.Delayed() + kG * p.out.Delayed();
+        p.in.Push(x);
+        p.out.Push(w);
+      }
+    }
+    return wet;
+  }
+
+ private:
+  // The last `delay` values (zeros before the first), the oldest first out.
+  struct Line {
+    explicit Line(size_t delay) : v(delay, 0.0) {}
+    double Delayed() const { return v.empty() ? 0.0 : v[at]; }
+    void Push(double x) {
+      if (v.empty()) return;
+      v[at] = x;
+      at = (at + 1) % v.size();
+    }
+    std::vector<double> v;
+    size_t at = 0;
+  };
+  struct Pass {
+    Line in, out;
+  };
+  std::vector<Line> combs_;
+  std::vector<double> comb_g_;
+  std::vector<Pass> passes_;
+};
+
 std::vector<double> Reverb(const std::vector<double>& dry, int rate_hz, double rt60_s) {
-  const double comb_ms[4] = {29.7, 37.1, 41.1, 43.7};
-  std::vector<double> wet(dry.size(), 0.0);
-  for (double ms : comb_ms) {
-    const auto delay = static_cast<size_t>(ms * 1e-3 * rate_hz);
-    const double g = std::pow(10.0, -3.0 * ms * 1e-3 / rt60_s);
-    std::vector<double> buf(dry.size(), 0.0);
-    for (size_t i = 0; i < dry.size(); ++i) {
-      buf[i] = dry[i] + (i >= delay ? g * buf[i - delay] : 0.0);
-      wet[i] += 0.25 * buf[i];
-    }
-  }
-  for (double ms : {5.0, 1.7}) {
-    const auto delay = static_cast<size_t>(ms * 1e-3 * rate_hz);
-    const double g = 0.7;
-    std::vector<double> in = wet;
-    for (size_t i = 0; i < wet.size(); ++i) {
-      const double x_d = i >= delay ? in[i - delay] : 0.0;
-      const double y_d = i >= delay ? wet[i - delay] : 0.0;
-      wet[i] = -g * in[i] + x_d + g * y_d;
-    }
-  }
-  return wet;
+  return Reverberator(rate_hz, rt60_s).Process(dry);
 }
 }  // namespace
 
@@ -451,10 +489,6 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
     for (const RecordedImpact& r : options.impacts->recordings())
       max_lead_s = std::max(max_lead_s, r.onset_s + 0.01);
   }
-  if (options.reverb && clip->reverb) {  // the reverberator runs over the whole track
-    sink(RenderClipAudio(clip, options));
-    return;
-  }
   const auto n = static_cast<int64_t>(std::llround(clip->duration_s * rate));
   const TrackSounds ts = PlanSounds(clip, options);
   // The sounds in time order, each rendered when the blocks reach it and dropped after.
@@ -485,6 +519,8 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
   }
   Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
   AmbientGen gen(rate, &nrng);
+  std::optional<Reverberator> reverb;
+  if (options.reverb && clip->reverb) reverb.emplace(rate, clip->reverb_rt60_s);
   const auto block = std::max<int64_t>(1, static_cast<int64_t>(block_s * rate));
   const auto keep = static_cast<int64_t>(0.25 * rate);  // of the track, for the band SNR
   std::vector<Voice> voices;
@@ -517,9 +553,12 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
     for (const TrackSounds::Distractor& d : ts.distractors) {
       if (d.clap) AddClap(d, b0, &sound);
     }
+    std::vector<double> wet;
+    if (reverb) wet = reverb->Process(std::vector<double>(sound.begin(), sound.end()));
     std::vector<float> out(sound.size());
     for (size_t i = 0; i < sound.size(); ++i) {
       double mix = sound[i];
+      if (reverb) mix += 0.25 * wet[i];
       if (noise) {
         double p = 0, w = 0;
         gen.Next(&p, &w);

@@ -57,8 +57,8 @@ std::vector<float> RenderClipAudio(ClipPlan* clip, const ClipAudioOptions& optio
 // The same track a block of block_s at a time, handed to `sink` in order (a long recording's
 // soundtrack never whole in memory): each sound rendered whole into its own span and mixed
 // into the blocks it overlaps, the noise drawn in the same sequence (its level from a first
-// pass over the track), each event's band SNR measured once the blocks hold its span. A
-// reverberant clip is rendered whole (the reverberator runs over the track) and sunk at once.
+// pass over the track), each event's band SNR measured once the blocks hold its span; the
+// reverberator runs on from block to block (its combs and all-passes keep their history).
 void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, double block_s,
                            const std::function<void(const std::vector<float>&)>& sink);
 

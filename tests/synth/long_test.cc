@@ -123,6 +123,12 @@ TEST(SynthLong, TheSoundtrackInBlocksIsTheWholeTrack) {
     if (recorded) o.impacts_dir = AVD_SOURCE_DIR "/data/impacts";
     ExpectBlocksAreTheWholeTrack(PlanSession(o));
   }
+  // A reverberant room: its tail runs on across every block's edge.
+  SynthOptions o = LongOptions();
+  o.reverb_prob = 1.0;
+  const SessionPlan plan = PlanSession(o);
+  ASSERT_TRUE(plan.clips[0].reverb);
+  ExpectBlocksAreTheWholeTrack(plan);
 }
 
 TEST(SynthLong, ShortClipsKeepTheirOwnThrowAndNoTakes) {
