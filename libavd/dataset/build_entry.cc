@@ -317,11 +317,21 @@ void WriteEntry(Seq& q, const BuildOptions& o, const fs::path& path, int decoder
     media::DecodeDamage damage = reader.damage();
     damage.Add(audio_damage);
     CheckDecodeDamage(c.path.string(), damage, o.max_decode_errors);
-    if (pts.size() != span.count || std::abs(pts[0] - table[span.first].pts_s) > 0.25e-3) {
-      throw Error(kComponent,
-                  StrCat(c.path.string(), ": inconsistent: ", pts.size(), " frames decode from ",
-                         pts.empty() ? 0.0 : pts[0], " s but the container lists ", span.count,
-                         " from ", table[span.first].pts_s, " s"));
+    if (pts.size() != span.count) {
+      throw Error(kComponent, StrCat(c.path.string(), ": inconsistent: ", pts.size(),
+                                     " frames decode but the container lists ", span.count,
+                                     q.take ? StrCat(" in take ", q.take->id) : std::string()));
+    }
+    // A take's window, read after a seek, frame for frame the container's: a frame the decoder
+    // refused would shift every later one, and the truth's frame indices with them. (A whole
+    // clip's PTS are the reader's own, estimated where the container has none.)
+    for (size_t i = 0; q.take && i < pts.size(); ++i) {
+      if (std::abs(pts[i] - table[span.first + i].pts_s) > 0.25e-3) {
+        throw Error(kComponent,
+                    StrCat(c.path.string(), ": frame ", span.first + i, " decodes with PTS ",
+                           pts[i], " s but the container lists ", table[span.first + i].pts_s,
+                           " s (a frame missing from the decode)"));
+      }
     }
     h5::WriteSmall(f.get(), "video_pts", H5T_NATIVE_DOUBLE, {hsize_t(pts.size())}, pts.data());
     WriteAudio(f.get(), audio, o.compression_level);
@@ -386,7 +396,10 @@ std::string EntryKey(const Seq& q, const std::string& clip_sha, const BuildOptio
   if (q.clip->anchor_pixel)
     k["anchor_pixel"] = {q.clip->anchor_pixel->x(), q.clip->anchor_pixel->y()};
   if (const std::optional<fs::path> masks = TruthMasks(q)) k["masks_sha256"] = Sha256File(*masks);
-  if (q.take) k["take"] = {q.take->id, q.take->t_from_s, q.take->t_to_s};
+  if (q.take) {
+    k["take"] = {q.take->id, q.take->t_from_s, q.take->t_to_s};
+    k["take_audio_format"] = kTakeAudioFormat;
+  }
   // The labeller sees the temperature, device and material too.
   if (FromLabeller(q, o)) {
     k["labeller"] = {

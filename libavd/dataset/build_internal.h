@@ -6,7 +6,9 @@
 #pragma once
 
 #include <deque>
+#include <exception>
 #include <filesystem>
+#include <functional>
 #include <memory>
 #include <mutex>
 #include <nlohmann/json.hpp>
@@ -29,13 +31,29 @@ inline constexpr const char* kComponent = "dataset.build";
 // A long recording cut into takes (ClipSpec::takes): what its sequences share, made once by
 // whichever of them needs it first (a 10-minute recording is hashed and its soundtrack decoded
 // once, not once a take).
+// Work done once, by whichever caller comes first while the others wait; its error, if it threw,
+// is every caller's (std::call_once after a throw can leave the next caller waiting for ever
+// under libstdc++: GCC PR 66146).
+class Once {
+ public:
+  void Run(const std::function<void()>& work);
+
+ private:
+  std::mutex mu_;
+  bool done_ = false;
+  std::exception_ptr error_;
+};
+
+// The take audio file's layout (build_recording.cc); in its key and its takes' entry keys.
+inline constexpr int kTakeAudioFormat = 2;  // 2: each take's own decode damage
+
 struct Recording {
   const ClipSpec* clip = nullptr;  // the recording's own spec, with every take
-  std::once_flag hashed;
+  Once hashed;
   std::string sha256;
-  std::once_flag sliced;
+  Once sliced;
   std::filesystem::path audio;  // the cache file of every take's audio (build_entry.cc)
-  std::once_flag scanned;
+  Once scanned;
   std::shared_ptr<const std::vector<media::FrameTimestamp>> timestamps;  // every frame's PTS
 };
 

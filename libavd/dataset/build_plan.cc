@@ -208,8 +208,10 @@ ClipSpec TakeClip(const ClipSpec& c, const TakeSpec& t) {
 // A long recording that lists no takes cut into windows (BuildOptions::cutter) as takes w000,
 // w001, ...; nullopt for a clip no longer than cut_after_s (or whose frames cannot be read: its
 // entry says why). Windows that overlap (a run of sounds longer than one window) share no
-// frame: each starts after the one before ends.
-std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const BuildOptions& o) {
+// frame: each starts after the one before ends. None, with `error` saying why, when the cutter
+// fails or finds nothing: the clip is rejected, the build goes on.
+std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const BuildOptions& o,
+                                                  std::string* error) {
   if (!o.cutter || o.cut_after_s <= 0) return std::nullopt;
   std::vector<media::FrameTimestamp> stamps;
   try {
@@ -222,9 +224,16 @@ std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const Build
   }
   if (stamps.size() < 2 || stamps.back().pts_s - stamps.front().pts_s <= o.cut_after_s)
     return std::nullopt;
+  std::vector<std::pair<double, double>> windows;
+  try {
+    windows = o.cutter.cut(c.path, c.temperature_c);
+  } catch (const Error& e) {
+    *error = StrCat("cutting it into windows around its sounds (", o.cutter.name, "): ", e.what());
+    return std::vector<TakeSpec>{};
+  }
   std::vector<TakeSpec> takes;
   double last_to_s = stamps.front().pts_s - 1;
-  for (auto [from_s, to_s] : o.cutter.cut(c.path, c.temperature_c)) {
+  for (auto [from_s, to_s] : windows) {
     // past the frame the window before ends on (frames match to within 0.25 ms)
     from_s = std::max(from_s, last_to_s + 0.5e-3);
     // On the frames, as a manifest's windows are: the first frame at or after, the last before.
@@ -232,20 +241,23 @@ std::optional<std::vector<TakeSpec>> CutRecording(const ClipSpec& c, const Build
     const auto lo = std::lower_bound(stamps.begin(), stamps.end(), from_s, at);
     const auto hi = std::lower_bound(lo, stamps.end(), to_s + 1e-9, at);
     if (hi - lo < 2) continue;
-    from_s = lo->pts_s;
-    to_s = (hi - 1)->pts_s;
     TakeSpec t;
     char id[32];
     std::snprintf(id, sizeof(id), "w%03zu", takes.size());
     t.id = id;
-    t.t_from_s = from_s;
-    t.t_to_s = to_s;
+    t.t_from_s = lo->pts_s;
+    t.t_to_s = (hi - 1)->pts_s;
     t.object = c.object;
     t.material = c.material;
     t.anchor = c.anchor;
     t.anchor_pixel = c.anchor_pixel;
     takes.push_back(t);
-    last_to_s = to_s;
+    last_to_s = t.t_to_s;
+  }
+  if (takes.empty()) {
+    *error = StrCat("longer than takes.cut_after_s (", o.cut_after_s,
+                    " s) and no candidate sound in it: no window to cut (list its takes in "
+                    "session.json)");
   }
   LogInfo(kComponent,
           StrCat(c.path.string(), ": ", Fixed(stamps.back().pts_s - stamps.front().pts_s, 1),
@@ -299,24 +311,20 @@ Plan MakePlan(const BuildOptions& o) {
       const json* truth_clip = truth == truth_by_clip.end() ? nullptr : truth->second;
       const ClipSpec* clip = &listed;
       if (listed.takes.empty()) {
-        std::optional<std::vector<TakeSpec>> cut = CutRecording(listed, o);
-        if (!cut) {
+        std::string cut_error;
+        std::optional<std::vector<TakeSpec>> cut = CutRecording(listed, o, &cut_error);
+        if (!cut || cut->empty()) {  // a short clip, or one rejected with the reason
           p.seqs.push_back(ClipSeq(p.seqs.size(), s, listed, anchors, o));
           p.seqs.back().truth_clip = truth_clip;
+          if (cut) p.seqs.back().geometry_error = StrCat(listed.path.string(), ": ", cut_error);
           continue;
         }
         ClipSpec& whole = p.take_clips.emplace_back(listed);
         whole.takes = std::move(*cut);
         clip = &whole;
-        key_text += StrCat(o.cutter.name, o.cutter.version, whole.takes.size());
-        if (whole.takes.empty()) {  // rejected with the reason
-          p.seqs.push_back(ClipSeq(p.seqs.size(), s, listed, anchors, o));
-          p.seqs.back().geometry_error =
-              StrCat(listed.path.string(), ": longer than takes.cut_after_s (", o.cut_after_s,
-                     " s) and no candidate sound in it: no window to cut (list its takes in "
-                     "session.json)");
-          continue;
-        }
+        // The windows are the plan: shards of one build must agree on them.
+        key_text += StrCat(o.cutter.name, o.cutter.version);
+        for (const TakeSpec& t : whole.takes) key_text += StrCat(" ", t.t_from_s, "-", t.t_to_s);
       }
       const ClipSpec& c = *clip;
       Recording& rec = p.recordings.emplace_back();

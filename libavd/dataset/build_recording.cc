@@ -3,6 +3,7 @@
 // audio on the recording's clock; each take's entry then reads its own slice.
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <optional>
 
 #include "libavd/core/error.h"
@@ -17,17 +18,19 @@ namespace fs = std::filesystem;
 
 namespace avd::dataset::build_detail {
 namespace {
-constexpr int kTakeAudioFormat = 1;  // bump when the take audio file's layout changes
-constexpr double kBlockS = 10.0;     // decoded at a time (AudioBlockReader)
+constexpr double kBlockS = 10.0;  // decoded at a time (AudioBlockReader)
 // Resampling a slice on its own: this much more is resampled on each side and cut away, so the
 // filter's edges lie outside the take.
 constexpr double kResampleMarginS = 0.05;
 
-// One take's samples at the native rate, gathered as blocks go by.
+// One take's samples at the native rate, gathered as blocks go by, and the decoder's damage in
+// the blocks it overlaps (not the whole recording's: a concealed packet at minute 9 says
+// nothing of a take at minute 1).
 struct Gather {
   const TakeSpec* take = nullptr;
   double from_s = 0, to_s = 0;  // what is kept (the margin included when resampling)
   media::AudioBuffer native;
+  media::DecodeDamage damage;
 };
 
 // Keeps the part of `block` inside [g.from_s, g.to_s].
@@ -69,7 +72,30 @@ void WriteTake(hid_t f, const Gather& g, int rate_hz, int level) {
   h5::Handle group = h5::CreateGroup(f, g.take->id);
   h5::SetAttr(group.get(), "t0_s", a.t0_s);
   h5::SetAttr(group.get(), "samples", static_cast<int64_t>(a.samples.size()));
+  h5::SetAttr(group.get(), "decode_damaged_frames", g.damage.damaged_frames);
+  h5::SetAttr(group.get(), "decode_refused_packets", g.damage.refused_packets);
+  if (!g.damage.first.empty()) h5::SetAttr(group.get(), "decode_damage_first", g.damage.first);
   if (!a.samples.empty()) h5::WriteFloats(group.get(), "audio", a.samples, level);
+}
+
+// What the reader's damage counts gained since `before`.
+media::DecodeDamage Gained(const media::DecodeDamage& now, const media::DecodeDamage& before) {
+  media::DecodeDamage d;
+  d.damaged_frames = now.damaged_frames - before.damaged_frames;
+  d.refused_packets = now.refused_packets - before.refused_packets;
+  if (d.total() > 0) d.first = now.first;
+  return d;
+}
+
+// The last `seconds` of `block`: a take opened in the next block may reach back into it (its
+// resampling margin).
+media::AudioBuffer Tail(const media::AudioBuffer& block, double seconds) {
+  media::AudioBuffer t = block;
+  const auto keep = std::min<int64_t>(
+      block.frames(), static_cast<int64_t>(std::ceil(seconds * block.sample_rate_hz)) + 1);
+  t.samples.assign(block.samples.end() - keep, block.samples.end());
+  t.t0_s = block.t0_s + static_cast<double>(block.frames() - keep) / block.sample_rate_hz;
+  return t;
 }
 
 // Decodes the recording's soundtrack once, a block at a time, into `path`: a group per take
@@ -86,44 +112,62 @@ void WriteTakeAudio(const Recording& rec, const BuildOptions& o, const fs::path&
     const double margin_s = native_hz != o.audio_rate_hz ? kResampleMarginS : 0;
     size_t next = 0;
     std::optional<Gather> g;
-    media::AudioBuffer block;
+    media::AudioBuffer block, tail;
+    media::DecodeDamage seen;
     bool more = true;
     while (more) {
       more = reader.Next(block_frames, &block);
+      const media::DecodeDamage gained = Gained(reader.info().damage, seen);
+      seen = reader.info().damage;
       // Every take that ends before this block does (or the track) is complete.
       const double block_end_s = more ? block.t0_s + block.duration_s() : INFINITY;
       for (; next < c.takes.size(); ++next) {
         const TakeSpec& t = c.takes[next];
-        if (!g) g = Gather{&t, t.t_from_s - margin_s, t.t_to_s + margin_s, {}};
+        if (!g) {
+          g = Gather{&t, t.t_from_s - margin_s, t.t_to_s + margin_s, {}, {}};
+          if (!tail.samples.empty()) Keep(tail, &*g);
+        }
         if (more) Keep(block, &*g);
+        g->damage.Add(gained);
         if (g->to_s >= block_end_s) break;
         WriteTake(f.get(), *g, o.audio_rate_hz, o.compression_level);
         g.reset();
       }
+      if (more && margin_s > 0) tail = Tail(block, margin_s);
     }
     const media::AudioStreamInfo& info = reader.info();
     h5::SetAttr(f.get(), "format", static_cast<int64_t>(kTakeAudioFormat));
     h5::SetAttr(f.get(), "audio_rate", static_cast<int64_t>(o.audio_rate_hz));
     h5::SetAttr(f.get(), "native_rate", static_cast<int64_t>(info.sample_rate_hz));
-    h5::SetAttr(f.get(), "decode_damaged_frames", info.damage.damaged_frames);
-    h5::SetAttr(f.get(), "decode_refused_packets", info.damage.refused_packets);
-    if (!info.damage.first.empty()) h5::SetAttr(f.get(), "decode_damage_first", info.damage.first);
     h5::FlushFile(f.get(), file.temp_path());
   }
   file.Commit();
 }
 }  // namespace
 
+void Once::Run(const std::function<void()>& work) {
+  const std::lock_guard<std::mutex> lock(mu_);
+  if (!done_) {
+    try {
+      work();
+    } catch (...) {
+      error_ = std::current_exception();
+    }
+    done_ = true;
+  }
+  if (error_) std::rethrow_exception(error_);
+}
+
 std::string SourceSha256(Seq& q) {
   if (!q.recording) return Sha256File(q.clip->path);
   Recording& rec = *q.recording;
-  std::call_once(rec.hashed, [&] { rec.sha256 = Sha256File(rec.clip->path); });
+  rec.hashed.Run([&] { rec.sha256 = Sha256File(rec.clip->path); });
   return rec.sha256;
 }
 
 std::shared_ptr<const std::vector<media::FrameTimestamp>> RecordingTimestamps(Seq& q) {
   Recording& rec = *q.recording;
-  std::call_once(rec.scanned, [&] {
+  rec.scanned.Run([&] {
     rec.timestamps = std::make_shared<const std::vector<media::FrameTimestamp>>(
         media::ScanVideoTimestamps(rec.clip->path.string()));
   });
@@ -133,7 +177,7 @@ std::shared_ptr<const std::vector<media::FrameTimestamp>> RecordingTimestamps(Se
 void SliceRecordingAudio(Seq& q, const fs::path& cache, const BuildOptions& o) {
   Recording& rec = *q.recording;
   const std::string sha = SourceSha256(q);
-  std::call_once(rec.sliced, [&] {
+  rec.sliced.Run([&] {
     json windows = json::array();
     for (const TakeSpec& t : rec.clip->takes) windows.push_back({t.id, t.t_from_s, t.t_to_s});
     const json key = {{"format", kTakeAudioFormat},
@@ -166,10 +210,10 @@ media::AudioBuffer ReadTakeAudio(const Seq& q, media::DecodeDamage* damage) {
   }
   h5::Handle d = h5::OpenDataset(g.get(), "audio");
   h5::ReadFloatRange(d.get(), 0, a.samples.size(), a.samples.data(), where);
-  damage->damaged_frames = h5::GetAttrInt(f.get(), "decode_damaged_frames");
-  damage->refused_packets = h5::GetAttrInt(f.get(), "decode_refused_packets");
-  if (h5::HasAttr(f.get(), "decode_damage_first"))
-    damage->first = h5::GetAttrString(f.get(), "decode_damage_first");
+  damage->damaged_frames = h5::GetAttrInt(g.get(), "decode_damaged_frames");
+  damage->refused_packets = h5::GetAttrInt(g.get(), "decode_refused_packets");
+  if (h5::HasAttr(g.get(), "decode_damage_first"))
+    damage->first = h5::GetAttrString(g.get(), "decode_damage_first");
   return a;
 }
 

@@ -136,9 +136,10 @@ std::vector<TakeSpec> ParseTakes(const json& c, const std::string& where, const 
     spec.material = t.value("material", clip.material);
     spec.anchor = t.value("anchor", clip.anchor);
     CheckMaterialAndAnchor(at, spec.material, spec.anchor, s, anchor_ids, pr);
+    // The clip's pixel is its own anchor's: another anchor's take has none unless it says.
     if (t.contains("anchor_pixel"))
       spec.anchor_pixel = Eigen::Vector2d(t["anchor_pixel"][0], t["anchor_pixel"][1]);
-    else
+    else if (spec.anchor == clip.anchor)
       spec.anchor_pixel = clip.anchor_pixel;
     takes.push_back(spec);
   }

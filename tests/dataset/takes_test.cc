@@ -196,10 +196,23 @@ TEST_F(BuildTakes, ALongRecordingThatListsNoTakesIsCutByTheCutter) {
   ASSERT_NE(next, table.end());
   EXPECT_EQ(b.front(), next->pts_s) << "the frame after the window before's last";
   EXPECT_NEAR(b.back(), 3.0, 1e-9);
-  // Nothing to cut: rejected, the reason says so.
+  // Nothing to cut, or a cutter that fails: that recording is rejected with the reason (here
+  // the only one, so nothing is accepted and nothing written).
   windows.clear();
   o.out = work / "none";
-  EXPECT_THROW(Build(o), Error);
+  const auto rejected_for = [&](const std::string& why) {
+    try {
+      Build(o);
+      ADD_FAILURE() << "built";
+    } catch (const Error& e) {
+      EXPECT_NE(std::string(e.what()).find(why), std::string::npos) << e.what();
+    }
+  };
+  rejected_for("no candidate sound in it");
+  o.cutter.cut = [](const fs::path&, double) -> std::vector<std::pair<double, double>> {
+    throw Error("pipeline", "no audio stream");
+  };
+  rejected_for("cutting it into windows around its sounds (fixed): pipeline: no audio stream");
   // Under cut_after_s: one sequence, the whole clip.
   o.cut_after_s = 60;
   o.out = work / "whole";
