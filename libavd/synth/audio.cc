@@ -79,6 +79,16 @@ class AmbientGen {
   size_t i_ = 0;
 };
 
+// The gains that give the noise its RMS `rms`, wind_share of its power in the wind: from the
+// pink and wind generators' own RMS over the track (0 for a silent one).
+struct NoiseGains {
+  double pink = 0, wind = 0;
+};
+NoiseGains GainsFor(double pink_rms, double wind_rms, double rms, double wind_share) {
+  return {pink_rms > 0 ? rms * std::sqrt(1 - wind_share) / pink_rms : 0,
+          wind_rms > 0 ? rms * std::sqrt(wind_share) / wind_rms : 0};
+}
+
 std::vector<double> AmbientNoise(size_t n, int rate_hz, double rms, double wind_share, Rng* rng) {
   std::vector<double> pink(n), wind(n);
   AmbientGen gen(rate_hz, rng);
@@ -88,11 +98,9 @@ std::vector<double> AmbientNoise(size_t n, int rate_hz, double rms, double wind_
     for (double x : v) s += x * x;
     return std::sqrt(s / std::max<size_t>(1, v.size()));
   };
-  const double pr = rms_of(pink), wr = rms_of(wind);
-  const double pink_gain = pr > 0 ? rms * std::sqrt(1 - wind_share) / pr : 0;
-  const double wind_gain = wr > 0 ? rms * std::sqrt(wind_share) / wr : 0;
+  const NoiseGains g = GainsFor(rms_of(pink), rms_of(wind), rms, wind_share);
   std::vector<double> out(n);
-  for (size_t i = 0; i < n; ++i) out[i] = pink[i] * pink_gain + wind[i] * wind_gain;
+  for (size_t i = 0; i < n; ++i) out[i] = pink[i] * g.pink + wind[i] * g.wind;
   return out;
 }
 
@@ -512,10 +520,11 @@ void RenderClipAudioBlocks(ClipPlan* clip, const ClipAudioOptions& options, doub
       sp += p * p;
       sw += w * w;
     }
-    const double pr = std::sqrt(sp / std::max<int64_t>(1, n));
-    const double wr = std::sqrt(sw / std::max<int64_t>(1, n));
-    pink_gain = pr > 0 ? clip->noise_rms * std::sqrt(1 - clip->wind_share) / pr : 0;
-    wind_gain = wr > 0 ? clip->noise_rms * std::sqrt(clip->wind_share) / wr : 0;
+    const NoiseGains g =
+        GainsFor(std::sqrt(sp / std::max<int64_t>(1, n)), std::sqrt(sw / std::max<int64_t>(1, n)),
+                 clip->noise_rms, clip->wind_share);
+    pink_gain = g.pink;
+    wind_gain = g.wind;
   }
   Rng nrng(clip->audio_seed ^ 0xA5A5A5A5ULL);
   AmbientGen gen(rate, &nrng);
