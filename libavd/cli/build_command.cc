@@ -114,11 +114,12 @@ dataset::ObjectLabeller PipelineLabeller() {
 // The pipeline's stream planner (pipeline/stream.h) as the build's cutter of long recordings
 // that list no takes: from the soundtrack alone, uncalibrated (the build knows no t_hw), the
 // frames in which each candidate sound's sight can lie, with the fall before and the bounce
-// after, windows that overlap merged up to 1.5 s.
+// after; windows that overlap merged up to kMaxWindowS, each with kLeadS more before.
 dataset::RecordingCutter PipelineCutter() {
   // A throw's bounces together (they last a second or two): the labeller follows the object
   // over the whole of it, and the build holds a window's frames only while it labels them.
   constexpr double kMaxWindowS = 4.0;
+  // The fall from the top of a toss (up to 0.46 s) and background before it, for the labeller.
   constexpr double kLeadS = 0.6;
   dataset::RecordingCutter c;
   c.name = "stream-windows";

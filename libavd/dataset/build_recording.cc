@@ -33,14 +33,20 @@ struct Gather {
   media::DecodeDamage damage;
 };
 
+// The samples [lo, hi) of `a` whose times lie in [from_s, to_s], both ends included.
+std::pair<int64_t, int64_t> SamplesWithin(const media::AudioBuffer& a, double from_s, double to_s) {
+  const double rate = a.sample_rate_hz;
+  const auto n = a.frames();
+  return {
+      std::clamp<int64_t>(static_cast<int64_t>(std::ceil((from_s - a.t0_s) * rate - 1e-6)), 0, n),
+      std::clamp<int64_t>(static_cast<int64_t>(std::floor((to_s - a.t0_s) * rate + 1e-6)) + 1, 0,
+                          n)};
+}
+
 // Keeps the part of `block` inside [g.from_s, g.to_s].
 void Keep(const media::AudioBuffer& block, Gather* g) {
   const int rate = block.sample_rate_hz;
-  const auto n = block.frames();
-  const auto lo = std::clamp<int64_t>(
-      static_cast<int64_t>(std::ceil((g->from_s - block.t0_s) * rate - 1e-6)), 0, n);
-  const auto hi = std::clamp<int64_t>(
-      static_cast<int64_t>(std::floor((g->to_s - block.t0_s) * rate + 1e-6)) + 1, 0, n);
+  const auto [lo, hi] = SamplesWithin(block, g->from_s, g->to_s);
   if (hi <= lo) return;
   if (g->native.samples.empty()) {
     g->native.sample_rate_hz = rate;
@@ -57,11 +63,7 @@ media::AudioBuffer Finish(const Gather& g, int rate_hz) {
   const media::AudioBuffer r = media::Resample(g.native, rate_hz);
   media::AudioBuffer out = r;
   out.samples.clear();
-  const auto n = r.frames();
-  const auto lo = std::clamp<int64_t>(
-      static_cast<int64_t>(std::ceil((g.take->t_from_s - r.t0_s) * rate_hz - 1e-6)), 0, n);
-  const auto hi = std::clamp<int64_t>(
-      static_cast<int64_t>(std::floor((g.take->t_to_s - r.t0_s) * rate_hz + 1e-6)) + 1, 0, n);
+  const auto [lo, hi] = SamplesWithin(r, g.take->t_from_s, g.take->t_to_s);
   if (hi > lo) out.samples.assign(r.samples.begin() + lo, r.samples.begin() + hi);
   out.t0_s = r.t0_s + static_cast<double>(lo) / rate_hz;
   return out;

@@ -16,6 +16,7 @@
 #include "libavd/media/video_reader.h"
 #include "libavd/synth/session.h"
 #include "support/test_support.h"
+#include "synth/synth_support.h"
 
 namespace avd::dataset {
 namespace {
@@ -28,22 +29,7 @@ class BuildTakes : public ::testing::Test {
   // 12 s at 320x180, a throw every 2 s (5 takes at 4 anchors), the audio clock 30 ppm fast.
   static void SetUpTestSuite() {
     dir_ = new test::TempDir;
-    synth::SynthOptions o;
-    o.out_dir = dir_->path() / "long";
-    o.clips = 1;
-    o.seed = 11;
-    o.width = 320;
-    o.height = 180;
-    o.duration_s = 12;
-    o.events_per_minute = 30;
-    o.range_min_m = 6;
-    o.range_max_m = 14;
-    o.focal_px = 600;
-    o.audio_drift_ppm = 30;
-    o.preset = "ultrafast";
-    o.lidar_scan_s = 0.3;
-    o.progress = false;
-    synth::GenerateSession(o);
+    synth::GenerateSession(synth::test_helpers::SmallLongRecording(dir_->path() / "long", 11));
   }
   static void TearDownTestSuite() { delete dir_; }
   static fs::path Session() { return dir_->path() / "long"; }

@@ -15,16 +15,7 @@ namespace avd::synth {
 namespace {
 using test_helpers::Small;
 
-SynthOptions LongOptions() {
-  SynthOptions o = Small("unused", 1, 3);
-  o.duration_s = 12;
-  o.events_per_minute = 30;  // a throw every 2 s
-  o.range_min_m = 6;
-  o.range_max_m = 14;
-  o.focal_px = 600;
-  o.audio_drift_ppm = 30;
-  return o;
-}
+SynthOptions LongOptions() { return test_helpers::SmallLongRecording("unused", 3); }
 
 TEST(SynthLong, ThrowsFollowOneAnotherAtEveryAnchorInView) {
   const SynthOptions o = LongOptions();
